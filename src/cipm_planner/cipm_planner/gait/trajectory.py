@@ -1,0 +1,117 @@
+"""Sampled walking trajectories: the data type every part of cipm exchanges.
+
+A :class:`WalkTrajectory` holds arrays sampled at a fixed ``dt`` (no Python lists of
+objects). Frames follow REP-103: x forward, y left, z up, SI units, in the ``odom``/world
+frame whose origin lies on the ground midway between the feet at the start of the walk.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cipm_planner.errors import ParameterError
+
+FloatArray = NDArray[np.float64]
+
+
+class SupportPhase(enum.IntEnum):
+    """Which feet carry the robot. Values are stable: they go on the wire as integers."""
+
+    DOUBLE = 0
+    LEFT = 1  # single support on the left foot, right foot swinging
+    RIGHT = 2  # single support on the right foot, left foot swinging
+
+
+@dataclass(frozen=True)
+class Footstep:
+    """One foot placement.
+
+    Attributes:
+        index: Step number in the walk, 0 for the first foot placed.
+        side: ``SupportPhase.LEFT`` or ``SupportPhase.RIGHT``: the foot that is placed.
+        position_in_world: Sole-frame origin on the ground, shape (3,) [m].
+        time: Time at which the foot lands [s].
+    """
+
+    index: int
+    side: SupportPhase
+    position_in_world: FloatArray
+    time: float
+
+
+@dataclass(frozen=True)
+class WalkTrajectory:
+    """A walk sampled at a fixed period.
+
+    All arrays share the first dimension N (number of samples). Positions are in the world
+    frame. Feet are flat and keep a zero yaw (the robot has no hip yaw), so a foot pose is
+    its sole-frame origin plus the identity orientation.
+
+    Attributes:
+        dt: Sample period [s].
+        time: Sample times, shape (N,) [s], ``time[k] = time[0] + k * dt``.
+        com_position: COM position, shape (N, 3) [m].
+        com_velocity: COM velocity, shape (N, 3) [m/s].
+        com_acceleration: COM acceleration, shape (N, 3) [m/s^2].
+        zmp_reference: Reference ZMP on the ground, shape (N, 3) [m] (z = 0). In single
+            support it is the pendulum pivot.
+        left_foot_position: Left sole-frame origin, shape (N, 3) [m].
+        right_foot_position: Right sole-frame origin, shape (N, 3) [m].
+        left_foot_velocity: Left sole-frame origin velocity, shape (N, 3) [m/s].
+        right_foot_velocity: Right sole-frame origin velocity, shape (N, 3) [m/s].
+        support_phase: ``SupportPhase`` values as int8, shape (N,).
+        step_index: Index of the step each sample belongs to, shape (N,) int.
+        footsteps: Foot placements in time order, including the two initial feet.
+        model: Name of the pendulum model used in single support ("lipm", "cipm", "ipm").
+    """
+
+    dt: float
+    time: FloatArray
+    com_position: FloatArray
+    com_velocity: FloatArray
+    com_acceleration: FloatArray
+    zmp_reference: FloatArray
+    left_foot_position: FloatArray
+    right_foot_position: FloatArray
+    left_foot_velocity: FloatArray
+    right_foot_velocity: FloatArray
+    support_phase: NDArray[np.int8]
+    step_index: NDArray[np.int64]
+    footsteps: tuple[Footstep, ...] = field(default_factory=tuple)
+    model: str = ""
+
+    def __post_init__(self) -> None:
+        n = self.time.shape[0]
+        for name in (
+            "com_position",
+            "com_velocity",
+            "com_acceleration",
+            "zmp_reference",
+            "left_foot_position",
+            "right_foot_position",
+            "left_foot_velocity",
+            "right_foot_velocity",
+        ):
+            shape = getattr(self, name).shape
+            if shape != (n, 3):
+                raise ParameterError(f"{name} has shape {shape}; expected ({n}, 3)")
+        for name in ("support_phase", "step_index"):
+            shape = getattr(self, name).shape
+            if shape != (n,):
+                raise ParameterError(f"{name} has shape {shape}; expected ({n},)")
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last sample [s]."""
+        return float(self.time[-1] - self.time[0])
+
+    def single_support_mask(self) -> NDArray[np.bool_]:
+        """Boolean mask of the samples in single support, shape (N,)."""
+        return self.support_phase != SupportPhase.DOUBLE
