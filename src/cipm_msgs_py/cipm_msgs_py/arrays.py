@@ -1,0 +1,398 @@
+"""Pure array containers and checks behind the message conversions (no rclpy import).
+
+The containers hold exactly what one message carries, as numpy arrays, and validate their
+contents on construction: a malformed message raises :class:`~cipm_planner.errors.MessageError`
+at the ROS boundary and never reaches the library.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, REFERENCE_POINT_NAMES
+from cipm_planner.errors import MessageError
+from cipm_planner.gait.trajectory import WalkTrajectory
+
+FloatArray = NDArray[np.float64]
+
+NANOSECONDS_PER_SECOND = 1_000_000_000
+_INT32_MAX = 2**31 - 1
+
+
+def seconds_to_sec_nanosec(time: float) -> tuple[int, int]:
+    """Split a time into the (sec, nanosec) pair of a builtin_interfaces stamp.
+
+    The time is rounded to the nearest nanosecond, so ``k * 0.002`` maps to exactly
+    ``k * 2_000_000`` ns.
+
+    Args:
+        time: Time [s], finite, >= 0 and below 2^31 s.
+
+    Returns:
+        ``(sec, nanosec)`` with ``0 <= nanosec < 1e9``.
+
+    Raises:
+        MessageError: If the time is not finite, negative or too large for an int32 second.
+    """
+    if not math.isfinite(time) or time < 0.0 or time >= _INT32_MAX:
+        raise MessageError(f"time {time} s cannot be a stamp; allowed: finite, 0 <= t < 2^31 s")
+    total = round(time * NANOSECONDS_PER_SECOND)
+    sec, nanosec = divmod(total, NANOSECONDS_PER_SECOND)
+    return int(sec), int(nanosec)
+
+
+def sec_nanosec_to_seconds(sec: int, nanosec: int) -> float:
+    """Join a (sec, nanosec) stamp into seconds.
+
+    Args:
+        sec: Whole seconds.
+        nanosec: Nanoseconds, ``0 <= nanosec < 1e9``.
+
+    Returns:
+        The time [s].
+
+    Raises:
+        MessageError: If nanosec is out of range.
+    """
+    if not 0 <= nanosec < NANOSECONDS_PER_SECOND:
+        raise MessageError(f"nanosec {nanosec} out of range; allowed: 0 <= nanosec < 1e9")
+    return sec + nanosec * 1e-9
+
+
+def check_finite(name: str, values: ArrayLike) -> FloatArray:
+    """Return values as a float64 array, rejecting NaN and infinity.
+
+    Args:
+        name: What the values are, for the error message.
+        values: Array-like of numbers.
+
+    Returns:
+        The values as a float64 array (a copy only if a conversion was needed).
+
+    Raises:
+        MessageError: If any value is NaN or infinite.
+    """
+    array = np.asarray(values, dtype=np.float64)
+    if not np.all(np.isfinite(array)):
+        bad = int(np.count_nonzero(~np.isfinite(array)))
+        raise MessageError(
+            f"{name} has {bad} non-finite value(s) (NaN or inf); all must be finite"
+        )
+    return array
+
+
+def joint_order(
+    received: Sequence[str], expected: Sequence[str] = JOINT_NAMES
+) -> NDArray[np.intp] | None:
+    """Map received joint names onto the expected order.
+
+    Args:
+        received: Joint names as they arrived.
+        expected: The required names in the required order.
+
+    Returns:
+        ``None`` if the names are already in the expected order, else the index array
+        ``idx`` such that ``values[idx]`` is in the expected order.
+
+    Raises:
+        MessageError: If the names are not a permutation of the expected ones (wrong count,
+            unknown, missing or repeated names).
+    """
+    received = list(received)
+    expected = list(expected)
+    if received == expected:
+        return None
+    if len(received) != len(expected):
+        raise MessageError(
+            f"{len(received)} joint names received; expected {len(expected)}: {expected}"
+        )
+    if len(set(received)) != len(received):
+        raise MessageError(f"repeated joint names in {received}")
+    unknown = sorted(set(received) - set(expected))
+    if unknown:
+        missing = sorted(set(expected) - set(received))
+        raise MessageError(
+            f"unknown joint names {unknown} (missing {missing}); expected {expected}"
+        )
+    position = {joint: k for k, joint in enumerate(received)}
+    return np.array([position[joint] for joint in expected], dtype=np.intp)
+
+
+def check_not_in_past(name: str, time: float, now: float, tolerance: float = 0.0) -> None:
+    """Reject a reference whose time lies in the past.
+
+    Args:
+        name: What is checked, for the error message.
+        time: Time the reference applies from [s].
+        now: Current (sim) time [s].
+        tolerance: How far in the past is still accepted [s], >= 0.
+
+    Raises:
+        MessageError: If ``time < now - tolerance``.
+    """
+    if time < now - tolerance:
+        raise MessageError(
+            f"{name} starts at {time:.6f} s, {now - time:.6f} s in the past (now {now:.6f} s,"
+            f" tolerance {tolerance:.6f} s)"
+        )
+
+
+@dataclass(frozen=True)
+class JointStateSample:
+    """One sensor_msgs/JointState in the project's joint order.
+
+    Attributes:
+        time: Header stamp [s].
+        position: Joint angles, shape (12,) [rad], or shape (0,) if not sent.
+        velocity: Joint velocities, shape (12,) [rad/s], or shape (0,) if not sent.
+        effort: Joint torques, shape (12,) [N·m], or shape (0,) if not sent.
+    """
+
+    time: float
+    position: FloatArray
+    velocity: FloatArray
+    effort: FloatArray
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.time):
+            raise MessageError(f"joint state stamp {self.time} is not finite")
+        for name in ("position", "velocity", "effort"):
+            array = check_finite(f"joint state {name}", getattr(self, name))
+            if array.shape not in ((NUM_JOINTS,), (0,)):
+                raise MessageError(
+                    f"joint state {name} has shape {array.shape}; expected ({NUM_JOINTS},)"
+                    " or empty"
+                )
+            object.__setattr__(self, name, array)
+
+    def require(self, *fields: str) -> None:
+        """Raise if any of the named arrays is empty.
+
+        Args:
+            *fields: Any of ``"position"``, ``"velocity"``, ``"effort"``.
+
+        Raises:
+            MessageError: If a required array was not sent.
+        """
+        for name in fields:
+            if getattr(self, name).shape[0] != NUM_JOINTS:
+                raise MessageError(f"joint state has no {name}; {NUM_JOINTS} values required")
+
+
+@dataclass(frozen=True)
+class JointTrajectoryArrays:
+    """One trajectory_msgs/JointTrajectory chunk in the project's joint order.
+
+    Attributes:
+        start_time: Header stamp: the time the chunk's ``time_from_start`` counts from [s].
+        time_from_start: Point times relative to ``start_time``, shape (N,) [s], strictly
+            increasing, >= 0.
+        positions: Joint angles, shape (N, 12) [rad].
+        velocities: Joint velocities, shape (N, 12) [rad/s], or ``None`` if not sent.
+    """
+
+    start_time: float
+    time_from_start: FloatArray
+    positions: FloatArray
+    velocities: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.start_time) or self.start_time < 0.0:
+            raise MessageError(f"chunk start {self.start_time} s must be finite and >= 0")
+        tfs = check_finite("time_from_start", self.time_from_start)
+        n = tfs.shape[0] if tfs.ndim == 1 else -1
+        if n < 1:
+            raise MessageError(f"time_from_start has shape {tfs.shape}; expected (N,), N >= 1")
+        if tfs[0] < 0.0 or np.any(np.diff(tfs) <= 0.0):
+            raise MessageError("time_from_start must be >= 0 and strictly increasing")
+        object.__setattr__(self, "time_from_start", tfs)
+        positions = check_finite("joint trajectory positions", self.positions)
+        if positions.shape != (n, NUM_JOINTS):
+            raise MessageError(
+                f"joint trajectory positions have shape {positions.shape};"
+                f" expected ({n}, {NUM_JOINTS})"
+            )
+        object.__setattr__(self, "positions", positions)
+        if self.velocities is not None:
+            velocities = check_finite("joint trajectory velocities", self.velocities)
+            if velocities.shape != (n, NUM_JOINTS):
+                raise MessageError(
+                    f"joint trajectory velocities have shape {velocities.shape};"
+                    f" expected ({n}, {NUM_JOINTS})"
+                )
+            object.__setattr__(self, "velocities", velocities)
+
+    def __len__(self) -> int:
+        return int(self.time_from_start.shape[0])
+
+    @property
+    def times(self) -> FloatArray:
+        """Absolute point times ``start_time + time_from_start``, shape (N,) [s]."""
+        return self.start_time + self.time_from_start
+
+    @property
+    def end_time(self) -> float:
+        """Absolute time of the last point [s]."""
+        return float(self.start_time + self.time_from_start[-1])
+
+
+# Index of each reference point along axis 1 of ReferenceChunk arrays.
+COM, LEFT_FOOT, RIGHT_FOOT, ZMP = range(len(REFERENCE_POINT_NAMES))
+
+
+@dataclass(frozen=True)
+class ReferenceChunk:
+    """One /gait/reference chunk: COM, both feet and ZMP sampled every dt, world frame.
+
+    Axis 1 of the arrays follows ``REFERENCE_POINT_NAMES`` (``com, left_foot, right_foot,
+    zmp``; indices ``COM, LEFT_FOOT, RIGHT_FOOT, ZMP``). Orientations are the identity (flat
+    feet, no yaw), so only translations travel.
+
+    Attributes:
+        start_time: Header stamp, the time of the first point minus its time_from_start [s].
+        time_from_start: Point times relative to ``start_time``, shape (N,) [s].
+        position: Positions, shape (N, 4, 3) [m].
+        velocity: Velocities, shape (N, 4, 3) [m/s].
+        acceleration: Accelerations, shape (N, 4, 3) [m/s^2].
+    """
+
+    start_time: float
+    time_from_start: FloatArray
+    position: FloatArray
+    velocity: FloatArray
+    acceleration: FloatArray
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.start_time) or self.start_time < 0.0:
+            raise MessageError(f"chunk start {self.start_time} s must be finite and >= 0")
+        tfs = check_finite("time_from_start", self.time_from_start)
+        n = tfs.shape[0] if tfs.ndim == 1 else -1
+        if n < 1:
+            raise MessageError(f"time_from_start has shape {tfs.shape}; expected (N,), N >= 1")
+        if tfs[0] < 0.0 or np.any(np.diff(tfs) <= 0.0):
+            raise MessageError("time_from_start must be >= 0 and strictly increasing")
+        object.__setattr__(self, "time_from_start", tfs)
+        shape = (n, len(REFERENCE_POINT_NAMES), 3)
+        for name in ("position", "velocity", "acceleration"):
+            array = check_finite(f"reference {name}", getattr(self, name))
+            if array.shape != shape:
+                raise MessageError(f"reference {name} has shape {array.shape}; expected {shape}")
+            object.__setattr__(self, name, array)
+
+    def __len__(self) -> int:
+        return int(self.time_from_start.shape[0])
+
+    @property
+    def times(self) -> FloatArray:
+        """Absolute point times, shape (N,) [s]."""
+        return self.start_time + self.time_from_start
+
+    @property
+    def end_time(self) -> float:
+        """Absolute time of the last point [s]."""
+        return float(self.start_time + self.time_from_start[-1])
+
+    @property
+    def com_position(self) -> FloatArray:
+        """COM position, shape (N, 3) [m]."""
+        return self.position[:, COM]
+
+    @property
+    def com_velocity(self) -> FloatArray:
+        """COM velocity, shape (N, 3) [m/s]."""
+        return self.velocity[:, COM]
+
+    @property
+    def com_acceleration(self) -> FloatArray:
+        """COM acceleration, shape (N, 3) [m/s^2]."""
+        return self.acceleration[:, COM]
+
+    @property
+    def left_foot_position(self) -> FloatArray:
+        """Left sole-frame origin, shape (N, 3) [m]."""
+        return self.position[:, LEFT_FOOT]
+
+    @property
+    def left_foot_velocity(self) -> FloatArray:
+        """Left sole-frame origin velocity, shape (N, 3) [m/s]."""
+        return self.velocity[:, LEFT_FOOT]
+
+    @property
+    def right_foot_position(self) -> FloatArray:
+        """Right sole-frame origin, shape (N, 3) [m]."""
+        return self.position[:, RIGHT_FOOT]
+
+    @property
+    def right_foot_velocity(self) -> FloatArray:
+        """Right sole-frame origin velocity, shape (N, 3) [m/s]."""
+        return self.velocity[:, RIGHT_FOOT]
+
+    @property
+    def zmp_position(self) -> FloatArray:
+        """Reference ZMP on the ground, shape (N, 3) [m]."""
+        return self.position[:, ZMP]
+
+    @classmethod
+    def from_walk_trajectory(
+        cls, trajectory: WalkTrajectory, start: int = 0, stop: int | None = None
+    ) -> ReferenceChunk:
+        """Cut samples ``[start, stop)`` of a walk into a chunk.
+
+        COM position, velocity and acceleration, foot positions and velocities and the ZMP
+        are copied. The trajectory has no foot accelerations and no ZMP derivatives: those
+        are central differences (``numpy.gradient``, one-sided at the chunk's ends) of the
+        foot velocities and of the ZMP, over the chunk, with the trajectory's dt.
+
+        Args:
+            trajectory: The walk.
+            start: First sample index (inclusive).
+            stop: Last sample index (exclusive); ``None`` for the end of the walk.
+
+        Returns:
+            The chunk, ``start_time = trajectory.time[start]``, ``time_from_start[0] = 0``.
+
+        Raises:
+            MessageError: If the slice is empty or the samples are not finite.
+        """
+        stop = len(trajectory) if stop is None else stop
+        sl = slice(start, stop)
+        time = trajectory.time[sl]
+        if time.shape[0] < 1:
+            raise MessageError(f"empty chunk [{start}, {stop}) of a {len(trajectory)}-sample walk")
+        n = time.shape[0]
+        position = np.empty((n, len(REFERENCE_POINT_NAMES), 3))
+        velocity = np.empty_like(position)
+        acceleration = np.empty_like(position)
+        position[:, COM] = trajectory.com_position[sl]
+        velocity[:, COM] = trajectory.com_velocity[sl]
+        acceleration[:, COM] = trajectory.com_acceleration[sl]
+        position[:, LEFT_FOOT] = trajectory.left_foot_position[sl]
+        velocity[:, LEFT_FOOT] = trajectory.left_foot_velocity[sl]
+        position[:, RIGHT_FOOT] = trajectory.right_foot_position[sl]
+        velocity[:, RIGHT_FOOT] = trajectory.right_foot_velocity[sl]
+        position[:, ZMP] = trajectory.zmp_reference[sl]
+        if n >= 2:
+            acceleration[:, LEFT_FOOT] = np.gradient(velocity[:, LEFT_FOOT], trajectory.dt, axis=0)
+            acceleration[:, RIGHT_FOOT] = np.gradient(
+                velocity[:, RIGHT_FOOT], trajectory.dt, axis=0
+            )
+            velocity[:, ZMP] = np.gradient(position[:, ZMP], trajectory.dt, axis=0)
+            acceleration[:, ZMP] = np.gradient(velocity[:, ZMP], trajectory.dt, axis=0)
+        else:
+            acceleration[:, LEFT_FOOT] = 0.0
+            acceleration[:, RIGHT_FOOT] = 0.0
+            velocity[:, ZMP] = 0.0
+            acceleration[:, ZMP] = 0.0
+        start_time = float(time[0])
+        return cls(
+            start_time=start_time,
+            time_from_start=time - start_time,
+            position=position,
+            velocity=velocity,
+            acceleration=acceleration,
+        )

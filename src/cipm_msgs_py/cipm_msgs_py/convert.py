@@ -1,0 +1,412 @@
+"""Conversions between standard ROS 2 messages and the project's array types.
+
+This module is the ROS boundary: it imports message types, but no node machinery. Every
+``*_from_msg`` function validates what it reads and raises
+:class:`~cipm_planner.errors.MessageError` on a malformed message (NaN, wrong joint count or
+names, bad shapes), so a node can count and drop the message instead of crashing.
+"""
+
+from __future__ import annotations
+
+import array
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import PointStamped, Transform, Twist
+from numpy.typing import ArrayLike, NDArray
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import (
+    JointTrajectory,
+    JointTrajectoryPoint,
+    MultiDOFJointTrajectory,
+    MultiDOFJointTrajectoryPoint,
+)
+
+from cipm_msgs_py.arrays import (
+    JointStateSample,
+    JointTrajectoryArrays,
+    ReferenceChunk,
+    check_finite,
+    joint_order,
+    sec_nanosec_to_seconds,
+    seconds_to_sec_nanosec,
+)
+from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, ODOM_FRAME, REFERENCE_POINT_NAMES
+from cipm_planner.errors import MessageError
+
+FloatArray = NDArray[np.float64]
+
+
+def _double_array(values: ArrayLike) -> array.array[float]:
+    """Copy values into the ``array.array('d')`` that rosidl sequence<double> fields hold."""
+    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
+
+
+def _numpy(values: Sequence[float]) -> FloatArray:
+    """Copy a rosidl sequence<double> field into a float64 array."""
+    if isinstance(values, array.array):
+        return np.frombuffer(values, dtype=np.float64).copy()
+    return np.asarray(values, dtype=np.float64)
+
+
+def seconds_to_time_msg(time: float) -> Time:
+    """Build a builtin_interfaces/Time stamp.
+
+    Args:
+        time: Time [s], finite and >= 0 (rounded to the nearest nanosecond).
+
+    Returns:
+        The stamp.
+
+    Raises:
+        MessageError: If the time is not finite or negative.
+    """
+    sec, nanosec = seconds_to_sec_nanosec(time)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def time_msg_to_seconds(stamp: Time) -> float:
+    """Read a builtin_interfaces/Time stamp.
+
+    Args:
+        stamp: The stamp.
+
+    Returns:
+        The time [s].
+    """
+    return sec_nanosec_to_seconds(stamp.sec, stamp.nanosec)
+
+
+def seconds_to_duration_msg(duration: float) -> Duration:
+    """Build a builtin_interfaces/Duration.
+
+    Args:
+        duration: Duration [s], finite and >= 0 (rounded to the nearest nanosecond).
+
+    Returns:
+        The duration message.
+
+    Raises:
+        MessageError: If the duration is not finite or negative.
+    """
+    sec, nanosec = seconds_to_sec_nanosec(duration)
+    return Duration(sec=sec, nanosec=nanosec)
+
+
+def duration_msg_to_seconds(duration: Duration) -> float:
+    """Read a builtin_interfaces/Duration.
+
+    Args:
+        duration: The duration message.
+
+    Returns:
+        The duration [s].
+    """
+    return sec_nanosec_to_seconds(duration.sec, duration.nanosec)
+
+
+def clock_msg(time: float) -> Clock:
+    """Build the rosgraph_msgs/Clock message for a sim time.
+
+    Args:
+        time: Sim time [s], >= 0.
+
+    Returns:
+        The /clock message.
+    """
+    return Clock(clock=seconds_to_time_msg(time))
+
+
+def joint_state_to_msg(
+    time: float,
+    position: ArrayLike,
+    velocity: ArrayLike | None = None,
+    effort: ArrayLike | None = None,
+    names: Sequence[str] = JOINT_NAMES,
+) -> JointState:
+    """Build a sensor_msgs/JointState.
+
+    Args:
+        time: Header stamp [s].
+        position: Joint angles, shape (12,) [rad].
+        velocity: Joint velocities, shape (12,) [rad/s], or ``None`` to leave it empty.
+        effort: Joint torques, shape (12,) [N·m], or ``None`` to leave it empty.
+        names: Joint names, in the order of the arrays.
+
+    Returns:
+        The message, with an empty frame_id (joint states have no frame).
+
+    Raises:
+        MessageError: If an array has the wrong length or is not finite.
+    """
+    msg = JointState()
+    msg.header.stamp = seconds_to_time_msg(time)
+    msg.name = list(names)
+    for field, values in (("position", position), ("velocity", velocity), ("effort", effort)):
+        if values is None:
+            continue
+        checked = check_finite(f"joint state {field}", values)
+        if checked.shape != (len(names),):
+            raise MessageError(
+                f"joint state {field} has shape {checked.shape}; expected ({len(names)},)"
+            )
+        setattr(msg, field, _double_array(checked))
+    return msg
+
+
+def joint_state_from_msg(msg: JointState) -> JointStateSample:
+    """Read a sensor_msgs/JointState into the project's joint order.
+
+    The joints may arrive in any order; they are reordered by name. Empty position,
+    velocity or effort arrays stay empty (``JointStateSample.require`` checks for them).
+
+    Args:
+        msg: The message.
+
+    Returns:
+        The sample.
+
+    Raises:
+        MessageError: On wrong joint names or count, array lengths that differ from the
+            number of names, or non-finite values.
+    """
+    order = joint_order(msg.name, JOINT_NAMES)
+    arrays = {}
+    for field in ("position", "velocity", "effort"):
+        values = _numpy(getattr(msg, field))
+        if values.shape[0] not in (0, NUM_JOINTS):
+            raise MessageError(
+                f"joint state has {values.shape[0]} {field} values for {len(msg.name)} names"
+            )
+        if order is not None and values.shape[0]:
+            values = values[order]
+        arrays[field] = values
+    return JointStateSample(
+        time=time_msg_to_seconds(msg.header.stamp),
+        position=arrays["position"],
+        velocity=arrays["velocity"],
+        effort=arrays["effort"],
+    )
+
+
+def joint_trajectory_to_msg(chunk: JointTrajectoryArrays, frame_id: str = "") -> JointTrajectory:
+    """Build a trajectory_msgs/JointTrajectory in the shape joint_trajectory_controller takes.
+
+    Args:
+        chunk: The chunk (validated on construction).
+        frame_id: Header frame id (empty for joint space).
+
+    Returns:
+        The message: header.stamp = chunk start, one point per row.
+    """
+    msg = JointTrajectory()
+    msg.header.stamp = seconds_to_time_msg(chunk.start_time)
+    msg.header.frame_id = frame_id
+    msg.joint_names = list(JOINT_NAMES)
+    points = []
+    for k in range(len(chunk)):
+        point = JointTrajectoryPoint()
+        point.positions = _double_array(chunk.positions[k])
+        if chunk.velocities is not None:
+            point.velocities = _double_array(chunk.velocities[k])
+        point.time_from_start = seconds_to_duration_msg(float(chunk.time_from_start[k]))
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+def joint_trajectory_from_msg(msg: JointTrajectory) -> JointTrajectoryArrays:
+    """Read a trajectory_msgs/JointTrajectory into the project's joint order.
+
+    Velocities are returned only if every point carries them.
+
+    Args:
+        msg: The message.
+
+    Returns:
+        The chunk.
+
+    Raises:
+        MessageError: On wrong joint names, no points, points of the wrong length,
+            non-increasing times or non-finite values.
+    """
+    order = joint_order(msg.joint_names, JOINT_NAMES)
+    n = len(msg.points)
+    if n == 0:
+        raise MessageError("joint trajectory has no points")
+    positions = np.empty((n, NUM_JOINTS))
+    velocities: FloatArray | None = np.empty((n, NUM_JOINTS))
+    tfs = np.empty(n)
+    for k, point in enumerate(msg.points):
+        row = _numpy(point.positions)
+        if row.shape != (NUM_JOINTS,):
+            raise MessageError(
+                f"point {k} has {row.shape[0]} positions; expected {NUM_JOINTS}"
+            )
+        positions[k] = row
+        if velocities is not None:
+            vel = _numpy(point.velocities)
+            if vel.shape[0] == 0:
+                velocities = None
+            elif vel.shape != (NUM_JOINTS,):
+                raise MessageError(
+                    f"point {k} has {vel.shape[0]} velocities; expected {NUM_JOINTS} or none"
+                )
+            else:
+                velocities[k] = vel
+        tfs[k] = duration_msg_to_seconds(point.time_from_start)
+    if order is not None:
+        positions = positions[:, order]
+        if velocities is not None:
+            velocities = velocities[:, order]
+    return JointTrajectoryArrays(
+        start_time=time_msg_to_seconds(msg.header.stamp),
+        time_from_start=tfs,
+        positions=positions,
+        velocities=velocities,
+    )
+
+
+def reference_chunk_to_msg(
+    chunk: ReferenceChunk, frame_id: str = ODOM_FRAME
+) -> MultiDOFJointTrajectory:
+    """Build the /gait/reference trajectory_msgs/MultiDOFJointTrajectory.
+
+    Args:
+        chunk: The chunk (validated on construction).
+        frame_id: Frame of the positions (``odom``).
+
+    Returns:
+        The message: joint_names ``com, left_foot, right_foot, zmp``, header.stamp = chunk
+        start, per point the translations (identity rotations), linear velocities and linear
+        accelerations.
+    """
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = seconds_to_time_msg(chunk.start_time)
+    msg.header.frame_id = frame_id
+    msg.joint_names = list(REFERENCE_POINT_NAMES)
+    position = chunk.position.tolist()
+    velocity = chunk.velocity.tolist()
+    acceleration = chunk.acceleration.tolist()
+    tfs = chunk.time_from_start.tolist()
+    points = []
+    for k in range(len(chunk)):
+        point = MultiDOFJointTrajectoryPoint()
+        transforms = []
+        twists = []
+        accels = []
+        for j in range(len(REFERENCE_POINT_NAMES)):
+            transform = Transform()
+            p = position[k][j]
+            transform.translation.x, transform.translation.y, transform.translation.z = p
+            transforms.append(transform)
+            twist = Twist()
+            v = velocity[k][j]
+            twist.linear.x, twist.linear.y, twist.linear.z = v
+            twists.append(twist)
+            accel = Twist()
+            a = acceleration[k][j]
+            accel.linear.x, accel.linear.y, accel.linear.z = a
+            accels.append(accel)
+        point.transforms = transforms
+        point.velocities = twists
+        point.accelerations = accels
+        point.time_from_start = seconds_to_duration_msg(tfs[k])
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+def reference_chunk_from_msg(msg: MultiDOFJointTrajectory) -> ReferenceChunk:
+    """Read a /gait/reference trajectory_msgs/MultiDOFJointTrajectory.
+
+    Args:
+        msg: The message.
+
+    Returns:
+        The chunk.
+
+    Raises:
+        MessageError: If the joint names are not ``com, left_foot, right_foot, zmp`` (in any
+            order), there are no points, a point lacks transforms, velocities or
+            accelerations, times do not increase, or values are not finite.
+    """
+    order = joint_order(msg.joint_names, REFERENCE_POINT_NAMES)
+    n = len(msg.points)
+    if n == 0:
+        raise MessageError("reference chunk has no points")
+    m = len(REFERENCE_POINT_NAMES)
+    position = np.empty((n, m, 3))
+    velocity = np.empty((n, m, 3))
+    acceleration = np.empty((n, m, 3))
+    tfs = np.empty(n)
+    for k, point in enumerate(msg.points):
+        if not (len(point.transforms) == len(point.velocities) == len(point.accelerations) == m):
+            raise MessageError(
+                f"reference point {k} has {len(point.transforms)} transforms,"
+                f" {len(point.velocities)} velocities, {len(point.accelerations)} accelerations;"
+                f" expected {m} of each"
+            )
+        for j in range(m):
+            t = point.transforms[j].translation
+            position[k, j] = (t.x, t.y, t.z)
+            v = point.velocities[j].linear
+            velocity[k, j] = (v.x, v.y, v.z)
+            a = point.accelerations[j].linear
+            acceleration[k, j] = (a.x, a.y, a.z)
+        tfs[k] = duration_msg_to_seconds(point.time_from_start)
+    if order is not None:
+        position = position[:, order]
+        velocity = velocity[:, order]
+        acceleration = acceleration[:, order]
+    return ReferenceChunk(
+        start_time=time_msg_to_seconds(msg.header.stamp),
+        time_from_start=tfs,
+        position=position,
+        velocity=velocity,
+        acceleration=acceleration,
+    )
+
+
+def point_stamped_to_msg(
+    time: float, point: ArrayLike, frame_id: str = ODOM_FRAME
+) -> PointStamped:
+    """Build a geometry_msgs/PointStamped.
+
+    Args:
+        time: Header stamp [s].
+        point: Position, shape (3,) [m].
+        frame_id: Frame of the point.
+
+    Returns:
+        The message.
+
+    Raises:
+        MessageError: If the point is not three finite numbers.
+    """
+    xyz = check_finite("point", point)
+    if xyz.shape != (3,):
+        raise MessageError(f"point has shape {xyz.shape}; expected (3,)")
+    msg = PointStamped()
+    msg.header.stamp = seconds_to_time_msg(time)
+    msg.header.frame_id = frame_id
+    msg.point.x, msg.point.y, msg.point.z = (float(v) for v in xyz)
+    return msg
+
+
+def point_stamped_from_msg(msg: PointStamped) -> tuple[float, FloatArray, str]:
+    """Read a geometry_msgs/PointStamped.
+
+    Args:
+        msg: The message.
+
+    Returns:
+        ``(time [s], position shape (3,) [m], frame_id)``.
+
+    Raises:
+        MessageError: If a coordinate is not finite.
+    """
+    xyz = check_finite("point", (msg.point.x, msg.point.y, msg.point.z))
+    return time_msg_to_seconds(msg.header.stamp), xyz, msg.header.frame_id

@@ -1,0 +1,87 @@
+"""Topic, service and frame names and the joint order shared by every cipm node.
+
+This module is pure (no rclpy import): library code and tests may use it freely. The names
+follow ``docs/contract.md``; change them only together with every user.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+# Joint order of every joint array and every JointState / JointTrajectory on the wire
+# (URDF joint names). Defined here until cipm_planner.robot.description provides it.
+JOINT_NAMES: Final[tuple[str, ...]] = (
+    "waist_pitch",
+    "waist_roll",
+    "l_hip_roll",
+    "l_hip_pitch",
+    "l_knee",
+    "l_ankle_pitch",
+    "l_ankle_roll",
+    "r_hip_roll",
+    "r_hip_pitch",
+    "r_knee",
+    "r_ankle_pitch",
+    "r_ankle_roll",
+)
+NUM_JOINTS: Final[int] = len(JOINT_NAMES)
+
+# "Joint" names of the /gait/reference MultiDOFJointTrajectory, in this order.
+REFERENCE_POINT_NAMES: Final[tuple[str, ...]] = ("com", "left_foot", "right_foot", "zmp")
+
+# Frame ids (REP-105 / REP-120).
+ODOM_FRAME: Final[str] = "odom"
+BASE_FRAME: Final[str] = "base_link"
+TORSO_FRAME: Final[str] = "torso"
+LEFT_SOLE_FRAME: Final[str] = "l_sole"
+RIGHT_SOLE_FRAME: Final[str] = "r_sole"
+
+# Topics (absolute names, standard message types only).
+CLOCK_TOPIC: Final[str] = "/clock"
+ROBOT_DESCRIPTION_TOPIC: Final[str] = "/robot_description"
+JOINT_STATES_TOPIC: Final[str] = "/joint_states"
+ODOM_TOPIC: Final[str] = "/odom"
+COM_MEASURED_TOPIC: Final[str] = "/com/measured"
+ZMP_MEASURED_TOPIC: Final[str] = "/zmp/measured"
+GAIT_REFERENCE_TOPIC: Final[str] = "/gait/reference"
+COM_REFERENCE_TOPIC: Final[str] = "/gait/com_reference"
+ZMP_REFERENCE_TOPIC: Final[str] = "/gait/zmp_reference"
+SUPPORT_PHASE_TOPIC: Final[str] = "/gait/support_phase"
+FOOTSTEPS_TOPIC: Final[str] = "/gait/footsteps"
+FOOTSTEP_PLAN_TOPIC: Final[str] = "/gait/footstep_plan"
+CMD_VEL_TOPIC: Final[str] = "/cmd_vel"
+JOINT_COMMANDS_TOPIC: Final[str] = "/joint_commands"
+ENERGY_TOTALS_TOPIC: Final[str] = "/energy/totals"
+
+# Services.
+ENERGY_RESET_SERVICE: Final[str] = "/energy/reset"
+
+# Topic -> fully qualified ROS type name, as node.get_topic_names_and_types() reports it.
+TOPIC_TYPES: Final[dict[str, str]] = {
+    CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+    ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String",
+    JOINT_STATES_TOPIC: "sensor_msgs/msg/JointState",
+    ODOM_TOPIC: "nav_msgs/msg/Odometry",
+    COM_MEASURED_TOPIC: "geometry_msgs/msg/PointStamped",
+    ZMP_MEASURED_TOPIC: "geometry_msgs/msg/PointStamped",
+    GAIT_REFERENCE_TOPIC: "trajectory_msgs/msg/MultiDOFJointTrajectory",
+    COM_REFERENCE_TOPIC: "geometry_msgs/msg/PointStamped",
+    ZMP_REFERENCE_TOPIC: "geometry_msgs/msg/PointStamped",
+    SUPPORT_PHASE_TOPIC: "std_msgs/msg/UInt8",
+    FOOTSTEPS_TOPIC: "visualization_msgs/msg/MarkerArray",
+    FOOTSTEP_PLAN_TOPIC: "nav_msgs/msg/Path",
+    CMD_VEL_TOPIC: "geometry_msgs/msg/Twist",
+    JOINT_COMMANDS_TOPIC: "trajectory_msgs/msg/JointTrajectory",
+    ENERGY_TOTALS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+# Service -> fully qualified ROS type name.
+SERVICE_TYPES: Final[dict[str, str]] = {
+    ENERGY_RESET_SERVICE: "std_srvs/srv/Trigger",
+}
+
+# Node names (the keys of the config/*.yaml files).
+PLANNER_NODE: Final[str] = "planner_node"
+IK_NODE: Final[str] = "ik_node"
+SIM_BRIDGE_NODE: Final[str] = "sim_bridge_node"
+ENERGY_MONITOR_NODE: Final[str] = "energy_monitor_node"

@@ -1,0 +1,394 @@
+"""Frozen dataclasses as ROS 2 parameters, validated so that a bad value is refused.
+
+A node keeps its settings in frozen dataclasses whose ``__post_init__`` raises
+:class:`~cipm_planner.errors.ParameterError`. :class:`DataclassParameters` declares one ROS
+parameter per field (``<prefix>.<field>``, nested dataclasses as ``<prefix>.<field>.<sub>``)
+with a ParameterDescriptor (description, FloatingPointRange / IntegerRange, read-only flag),
+reads the values the node was started with (YAML overrides), and on ``ros2 param set`` builds
+the new dataclass first: if that raises, the set is refused with the error message as reason
+and the node keeps its previous value.
+
+The descriptions default to the dataclass docstring's Google-style ``Attributes:`` entries,
+so a documented dataclass needs nothing more.
+
+The pure helpers (:func:`flatten_dataclass`, :func:`replace_from_flat`,
+:func:`attribute_descriptions`) do not touch rclpy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any, Generic, TypeVar
+
+from cipm_planner.errors import ParameterError
+
+T = TypeVar("T")
+
+Range = tuple[float, float] | tuple[float, float, float]
+
+_SCALAR_TYPES = (bool, int, float, str)
+
+
+def _join(prefix: str, name: str) -> str:
+    return f"{prefix}.{name}" if prefix else name
+
+
+def _check_supported(name: str, value: Any) -> None:
+    """Raise TypeError unless the value can be a ROS parameter."""
+    if isinstance(value, _SCALAR_TYPES):
+        return
+    if isinstance(value, tuple) and value:
+        kinds = {type(v) for v in value}
+        if len(kinds) == 1 and next(iter(kinds)) in _SCALAR_TYPES:
+            return
+    raise TypeError(
+        f"field {name} = {value!r} cannot be a ROS parameter; allowed: bool, int, float, str,"
+        " or a non-empty tuple of one of them"
+    )
+
+
+def flatten_dataclass(instance: Any, prefix: str = "") -> dict[str, Any]:
+    """Map every leaf field of a (possibly nested) dataclass instance to its parameter name.
+
+    Args:
+        instance: A dataclass instance; nested dataclass fields are flattened with dots.
+        prefix: Name prefix (e.g. ``"gait"``), empty for none.
+
+    Returns:
+        ``{"<prefix>.<field>[.<sub>]": value}`` in field order.
+
+    Raises:
+        TypeError: If ``instance`` is not a dataclass or a field type is not supported.
+    """
+    if not dataclasses.is_dataclass(instance) or isinstance(instance, type):
+        raise TypeError(f"{instance!r} is not a dataclass instance")
+    flat: dict[str, Any] = {}
+    for f in dataclasses.fields(instance):
+        if not f.init:
+            continue
+        value = getattr(instance, f.name)
+        name = _join(prefix, f.name)
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            flat.update(flatten_dataclass(value, name))
+        else:
+            _check_supported(name, value)
+            flat[name] = value
+    return flat
+
+
+def _coerce(template: Any, value: Any, name: str) -> Any:
+    """Convert a ROS parameter value to the Python type of the field's current value."""
+    if isinstance(template, tuple):
+        element = type(template[0])
+        return tuple(element(v) for v in value)
+    if isinstance(template, bool):
+        if not isinstance(value, bool):
+            raise ParameterError(f"{name} must be a bool; got {value!r}")
+        return value
+    if isinstance(template, float):
+        result = float(value)
+        if not math.isfinite(result):
+            raise ParameterError(f"{name} = {result} is not finite; a finite number is required")
+        return result
+    return type(template)(value)
+
+
+def replace_from_flat(instance: T, values: Mapping[str, Any], prefix: str = "") -> T:
+    """Build a new dataclass from an old one and changed leaf values.
+
+    Runs the dataclasses' ``__post_init__`` validation, so an invalid combination raises.
+
+    Args:
+        instance: Current value (a frozen dataclass instance, possibly nested).
+        values: Changed leaves, keyed by their flattened names (as from
+            :func:`flatten_dataclass` with the same prefix); unknown keys are ignored.
+        prefix: Name prefix used when flattening.
+
+    Returns:
+        The new instance (``instance`` itself if nothing changed).
+
+    Raises:
+        ParameterError: If the new values are invalid (from ``__post_init__``, or a
+            non-finite float).
+    """
+    changes: dict[str, Any] = {}
+    for f in dataclasses.fields(instance):  # type: ignore[arg-type]
+        if not f.init:
+            continue
+        current = getattr(instance, f.name)
+        name = _join(prefix, f.name)
+        if dataclasses.is_dataclass(current) and not isinstance(current, type):
+            new = replace_from_flat(current, values, name)
+            if new is not current:
+                changes[f.name] = new
+        elif name in values:
+            changes[f.name] = _coerce(current, values[name], name)
+    if not changes:
+        return instance
+    try:
+        return dataclasses.replace(instance, **changes)  # type: ignore[type-var]
+    except ParameterError:
+        raise
+    except (TypeError, ValueError) as error:
+        raise ParameterError(str(error)) from error
+
+
+_ATTRIBUTE_LINE = re.compile(r"^(\s*)(\w+)(?:\s*\([^)]*\))?:\s*(.*)$")
+
+
+def attribute_descriptions(cls: type) -> dict[str, str]:
+    """Read the Google-style ``Attributes:`` section of a class docstring.
+
+    Args:
+        cls: The class.
+
+    Returns:
+        ``{attribute: description}`` with continuation lines joined by spaces; empty if the
+        class has no such section.
+    """
+    doc = cls.__doc__ or ""
+    lines = doc.expandtabs().splitlines()
+    result: dict[str, str] = {}
+    in_section = False
+    entry_indent: int | None = None
+    current: str | None = None
+    for line in lines:
+        stripped = line.strip()
+        if stripped == "Attributes:":
+            in_section = True
+            entry_indent = None
+            current = None
+            continue
+        if not in_section:
+            continue
+        if not stripped:
+            continue
+        indent = len(line) - len(line.lstrip())
+        if entry_indent is None:
+            entry_indent = indent
+        if indent < entry_indent:
+            break  # end of the section
+        match = _ATTRIBUTE_LINE.match(line)
+        if indent == entry_indent and match:
+            current = match.group(2)
+            result[current] = match.group(3).strip()
+        elif current is not None and indent > entry_indent:
+            result[current] = (result[current] + " " + stripped).strip()
+        else:
+            break
+    return result
+
+
+def _flat_descriptions(instance: Any, prefix: str = "") -> dict[str, str]:
+    """Docstring descriptions of every leaf, keyed by flattened name."""
+    doc = attribute_descriptions(type(instance))
+    result: dict[str, str] = {}
+    for f in dataclasses.fields(instance):
+        if not f.init:
+            continue
+        value = getattr(instance, f.name)
+        name = _join(prefix, f.name)
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            result.update(_flat_descriptions(value, name))
+        else:
+            text = f.metadata.get("description") if f.metadata else None
+            result[name] = str(text) if text else doc.get(f.name, "")
+    return result
+
+
+def _flat_ranges(instance: Any, prefix: str = "") -> dict[str, Range]:
+    """Ranges given as dataclass field metadata ``{"range": (low, high[, step])}``."""
+    result: dict[str, Range] = {}
+    for f in dataclasses.fields(instance):
+        if not f.init:
+            continue
+        value = getattr(instance, f.name)
+        name = _join(prefix, f.name)
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            result.update(_flat_ranges(value, name))
+        elif f.metadata and "range" in f.metadata:
+            result[name] = tuple(f.metadata["range"])
+    return result
+
+
+def make_descriptor(
+    name: str, value: Any, description: str, value_range: Range | None, read_only: bool
+) -> Any:
+    """Build the rcl_interfaces ParameterDescriptor of one parameter.
+
+    Args:
+        name: Parameter name.
+        value: Default value (its type decides integer or floating-point range).
+        description: Human-readable description (with units).
+        value_range: ``(low, high)`` or ``(low, high, step)``, inclusive, or ``None``.
+        read_only: Whether the parameter can only be set at start-up.
+
+    Returns:
+        The ParameterDescriptor.
+
+    Raises:
+        TypeError: If a range is given for a parameter that is not int or float.
+        ParameterError: If the default value lies outside its range.
+    """
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if value_range is None:
+        return descriptor
+    low, high = value_range[0], value_range[1]
+    step = value_range[2] if len(value_range) == 3 else 0
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"range given for {name} = {value!r}; ranges apply to int and float")
+    if not low <= value <= high:
+        raise ParameterError(f"default {name} = {value} lies outside its range [{low}, {high}]")
+    if isinstance(value, int):
+        descriptor.integer_range = [
+            IntegerRange(from_value=int(low), to_value=int(high), step=int(step))
+        ]
+    else:
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float(low), to_value=float(high), step=float(step))
+        ]
+    return descriptor
+
+
+def _ros_value(value: Any) -> Any:
+    """Tuples go to ROS as lists (rclpy infers the array type from them)."""
+    return list(value) if isinstance(value, tuple) else value
+
+
+class DataclassParameters(Generic[T]):
+    """A frozen dataclass bound to the ROS parameters of a node.
+
+    Construction declares the parameters (taking start-up overrides into account) and
+    registers the validation callbacks. ``value`` is always a valid instance: a rejected
+    ``set_parameters`` leaves it unchanged and returns ``successful=False`` with the
+    :class:`~cipm_planner.errors.ParameterError` message as reason.
+
+    Args:
+        node: The rclpy node.
+        prefix: Parameter name prefix (``""`` for none).
+        instance: Default value; its fields are the parameters.
+        descriptions: Description per field (flattened name without the prefix, e.g.
+            ``"com_height"`` or ``"motor.resistance"``); defaults to the dataclass docstring.
+        ranges: ``(low, high[, step])`` per field, same keys; also read from field metadata
+            ``{"range": ...}``.
+        read_only: Fields that cannot change after start-up, same keys.
+        on_change: Called with the new instance after a successful run-time change.
+
+    Raises:
+        ParameterError: If the start-up values (defaults plus overrides) are invalid.
+    """
+
+    def __init__(
+        self,
+        node: Any,
+        prefix: str,
+        instance: T,
+        descriptions: Mapping[str, str] | None = None,
+        ranges: Mapping[str, Range] | None = None,
+        read_only: Iterable[str] = (),
+        on_change: Callable[[T], None] | None = None,
+    ) -> None:
+        self._node = node
+        self._prefix = prefix
+        self._on_change = on_change
+        flat = flatten_dataclass(instance, prefix)
+        docs = _flat_descriptions(instance, prefix)
+        field_ranges = _flat_ranges(instance, prefix)
+        for key, text in (descriptions or {}).items():
+            docs[_join(prefix, key)] = text
+        for key, value_range in (ranges or {}).items():
+            field_ranges[_join(prefix, key)] = value_range
+        fixed = {_join(prefix, key) for key in read_only}
+        unknown = (set(field_ranges) | fixed | set(docs)) - set(flat)
+        if unknown:
+            raise TypeError(f"descriptions/ranges/read_only name unknown fields {sorted(unknown)}")
+        self._names = frozenset(flat)
+        declared: dict[str, Any] = {}
+        for name, default in flat.items():
+            descriptor = make_descriptor(
+                name, default, docs.get(name, ""), field_ranges.get(name), name in fixed
+            )
+            parameter = node.declare_parameter(name, _ros_value(default), descriptor)
+            declared[name] = parameter.value
+        self._value: T = replace_from_flat(instance, declared, prefix)
+        self._pending: T | None = None
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._commit)
+
+    @property
+    def value(self) -> T:
+        """The current, valid instance."""
+        return self._value
+
+    @property
+    def names(self) -> frozenset[str]:
+        """The full names of the parameters this binding owns."""
+        return self._names
+
+    def _mine(self, parameters: Sequence[Any]) -> dict[str, Any]:
+        return {p.name: p.value for p in parameters if p.name in self._names}
+
+    def _validate(self, parameters: list[Any]) -> Any:
+        """on-set-parameters callback: accept only values that build a valid instance."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        mine = self._mine(parameters)
+        if not mine:
+            return SetParametersResult(successful=True)
+        try:
+            self._pending = replace_from_flat(self._value, mine, self._prefix)
+        except ParameterError as error:
+            self._pending = None
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _commit(self, parameters: list[Any]) -> None:
+        """post-set-parameters callback: adopt the instance validated for these values."""
+        mine = self._mine(parameters)
+        if not mine:
+            return
+        new = replace_from_flat(self._value, mine, self._prefix)
+        self._pending = None
+        if new is self._value:
+            return
+        self._value = new
+        if self._on_change is not None:
+            self._on_change(new)
+
+
+def declare_parameters_from_dataclass(
+    node: Any,
+    prefix: str,
+    instance: T,
+    descriptions: Mapping[str, str] | None = None,
+    ranges: Mapping[str, Range] | None = None,
+    read_only: Iterable[str] = (),
+    on_change: Callable[[T], None] | None = None,
+) -> DataclassParameters[T]:
+    """Declare one ROS parameter per dataclass field and validate run-time changes.
+
+    Shorthand for :class:`DataclassParameters`; see there for the arguments.
+
+    Args:
+        node: The rclpy node.
+        prefix: Parameter name prefix (``""`` for none).
+        instance: Default value.
+        descriptions: Description per field; defaults to the dataclass docstring.
+        ranges: ``(low, high[, step])`` per field.
+        read_only: Fields fixed after start-up.
+        on_change: Called with the new instance after a successful change.
+
+    Returns:
+        The binding; ``binding.value`` is the current instance.
+
+    Raises:
+        ParameterError: If the start-up values are invalid.
+    """
+    return DataclassParameters(
+        node, prefix, instance, descriptions, ranges, read_only, on_change
+    )

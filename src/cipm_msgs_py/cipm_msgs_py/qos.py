@@ -1,0 +1,104 @@
+"""QoS profiles of the cipm topics: one profile per topic, used by publisher and subscriber.
+
+| profile | reliability | durability | history | used for |
+|---|---|---|---|---|
+| ``CLOCK_QOS`` | reliable | volatile | keep last 10 | ``/clock`` (publisher side) |
+| ``JOINT_STATES_QOS`` | reliable | volatile | keep last 5000 | ``/joint_states`` |
+| ``LATCHED_QOS`` | reliable | transient local | keep last 1 | ``/robot_description``, |
+|  |  |  |  | ``/gait/support_phase``, ``/gait/footsteps``, ``/gait/footstep_plan`` |
+| ``CHUNK_QOS`` | reliable | transient local | keep last 64 | ``/gait/reference``, |
+|  |  |  |  | ``/joint_commands`` |
+| ``STATE_QOS`` | reliable | volatile | keep last 10 | ``/odom``, COM/ZMP points, |
+|  |  |  |  | ``/cmd_vel``, ``/energy/totals`` |
+
+Why these choices:
+
+* ``/clock`` is published reliable so that both rclpy's own best-effort time-source
+  subscription and reliable subscribers (``ros2 topic echo``) connect.
+* ``/joint_states`` is reliable with a deep queue (10 s at the 2 ms physics step) because the
+  energy monitor must see every sample; the default ``ros2 topic echo`` / robot_state_publisher
+  QoS (reliable, depth 10) is compatible with it.
+* Reference and command chunks are published ahead of time, possibly before a subscriber has
+  matched; transient local with a deep history hands a late joiner the chunks already sent.
+* State that is published on change only (support phase, footstep plan, the URDF) is latched.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from cipm_msgs_py import names
+
+JOINT_STATES_DEPTH: Final[int] = 5000  # samples; 10 s at a 2 ms physics step
+CHUNK_DEPTH: Final[int] = 64  # chunks (one per walking step)
+
+CLOCK_QOS: Final[QoSProfile] = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+JOINT_STATES_QOS: Final[QoSProfile] = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=JOINT_STATES_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+LATCHED_QOS: Final[QoSProfile] = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+CHUNK_QOS: Final[QoSProfile] = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=CHUNK_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+STATE_QOS: Final[QoSProfile] = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Topic -> the profile its publisher and subscribers use.
+TOPIC_QOS: Final[dict[str, QoSProfile]] = {
+    names.CLOCK_TOPIC: CLOCK_QOS,
+    names.ROBOT_DESCRIPTION_TOPIC: LATCHED_QOS,
+    names.JOINT_STATES_TOPIC: JOINT_STATES_QOS,
+    names.ODOM_TOPIC: STATE_QOS,
+    names.COM_MEASURED_TOPIC: STATE_QOS,
+    names.ZMP_MEASURED_TOPIC: STATE_QOS,
+    names.GAIT_REFERENCE_TOPIC: CHUNK_QOS,
+    names.COM_REFERENCE_TOPIC: STATE_QOS,
+    names.ZMP_REFERENCE_TOPIC: STATE_QOS,
+    names.SUPPORT_PHASE_TOPIC: LATCHED_QOS,
+    names.FOOTSTEPS_TOPIC: LATCHED_QOS,
+    names.FOOTSTEP_PLAN_TOPIC: LATCHED_QOS,
+    names.CMD_VEL_TOPIC: STATE_QOS,
+    names.JOINT_COMMANDS_TOPIC: CHUNK_QOS,
+    names.ENERGY_TOTALS_TOPIC: STATE_QOS,
+}
+
+
+def qos_for(topic: str) -> QoSProfile:
+    """Return the QoS profile of a cipm topic.
+
+    Args:
+        topic: Absolute topic name, one of the ``*_TOPIC`` constants in
+            :mod:`cipm_msgs_py.names`.
+
+    Returns:
+        The profile both its publisher and its subscribers use.
+
+    Raises:
+        KeyError: If the topic is not a cipm topic.
+    """
+    try:
+        return TOPIC_QOS[topic]
+    except KeyError:
+        raise KeyError(f"{topic!r} is not a cipm topic; known: {sorted(TOPIC_QOS)}") from None
