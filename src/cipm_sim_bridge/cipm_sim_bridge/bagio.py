@@ -32,29 +32,13 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
+from cipm_msgs_py import names
 from cipm_planner.errors import ParameterError, SimulationError
 
-#: Topics recorded by default and their types (docs/contract.md). The types let the recorder
-#: subscribe before the publishers exist, so that no message of a lockstep run is missed.
-DEFAULT_TOPICS: Mapping[str, str] = {
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "/robot_description": "std_msgs/msg/String",
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/odom": "nav_msgs/msg/Odometry",
-    "/com/measured": "geometry_msgs/msg/PointStamped",
-    "/zmp/measured": "geometry_msgs/msg/PointStamped",
-    "/gait/reference": "trajectory_msgs/msg/MultiDOFJointTrajectory",
-    "/gait/com_reference": "geometry_msgs/msg/PointStamped",
-    "/gait/zmp_reference": "geometry_msgs/msg/PointStamped",
-    "/gait/support_phase": "std_msgs/msg/UInt8",
-    "/gait/footstep_plan": "nav_msgs/msg/Path",
-    "/gait/footsteps": "visualization_msgs/msg/MarkerArray",
-    "/joint_commands": "trajectory_msgs/msg/JointTrajectory",
-    "/energy/totals": "diagnostic_msgs/msg/DiagnosticArray",
-}
-
-#: Topics whose publishers use transient-local durability (latched).
-TRANSIENT_LOCAL_TOPICS: frozenset[str] = frozenset({"/robot_description"})
+#: Topics recorded by default and their types: every topic of the contract (docs/contract.md).
+#: Knowing the types lets the recorder subscribe before the publishers exist, so that no
+#: message of a lockstep run is missed.
+DEFAULT_TOPICS: Mapping[str, str] = dict(names.TOPIC_TYPES)
 
 _INFINITE_TIME = QosTime(sec=9223372036, nsec=854775807)  # RMW_DURATION_INFINITE
 
@@ -97,14 +81,6 @@ class TopicQos:
             liveliness_lease_duration=_INFINITE_TIME,
             avoid_ros_namespace_conventions=False,
         )
-
-
-def default_qos(topic: str) -> TopicQos:
-    """The QoS the recorder uses for ``topic`` before it has seen the publishers.
-
-    Reliable with a deep queue for every topic, transient local for the latched topics.
-    """
-    return TopicQos(reliable=True, transient_local=topic in TRANSIENT_LOCAL_TOPICS)
 
 
 class BagWriter:
@@ -177,7 +153,7 @@ class BagWriter:
         Args:
             topic: Topic name, e.g. ``/joint_states``.
             msgtype: ROS 2 type name, e.g. ``sensor_msgs/msg/JointState``.
-            qos: QoS stored as the topic's offered QoS; :func:`default_qos` if None.
+            qos: QoS stored as the topic's offered QoS; reliable, volatile if None.
 
         Raises:
             ParameterError: The topic exists with another type, or the type is not a ROS 2
@@ -193,7 +169,7 @@ class BagWriter:
                 f"message type {msgtype} of {topic} is not a ROS 2 Jazzy standard type; "
                 "the recorder only knows the standard types (rosbags ROS2_JAZZY store)"
             )
-        qos = qos if qos is not None else default_qos(topic)
+        qos = qos if qos is not None else TopicQos()
         self._connections[topic] = self._writer.add_connection(
             topic, msgtype, typestore=self._typestore, offered_qos_profiles=[qos.to_rosbags()]
         )

@@ -15,10 +15,11 @@ Behaviour:
       or ``/topic:pkg/msg/Type`` on the command line) are subscribed at start-up, before the
       publishers exist, so that the first messages of a lockstep run are not missed. Other
       topics are subscribed as soon as discovery shows their type.
-    * QoS: reliable, keep-last with a deep queue (``--depth``, default 10000),
-      ``/robot_description`` transient local; when discovery shows publishers whose QoS the
-      subscription would not match (a best-effort publisher, or a volatile one on a
-      transient-local subscription), the subscription is recreated to match them, as
+    * QoS: the contract's profile of the topic (:data:`cipm_msgs_py.qos.TOPIC_QOS`: reliable,
+      transient local for the latched and chunked topics), otherwise reliable volatile; always
+      keep-last with a deep queue (``--depth``, default 10000). When discovery shows
+      publishers the subscription would not match (a best-effort publisher, or a volatile one
+      on a transient-local subscription), the subscription is recreated to match them, as
       ``ros2 bag record`` does.
     * Bag timestamp of a message: the recorder's ROS clock at receipt. ``use_sim_time`` is on
       by default, so this is the simulation time of the latest ``/clock`` (0 before the first
@@ -49,8 +50,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 
+from cipm_msgs_py.qos import TOPIC_QOS
 from cipm_planner.errors import CipmError, ParameterError
-from cipm_sim_bridge.bagio import DEFAULT_TOPICS, BagWriter, TopicQos, default_qos
+from cipm_sim_bridge.bagio import DEFAULT_TOPICS, BagWriter, TopicQos
 
 
 def message_class(msgtype: str) -> Any:
@@ -160,9 +162,13 @@ class RecorderNode(Node):
         return [t for t in self._wanted if t not in self._raw_subscriptions]
 
     def _initial_qos(self, topic: str) -> TopicQos:
-        base = default_qos(topic)
+        profile = TOPIC_QOS.get(topic)
+        if profile is None:
+            return TopicQos(depth=self._depth)
         return TopicQos(
-            reliable=base.reliable, transient_local=base.transient_local, depth=self._depth
+            reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
+            transient_local=profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+            depth=self._depth,
         )
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
