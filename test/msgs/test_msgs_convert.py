@@ -1,0 +1,140 @@
+"""Message <-> array conversions of cipm_msgs_py.convert (no DDS needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cipm_msgs_py import convert
+from cipm_msgs_py.arrays import JointTrajectoryArrays, ReferenceChunk
+from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, REFERENCE_POINT_NAMES
+from cipm_planner.errors import MessageError
+
+RNG = np.random.default_rng(7)
+
+
+def test_time_msg_round_trip() -> None:
+    """A stamp built from seconds reads back the same seconds."""
+    stamp = convert.seconds_to_time_msg(12.346)
+    assert (stamp.sec, stamp.nanosec) == (12, 346_000_000)
+    assert convert.time_msg_to_seconds(stamp) == pytest.approx(12.346, abs=1e-12)
+
+
+def test_clock_msg_carries_the_time() -> None:
+    """The /clock message holds the sim time."""
+    assert convert.time_msg_to_seconds(convert.clock_msg(0.004).clock) == pytest.approx(0.004)
+
+
+def test_joint_state_round_trip() -> None:
+    """Position, velocity and effort survive a JointState round trip bit for bit."""
+    q, dq, tau = RNG.normal(size=(3, NUM_JOINTS))
+    msg = convert.joint_state_to_msg(0.5, q, dq, tau)
+    assert list(msg.name) == list(JOINT_NAMES)
+    sample = convert.joint_state_from_msg(msg)
+    assert sample.time == pytest.approx(0.5)
+    np.testing.assert_array_equal(sample.position, q)
+    np.testing.assert_array_equal(sample.velocity, dq)
+    np.testing.assert_array_equal(sample.effort, tau)
+
+
+def test_joint_state_from_msg_reorders_by_name() -> None:
+    """Joints sent in another order come back in the contract order."""
+    q = np.arange(NUM_JOINTS, dtype=float)
+    reversed_names = list(reversed(JOINT_NAMES))
+    msg = convert.joint_state_to_msg(0.0, q[::-1], names=reversed_names)
+    np.testing.assert_array_equal(convert.joint_state_from_msg(msg).position, q)
+
+
+def test_joint_state_from_msg_rejects_nan_effort() -> None:
+    """A NaN effort in a received JointState raises MessageError."""
+    msg = convert.joint_state_to_msg(0.0, np.zeros(NUM_JOINTS))
+    msg.effort = [0.0] * (NUM_JOINTS - 1) + [float("nan")]
+    with pytest.raises(MessageError):
+        convert.joint_state_from_msg(msg)
+
+
+def test_joint_state_from_msg_rejects_wrong_count() -> None:
+    """Eleven names, or twelve names with eleven values, are rejected."""
+    msg = convert.joint_state_to_msg(0.0, np.zeros(NUM_JOINTS))
+    msg.name = list(JOINT_NAMES[:-1])
+    with pytest.raises(MessageError):
+        convert.joint_state_from_msg(msg)
+    msg = convert.joint_state_to_msg(0.0, np.zeros(NUM_JOINTS))
+    msg.velocity = [0.0] * (NUM_JOINTS - 1)
+    with pytest.raises(MessageError):
+        convert.joint_state_from_msg(msg)
+
+
+def test_joint_trajectory_round_trip() -> None:
+    """A JointTrajectory chunk survives the round trip; times to 1 ns."""
+    n = 40
+    chunk = JointTrajectoryArrays(
+        2.0, 0.002 * np.arange(n), RNG.normal(size=(n, NUM_JOINTS)), RNG.normal(size=(n, 12))
+    )
+    msg = convert.joint_trajectory_to_msg(chunk)
+    assert convert.time_msg_to_seconds(msg.header.stamp) == 2.0
+    back = convert.joint_trajectory_from_msg(msg)
+    np.testing.assert_array_equal(back.positions, chunk.positions)
+    assert back.velocities is not None
+    np.testing.assert_array_equal(back.velocities, chunk.velocities)
+    np.testing.assert_allclose(back.time_from_start, chunk.time_from_start, atol=1e-9)
+
+
+def test_joint_trajectory_without_velocities() -> None:
+    """A chunk without velocities reads back with velocities None."""
+    chunk = JointTrajectoryArrays(0.0, np.array([0.0, 0.01]), np.zeros((2, NUM_JOINTS)))
+    back = convert.joint_trajectory_from_msg(convert.joint_trajectory_to_msg(chunk))
+    assert back.velocities is None
+
+
+def test_joint_trajectory_from_msg_rejects_nan_and_short_points() -> None:
+    """NaN positions and points with 11 positions are rejected."""
+    chunk = JointTrajectoryArrays(0.0, np.array([0.0, 0.01]), np.zeros((2, NUM_JOINTS)))
+    msg = convert.joint_trajectory_to_msg(chunk)
+    msg.points[1].positions = [0.0] * (NUM_JOINTS - 1) + [float("nan")]
+    with pytest.raises(MessageError):
+        convert.joint_trajectory_from_msg(msg)
+    msg.points[1].positions = [0.0] * (NUM_JOINTS - 1)
+    with pytest.raises(MessageError):
+        convert.joint_trajectory_from_msg(msg)
+
+
+def test_reference_chunk_round_trip() -> None:
+    """A /gait/reference chunk survives the MultiDOFJointTrajectory round trip."""
+    n = 25
+    shape = (n, len(REFERENCE_POINT_NAMES), 3)
+    chunk = ReferenceChunk(
+        1.5, 0.002 * np.arange(n), RNG.normal(size=shape), RNG.normal(size=shape),
+        RNG.normal(size=shape),
+    )
+    msg = convert.reference_chunk_to_msg(chunk)
+    assert list(msg.joint_names) == list(REFERENCE_POINT_NAMES)
+    assert msg.header.frame_id == "odom"
+    back = convert.reference_chunk_from_msg(msg)
+    assert back.start_time == 1.5
+    np.testing.assert_array_equal(back.position, chunk.position)
+    np.testing.assert_array_equal(back.velocity, chunk.velocity)
+    np.testing.assert_array_equal(back.acceleration, chunk.acceleration)
+
+
+def test_reference_chunk_from_msg_rejects_missing_accelerations() -> None:
+    """A reference point without accelerations is malformed."""
+    shape = (2, len(REFERENCE_POINT_NAMES), 3)
+    chunk = ReferenceChunk(0.0, np.array([0.0, 0.002]), *np.zeros((3, *shape)))
+    msg = convert.reference_chunk_to_msg(chunk)
+    msg.points[0].accelerations = []
+    with pytest.raises(MessageError):
+        convert.reference_chunk_from_msg(msg)
+
+
+def test_point_stamped_round_trip_and_nan() -> None:
+    """A PointStamped round-trips; a NaN coordinate is rejected on both ways."""
+    msg = convert.point_stamped_to_msg(0.2, [0.1, -0.02, 0.21])
+    t, xyz, frame = convert.point_stamped_from_msg(msg)
+    assert (t, frame) == (pytest.approx(0.2), "odom")
+    np.testing.assert_array_equal(xyz, [0.1, -0.02, 0.21])
+    with pytest.raises(MessageError):
+        convert.point_stamped_to_msg(0.2, [0.1, float("nan"), 0.2])
+    msg.point.y = float("nan")
+    with pytest.raises(MessageError):
+        convert.point_stamped_from_msg(msg)
