@@ -1,6 +1,7 @@
 """Topic, service and frame names and the joint order shared by every cipm node.
 
-This module is pure (no rclpy import): library code and tests may use it freely. The names
+``JOINT_NAMES`` is re-exported from :mod:`cipm_planner.robot.description`. This module is
+pure (no rclpy import): library code and tests may use it freely. The names
 follow ``docs/contract.md``; change them only together with every user.
 """
 
@@ -8,22 +9,10 @@ from __future__ import annotations
 
 from typing import Final
 
+from cipm_planner.robot.description import JOINT_NAMES
+
 # Joint order of every joint array and every JointState / JointTrajectory on the wire
-# (URDF joint names). Defined here until cipm_planner.robot.description provides it.
-JOINT_NAMES: Final[tuple[str, ...]] = (
-    "waist_pitch",
-    "waist_roll",
-    "l_hip_roll",
-    "l_hip_pitch",
-    "l_knee",
-    "l_ankle_pitch",
-    "l_ankle_roll",
-    "r_hip_roll",
-    "r_hip_pitch",
-    "r_knee",
-    "r_ankle_pitch",
-    "r_ankle_roll",
-)
+# (URDF joint names); the robot description owns it.
 NUM_JOINTS: Final[int] = len(JOINT_NAMES)
 
 # "Joint" names of the /gait/reference MultiDOFJointTrajectory, in this order.
