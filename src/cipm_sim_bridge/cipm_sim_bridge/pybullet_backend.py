@@ -36,7 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet
 
-from cipm_planner.errors import SimulationError
+from cipm_planner.errors import CipmError, SimulationError
+from cipm_planner.robot.description import JOINT_NAMES, default_urdf_path
 from cipm_sim_bridge.backend import (
     Backend,
     FloatArray,
@@ -53,13 +54,11 @@ _SOLE_HEIGHT_TOLERANCE = 0.002  # [m]
 
 def _default_urdf_path() -> str:
     try:
-        from cipm_planner.robot.description import default_urdf_path
-    except ImportError as error:  # the robot description is another package's module
+        return str(default_urdf_path())
+    except CipmError as error:
         raise SimulationError(
-            "no urdf_path given and cipm_planner.robot.description is not importable"
-            f" ({error}); pass SimulationConfig(urdf_path=...)"
+            f"no urdf_path given and the project's URDF is missing: {error}"
         ) from error
-    return str(default_urdf_path())
 
 
 def _urdf_with_com_offset(
@@ -162,7 +161,10 @@ class PyBulletBackend(Backend):
 
     @property
     def joint_names(self) -> tuple[str, ...]:
-        """Names of the actuated (revolute) joints in URDF order."""
+        """Names of the actuated (revolute) joints: the contract order for the project's robot.
+
+        For a URDF with other joints than the contract's, their order in the file.
+        """
         return self._joint_names
 
     @property
@@ -262,6 +264,12 @@ class PyBulletBackend(Backend):
                     f"joint {name!r} has PyBullet type {info[2]}; only revolute and fixed"
                     " joints are supported"
                 )
+        if set(joint_names) == set(JOINT_NAMES):
+            # The contract's order, whatever the order of the joints in the file.
+            order = [joint_names.index(name) for name in JOINT_NAMES]
+            joint_indices = [joint_indices[i] for i in order]
+            joint_names = [joint_names[i] for i in order]
+            efforts = [efforts[i] for i in order]
         self._joint_indices = joint_indices
         self._joint_names = tuple(joint_names)
         self._effort_limits = np.array(efforts)
@@ -602,6 +610,53 @@ class PyBulletBackend(Backend):
             physicsClientId=self._client,
         )
         return (np.array(left[4]), np.array(left[5]), np.array(right[4]), np.array(right[5]))
+
+    def _link_index(self, link_name: str) -> int:
+        if link_name not in self._link_index_by_name:
+            raise SimulationError(
+                f"{link_name!r} is not a link of the robot; links:"
+                f" {sorted(self._link_index_by_name)}"
+            )
+        return self._link_index_by_name[link_name]
+
+    def link_mass(self, link_name: str) -> float:
+        """Mass of one link as simulated [kg].
+
+        Args:
+            link_name: URDF link name.
+
+        Raises:
+            SimulationError: Unknown link.
+        """
+        self._require_open()
+        return float(self._masses[self._link_index(link_name) + 1])
+
+    def link_frame_and_com_in_world(self, link_name: str) -> tuple[FloatArray, FloatArray]:
+        """Current position of one link's URDF frame origin and of its COM.
+
+        Args:
+            link_name: URDF link name.
+
+        Returns:
+            Link frame origin (3,) [m] and link COM (3,) [m], world frame.
+
+        Raises:
+            SimulationError: Unknown link, or called before :meth:`reset`.
+        """
+        self._require_open()
+        index = self._link_index(link_name)
+        if not self._is_reset:
+            raise SimulationError("link_frame_and_com_in_world() called before reset()")
+        if index < 0:
+            observation = self._observe()
+            inertial = pybullet.getBasePositionAndOrientation(
+                self._robot, physicsClientId=self._client
+            )[0]
+            return observation.base_position_in_world, np.array(inertial)
+        state = pybullet.getLinkState(
+            self._robot, index, computeForwardKinematics=1, physicsClientId=self._client
+        )
+        return np.array(state[4]), np.array(state[0])
 
     def close(self) -> None:
         """Disconnect the physics client and delete temporary files. Idempotent."""
