@@ -1,0 +1,13 @@
+"""Shared fixtures of the robot tests."""
+
+from __future__ import annotations
+
+import pytest
+
+from cipm_planner.robot import load_robot_description
+from cipm_planner.robot.kinematics import RobotKinematics
+
+
+@pytest.fixture(scope="session")
+def model() -> RobotKinematics:
+    return RobotKinematics(load_robot_description())
