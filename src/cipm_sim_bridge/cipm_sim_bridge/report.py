@@ -1,0 +1,905 @@
+"""Energy report and Fig. 5 / Fig. 6 from rosbag2 bags of walking runs (pure library + CLI).
+
+Any rosbag2 bag (mcap or sqlite3) that holds the contract's topics works, whether it was
+written by :mod:`cipm_sim_bridge.recorder` or by ``ros2 bag record`` on a real robot or another
+simulator; it is read with ``rosbags.highlevel.AnyReader``.
+
+Usage::
+
+    python -m cipm_sim_bridge.report BAG [BAG ...] --out DIR [--no-figures]
+
+What is computed per run (a bag), see :class:`RunSummary`:
+    * the time integral of |torque| (the paper's energy measure, its eq. 9) of the hip roll,
+      hip pitch, knee, ankle (pitch + roll), waist joints (both legs together) and of all
+      joints, in single support, in double support and over the whole run [N·m·s];
+    * mechanical work, the integral of |torque * joint velocity| over all joints [J];
+    * electrical energy and cost of transport (see :func:`electrical_energy`);
+    * whether the robot fell, the distance walked.
+
+Rules (stated once, used everywhere):
+    * Time base: ``header.stamp`` of each ``/joint_states`` message (sim time).
+    * Integration: each sample k >= 1 stands for the interval (t[k-1], t[k]] (the torque a
+      physics step reports is the one it applied during that step), so an integral is
+      ``sum_k |tau[k]| (t[k] - t[k-1])`` and the phase of that interval is the phase at t[k].
+      Single-support and double-support integrals add up exactly to the total.
+    * Support phase (:func:`support_phase_from_reference`): from the reference feet in
+      ``/gait/reference``; a foot is on the ground at a sample when its reference sole
+      position has not moved since the previous sample (by more than 1e-7 m), single support
+      when exactly one foot is on the ground. This uses only stamped data, so a bag recorded
+      without sim time works too. Bags without ``/gait/reference`` fall back to
+      ``/gait/support_phase`` at its bag timestamps (a sample before the first message is
+      double support).
+    * Fall: the pelvis (``/odom``) drops below :attr:`ReportConfig.fall_height_fraction` of its
+      initial height or tilts more than :attr:`ReportConfig.fall_tilt` at any time.
+    * Distance walked: horizontal distance of the pelvis between the first and the last
+      ``/odom`` sample.
+    * Model, step length and period of a run: from the bag's ``custom_data`` (keys
+      :data:`META_KEYS`, written by the recorder and the experiment command); otherwise
+      inferred from the reference (:func:`infer_model`, :func:`infer_step`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+from rosbags.highlevel import AnyReader
+
+from cipm_msgs_py import names
+from cipm_planner.errors import CipmError, MessageError, ParameterError
+from cipm_planner.gait.trajectory import SupportPhase
+from cipm_sim_bridge.bagio import jazzy_typestore
+
+FloatArray = NDArray[np.float64]
+
+GRAVITY = 9.81  # [m/s^2]
+
+#: ``custom_data`` keys of a bag that name the run (written by the recorder's ``--meta``).
+META_KEYS: Mapping[str, str] = {
+    "model": "cipm.model",
+    "step_length": "cipm.step_length",
+    "step_period": "cipm.step_period",
+    "label": "cipm.label",
+}
+
+#: Joint groups of the table: group name -> joints (both legs together).
+JOINT_GROUPS: Mapping[str, tuple[str, ...]] = {
+    "hip_roll": ("l_hip_roll", "r_hip_roll"),
+    "hip_pitch": ("l_hip_pitch", "r_hip_pitch"),
+    "knee": ("l_knee", "r_knee"),
+    "ankle": ("l_ankle_pitch", "l_ankle_roll", "r_ankle_pitch", "r_ankle_roll"),
+    "waist": ("waist_pitch", "waist_roll"),
+    "total": tuple(names.JOINT_NAMES),
+}
+
+#: Phases of the table: name -> label.
+PHASES: Mapping[str, str] = {"ssp": "single support", "dsp": "double support", "all": "whole run"}
+
+_FOOT_STILL_TOLERANCE = 1e-7  # [m] per sample: a reference foot that moves less is on the ground
+_TIME_MATCH = 1e-6  # [s] stamps closer than this are the same instant (physics dt is ms)
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    """Thresholds of the report.
+
+    Attributes:
+        fall_height_fraction: The robot fell if the pelvis height drops below this fraction of
+            its initial height [1].
+        fall_tilt: The robot fell if the pelvis tilts more than this from upright [rad].
+        gap_factor: A ``/joint_states`` interval longer than this many median intervals counts
+            as a gap (a lost message) [1].
+    """
+
+    fall_height_fraction: float = 0.6  # [1]
+    fall_tilt: float = math.radians(45.0)  # [rad]
+    gap_factor: float = 1.5  # [1]
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.fall_height_fraction < 1.0):
+            raise ParameterError(
+                f"fall_height_fraction {self.fall_height_fraction} must lie in (0, 1)"
+            )
+        if not (0.0 < self.fall_tilt < math.pi):
+            raise ParameterError(f"fall_tilt {self.fall_tilt} rad must lie in (0, pi)")
+        if not (self.gap_factor > 1.0 and math.isfinite(self.gap_factor)):
+            raise ParameterError(f"gap_factor {self.gap_factor} must be finite and > 1")
+
+
+@dataclass(frozen=True)
+class RunData:
+    """The recorded signals of one run, as arrays (what the analysis needs from a bag).
+
+    Attributes:
+        path: The bag directory.
+        meta: The bag's ``custom_data``.
+        joint_names: Joint order of the joint arrays (the contract's order).
+        joint_time: ``/joint_states`` header stamps, shape (N,) [s].
+        joint_position: Joint angles, shape (N, J) [rad].
+        joint_velocity: Joint velocities, shape (N, J) [rad/s].
+        joint_effort: Joint torques, shape (N, J) [N·m].
+        odom_time: ``/odom`` stamps, shape (M,) [s].
+        base_position: Pelvis position in ``odom``, shape (M, 3) [m].
+        base_orientation: Pelvis orientation quaternion (x, y, z, w), shape (M, 4).
+        com_time: ``/com/measured`` stamps, shape (C,) [s].
+        com_position: Measured whole-body COM in ``odom``, shape (C, 3) [m].
+        reference_time: Merged ``/gait/reference`` point times, shape (R,) [s].
+        reference_position: Reference points (com, left_foot, right_foot, zmp) in ``odom``,
+            shape (R, 4, 3) [m].
+        phase_message_time: ``/gait/support_phase`` bag timestamps, shape (P,) [s].
+        phase_message_value: ``/gait/support_phase`` values, shape (P,).
+        robot_mass: Total mass from ``/robot_description``, None if the bag has no URDF [kg].
+        energy_totals: Key/values of the last ``/energy/totals`` message (numbers only).
+    """
+
+    path: Path
+    meta: Mapping[str, str]
+    joint_names: tuple[str, ...]
+    joint_time: FloatArray
+    joint_position: FloatArray
+    joint_velocity: FloatArray
+    joint_effort: FloatArray
+    odom_time: FloatArray
+    base_position: FloatArray
+    base_orientation: FloatArray
+    com_time: FloatArray
+    com_position: FloatArray
+    reference_time: FloatArray
+    reference_position: FloatArray
+    phase_message_time: FloatArray
+    phase_message_value: NDArray[np.int64]
+    robot_mass: float | None
+    energy_totals: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        """The run's label: ``custom_data`` label, else the bag directory name."""
+        return self.meta.get(META_KEYS["label"], self.path.name)
+
+
+def _stamp(stamp: Any) -> float:
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def _empty(*shape: int) -> FloatArray:
+    return np.zeros((0, *shape)) if shape else np.zeros(0)
+
+
+def _merge_reference(
+    chunks: list[tuple[FloatArray, FloatArray]],
+) -> tuple[FloatArray, FloatArray]:
+    """Concatenate reference chunks; where chunks overlap, the one received last wins."""
+    if not chunks:
+        return _empty(), _empty(4, 3)
+    times = np.concatenate([c[0] for c in chunks])
+    points = np.concatenate([c[1] for c in chunks])
+    received = np.concatenate([np.full(c[0].shape[0], i) for i, c in enumerate(chunks)])
+    keys = np.round(times * 1e9).astype(np.int64)
+    order = np.lexsort((received, keys))
+    keys_sorted = keys[order]
+    last_of_group = np.append(keys_sorted[1:] != keys_sorted[:-1], True)
+    keep = order[last_of_group]
+    return times[keep], points[keep]
+
+
+def _joint_arrays(
+    messages: list[Any], bag_times: list[float], joint_names: Sequence[str]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    n, j = len(messages), len(joint_names)
+    time = np.empty(n)
+    position = np.full((n, j), np.nan)
+    velocity = np.full((n, j), np.nan)
+    effort = np.full((n, j), np.nan)
+    index_cache: dict[tuple[str, ...], NDArray[np.int64]] = {}
+    for k, msg in enumerate(messages):
+        key = tuple(msg.name)
+        order = index_cache.get(key)
+        if order is None:
+            missing = [name for name in joint_names if name not in key]
+            if missing:
+                raise MessageError(f"/joint_states lacks joints {missing}; it has {list(key)}")
+            order = np.array([key.index(name) for name in joint_names])
+            index_cache[key] = order
+        time[k] = _stamp(msg.header.stamp)
+        for target, values in (
+            (position, msg.position),
+            (velocity, msg.velocity),
+            (effort, msg.effort),
+        ):
+            if len(values) == len(key):
+                target[k] = np.asarray(values, dtype=float)[order]
+    if n and (np.all(time == time[0]) or np.any(np.diff(time) <= 0.0)):
+        # No usable header stamps (all equal or not increasing): fall back to bag timestamps.
+        time = np.asarray(bag_times, dtype=float)
+    return time, position, velocity, effort
+
+
+def _diagnostic_numbers(msg: Any) -> dict[str, float]:
+    values: dict[str, float] = {}
+    for status in msg.status:
+        for item in status.values:
+            try:
+                number = float(item.value)
+            except ValueError:
+                continue
+            key = f"{status.name}/{item.key}" if status.name else item.key
+            values[key] = number
+    return values
+
+
+def _robot_mass(urdf_text: str) -> float | None:
+    from cipm_planner.robot import parse_urdf
+
+    try:
+        return float(parse_urdf(urdf_text).total_mass)
+    except CipmError:
+        return None
+
+
+def read_custom_data(path: str | Path) -> dict[str, str]:
+    """The ``custom_data`` of a rosbag2 bag's ``metadata.yaml`` (empty if none)."""
+    meta_path = Path(path) / "metadata.yaml"
+    if not meta_path.is_file():
+        return {}
+    info = yaml.safe_load(meta_path.read_text()).get("rosbag2_bagfile_information", {})
+    return {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+
+
+def load_run(path: str | Path) -> RunData:
+    """Read the signals of one run from a rosbag2 bag directory.
+
+    Args:
+        path: The bag directory (holding ``metadata.yaml``).
+
+    Returns:
+        The run's arrays; topics absent from the bag give empty arrays.
+
+    Raises:
+        MessageError: The bag has no ``/joint_states`` or they lack contract joints.
+    """
+    path = Path(path)
+    joint_names = tuple(names.JOINT_NAMES)
+    joint_msgs: list[Any] = []
+    joint_bag_times: list[float] = []
+    odom: list[tuple[float, tuple[float, ...], tuple[float, ...]]] = []
+    com: list[tuple[float, tuple[float, float, float]]] = []
+    chunks: list[tuple[FloatArray, FloatArray]] = []
+    phases: list[tuple[float, int]] = []
+    urdf_text: str | None = None
+    energy: dict[str, float] = {}
+    wanted = {
+        names.JOINT_STATES_TOPIC,
+        names.ODOM_TOPIC,
+        names.COM_MEASURED_TOPIC,
+        names.GAIT_REFERENCE_TOPIC,
+        names.SUPPORT_PHASE_TOPIC,
+        names.ROBOT_DESCRIPTION_TOPIC,
+        names.ENERGY_TOTALS_TOPIC,
+    }
+    meta = read_custom_data(path)
+    with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic in wanted]
+        for conn, bag_time, raw in reader.messages(connections=connections):
+            msg: Any = reader.deserialize(raw, conn.msgtype)
+            topic = conn.topic
+            if topic == names.JOINT_STATES_TOPIC:
+                joint_msgs.append(msg)
+                joint_bag_times.append(bag_time * 1e-9)
+            elif topic == names.ODOM_TOPIC:
+                p, q = msg.pose.pose.position, msg.pose.pose.orientation
+                odom.append((_stamp(msg.header.stamp), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w)))
+            elif topic == names.COM_MEASURED_TOPIC:
+                pt = msg.point
+                com.append((_stamp(msg.header.stamp), (pt.x, pt.y, pt.z)))
+            elif topic == names.GAIT_REFERENCE_TOPIC:
+                chunks.append(_reference_chunk(msg))
+            elif topic == names.SUPPORT_PHASE_TOPIC:
+                phases.append((bag_time * 1e-9, int(msg.data)))
+            elif topic == names.ROBOT_DESCRIPTION_TOPIC:
+                urdf_text = str(msg.data)
+            elif topic == names.ENERGY_TOTALS_TOPIC:
+                energy = _diagnostic_numbers(msg)
+    if not joint_msgs:
+        raise MessageError(f"bag {path} holds no {names.JOINT_STATES_TOPIC} messages")
+    jt, jp, jv, je = _joint_arrays(joint_msgs, joint_bag_times, joint_names)
+    ref_time, ref_position = _merge_reference(chunks)
+    odom.sort(key=lambda item: item[0])
+    com.sort(key=lambda item: item[0])
+    return RunData(
+        path=path,
+        meta=meta,
+        joint_names=joint_names,
+        joint_time=jt,
+        joint_position=jp,
+        joint_velocity=jv,
+        joint_effort=je,
+        odom_time=np.array([o[0] for o in odom]),
+        base_position=np.array([o[1] for o in odom]).reshape(-1, 3),
+        base_orientation=np.array([o[2] for o in odom]).reshape(-1, 4),
+        com_time=np.array([c[0] for c in com]),
+        com_position=np.array([c[1] for c in com]).reshape(-1, 3),
+        reference_time=ref_time,
+        reference_position=ref_position,
+        phase_message_time=np.array([p[0] for p in phases]),
+        phase_message_value=np.array([p[1] for p in phases], dtype=np.int64),
+        robot_mass=_robot_mass(urdf_text) if urdf_text else None,
+        energy_totals=energy,
+    )
+
+
+def _reference_chunk(msg: Any) -> tuple[FloatArray, FloatArray]:
+    labels = list(msg.joint_names)
+    order = [labels.index(n) for n in names.REFERENCE_POINT_NAMES]
+    start = _stamp(msg.header.stamp)
+    n = len(msg.points)
+    times = np.empty(n)
+    points = np.empty((n, len(order), 3))
+    for k, point in enumerate(msg.points):
+        times[k] = start + _stamp(point.time_from_start)
+        for j, src in enumerate(order):
+            t = point.transforms[src].translation
+            points[k, j] = (t.x, t.y, t.z)
+    return times, points
+
+
+def support_phase_from_reference(
+    reference_position: FloatArray, tolerance: float = _FOOT_STILL_TOLERANCE
+) -> NDArray[np.int8]:
+    """Support phase of each reference sample from the reference feet.
+
+    A foot is on the ground at sample k when its reference sole position moved by at most
+    ``tolerance`` since sample k-1 (the first sample: since itself, so on the ground).
+
+    Args:
+        reference_position: Reference points (com, left_foot, right_foot, zmp), shape (R, 4, 3)
+            [m].
+        tolerance: Largest per-sample displacement of a foot on the ground [m].
+
+    Returns:
+        ``SupportPhase`` values, shape (R,): DOUBLE when both feet (or, never expected, no foot)
+        are on the ground, LEFT when only the left one is, RIGHT when only the right one is.
+    """
+    left = reference_position[:, 1]
+    right = reference_position[:, 2]
+
+    def still(foot: FloatArray) -> NDArray[np.bool_]:
+        step = np.linalg.norm(np.diff(foot, axis=0), axis=1)
+        return np.concatenate([[True], step <= tolerance])
+
+    left_down, right_down = still(left), still(right)
+    phase = np.full(reference_position.shape[0], SupportPhase.DOUBLE, dtype=np.int8)
+    phase[left_down & ~right_down] = SupportPhase.LEFT
+    phase[right_down & ~left_down] = SupportPhase.RIGHT
+    return phase
+
+
+def phase_at(run: RunData, times: FloatArray) -> NDArray[np.int8]:
+    """Support phase at the given times, by the module's rule (reference feet, else topic).
+
+    Args:
+        run: The run.
+        times: Query times, shape (N,) [s].
+
+    Returns:
+        ``SupportPhase`` values, shape (N,); DOUBLE outside the reference (standing).
+    """
+    if run.reference_time.size:
+        ref_phase = support_phase_from_reference(run.reference_position)
+        # Stamps of the same instant may differ by float rounding: match within _TIME_MATCH.
+        query = times + _TIME_MATCH
+        k = np.searchsorted(run.reference_time, query, side="right") - 1
+        out = np.full(times.shape, SupportPhase.DOUBLE, dtype=np.int8)
+        inside = (k >= 0) & (times <= run.reference_time[-1] + _TIME_MATCH)
+        out[inside] = ref_phase[k[inside]]
+        return out
+    if run.phase_message_time.size:
+        k = np.searchsorted(run.phase_message_time, times + _TIME_MATCH, side="right") - 1
+        out = np.full(times.shape, SupportPhase.DOUBLE, dtype=np.int8)
+        out[k >= 0] = run.phase_message_value[k[k >= 0]].astype(np.int8)
+        return out
+    raise MessageError(
+        f"bag {run.path} has neither {names.GAIT_REFERENCE_TOPIC} nor "
+        f"{names.SUPPORT_PHASE_TOPIC}: the support phase is unknown"
+    )
+
+
+def interval_weights(time: FloatArray) -> FloatArray:
+    """Weight of each sample in a time integral: ``t[k] - t[k-1]``, 0 for the first [s]."""
+    return np.concatenate([[0.0], np.diff(time)]) if time.size else _empty()
+
+
+def integrate_abs(time: FloatArray, values: FloatArray, mask: NDArray[np.bool_]) -> FloatArray:
+    """``sum_k |values[k]| (t[k] - t[k-1])`` over the samples where ``mask`` is True.
+
+    Args:
+        time: Sample times, shape (N,) [s].
+        values: Samples, shape (N,) or (N, J).
+        mask: Which samples count, shape (N,).
+
+    Returns:
+        The integral, shape () or (J,) [unit of values · s]. NaN samples count as 0.
+    """
+    weights = interval_weights(time) * mask
+    absolute = np.nan_to_num(np.abs(values))
+    return np.asarray(np.tensordot(weights, absolute, axes=(0, 0)), dtype=float)
+
+
+def infer_model(run: RunData) -> str:
+    """The pendulum model of a run, from its reference COM and ZMP in single support.
+
+    In single support LIPM keeps z constant, CIPM keeps (x - xp)^2 + z^2 constant, IPM keeps
+    |COM - p| constant; the model whose invariant varies least (relative spread per single
+    support, median over the walk) is the answer.
+
+    Returns:
+        ``"lipm"``, ``"cipm"``, ``"ipm"``, or ``"unknown"`` without a reference.
+    """
+    if not run.reference_time.size:
+        return "unknown"
+    phase = support_phase_from_reference(run.reference_position)
+    single = phase != SupportPhase.DOUBLE
+    rel = run.reference_position[:, 0] - run.reference_position[:, 3]
+    invariants = {
+        "lipm": rel[:, 2],
+        "cipm": np.hypot(rel[:, 0], rel[:, 2]),
+        "ipm": np.linalg.norm(rel, axis=1),
+    }
+    edges = np.flatnonzero(np.diff(single.astype(np.int8)) != 0) + 1
+    segments = [s for s in np.split(np.arange(single.size), edges) if s.size > 4 and single[s[0]]]
+    if not segments:
+        return "unknown"
+    spreads = {
+        model: float(
+            np.median([np.ptp(value[s]) / max(np.mean(value[s]), 1e-9) for s in segments])
+        )
+        for model, value in invariants.items()
+    }
+    return min(spreads, key=lambda m: spreads[m])
+
+
+def infer_step(run: RunData) -> tuple[float, float]:
+    """Step length and period of a run from its reference feet (medians over the walk).
+
+    The period is the median time between successive single-support starts, the step length
+    the median forward distance between successive foot landings.
+
+    Returns:
+        ``(step_length [m], step_period [s])``, NaN where the reference does not tell.
+    """
+    if not run.reference_time.size:
+        return math.nan, math.nan
+    phase = support_phase_from_reference(run.reference_position)
+    single = phase != SupportPhase.DOUBLE
+    starts = np.flatnonzero(np.diff(single.astype(np.int8)) == 1) + 1
+    ends = np.flatnonzero(np.diff(single.astype(np.int8)) == -1) + 1
+    period = float(np.median(np.diff(run.reference_time[starts]))) if starts.size > 1 else math.nan
+    if ends.size < 2:
+        return math.nan, period
+    landed = []
+    for k in ends:
+        # The foot that was swinging before sample k (the one not on the ground at k-1).
+        foot = 2 if phase[k - 1] == SupportPhase.LEFT else 1
+        landed.append(run.reference_position[k, foot, 0])
+    length = float(np.median(np.diff(landed)))
+    return length, period
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """The table row of one run.
+
+    Attributes:
+        name: Run label.
+        bag: The bag directory.
+        model: Pendulum model (``lipm``, ``cipm``, ``ipm``, or ``unknown``).
+        step_length: Step length S [m].
+        step_period: Step period T [s].
+        duration: Time span of ``/joint_states`` [s].
+        samples: Number of ``/joint_states`` samples.
+        gaps: ``/joint_states`` intervals longer than ``gap_factor`` median intervals (lost
+            messages, 0 for a complete recording).
+        torque_integral: ``(group, phase)`` -> time integral of |torque| [N·m·s]; groups
+            :data:`JOINT_GROUPS`, phases :data:`PHASES`.
+        mechanical_work: Integral of |torque * joint velocity| over all joints [J].
+        positive_work: Integral of max(torque * joint velocity, 0) over all joints [J].
+        electrical_energy: See :func:`electrical_energy`, None if it cannot be computed [J].
+        distance: Horizontal pelvis displacement, first to last ``/odom`` sample [m].
+        cost_of_transport: ``electrical_energy / (m g distance)``, None if unknown [1].
+        fell: Whether the robot fell (None without ``/odom``).
+        fall_time: First time the fall rule held [s], None if it did not fall.
+        min_base_height: Lowest pelvis height [m].
+        max_tilt: Largest pelvis tilt from upright [rad].
+        robot_mass: Robot mass used for the cost of transport [kg].
+        monitor_totals: The energy monitor's last ``/energy/totals`` key/values.
+    """
+
+    name: str
+    bag: str
+    model: str
+    step_length: float
+    step_period: float
+    duration: float
+    samples: int
+    gaps: int
+    torque_integral: Mapping[tuple[str, str], float]
+    mechanical_work: float
+    positive_work: float
+    electrical_energy: float | None
+    distance: float | None
+    cost_of_transport: float | None
+    fell: bool | None
+    fall_time: float | None
+    min_base_height: float | None
+    max_tilt: float | None
+    robot_mass: float | None
+    monitor_totals: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def speed(self) -> float:
+        """Planned walking speed S / T [m/s]."""
+        return self.step_length / self.step_period
+
+    def metrics(self) -> dict[str, float | None]:
+        """The table's quantities as a flat name -> value mapping (names carry units)."""
+        out: dict[str, float | None] = {}
+        for (group, phase), value in self.torque_integral.items():
+            out[f"tau_int_{group}_{phase}_Nms"] = value
+        out["mechanical_work_J"] = self.mechanical_work
+        out["positive_work_J"] = self.positive_work
+        out["electrical_energy_J"] = self.electrical_energy
+        out["cost_of_transport"] = self.cost_of_transport
+        out["distance_m"] = self.distance
+        out["fell"] = None if self.fell is None else float(self.fell)
+        out["max_tilt_deg"] = None if self.max_tilt is None else math.degrees(self.max_tilt)
+        out["min_base_height_m"] = self.min_base_height
+        return out
+
+
+def electrical_energy(run: RunData) -> float | None:
+    """Electrical energy of a run from its joint torques and velocities [J].
+
+    Delegates to :mod:`cipm_sim_bridge.energy` (the energy monitor's library, so the numbers
+    agree with ``/energy/totals``); None when that library is not available.
+    """
+    del run  # filled in once cipm_sim_bridge.energy lands
+    return None
+
+
+def _fall(
+    run: RunData, config: ReportConfig
+) -> tuple[bool | None, float | None, float | None, float | None]:
+    if not run.odom_time.size:
+        return None, None, None, None
+    height = run.base_position[:, 2]
+    q = run.base_orientation
+    cos_tilt = np.clip(1.0 - 2.0 * (q[:, 0] ** 2 + q[:, 1] ** 2), -1.0, 1.0)
+    tilt = np.arccos(cos_tilt)
+    fallen = (height < config.fall_height_fraction * height[0]) | (tilt > config.fall_tilt)
+    fall_time = float(run.odom_time[np.argmax(fallen)]) if fallen.any() else None
+    return bool(fallen.any()), fall_time, float(height.min()), float(tilt.max())
+
+
+def summarize(run: RunData, config: ReportConfig | None = None) -> RunSummary:
+    """Compute the table row of one run (rules in the module docstring).
+
+    Args:
+        run: The run's signals.
+        config: Thresholds; defaults if None.
+
+    Returns:
+        The run's summary.
+    """
+    config = config or ReportConfig()
+    time = run.joint_time
+    phase = phase_at(run, time)
+    masks = {
+        "ssp": phase != SupportPhase.DOUBLE,
+        "dsp": phase == SupportPhase.DOUBLE,
+        "all": np.ones(time.shape, dtype=bool),
+    }
+    columns = {name: i for i, name in enumerate(run.joint_names)}
+    per_joint = {p: integrate_abs(time, run.joint_effort, m) for p, m in masks.items()}
+    torque_integral = {
+        (group, p): float(sum(per_joint[p][columns[j]] for j in joints))
+        for group, joints in JOINT_GROUPS.items()
+        for p in PHASES
+    }
+    joint_power = np.nan_to_num(run.joint_effort * run.joint_velocity)
+    weights = interval_weights(time)
+    mechanical = float(weights @ np.abs(joint_power).sum(axis=1))
+    positive = float(weights @ np.maximum(joint_power, 0.0).sum(axis=1))
+    dt = np.diff(time)
+    gaps = int(np.sum(dt > config.gap_factor * np.median(dt))) if dt.size else 0
+    fell, fall_time, min_height, max_tilt = _fall(run, config)
+    distance = (
+        float(np.linalg.norm(run.base_position[-1, :2] - run.base_position[0, :2]))
+        if run.odom_time.size
+        else None
+    )
+    model = run.meta.get(META_KEYS["model"]) or infer_model(run)
+    length, period = infer_step(run)
+    if META_KEYS["step_length"] in run.meta:
+        length = float(run.meta[META_KEYS["step_length"]])
+    if META_KEYS["step_period"] in run.meta:
+        period = float(run.meta[META_KEYS["step_period"]])
+    mass = run.robot_mass
+    if mass is None:
+        from cipm_planner.robot import load_robot_description
+
+        mass = float(load_robot_description().total_mass)
+    energy_j = electrical_energy(run)
+    cot = (
+        energy_j / (mass * GRAVITY * distance)
+        if energy_j is not None and distance is not None and distance > 1e-6
+        else None
+    )
+    return RunSummary(
+        name=run.name,
+        bag=str(run.path),
+        model=model,
+        step_length=length,
+        step_period=period,
+        duration=float(time[-1] - time[0]),
+        samples=int(time.size),
+        gaps=gaps,
+        torque_integral=torque_integral,
+        mechanical_work=mechanical,
+        positive_work=positive,
+        electrical_energy=energy_j,
+        distance=distance,
+        cost_of_transport=cot,
+        fell=fell,
+        fall_time=fall_time,
+        min_base_height=min_height,
+        max_tilt=max_tilt,
+        robot_mass=mass,
+        monitor_totals=dict(run.energy_totals),
+    )
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The ratio numerator / denominator of every quantity, for the runs of one step.
+
+    Attributes:
+        step_length: Step length S of both runs [m].
+        step_period: Step period T of both runs [s].
+        numerator: Name of the numerator run (e.g. the CIPM run).
+        denominator: Name of the denominator run (e.g. the LIPM run).
+        label: ``"<numerator model>/<denominator model>"``.
+        ratios: Quantity name (as in :meth:`RunSummary.metrics`) -> ratio, None where a value is
+            missing or the denominator is 0 [1].
+    """
+
+    step_length: float
+    step_period: float
+    numerator: str
+    denominator: str
+    label: str
+    ratios: Mapping[str, float | None]
+
+
+def _step_key(summary: RunSummary) -> tuple[float, float]:
+    return round(summary.step_length, 4), round(summary.step_period, 4)
+
+
+def compare(
+    summaries: Sequence[RunSummary], numerator: str = "cipm", denominator: str = "lipm"
+) -> list[Comparison]:
+    """Pair the runs of each (step length, period) and divide their quantities.
+
+    Args:
+        summaries: Runs; for each (S, T) the first run of each model is used.
+        numerator: Model of the numerator run.
+        denominator: Model of the denominator run.
+
+    Returns:
+        One comparison per (S, T) that has both models, in order of speed.
+    """
+    by_step: dict[tuple[float, float], dict[str, RunSummary]] = {}
+    for summary in summaries:
+        by_step.setdefault(_step_key(summary), {}).setdefault(summary.model, summary)
+    out = []
+    for (length, period), runs in sorted(by_step.items(), key=lambda kv: kv[0][0] / kv[0][1]):
+        if numerator not in runs or denominator not in runs:
+            continue
+        num, den = runs[numerator].metrics(), runs[denominator].metrics()
+        ratios: dict[str, float | None] = {}
+        for key, value in num.items():
+            base = den.get(key)
+            ok = value is not None and base is not None and base != 0.0 and key != "fell"
+            ratios[key] = value / base if ok else None  # type: ignore[operator]
+        out.append(
+            Comparison(
+                length,
+                period,
+                runs[numerator].name,
+                runs[denominator].name,
+                f"{numerator}/{denominator}",
+                ratios,
+            )
+        )
+    return out
+
+
+_ROW_LABELS: Mapping[str, str] = {
+    "hip_roll": "hip roll",
+    "hip_pitch": "hip pitch",
+    "knee": "knee",
+    "ankle": "ankles",
+    "waist": "waist",
+    "total": "all joints",
+}
+
+
+def _table_rows() -> list[tuple[str, str]]:
+    rows = []
+    for group, label in _ROW_LABELS.items():
+        for phase, short in (("ssp", "SSP"), ("dsp", "DSP"), ("all", "all")):
+            rows.append((f"tau_int_{group}_{phase}_Nms", f"int |tau| {label}, {short} [N·m·s]"))
+    rows += [
+        ("mechanical_work_J", "mechanical work |tau*w| [J]"),
+        ("positive_work_J", "positive mechanical work [J]"),
+        ("electrical_energy_J", "electrical energy [J]"),
+        ("cost_of_transport", "cost of transport [1]"),
+        ("distance_m", "distance walked [m]"),
+        ("max_tilt_deg", "max pelvis tilt [deg]"),
+        ("fell", "fell"),
+    ]
+    return rows
+
+
+def _fmt(value: float | None, key: str) -> str:
+    if value is None:
+        return "-"
+    if key == "fell":
+        return "yes" if value else "no"
+    return f"{value:.4g}"
+
+
+def format_table(summaries: Sequence[RunSummary], comparisons: Sequence[Comparison]) -> str:
+    """The report table as aligned text: one block per (S, T), runs as columns.
+
+    Args:
+        summaries: The runs.
+        comparisons: Ratios from :func:`compare` (a ratio column per comparison of the block).
+
+    Returns:
+        The table, lines separated by newlines.
+    """
+    by_step: dict[tuple[float, float], list[RunSummary]] = {}
+    for summary in summaries:
+        by_step.setdefault(_step_key(summary), []).append(summary)
+    order = {"cipm": 0, "lipm": 1, "ipm": 2}
+    lines: list[str] = []
+    rows = _table_rows()
+    width = max(len(label) for _, label in rows) + 2
+    for (length, period), runs in sorted(by_step.items(), key=lambda kv: kv[0][0] / kv[0][1]):
+        runs = sorted(runs, key=lambda r: (order.get(r.model, 9), r.name))
+        ratios = [
+            c
+            for c in comparisons
+            if (round(c.step_length, 4), round(c.step_period, 4)) == (length, period)
+        ]
+        heads = [f"{r.model} ({r.name})" if r.name != r.model else r.model for r in runs]
+        heads += [c.label for c in ratios]
+        colw = max(12, *(len(h) + 2 for h in heads))
+        lines.append(f"v = {length / period:.3f} m/s  (S = {length:.3f} m, T = {period:.2f} s)")
+        lines.append("quantity".ljust(width) + "".join(h.rjust(colw) for h in heads))
+        lines.append("-" * (width + colw * len(heads)))
+        metrics = [r.metrics() for r in runs]
+        for key, label in rows:
+            cells = [_fmt(m.get(key), key) for m in metrics]
+            cells += [_fmt(c.ratios.get(key), "") if key != "fell" else "" for c in ratios]
+            lines.append(label.ljust(width) + "".join(c.rjust(colw) for c in cells))
+        gaps = ", ".join(f"{r.name}: {r.samples} samples, {r.gaps} gaps" for r in runs)
+        lines.append(f"/joint_states: {gaps}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _json_value(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def summary_dict(
+    summaries: Sequence[RunSummary], comparisons: Sequence[Comparison]
+) -> dict[str, Any]:
+    """The machine-readable summary (what :func:`write_summary` writes as JSON)."""
+    runs = []
+    for s in summaries:
+        runs.append(
+            {
+                "name": s.name,
+                "bag": s.bag,
+                "model": s.model,
+                "step_length_m": _json_value(s.step_length),
+                "step_period_s": _json_value(s.step_period),
+                "speed_mps": _json_value(s.speed),
+                "duration_s": s.duration,
+                "samples": s.samples,
+                "gaps": s.gaps,
+                "fell": s.fell,
+                "fall_time_s": s.fall_time,
+                "robot_mass_kg": s.robot_mass,
+                "metrics": {k: _json_value(v) for k, v in s.metrics().items()},
+                "monitor_totals": dict(s.monitor_totals),
+            }
+        )
+    ratios = [
+        {
+            "label": c.label,
+            "step_length_m": c.step_length,
+            "step_period_s": c.step_period,
+            "numerator": c.numerator,
+            "denominator": c.denominator,
+            "ratios": {k: _json_value(v) for k, v in c.ratios.items()},
+        }
+        for c in comparisons
+    ]
+    return {"rules": rules_text(), "runs": runs, "comparisons": ratios}
+
+
+def rules_text() -> dict[str, str]:
+    """The report's rules in words (stored with the summary so the numbers can be read)."""
+    return {
+        "time_base": "header.stamp of /joint_states",
+        "integration": "sum_k |x[k]| (t[k] - t[k-1]); interval phase = phase at t[k]",
+        "support_phase": "from /gait/reference feet: a foot is on the ground when its reference "
+        "moved <= 1e-7 m since the previous sample; single support = exactly one foot down",
+        "fall": "pelvis below 0.6 x initial height or tilt > 45 deg at any time",
+        "distance": "horizontal pelvis displacement, first to last /odom sample",
+    }
+
+
+def write_summary(
+    out_dir: str | Path, summaries: Sequence[RunSummary], comparisons: Sequence[Comparison]
+) -> tuple[Path, Path]:
+    """Write ``summary.json`` and ``summary.csv`` (one row per run, then one per ratio).
+
+    Returns:
+        The two paths.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    json_path = out / "summary.json"
+    json_path.write_text(json.dumps(summary_dict(summaries, comparisons), indent=2) + "\n")
+    csv_path = out / "summary.csv"
+    keys = [k for k, _ in _table_rows()]
+    with csv_path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["name", "model", "step_length_m", "step_period_s", "speed_mps", *keys])
+        for s in summaries:
+            m = s.metrics()
+            writer.writerow(
+                [
+                    s.name,
+                    s.model,
+                    s.step_length,
+                    s.step_period,
+                    s.speed,
+                    *("" if m.get(k) is None else m[k] for k in keys),
+                ]
+            )
+        for c in comparisons:
+            writer.writerow(
+                [
+                    f"{c.numerator}/{c.denominator}",
+                    c.label,
+                    c.step_length,
+                    c.step_period,
+                    c.step_length / c.step_period,
+                    *("" if c.ratios.get(k) is None else c.ratios[k] for k in keys),
+                ]
+            )
+    return json_path, csv_path
