@@ -1,0 +1,131 @@
+"""Stance-ankle stabiliser: which joints it corrects, by how much, and with which sign."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cipm_planner.errors import ParameterError, SimulationError
+from cipm_planner.gait.trajectory import SupportPhase
+from cipm_planner.robot import JOINT_NAMES
+from cipm_sim_bridge.backend import JointCommand, Observation, SimulationConfig
+from cipm_sim_bridge.pybullet_backend import PyBulletBackend
+from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
+
+ANKLES = {
+    side: (JOINT_NAMES.index(f"{side}_ankle_pitch"), JOINT_NAMES.index(f"{side}_ankle_roll"))
+    for side in ("l", "r")
+}
+
+
+def tilted(roll: float, pitch: float, yaw: float = 0.0, rates=(0.0, 0.0, 0.0)) -> Observation:
+    """An observation whose pelvis has the given Z-Y-X Euler angles and angular velocity."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    quaternion = np.array(
+        [
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy,
+        ]
+    )
+    zeros = np.zeros(12)
+    return Observation(
+        time=0.0,
+        step_count=0,
+        joint_positions=zeros,
+        joint_velocities=zeros,
+        joint_torques=zeros,
+        base_position_in_world=np.zeros(3),
+        base_orientation_in_world=quaternion,
+        base_linear_velocity_in_world=np.zeros(3),
+        base_angular_velocity_in_world=np.array(rates, dtype=float),
+        com_position_in_world=np.zeros(3),
+        zmp_in_world=np.zeros(3),
+        left_foot_force_in_world=np.zeros(3),
+        right_foot_force_in_world=np.zeros(3),
+    )
+
+
+def test_single_support_corrects_only_the_stance_ankle() -> None:
+    """In left support only the left ankle moves: pitch by 0.6 x pitch, roll by 0.6 x roll."""
+    stabilizer = AnkleStabilizer()
+    q = np.linspace(-0.5, 0.5, 12)
+    corrected = stabilizer.correct(tilted(0.02, 0.05), q, SupportPhase.LEFT)
+    delta = corrected - q
+    pitch, roll = ANKLES["l"]
+    assert delta[pitch] == pytest.approx(0.6 * 0.05, rel=1e-6)
+    assert delta[roll] == pytest.approx(0.6 * 0.02, rel=1e-6)
+    delta[[pitch, roll]] = 0.0
+    assert np.all(delta == 0.0)
+
+
+def test_double_support_corrects_both_ankles_alike() -> None:
+    """In double support both ankles get the same correction."""
+    corrected = AnkleStabilizer().correct(tilted(-0.01, 0.03), np.zeros(12), SupportPhase.DOUBLE)
+    assert corrected[list(ANKLES["l"])] == pytest.approx(corrected[list(ANKLES["r"])])
+    assert corrected[ANKLES["r"][0]] == pytest.approx(0.018, rel=1e-6)
+
+
+def test_tilt_rate_term_uses_the_heading_frame() -> None:
+    """A pitch rate about the robot's own y axis gives the rate term whatever the heading."""
+    config = StabilizerConfig(tilt_gain=0.0, tilt_rate_gain=0.02)
+    yaw = 1.0
+    rates = (-math.sin(yaw) * 0.5, math.cos(yaw) * 0.5, 0.0)  # 0.5 rad/s about the body y
+    pitch, roll = AnkleStabilizer(config).ankle_correction(tilted(0.0, 0.0, yaw, rates))
+    assert pitch == pytest.approx(0.01, rel=1e-9)
+    assert roll == pytest.approx(0.0, abs=1e-12)
+
+
+def test_heading_does_not_change_the_tilt_correction() -> None:
+    """The same lean gives the same correction at any heading."""
+    stabilizer = AnkleStabilizer()
+    reference = stabilizer.ankle_correction(tilted(0.02, -0.03, 0.0))
+    for yaw in (0.5, 2.0, -2.5):
+        assert stabilizer.ankle_correction(tilted(0.02, -0.03, yaw)) == pytest.approx(reference)
+
+
+def test_disabled_stabilizer_passes_targets_through() -> None:
+    """Switched off, the targets come back unchanged (as a copy)."""
+    q = np.linspace(-0.5, 0.5, 12)
+    stabilizer = AnkleStabilizer(StabilizerConfig(enabled=False))
+    corrected = stabilizer.correct(tilted(0.1, 0.1), q, SupportPhase.RIGHT)
+    assert np.array_equal(corrected, q) and corrected is not q
+
+
+def test_forward_lean_is_answered_by_leaning_back() -> None:
+    """In the simulator, a positive ankle-pitch correction tilts a standing pelvis back.
+
+    This fixes the sign of the law against the physics, not against the docstring.
+    """
+    q = np.zeros(12)
+    for side in ("l", "r"):
+        q[JOINT_NAMES.index(f"{side}_hip_pitch")] = -0.4
+        q[JOINT_NAMES.index(f"{side}_knee")] = 0.8
+        q[JOINT_NAMES.index(f"{side}_ankle_pitch")] = -0.4
+    leaning = AnkleStabilizer(StabilizerConfig(tilt_gain=1.0, tilt_rate_gain=0.0))
+    # A pelvis pitched forward by 0.05 rad asks for +0.05 rad on both ankles.
+    target = leaning.correct(tilted(0.0, 0.05), q, SupportPhase.DOUBLE)
+    with PyBulletBackend(SimulationConfig()) as sim:
+        sim.reset(q)
+        for k in range(500):  # a 0.5 s ramp to the corrected targets, then 0.5 s hold
+            blend = min(1.0, k / 250)
+            observation = sim.step(JointCommand(q + blend * (target - q)))
+    assert observation.base_roll_pitch_yaw[1] == pytest.approx(-0.05, abs=0.005)
+
+
+def test_bad_inputs_raise() -> None:
+    """Wrong target size, an unknown support phase and negative gains are refused."""
+    stabilizer = AnkleStabilizer()
+    with pytest.raises(SimulationError, match="shape"):
+        stabilizer.correct(tilted(0.0, 0.0), np.zeros(11), SupportPhase.LEFT)
+    with pytest.raises(SimulationError, match="support phase"):
+        stabilizer.correct(tilted(0.0, 0.0), np.zeros(12), 7)
+    with pytest.raises(ParameterError, match="tilt_gain"):
+        StabilizerConfig(tilt_gain=-0.1)
+    with pytest.raises(ParameterError, match="ankle joints"):
+        AnkleStabilizer(joint_names=("a", "b"))
