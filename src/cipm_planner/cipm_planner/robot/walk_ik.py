@@ -24,6 +24,7 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 _JACOBIAN_STEP = 1e-6  # [m] pelvis displacement for the finite-difference COM Jacobian
+_SLOW_CONVERGENCE = 0.1  # retake the Jacobian when an iteration shrinks the error less
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,18 @@ class _ComPlacement:
         return self.model.center_of_mass(self.model.forward_kinematics(pelvis, q))
 
 
+def _inverse_jacobian(
+    placement: _ComPlacement, pelvis: FloatArray, com_position: FloatArray, error: FloatArray
+) -> FloatArray:
+    """Inverse of d COM / d pelvis by forward differences, shape (N, 3, 3)."""
+    jacobian = np.empty((pelvis.shape[0], 3, 3))
+    for axis in range(3):
+        shifted = pelvis.copy()
+        shifted[:, axis] += _JACOBIAN_STEP
+        jacobian[:, :, axis] = (placement.com(shifted) - com_position - error) / _JACOBIAN_STEP
+    return np.linalg.inv(jacobian)
+
+
 def place_pelvis(
     model: RobotKinematics,
     com_position: FloatArray,
@@ -129,8 +142,9 @@ def place_pelvis(
 
     Solves ``COM(pelvis) = com_position`` per sample by a chord (fixed-Jacobian Newton)
     iteration: the 3x3 Jacobian of the COM with respect to the pelvis position is taken by
-    finite differences once, at the initial guess ``com_position`` + the zero-posture
-    pelvis-to-COM offset, and reused.
+    finite differences at the initial guess ``com_position`` + the zero-posture
+    pelvis-to-COM offset and reused, retaken only when an iteration shrinks the error by
+    less than 10x.
 
     Args:
         model: Robot kinematics.
@@ -151,23 +165,21 @@ def place_pelvis(
     placement = _ComPlacement(
         model, left_foot_position, right_foot_position, trunk_pitch, trunk_roll
     )
-    n = com_position.shape[0]
     zero = np.zeros((1, 3))
     offset = zero - model.center_of_mass(model.forward_kinematics(zero, np.zeros((1, 12))))
     pelvis = com_position + offset
     error = placement.com(pelvis) - com_position
-    jacobian = np.empty((n, 3, 3))
-    for axis in range(3):
-        shifted = pelvis.copy()
-        shifted[:, axis] += _JACOBIAN_STEP
-        jacobian[:, :, axis] = (placement.com(shifted) - com_position - error) / _JACOBIAN_STEP
-    inverse = np.linalg.inv(jacobian)
+    inverse = _inverse_jacobian(placement, pelvis, com_position, error)
+    worst = float(np.max(np.abs(error)))
     for iteration in range(1, max_iterations + 1):
         pelvis = pelvis - np.einsum("nij,nj->ni", inverse, error)
         error = placement.com(pelvis) - com_position
-        worst = float(np.max(np.abs(error)))
+        previous, worst = worst, float(np.max(np.abs(error)))
         if worst <= com_tolerance:
             return pelvis, iteration
+        if worst > _SLOW_CONVERGENCE * previous:
+            # The Jacobian changed too much since it was taken (deep crouch): retake it.
+            inverse = _inverse_jacobian(placement, pelvis, com_position, error)
     raise UnreachableError(
         f"whole-body COM placement did not converge in {max_iterations} iterations: largest "
         f"COM error {worst * 1e3:.4f} mm > {com_tolerance * 1e3:.4f} mm (targets near or "
