@@ -13,15 +13,17 @@ What is computed per run (a bag), see :class:`RunSummary`:
       hip pitch, knee, ankle (pitch + roll), waist joints (both legs together) and of all
       joints, in single support, in double support and over the whole run [N·m·s];
     * mechanical work, the integral of |torque * joint velocity| over all joints [J];
-    * electrical energy and cost of transport (see :func:`electrical_energy`);
+    * copper loss, electrical energy and cost of transport (:func:`integrate_run`, the energy
+      library :mod:`cipm_sim_bridge.energy` that the energy monitor uses);
     * whether the robot fell, the distance walked.
 
 Rules (stated once, used everywhere):
     * Time base: ``header.stamp`` of each ``/joint_states`` message (sim time).
-    * Integration: each sample k >= 1 stands for the interval (t[k-1], t[k]] (the torque a
-      physics step reports is the one it applied during that step), so an integral is
-      ``sum_k |tau[k]| (t[k] - t[k-1])`` and the phase of that interval is the phase at t[k].
-      Single-support and double-support integrals add up exactly to the total.
+    * Integration: :mod:`cipm_sim_bridge.energy` (backward rectangle: sample k stands for the
+      interval (t[k-1], t[k]], the torque a physics step reports is the one it applied during
+      that step), so an integral is ``sum_k |tau[k]| (t[k] - t[k-1])`` and the phase of that
+      interval is the phase at t[k]. Single-support and double-support integrals add up
+      exactly to the total. Duplicated or out-of-order stamps are skipped, gaps counted.
     * Support phase (:func:`support_phase_from_reference`): from the reference feet in
       ``/gait/reference``; a foot is on the ground at a sample when its reference sole
       position has not moved since the previous sample (by more than 1e-7 m), single support
@@ -57,10 +59,17 @@ from cipm_msgs_py import names
 from cipm_planner.errors import CipmError, MessageError, ParameterError
 from cipm_planner.gait.trajectory import SupportPhase
 from cipm_sim_bridge.bagio import jazzy_typestore
+from cipm_sim_bridge.energy import (
+    MEASURES,
+    PHASE_BUCKETS,
+    EnergyConfig,
+    EnergyIntegrator,
+    EnergyTotals,
+    MotorModel,
+)
 
 FloatArray = NDArray[np.float64]
 
-GRAVITY = 9.81  # [m/s^2]
 
 #: ``custom_data`` keys of a bag that name the run (written by the recorder's ``--meta``).
 META_KEYS: Mapping[str, str] = {
@@ -97,11 +106,13 @@ class ReportConfig:
         fall_tilt: The robot fell if the pelvis tilts more than this from upright [rad].
         gap_factor: A ``/joint_states`` interval longer than this many median intervals counts
             as a gap (a lost message) [1].
+        motor: Motor constants for the electrical energy (same for every joint).
     """
 
     fall_height_fraction: float = 0.6  # [1]
     fall_tilt: float = math.radians(45.0)  # [rad]
     gap_factor: float = 1.5  # [1]
+    motor: MotorModel = field(default_factory=MotorModel)
 
     def __post_init__(self) -> None:
         if not (0.0 < self.fall_height_fraction < 1.0):
@@ -216,8 +227,8 @@ def _joint_arrays(
         ):
             if len(values) == len(key):
                 target[k] = np.asarray(values, dtype=float)[order]
-    if n and (np.all(time == time[0]) or np.any(np.diff(time) <= 0.0)):
-        # No usable header stamps (all equal or not increasing): fall back to bag timestamps.
+    if n > 1 and np.all(time == time[0]):
+        # No header stamps (all equal): fall back to the bag timestamps.
         time = np.asarray(bag_times, dtype=float)
     return time, position, velocity, effort
 
@@ -411,27 +422,6 @@ def phase_at(run: RunData, times: FloatArray) -> NDArray[np.int8]:
     )
 
 
-def interval_weights(time: FloatArray) -> FloatArray:
-    """Weight of each sample in a time integral: ``t[k] - t[k-1]``, 0 for the first [s]."""
-    return np.concatenate([[0.0], np.diff(time)]) if time.size else _empty()
-
-
-def integrate_abs(time: FloatArray, values: FloatArray, mask: NDArray[np.bool_]) -> FloatArray:
-    """``sum_k |values[k]| (t[k] - t[k-1])`` over the samples where ``mask`` is True.
-
-    Args:
-        time: Sample times, shape (N,) [s].
-        values: Samples, shape (N,) or (N, J).
-        mask: Which samples count, shape (N,).
-
-    Returns:
-        The integral, shape () or (J,) [unit of values · s]. NaN samples count as 0.
-    """
-    weights = interval_weights(time) * mask
-    absolute = np.nan_to_num(np.abs(values))
-    return np.asarray(np.tensordot(weights, absolute, axes=(0, 0)), dtype=float)
-
-
 def infer_model(run: RunData) -> str:
     """The pendulum model of a run, from its reference COM and ZMP in single support.
 
@@ -508,9 +498,12 @@ class RunSummary:
             messages, 0 for a complete recording).
         torque_integral: ``(group, phase)`` -> time integral of |torque| [N·m·s]; groups
             :data:`JOINT_GROUPS`, phases :data:`PHASES`.
-        mechanical_work: Integral of |torque * joint velocity| over all joints [J].
+        mechanical_work: Integral of |torque * joint velocity| over all joints, None when the
+            joint states carry no velocities [J].
         positive_work: Integral of max(torque * joint velocity, 0) over all joints [J].
-        electrical_energy: See :func:`electrical_energy`, None if it cannot be computed [J].
+        copper_loss: Integral of R i^2 over all joints (motor model of the config) [J].
+        electrical_energy: Integral of max(tau omega + R i^2, 0) over all joints (no
+            regeneration; :mod:`cipm_sim_bridge.energy`), None without velocities [J].
         distance: Horizontal pelvis displacement, first to last ``/odom`` sample [m].
         cost_of_transport: ``electrical_energy / (m g distance)``, None if unknown [1].
         fell: Whether the robot fell (None without ``/odom``).
@@ -530,8 +523,9 @@ class RunSummary:
     samples: int
     gaps: int
     torque_integral: Mapping[tuple[str, str], float]
-    mechanical_work: float
-    positive_work: float
+    mechanical_work: float | None
+    positive_work: float | None
+    copper_loss: float
     electrical_energy: float | None
     distance: float | None
     cost_of_transport: float | None
@@ -554,6 +548,7 @@ class RunSummary:
             out[f"tau_int_{group}_{phase}_Nms"] = value
         out["mechanical_work_J"] = self.mechanical_work
         out["positive_work_J"] = self.positive_work
+        out["copper_loss_J"] = self.copper_loss
         out["electrical_energy_J"] = self.electrical_energy
         out["cost_of_transport"] = self.cost_of_transport
         out["distance_m"] = self.distance
@@ -563,14 +558,49 @@ class RunSummary:
         return out
 
 
-def electrical_energy(run: RunData) -> float | None:
-    """Electrical energy of a run from its joint torques and velocities [J].
+def integrate_run(run: RunData, config: ReportConfig | None = None) -> EnergyTotals:
+    """Integrate a run's joint states with the energy library, phase by the report's rule.
 
-    Delegates to :mod:`cipm_sim_bridge.energy` (the energy monitor's library, so the numbers
-    agree with ``/energy/totals``); None when that library is not available.
+    The same :class:`~cipm_sim_bridge.energy.EnergyIntegrator` as the energy monitor, so the
+    numbers agree with ``/energy/totals`` when both see the same samples and phases. The
+    expected sample period is the median ``/joint_states`` interval; the robot mass is the
+    one of ``/robot_description`` (the project's URDF when the bag has none).
+
+    Args:
+        run: The run.
+        config: Thresholds and motor constants; defaults if None.
+
+    Returns:
+        The totals; distance from the first and last ``/odom`` pelvis positions.
     """
-    del run  # filled in once cipm_sim_bridge.energy lands
-    return None
+    config = config or ReportConfig()
+    time = run.joint_time
+    dt = np.diff(time)
+    positive_dt = dt[dt > 0.0]
+    expected_dt = float(np.median(positive_dt)) if positive_dt.size else 0.002
+    mass = run.robot_mass
+    if mass is None:
+        from cipm_planner.robot import load_robot_description
+
+        mass = float(load_robot_description().total_mass)
+    energy_config = EnergyConfig(
+        joint_count=len(run.joint_names),
+        expected_dt=expected_dt,
+        gap_tolerance=config.gap_factor - 1.0,
+        robot_mass=mass,
+        motor=config.motor,
+    )
+    integrator = EnergyIntegrator(energy_config, run.joint_names)
+    integrator.add_samples(
+        time,
+        np.nan_to_num(run.joint_velocity),
+        np.nan_to_num(run.joint_effort),
+        phase_at(run, time),
+    )
+    if run.odom_time.size:
+        integrator.update_position(run.base_position[0])
+        integrator.update_position(run.base_position[-1])
+    return integrator.totals()
 
 
 def _fall(
@@ -599,48 +629,33 @@ def summarize(run: RunData, config: ReportConfig | None = None) -> RunSummary:
     """
     config = config or ReportConfig()
     time = run.joint_time
-    phase = phase_at(run, time)
-    masks = {
-        "ssp": phase != SupportPhase.DOUBLE,
-        "dsp": phase == SupportPhase.DOUBLE,
-        "all": np.ones(time.shape, dtype=bool),
+    totals = integrate_run(run, config)
+    columns = [run.joint_names.index(j) for j in names.JOINT_NAMES]
+    measure = MEASURES.index("abs_torque_integral")
+    buckets = {
+        "ssp": [PHASE_BUCKETS.index("single")],
+        "dsp": [PHASE_BUCKETS.index("double")],
+        "all": list(range(len(PHASE_BUCKETS))),
     }
-    columns = {name: i for i, name in enumerate(run.joint_names)}
-    per_joint = {p: integrate_abs(time, run.joint_effort, m) for p, m in masks.items()}
+    per_joint = {
+        p: totals.by_phase[b][:, measure][:, columns].sum(axis=0) for p, b in buckets.items()
+    }
     torque_integral = {
-        (group, p): float(sum(per_joint[p][columns[j]] for j in joints))
+        (group, p): float(sum(per_joint[p][names.JOINT_NAMES.index(j)] for j in joints))
         for group, joints in JOINT_GROUPS.items()
         for p in PHASES
     }
-    joint_power = np.nan_to_num(run.joint_effort * run.joint_velocity)
-    weights = interval_weights(time)
-    mechanical = float(weights @ np.abs(joint_power).sum(axis=1))
-    positive = float(weights @ np.maximum(joint_power, 0.0).sum(axis=1))
-    dt = np.diff(time)
-    gaps = int(np.sum(dt > config.gap_factor * np.median(dt))) if dt.size else 0
+    has_velocity = bool(np.all(np.isfinite(run.joint_velocity)))
     fell, fall_time, min_height, max_tilt = _fall(run, config)
-    distance = (
-        float(np.linalg.norm(run.base_position[-1, :2] - run.base_position[0, :2]))
-        if run.odom_time.size
-        else None
-    )
+    distance = totals.distance if run.odom_time.size else None
     model = run.meta.get(META_KEYS["model"]) or infer_model(run)
     length, period = infer_step(run)
     if META_KEYS["step_length"] in run.meta:
         length = float(run.meta[META_KEYS["step_length"]])
     if META_KEYS["step_period"] in run.meta:
         period = float(run.meta[META_KEYS["step_period"]])
-    mass = run.robot_mass
-    if mass is None:
-        from cipm_planner.robot import load_robot_description
-
-        mass = float(load_robot_description().total_mass)
-    energy_j = electrical_energy(run)
-    cot = (
-        energy_j / (mass * GRAVITY * distance)
-        if energy_j is not None and distance is not None and distance > 1e-6
-        else None
-    )
+    energy_j = totals.total("electrical_energy") if has_velocity else None
+    cot = totals.cost_of_transport() if has_velocity and distance else None
     return RunSummary(
         name=run.name,
         bag=str(run.path),
@@ -649,18 +664,19 @@ def summarize(run: RunData, config: ReportConfig | None = None) -> RunSummary:
         step_period=period,
         duration=float(time[-1] - time[0]),
         samples=int(time.size),
-        gaps=gaps,
+        gaps=totals.gaps,
         torque_integral=torque_integral,
-        mechanical_work=mechanical,
-        positive_work=positive,
+        mechanical_work=totals.total("abs_mechanical_work") if has_velocity else None,
+        positive_work=totals.total("positive_mechanical_work") if has_velocity else None,
+        copper_loss=totals.total("copper_loss"),
         electrical_energy=energy_j,
         distance=distance,
-        cost_of_transport=cot,
+        cost_of_transport=None if cot is None or math.isnan(cot) else cot,
         fell=fell,
         fall_time=fall_time,
         min_base_height=min_height,
         max_tilt=max_tilt,
-        robot_mass=mass,
+        robot_mass=totals.robot_mass,
         monitor_totals=dict(run.energy_totals),
     )
 
@@ -748,6 +764,7 @@ def _table_rows() -> list[tuple[str, str]]:
     rows += [
         ("mechanical_work_J", "mechanical work |tau*w| [J]"),
         ("positive_work_J", "positive mechanical work [J]"),
+        ("copper_loss_J", "copper loss R i^2 [J]"),
         ("electrical_energy_J", "electrical energy [J]"),
         ("cost_of_transport", "cost of transport [1]"),
         ("distance_m", "distance walked [m]"),
