@@ -185,3 +185,31 @@ def test_invalid_startup_value_raises(node: Any) -> None:
     """A start-up override that the dataclass refuses makes declaration fail loudly."""
     with pytest.raises(ParameterError, match="exceeds"):
         declare_parameters_from_dataclass(node, "bad", Settings())
+
+
+@dataclass(frozen=True)
+class WithOptional:
+    """Settings with a field no ROS parameter can hold.
+
+    Attributes:
+        damping: Joint damping [N·m·s/rad], None for the URDF's.
+        gain: A gain.
+    """
+
+    damping: float | None = None
+    gain: float = 1.0
+
+
+def test_excluded_fields_are_not_parameters() -> None:
+    """Excluded fields are left out of the flattening and keep their value."""
+    assert flatten_dataclass(WithOptional(), "s", exclude=("s.damping",)) == {"s.gain": 1.0}
+    with pytest.raises(TypeError):
+        flatten_dataclass(WithOptional(), "s")
+
+
+@pytest.mark.ros
+def test_binding_with_exclude(node: Any) -> None:
+    """A dataclass with an Optional field binds once that field is excluded."""
+    binding = declare_parameters_from_dataclass(node, "s", WithOptional(), exclude=("damping",))
+    assert node.has_parameter("s.gain") and not node.has_parameter("s.damping")
+    assert binding.value.damping is None

@@ -50,12 +50,16 @@ def _check_supported(name: str, value: Any) -> None:
     )
 
 
-def flatten_dataclass(instance: Any, prefix: str = "") -> dict[str, Any]:
+def flatten_dataclass(
+    instance: Any, prefix: str = "", exclude: Iterable[str] = ()
+) -> dict[str, Any]:
     """Map every leaf field of a (possibly nested) dataclass instance to its parameter name.
 
     Args:
         instance: A dataclass instance; nested dataclass fields are flattened with dots.
         prefix: Name prefix (e.g. ``"gait"``), empty for none.
+        exclude: Full (prefixed) names of fields to leave out, leaves or whole nested
+            dataclasses (they keep their values and are not parameters).
 
     Returns:
         ``{"<prefix>.<field>[.<sub>]": value}`` in field order.
@@ -65,14 +69,17 @@ def flatten_dataclass(instance: Any, prefix: str = "") -> dict[str, Any]:
     """
     if not dataclasses.is_dataclass(instance) or isinstance(instance, type):
         raise TypeError(f"{instance!r} is not a dataclass instance")
+    excluded = frozenset(exclude)
     flat: dict[str, Any] = {}
     for f in dataclasses.fields(instance):
         if not f.init:
             continue
         value = getattr(instance, f.name)
         name = _join(prefix, f.name)
+        if name in excluded:
+            continue
         if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            flat.update(flatten_dataclass(value, name))
+            flat.update(flatten_dataclass(value, name, excluded))
         else:
             _check_supported(name, value)
             flat[name] = value
@@ -278,6 +285,8 @@ class DataclassParameters(Generic[T]):
             ``{"range": ...}``.
         read_only: Fields that cannot change after start-up, same keys.
         on_change: Called with the new instance after a successful run-time change.
+        exclude: Fields that are not parameters (they keep their default), same keys; for
+            field types a ROS parameter cannot hold (None, empty tuples, nested objects).
 
     Raises:
         ParameterError: If the start-up values (defaults plus overrides) are invalid.
@@ -292,19 +301,21 @@ class DataclassParameters(Generic[T]):
         ranges: Mapping[str, Range] | None = None,
         read_only: Iterable[str] = (),
         on_change: Callable[[T], None] | None = None,
+        exclude: Iterable[str] = (),
     ) -> None:
         self._node = node
         self._prefix = prefix
         self._on_change = on_change
-        flat = flatten_dataclass(instance, prefix)
+        flat = flatten_dataclass(instance, prefix, {_join(prefix, key) for key in exclude})
         docs = _flat_descriptions(instance, prefix)
-        field_ranges = _flat_ranges(instance, prefix)
+        field_ranges = {k: v for k, v in _flat_ranges(instance, prefix).items() if k in flat}
         for key, text in (descriptions or {}).items():
             docs[_join(prefix, key)] = text
         for key, value_range in (ranges or {}).items():
             field_ranges[_join(prefix, key)] = value_range
         fixed = {_join(prefix, key) for key in read_only}
-        unknown = (set(field_ranges) | fixed | set(docs)) - set(flat)
+        docs = {name: text for name, text in docs.items() if name in flat}
+        unknown = (set(field_ranges) | fixed) - set(flat)
         if unknown:
             raise TypeError(f"descriptions/ranges/read_only name unknown fields {sorted(unknown)}")
         self._names = frozenset(flat)
@@ -369,6 +380,7 @@ def declare_parameters_from_dataclass(
     ranges: Mapping[str, Range] | None = None,
     read_only: Iterable[str] = (),
     on_change: Callable[[T], None] | None = None,
+    exclude: Iterable[str] = (),
 ) -> DataclassParameters[T]:
     """Declare one ROS parameter per dataclass field and validate run-time changes.
 
@@ -382,6 +394,7 @@ def declare_parameters_from_dataclass(
         ranges: ``(low, high[, step])`` per field.
         read_only: Fields fixed after start-up.
         on_change: Called with the new instance after a successful change.
+        exclude: Fields that are not parameters.
 
     Returns:
         The binding; ``binding.value`` is the current instance.
@@ -390,5 +403,5 @@ def declare_parameters_from_dataclass(
         ParameterError: If the start-up values are invalid.
     """
     return DataclassParameters(
-        node, prefix, instance, descriptions, ranges, read_only, on_change
+        node, prefix, instance, descriptions, ranges, read_only, on_change, exclude
     )
