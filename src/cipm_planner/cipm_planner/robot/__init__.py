@@ -9,13 +9,32 @@ from cipm_planner.robot.description import (
     load_robot_description,
     parse_urdf,
 )
+from cipm_planner.robot.kinematics import LegGeometry, LinkFrames, RobotKinematics
+from cipm_planner.robot.walk_ik import (
+    JointTrajectoryArrays,
+    place_pelvis,
+    solve_walk_ik,
+    solve_walk_trajectory_ik,
+    stance_knee_angle,
+)
+from cipm_planner.robot.zmp import multibody_zmp, support_polygon_margin
 
 __all__ = [
     "JOINT_NAMES",
     "JointDescription",
+    "JointTrajectoryArrays",
+    "LegGeometry",
     "LinkDescription",
+    "LinkFrames",
     "RobotDescription",
+    "RobotKinematics",
     "default_urdf_path",
     "load_robot_description",
+    "multibody_zmp",
     "parse_urdf",
+    "place_pelvis",
+    "solve_walk_ik",
+    "solve_walk_trajectory_ik",
+    "stance_knee_angle",
+    "support_polygon_margin",
 ]

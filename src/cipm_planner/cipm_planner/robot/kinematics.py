@@ -43,10 +43,20 @@ def rotation_about_axis(axis: FloatArray, angle: FloatArray) -> FloatArray:
     Returns:
         Rotation matrices, shape (N, 3, 3).
     """
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    s = np.sin(angle)[:, None, None]
-    c = np.cos(angle)[:, None, None]
-    return _EYE + s * k + (1.0 - c) * (k @ k)
+    c = np.cos(angle)
+    s = np.sin(angle)
+    out = np.zeros((angle.shape[0], 3, 3))
+    for i in range(3):
+        if axis[i] == 1.0:  # coordinate axis: fill the matrix directly (the common case)
+            j, k = (i + 1) % 3, (i + 2) % 3
+            out[:, i, i] = 1.0
+            out[:, j, j] = c
+            out[:, k, k] = c
+            out[:, k, j] = s
+            out[:, j, k] = -s
+            return out
+    skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return _EYE + s[:, None, None] * skew + (1.0 - c)[:, None, None] * (skew @ skew)
 
 
 def rotation_x(angle: FloatArray) -> FloatArray:
@@ -247,32 +257,60 @@ class RobotKinematics:
                 f"joint_positions {q.shape} and base_position {base_position.shape} must be "
                 f"(N, 12) and (N, 3) with the same N"
             )
+        positions, rotations = self._link_major_frames(base_position, q, base_rotation)
+        return LinkFrames(
+            self.link_names, np.moveaxis(positions, 0, 1), np.moveaxis(rotations, 0, 1)
+        )
+
+    def _link_major_frames(
+        self, base_position: FloatArray, q: FloatArray, base_rotation: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray]:
+        """FK into link-major arrays (L, N, 3) and (L, N, 3, 3), no checks."""
         count = len(self.link_names)
-        positions = np.empty((n, count, 3))
-        rotations = np.empty((n, count, 3, 3))
-        positions[:, 0] = base_position
-        rotations[:, 0] = _EYE if base_rotation is None else base_rotation
+        n = q.shape[0]
+        # Link-major: each link's (N, 3, 3) block is contiguous for the batched matmuls.
+        positions = np.empty((count, n, 3))
+        rotations = np.empty((count, n, 3, 3))
+        positions[0] = base_position
+        rotations[0] = _EYE if base_rotation is None else base_rotation
         for i, step in enumerate(self._steps, start=1):
-            parent_rotation = rotations[:, step.parent]
-            positions[:, i] = positions[:, step.parent] + parent_rotation @ step.origin_xyz
+            parent_rotation = rotations[step.parent]
+            positions[i] = positions[step.parent] + parent_rotation @ step.origin_xyz
             rotation = parent_rotation
             if step.origin_rotation is not None:
                 rotation = rotation @ step.origin_rotation
             if step.axis is not None:
                 rotation = rotation @ rotation_about_axis(step.axis, q[:, step.column])
-            rotations[:, i] = rotation
-        return LinkFrames(self.link_names, positions, rotations)
+            rotations[i] = rotation
+        return positions, rotations
+
+    def center_of_mass_of(
+        self,
+        base_position: FloatArray,
+        joint_positions: FloatArray,
+        base_rotation: FloatArray | None = None,
+    ) -> FloatArray:
+        """Whole-body COM straight from a base pose and joint angles, shape (N, 3) [m].
+
+        Same as ``center_of_mass(forward_kinematics(...))``, without building the frames.
+        """
+        positions, rotations = self._link_major_frames(
+            np.asarray(base_position, dtype=float),
+            np.asarray(joint_positions, dtype=float),
+            base_rotation,
+        )
+        coms = positions + (rotations @ self.link_com_offsets[:, None, :, None])[..., 0]
+        return np.tensordot(self.link_masses, coms, axes=((0,), (0,))) / self.total_mass
 
     def link_com_positions(self, frames: LinkFrames) -> FloatArray:
         """COM of every link in the world, shape (N, L, 3) [m]."""
-        return frames.positions + np.einsum(
-            "nlij,lj->nli", frames.rotations, self.link_com_offsets
-        )
+        offsets = self.link_com_offsets[None, :, :, None]
+        return frames.positions + (frames.rotations @ offsets)[..., 0]
 
     def center_of_mass(self, frames: LinkFrames) -> FloatArray:
         """Whole-body COM in the world, shape (N, 3) [m]."""
         coms = self.link_com_positions(frames)
-        return np.einsum("l,nli->ni", self.link_masses, coms) / self.total_mass
+        return np.tensordot(coms, self.link_masses, axes=((1,), (0,))) / self.total_mass
 
     # ----------------------------------------------------------------------------- IK
     def leg_ik(

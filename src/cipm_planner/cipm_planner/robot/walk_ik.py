@@ -112,7 +112,7 @@ class _ComPlacement:
         for side, sole in (("l", self.left), ("r", self.right)):
             angles, _, _ = self.model._leg_ik(side, pelvis, sole, None, None)
             q[:, self.model.legs[side].columns] = angles
-        return self.model.center_of_mass(self.model.forward_kinematics(pelvis, q))
+        return self.model.center_of_mass_of(pelvis, q)
 
 
 def _inverse_jacobian(
@@ -124,7 +124,8 @@ def _inverse_jacobian(
         shifted = pelvis.copy()
         shifted[:, axis] += _JACOBIAN_STEP
         jacobian[:, :, axis] = (placement.com(shifted) - com_position - error) / _JACOBIAN_STEP
-    return np.linalg.inv(jacobian)
+    inverse: FloatArray = np.linalg.inv(jacobian).astype(np.float64, copy=False)
+    return inverse
 
 
 def place_pelvis(
