@@ -74,8 +74,10 @@ def right_foot_x(t: float) -> float:
     return 0.5 * min(max(t - SWING_START, 0.0), SWING_END - SWING_START)
 
 
-def joint_state(k: int, joint_order: Iterable[str] = names.JOINT_NAMES) -> Any:
-    """The JointState of sample k, joints in ``joint_order``."""
+def joint_state(
+    k: int, joint_order: Iterable[str] = names.JOINT_NAMES, effort_scale: float = 1.0
+) -> Any:
+    """The JointState of sample k, joints in ``joint_order``, efforts times ``effort_scale``."""
     order = list(joint_order)
     index = [names.JOINT_NAMES.index(n) for n in order]
     return T["sensor_msgs/msg/JointState"](
@@ -83,7 +85,7 @@ def joint_state(k: int, joint_order: Iterable[str] = names.JOINT_NAMES) -> Any:
         name=order,
         position=np.zeros(len(order)),
         velocity=np.array([velocity(k, j) for j in index]),
-        effort=np.array([effort(k, j) for j in index]),
+        effort=np.array([effort_scale * effort(k, j) for j in index]),
     )
 
 
@@ -153,6 +155,7 @@ def write_run_bag(
     step_period: float = 0.8,
     shuffled_joints: bool = False,
     with_meta: bool = True,
+    effort_scale: float = 1.0,
 ) -> Path:
     """Write the synthetic run to a new bag at ``path`` and return the path."""
     meta = (
@@ -186,7 +189,7 @@ def write_run_bag(
         samples = set(joint_samples())
         for k in range(SAMPLES):
             if k in samples:
-                put(names.JOINT_STATES_TOPIC, joint_state(k, order), k * DT)
+                put(names.JOINT_STATES_TOPIC, joint_state(k, order, effort_scale), k * DT)
             put(names.ODOM_TOPIC, odometry(k), k * DT)
             put(names.COM_MEASURED_TOPIC, com_point(k), k * DT)
     return path

@@ -42,9 +42,11 @@ Rules (stated once, used everywhere):
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,6 +54,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from matplotlib.figure import Figure
 from numpy.typing import NDArray
 from rosbags.highlevel import AnyReader
 
@@ -920,3 +923,291 @@ def write_summary(
                 ]
             )
     return json_path, csv_path
+
+
+#: Line colour of each model in the figures (the paper's Fig. 6: CIPM red, LIPM blue).
+MODEL_COLORS: Mapping[str, str] = {"cipm": "tab:red", "lipm": "tab:blue", "ipm": "tab:green"}
+
+_FIG6_JOINTS: tuple[tuple[str, str], ...] = (
+    ("l_hip_roll", "hip roll"),
+    ("l_hip_pitch", "hip pitch"),
+    ("l_knee", "knee"),
+)
+
+
+def _speed_groups(
+    runs: Sequence[tuple[RunSummary, RunData]],
+) -> list[tuple[tuple[float, float], list[tuple[RunSummary, RunData]]]]:
+    groups: dict[tuple[float, float], list[tuple[RunSummary, RunData]]] = {}
+    for summary, data in runs:
+        groups.setdefault(_step_key(summary), []).append((summary, data))
+    order = {"cipm": 0, "lipm": 1, "ipm": 2}
+    return [
+        (key, sorted(group, key=lambda r: order.get(r[0].model, 9)))
+        for key, group in sorted(groups.items(), key=lambda kv: kv[0][0] / kv[0][1])
+    ]
+
+
+def _still_feet(data: RunData) -> FloatArray:
+    """Distinct positions where a reference foot rests (the footsteps), shape (K, 3) [m]."""
+    if not data.reference_time.size:
+        return _empty(3)
+    feet = []
+    for index in (1, 2):
+        foot = data.reference_position[:, index]
+        keys = np.unique(np.round(foot / 1e-4).astype(np.int64), axis=0)
+        feet.append(keys * 1e-4)
+    return np.concatenate(feet)
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    return out
+
+
+def plot_com_paths(runs: Sequence[tuple[RunSummary, RunData]], path: str | Path) -> Path:
+    """Write Fig. 5 (:func:`com_paths_figure`) as a PNG and return its path."""
+    return _save(com_paths_figure(runs), path)
+
+
+def com_paths_figure(runs: Sequence[tuple[RunSummary, RunData]]) -> Figure:
+    """Fig. 5: COM paths in the world frame for each speed, top and side views.
+
+    Solid: the measured whole-body COM (``/com/measured``, the pelvis ``/odom`` if absent);
+    dashed: the reference COM (``/gait/reference``). Grey squares: footsteps.
+
+    Args:
+        runs: (summary, data) of every run; one column per (S, T).
+
+    Returns:
+        The figure (matplotlib, no pyplot state).
+    """
+    groups = _speed_groups(runs)
+    fig = Figure(figsize=(6.0 * len(groups), 8.0), layout="constrained")
+    axes = fig.subplots(2, len(groups), squeeze=False)
+    for col, ((length, period), group) in enumerate(groups):
+        top, side = axes[0, col], axes[1, col]
+        feet = _still_feet(group[0][1])
+        if feet.size:
+            top.plot(feet[:, 0], feet[:, 1], "s", color="0.6", ms=5, label="footsteps")
+        for summary, data in group:
+            color = MODEL_COLORS.get(summary.model, "k")
+            if data.com_time.size:
+                measured, what = data.com_position, "COM"
+            else:
+                measured, what = data.base_position, "pelvis"
+            if measured.size:
+                top.plot(
+                    measured[:, 0],
+                    measured[:, 1],
+                    "-",
+                    color=color,
+                    lw=1.4,
+                    label=f"{summary.model.upper()} measured {what}",
+                )
+                side.plot(
+                    measured[:, 0],
+                    measured[:, 2],
+                    "-",
+                    color=color,
+                    lw=1.4,
+                    label=f"{summary.model.upper()} measured {what}",
+                )
+            if data.reference_time.size:
+                ref = data.reference_position[:, 0]
+                top.plot(
+                    ref[:, 0],
+                    ref[:, 1],
+                    "--",
+                    color=color,
+                    lw=1.0,
+                    label=f"{summary.model.upper()} reference COM",
+                )
+                side.plot(
+                    ref[:, 0],
+                    ref[:, 2],
+                    "--",
+                    color=color,
+                    lw=1.0,
+                    label=f"{summary.model.upper()} reference COM",
+                )
+        title = f"v = {length / period:.3f} m/s (S = {length:.2f} m, T = {period:.2f} s)"
+        top.set_title(f"top view, {title}")
+        top.set_xlabel("x (forward) [m]")
+        top.set_ylabel("y (left) [m]")
+        side.set_title(f"side view, {title}")
+        side.set_xlabel("x (forward) [m]")
+        side.set_ylabel("z (height) [m]")
+        for ax in (top, side):
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7, loc="best")
+    fig.suptitle(
+        "Fig. 5: COM paths in the world frame (odom), CIPM red, LIPM blue, IPM green;\n"
+        "solid = measured in simulation, dashed = reference of the planner"
+    )
+    return fig
+
+
+def _window(data: RunData, summary: RunSummary, steps: int) -> tuple[float, float]:
+    """A window of ``steps`` step periods starting at a single support in mid-walk [s]."""
+    time = data.joint_time
+    phase = phase_at(data, time)
+    single = phase != SupportPhase.DOUBLE
+    starts = time[np.flatnonzero(np.diff(single.astype(np.int8)) == 1) + 1]
+    period = summary.step_period if math.isfinite(summary.step_period) else 0.8
+    if starts.size == 0:
+        mid = 0.5 * (time[0] + time[-1])
+        return mid - 0.5 * steps * period, mid + 0.5 * steps * period
+    start = float(starts[max(starts.size // 2 - 1, 0)]) - 0.25 * period
+    return start, start + steps * period
+
+
+def plot_joint_torques(
+    runs: Sequence[tuple[RunSummary, RunData]], path: str | Path, steps: int = 3
+) -> Path:
+    """Write Fig. 6 (:func:`joint_torques_figure`) as a PNG and return its path."""
+    return _save(joint_torques_figure(runs, steps), path)
+
+
+def joint_torques_figure(runs: Sequence[tuple[RunSummary, RunData]], steps: int = 3) -> Figure:
+    """Fig. 6: left hip roll, hip pitch and knee torque over a few steps, each speed a column.
+
+    CIPM red, LIPM blue (IPM green); grey bands: double support (of the first run of the
+    column, by the report's phase rule).
+
+    Args:
+        runs: (summary, data) of every run.
+        steps: Number of step periods shown.
+
+    Returns:
+        The figure (matplotlib, no pyplot state).
+    """
+    groups = _speed_groups(runs)
+    fig = Figure(figsize=(6.0 * len(groups), 8.0), layout="constrained")
+    axes = fig.subplots(len(_FIG6_JOINTS), len(groups), squeeze=False, sharex="col")
+    for col, ((length, period), group) in enumerate(groups):
+        first_summary, first = group[0]
+        t0, t1 = _window(first, first_summary, steps)
+        time = first.joint_time
+        double = phase_at(first, time) == SupportPhase.DOUBLE
+        edges = np.flatnonzero(np.diff(double.astype(np.int8)) != 0) + 1
+        for row, (joint, label) in enumerate(_FIG6_JOINTS):
+            ax = axes[row, col]
+            for segment in np.split(np.arange(time.size), edges):
+                if segment.size and double[segment[0]]:
+                    lo, hi = time[segment[0]], time[segment[-1]]
+                    if hi >= t0 and lo <= t1:
+                        ax.axvspan(max(lo, t0), min(hi, t1), color="0.88", lw=0)
+            for summary, data in group:
+                j = data.joint_names.index(joint)
+                inside = (data.joint_time >= t0) & (data.joint_time <= t1)
+                ax.plot(
+                    data.joint_time[inside],
+                    data.joint_effort[inside, j],
+                    lw=1.0,
+                    color=MODEL_COLORS.get(summary.model, "k"),
+                    label=summary.model.upper(),
+                )
+            ax.set_ylabel(f"{label} torque [N·m]")
+            ax.grid(True, alpha=0.3)
+            ax.set_xlim(t0, t1)
+            if row == 0:
+                ax.set_title(
+                    f"v = {length / period:.3f} m/s (S = {length:.2f} m, "
+                    f"T = {period:.2f} s), left leg"
+                )
+                ax.legend(
+                    fontsize=8, loc="upper right", title="grey: double support", title_fontsize=7
+                )
+            if row == len(_FIG6_JOINTS) - 1:
+                ax.set_xlabel("simulation time [s]")
+    fig.suptitle(
+        f"Fig. 6: left hip roll, hip pitch and knee torque over {steps} steps in mid-walk,\n"
+        "CIPM red vs LIPM blue, from /joint_states effort"
+    )
+    return fig
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What :func:`run_report` produced.
+
+    Attributes:
+        summaries: One per bag, in the order given.
+        comparisons: CIPM/LIPM (and IPM/LIPM) ratios per (S, T).
+        table: The printed table.
+        files: Name -> path of every file written.
+    """
+
+    summaries: tuple[RunSummary, ...]
+    comparisons: tuple[Comparison, ...]
+    table: str
+    files: Mapping[str, Path]
+
+
+def run_report(
+    bags: Sequence[str | Path],
+    out_dir: str | Path,
+    *,
+    figures: bool = True,
+    config: ReportConfig | None = None,
+) -> ReportResult:
+    """Read bags, compute the table, write summary files and figures.
+
+    Args:
+        bags: Bag directories, one run each.
+        out_dir: Directory for ``table.txt``, ``summary.json``, ``summary.csv``,
+            ``fig5_com_paths.png`` and ``fig6_joint_torques.png``.
+        figures: Write the figures.
+        config: Thresholds; defaults if None.
+
+    Returns:
+        Summaries, comparisons, the table text and the files written.
+    """
+    data = [load_run(bag) for bag in bags]
+    summaries = [summarize(d, config) for d in data]
+    comparisons = compare(summaries, "cipm", "lipm") + compare(summaries, "ipm", "lipm")
+    table = format_table(summaries, comparisons)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict[str, Path] = {}
+    files["table"] = out / "table.txt"
+    files["table"].write_text(table + "\n")
+    files["json"], files["csv"] = write_summary(out, summaries, comparisons)
+    if figures:
+        pairs = list(zip(summaries, data, strict=True))
+        files["fig5"] = plot_com_paths(pairs, out / "fig5_com_paths.png")
+        files["fig6"] = plot_joint_torques(pairs, out / "fig6_joint_torques.png")
+    return ReportResult(tuple(summaries), tuple(comparisons), table, files)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of the report."""
+    parser = argparse.ArgumentParser(
+        prog="python -m cipm_sim_bridge.report",
+        description="Energy table, summary and Fig. 5/6 from rosbag2 bags of walking runs.",
+    )
+    parser.add_argument("bags", nargs="+", help="bag directories (one run each)")
+    parser.add_argument("--out", required=True, help="output directory")
+    parser.add_argument("--no-figures", action="store_true", help="skip Fig. 5 and Fig. 6")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the report CLI; returns the process exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        result = run_report(args.bags, args.out, figures=not args.no_figures)
+    except (CipmError, FileNotFoundError) as err:
+        print(f"report: {err}", file=sys.stderr)
+        return 2
+    print(result.table)
+    for name, path in result.files.items():
+        print(f"wrote {name}: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,89 @@
+"""The report's table, ratios, JSON/CSV summary and CLI on synthetic bags."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+import report_synth as synth
+
+from cipm_sim_bridge.report import load_run, main, run_report, summarize
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A CIPM run and a LIPM run of the same step, the LIPM torques twice the CIPM ones."""
+    root = tmp_path_factory.mktemp("pair")
+    cipm = synth.write_run_bag(root / "cipm_slow", model="cipm")
+    lipm = synth.write_run_bag(root / "lipm_slow", model="lipm", effort_scale=2.0)
+    return cipm, lipm
+
+
+def test_ratio_of_each_torque_integral(pair: tuple[Path, Path], tmp_path: Path) -> None:
+    """CIPM/LIPM is 0.5 for every torque integral when LIPM's torques are doubled."""
+    result = run_report(pair, tmp_path, figures=False)
+    (comparison,) = result.comparisons
+    assert comparison.label == "cipm/lipm"
+    torque_keys = [k for k in comparison.ratios if k.startswith("tau_int_")]
+    assert len(torque_keys) == 18
+    for key in torque_keys:
+        assert comparison.ratios[key] == pytest.approx(0.5, rel=1e-12), key
+
+
+def test_table_lists_runs_ratio_and_fall(pair: tuple[Path, Path], tmp_path: Path) -> None:
+    """The table has a block for the step with both models, the ratio column and 'fell'."""
+    table = run_report(pair, tmp_path, figures=False).table
+    assert "S = 0.100 m, T = 0.80 s" in table
+    header = next(line for line in table.splitlines() if line.startswith("quantity"))
+    assert header.split()[1:] == ["cipm", "(cipm_slow)", "lipm", "(lipm_slow)", "cipm/lipm"]
+    knee = next(line for line in table.splitlines() if "knee, SSP" in line)
+    assert knee.split()[-1] == "0.5"
+    fell = next(line for line in table.splitlines() if line.startswith("fell"))
+    assert fell.split()[1:] == ["no", "no"]
+
+
+def test_json_summary_matches_summaries(pair: tuple[Path, Path], tmp_path: Path) -> None:
+    """summary.json holds every run's metrics as computed, and the ratios."""
+    result = run_report(pair, tmp_path, figures=False)
+    data = json.loads(result.files["json"].read_text())
+    assert [r["model"] for r in data["runs"]] == ["cipm", "lipm"]
+    direct = summarize(load_run(pair[0])).metrics()
+    for key, value in direct.items():
+        assert data["runs"][0]["metrics"][key] == pytest.approx(value, rel=1e-12), key
+    assert data["comparisons"][0]["ratios"]["tau_int_total_all_Nms"] == pytest.approx(0.5)
+
+
+def test_csv_summary_rows(pair: tuple[Path, Path], tmp_path: Path) -> None:
+    """summary.csv has one row per run plus one per ratio, with the same numbers."""
+    result = run_report(pair, tmp_path, figures=False)
+    with result.files["csv"].open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["model"] for r in rows] == ["cipm", "lipm", "cipm/lipm"]
+    total = result.summaries[0].torque_integral[("total", "all")]
+    assert float(rows[0]["tau_int_total_all_Nms"]) == pytest.approx(total, rel=1e-12)
+    assert float(rows[2]["tau_int_knee_ssp_Nms"]) == pytest.approx(0.5, rel=1e-12)
+
+
+def test_cli_reproduces_table(
+    pair: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The CLI prints the same table that the library computes and exits 0."""
+    code = main([str(pair[0]), str(pair[1]), "--out", str(tmp_path), "--no-figures"])
+    printed = capsys.readouterr().out
+    assert code == 0
+    assert run_report(pair, tmp_path / "again", figures=False).table in printed
+
+
+def test_cli_missing_bag_fails(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A bag path that does not exist gives exit code 2 and a message, no traceback."""
+    code = main([str(tmp_path / "nope"), "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert "nope" in capsys.readouterr().err
+
+
+def test_model_inferred_without_metadata(tmp_path: Path) -> None:
+    """Without custom_data, the constant reference COM height makes the run a LIPM run."""
+    bag = synth.write_run_bag(tmp_path / "plain", with_meta=False)
+    assert summarize(load_run(bag)).model == "lipm"
