@@ -13,7 +13,9 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>cipm_msgs_py</exec_depend>
+  <!-- planner_node and ik_node also import cipm_msgs_py at run time, but cipm_msgs_py
+       depends on this package (errors, JOINT_NAMES, WalkTrajectory): declaring both makes a
+       cycle that colcon refuses to order. cipm_sim_bridge depends on both. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <test_depend>python3-pybullet-pip</test_depend>
