@@ -8,7 +8,9 @@ frame whose origin lies on the ground midway between the feet at the start of th
 from __future__ import annotations
 
 import enum
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -115,3 +117,49 @@ class WalkTrajectory:
     def single_support_mask(self) -> NDArray[np.bool_]:
         """Boolean mask of the samples in single support, shape (N,)."""
         return self.support_phase != SupportPhase.DOUBLE
+
+    @classmethod
+    def concatenate(cls, chunks: Sequence[WalkTrajectory]) -> WalkTrajectory:
+        """Join consecutive chunks into one trajectory.
+
+        Args:
+            chunks: Chunks in time order, with the same ``dt`` and ``model``, each starting one
+                ``dt`` after the previous one ends.
+
+        Returns:
+            The joined trajectory; its footsteps are those of all chunks, in order.
+
+        Raises:
+            ParameterError: No chunks, a different dt, or a gap or overlap in time.
+        """
+        if not chunks:
+            raise ParameterError("concatenate needs at least one chunk")
+        dt = chunks[0].dt
+        for before, after in zip(chunks[:-1], chunks[1:], strict=True):
+            if after.dt != dt:
+                raise ParameterError(f"chunk dt {after.dt} s differs from {dt} s")
+            gap = after.time[0] - before.time[-1]
+            if abs(gap - dt) > 1e-9 * max(1.0, abs(after.time[0])):
+                raise ParameterError(
+                    f"chunks do not continue on the dt grid: gap {gap} s, expected dt {dt} s"
+                )
+
+        def join(name: str) -> NDArray[Any]:
+            return np.concatenate([getattr(c, name) for c in chunks], axis=0)
+
+        return cls(
+            dt=dt,
+            time=join("time"),
+            com_position=join("com_position"),
+            com_velocity=join("com_velocity"),
+            com_acceleration=join("com_acceleration"),
+            zmp_reference=join("zmp_reference"),
+            left_foot_position=join("left_foot_position"),
+            right_foot_position=join("right_foot_position"),
+            left_foot_velocity=join("left_foot_velocity"),
+            right_foot_velocity=join("right_foot_velocity"),
+            support_phase=join("support_phase"),
+            step_index=join("step_index"),
+            footsteps=tuple(f for c in chunks for f in c.footsteps),
+            model=chunks[0].model,
+        )
