@@ -1,0 +1,260 @@
+"""ik_node: turns /gait/reference chunks into /joint_commands with the whole-body walk IK.
+
+Subscribes:
+    ``/gait/reference`` (trajectory_msgs/MultiDOFJointTrajectory, joint_names ``com,
+    left_foot, right_foot, zmp``, one chunk per step, points every dt).
+Publishes:
+    ``/joint_commands`` (trajectory_msgs/JointTrajectory): the 12 joints in contract order,
+    positions and velocities, header.stamp = chunk start, the chunk's time_from_start.
+
+Each chunk is solved in one library call (:func:`solve_reference_chunk`, which wraps
+:func:`cipm_planner.robot.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
+follows the reference, analytic leg IK, velocities by differentiation, URDF limits checked).
+A malformed chunk (NaN, wrong names or counts, uneven sampling, start in the past) or one
+the robot cannot follow (unreachable, joint limit) is rejected, logged and counted per
+reason; the node keeps running. Runs on sim time when started with ``use_sim_time:=true``
+(the launch file does; /clock comes from the sim bridge).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cipm_msgs_py import names
+from cipm_msgs_py.arrays import JointTrajectoryArrays as JointCommandChunk
+from cipm_msgs_py.arrays import ReferenceChunk, check_not_in_past
+from cipm_planner.errors import (
+    CipmError,
+    JointLimitError,
+    MessageError,
+    ParameterError,
+    UnreachableError,
+)
+from cipm_planner.robot.description import load_robot_description
+from cipm_planner.robot.kinematics import RobotKinematics
+from cipm_planner.robot.walk_ik import solve_walk_ik
+
+_UNIFORM_SAMPLING = 1e-6  # relative spread of point spacings accepted as "every dt"
+
+
+@dataclass(frozen=True)
+class IkNodeParameters:
+    """Parameters of the IK node.
+
+    Attributes:
+        com_tolerance: Largest whole-body COM error accepted from the COM placement [m].
+        max_iterations: COM placement iterations before a chunk is rejected.
+        past_tolerance: How far before the current (sim) time a chunk may start [s].
+        check_velocity_limits: Reject chunks whose joint velocities exceed the URDF limits.
+        trunk_pitch: Commanded trunk pitch, applied at the waist pitch joint [rad].
+        trunk_roll: Commanded trunk roll, applied at the waist roll joint [rad].
+        urdf_path: URDF of the robot; empty for the project's own (read at start-up).
+    """
+
+    com_tolerance: float = field(default=1e-9, metadata={"range": (1e-12, 1e-3)})  # [m]
+    max_iterations: int = field(default=30, metadata={"range": (1, 200)})
+    past_tolerance: float = field(default=0.0, metadata={"range": (0.0, 10.0)})  # [s]
+    check_velocity_limits: bool = True
+    trunk_pitch: float = field(default=0.0, metadata={"range": (-1.5, 1.5)})  # [rad]
+    trunk_roll: float = field(default=0.0, metadata={"range": (-1.5, 1.5)})  # [rad]
+    urdf_path: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("com_tolerance", "past_tolerance", "trunk_pitch", "trunk_roll"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ParameterError(f"{name} = {value}; it must be finite")
+        if self.com_tolerance <= 0.0:
+            raise ParameterError(f"com_tolerance = {self.com_tolerance} m; it must be > 0")
+        if self.max_iterations < 1:
+            raise ParameterError(f"max_iterations = {self.max_iterations}; it must be >= 1")
+        if self.past_tolerance < 0.0:
+            raise ParameterError(f"past_tolerance = {self.past_tolerance} s; it must be >= 0")
+
+
+def chunk_period(chunk: ReferenceChunk) -> float:
+    """Sample period of a reference chunk, checked to be uniform.
+
+    Args:
+        chunk: A reference chunk.
+
+    Returns:
+        dt [s].
+
+    Raises:
+        MessageError: If the chunk has fewer than 3 points or uneven spacing.
+    """
+    if len(chunk) < 3:
+        raise MessageError(f"reference chunk has {len(chunk)} points; at least 3 are needed")
+    spacing = np.diff(chunk.time_from_start)
+    dt = float(np.mean(spacing))
+    if np.max(np.abs(spacing - dt)) > _UNIFORM_SAMPLING * dt:
+        raise MessageError(
+            f"reference points are not evenly spaced (spacing {spacing.min():.6f} s to "
+            f"{spacing.max():.6f} s); they must come every dt"
+        )
+    return dt
+
+
+def solve_reference_chunk(
+    model: RobotKinematics, chunk: ReferenceChunk, parameters: IkNodeParameters
+) -> JointCommandChunk:
+    """Joint commands for one reference chunk (the node's one library call).
+
+    Args:
+        model: Robot kinematics.
+        chunk: COM and foot references.
+        parameters: Tolerances, limit checks and trunk attitude.
+
+    Returns:
+        The joint command chunk: same start time and time_from_start, positions and
+        velocities in contract order.
+
+    Raises:
+        MessageError: Uneven sampling or too few points.
+        UnreachableError: A foot out of reach (which leg, by how much, when).
+        JointLimitError: A joint beyond its URDF limit (joint, value, limit).
+    """
+    dt = chunk_period(chunk)
+    n = len(chunk)
+    solution = solve_walk_ik(
+        model,
+        chunk.com_position,
+        chunk.left_foot_position,
+        chunk.right_foot_position,
+        dt,
+        time=chunk.times,
+        trunk_pitch=np.full(n, parameters.trunk_pitch) if parameters.trunk_pitch else None,
+        trunk_roll=np.full(n, parameters.trunk_roll) if parameters.trunk_roll else None,
+        com_tolerance=parameters.com_tolerance,
+        max_iterations=parameters.max_iterations,
+        check_velocity_limits=parameters.check_velocity_limits,
+    )
+    return JointCommandChunk(
+        start_time=chunk.start_time,
+        time_from_start=chunk.time_from_start,
+        positions=solution.positions,
+        velocities=solution.velocities,
+    )
+
+
+def _rejection_reason(error: CipmError) -> str:
+    if isinstance(error, UnreachableError):
+        return "unreachable"
+    if isinstance(error, JointLimitError):
+        return "joint_limit"
+    if isinstance(error, MessageError):
+        return "malformed"
+    return "invalid"
+
+
+def _make_node_class() -> type:
+    """Build the node class (rclpy is imported only when a node is made)."""
+    from rclpy.node import Node
+    from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+    from cipm_msgs_py import convert
+    from cipm_msgs_py.params import declare_parameters_from_dataclass
+    from cipm_msgs_py.qos import qos_for
+
+    class IkNode(Node):
+        """The IK node (see the module docstring)."""
+
+        def __init__(self, **node_options: Any) -> None:
+            super().__init__(names.IK_NODE, **node_options)
+            self._settings = declare_parameters_from_dataclass(
+                self, "", IkNodeParameters(), read_only=("urdf_path",)
+            )
+            path = self._settings.value.urdf_path or None
+            self.model = RobotKinematics(load_robot_description(path))
+            self.solved = 0
+            self.rejected: Counter[str] = Counter()
+            self._publisher = self.create_publisher(
+                JointTrajectory,
+                names.JOINT_COMMANDS_TOPIC,
+                qos_for(names.JOINT_COMMANDS_TOPIC),
+            )
+            self._subscription = self.create_subscription(
+                MultiDOFJointTrajectory,
+                names.GAIT_REFERENCE_TOPIC,
+                self.on_reference,
+                qos_for(names.GAIT_REFERENCE_TOPIC),
+            )
+            self.get_logger().info(
+                f"IK for {self.model.description.name}: {names.GAIT_REFERENCE_TOPIC} -> "
+                f"{names.JOINT_COMMANDS_TOPIC}"
+            )
+
+        @property
+        def parameters(self) -> IkNodeParameters:
+            """The current, valid parameters."""
+            return self._settings.value
+
+        def on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+            """Solve one chunk and publish its joint commands, or reject and count it."""
+            try:
+                chunk = convert.reference_chunk_from_msg(msg)
+                now = self.get_clock().now().nanoseconds * 1e-9
+                check_not_in_past(
+                    "reference chunk", float(chunk.times[0]), now, self.parameters.past_tolerance
+                )
+                commands = solve_reference_chunk(self.model, chunk, self.parameters)
+            except CipmError as error:
+                reason = _rejection_reason(error)
+                self.rejected[reason] += 1
+                self.get_logger().error(
+                    f"rejected /gait/reference chunk ({reason}, {sum(self.rejected.values())} "
+                    f"rejected so far): {error}"
+                )
+                return
+            self._publisher.publish(convert.joint_trajectory_to_msg(commands))
+            self.solved += 1
+
+    return IkNode
+
+
+def make_node(**node_options: Any) -> Any:
+    """Create an IK node (rclpy must be initialised).
+
+    Args:
+        **node_options: Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``).
+
+    Returns:
+        The node.
+    """
+    return _make_node_class()(**node_options)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the IK node until Ctrl-C or an external shutdown, then exit 0.
+
+    Args:
+        args: Command-line arguments (ROS arguments such as ``--ros-args -p ...``).
+
+    Returns:
+        0 on a clean shutdown.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,218 @@
+"""Tests of the IK node: one chunk in, joint commands out; bad chunks rejected and counted."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+from cipm_msgs_py import names
+from cipm_msgs_py.arrays import ReferenceChunk
+from cipm_planner.errors import MessageError, ParameterError
+from cipm_planner.ik_node import IkNodeParameters, chunk_period, solve_reference_chunk
+
+DT = 0.002  # [s]
+
+
+def reference_chunk(start: float = 1.0, n: int = 300, com_height: float = 0.20) -> ReferenceChunk:
+    """A right-foot swing over a left stance, as the planner would send it."""
+    s = np.linspace(0.0, 1.0, n)
+    com = np.c_[0.1 * s - 0.05, 0.02 * np.sin(np.pi * s), com_height + 0.01 * np.sin(np.pi * s)]
+    left = np.c_[np.zeros(n), np.full(n, 0.03), np.zeros(n)]
+    right = np.c_[-0.1 + 0.2 * s, np.full(n, -0.03), 0.025 * np.sin(np.pi * s) ** 2]
+    zmp = np.c_[np.zeros(n), np.full(n, 0.03), np.zeros(n)]
+    position = np.stack((com, left, right, zmp), axis=1)
+    tfs = np.arange(n) * DT
+    velocity = np.gradient(position, DT, axis=0)
+    acceleration = np.gradient(velocity, DT, axis=0)
+    return ReferenceChunk(start, tfs, position, velocity, acceleration)
+
+
+def test_solve_reference_chunk_keeps_times_and_reaches_the_feet(model):
+    """The command chunk has the reference's times and its FK puts the soles on the targets."""
+    chunk = reference_chunk()
+    commands = solve_reference_chunk(model, chunk, IkNodeParameters())
+    assert commands.start_time == chunk.start_time
+    np.testing.assert_array_equal(commands.time_from_start, chunk.time_from_start)
+    from cipm_planner.robot.walk_ik import place_pelvis
+
+    pelvis, _ = place_pelvis(
+        model, chunk.com_position, chunk.left_foot_position, chunk.right_foot_position
+    )
+    frames = model.forward_kinematics(pelvis, commands.positions)
+    np.testing.assert_allclose(frames.position("l_sole"), chunk.left_foot_position, atol=1e-9)
+    np.testing.assert_allclose(frames.position("r_sole"), chunk.right_foot_position, atol=1e-9)
+    assert commands.velocities is not None
+
+
+def test_uneven_sampling_is_malformed():
+    """Points not every dt raise MessageError."""
+    chunk = reference_chunk()
+    tfs = chunk.time_from_start.copy()
+    tfs[10] += 0.0005
+    uneven = ReferenceChunk(
+        chunk.start_time, tfs, chunk.position, chunk.velocity, chunk.acceleration
+    )
+    with pytest.raises(MessageError, match="evenly spaced"):
+        chunk_period(uneven)
+
+
+def test_node_parameters_reject_bad_values():
+    """Non-positive tolerance, zero iterations, negative past tolerance raise ParameterError."""
+    for bad in ({"com_tolerance": 0.0}, {"max_iterations": 0}, {"past_tolerance": -1.0}):
+        with pytest.raises(ParameterError, match=next(iter(bad))):
+            IkNodeParameters(**bad)
+
+
+@pytest.fixture
+def ros_context(monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
+    """An rclpy context isolated to localhost and a pid-derived domain."""
+    import rclpy
+    from rclpy.context import Context
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(110 + os.getpid() % 100))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.shutdown(context=context)
+
+
+@pytest.fixture
+def ik_node(ros_context: Any) -> Iterator[Any]:
+    from rclpy.parameter import Parameter
+
+    from cipm_planner.ik_node import make_node
+
+    node = make_node(
+        context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)]
+    )
+    yield node
+    node.destroy_node()
+
+
+def _spin_until(executor: Any, condition: Any, timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        if condition():
+            return True
+    return False
+
+
+@pytest.mark.ros
+def test_chunk_over_dds_becomes_joint_commands(ros_context: Any, ik_node: Any) -> None:
+    """A /gait/reference chunk yields one /joint_commands message: 12 joints, same stamps."""
+    from rclpy.executors import SingleThreadedExecutor
+    from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+    from cipm_msgs_py import convert
+    from cipm_msgs_py.qos import qos_for
+
+    peer = __import__("rclpy").create_node("ik_node_test_peer", context=ros_context)
+    received: list[JointTrajectory] = []
+    peer.create_subscription(
+        JointTrajectory,
+        names.JOINT_COMMANDS_TOPIC,
+        received.append,
+        qos_for(names.JOINT_COMMANDS_TOPIC),
+    )
+    publisher = peer.create_publisher(
+        MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, qos_for(names.GAIT_REFERENCE_TOPIC)
+    )
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(ik_node)
+    executor.add_node(peer)
+    try:
+        assert _spin_until(executor, lambda: publisher.get_subscription_count() > 0)
+        chunk = reference_chunk(start=2.5)
+        publisher.publish(convert.reference_chunk_to_msg(chunk))
+        assert _spin_until(executor, lambda: len(received) == 1)
+        commands = convert.joint_trajectory_from_msg(received[0])
+        assert tuple(received[0].joint_names) == names.JOINT_NAMES
+        assert commands.start_time == pytest.approx(2.5)
+        np.testing.assert_allclose(commands.time_from_start, chunk.time_from_start, atol=1e-9)
+        assert commands.velocities is not None
+        assert ik_node.solved == 1 and not ik_node.rejected
+    finally:
+        executor.shutdown(timeout_sec=0.0)
+        peer.destroy_node()
+
+
+@pytest.mark.ros
+def test_bad_chunks_are_rejected_counted_and_the_node_goes_on(ik_node: Any) -> None:
+    """NaN, wrong names and unreachable chunks are counted per reason; a good one still works."""
+    from cipm_msgs_py import convert
+
+    nan_msg = convert.reference_chunk_to_msg(reference_chunk())
+    nan_msg.points[3].transforms[0].translation.x = float("nan")
+    ik_node.on_reference(nan_msg)
+    names_msg = convert.reference_chunk_to_msg(reference_chunk())
+    names_msg.joint_names = ["com", "left_foot", "right_foot", "cop"]
+    ik_node.on_reference(names_msg)
+    short_msg = convert.reference_chunk_to_msg(reference_chunk())
+    short_msg.points[5].transforms = short_msg.points[5].transforms[:3]
+    ik_node.on_reference(short_msg)
+    ik_node.on_reference(convert.reference_chunk_to_msg(reference_chunk(com_height=0.3)))
+    assert ik_node.rejected == {"malformed": 3, "unreachable": 1}
+    ik_node.on_reference(convert.reference_chunk_to_msg(reference_chunk()))
+    assert ik_node.solved == 1
+
+
+@pytest.mark.ros
+def test_chunk_in_the_past_is_rejected(ros_context: Any, ik_node: Any) -> None:
+    """With sim time at 10 s, a chunk starting at 1 s is rejected as malformed."""
+    from rclpy.time import Time
+
+    from cipm_msgs_py import convert
+
+    ik_node.get_clock().set_ros_time_override(
+        Time(seconds=10, clock_type=ik_node.get_clock().clock_type)
+    )
+    ik_node.on_reference(convert.reference_chunk_to_msg(reference_chunk(start=1.0)))
+    assert ik_node.rejected == {"malformed": 1}
+    ik_node.on_reference(convert.reference_chunk_to_msg(reference_chunk(start=10.5)))
+    assert ik_node.solved == 1
+
+
+@pytest.mark.ros
+def test_parameters_are_declared_with_descriptions_and_ranges(ik_node: Any) -> None:
+    """Every IK parameter is declared with a description; numeric ones with a range."""
+    descriptor = ik_node.describe_parameter("com_tolerance")
+    assert "[m]" in descriptor.description or "COM" in descriptor.description
+    assert descriptor.floating_point_range[0].from_value > 0.0
+    assert ik_node.describe_parameter("max_iterations").integer_range[0].from_value == 1
+    assert ik_node.describe_parameter("urdf_path").read_only
+
+
+@pytest.mark.ros
+def test_main_exits_zero_on_sigint() -> None:
+    """The ik_node executable exits with status 0 on SIGINT."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(210 + os.getpid() % 20))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    process = subprocess.Popen(
+        [sys.executable, "-c", "from cipm_planner.ik_node import main; raise SystemExit(main())"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 20.0
+        # wait for the start-up log line before interrupting
+        assert process.stdout is not None
+        line = ""
+        while time.monotonic() < deadline and "IK for" not in line:
+            line = process.stdout.readline()
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=20.0) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
