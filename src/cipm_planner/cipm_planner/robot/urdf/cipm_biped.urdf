@@ -26,9 +26,10 @@
     to the foot.  Pitch axes +y, roll axes +x, angles by the right-hand rule.  Hip roll and
     hip pitch axes intersect at the hip joint centre; ankle pitch and roll axes intersect at
     the ankle joint centre (analytic leg IK).
-  - Limits of small hobby/robot servos (MX-64 class): leg joints effort 6.0 N m (gait-notes:
-    5 N m walked, 2 N m fell), velocity 6.5 rad/s (about 62 rpm no-load); waist joints 3.0 N m,
-    6.0 rad/s.  Position limits [rad]: hip roll +-0.6, hip pitch -1.6 .. 1.0 (negative swings
+  - Limits of small humanoid servos: leg joints effort 6.0 N m (gait-notes: 5 N m walked,
+    2 N m fell), velocity 10 rad/s (no-load speed about 0.1 s/60 deg, typical of small-humanoid
+    hobby servos; the fast paper walk, S = 0.12 m, T = 0.6 s, needs up to 8.7 rad/s at the
+    swing knee); waist joints 3.0 N m, 6.0 rad/s.  Position limits [rad]: hip roll +-0.6, hip pitch -1.6 .. 1.0 (negative swings
     the thigh forward), knee 0 .. 2.3 (0 straight, no hyperextension), ankle pitch +-1.2,
     ankle roll +-0.6, waist pitch +-0.5, waist roll +-0.4.
   - Joint damping 0.05 N m s/rad and friction 0.01 N m (gait-notes: 1.0 N m s/rad made the
@@ -115,7 +116,7 @@
     <child link="l_hip_link"/>
     <origin xyz="0 0.03 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.6" upper="0.6" effort="6" velocity="6.5"/>
+    <limit lower="-0.6" upper="0.6" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Hip block: the hip roll and hip pitch servos with their U-bracket, box 0.05 x 0.04 x 0.05 m, 0.30 kg, centred on the hip joint centre. -->
@@ -141,7 +142,7 @@
     <child link="l_thigh"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.6" upper="1" effort="6" velocity="6.5"/>
+    <limit lower="-1.6" upper="1" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Thigh: frame plus the knee servo, box 0.04 x 0.04 x 0.12 m, 0.30 kg, from the hip to the knee. -->
@@ -167,7 +168,7 @@
     <child link="l_shank"/>
     <origin xyz="0 0 -0.12" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="0" upper="2.3" effort="6" velocity="6.5"/>
+    <limit lower="0" upper="2.3" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Shank: frame, box 0.04 x 0.04 x 0.12 m, 0.22 kg, from the knee to the ankle. -->
@@ -193,7 +194,7 @@
     <child link="l_ankle_link"/>
     <origin xyz="0 0 -0.12" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.2" upper="1.2" effort="6" velocity="6.5"/>
+    <limit lower="-1.2" upper="1.2" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Ankle block: the ankle pitch and roll servos, box 0.04 x 0.04 x 0.03 m, 0.16 kg, centred on the ankle joint centre. -->
@@ -219,7 +220,7 @@
     <child link="l_foot"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.6" upper="0.6" effort="6" velocity="6.5"/>
+    <limit lower="-0.6" upper="0.6" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Foot: sole plate 0.09 x 0.05 x 0.01 m, 0.12 kg, centred under the ankle, its underside 0.03 m (ankle height) below the ankle axes. The only link meant to touch the ground. -->
@@ -260,7 +261,7 @@
     <child link="r_hip_link"/>
     <origin xyz="0 -0.03 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.6" upper="0.6" effort="6" velocity="6.5"/>
+    <limit lower="-0.6" upper="0.6" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Hip block: the hip roll and hip pitch servos with their U-bracket, box 0.05 x 0.04 x 0.05 m, 0.30 kg, centred on the hip joint centre. -->
@@ -286,7 +287,7 @@
     <child link="r_thigh"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.6" upper="1" effort="6" velocity="6.5"/>
+    <limit lower="-1.6" upper="1" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Thigh: frame plus the knee servo, box 0.04 x 0.04 x 0.12 m, 0.30 kg, from the hip to the knee. -->
@@ -312,7 +313,7 @@
     <child link="r_shank"/>
     <origin xyz="0 0 -0.12" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="0" upper="2.3" effort="6" velocity="6.5"/>
+    <limit lower="0" upper="2.3" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Shank: frame, box 0.04 x 0.04 x 0.12 m, 0.22 kg, from the knee to the ankle. -->
@@ -338,7 +339,7 @@
     <child link="r_ankle_link"/>
     <origin xyz="0 0 -0.12" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.2" upper="1.2" effort="6" velocity="6.5"/>
+    <limit lower="-1.2" upper="1.2" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Ankle block: the ankle pitch and roll servos, box 0.04 x 0.04 x 0.03 m, 0.16 kg, centred on the ankle joint centre. -->
@@ -364,7 +365,7 @@
     <child link="r_foot"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.6" upper="0.6" effort="6" velocity="6.5"/>
+    <limit lower="-0.6" upper="0.6" effort="6" velocity="10"/>
     <dynamics damping="0.05" friction="0.01"/>
   </joint>
   <!-- Foot: sole plate 0.09 x 0.05 x 0.01 m, 0.12 kg, centred under the ankle, its underside 0.03 m (ankle height) below the ankle axes. The only link meant to touch the ground. -->
