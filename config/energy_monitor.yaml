@@ -7,7 +7,6 @@ energy_monitor_node:
     expected_dt: 0.002         # [s] physics step of sim_bridge_node
     gap_tolerance: 0.5         # [-] interval > expected_dt * (1 + tol) is a gap
     integrate_gaps: true       # weight the sample after a gap by the whole interval
-    robot_mass: 3.4            # [kg] for the cost of transport (URDF total mass)
     gravity: 9.80665           # [m/s^2]
     motor:                     # 6 N·m class smart servo (Dynamixel MX-64 data, 12 V)
       resistance: 2.9          # [ohm] 12 V / 4.1 A stall

@@ -7,8 +7,8 @@ Usage::
     ros2 launch cipm_sim_bridge walk.launch.py use_robot_state_publisher:=true
 
 Every node runs on sim time (sim_bridge_node publishes /clock). Parameters come from the YAML
-files installed in share/cipm_sim_bridge/config: robot.yaml (shared by every node), then the
-node's own file (planner_<speed>.yaml, ik.yaml, sim_bridge.yaml, energy_monitor.yaml), then
+files installed in share/cipm_sim_bridge/config: robot.yaml (robot facts, one section per
+node), then the node's own file (planner_<speed>.yaml, ik.yaml, sim_bridge.yaml, energy_monitor.yaml), then
 the launch arguments. Without ros2 launch, ``cipm_walk`` (cipm_sim_bridge.runner) starts the
 same executables with the same files.
 """
