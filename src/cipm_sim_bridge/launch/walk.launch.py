@@ -8,9 +8,9 @@ Usage::
 
 Every node runs on sim time (sim_bridge_node publishes /clock). Parameters come from the YAML
 files installed in share/cipm_sim_bridge/config: robot.yaml (robot facts, one section per
-node), then the node's own file (planner_<speed>.yaml, ik.yaml, sim_bridge.yaml, energy_monitor.yaml), then
-the launch arguments. Without ros2 launch, ``cipm_walk`` (cipm_sim_bridge.runner) starts the
-same executables with the same files.
+node), then the node's own file (planner_<speed>.yaml, ik.yaml, sim_bridge.yaml,
+energy_monitor.yaml), then the launch arguments. Without ros2 launch, ``cipm_walk``
+(cipm_sim_bridge.runner) starts the same executables with the same files.
 """
 
 from pathlib import Path
