@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import planned_walk
+from gait_walks import planned_walk
 
 from cipm_planner.gait import (
     GaitParameters,
