@@ -55,8 +55,10 @@ def comparison_rows() -> list[tuple[str, ...]]:
     Returns:
         Rows of strings, the first one the header.
     """
-    rows = [("case", "model", "speed", "W_ssp", "F_peak", "COM z range", "knee flex SSP",
-             "ZMP margin", "plan")]
+    rows: list[tuple[str, ...]] = [
+        ("case", "model", "speed", "W_ssp", "F_peak", "COM z range", "knee flex SSP",
+         "ZMP margin", "plan")
+    ]
     units = ("", "", "[m/s]", "[J]", "[N]", "[m]", "[deg]", "[mm]", "[ms]")
     rows.append(units)
     for step_length, step_period in CASES:

@@ -1,0 +1,301 @@
+"""planner_node: plans the walk online, one step ahead at a time, and publishes references.
+
+Publishes (docs/contract.md):
+    ``/gait/reference`` (trajectory_msgs/MultiDOFJointTrajectory): one chunk per step, at
+    least ``steps_ahead`` step periods ahead of the clock; joint_names ``com, left_foot,
+    right_foot, zmp``; header.stamp = chunk start.
+    ``/gait/com_reference``, ``/gait/zmp_reference`` (geometry_msgs/PointStamped): the
+    reference at the current time, every ``update_period``.
+    ``/gait/support_phase`` (std_msgs/UInt8): on change (0 double, 1 left, 2 right).
+    ``/gait/footsteps`` (visualization_msgs/MarkerArray) and ``/gait/footstep_plan``
+    (nav_msgs/Path, stamps = landing times): the footholds planned so far, on change.
+Subscribes:
+    ``/cmd_vel`` (geometry_msgs/Twist): linear.x sets the step length (v T) of the next
+    unplanned step; 0 stops the walk; out-of-range or sideways requests are refused with a
+    warning.
+
+Parameters: ``model`` (lipm, cipm, ipm), ``steps_ahead``, ``start_delay``, ``update_period``,
+``gait.*`` (GaitParameters), ``lipm.com_height``, ``cipm.radius``, ``cipm.linearized``,
+``ipm.radius``. Changes at run time take effect from the next unplanned step; an invalid or
+infeasible value is refused with the reason and the node keeps the old one. The library does
+the work (:class:`cipm_planner.gait.online.OnlineWalk`); this node only converts.
+Runs on sim time with ``use_sim_time:=true`` (/clock from the sim bridge).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from cipm_msgs_py import names
+from cipm_planner.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_planner.gait.online import OnlineWalk
+from cipm_planner.gait.parameters import (
+    CipmParameters,
+    GaitParameters,
+    IpmParameters,
+    LipmParameters,
+    ModelParameters,
+)
+from cipm_planner.gait.pattern import make_model, validate_reach
+from cipm_planner.gait.trajectory import Footstep, SupportPhase
+
+MODEL_NAMES = ("lipm", "cipm", "ipm")
+
+
+@dataclass(frozen=True)
+class PlannerNodeParameters:
+    """Parameters of the planner node.
+
+    Attributes:
+        model: Single-support pendulum model: lipm, cipm or ipm.
+        steps_ahead: Step periods planned beyond the current time (>= 1).
+        start_delay: Time from the first valid clock reading to the walk start [s].
+        update_period: Period of the planning / current-reference timer [s].
+        gait: Walk parameters (step length, period, double-support share, ...).
+        lipm: LIPM parameters.
+        cipm: CIPM parameters.
+        ipm: IPM parameters.
+    """
+
+    model: str = "cipm"
+    steps_ahead: int = field(default=2, metadata={"range": (1, 20)})
+    start_delay: float = field(default=0.5, metadata={"range": (0.0, 60.0)})  # [s]
+    update_period: float = field(default=0.01, metadata={"range": (0.001, 1.0)})  # [s]
+    gait: GaitParameters = field(default_factory=GaitParameters)
+    lipm: LipmParameters = field(default_factory=LipmParameters)
+    cipm: CipmParameters = field(default_factory=CipmParameters)
+    ipm: IpmParameters = field(default_factory=IpmParameters)
+
+    def __post_init__(self) -> None:
+        if self.model not in MODEL_NAMES:
+            raise ParameterError(f"model {self.model!r} is not one of {', '.join(MODEL_NAMES)}")
+        if self.steps_ahead < 1:
+            raise ParameterError(f"steps_ahead {self.steps_ahead} must be >= 1")
+        for name in ("start_delay", "update_period"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0 or (name == "update_period"
+                                                            and value == 0.0):
+                raise ParameterError(f"{name} {value} s must be finite and > 0 (>= 0 for delay)")
+        try:
+            validate_reach(make_model(self.model_parameters, self.gait.gravity), self.gait)
+        except InfeasibleStepError as error:
+            raise ParameterError(str(error)) from error
+
+    @property
+    def model_parameters(self) -> ModelParameters:
+        """Parameters of the selected model."""
+        choices: dict[str, ModelParameters] = {
+            "lipm": self.lipm, "cipm": self.cipm, "ipm": self.ipm
+        }
+        return choices[self.model]
+
+
+def footstep_times_and_positions(
+    footsteps: list[Footstep],
+) -> list[tuple[int, SupportPhase, float, tuple[float, float, float]]]:
+    """Plain tuples (index, side, time, position) of footsteps, for message building.
+
+    Args:
+        footsteps: Footsteps in time order.
+
+    Returns:
+        One tuple per footstep.
+    """
+    return [
+        (f.index, f.side, f.time, tuple(float(v) for v in f.position_in_world))  # type: ignore[misc]
+        for f in footsteps
+    ]
+
+
+def _make_node_class() -> type:
+    """Build the node class (rclpy is imported only when a node is made)."""
+    from geometry_msgs.msg import PointStamped, PoseStamped, Twist
+    from nav_msgs.msg import Path
+    from rclpy.node import Node
+    from std_msgs.msg import UInt8
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from cipm_msgs_py import convert
+    from cipm_msgs_py.arrays import ReferenceChunk
+    from cipm_msgs_py.params import declare_parameters_from_dataclass
+    from cipm_msgs_py.qos import qos_for
+
+    class PlannerNode(Node):
+        """The planner node (see the module docstring)."""
+
+        def __init__(self, **node_options: Any) -> None:
+            super().__init__(names.PLANNER_NODE, **node_options)
+            self._settings = declare_parameters_from_dataclass(
+                self,
+                "",
+                PlannerNodeParameters(),
+                read_only=("gait.dt", "gait.gravity", "gait.foot_separation", "update_period"),
+                on_change=self._on_parameters,
+            )
+            self.walk: OnlineWalk | None = None
+            self.chunks_published = 0
+            self._last_phase: int | None = None
+            self._footsteps_published = 0
+
+            def pub(msg_type: type, topic: str) -> Any:
+                return self.create_publisher(msg_type, topic, qos_for(topic))
+
+            self._reference_pub = pub(MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC)
+            self._com_pub = pub(PointStamped, names.COM_REFERENCE_TOPIC)
+            self._zmp_pub = pub(PointStamped, names.ZMP_REFERENCE_TOPIC)
+            self._phase_pub = pub(UInt8, names.SUPPORT_PHASE_TOPIC)
+            self._markers_pub = pub(MarkerArray, names.FOOTSTEPS_TOPIC)
+            self._path_pub = pub(Path, names.FOOTSTEP_PLAN_TOPIC)
+            self._cmd_sub = self.create_subscription(
+                Twist, names.CMD_VEL_TOPIC, self.on_cmd_vel, qos_for(names.CMD_VEL_TOPIC)
+            )
+            self._timer = self.create_timer(self.parameters.update_period, self.on_timer)
+            p = self.parameters
+            self.get_logger().info(
+                f"planner: model {p.model}, S = {p.gait.step_length} m, T = "
+                f"{p.gait.step_period} s, {p.gait.num_steps} steps, {p.steps_ahead} ahead"
+            )
+
+        @property
+        def parameters(self) -> PlannerNodeParameters:
+            """The current, valid parameters."""
+            return self._settings.value
+
+        def _now(self) -> float:
+            return float(self.get_clock().now().nanoseconds) * 1e-9
+
+        def _on_parameters(self, new: PlannerNodeParameters) -> None:
+            """Accepted parameter change: hand it to the planner for the next step."""
+            if self.walk is None:
+                return
+            try:
+                self.walk.planner.set_model(new.model_parameters)
+                self.walk.planner.set_gait(new.gait)
+                self.walk.steps_ahead = new.steps_ahead
+            except CipmError as error:  # validated already; kept for safety
+                self.get_logger().error(f"parameter change not applied: {error}")
+                return
+            self.get_logger().info(
+                f"from step {self.walk.planner.next_step_index}: model {new.model}, "
+                f"S = {new.gait.step_length} m, T = {new.gait.step_period} s"
+            )
+
+        def on_cmd_vel(self, msg: Twist) -> None:
+            """Velocity command: step length of the next unplanned step, or stop."""
+            if self.walk is None or self.walk.finished:
+                self.get_logger().warning("cmd_vel ignored: no walk in progress")
+                return
+            try:
+                gait = self.walk.command_velocity(float(msg.linear.x), float(msg.linear.y))
+            except CipmError as error:
+                self.get_logger().warning(f"cmd_vel refused: {error}")
+                return
+            self.get_logger().info(
+                f"cmd_vel: from step {self.walk.planner.next_step_index} step_length "
+                f"{gait.step_length:.4f} m"
+                + (" (stopping)" if msg.linear.x == 0.0 else "")
+            )
+
+        def on_timer(self) -> None:
+            """Plan ahead, publish new chunks, the current references and the phase."""
+            now = self._now()
+            if self.walk is None:
+                if now <= 0.0:
+                    return  # sim time not received yet
+                p = self.parameters
+                self.walk = OnlineWalk(p.gait, p.model_parameters, now + p.start_delay,
+                                       p.steps_ahead)
+                self.get_logger().info(f"walk starts at t = {self.walk.planner.start_time:.3f} s")
+            for chunk in self.walk.advance(now):
+                reference = ReferenceChunk.from_walk_trajectory(chunk)
+                self._reference_pub.publish(convert.reference_chunk_to_msg(reference))
+                self.chunks_published += 1
+            if len(self.walk.footsteps) != self._footsteps_published:
+                self._publish_footsteps()
+            sample = self.walk.sample_at(now)
+            if sample is None:
+                return
+            self._com_pub.publish(convert.point_stamped_to_msg(now, sample.com_position))
+            self._zmp_pub.publish(convert.point_stamped_to_msg(now, sample.zmp))
+            if sample.support_phase != self._last_phase:
+                self._phase_pub.publish(UInt8(data=int(sample.support_phase)))
+                self._last_phase = int(sample.support_phase)
+
+        def _publish_footsteps(self) -> None:
+            assert self.walk is not None
+            gait = self.walk.planner.gait
+            path = Path()
+            path.header.frame_id = names.ODOM_FRAME
+            path.header.stamp = convert.seconds_to_time_msg(self._now())
+            markers = MarkerArray()
+            for index, side, time, position in footstep_times_and_positions(self.walk.footsteps):
+                pose = PoseStamped()
+                pose.header.frame_id = names.ODOM_FRAME
+                pose.header.stamp = convert.seconds_to_time_msg(time)
+                pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = position
+                pose.pose.orientation.w = 1.0
+                path.poses.append(pose)
+                marker = Marker()
+                marker.header = pose.header
+                marker.ns = "footsteps"
+                marker.id = index + 2
+                marker.type = Marker.CUBE
+                marker.action = Marker.ADD
+                marker.pose = pose.pose
+                marker.scale.x, marker.scale.y, marker.scale.z = (
+                    gait.foot_length, gait.foot_width, 0.005)
+                left = side == SupportPhase.LEFT
+                marker.color.r, marker.color.g, marker.color.b = (
+                    (0.2, 0.4, 1.0) if left else (1.0, 0.3, 0.2))
+                marker.color.a = 0.8
+                markers.markers.append(marker)
+            self._path_pub.publish(path)
+            self._markers_pub.publish(markers)
+            self._footsteps_published = len(self.walk.footsteps)
+
+    return PlannerNode
+
+
+def make_node(**node_options: Any) -> Any:
+    """Create a planner node (rclpy must be initialised).
+
+    Args:
+        **node_options: Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``).
+
+    Returns:
+        The node.
+    """
+    return _make_node_class()(**node_options)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the planner node until Ctrl-C or an external shutdown, then exit 0.
+
+    Args:
+        args: Command-line arguments (ROS arguments such as ``--ros-args -p ...``).
+
+    Returns:
+        0 on a clean shutdown.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
