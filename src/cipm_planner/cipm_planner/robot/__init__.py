@@ -12,7 +12,9 @@ from cipm_planner.robot.description import (
 from cipm_planner.robot.kinematics import LegGeometry, LinkFrames, RobotKinematics
 from cipm_planner.robot.walk_ik import (
     JointTrajectoryArrays,
+    leg_reach_margin,
     place_pelvis,
+    single_support_knee_angles,
     solve_walk_ik,
     solve_walk_trajectory_ik,
     stance_knee_angle,
@@ -29,10 +31,12 @@ __all__ = [
     "RobotDescription",
     "RobotKinematics",
     "default_urdf_path",
+    "leg_reach_margin",
     "load_robot_description",
     "multibody_zmp",
     "parse_urdf",
     "place_pelvis",
+    "single_support_knee_angles",
     "solve_walk_ik",
     "solve_walk_trajectory_ik",
     "stance_knee_angle",

@@ -10,7 +10,7 @@ upright; the waist joints keep the trunk upright or follow a commanded attitude.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -188,6 +188,40 @@ def place_pelvis(
     )
 
 
+def leg_reach_margin(
+    model: RobotKinematics,
+    com_position: FloatArray,
+    left_foot_position: FloatArray,
+    right_foot_position: FloatArray,
+    **placement: Any,
+) -> FloatArray:
+    """Spare reach of each leg when the pelvis is placed for the whole-body COM.
+
+    Unlike :func:`solve_walk_ik` this never raises for an unreachable target: it says by
+    how much each leg would be out of reach, so a planner can pick heights the robot can
+    walk with.
+
+    Args:
+        model: Robot kinematics.
+        com_position: Reference whole-body COM, shape (N, 3) [m].
+        left_foot_position: Left sole-frame origin, shape (N, 3) [m].
+        right_foot_position: Right sole-frame origin, shape (N, 3) [m].
+        **placement: Passed to :func:`place_pelvis` (trunk attitude, tolerances).
+
+    Returns:
+        Thigh + shank minus the hip-to-ankle distance, shape (N, 2) [m], columns left and
+        right; negative where a leg would have to stretch beyond full reach.
+    """
+    pelvis, _ = place_pelvis(
+        model, com_position, left_foot_position, right_foot_position, **placement
+    )
+    margins = []
+    for side, sole in (("l", left_foot_position), ("r", right_foot_position)):
+        _, excess, _ = model._leg_ik(side, pelvis, sole, None, None)
+        margins.append(-excess)
+    return np.stack(margins, axis=1)
+
+
 def solve_walk_ik(
     model: RobotKinematics,
     com_position: FloatArray,
@@ -312,3 +346,32 @@ def stance_knee_angle(
         mask = support_phase == value
         knee[mask] = trajectory.column(f"{side}_knee")[mask]
     return knee
+
+
+def single_support_knee_angles(
+    trajectory: JointTrajectoryArrays, support_phase: NDArray[np.integer]
+) -> FloatArray:
+    """Stance knee angle at the start, middle and end of every single support.
+
+    A single support is a maximal run of samples with the same non-zero phase; its middle
+    is the sample halfway through the run (mid-stance).
+
+    Args:
+        trajectory: Joint trajectory of a walk.
+        support_phase: ``SupportPhase`` values per sample (0 double, 1 left, 2 right), (N,).
+
+    Returns:
+        Shape (K, 3) [rad] for the K single supports in time order: knee at the first,
+        middle and last sample (0 = straight).
+    """
+    phase = np.asarray(support_phase)
+    knee = stance_knee_angle(trajectory, phase)
+    change = np.flatnonzero(np.diff(phase) != 0) + 1
+    starts = np.concatenate(([0], change))
+    ends = np.concatenate((change, [phase.shape[0]])) - 1
+    rows = [
+        (knee[a], knee[(a + b) // 2], knee[b])
+        for a, b in zip(starts, ends, strict=True)
+        if phase[a] != 0
+    ]
+    return np.array(rows, dtype=float).reshape(-1, 3)
