@@ -119,7 +119,7 @@ def test_cipm_walks_with_a_straighter_mid_stance_knee_than_lipm(walks, case):
 def test_walk_too_high_for_the_robot_is_rejected_naming_the_leg(model):
     """A CIPM radius of 0.225 m needs more than full stretch: UnreachableError names a leg."""
     plan = plan_walk(
-        GaitParameters(step_length=0.10, step_period=0.8), CipmParameters(radius=0.23)
+        GaitParameters(step_length=0.10, step_period=0.8), CipmParameters(radius=0.225)
     )
     with pytest.raises(UnreachableError, match=r"(left|right) leg: .* mm beyond full reach"):
         solve_walk_trajectory_ik(model, plan)
