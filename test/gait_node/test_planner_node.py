@@ -1,0 +1,166 @@
+"""planner_node with real rclpy in one process: sim-time look-ahead, cmd_vel, parameters.
+
+Isolated DDS domain (flock-claimed ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+The test publishes /clock itself, so the node runs on sim time.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def ros_context() -> Iterator[Any]:
+    handle = None
+    for offset in range(101):
+        domain = 102 + (os.getpid() + offset) % 101  # 102..202, apart from test/ros
+        handle = open(f"/tmp/cipm_ros_domain_{domain}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            break
+        except OSError:
+            handle.close()
+    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.shutdown(context=context)
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+    assert handle is not None
+    handle.close()
+
+
+class Harness:
+    """Planner node plus a probe node that drives /clock and records outputs."""
+
+    def __init__(self, context: Any, overrides: dict[str, Any]) -> None:
+        from geometry_msgs.msg import PointStamped, Twist
+        from nav_msgs.msg import Path
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import UInt8
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+        from cipm_msgs_py import names
+        from cipm_msgs_py.qos import qos_for
+        from cipm_planner.planner_node import make_node
+
+        params = [Parameter("use_sim_time", value=True)]
+        params += [Parameter(k, value=v) for k, v in overrides.items()]
+        self.node = make_node(context=context, parameter_overrides=params)
+        self.probe = rclpy.create_node("planner_probe", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.probe)
+        self.clock_pub = self.probe.create_publisher(Clock, "/clock", 10)
+        self.cmd_pub = self.probe.create_publisher(Twist, names.CMD_VEL_TOPIC,
+                                                   qos_for(names.CMD_VEL_TOPIC))
+        self.chunks: list[Any] = []
+        self.phases: list[int] = []
+        self.com: list[Any] = []
+        self.paths: list[Any] = []
+
+        def sub(msg_type: type, topic: str, sink: Callable[[Any], None]) -> None:
+            self.probe.create_subscription(msg_type, topic, sink, qos_for(topic))
+
+        sub(MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, self.chunks.append)
+        sub(UInt8, names.SUPPORT_PHASE_TOPIC, lambda m: self.phases.append(m.data))
+        sub(PointStamped, names.COM_REFERENCE_TOPIC, self.com.append)
+        sub(Path, names.FOOTSTEP_PLAN_TOPIC, self.paths.append)
+        self.time = 0.0
+        self._clock = Clock
+
+    def run_until(self, sim_time: float, step: float = 0.01) -> None:
+        from cipm_msgs_py.convert import seconds_to_time_msg
+
+        while self.time < sim_time:
+            self.time += step
+            self.clock_pub.publish(self._clock(clock=seconds_to_time_msg(self.time)))
+            for _ in range(3):
+                self.executor.spin_once(timeout_sec=0.002)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.probe.destroy_node()
+
+
+@pytest.fixture
+def harness(ros_context: Any) -> Iterator[Harness]:
+    h = Harness(ros_context, {"model": "cipm", "gait.num_steps": 6, "start_delay": 0.2})
+    yield h
+    h.close()
+
+
+def test_reference_chunks_stay_ahead_of_sim_time(harness: Harness) -> None:
+    """Chunks are published ahead of the clock, at least steps_ahead periods, on the dt grid."""
+    from cipm_msgs_py.convert import reference_chunk_from_msg
+
+    harness.run_until(1.5)
+    walk = harness.node.walk
+    assert walk is not None
+    assert walk.planned_until >= harness.time + 2 * 0.8 - 0.02 or walk.finished
+    chunks = [reference_chunk_from_msg(m) for m in harness.chunks]
+    assert len(chunks) >= 3
+    for before, after in zip(chunks[:-1], chunks[1:], strict=True):
+        assert after.times[0] == pytest.approx(before.end_time + 0.002, abs=1e-6)
+    assert chunks[-1].end_time > harness.time + 0.8
+    assert harness.phases[:2] == [0, 1]  # double support, then left stance
+    assert harness.paths and len(harness.paths[-1].poses) >= 3
+
+
+def test_cmd_vel_changes_step_length_of_next_unplanned_step(harness: Harness) -> None:
+    """cmd_vel 0.1 m/s sets S = 0.08 m from the next unplanned step; bad speeds are refused."""
+    from geometry_msgs.msg import Twist
+
+    harness.run_until(0.5)
+    walk = harness.node.walk
+    first_unplanned = walk.planner.next_step_index
+    msg = Twist()
+    msg.linear.x = 0.1
+    harness.cmd_pub.publish(msg)
+    harness.run_until(0.6)
+    assert walk.planner.gait.step_length == pytest.approx(0.08)
+    bad = Twist()
+    bad.linear.x = 5.0  # 4 m steps: refused, the walk goes on with 0.08 m
+    harness.cmd_pub.publish(bad)
+    harness.run_until(0.7)
+    assert walk.planner.gait.step_length == pytest.approx(0.08)
+    harness.run_until(3.0)
+    # Landing j advances by the step length of chunk j (landing 0 from x = 0).
+    x = [0.0] + [f.position_in_world[0] for f in walk.footsteps if f.index >= 0]
+    lengths = [b - a for a, b in zip(x[:-2], x[1:-1], strict=True)]  # without the closing step
+    changed = next(j for j, length in enumerate(lengths) if abs(length - 0.10) > 1e-9)
+    assert changed >= first_unplanned  # nothing already planned was altered
+    assert lengths[changed:] == pytest.approx([0.08] * (len(lengths) - changed))
+
+
+def test_invalid_parameter_rejected_with_reason(harness: Harness) -> None:
+    """An unreachable radius or bad double-support share is refused; the old value stays."""
+    from rclpy.parameter import Parameter
+
+    harness.run_until(0.3)
+    results = harness.node.set_parameters([Parameter("cipm.radius", value=0.3)])
+    assert not results[0].successful and "radius" in results[0].reason
+    results = harness.node.set_parameters([Parameter("gait.double_support_ratio", value=1.2)])
+    assert not results[0].successful and "double_support_ratio" in results[0].reason
+    assert harness.node.parameters.cipm.radius == 0.22
+    ok = harness.node.set_parameters([Parameter("model", value="lipm")])
+    assert ok[0].successful
+    assert harness.node.walk.planner.model.name == "lipm"
