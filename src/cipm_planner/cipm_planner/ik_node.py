@@ -214,6 +214,9 @@ def _make_node_class() -> type:
                 return
             self._publisher.publish(convert.joint_trajectory_to_msg(commands))
             self.solved += 1
+            self.get_logger().debug(
+                f"chunk {commands.times[0]:.3f}..{commands.end_time:.3f} s: {len(commands)} points"
+            )
 
     return IkNode
 
