@@ -1,8 +1,9 @@
 """A stand-in clock master for runner and energy-monitor tests (not a test module).
 
 Publishes /clock and /joint_states (12 joints, deterministic torques, see ``torques``) for
-``--steps`` physics steps of ``--dt`` as soon as a /joint_states subscriber has matched (in
-lockstep fashion: as fast as possible), then idles until SIGINT and exits 0.
+``--steps`` physics steps of ``--dt`` as soon as ``--clock-subscribers`` /clock subscribers
+(and, with ``--wait-states``, a /joint_states subscriber) have matched, as fast as possible,
+then idles until SIGINT and exits 0.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--dt", type=float, default=0.002)
+    parser.add_argument("--wait-states", action="store_true")
+    parser.add_argument("--clock-subscribers", type=int, default=1)
     args, _ = parser.parse_known_args()
 
     import rclpy
@@ -46,7 +49,12 @@ def main() -> int:
     states = node.create_publisher(
         JointState, names.JOINT_STATES_TOPIC, qos_for(names.JOINT_STATES_TOPIC)
     )
-    while states.get_subscription_count() == 0 and not stop.wait(0.05):
+    def matched() -> bool:
+        if clock.get_subscription_count() < args.clock_subscribers:
+            return False
+        return not args.wait_states or states.get_subscription_count() > 0
+
+    while not matched() and not stop.wait(0.05):
         pass
     stop.wait(0.5)  # let the other subscribers (the runner's watcher) match too
     velocity, effort = torques(np.arange(args.steps + 1), args.dt)

@@ -522,6 +522,19 @@ class Watcher:
                 return
             self._executor.spin_once(timeout_sec=min(remaining, 0.05))
 
+    def node_names(self) -> set[str]:
+        """Names of the nodes currently in the ROS graph."""
+        return set(self._node.get_node_names())
+
+    def wait_for_nodes(self, wanted: Iterable[str], timeout: float) -> set[str]:
+        """Spin until every wanted node is in the graph; returns the ones still missing."""
+        deadline = time.monotonic() + timeout
+        missing = set(wanted) - self.node_names()
+        while missing and time.monotonic() < deadline:
+            self.spin(0.1)
+            missing -= self.node_names()
+        return missing
+
     def close(self) -> None:
         """Destroy the node and shut its context down."""
         import rclpy
@@ -651,6 +664,10 @@ def run_walk(
                 last = watcher.state.energy_last_time
                 if not math.isnan(last) and last >= watcher.state.sim_time - 1e-6:
                     break
+        # A SIGINT that arrives while a node is still importing kills it with a traceback;
+        # wait until every node still running has joined the graph before stopping any.
+        running = [name for name, p in group.processes.items() if p.poll() is None]
+        watcher.wait_for_nodes(running, start_timeout)
         order = [n for n in reversed(list(group.processes)) if n != stop_last] + [stop_last]
         codes = group.stop(order)
         for name, code in early.items():

@@ -1,0 +1,112 @@
+"""The cipm_walk runner: process group, walk detection, clean stop, failure reporting."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import CONFIG_DIR, HERE, python_node
+from fake_sim import torques
+
+from cipm_msgs_py import names
+from cipm_planner.errors import ParameterError
+from cipm_sim_bridge.energy import integrate_offline
+from cipm_sim_bridge.runner import (
+    NodeSpec,
+    find_executable,
+    main,
+    run_walk,
+)
+
+STEPS = 1500
+DT = 0.002
+
+
+def _monitor(summary: Path) -> NodeSpec:
+    return NodeSpec(
+        name=names.ENERGY_MONITOR_NODE,
+        package="cipm_sim_bridge",
+        executable="energy_monitor_node",
+        params_files=(CONFIG_DIR / "robot.yaml", CONFIG_DIR / "energy_monitor.yaml"),
+        parameters={"summary_path": str(summary)},
+    )
+
+
+def test_run_walk_stops_on_idle_clock_and_loses_no_sample(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    """Monitor + fake clock master: exit codes 0, every sample integrated, offline totals."""
+    summary = tmp_path / "energy.json"
+    specs = [_monitor(summary), python_node(
+        "fake_sim", HERE / "fake_sim.py", f"--steps={STEPS}", "--wait-states",
+        "--clock-subscribers=2",  # the runner's watcher and the monitor's time source
+    )]
+    result = run_walk(specs, ros_env, tmp_path / "logs", idle=1.0, timeout=120.0)
+    assert result.ok, (result.reason, result.exit_codes)
+    assert result.exit_codes == {"fake_sim": 0, names.ENERGY_MONITOR_NODE: 0}
+    assert result.sim_time == pytest.approx(STEPS * DT)
+    data = json.loads(summary.read_text())
+    assert (data["samples"], data["gaps"], data["duplicates"]) == (STEPS + 1, 0, 0)
+    k = list(range(STEPS + 1))
+    velocity, effort = torques(k, DT)  # type: ignore[arg-type]
+    offline = integrate_offline([i * DT for i in k], velocity, effort)
+    assert data["total"]["abs_torque_integral"] == pytest.approx(
+        offline.total("abs_torque_integral"), rel=1e-9
+    )
+
+
+def test_run_walk_stops_at_duration(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """With a duration the run ends once sim time reaches it."""
+    specs = [python_node("fake_sim", HERE / "fake_sim.py", "--steps=2000")]
+    result = run_walk(specs, ros_env, tmp_path / "logs", duration=1.0, timeout=60.0)
+    assert result.ok, result.reason
+    assert result.sim_time >= 1.0
+
+
+def test_run_walk_reports_a_node_that_dies(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """A node exiting on its own with code 3 makes the run fail and names it."""
+    specs = [
+        python_node("fake_sim", HERE / "fake_sim.py", "--steps=100000"),
+        NodeSpec(name="crasher", command=(sys.executable, "-c", "import sys; sys.exit(3)")),
+    ]
+    result = run_walk(specs, ros_env, tmp_path / "logs", timeout=60.0)
+    assert not result.ok
+    assert result.early_exits == {"crasher": 3}
+    assert result.exit_codes["fake_sim"] == 0
+
+
+def test_run_walk_fails_without_clock(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """No /clock within start_timeout is a failure, and the nodes are still stopped with 0."""
+    summary = tmp_path / "energy.json"
+    result = run_walk([_monitor(summary)], ros_env, tmp_path / "logs", start_timeout=2.0)
+    assert not result.ok and not result.finished
+    assert "no /clock" in result.reason
+    assert result.exit_codes == {names.ENERGY_MONITOR_NODE: 0}
+
+
+def test_find_executable_uses_the_interpreter_bin_dir() -> None:
+    """In the virtual environment the console scripts sit next to the interpreter."""
+    path = find_executable("cipm_sim_bridge", "energy_monitor_node")
+    assert path.parent == Path(sys.executable).parent
+
+
+def test_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """An unknown model is an argparse error (exit 2); a missing config dir returns 2."""
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--model", "zmp"])
+    assert exit_info.value.code == 2
+    assert main(["--config-dir", str(tmp_path), "--output-dir", str(tmp_path / "out")]) == 2
+    assert "missing" in capsys.readouterr().err
+
+
+def test_cli_rejects_bad_extra_parameter(tmp_path: Path) -> None:
+    """-p must be NODE:NAME:=VALUE with a known node."""
+    from cipm_sim_bridge.runner import _parse_extra
+
+    assert _parse_extra(["sim_bridge_node:real_time_factor:=1.0"]) == {
+        "sim_bridge_node": {"real_time_factor": "1.0"}
+    }
+    with pytest.raises(ParameterError):
+        _parse_extra(["nobody:x:=1"])
