@@ -13,6 +13,8 @@ from typing import Any
 
 import pytest
 
+from cipm_planner.gait import CipmParameters
+
 rclpy = pytest.importorskip("rclpy")
 
 pytestmark = pytest.mark.ros

@@ -3,18 +3,17 @@
 All values are SI. Every invalid value raises :class:`cipm_planner.errors.ParameterError`
 naming the parameter, the value and what is allowed; nothing is clipped.
 
-Default heights (gait-notes sections 3 and 7): the reach of the leg is the thigh plus shank,
-``max_leg_length = 0.24 m``, taken as the limit of ``|COM - pivot|``.
+Default heights: the values the robot of ``cipm_planner.robot`` (Table I, 3.4 kg, whole-body
+COM about 45 mm below the hip axis) can really walk at both paper speeds, not the bare
+``max_leg_length = 0.24 m`` reach of ``|COM - pivot|``, which a point mass could use but this
+robot cannot (flat feet, no toe-off: the trailing leg runs out of reach first).
 
-* CIPM and IPM radius ``r = 0.22 m`` = ``max_leg_length - 0.02 m``: the leg is as long as it
-  can be while 2 cm (8 %) of reach stay free for the lateral offset of the COM from the stance
-  foot (``sqrt(r^2 + D^2)`` with ``D`` about 2 cm is 0.221 m) and for the real whole-body COM
-  sitting ahead of the pelvis (gait-notes section 7).
-* LIPM height ``h = 0.21 m`` = ``r - 0.01 m``: the lowest height that keeps the LIPM's leg at
-  the ends of single support, ``sqrt(h^2 + a^2 + D^2)``, no longer than the CIPM radius for both
-  paper cases (0.213 m at S = 0.10 m, T = 0.8 s and 0.215 m at S = 0.12 m, T = 0.6 s). So the
-  LIPM never needs more reach than the CIPM, and bends its knee more at mid-stance, which is
-  the paper's point.
+* LIPM height ``h = 0.205 m`` and CIPM / IPM radius ``r = 0.2075 m``: the highest values on a
+  2.5 mm grid for which whole-body inverse kinematics of both paper walks leaves every leg at
+  least 2 mm of spare reach (``bench/knee_angles.py``). They also satisfy the project's
+  fairness rule (:mod:`cipm_planner.fairness`: no knee bent less than 15 degrees anywhere in
+  the walk), which gives h = 0.2094 / 0.2057 m and r = 0.2105 / 0.2077 m for the slow / fast
+  paper case; ``make demo`` uses the rule's values per case.
 """
 
 from __future__ import annotations
@@ -170,7 +169,7 @@ class LipmParameters:
         com_height: h, COM height above the ground [m] (default rule in the module docstring).
     """
 
-    com_height: float = 0.21  # [m]
+    com_height: float = 0.205  # [m]
 
     def __post_init__(self) -> None:
         require_finite(self)
@@ -186,7 +185,7 @@ class CipmParameters:
         linearized: Use the small-angle model of the paper's eq. 14-17 instead of eq. 11-13.
     """
 
-    radius: float = 0.22  # [m]
+    radius: float = 0.2075  # [m]
     linearized: bool = False
 
     def __post_init__(self) -> None:
@@ -204,7 +203,7 @@ class IpmParameters:
         radius: r, leg length [m] (default rule in the module docstring).
     """
 
-    radius: float = 0.22  # [m]
+    radius: float = 0.2075  # [m]
 
     def __post_init__(self) -> None:
         require_finite(self)
