@@ -162,7 +162,7 @@ def test_invalid_parameter_rejected_with_reason(harness: Harness) -> None:
     assert not results[0].successful and "radius" in results[0].reason
     results = harness.node.set_parameters([Parameter("gait.double_support_ratio", value=1.2)])
     assert not results[0].successful and "double_support_ratio" in results[0].reason
-    assert harness.node.parameters.cipm.radius == 0.22
+    assert harness.node.parameters.cipm.radius == CipmParameters().radius
     ok = harness.node.set_parameters([Parameter("model", value="lipm")])
     assert ok[0].successful
     assert harness.node.walk.planner.model.name == "lipm"
