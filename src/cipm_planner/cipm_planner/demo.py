@@ -29,10 +29,10 @@ from cipm_planner.gait import (
 
 CASES = ((0.10, 0.8), (0.12, 0.6))
 MODELS: tuple[tuple[str, ModelParameters], ...] = (
-    ("LIPM h=0.21", LipmParameters()),
-    ("CIPM r=0.22", CipmParameters()),
+    (f"LIPM h={LipmParameters().com_height:.4g}", LipmParameters()),
+    (f"CIPM r={CipmParameters().radius:.4g}", CipmParameters()),
     ("CIPM lin.", CipmParameters(linearized=True)),
-    ("IPM r=0.22", IpmParameters()),
+    (f"IPM r={IpmParameters().radius:.4g}", IpmParameters()),
 )
 SEGMENT = 0.12  # thigh = shank [m]
 
