@@ -8,3 +8,14 @@
 energy_monitor_node:
   ros__parameters:
     robot_mass: 3.4            # [kg] URDF total mass, for the cost of transport
+planner_node:
+  ros__parameters:
+    gait:
+      mass: 3.4                # [kg] URDF total mass (the pendulum's point mass)
+      max_leg_length: 0.24     # [m] thigh + shank (URDF), reach limit of |COM - foothold|
+      foot_separation: 0.06    # [m] hip width (paper, Table I)
+      foot_length: 0.09        # [m] URDF sole box
+      foot_width: 0.05         # [m] URDF sole box
+ik_node:
+  ros__parameters:
+    urdf_path: ""              # empty: the installed cipm_biped.urdf

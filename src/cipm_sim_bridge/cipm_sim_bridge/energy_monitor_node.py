@@ -361,6 +361,18 @@ def _make_node_class() -> type:
     return EnergyMonitorNode
 
 
+def make_node(**node_options: Any) -> Any:
+    """Create an energy monitor node (rclpy must be initialised).
+
+    Args:
+        **node_options: Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``).
+
+    Returns:
+        The node.
+    """
+    return _make_node_class()(**node_options)
+
+
 def main(args: list[str] | None = None) -> int:
     """Run the energy monitor until SIGINT/SIGTERM, drain, write the summary, exit 0.
 
@@ -384,7 +396,7 @@ def main(args: list[str] | None = None) -> int:
     node = None
     executor = SingleThreadedExecutor()
     try:
-        node = _make_node_class()()
+        node = make_node()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

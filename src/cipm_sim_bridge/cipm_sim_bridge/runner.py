@@ -62,7 +62,7 @@ CONFIG_FILES = {
     names.ENERGY_MONITOR_NODE: ("robot.yaml", "energy_monitor.yaml"),
 }
 MODEL_PARAMETER = "model"  # planner_node
-STEPS_PARAMETER = "num_steps"  # planner_node
+STEPS_PARAMETER = "gait.num_steps"  # planner_node
 GUI_PARAMETER = "gui"  # sim_bridge_node
 SUMMARY_PARAMETER = "summary_path"  # energy_monitor_node
 

@@ -1,0 +1,18 @@
+# Gait preset "slow" of the paper (gait-notes section 4): S = 0.10 m, T = 0.8 s,
+# 0.125 m/s, 20 % double support, 20 steps including setting off. Parameters of
+# planner_node (cipm_planner.planner_node); every parameter not listed keeps its documented
+# default (gait/parameters.py); robot facts (mass, foot, reach) are in robot.yaml. The model
+# heights follow the fairness rule of gait/parameters.py and are not repeated here.
+planner_node:
+  ros__parameters:
+    use_sim_time: true
+    model: cipm                # lipm, cipm or ipm (launch argument / runner --model)
+    steps_ahead: 2             # step periods planned beyond the clock
+    start_delay: 0.5           # [s] first clock reading -> walk start
+    gait:
+      step_length: 0.10        # [m] S
+      step_period: 0.8         # [s] T
+      double_support_ratio: 0.2
+      num_steps: 20            # foot placements, including setting off and closing
+      swing_height: 0.025      # [m]
+      dt: 0.002                # [s] = the physics step

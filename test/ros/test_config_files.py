@@ -1,0 +1,112 @@
+"""config/*.yaml: every key is a parameter the node declares, with the value it ends up with.
+
+rcl ignores an override for a parameter nobody declares, so a misspelt key would silently do
+nothing; these tests start each node in-process with the files the runner and the launch file
+pass and check every key.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from cipm_sim_bridge.runner import CONFIG_FILES
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = REPO / "config"
+MODULES = {
+    "planner_node": "cipm_planner.planner_node",
+    "ik_node": "cipm_planner.ik_node",
+    "sim_bridge_node": "cipm_sim_bridge.sim_bridge_node",
+    "energy_monitor_node": "cipm_sim_bridge.energy_monitor_node",
+}
+
+
+def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict):
+            flat.update(_flatten(value, name))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _sections(path: Path) -> dict[str, dict[str, Any]]:
+    data = yaml.safe_load(path.read_text())
+    return {node.lstrip("/"): _flatten(body["ros__parameters"]) for node, body in data.items()}
+
+
+def test_no_wildcard_sections() -> None:
+    """No file has a "/**" section (it would override the command line's -p values)."""
+    for path in sorted(CONFIG.glob("*.yaml")):
+        assert "/**" not in yaml.safe_load(path.read_text()), path.name
+
+
+def test_every_section_names_a_cipm_node() -> None:
+    """Sections are keyed by the four node names, in the ros__parameters form."""
+    for path in sorted(CONFIG.glob("*.yaml")):
+        assert set(_sections(path)) <= set(MODULES), path.name
+
+
+def _cases() -> list[tuple[str, tuple[str, ...]]]:
+    cases = []
+    for node, templates in CONFIG_FILES.items():
+        speeds = ("slow", "fast") if any("{speed}" in t for t in templates) else ("slow",)
+        for speed in speeds:
+            cases.append((node, tuple(t.format(speed=speed) for t in templates)))
+    return cases
+
+
+@pytest.mark.parametrize(("node_name", "files"), _cases())
+def test_node_declares_every_key(node_name: str, files: tuple[str, ...]) -> None:
+    """Start the node with its files: every key is declared and holds the file's value."""
+    module = pytest.importorskip(MODULES[node_name])
+    import rclpy
+    from rclpy.context import Context
+
+    args = ["--ros-args"]
+    expected: dict[str, Any] = {}
+    for name in files:
+        args += ["--params-file", str(CONFIG / name)]
+        expected.update(_sections(CONFIG / name).get(node_name, {}))
+    assert expected, f"no parameters for {node_name} in {files}"
+    context = Context()
+    rclpy.init(context=context, args=args)
+    try:
+        node = importlib.import_module(module.__name__).make_node(context=context)
+        try:
+            for key, value in expected.items():
+                assert node.has_parameter(key), f"{node_name} does not declare {key}"
+                actual = node.get_parameter(key).value
+                if isinstance(value, float):
+                    assert actual == pytest.approx(value), key
+                else:
+                    assert actual == value, key
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_robot_facts_match_the_urdf() -> None:
+    """robot.yaml's masses are the URDF's total mass."""
+    from cipm_planner.robot.description import load_robot_description
+
+    mass = load_robot_description().total_mass
+    sections = _sections(CONFIG / "robot.yaml")
+    assert sections["energy_monitor_node"]["robot_mass"] == pytest.approx(mass, abs=1e-9)
+    assert sections["planner_node"]["gait.mass"] == pytest.approx(mass, abs=1e-9)
+
+
+def test_presets_are_the_papers_two_speeds() -> None:
+    """slow: S = 0.10 m, T = 0.8 s; fast: S = 0.12 m, T = 0.6 s; 20 steps, 20 % DSP."""
+    for name, (length, period) in {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}.items():
+        gait = _sections(CONFIG / f"planner_{name}.yaml")["planner_node"]
+        assert (gait["gait.step_length"], gait["gait.step_period"]) == (length, period)
+        assert (gait["gait.num_steps"], gait["gait.double_support_ratio"]) == (20, 0.2)
