@@ -64,7 +64,7 @@ def test_starts_the_four_nodes_and_robot_state_publisher(tree: ast.Module) -> No
 
 
 def test_every_node_gets_parameters_and_sim_time(tree: ast.Module) -> None:
-    """Every Node passes parameters, and use_sim_time appears in them."""
+    """Every Node passes parameters, and use_sim_time appears in them (or in the YAML)."""
     source = LAUNCH.read_text()
     assert '"use_sim_time": True' in source
     for call in _calls(tree, "Node"):

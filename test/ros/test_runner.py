@@ -110,3 +110,24 @@ def test_cli_rejects_bad_extra_parameter(tmp_path: Path) -> None:
     }
     with pytest.raises(ParameterError):
         _parse_extra(["nobody:x:=1"])
+
+
+def test_walk_specs_pass_the_launch_files_and_arguments(tmp_path: Path) -> None:
+    """Each node gets robot.yaml then its own file, use_sim_time, and its argument."""
+    from cipm_sim_bridge.runner import WALK_NODES, walk_specs
+
+    specs = walk_specs("lipm", "fast", CONFIG_DIR, steps=6, summary_path=tmp_path / "e.json")
+    assert [s.name for s in specs] == list(WALK_NODES)
+    by_name = {s.name: s for s in specs}
+    planner = by_name[names.PLANNER_NODE]
+    assert [p.name for p in planner.params_files] == ["robot.yaml", "planner_fast.yaml"]
+    argv = planner.argv()
+    assert argv[0].endswith("planner_node")
+    assert argv[1:].count("--params-file") == 2
+    assert "model:=lipm" in argv and "gait.num_steps:=6" in argv and "use_sim_time:=true" in argv
+    monitor = by_name[names.ENERGY_MONITOR_NODE].argv()
+    assert f"summary_path:={tmp_path / 'e.json'}" in monitor
+    with pytest.raises(ParameterError):
+        walk_specs("zmp", "slow", CONFIG_DIR)
+    with pytest.raises(ParameterError):
+        walk_specs("cipm", "slow", CONFIG_DIR, steps=1)

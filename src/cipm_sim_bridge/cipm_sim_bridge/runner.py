@@ -2,7 +2,8 @@
 
 Starts the installed executables ``sim_bridge_node``, ``planner_node``, ``ik_node`` and
 ``energy_monitor_node`` as separate processes with the same YAML files walk.launch.py uses
-(``--ros-args --params-file robot.yaml --params-file <node>.yaml -p use_sim_time:=true ...``),
+(``--ros-args --params-file robot.yaml --params-file <node>.yaml -p use_sim_time:=true ...``;
+the simulator, the clock master, takes use_sim_time from its file),
 watches ``/clock`` until the walk is over, waits until the energy monitor has integrated the
 last joint state, stops every node with SIGINT (the energy monitor last, so it drains and
 writes its summary), and returns non-zero if any node failed (early exit or a non-zero exit
@@ -415,7 +416,10 @@ def walk_specs(
             if not path.is_file():
                 raise RunnerError(f"config file {path} for {node} is missing")
             files.append(path)
-        parameters: dict[str, Any] = {"use_sim_time": True}
+        # The clock master's own use_sim_time is left to its YAML file.
+        parameters: dict[str, Any] = {}
+        if node != names.SIM_BRIDGE_NODE:
+            parameters["use_sim_time"] = True
         if node == names.PLANNER_NODE:
             parameters[MODEL_PARAMETER] = model
             if steps is not None:

@@ -6,7 +6,8 @@ Usage::
     ros2 launch cipm_sim_bridge walk.launch.py model:=lipm speed:=fast gui:=true
     ros2 launch cipm_sim_bridge walk.launch.py use_robot_state_publisher:=true
 
-Every node runs on sim time (sim_bridge_node publishes /clock). Parameters come from the YAML
+Every node runs on sim time (sim_bridge_node publishes /clock and takes its own use_sim_time
+from sim_bridge.yaml). Parameters come from the YAML
 files installed in share/cipm_sim_bridge/config: robot.yaml (robot facts, one section per
 node), then the node's own file (planner_<speed>.yaml, ik.yaml, sim_bridge.yaml,
 energy_monitor.yaml), then the launch arguments. Without ros2 launch, ``cipm_walk``
@@ -100,8 +101,7 @@ def generate_launch_description() -> LaunchDescription:
                 output="screen",
                 parameters=[
                     robot_yaml,
-                    config("sim_bridge.yaml"),
-                    sim_time,
+                    config("sim_bridge.yaml"),  # the clock master: use_sim_time from here
                     {"gui": ParameterValue(gui, value_type=bool)},
                 ],
             ),
