@@ -37,7 +37,7 @@ def test_table_lists_runs_ratio_and_fall(pair: tuple[Path, Path], tmp_path: Path
     table = run_report(pair, tmp_path, figures=False).table
     assert "S = 0.100 m, T = 0.80 s" in table
     header = next(line for line in table.splitlines() if line.startswith("quantity"))
-    assert header.split()[1:] == ["cipm", "(cipm_slow)", "lipm", "(lipm_slow)", "cipm/lipm"]
+    assert header.split()[1:] == ["cipm", "lipm", "cipm/lipm"]
     knee = next(line for line in table.splitlines() if "knee, SSP" in line)
     assert knee.split()[-1] == "0.5"
     fell = next(line for line in table.splitlines() if line.startswith("fell"))
@@ -51,7 +51,10 @@ def test_json_summary_matches_summaries(pair: tuple[Path, Path], tmp_path: Path)
     assert [r["model"] for r in data["runs"]] == ["cipm", "lipm"]
     direct = summarize(load_run(pair[0])).metrics()
     for key, value in direct.items():
-        assert data["runs"][0]["metrics"][key] == pytest.approx(value, rel=1e-12), key
+        if value is None:
+            assert data["runs"][0]["metrics"][key] is None, key
+        else:
+            assert data["runs"][0]["metrics"][key] == pytest.approx(value, rel=1e-12), key
     assert data["comparisons"][0]["ratios"]["tau_int_total_all_Nms"] == pytest.approx(0.5)
 
 

@@ -96,6 +96,7 @@ JOINT_GROUPS: Mapping[str, tuple[str, ...]] = {
 PHASES: Mapping[str, str] = {"ssp": "single support", "dsp": "double support", "all": "whole run"}
 
 _FOOT_STILL_TOLERANCE = 1e-7  # [m] per sample: a reference foot that moves less is on the ground
+_MONITOR_TAU_KEY = "energy/total/abs_torque_integral [N·m·s]"  # in /energy/totals
 _TIME_MATCH = 1e-6  # [s] stamps closer than this are the same instant (physics dt is ms)
 
 
@@ -558,6 +559,7 @@ class RunSummary:
         out["fell"] = None if self.fell is None else float(self.fell)
         out["max_tilt_deg"] = None if self.max_tilt is None else math.degrees(self.max_tilt)
         out["min_base_height_m"] = self.min_base_height
+        out["monitor_tau_int_total_Nms"] = self.monitor_totals.get(_MONITOR_TAU_KEY)
         return out
 
 
@@ -773,6 +775,7 @@ def _table_rows() -> list[tuple[str, str]]:
         ("distance_m", "distance walked [m]"),
         ("max_tilt_deg", "max pelvis tilt [deg]"),
         ("fell", "fell"),
+        ("monitor_tau_int_total_Nms", "energy monitor: int |tau| [N·m·s]"),
     ]
     return rows
 
@@ -809,7 +812,8 @@ def format_table(summaries: Sequence[RunSummary], comparisons: Sequence[Comparis
             for c in comparisons
             if (round(c.step_length, 4), round(c.step_period, 4)) == (length, period)
         ]
-        heads = [f"{r.model} ({r.name})" if r.name != r.model else r.model for r in runs]
+        models = [r.model for r in runs]
+        heads = [r.model if models.count(r.model) == 1 else f"{r.model}:{r.name}" for r in runs]
         heads += [c.label for c in ratios]
         colw = max(12, *(len(h) + 2 for h in heads))
         lines.append(f"v = {length / period:.3f} m/s  (S = {length:.3f} m, T = {period:.2f} s)")
@@ -955,7 +959,9 @@ def _still_feet(data: RunData) -> FloatArray:
     feet = []
     for index in (1, 2):
         foot = data.reference_position[:, index]
-        keys = np.unique(np.round(foot / 1e-4).astype(np.int64), axis=0)
+        step = np.linalg.norm(np.diff(foot, axis=0), axis=1)
+        still = foot[1:][step <= _FOOT_STILL_TOLERANCE]
+        keys = np.unique(np.round(still / 1e-4).astype(np.int64), axis=0)
         feet.append(keys * 1e-4)
     return np.concatenate(feet)
 
@@ -1125,7 +1131,7 @@ def joint_torques_figure(runs: Sequence[tuple[RunSummary, RunData]], steps: int 
                 ax.set_xlabel("simulation time [s]")
     fig.suptitle(
         f"Fig. 6: left hip roll, hip pitch and knee torque over {steps} steps in mid-walk,\n"
-        "CIPM red vs LIPM blue, from /joint_states effort"
+        "CIPM red vs LIPM blue (IPM green where run), from /joint_states effort"
     )
     return fig
 
