@@ -1,0 +1,139 @@
+"""Experiment command: config parsing, offline bags that the report reads back exactly."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from cipm_msgs_py import names
+from cipm_planner.errors import ParameterError
+from cipm_planner.gait import CipmParameters, GaitParameters, plan_walk
+from cipm_sim_bridge.experiment import (
+    PAPER_CONFIG,
+    Walk,
+    config_from_mapping,
+    load_config,
+    write_walk_bag,
+)
+from cipm_sim_bridge.report import load_run, summarize
+
+
+def test_paper_config_is_the_issue_experiment() -> None:
+    """Default: CIPM, LIPM, IPM at the paper's two walks, 20 steps, through ROS."""
+    assert set(PAPER_CONFIG.models) == {"cipm", "lipm", "ipm"}
+    assert PAPER_CONFIG.walks == (Walk(0.10, 0.8), Walk(0.12, 0.6))
+    assert PAPER_CONFIG.steps == 20
+    assert PAPER_CONFIG.pipeline == "ros"
+
+
+def test_config_walks_grid_and_speeds(tmp_path: Path) -> None:
+    """Explicit walks (by S or by v), plus an S x T grid, from YAML and from JSON."""
+    data = {
+        "models": ["lipm", "cipm"],
+        "walks": [{"speed": 0.2, "step_period": 0.6}],
+        "step_lengths": [0.08, 0.1],
+        "step_periods": [0.8],
+        "steps": 6,
+    }
+    (tmp_path / "c.json").write_text(json.dumps(data))
+    yaml_text = "\n".join(
+        [
+            "models: [lipm, cipm]",
+            "walks:",
+            "  - {speed: 0.2, step_period: 0.6}",
+            "step_lengths: [0.08, 0.1]",
+            "step_periods: [0.8]",
+            "steps: 6",
+        ]
+    )
+    (tmp_path / "c.yaml").write_text(yaml_text)
+    for name in ("c.json", "c.yaml"):
+        config = load_config(tmp_path / name)
+        assert config.models == ("lipm", "cipm")
+        assert [(w.step_length, w.step_period) for w in config.walks] == [
+            pytest.approx((0.12, 0.6)),
+            (0.08, 0.8),
+            (0.1, 0.8),
+        ]
+        assert config.steps == 6
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"models": ["zmp"]}, "models"),
+        ({"pipeline": "gazebo"}, "pipeline"),
+        ({"steps": 1}, "steps"),
+        ({"step_lengths": [0.1]}, "step_periods"),
+        ({"walks": [{"step_period": 0.8}]}, "step_length or speed"),
+        ({"colour": "red"}, "unknown config keys"),
+        ({"walks": [{"step_length": -0.1, "step_period": 0.8}]}, "step_length"),
+    ],
+)
+def test_bad_config_rejected(data: dict[str, object], match: str) -> None:
+    """Each invalid config raises ParameterError naming what is wrong."""
+    with pytest.raises(ParameterError, match=match):
+        config_from_mapping(data)
+
+
+@pytest.fixture(scope="module")
+def offline_bag(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    from cipm_sim_bridge.offline_walk import run_walk
+
+    gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=3)
+    result = run_walk(plan_walk(gait, CipmParameters(radius=0.2105)))
+    meta = {"cipm.model": "cipm", "cipm.step_length": "0.1", "cipm.step_period": "0.8"}
+    bag = write_walk_bag(result, tmp_path_factory.mktemp("offline") / "cipm", meta)
+    return result, bag
+
+
+def test_offline_bag_efforts_integrate_to_simulator_totals(offline_bag) -> None:  # type: ignore[no-untyped-def]
+    """The bag's /joint_states efforts give the simulator's own |torque| integrals."""
+    result, bag = offline_bag
+    summary = summarize(load_run(bag))
+    expected = result.abs_torque_integral_per_joint
+    assert summary.torque_integral[("total", "all")] == pytest.approx(expected.sum(), rel=1e-9)
+    knees = [result.joint_names.index(j) for j in ("l_knee", "r_knee")]
+    assert summary.torque_integral[("knee", "all")] == pytest.approx(
+        expected[knees].sum(), rel=1e-9
+    )
+
+
+def test_offline_bag_phase_rule_matches_plan(offline_bag) -> None:  # type: ignore[no-untyped-def]
+    """The report's phase rule (reference feet) gives the planned single-support time."""
+    from cipm_sim_bridge.report import phase_at
+
+    result, bag = offline_bag
+    run = load_run(bag)
+    phase = phase_at(run, run.joint_time)
+    planned = np.asarray(result.support_phase)
+    assert np.mean(phase == planned) > 0.995
+
+
+def test_offline_bag_holds_contract_topics(offline_bag) -> None:  # type: ignore[no-untyped-def]
+    """Every topic the issue lists is in the bag with the contract's type."""
+    _, bag = offline_bag
+    with AnyReader([bag]) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+    for topic in (
+        names.JOINT_STATES_TOPIC,
+        names.ODOM_TOPIC,
+        names.ZMP_MEASURED_TOPIC,
+        names.GAIT_REFERENCE_TOPIC,
+        names.JOINT_COMMANDS_TOPIC,
+        names.ENERGY_TOTALS_TOPIC,
+        names.ROBOT_DESCRIPTION_TOPIC,
+    ):
+        assert topics[topic] == names.TOPIC_TYPES[topic]
+
+
+def test_offline_bag_monitor_totals_agree(offline_bag) -> None:  # type: ignore[no-untyped-def]
+    """The bag's /energy/totals (energy library) equals the report's total integral."""
+    _, bag = offline_bag
+    summary = summarize(load_run(bag))
+    monitor = summary.metrics()["monitor_tau_int_total_Nms"]
+    assert monitor == pytest.approx(summary.torque_integral[("total", "all")], rel=1e-6)
