@@ -266,11 +266,23 @@ class SizeSweep:
         """The ratio at the rule's (h, r) [1]."""
         return self.ratio_at(self.fair_height, self.fair_radius)
 
-    def best_lipm_ratio(self) -> tuple[float, float]:
-        """(h, ratio) with the LIPM height that gives CIPM (at the rule's r) the least edge."""
+    def ratio_vs_height(self) -> FloatArray:
+        """CIPM at the rule's r over LIPM at each h, shape (H,) [1]."""
         j = int(np.argmin(np.abs(self.radii - self.fair_radius)))
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratios = self.cipm[j] / self.lipm
+            return np.asarray(self.cipm[j] / self.lipm, dtype=float)
+
+    def straightest_lipm(self) -> tuple[float, float]:
+        """(h, ratio) of the highest h with a result: the straightest-knee LIPM of the sweep."""
+        ratios = self.ratio_vs_height()
+        finite = np.flatnonzero(np.isfinite(ratios))
+        if not finite.size:
+            return math.nan, math.nan
+        return float(self.heights[finite[-1]]), float(ratios[finite[-1]])
+
+    def most_favourable_lipm(self) -> tuple[float, float]:
+        """(h, ratio) of the LIPM height that leaves CIPM (at the rule's r) the least edge."""
+        ratios = self.ratio_vs_height()
         if not np.any(np.isfinite(ratios)):
             return math.nan, math.nan
         i = int(np.nanargmax(ratios))
@@ -400,9 +412,7 @@ def sweep_figure(sweeps: Sequence[SizeSweep], knee_margin_deg: float | None = No
             ax.set_ylabel("CIPM radius r [m]")
             ax.set_title(f"{sweep.source}: {sweep.quantity}\n{title}", fontsize=9)
             ax.legend(fontsize=7, loc="lower right")
-            j = int(np.argmin(np.abs(sweep.radii - sweep.fair_radius)))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                at_r = sweep.cipm[j] / sweep.lipm
+            at_r = sweep.ratio_vs_height()
             style = "o-" if source == "library" else "s--"
             line_ax.plot(
                 sweep.heights,

@@ -844,6 +844,32 @@ def run_experiment(
     return ExperimentResult(config, heights, tuple(results), files, tuple(sweeps), table)
 
 
+def sweep_summary(sweep: SizeSweep) -> str:
+    """One line: the ratio at the rule, with the straightest LIPM, with the best LIPM."""
+    top_h, top_ratio = sweep.straightest_lipm()
+    best_h, best_ratio = sweep.most_favourable_lipm()
+    return (
+        f"sweep ({sweep.source}, {sweep.quantity}, S = {sweep.step_length:.2f} m, "
+        f"T = {sweep.step_period:.2f} s): CIPM/LIPM {sweep.fair_ratio:.3f} at the rule's "
+        f"h = {sweep.fair_height:.4f} m, r = {sweep.fair_radius:.4f} m; {top_ratio:.3f} "
+        f"against the straightest LIPM of the sweep (h = {top_h:.4f} m); at most "
+        f"{best_ratio:.3f} over h (h = {best_h:.4f} m)"
+    )
+
+
+def sweep_summary(sweep: SizeSweep) -> str:
+    """One line: the ratio at the rule, with the straightest LIPM, with the best LIPM."""
+    top_h, top_ratio = sweep.straightest_lipm()
+    best_h, best_ratio = sweep.most_favourable_lipm()
+    return (
+        f"sweep ({sweep.source}, {sweep.quantity}, S = {sweep.step_length:.2f} m, "
+        f"T = {sweep.step_period:.2f} s): CIPM/LIPM {sweep.fair_ratio:.3f} at the rule's "
+        f"h = {sweep.fair_height:.4f} m, r = {sweep.fair_radius:.4f} m; {top_ratio:.3f} "
+        f"against the straightest LIPM of the sweep (h = {top_h:.4f} m); at most "
+        f"{best_ratio:.3f} over h (h = {best_h:.4f} m)"
+    )
+
+
 def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
@@ -857,7 +883,8 @@ def _experiment_record(
 ) -> dict[str, Any]:
     sweep_rows = []
     for s in sweeps:
-        best_h, best_ratio = s.best_lipm_ratio()
+        top_h, top_ratio = s.straightest_lipm()
+        best_h, best_ratio = s.most_favourable_lipm()
         sweep_rows.append(
             {
                 "source": s.source,
@@ -867,8 +894,10 @@ def _experiment_record(
                 "fair_height_m": s.fair_height,
                 "fair_radius_m": s.fair_radius,
                 "ratio_at_rule": _finite(s.fair_ratio),
-                "straightest_lipm_height_m": _finite(best_h),
-                "ratio_with_straightest_lipm": _finite(best_ratio),
+                "straightest_lipm_height_m": _finite(top_h),
+                "ratio_with_straightest_lipm": _finite(top_ratio),
+                "most_favourable_lipm_height_m": _finite(best_h),
+                "ratio_with_most_favourable_lipm": _finite(best_ratio),
                 "heights_m": s.heights.tolist(),
                 "lipm": [_finite(v) for v in s.lipm.tolist()],
                 "radii_m": s.radii.tolist(),
@@ -971,12 +1000,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         del walk_label
         print(fair.describe())
     for sweep in result.sweeps:
-        best_h, best_ratio = sweep.best_lipm_ratio()
-        print(
-            f"sweep ({sweep.source}, {sweep.quantity}, S = {sweep.step_length:.2f} m, "
-            f"T = {sweep.step_period:.2f} s): CIPM/LIPM {sweep.fair_ratio:.3f} at the rule's "
-            f"h and r; {best_ratio:.3f} with the straightest LIPM (h = {best_h:.4f} m)"
-        )
+        print(sweep_summary(sweep))
     print(f"\nwrote (in {time.monotonic() - started:.0f} s):")
     for key, path in result.files.items():
         print(f"  {key}: {path}")
