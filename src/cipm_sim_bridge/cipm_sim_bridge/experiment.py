@@ -857,19 +857,6 @@ def sweep_summary(sweep: SizeSweep) -> str:
     )
 
 
-def sweep_summary(sweep: SizeSweep) -> str:
-    """One line: the ratio at the rule, with the straightest LIPM, with the best LIPM."""
-    top_h, top_ratio = sweep.straightest_lipm()
-    best_h, best_ratio = sweep.most_favourable_lipm()
-    return (
-        f"sweep ({sweep.source}, {sweep.quantity}, S = {sweep.step_length:.2f} m, "
-        f"T = {sweep.step_period:.2f} s): CIPM/LIPM {sweep.fair_ratio:.3f} at the rule's "
-        f"h = {sweep.fair_height:.4f} m, r = {sweep.fair_radius:.4f} m; {top_ratio:.3f} "
-        f"against the straightest LIPM of the sweep (h = {top_h:.4f} m); at most "
-        f"{best_ratio:.3f} over h (h = {best_h:.4f} m)"
-    )
-
-
 def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
