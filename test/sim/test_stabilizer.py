@@ -6,10 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from cipm_planner.errors import ParameterError, SimulationError
 from cipm_planner.gait.trajectory import SupportPhase
-from cipm_planner.robot import JOINT_NAMES
+from cipm_planner.robot import JOINT_NAMES, load_robot_description
+from cipm_planner.robot.kinematics import LEG_JOINTS, RobotKinematics
 from cipm_sim_bridge.backend import JointCommand, Observation, SimulationConfig
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
@@ -20,12 +22,12 @@ ANKLES = {
 }
 
 
-def tilted(roll: float, pitch: float, yaw: float = 0.0, rates=(0.0, 0.0, 0.0)) -> Observation:
-    """An observation whose pelvis has the given Z-Y-X Euler angles and angular velocity."""
+def quaternion(roll: float, pitch: float, yaw: float = 0.0) -> np.ndarray:
+    """Quaternion (x, y, z, w) of Z-Y-X Euler angles."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    quaternion = np.array(
+    return np.array(
         [
             sr * cp * cy - cr * sp * sy,
             cr * sp * cy + sr * cp * sy,
@@ -33,27 +35,46 @@ def tilted(roll: float, pitch: float, yaw: float = 0.0, rates=(0.0, 0.0, 0.0)) -
             cr * cp * cy + sr * sp * sy,
         ]
     )
+
+
+def tilted(
+    roll: float,
+    pitch: float,
+    yaw: float = 0.0,
+    rates=(0.0, 0.0, 0.0),
+    feet=(0.0, 0.0),
+    joints: np.ndarray | None = None,
+) -> Observation:
+    """An observation whose pelvis has the given Z-Y-X Euler angles and angular velocity.
+
+    ``feet`` is the (roll, pitch) of both soles, ``joints`` the measured joint angles.
+    """
     zeros = np.zeros(12)
+    sole = quaternion(feet[0], feet[1], yaw)
     return Observation(
         time=0.0,
         step_count=0,
-        joint_positions=zeros,
+        joint_positions=zeros if joints is None else joints,
         joint_velocities=zeros,
         joint_torques=zeros,
         base_position_in_world=np.zeros(3),
-        base_orientation_in_world=quaternion,
+        base_orientation_in_world=quaternion(roll, pitch, yaw),
         base_linear_velocity_in_world=np.zeros(3),
         base_angular_velocity_in_world=np.array(rates, dtype=float),
         com_position_in_world=np.zeros(3),
         zmp_in_world=np.zeros(3),
         left_foot_force_in_world=np.zeros(3),
         right_foot_force_in_world=np.zeros(3),
+        left_sole_position_in_world=np.array([0.0, 0.03, 0.0]),
+        left_sole_orientation_in_world=sole,
+        right_sole_position_in_world=np.array([0.0, -0.03, 0.0]),
+        right_sole_orientation_in_world=sole,
     )
 
 
 def test_single_support_corrects_only_the_stance_ankle() -> None:
     """In left support only the left ankle moves: pitch by 0.6 x pitch, roll by 0.6 x roll."""
-    stabilizer = AnkleStabilizer()
+    stabilizer = AnkleStabilizer(StabilizerConfig(swing_compensation=False))
     q = np.linspace(-0.5, 0.5, 12)
     corrected = stabilizer.correct(tilted(0.02, 0.05), q, SupportPhase.LEFT)
     delta = corrected - q
@@ -66,7 +87,9 @@ def test_single_support_corrects_only_the_stance_ankle() -> None:
 
 def test_double_support_corrects_both_ankles_alike() -> None:
     """In double support both ankles get the same correction."""
-    corrected = AnkleStabilizer().correct(tilted(-0.01, 0.03), np.zeros(12), SupportPhase.DOUBLE)
+    corrected = AnkleStabilizer(StabilizerConfig(swing_compensation=False)).correct(
+        tilted(-0.01, 0.03), np.zeros(12), SupportPhase.DOUBLE
+    )
     assert corrected[list(ANKLES["l"])] == pytest.approx(corrected[list(ANKLES["r"])])
     assert corrected[ANKLES["r"][0]] == pytest.approx(0.018, rel=1e-6)
 
@@ -76,7 +99,7 @@ def test_tilt_rate_term_uses_the_heading_frame() -> None:
     config = StabilizerConfig(tilt_gain=0.0, tilt_rate_gain=0.02)
     yaw = 1.0
     rates = (-math.sin(yaw) * 0.5, math.cos(yaw) * 0.5, 0.0)  # 0.5 rad/s about the body y
-    pitch, roll = AnkleStabilizer(config).ankle_correction(tilted(0.0, 0.0, yaw, rates))
+    pitch, roll = AnkleStabilizer(config).ankle_correction(tilted(0.0, 0.0, yaw, rates), "l")
     assert pitch == pytest.approx(0.01, rel=1e-9)
     assert roll == pytest.approx(0.0, abs=1e-12)
 
@@ -84,9 +107,21 @@ def test_tilt_rate_term_uses_the_heading_frame() -> None:
 def test_heading_does_not_change_the_tilt_correction() -> None:
     """The same lean gives the same correction at any heading."""
     stabilizer = AnkleStabilizer()
-    reference = stabilizer.ankle_correction(tilted(0.02, -0.03, 0.0))
+    reference = stabilizer.ankle_correction(tilted(0.02, -0.03, 0.0), "r")
     for yaw in (0.5, 2.0, -2.5):
-        assert stabilizer.ankle_correction(tilted(0.02, -0.03, yaw)) == pytest.approx(reference)
+        correction = stabilizer.ankle_correction(tilted(0.02, -0.03, yaw), "r")
+        assert correction == pytest.approx(reference)
+
+
+def test_proportional_term_acts_on_the_tilt_relative_to_the_sole() -> None:
+    """A foot rolled onto its toe together with the pelvis asks for no toe-down correction."""
+    stabilizer = AnkleStabilizer(StabilizerConfig(tilt_rate_gain=0.0))
+    assert stabilizer.ankle_correction(tilted(0.0, 0.08, feet=(0.0, 0.08)), "l") == (
+        pytest.approx(0.0, abs=1e-12),
+        pytest.approx(0.0, abs=1e-12),
+    )
+    pitch, _ = stabilizer.ankle_correction(tilted(0.0, 0.08, feet=(0.0, 0.05)), "l")
+    assert pitch == pytest.approx(0.6 * 0.03, rel=1e-9)
 
 
 def test_disabled_stabilizer_passes_targets_through() -> None:
@@ -107,7 +142,9 @@ def test_forward_lean_is_answered_by_leaning_back() -> None:
         q[JOINT_NAMES.index(f"{side}_hip_pitch")] = -0.4
         q[JOINT_NAMES.index(f"{side}_knee")] = 0.8
         q[JOINT_NAMES.index(f"{side}_ankle_pitch")] = -0.4
-    leaning = AnkleStabilizer(StabilizerConfig(tilt_gain=1.0, tilt_rate_gain=0.0))
+    leaning = AnkleStabilizer(
+        StabilizerConfig(tilt_gain=1.0, tilt_rate_gain=0.0, swing_compensation=False)
+    )
     # A pelvis pitched forward by 0.05 rad asks for +0.05 rad on both ankles.
     target = leaning.correct(tilted(0.0, 0.05), q, SupportPhase.DOUBLE)
     with PyBulletBackend(SimulationConfig()) as sim:
@@ -127,5 +164,58 @@ def test_bad_inputs_raise() -> None:
         stabilizer.correct(tilted(0.0, 0.0), np.zeros(12), 7)
     with pytest.raises(ParameterError, match="tilt_gain"):
         StabilizerConfig(tilt_gain=-0.1)
-    with pytest.raises(ParameterError, match="ankle joints"):
+    with pytest.raises(ParameterError, match="every leg joint"):
         AnkleStabilizer(joint_names=("a", "b"))
+
+
+def walking_posture() -> np.ndarray:
+    """Joint targets of a left-support posture with the right foot ahead and lifted."""
+    kinematics = RobotKinematics(load_robot_description())
+    pelvis = np.array([[0.0, 0.0, 0.225]])
+    left = np.array([[-0.02, 0.03, 0.0]])
+    right = np.array([[0.06, -0.03, 0.02]])
+    return kinematics.solve_ik(pelvis, left, right)[0]
+
+
+def test_sole_forward_kinematics_matches_the_robot_model() -> None:
+    """The stabiliser's leg FK agrees with the robot kinematics library."""
+    kinematics = RobotKinematics(load_robot_description())
+    q = walking_posture()
+    frames = kinematics.forward_kinematics(np.zeros((1, 3)), q[None, :])
+    stabilizer = AnkleStabilizer()
+    for side, link in (("l", "l_sole"), ("r", "r_sole")):
+        columns = [JOINT_NAMES.index(f"{side}_{j}") for j in LEG_JOINTS]
+        position, rotation = stabilizer.sole_in_pelvis(side, q[columns])
+        assert position == pytest.approx(frames.position(link)[0], abs=1e-12)
+        assert rotation == pytest.approx(frames.rotation(link)[0], abs=1e-12)
+
+
+def test_swing_compensation_is_neutral_for_an_upright_pelvis() -> None:
+    """With an upright pelvis and encoders on target, the swing leg keeps its plan."""
+    q = walking_posture()
+    stabilizer = AnkleStabilizer()
+    corrected = stabilizer.correct(tilted(0.0, 0.0, joints=q), q, SupportPhase.LEFT)
+    assert corrected == pytest.approx(q, abs=1e-9)
+
+
+def test_swing_foot_stays_flat_and_on_its_offset_under_a_tilted_pelvis() -> None:
+    """Re-solved for a tilted pelvis, the swing sole is flat and keeps its planned offset.
+
+    The offset is from the stance sole, in the world; the 5-DOF leg leaves out a yaw of order
+    roll x pitch, which costs a fraction of a millimetre at this offset.
+    """
+    q = walking_posture()
+    roll, pitch = 0.03, -0.08
+    stabilizer = AnkleStabilizer(StabilizerConfig(tilt_gain=0.0, tilt_rate_gain=0.0))
+    corrected = stabilizer.correct(tilted(roll, pitch, joints=q), q, SupportPhase.LEFT)
+    left = [JOINT_NAMES.index(f"l_{j}") for j in LEG_JOINTS]
+    right = [JOINT_NAMES.index(f"r_{j}") for j in LEG_JOINTS]
+    assert np.array_equal(corrected[left], q[left])
+    tilt = Rotation.from_euler("xyz", [roll, pitch, 0.0]).as_matrix()
+    stance, _ = stabilizer.sole_in_pelvis("l", q[left])
+    planned_swing, _ = stabilizer.sole_in_pelvis("r", q[right])
+    swing, swing_rotation = stabilizer.sole_in_pelvis("r", corrected[right])
+    offset_in_world = tilt @ (swing - stance)
+    assert offset_in_world == pytest.approx(planned_swing - stance, abs=5e-4)
+    flat = tilt @ swing_rotation
+    assert flat[2, 2] == pytest.approx(1.0, abs=1e-5)  # sole z axis vertical

@@ -200,6 +200,10 @@ class Observation:
         left_foot_force_in_world: Total ground reaction force on the left foot, shape (3,) [N].
         right_foot_force_in_world: Total ground reaction force on the right foot, shape (3,)
             [N].
+        left_sole_position_in_world: Origin of the ``l_sole`` frame, shape (3,) [m].
+        left_sole_orientation_in_world: ``l_sole`` quaternion (x, y, z, w), shape (4,).
+        right_sole_position_in_world: Origin of the ``r_sole`` frame, shape (3,) [m].
+        right_sole_orientation_in_world: ``r_sole`` quaternion (x, y, z, w), shape (4,).
     """
 
     time: float
@@ -215,6 +219,10 @@ class Observation:
     zmp_in_world: FloatArray
     left_foot_force_in_world: FloatArray
     right_foot_force_in_world: FloatArray
+    left_sole_position_in_world: FloatArray
+    left_sole_orientation_in_world: FloatArray
+    right_sole_position_in_world: FloatArray
+    right_sole_orientation_in_world: FloatArray
 
     @property
     def base_roll_pitch_yaw(self) -> FloatArray:

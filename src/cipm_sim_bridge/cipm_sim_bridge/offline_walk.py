@@ -237,8 +237,8 @@ def simulate_walk(
         stabilizer: Stabiliser gains; None for the defaults (on).
         criteria: Fall and distance criteria; None for the defaults.
         settle_time: Time the final posture is held after the last sample [s].
-        kinematics: Robot kinematics for the inverse kinematics; None reads the project's
-            URDF.
+        kinematics: Robot kinematics for the inverse kinematics and the stabiliser; None
+            reads the project's URDF.
         joint_plan: A precomputed inverse-kinematics solution of ``plan`` (skips the IK).
 
     Returns:
@@ -258,15 +258,15 @@ def simulate_walk(
     if not (math.isfinite(settle_time) and settle_time >= 0.0):
         raise ParameterError(f"settle_time {settle_time} s must be finite and >= 0")
     criteria = criteria if criteria is not None else WalkCriteria()
+    model = kinematics if kinematics is not None else RobotKinematics(load_robot_description())
     if joint_plan is None:
-        model = kinematics if kinematics is not None else RobotKinematics(load_robot_description())
         joint_plan = solve_walk_trajectory_ik(model, plan)
     if tuple(joint_plan.joint_names) != tuple(backend.joint_names):
         raise ParameterError(
             f"IK joint order {joint_plan.joint_names} differs from the backend's"
             f" {backend.joint_names}"
         )
-    ankle = AnkleStabilizer(stabilizer, backend.joint_names)
+    ankle = AnkleStabilizer(stabilizer, backend.joint_names, kinematics=model)
 
     n_plan = len(plan)
     n_settle = int(round(settle_time / backend.dt))

@@ -538,6 +538,8 @@ class PyBulletBackend(Backend):
         for row, state in enumerate(link_states, start=1):
             com_positions[row] = state[0]
         com = self._masses @ com_positions / self._total_mass
+        left_sole = link_states[self._sole_indices[0]]
+        right_sole = link_states[self._sole_indices[1]]
 
         zmp, left_force, right_force = self._contact_summary()
         return Observation(
@@ -554,6 +556,10 @@ class PyBulletBackend(Backend):
             zmp_in_world=zmp,
             left_foot_force_in_world=left_force,
             right_foot_force_in_world=right_force,
+            left_sole_position_in_world=np.array(left_sole[4]),
+            left_sole_orientation_in_world=np.array(left_sole[5]),
+            right_sole_position_in_world=np.array(right_sole[4]),
+            right_sole_orientation_in_world=np.array(right_sole[5]),
         )
 
     def _contact_summary(self) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -1,39 +1,57 @@
-"""Balance stabiliser: stance-ankle feedback on the trunk tilt.
+"""Balance stabiliser: stance-ankle feedback on the trunk tilt, swing-foot tilt compensation.
 
 The walking patterns are planned for a robot that follows them exactly. A real (or simulated)
 robot does not: its mass model is off (a trunk COM a few centimetres from where the planner
-assumes it), it gets pushed, its servos are compliant. Open loop, the prototype of gait-notes
-section 7 fell with a +4 cm trunk COM error or a 12 N, 0.1 s push. This module closes the loop
-in the simplest way that rescued both: the ankles of the stance foot (or feet) lean the body
-back against a measured tilt.
+assumes it), it gets pushed, its servos are compliant. This module closes the loop with two
+corrections of the joint targets that inverse kinematics computed from the plan, applied on
+every physics step, identically for every pendulum model. It uses only what a real robot
+measures: the pelvis orientation and angular velocity (an IMU), the sole orientations (IMU
+plus joint encoders) and the joint angles.
 
-Control law, applied on every physics step to the joint targets computed by inverse
-kinematics, identically for every pendulum model::
+1. Stance-ankle tilt feedback (on each stance foot: the stance foot in single support, both
+   feet in double support)::
 
-    roll, pitch           = tilt of the pelvis (base_link) in its heading frame [rad]
-    roll_rate, pitch_rate = pelvis angular velocity in the heading frame [rad/s]
-    ankle_pitch_target   += tilt_gain * pitch + tilt_rate_gain * pitch_rate
-    ankle_roll_target    += tilt_gain * roll + tilt_rate_gain * roll_rate
+       roll, pitch            pelvis tilt in its heading frame [rad]
+       foot_roll, foot_pitch  tilt of that stance sole in the heading frame [rad]
+       roll_rate, pitch_rate  pelvis angular velocity in the heading frame [rad/s]
+       ankle_pitch_target += tilt_gain * (pitch - foot_pitch) + tilt_rate_gain * pitch_rate
+       ankle_roll_target  += tilt_gain * (roll - foot_roll) + tilt_rate_gain * roll_rate
 
-The planned pelvis is upright, so the tilt is the error. On a flat foot held by a stiff servo,
-raising the ankle pitch target rotates the leg and everything above it back about the ankle,
-so a forward lean (pitch > 0 by the right-hand rule about +y) is answered by a positive
-ankle-pitch correction; likewise a lean toward -y (roll > 0) by a positive ankle-roll
-correction.
+   The planned pelvis is upright, so the tilt is the error. On a flat foot held by a stiff
+   servo, raising the ankle pitch target rotates the leg and everything above it back about
+   the ankle, so a forward lean (pitch > 0 by the right-hand rule about +y) is answered by a
+   positive ankle-pitch correction; likewise a lean toward -y (roll > 0) by a positive
+   ankle-roll correction. The proportional term acts on the tilt *relative to the stance
+   sole*: when the foot itself rolls onto its toe or heel, pushing the toe further down would
+   only rotate the light foot further (a positive feedback that toppled the robot in our push
+   runs); the rate term, on the pelvis, damps the rocking.
 
-Which ankles: the stance foot in single support, both feet in double support; the swing foot
-is never corrected (it must land flat). The support phase is the plan's.
+2. Swing-foot tilt compensation (``swing_compensation``, single support only): the planned
+   joint angles put the swing foot flat and on its path for an upright pelvis; with the
+   pelvis tilted, the foot would land tilted and too high or too low (a 5 degree backward
+   tilt lifts a foot 10 cm ahead by 9 mm: it never touches down). The swing leg is therefore
+   re-solved with the analytic leg IK so that, seen from the measured pelvis orientation, the
+   swing sole keeps its planned offset from the stance sole (measured by forward kinematics
+   of the stance leg's encoders) and stays flat in the world. The 5-DOF leg cannot turn the
+   foot about z, so the small residual yaw (of the order roll x pitch) is left out. A target
+   beyond the leg's reach keeps the planned angles and is counted.
 
-Gains: gait-notes section 7 measured tilt_gain 0.6 and tilt_rate_gain 0.02 s as the values
-that rescued both disturbances, and gains of 1.5 and more made nominal walking fall (the
-correction then overshoots the error it answers). The correction is not limited: a tilt large
-enough to make it large is a fall anyway, and clipping would hide that.
+Gains: gait-notes section 7 measured 0.6 and 0.02 s for the absolute-tilt law; 0.6 and 0.05 s
+(with the relative tilt and the swing compensation) walked every model at both paper speeds
+nominally, with the trunk COM 4 cm forward, and after a 10 N, 0.1 s push at mid-walk
+(test/sim). Gains of 1.5 and more made nominal walking fall in the prototype. The correction is
+not limited: a tilt large enough to make it large is a fall anyway, and clipping would hide it.
 
 Why no ZMP term: with position-controlled ankles a change of the ankle target does not push
 the centre of pressure where a torque-controlled ankle would; it rotates the body, and in the
 static limit the centre of pressure follows the COM the wrong way (leaning back to move the
 pressure forward moves it back). A ZMP feedback needs torque-controlled ankles or a COM model
-in the loop, which this stabiliser deliberately is not.
+in the loop.
+
+Limits (measured, test/sim and the sweep in the report): the push survival depends on the
+phase the push meets; pushes of 10 N, 0.1 s at the start of single support still topple the
+robot. Absorbing them needs step adjustment (moving the next foothold), which this stabiliser
+does not do.
 """
 
 from __future__ import annotations
@@ -46,7 +64,8 @@ import numpy as np
 
 from cipm_planner.errors import ParameterError, SimulationError
 from cipm_planner.gait.trajectory import SupportPhase
-from cipm_planner.robot.description import JOINT_NAMES
+from cipm_planner.robot.description import JOINT_NAMES, load_robot_description
+from cipm_planner.robot.kinematics import LEG_JOINTS, LEG_SIDES, RobotKinematics
 from cipm_sim_bridge.backend import FloatArray, Observation, quaternion_to_roll_pitch_yaw
 
 
@@ -58,11 +77,14 @@ class StabilizerConfig:
         enabled: Apply the corrections; False passes the joint targets through unchanged.
         tilt_gain: Ankle correction per radian of pelvis tilt [rad/rad].
         tilt_rate_gain: Ankle correction per rad/s of pelvis tilt rate [s].
+        swing_compensation: Re-solve the swing leg so the swing foot stays flat and on its
+            planned path relative to the stance foot despite the measured pelvis tilt.
     """
 
     enabled: bool = True
     tilt_gain: float = 0.6  # [rad/rad]
-    tilt_rate_gain: float = 0.02  # [s]
+    tilt_rate_gain: float = 0.05  # [s]
+    swing_compensation: bool = True
 
     def __post_init__(self) -> None:
         for name, upper in (("tilt_gain", 5.0), ("tilt_rate_gain", 1.0)):
@@ -71,58 +93,159 @@ class StabilizerConfig:
                 raise ParameterError(f"{name} {value} is outside the allowed 0 .. {upper}")
 
 
-class AnkleStabilizer:
-    """Stance-ankle feedback on the pelvis tilt (see the module docstring).
+def _rx(angle: float) -> FloatArray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
-    Stateless: every call depends only on its arguments, so it behaves the same in the
-    offline walk and in the sim bridge node.
+
+def _ry(angle: float) -> FloatArray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+class AnkleStabilizer:
+    """Stance-ankle feedback on the pelvis tilt, and swing-foot tilt compensation.
+
+    See the module docstring for the control law. The only state is which foot swung last
+    (the foot that landed, compensated through the double support that follows); call
+    :meth:`reset` between walks.
 
     Args:
         config: Gains.
-        joint_names: Joint order of the arrays it corrects (must contain the four ankle
-            joints ``l_ankle_pitch``, ``l_ankle_roll``, ``r_ankle_pitch``, ``r_ankle_roll``).
+        joint_names: Joint order of the arrays it corrects (must contain every leg joint,
+            ``{l,r}_{hip_roll,hip_pitch,knee,ankle_pitch,ankle_roll}``).
+        kinematics: Robot kinematics for the swing-foot compensation; None reads the
+            project's URDF when the compensation is on.
 
     Raises:
-        ParameterError: A needed ankle joint is missing from ``joint_names``.
+        ParameterError: A leg joint is missing from ``joint_names``.
     """
 
     def __init__(
-        self, config: StabilizerConfig | None = None, joint_names: Sequence[str] = JOINT_NAMES
+        self,
+        config: StabilizerConfig | None = None,
+        joint_names: Sequence[str] = JOINT_NAMES,
+        kinematics: RobotKinematics | None = None,
     ) -> None:
         self._config = config if config is not None else StabilizerConfig()
         names = list(joint_names)
         self._n_joints = len(names)
         try:
-            self._left = (names.index("l_ankle_pitch"), names.index("l_ankle_roll"))
-            self._right = (names.index("r_ankle_pitch"), names.index("r_ankle_roll"))
+            self._columns = {
+                side: [names.index(f"{side}_{joint}") for joint in LEG_JOINTS]
+                for side in LEG_SIDES
+            }
         except ValueError as error:
             raise ParameterError(
-                f"the stabiliser needs the ankle joints in joint_names; got {names}"
+                f"the stabiliser needs every leg joint in joint_names; got {names}"
             ) from error
+        self._kinematics: RobotKinematics | None = None
+        if self._config.enabled and self._config.swing_compensation:
+            self._kinematics = (
+                kinematics if kinematics is not None else RobotKinematics(load_robot_description())
+            )
+        self._landed_side: str | None = None
+        self._unreachable = 0
 
     @property
     def config(self) -> StabilizerConfig:
         """The gains in use."""
         return self._config
 
-    def ankle_correction(self, observation: Observation) -> tuple[float, float]:
-        """Correction added to a stance ankle's targets.
+    @property
+    def unreachable_count(self) -> int:
+        """Steps whose swing compensation asked for more than the leg's reach (left out)."""
+        return self._unreachable
+
+    def reset(self) -> None:
+        """Forget the last swing foot and the counters (start of a new walk)."""
+        self._landed_side = None
+        self._unreachable = 0
+
+    def ankle_correction(self, observation: Observation, side: str) -> tuple[float, float]:
+        """Correction added to the targets of one stance ankle.
 
         Args:
-            observation: Current simulated state (pelvis orientation and angular velocity).
+            observation: Current simulated state (pelvis and sole orientations, pelvis
+                angular velocity).
+            side: ``"l"`` or ``"r"``, the stance foot.
 
         Returns:
             (ankle pitch correction, ankle roll correction) [rad].
         """
         cfg = self._config
         roll, pitch, yaw = quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)
+        sole = (
+            observation.left_sole_orientation_in_world
+            if side == "l"
+            else observation.right_sole_orientation_in_world
+        )
+        foot_roll, foot_pitch, _ = quaternion_to_roll_pitch_yaw(sole)
         cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
         omega = observation.base_angular_velocity_in_world
         roll_rate = cos_yaw * omega[0] + sin_yaw * omega[1]
         pitch_rate = -sin_yaw * omega[0] + cos_yaw * omega[1]
-        pitch_correction = cfg.tilt_gain * pitch + cfg.tilt_rate_gain * pitch_rate
-        roll_correction = cfg.tilt_gain * roll + cfg.tilt_rate_gain * roll_rate
+        pitch_correction = cfg.tilt_gain * (pitch - foot_pitch) + cfg.tilt_rate_gain * pitch_rate
+        roll_correction = cfg.tilt_gain * (roll - foot_roll) + cfg.tilt_rate_gain * roll_rate
         return float(pitch_correction), float(roll_correction)
+
+    def sole_in_pelvis(self, side: str, leg_angles: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Forward kinematics of one leg: its sole frame in the pelvis frame.
+
+        Args:
+            side: ``"l"`` or ``"r"``.
+            leg_angles: Hip roll, hip pitch, knee, ankle pitch, ankle roll, shape (5,) [rad].
+
+        Returns:
+            Sole origin (3,) [m] and pelvis-from-sole rotation (3, 3).
+
+        Raises:
+            SimulationError: The swing compensation (and so the kinematics) is off.
+        """
+        if self._kinematics is None:
+            raise SimulationError("sole_in_pelvis needs the kinematics (swing compensation on)")
+        leg = self._kinematics.legs[side]
+        hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll = (float(a) for a in leg_angles)
+        hip = _rx(hip_roll) @ _ry(hip_pitch)
+        shank = _ry(knee)
+        foot = _ry(ankle_pitch) @ _rx(ankle_roll)
+        position = leg.hip_in_pelvis + hip @ (
+            np.array([0.0, 0.0, -leg.thigh_length])
+            + shank @ (np.array([0.0, 0.0, -leg.shank_length]) + foot @ leg.sole_in_foot)
+        )
+        return position, hip @ shank @ foot
+
+    def _compensate_swing(
+        self,
+        observation: Observation,
+        targets: FloatArray,
+        anchor: str,
+        swing: str,
+        roll: float,
+        pitch: float,
+    ) -> None:
+        """Re-solve the swing leg for the measured tilt, in place (see the module docstring)."""
+        assert self._kinematics is not None
+        anchor_columns = self._columns[anchor]
+        swing_columns = self._columns[swing]
+        anchor_measured, _ = self.sole_in_pelvis(
+            anchor, observation.joint_positions[anchor_columns]
+        )
+        anchor_planned, _ = self.sole_in_pelvis(anchor, targets[anchor_columns])
+        swing_planned, _ = self.sole_in_pelvis(swing, targets[swing_columns])
+        tilt = _ry(pitch) @ _rx(roll)  # heading frame from pelvis
+        offset = swing_planned - anchor_planned  # planned, heading axes (upright pelvis)
+        sole_position = anchor_measured + tilt.T @ offset
+        sole_rotation = tilt.T  # flat in the world, seen from the tilted pelvis
+        # The 5-DOF leg cannot turn the foot about z; the tilt asks for a residual yaw of the
+        # order roll x pitch (or hip roll x pitch), which the leg IK leaves out.
+        angles, excess, _ = self._kinematics._leg_ik(
+            swing, np.zeros((1, 3)), sole_position[None, :], None, sole_rotation[None, :, :]
+        )
+        if excess[0] > 0.0:
+            self._unreachable += 1
+            return
+        targets[swing_columns] = angles[0]
 
     def correct(
         self,
@@ -158,13 +281,21 @@ class AnkleStabilizer:
             ) from error
         if not self._config.enabled:
             return targets
-        pitch_correction, roll_correction = self.ankle_correction(observation)
-        stance = {
-            SupportPhase.DOUBLE: (self._left, self._right),
-            SupportPhase.LEFT: (self._left,),
-            SupportPhase.RIGHT: (self._right,),
-        }[phase]
-        for pitch_index, roll_index in stance:
-            targets[pitch_index] += pitch_correction
-            targets[roll_index] += roll_correction
+        swing: str | None
+        if phase == SupportPhase.LEFT:
+            stance, swing = ["l"], "r"
+        elif phase == SupportPhase.RIGHT:
+            stance, swing = ["r"], "l"
+        else:
+            stance = list(LEG_SIDES)
+            swing = None
+        if self._kinematics is not None and swing is not None:
+            roll, pitch, _ = quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)
+            self._compensate_swing(observation, targets, stance[0], swing, roll, pitch)
+        if phase != SupportPhase.DOUBLE:
+            self._landed_side = swing
+        for side in stance:
+            pitch_correction, roll_correction = self.ankle_correction(observation, side)
+            targets[self._columns[side][3]] += pitch_correction
+            targets[self._columns[side][4]] += roll_correction
         return targets
