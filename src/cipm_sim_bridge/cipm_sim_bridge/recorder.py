@@ -54,6 +54,8 @@ from cipm_msgs_py.qos import TOPIC_QOS
 from cipm_planner.errors import CipmError, ParameterError
 from cipm_sim_bridge.bagio import DEFAULT_TOPICS, BagWriter, TopicQos
 
+_DRAIN_BATCH = 1000  # [messages] taken per topic per wake-up at most (keeps topics fair)
+
 
 def message_class(msgtype: str) -> Any:
     """The rclpy message class of a ROS 2 type name such as ``sensor_msgs/msg/JointState``.
@@ -138,6 +140,7 @@ class RecorderNode(Node):
         super().__init__(
             "cipm_recorder",
             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, use_sim_time)],
+            start_parameter_services=False,  # fewer entities in the wait set: faster wake-ups
         )
         self._writer = writer
         self._wanted = dict(topics)
@@ -173,7 +176,18 @@ class RecorderNode(Node):
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         def on_message(data: bytes) -> None:
-            self._writer.write(topic, data, self.get_clock().now().nanoseconds)
+            stamp = self.get_clock().now().nanoseconds
+            self._writer.write(topic, data, stamp)
+            # The executor takes one message per wake-up, and a wake-up costs far more than a
+            # message (it rebuilds the wait set): take what else is queued on this topic now.
+            sub = self._raw_subscriptions.get(topic)
+            if sub is None:
+                return
+            for _ in range(_DRAIN_BATCH):
+                taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    return
+                self._writer.write(topic, taken[0], stamp)
 
         return on_message
 
