@@ -17,7 +17,7 @@ from cipm_msgs_py import names
 
 pytestmark = pytest.mark.ros
 
-COUNT = 2000
+COUNT = 10000  # published as fast as possible: far beyond 500 Hz lockstep rates
 
 
 def _wait_for(path: Path, timeout: float) -> None:
