@@ -30,6 +30,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_planner.errors import ParameterError
+from cipm_planner.gait.parameters import GaitParameters, ModelParameters
+from cipm_planner.gait.pattern import plan_walk
+from cipm_planner.gait.pendulum import PendulumModel
 from cipm_planner.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_planner.robot.description import load_robot_description
 from cipm_planner.robot.kinematics import RobotKinematics
@@ -366,13 +369,15 @@ def simulate_walk(
     )
 
 
-def run_walk(
+def run_planned_walk(
     plan: WalkTrajectory,
     sim_config: SimulationConfig | None = None,
     *,
     stabilizer: StabilizerConfig | None = None,
     criteria: WalkCriteria | None = None,
     settle_time: float = 0.5,
+    kinematics: RobotKinematics | None = None,
+    joint_plan: JointTrajectoryArrays | None = None,
 ) -> WalkResult:
     """Walk a planned trajectory in a fresh PyBullet backend, closed afterwards.
 
@@ -382,11 +387,67 @@ def run_walk(
         stabilizer: Stabiliser gains; None for the defaults (on).
         criteria: Fall and distance criteria; None for the defaults.
         settle_time: Time the final posture is held after the last sample [s].
+        kinematics: Robot kinematics; None reads the project's URDF.
+        joint_plan: A precomputed inverse-kinematics solution of ``plan``.
 
     Returns:
         The recorded walk and its summary.
     """
     with PyBulletBackend(sim_config) as backend:
         return simulate_walk(
-            plan, backend, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time
+            plan,
+            backend,
+            stabilizer=stabilizer,
+            criteria=criteria,
+            settle_time=settle_time,
+            kinematics=kinematics,
+            joint_plan=joint_plan,
         )
+
+
+def run_walk(
+    model: PendulumModel | ModelParameters | WalkTrajectory,
+    gait: GaitParameters | None = None,
+    sim_config: SimulationConfig | None = None,
+    *,
+    stabilizer: StabilizerConfig | None = None,
+    criteria: WalkCriteria | None = None,
+    settle_time: float = 0.5,
+) -> WalkResult:
+    """Plan a walk with ``model`` and walk it in PyBullet: the whole pipeline, no ROS.
+
+    Args:
+        model: Pendulum model (or its parameters: LIPM, CIPM, IPM), or an already planned
+            walk (then ``gait`` must be None).
+        gait: Walk parameters; None for the defaults (the paper's slow walk). Its ``dt`` must
+            equal the physics step.
+        sim_config: Simulator settings, disturbances included; None for the defaults.
+        stabilizer: Stabiliser gains; None for the defaults (on).
+        criteria: Fall and distance criteria; None for the defaults.
+        settle_time: Time the final posture is held after the last sample [s].
+
+    Returns:
+        The recorded walk and its summary.
+
+    Raises:
+        ParameterError: ``gait.dt`` differs from the physics step (or a bad parameter).
+        InfeasibleStepError: The model cannot realise the steps.
+        UnreachableError: The plan asks a leg for more than its reach.
+    """
+    sim_config = sim_config if sim_config is not None else SimulationConfig()
+    if isinstance(model, WalkTrajectory):
+        if gait is not None:
+            raise ParameterError("run_walk got a planned walk and gait parameters; give one")
+        return run_planned_walk(
+            model, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time
+        )
+    gait = gait if gait is not None else GaitParameters()
+    if abs(gait.dt - sim_config.dt) > _DT_TOLERANCE:
+        raise ParameterError(
+            f"gait dt {gait.dt} s differs from the physics step {sim_config.dt} s; the"
+            " pattern must be sampled at the physics step"
+        )
+    plan = plan_walk(gait, model)
+    return run_planned_walk(
+        plan, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time
+    )
