@@ -51,6 +51,7 @@ import math
 import os
 import shutil
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -559,8 +560,11 @@ def run_ros_case(
     log_dir: Path,
     domain_id: int,
     timeout: float,
+    progress: Callable[[str], None] | None = None,
 ) -> tuple[bool, str]:
     """Run one case through the four-node pipeline with the recorder.
+
+    ``progress`` receives a progress bar line at every 10 % of the planned sim time.
 
     The recorder is started first and the nodes only once it has subscribed (its ready
     file), so the bag holds the walk from its first message; it is stopped (SIGINT: the bag
@@ -612,7 +616,12 @@ def run_ros_case(
             steps,
             extra_parameters={names.PLANNER_NODE: planner},
         )
-        result = runner.run_walk(specs, env, log_dir, timeout=timeout)
+        gait = GaitParameters(
+            step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
+        )
+        expected = plan_walk(gait, model_parameters(model, size)).duration
+        with ClockProgress(env, expected, progress or (lambda line: None)):
+            result = runner.run_walk(specs, env, log_dir, timeout=timeout)
     finally:
         code = recorder.stop(30.0)
     ok = result.ok and code == 0
@@ -622,6 +631,81 @@ def run_ros_case(
     if not result.ok:
         message += f"; node exit codes {result.exit_codes}, logs in {log_dir}"
     return ok, message
+
+
+class ClockProgress:
+    """Reports the sim time of a running ROS walk as a progress bar (a context manager).
+
+    A thread with its own rclpy context follows ``/clock`` (best effort, depth 1, like the
+    runner's watcher) and calls ``say`` at every 10 % of ``expected`` sim seconds.
+
+    Args:
+        env: Environment with the walk's ROS_DOMAIN_ID.
+        expected: Planned duration of the walk [s].
+        say: Receives the progress lines.
+    """
+
+    def __init__(
+        self, env: Mapping[str, str], expected: float, say: Callable[[str], None]
+    ) -> None:
+        self._env = env
+        self._expected = max(expected, 1e-3)
+        self._say = say
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="clock-progress", daemon=True)
+
+    def __enter__(self) -> ClockProgress:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+    def _run(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from rosgraph_msgs.msg import Clock
+
+        domain = self._env.get("ROS_DOMAIN_ID")
+        context = Context()
+        rclpy.init(
+            context=context,
+            args=[],
+            domain_id=int(domain) if domain else None,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
+        node = rclpy.create_node(
+            "cipm_experiment_progress", context=context, start_parameter_services=False
+        )
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        shown = [-1]
+
+        def on_clock(msg: Clock) -> None:
+            now = msg.clock.sec + 1e-9 * msg.clock.nanosec
+            tenth = min(int(10 * now / self._expected), 10)
+            if tenth > shown[0]:
+                shown[0] = tenth
+                self._say(
+                    f"    {_progress_bar(tenth, 10, 20)[:22]} sim {now:5.1f} s of "
+                    f"{self._expected:.1f} s"
+                )
+
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+        )
+        node.create_subscription(Clock, names.CLOCK_TOPIC, on_clock, qos)
+        try:
+            while not self._stop.is_set():
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            executor.shutdown(timeout_sec=0.0)
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
 
 
 def _progress_bar(done: int, total: int, width: int = 24) -> str:
@@ -782,6 +866,7 @@ def run_experiment(
                     out / "logs" / name,
                     domain,
                     config.timeout,
+                    say,
                 )
         except CipmError as err:
             ok, message = False, f"{type(err).__name__}: {err}"
