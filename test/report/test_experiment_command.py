@@ -82,10 +82,10 @@ def test_bad_config_rejected(data: dict[str, object], match: str) -> None:
 
 @pytest.fixture(scope="module")
 def offline_bag(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
-    from cipm_sim_bridge.offline_walk import run_walk
+    from cipm_sim_bridge.offline_walk import run_planned_walk
 
     gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=3)
-    result = run_walk(plan_walk(gait, CipmParameters(radius=0.2105)))
+    result = run_planned_walk(plan_walk(gait, CipmParameters(radius=0.2105)))
     meta = {"cipm.model": "cipm", "cipm.step_length": "0.1", "cipm.step_period": "0.8"}
     bag = write_walk_bag(result, tmp_path_factory.mktemp("offline") / "cipm", meta)
     return result, bag

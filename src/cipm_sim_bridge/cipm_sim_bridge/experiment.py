@@ -536,12 +536,12 @@ def run_offline_case(
     Returns:
         (completed, message).
     """
-    from cipm_sim_bridge.offline_walk import run_walk
+    from cipm_sim_bridge.offline_walk import run_planned_walk
 
     gait = GaitParameters(
         step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
     )
-    result = run_walk(plan_walk(gait, model_parameters(model, size)))
+    result = run_planned_walk(plan_walk(gait, model_parameters(model, size)))
     write_walk_bag(result, bag, meta)
     s = result.summary
     return True, (
@@ -764,7 +764,7 @@ def simulated_sweep(
     knee bend (the straighter-knee region beyond the rule), ``points`` values plus the
     rule's. A walk that falls counts as missing (NaN): its integral is not comparable.
     """
-    from cipm_sim_bridge.offline_walk import run_walk
+    from cipm_sim_bridge.offline_walk import run_planned_walk
 
     gait = GaitParameters(
         step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
@@ -780,7 +780,7 @@ def simulated_sweep(
     for model, grid in grids.items():
         for size in grid:
             try:
-                result = run_walk(plan_walk(gait, model_parameters(model, float(size))))
+                result = run_planned_walk(plan_walk(gait, model_parameters(model, float(size))))
                 s = result.summary
                 values[model].append(math.nan if s.fell else float(s.abs_torque_integral))
             except CipmError as err:
