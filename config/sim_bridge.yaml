@@ -1,11 +1,26 @@
 # sim_bridge_node (cipm_sim_bridge.sim_bridge_node): PyBullet, clock master, 2 ms physics step.
-# Values measured in gait-notes section 7 (50 solver iterations; small joint damping; rigid
-# contact). The stabiliser gains are gait-notes section 7's (stabilizer.py).
+# Physics values measured in gait-notes section 7 (50 solver iterations; rigid contact); the
+# stabiliser is stabilizer.py's, on by default and the same for every model. Simulator
+# settings are read-only after start-up; bridge and stabiliser settings can change at run time.
 sim_bridge_node:
   ros__parameters:
     use_sim_time: false        # the clock master publishes /clock itself
+    # simulator (SimulationConfig)
     gui: false                 # PyBullet window (headless by default)
     dt: 0.002                  # [s] physics step
     solver_iterations: 50
     gravity: 9.81              # [m/s^2]
     lateral_friction: 1.0      # [-]
+    urdf_path: ""              # empty: the installed cipm_biped.urdf
+    trunk_com_offset: [0.0, 0.0, 0.0]  # [m] simulated trunk COM error (acceptance: 0.04 in x)
+    # bridge (BridgeSettings)
+    lockstep: true             # step only when commands cover the step (deterministic)
+    real_time_factor: 1.0      # [-] when lockstep is false
+    monitor_max_lag: 2.0       # [s] lockstep: lead over the energy monitor's last sample
+    state_publish_every: 1     # [steps] /odom, /com/measured, /zmp/measured
+    # stabiliser (StabilizerConfig)
+    stabilizer:
+      enabled: true
+    # push (off: duration 0)
+    push:
+      duration: 0.0            # [s] e.g. 0.1 with force [10.0, 0.0, 0.0] at mid-walk

@@ -10,8 +10,9 @@ writes its summary), and returns non-zero if any node failed (early exit or a no
 code) or the walk did not finish within the timeout.
 
 The walk is over when sim time reaches ``--duration`` or, without it, when ``/clock`` has
-stood still for ``--idle`` wall seconds after it started moving (in lockstep the simulator
-stops stepping once the last command is used up).
+stood still for ``--idle`` wall seconds after it has advanced past its first value (in
+lockstep the simulator stops stepping once the last command is used up; while it waits for
+the first command it repeats the same time, which does not count).
 
 Executables are resolved from, in order: ``<prefix>/lib/<package>/<name>`` for every prefix in
 ``AMENT_PREFIX_PATH`` (a sourced colcon install), ``--install-base`` if given, the directory of
@@ -447,6 +448,7 @@ class WatchState:
 
     Attributes:
         sim_time: Latest /clock time [s] (NaN before the first).
+        first_sim_time: First /clock time seen [s] (NaN before the first).
         clock_messages: /clock messages received.
         last_clock_wall: Wall time (monotonic) of the last /clock advance [s].
         energy_last_time: ``last_time`` of the latest /energy/totals [s] (NaN before one).
@@ -454,6 +456,7 @@ class WatchState:
     """
 
     sim_time: float = math.nan
+    first_sim_time: float = math.nan
     clock_messages: int = 0
     last_clock_wall: float = math.nan
     energy_last_time: float = math.nan
@@ -494,6 +497,8 @@ class Watcher:
         def on_clock(msg: Clock) -> None:
             t = time_msg_to_seconds(msg.clock)
             self.state.clock_messages += 1
+            if math.isnan(self.state.first_sim_time):
+                self.state.first_sim_time = t
             if math.isnan(self.state.sim_time) or t > self.state.sim_time:
                 self.state.sim_time = t
                 self.state.last_clock_wall = time.monotonic()
@@ -656,7 +661,8 @@ def run_walk(
             if duration is not None and state.sim_time >= duration:
                 finished, reason = True, f"sim time {state.sim_time:.3f} s reached {duration} s"
                 break
-            if duration is None and now - state.last_clock_wall > idle:
+            moved = state.sim_time > state.first_sim_time
+            if duration is None and moved and now - state.last_clock_wall > idle:
                 finished, reason = True, f"/clock idle for {idle} s at {state.sim_time:.3f} s"
                 break
         if finished and stop_last in group.processes:
