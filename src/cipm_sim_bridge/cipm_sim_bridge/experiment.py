@@ -93,6 +93,8 @@ from cipm_sim_bridge.bagio import BagWriter, jazzy_typestore
 from cipm_sim_bridge.energy import MEASURE_UNITS, MEASURES, EnergyConfig, integrate_offline
 
 MODELS: tuple[str, ...] = ("cipm", "lipm", "ipm")
+_STARTUP_WAIT = 3.0  # [s] wall: sim_bridge_node's wait before the clock starts (default 0.5)
+_ROS_ATTEMPTS = 2  # a ROS run whose bag misses joint states is run once more
 PIPELINES: tuple[str, ...] = ("ros", "offline")
 
 
@@ -614,7 +616,12 @@ def run_ros_case(
             "slow",
             runner.find_config_dir(),
             steps,
-            extra_parameters={names.PLANNER_NODE: planner},
+            extra_parameters={
+                names.PLANNER_NODE: planner,
+                # Time for the recorder to match the simulator's publishers before the first
+                # joint state (volatile topics give a late subscriber nothing).
+                names.SIM_BRIDGE_NODE: {"startup_wait": _STARTUP_WAIT},
+            },
         )
         gait = GaitParameters(
             step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
@@ -630,6 +637,13 @@ def run_ros_case(
     )
     if not result.ok:
         message += f"; node exit codes {result.exit_codes}, logs in {log_dir}"
+    recorded = bag_message_counts(bag).get(names.JOINT_STATES_TOPIC, 0)
+    if result.energy_samples and recorded < result.energy_samples:
+        ok = False
+        message += (
+            f"; the bag holds {recorded} joint states, the energy monitor integrated "
+            f"{result.energy_samples}: the recorder missed the start of the walk"
+        )
     return ok, message
 
 
@@ -706,6 +720,18 @@ class ClockProgress:
             executor.shutdown(timeout_sec=0.0)
             node.destroy_node()
             rclpy.try_shutdown(context=context)
+
+
+def bag_message_counts(bag: Path) -> dict[str, int]:
+    """Topic -> message count from a bag's ``metadata.yaml`` (empty if there is none)."""
+    meta = bag / "metadata.yaml"
+    if not meta.is_file():
+        return {}
+    info = yaml.safe_load(meta.read_text()).get("rosbag2_bagfile_information", {})
+    return {
+        str(t["topic_metadata"]["name"]): int(t["message_count"])
+        for t in info.get("topics_with_message_count") or []
+    }
 
 
 def _progress_bar(done: int, total: int, width: int = 24) -> str:
@@ -856,18 +882,24 @@ def run_experiment(
             if config.pipeline == "offline":
                 ok, message = run_offline_case(model, walk, size, config.steps, bag, meta)
             else:
-                ok, message = run_ros_case(
-                    model,
-                    walk,
-                    size,
-                    config.steps,
-                    bag,
-                    meta,
-                    out / "logs" / name,
-                    domain,
-                    config.timeout,
-                    say,
-                )
+                for attempt in range(1, _ROS_ATTEMPTS + 1):
+                    if bag.exists():
+                        shutil.rmtree(bag)
+                    ok, message = run_ros_case(
+                        model,
+                        walk,
+                        size,
+                        config.steps,
+                        bag,
+                        meta,
+                        out / "logs" / name,
+                        domain,
+                        config.timeout,
+                        say,
+                    )
+                    if ok or attempt == _ROS_ATTEMPTS:
+                        break
+                    say(f"    attempt {attempt} failed ({message}); running it again")
         except CipmError as err:
             ok, message = False, f"{type(err).__name__}: {err}"
         wall = time.monotonic() - started
