@@ -31,11 +31,12 @@ from cipm_sim_bridge.sim_bridge_node import (
 )
 
 DT = 0.002  # [s]
+START = 1.0  # [s] sim time the test walk starts (the bridge's start-up clock runs before)
 
 
 @functools.cache
 def walk() -> tuple[WalkTrajectory, JointPlan]:
-    plan = plan_walk(GaitParameters(num_steps=4), CipmParameters())
+    plan = plan_walk(GaitParameters(num_steps=4), CipmParameters(), start_time=START)
     return plan, solve_walk_trajectory_ik(RobotKinematics(load_robot_description()), plan)
 
 
@@ -240,12 +241,12 @@ def test_lockstep_steps_exactly_to_the_end_of_the_commands(harness: Harness) -> 
     assert harness.spin_until(lambda: len(harness.received[names.JOINT_STATES_TOPIC]) == 301)
     states = harness.received[names.JOINT_STATES_TOPIC]
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in states]
-    assert stamps == pytest.approx(np.arange(301) * DT, abs=1e-9)  # every step, none lost
+    assert stamps == pytest.approx(START + np.arange(301) * DT, abs=1e-9)  # every step
     last = states[-1]
     assert tuple(last.name) == names.JOINT_NAMES
     assert len(last.effort) == 12 and max(abs(e) for e in last.effort) > 0.05
     clocks = harness.received[names.CLOCK_TOPIC]
-    assert clocks[-1].clock.sec + clocks[-1].clock.nanosec * 1e-9 == pytest.approx(0.6)
+    assert clocks[-1].clock.sec + clocks[-1].clock.nanosec * 1e-9 == pytest.approx(START + 0.6)
     assert "<robot" in harness.received[names.ROBOT_DESCRIPTION_TOPIC][0].data
     odom = harness.received[names.ODOM_TOPIC][-1]
     assert (odom.header.frame_id, odom.child_frame_id) == ("odom", "base_link")
@@ -320,7 +321,7 @@ def test_lockstep_is_paced_by_the_energy_monitor(ros_context: Any) -> None:
         h.spin_for(0.5)
         assert h.node.step_count == 50  # 0.1 s ahead of a monitor that reported nothing
         report = DiagnosticArray()
-        report.header.stamp = convert.seconds_to_time_msg(0.3)
+        report.header.stamp = convert.seconds_to_time_msg(START + 0.3)
         h.totals.publish(report)
         assert h.spin_until(lambda: h.node.step_count == 200)
         h.spin_for(0.2)

@@ -1,9 +1,10 @@
 """sim_bridge_node: the PyBullet simulator on the ROS graph, and the clock master.
 
 Publishes:
-    ``/clock`` (rosgraph_msgs/Clock) after every physics step, and every
-    ``idle_clock_period`` wall seconds while the simulator waits (so that nodes on sim time
-    start); the node itself never uses sim time (its timers run on the steady clock);
+    ``/clock`` (rosgraph_msgs/Clock) every ``clock_publish_every`` physics steps (default 5:
+    10 ms), and every ``idle_clock_period`` wall seconds while the simulator waits (so that a
+    late node learns the time); the node itself never uses sim time (its timers run on the
+    steady clock);
     ``/robot_description`` (std_msgs/String, transient local): the URDF text;
     ``/joint_states`` (sensor_msgs/JointState, reliable, 5000 deep) on every physics step:
     the 12 joints, position, velocity and effort = the joint motor torque [N·m];
@@ -23,9 +24,14 @@ Subscribes:
     ``/energy/totals`` (diagnostic_msgs/DiagnosticArray): only its stamp, the time of the last
     joint state the energy monitor integrated, for pacing (below).
 
-Start: the robot is created standing (feet flat on the ground, pelvis at ``initial_base_x``,
-``initial_base_y``) in the posture of the first point of the first accepted command chunk, at
-sim time 0, and holds it until the commands move it.
+Start: until the first command arrives there is no robot. The clock reads 0, then, after
+``startup_wait`` wall seconds (time for the other nodes to connect), jumps once to
+``startup_time`` and stays there: nodes on sim time need a clock reading above 0 to start, and
+a single value makes their start (the planner's walk starts at its first reading plus its
+``start_delay``) the same in every run. The robot is then created standing (feet flat on the
+ground, pelvis at ``initial_base_x``, ``initial_base_y``) in the posture of the first point of
+the first accepted command chunk, at that point's time (rounded up to the physics grid), not
+at the time the message arrived, so the run does not depend on message timing.
 
 Modes:
     * lockstep (``lockstep: true``, default): a physics step is taken only when the commands
@@ -54,6 +60,7 @@ bridge settings can change at run time, and an invalid value is refused with its
 
 from __future__ import annotations
 
+import array
 import math
 import signal
 import threading
@@ -67,7 +74,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_msgs_py import names
-from cipm_msgs_py.arrays import JointTrajectoryArrays, ReferenceChunk, check_not_in_past
+from cipm_msgs_py.arrays import (
+    JointTrajectoryArrays,
+    ReferenceChunk,
+    check_not_in_past,
+    seconds_to_sec_nanosec,
+)
 from cipm_planner.errors import CipmError, MessageError, ParameterError, SimulationError
 from cipm_planner.gait.trajectory import SupportPhase
 from cipm_sim_bridge.backend import (
@@ -102,17 +114,25 @@ class BridgeSettings:
         max_steps_per_spin: Physics steps between two checks for new messages [-].
         initial_base_x: Pelvis x at the start [m].
         initial_base_y: Pelvis y at the start [m].
+        startup_time: The clock's reading before the first command (no robot yet) [s].
+        startup_wait: Wall time from start-up to the clock's jump from 0 to
+            ``startup_time`` [s].
+        clock_publish_every: Publish /clock every this many physics steps [-] (every node on
+            sim time processes each /clock message; the joint states carry their own stamps).
     """
 
     lockstep: bool = True
     real_time_factor: float = field(default=1.0, metadata={"range": (0.01, 100.0)})  # [-]
-    state_publish_every: int = field(default=1, metadata={"range": (1, 1000)})  # [-]
+    state_publish_every: int = field(default=10, metadata={"range": (1, 1000)})  # [-]
     monitor_max_lag: float = field(default=2.0, metadata={"range": (0.0, 10.0)})  # [s]
     idle_clock_period: float = field(default=0.1, metadata={"range": (0.001, 10.0)})  # [s]
     past_tolerance: float = field(default=0.0, metadata={"range": (0.0, 10.0)})  # [s]
     max_steps_per_spin: int = field(default=50, metadata={"range": (1, 10000)})  # [-]
     initial_base_x: float = 0.0  # [m]
     initial_base_y: float = 0.0  # [m]
+    startup_time: float = field(default=0.1, metadata={"range": (0.001, 100.0)})  # [s]
+    startup_wait: float = field(default=0.5, metadata={"range": (0.0, 60.0)})  # [s]
+    clock_publish_every: int = field(default=5, metadata={"range": (1, 1000)})  # [-]
 
     def __post_init__(self) -> None:
         for name in (
@@ -122,6 +142,8 @@ class BridgeSettings:
             "past_tolerance",
             "initial_base_x",
             "initial_base_y",
+            "startup_time",
+            "startup_wait",
         ):
             value = float(getattr(self, name))
             if not math.isfinite(value):
@@ -130,6 +152,13 @@ class BridgeSettings:
             raise ParameterError(
                 f"real_time_factor {self.real_time_factor} is outside the allowed 0.01 .. 100"
             )
+        if self.startup_time <= 0.0 or self.startup_wait < 0.0:
+            raise ParameterError(
+                f"startup_time {self.startup_time} s must be > 0 and startup_wait"
+                f" {self.startup_wait} s >= 0"
+            )
+        if self.clock_publish_every < 1:
+            raise ParameterError(f"clock_publish_every {self.clock_publish_every} must be >= 1")
         if self.monitor_max_lag < 0.0:
             raise ParameterError(f"monitor_max_lag {self.monitor_max_lag} s must be >= 0")
         if self.idle_clock_period <= 0.0:
@@ -313,6 +342,13 @@ class PhaseBuffer:
             self._phases = self._phases[k:]
 
 
+def _doubles(values: FloatArray) -> array.array[float]:
+    """A float64 array as the array.array a ROS sequence<double> field takes directly."""
+    out = array.array("d")
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return out
+
+
 def base_twist_in_base(observation: Observation) -> tuple[FloatArray, FloatArray]:
     """Base linear and angular velocity in the ``base_link`` frame (the Odometry convention).
 
@@ -412,6 +448,9 @@ def _make_node_class() -> type:
             }
             self._held_steps = 0
             self._monitor_time = -math.inf
+            self._time_offset = 0.0  # sim time of the reset [s]
+            self._startup_time = 0.0  # clock before the robot exists [s]
+            self._node_wall_start = time.monotonic()
             self._wall_start = math.nan
             self._last_step_wall = time.monotonic()
             self._steps_at_last_idle = -1
@@ -453,6 +492,8 @@ def _make_node_class() -> type:
             )
             self._convert = convert
             self._odometry_type = Odometry
+            self._joint_state_msg = JointState()
+            self._joint_state_msg.name = list(self._backend.joint_names)
             self._clock_pub.publish(convert.clock_msg(0.0))
             self.get_logger().info(
                 f"PyBullet ready ({'GUI' if config.gui else 'headless'}, dt {config.dt} s,"
@@ -470,8 +511,10 @@ def _make_node_class() -> type:
 
         @property
         def sim_time(self) -> float:
-            """Current simulated time [s]."""
-            return self._backend.time if self._observation is not None else 0.0
+            """Current simulated time [s] (the clock before the robot exists)."""
+            if self._observation is None:
+                return self._startup_time
+            return self._time_offset + self._backend.time
 
         @property
         def step_count(self) -> int:
@@ -503,14 +546,15 @@ def _make_node_class() -> type:
         def _on_commands(self, msg: Any) -> None:
             try:
                 chunk = self._convert.joint_trajectory_from_msg(msg)
-                check_not_in_past(
-                    "joint command chunk",
-                    chunk.start_time,
-                    self.sim_time,
-                    self.settings.past_tolerance,
-                )
                 if self._observation is None:
-                    self._start(chunk.positions[0])
+                    self._start(chunk)  # a late first chunk still starts the run (warned)
+                else:
+                    check_not_in_past(
+                        "joint command chunk",
+                        chunk.start_time,
+                        self.sim_time,
+                        self.settings.past_tolerance,
+                    )
             except (MessageError, SimulationError) as error:
                 self._reject(names.JOINT_COMMANDS_TOPIC, error)
                 return
@@ -528,18 +572,44 @@ def _make_node_class() -> type:
             stamp = msg.header.stamp
             self._monitor_time = stamp.sec + stamp.nanosec * 1e-9
 
-        def _start(self, joint_positions: FloatArray) -> None:
+        def _start(self, chunk: JointTrajectoryArrays) -> None:
+            """Stand the robot in the chunk's first posture at the chunk's first point time.
+
+            Starting at the command's own time, not at the time it arrived, keeps the run
+            independent of message timing.
+            """
             s = self.settings
+            dt = self._backend.dt
+            first = float(chunk.times[0])
+            offset = math.ceil(first / dt - 1e-6) * dt
+            if offset < self._startup_time:
+                self.get_logger().warning(
+                    f"first command ({first:.3f} s) arrived after the clock passed it"
+                    f" ({self._startup_time:.3f} s); the run starts late and is not"
+                    " reproducible"
+                )
+                offset = self._startup_time
             self._observation = self._backend.reset(
-                joint_positions, base_xy_in_world=(s.initial_base_x, s.initial_base_y)
+                chunk.positions[0], base_xy_in_world=(s.initial_base_x, s.initial_base_y)
             )
+            self._time_offset = offset
             self._stabilizer.reset()
             self._wall_start = time.monotonic()
             self._publish(self._observation)
             self.get_logger().info(
-                "robot standing at sim time 0; pelvis at"
+                f"robot standing at sim time {offset:.3f} s; pelvis at"
                 f" {np.round(self._observation.base_position_in_world, 4).tolist()} m"
             )
+
+        def _advance_startup_clock(self) -> None:
+            """Before the first command: one jump of the clock from 0 to ``startup_time``."""
+            s = self.settings
+            if self._startup_time == 0.0 and (
+                time.monotonic() - self._node_wall_start >= s.startup_wait
+            ):
+                dt = self._backend.dt
+                self._startup_time = math.ceil(s.startup_time / dt - 1e-6) * dt
+                self._clock_pub.publish(self._convert.clock_msg(self._startup_time))
 
         def _on_idle_timer(self) -> None:
             steps = self.step_count
@@ -553,13 +623,14 @@ def _make_node_class() -> type:
             lag = self.settings.monitor_max_lag
             if lag <= 0.0 or self.count_publishers(names.ENERGY_TOTALS_TOPIC) == 0:
                 return True
-            return next_time - max(self._monitor_time, 0.0) <= lag
+            # Before the monitor's first report, count from the start of the run.
+            return next_time - max(self._monitor_time, self._time_offset) <= lag + _TIME_EPSILON
 
         def ready_to_step(self) -> bool:
             """Whether a physics step may be taken now (lockstep: commands cover it)."""
             if self._observation is None:
                 return False
-            next_time = self._backend.time + self._backend.dt
+            next_time = self.sim_time + self._backend.dt
             s = self.settings
             if not s.lockstep:
                 elapsed = (time.monotonic() - self._wall_start) * s.real_time_factor
@@ -576,19 +647,22 @@ def _make_node_class() -> type:
             Returns:
                 Steps taken.
             """
+            if self._observation is None:
+                self._advance_startup_clock()
+                return 0
             taken = 0
             limit = self.settings.max_steps_per_spin
             while taken < limit and self.ready_to_step():
                 self._step()
                 taken += 1
             if taken:
-                self._commands.discard_before(self._backend.time)
-                self._phases.discard_before(self._backend.time)
+                self._commands.discard_before(self.sim_time)
+                self._phases.discard_before(self.sim_time)
             return taken
 
         def _step(self) -> None:
             assert self._observation is not None
-            next_time = self._backend.time + self._backend.dt
+            next_time = self.sim_time + self._backend.dt
             if not self._commands.covers(next_time):
                 self._held_steps += 1
                 self.get_logger().warning(
@@ -605,16 +679,16 @@ def _make_node_class() -> type:
 
         def _publish(self, observation: Observation) -> None:
             convert = self._convert
-            t = observation.time
-            self._joint_pub.publish(
-                convert.joint_state_to_msg(
-                    t,
-                    observation.joint_positions,
-                    observation.joint_velocities,
-                    observation.joint_torques,
-                    self._backend.joint_names,
-                )
-            )
+            t = self._time_offset + observation.time
+            sec, nanosec = seconds_to_sec_nanosec(t)
+            # One message object reused: building a JointState per step costs more than
+            # filling one (the subscriber gets a serialised copy either way).
+            msg = self._joint_state_msg
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.position = _doubles(observation.joint_positions)
+            msg.velocity = _doubles(observation.joint_velocities)
+            msg.effort = _doubles(observation.joint_torques)
+            self._joint_pub.publish(msg)
             if observation.step_count % self.settings.state_publish_every == 0:
                 self._odom_pub.publish(self._odometry(observation))
                 self._com_pub.publish(
@@ -624,11 +698,13 @@ def _make_node_class() -> type:
                     self._zmp_pub.publish(
                         convert.point_stamped_to_msg(t, observation.zmp_in_world)
                     )
-            self._clock_pub.publish(convert.clock_msg(t))
+            if observation.step_count % self.settings.clock_publish_every == 0:
+                self._clock_pub.publish(convert.clock_msg(t))
 
         def _odometry(self, observation: Observation) -> Any:
             msg = self._odometry_type()
-            msg.header.stamp = self._convert.seconds_to_time_msg(observation.time)
+            stamp = self._time_offset + observation.time
+            msg.header.stamp = self._convert.seconds_to_time_msg(stamp)
             msg.header.frame_id = names.ODOM_FRAME
             msg.child_frame_id = names.BASE_FRAME
             p = observation.base_position_in_world
