@@ -837,7 +837,9 @@ def _json_value(value: Any) -> Any:
 
 
 def summary_dict(
-    summaries: Sequence[RunSummary], comparisons: Sequence[Comparison]
+    summaries: Sequence[RunSummary],
+    comparisons: Sequence[Comparison],
+    config: ReportConfig | None = None,
 ) -> dict[str, Any]:
     """The machine-readable summary (what :func:`write_summary` writes as JSON)."""
     runs = []
@@ -871,23 +873,31 @@ def summary_dict(
         }
         for c in comparisons
     ]
-    return {"rules": rules_text(), "runs": runs, "comparisons": ratios}
+    return {"rules": rules_text(config), "runs": runs, "comparisons": ratios}
 
 
-def rules_text() -> dict[str, str]:
+def rules_text(config: ReportConfig | None = None) -> dict[str, str]:
     """The report's rules in words (stored with the summary so the numbers can be read)."""
+    config = config or ReportConfig()
     return {
         "time_base": "header.stamp of /joint_states",
         "integration": "sum_k |x[k]| (t[k] - t[k-1]); interval phase = phase at t[k]",
         "support_phase": "from /gait/reference feet: a foot is on the ground when its reference "
         "moved <= 1e-7 m since the previous sample; single support = exactly one foot down",
-        "fall": "pelvis below 0.6 x initial height or tilt > 45 deg at any time",
+        "fall": f"pelvis below {config.fall_height_fraction} x initial height or tilt > "
+        f"{math.degrees(config.fall_tilt):.0f} deg at any time",
+        "electrical": f"P = tau omega + R (tau / (k_t N))^2 per joint, no regeneration; "
+        f"R = {config.motor.resistance} ohm, k_t N = {config.motor.output_torque_constant:.3f} "
+        "N·m/A",
         "distance": "horizontal pelvis displacement, first to last /odom sample",
     }
 
 
 def write_summary(
-    out_dir: str | Path, summaries: Sequence[RunSummary], comparisons: Sequence[Comparison]
+    out_dir: str | Path,
+    summaries: Sequence[RunSummary],
+    comparisons: Sequence[Comparison],
+    config: ReportConfig | None = None,
 ) -> tuple[Path, Path]:
     """Write ``summary.json`` and ``summary.csv`` (one row per run, then one per ratio).
 
@@ -897,7 +907,7 @@ def write_summary(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     json_path = out / "summary.json"
-    json_path.write_text(json.dumps(summary_dict(summaries, comparisons), indent=2) + "\n")
+    json_path.write_text(json.dumps(summary_dict(summaries, comparisons, config), indent=2) + "\n")
     csv_path = out / "summary.csv"
     keys = [k for k, _ in _table_rows()]
     with csv_path.open("w", newline="") as handle:
@@ -1181,7 +1191,7 @@ def run_report(
     files: dict[str, Path] = {}
     files["table"] = out / "table.txt"
     files["table"].write_text(table + "\n")
-    files["json"], files["csv"] = write_summary(out, summaries, comparisons)
+    files["json"], files["csv"] = write_summary(out, summaries, comparisons, config)
     if figures:
         pairs = list(zip(summaries, data, strict=True))
         files["fig5"] = plot_com_paths(pairs, out / "fig5_com_paths.png")
