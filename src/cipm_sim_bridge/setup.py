@@ -28,6 +28,9 @@ setup(
             "sim_bridge_node = cipm_sim_bridge.sim_bridge_node:main",
             "energy_monitor_node = cipm_sim_bridge.energy_monitor_node:main",
             "cipm_walk = cipm_sim_bridge.runner:main",
+            "cipm_record = cipm_sim_bridge.recorder:main",
+            "cipm_report = cipm_sim_bridge.report:main",
+            "cipm_experiment = cipm_sim_bridge.experiment:main",
         ],
     },
 )
