@@ -1,5 +1,5 @@
 # cipm: two commands do all the set-up on a fresh machine.
-#   make demo   plan (and, once the pipeline exists, simulate) the paper's walks
+#   make demo   the paper's experiment through the four-node ROS pipeline: bags, table, figures
 #   make test   ruff, mypy and pytest
 # Both create or reuse the virtual environment .venv/ and install the pinned dependencies.
 
@@ -23,7 +23,7 @@ $(STAMP): requirements.txt requirements-dev.txt $(foreach p,$(PACKAGES),$(p)/set
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m cipm_planner.demo
+	$(PY) -m cipm_sim_bridge.experiment
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
