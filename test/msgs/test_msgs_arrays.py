@@ -151,3 +151,9 @@ def test_reference_chunk_rejects_empty_slice() -> None:
     """An empty slice cannot be a chunk."""
     with pytest.raises(MessageError, match="empty"):
         ReferenceChunk.from_walk_trajectory(_walk(), 20, 20)
+
+
+def test_stamp_to_seconds_is_the_nearest_double() -> None:
+    """A stamp on the 2 ms grid reads back as the same double as k * 0.002 written out."""
+    assert sec_nanosec_to_seconds(0, 600_000_000) == 0.6
+    assert sec_nanosec_to_seconds(3, 680_000_000) == 3.68

@@ -61,7 +61,9 @@ def sec_nanosec_to_seconds(sec: int, nanosec: int) -> float:
     """
     if not 0 <= nanosec < NANOSECONDS_PER_SECOND:
         raise MessageError(f"nanosec {nanosec} out of range; allowed: 0 <= nanosec < 1e9")
-    return sec + nanosec * 1e-9
+    # One division of the exact integer count: the double nearest to the stamp (sec +
+    # nanosec * 1e-9 would add a rounding error, 0.6000000000000001 for 0.6 s).
+    return (sec * NANOSECONDS_PER_SECOND + nanosec) / NANOSECONDS_PER_SECOND
 
 
 def check_finite(name: str, values: ArrayLike) -> FloatArray:
