@@ -1,0 +1,322 @@
+"""Real-time factor of the four-node pipeline against bare PyBullet stepping (issue 4, item 8).
+
+Runs, in one process and one after the other (never concurrently, so they do not share the
+two cores):
+
+1. the four-node walk (``sim_bridge_node``, ``planner_node``, ``ik_node``,
+   ``energy_monitor_node``) as separate processes through the runner's Python API
+   (:func:`cipm_sim_bridge.runner.walk_specs` + :func:`cipm_sim_bridge.runner.run_walk`), in
+   lockstep, in its own ROS_DOMAIN_ID (flock-claimed like test/ros) with
+   ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; an in-process subscriber records the wall time of
+   every /clock advance;
+2. bare PyBullet stepping of the same robot: the same URDF, dt and solver iterations (read
+   from config/sim_bridge.yaml), the 12 joints under POSITION_CONTROL towards a standing
+   posture, the robot standing on the ground plane, as many steps as the pipeline took; per
+   step only ``setJointMotorControlArray`` and ``stepSimulation``.
+
+Real-time factor = simulated seconds per wall second. The pipeline's figure (``pipeline_rtf``)
+is measured over its stepping phase: sim time advanced divided by the wall time between the
+/clock message that marks the robot's creation (the first of the regularly spaced /clock
+advances) and the last /clock advance. ``pipeline_whole_run_rtf`` divides the same sim time
+by the wall time of the whole run_walk call (process start-up, DDS discovery, the bridge's
+start-up wait, the idle wait that ends the walk, shutdown).
+
+Ends with ONE JSON line with the keys ``pipeline_rtf``, ``bare_rtf``, ``ratio``
+(pipeline / bare) and extras. Goal: ``pipeline_rtf`` >= 2 on 2 cores and ``ratio`` >= 0.3.
+
+Usage: ``.venv/bin/python bench/pipeline_bench.py [--model cipm] [--speed slow] [--steps 20]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import json
+import math
+import os
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import pybullet
+import yaml
+
+from cipm_msgs_py import names
+from cipm_planner.robot.description import JOINT_NAMES, default_urdf_path
+from cipm_sim_bridge.runner import ros_environment, run_walk, walk_specs
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG_DIR = REPO / "config"
+
+
+def claim_domain() -> tuple[int, IO[str]]:
+    """A ROS_DOMAIN_ID in 1..101 held by an flock (the same lock files as test/ros)."""
+    start = os.getpid() % 101
+    for offset in range(101):
+        domain = 1 + (start + offset) % 101
+        handle = open(f"/tmp/cipm_ros_domain_{domain}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise RuntimeError("all ROS domains 1..101 are taken")
+
+
+class ClockRecorder:
+    """Records (sim time, wall time) of every /clock advance, in its own rclpy context."""
+
+    def __init__(self, env: dict[str, str]) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        self.samples: list[tuple[float, float]] = []  # (sim [s], monotonic wall [s])
+        self._context = Context()
+        rclpy.init(context=self._context, args=[], domain_id=int(env["ROS_DOMAIN_ID"]))
+        self._node = rclpy.create_node("pipeline_bench_clock", context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        # Reliable and deep: a missed /clock message would look like an irregular advance.
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
+        )
+
+        def on_clock(msg: Any) -> None:
+            wall = time.monotonic()
+            t = msg.clock.sec + msg.clock.nanosec * 1e-9
+            if not self.samples or t > self.samples[-1][0]:
+                self.samples.append((t, wall))
+
+        self._node.create_subscription(Clock, names.CLOCK_TOPIC, on_clock, qos)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        """Stop spinning and shut the context down."""
+        import rclpy
+
+        self._stop.set()
+        self._thread.join()
+        self._executor.shutdown(timeout_sec=0.0)
+        self._node.destroy_node()
+        rclpy.try_shutdown(context=self._context)
+
+
+def stepping_phase(
+    samples: list[tuple[float, float]], tick: float
+) -> tuple[float, float, float]:
+    """The regular /clock advances: (sim start [s], sim end [s], wall duration [s]).
+
+    The stepping phase starts at the last irregular advance (the jump to the robot's
+    creation time) before the run of advances by ``tick`` (clock_publish_every * dt) that
+    ends the record.
+    """
+    times = np.array([s[0] for s in samples])
+    walls = np.array([s[1] for s in samples])
+    if times.shape[0] < 3:
+        raise RuntimeError(f"only {times.shape[0]} /clock advances recorded")
+    irregular = np.flatnonzero(np.abs(np.diff(times) - tick) > 1e-6)
+    first = int(irregular[-1]) + 1 if irregular.shape[0] else 0
+    if irregular.shape[0] and irregular[-1] >= times.shape[0] - 10:
+        raise RuntimeError("the /clock record does not end in regular advances")
+    return float(times[first]), float(times[-1]), float(walls[-1] - walls[first])
+
+
+def run_pipeline(model: str, speed: str, steps: int) -> dict[str, Any]:
+    """One lockstep walk through the four node processes."""
+    domain, lock = claim_domain()
+    env = ros_environment(domain)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
+        os.environ[key] = env[key]
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    try:
+        with tempfile.TemporaryDirectory(prefix="cipm_pipeline_bench_") as tmp:
+            out = Path(tmp)
+            specs = walk_specs(
+                model, speed, CONFIG_DIR, steps=steps, summary_path=out / "energy_summary.json"
+            )
+            recorder = ClockRecorder(env)
+            try:
+                result = run_walk(specs, env, log_dir=out / "logs", idle=2.0, timeout=900.0)
+            finally:
+                recorder.close()
+            summary_file = out / "energy_summary.json"
+            summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
+            if not result.ok:
+                for log in sorted((out / "logs").glob("*.log")):
+                    print(f"----- {log.name}\n{log.read_text()[-3000:]}")
+                raise RuntimeError(f"pipeline walk failed: {result.reason}")
+            samples = list(recorder.samples)
+    finally:
+        lock.close()
+    return {"result": result, "samples": samples, "summary": summary, "domain": domain}
+
+
+def bare_pybullet(steps: int, dt: float, solver_iterations: int, gravity: float) -> float:
+    """Wall seconds of ``steps`` bare PyBullet steps of the robot standing under servo control.
+
+    Same URDF (inertia from the file), dt and solver iterations as the bridge; the 12 joints
+    under POSITION_CONTROL with the URDF effort limits, the bridge's default gains, towards a
+    slightly crouched standing posture; per step only the motor command and stepSimulation.
+    """
+    cid = pybullet.connect(pybullet.DIRECT)
+    try:
+        pybullet.setGravity(0.0, 0.0, -gravity, physicsClientId=cid)
+        pybullet.setPhysicsEngineParameter(
+            fixedTimeStep=dt,
+            numSolverIterations=solver_iterations,
+            numSubSteps=0,
+            deterministicOverlappingPairs=1,
+            physicsClientId=cid,
+        )
+        plane = pybullet.createCollisionShape(pybullet.GEOM_PLANE, physicsClientId=cid)
+        pybullet.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane, physicsClientId=cid)
+        robot = pybullet.loadURDF(
+            str(default_urdf_path()),
+            basePosition=[0.0, 0.0, 1.0],
+            flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=cid,
+        )
+        index_of: dict[str, int] = {}
+        efforts: dict[str, float] = {}
+        sole_links = []
+        for j in range(pybullet.getNumJoints(robot, physicsClientId=cid)):
+            info = pybullet.getJointInfo(robot, j, physicsClientId=cid)
+            index_of[info[1].decode()] = j
+            efforts[info[1].decode()] = float(info[10])
+            if info[12].decode() in ("l_sole", "r_sole"):
+                sole_links.append(j)
+        joints = [index_of[name] for name in JOINT_NAMES]
+        # Knees bent by 0.4 rad, hip and ankle pitch sharing it: soles flat under the pelvis.
+        posture = {"knee": 0.4, "hip_pitch": -0.2, "ankle_pitch": -0.2}
+        targets = [
+            next((v for k, v in posture.items() if name.endswith(k)), 0.0) for name in JOINT_NAMES
+        ]
+        for j, q in zip(joints, targets, strict=True):
+            pybullet.resetJointState(robot, j, q, 0.0, physicsClientId=cid)
+        soles = pybullet.getLinkStates(
+            robot, sole_links, computeForwardKinematics=1, physicsClientId=cid
+        )
+        lowest = min(state[4][2] for state in soles)
+        position, orientation = pybullet.getBasePositionAndOrientation(robot, physicsClientId=cid)
+        pybullet.resetBasePositionAndOrientation(
+            robot, [position[0], position[1], position[2] - lowest], orientation,
+            physicsClientId=cid,
+        )
+        forces = [efforts[name] for name in JOINT_NAMES]
+        zeros = [0.0] * len(joints)
+        gains = [0.1] * len(joints)
+        velocity_gains = [1.0] * len(joints)
+        start = time.perf_counter()
+        for _ in range(steps):
+            pybullet.setJointMotorControlArray(
+                robot,
+                joints,
+                pybullet.POSITION_CONTROL,
+                targetPositions=targets,
+                targetVelocities=zeros,
+                forces=forces,
+                positionGains=gains,
+                velocityGains=velocity_gains,
+                physicsClientId=cid,
+            )
+            pybullet.stepSimulation(physicsClientId=cid)
+        return time.perf_counter() - start
+    finally:
+        pybullet.disconnect(physicsClientId=cid)
+
+
+def main() -> None:
+    """Run both, print the figures and the JSON line."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default="cipm", choices=("lipm", "cipm", "ipm"))
+    parser.add_argument("--speed", default="slow", choices=("slow", "fast"))
+    parser.add_argument("--steps", type=int, default=20)
+    args = parser.parse_args()
+
+    sim_yaml = yaml.safe_load((CONFIG_DIR / "sim_bridge.yaml").read_text())
+    sim = sim_yaml["sim_bridge_node"]["ros__parameters"]
+    dt = float(sim.get("dt", 0.002))
+    solver_iterations = int(sim.get("solver_iterations", 50))
+    gravity = float(sim.get("gravity", 9.81))
+    clock_every = int(sim.get("clock_publish_every", 5))
+
+    print(
+        f"pipeline: {args.steps}-step {args.model} walk, preset {args.speed}, lockstep,"
+        f" dt {dt} s, {solver_iterations} solver iterations, 4 node processes ..."
+    )
+    run = run_pipeline(args.model, args.speed, args.steps)
+    result = run["result"]
+    sim_start, sim_end, stepping_wall = stepping_phase(run["samples"], clock_every * dt)
+    sim_seconds = sim_end - sim_start
+    physics_steps = int(round(sim_seconds / dt))
+    pipeline_rtf = sim_seconds / stepping_wall
+    whole_rtf = sim_seconds / result.wall_time
+    summary = run["summary"]
+    energy_samples = int(summary.get("samples", result.energy_samples))
+    abs_torque = summary.get("total", {}).get("abs_torque_integral")
+    print(
+        f"  stepping phase (robot created at sim {sim_start:.3f} s -> last /clock advance"
+        f" {sim_end:.3f} s): {sim_seconds:.3f} sim s ({physics_steps} physics steps) in"
+        f" {stepping_wall:.3f} wall s = {pipeline_rtf:.3f} x real time"
+    )
+    print(
+        f"  whole run incl. start-up, idle wait and shutdown: {result.wall_time:.3f} wall s ="
+        f" {whole_rtf:.3f} x real time"
+    )
+    print(
+        f"  energy monitor: {energy_samples} joint-state samples, gaps {summary.get('gaps')},"
+        f" duplicates {summary.get('duplicates')}, out of order {summary.get('out_of_order')},"
+        f" time integral of |torque| {abs_torque} N·m·s"
+    )
+
+    print(f"bare PyBullet: {physics_steps} steps of the same robot, position control ...")
+    bare_wall = bare_pybullet(physics_steps, dt, solver_iterations, gravity)
+    bare_rtf = physics_steps * dt / bare_wall
+    print(
+        f"  {bare_wall:.3f} wall s = {bare_rtf:.3f} x real time"
+        f" ({physics_steps / bare_wall:.0f} steps/s)"
+    )
+    ratio = pipeline_rtf / bare_rtf
+    print(f"pipeline / bare = {ratio:.3f} (goal: pipeline >= 2x real time, ratio >= 0.30)")
+    record = {
+        "pipeline_rtf": round(pipeline_rtf, 4),
+        "bare_rtf": round(bare_rtf, 4),
+        "ratio": round(ratio, 4),
+        "pipeline_rtf_measured_over": "stepping phase (first to last regular /clock advance)",
+        "pipeline_whole_run_rtf": round(whole_rtf, 4),
+        "pipeline_steps_per_s": round(physics_steps / stepping_wall, 1),
+        "bare_steps_per_s": round(physics_steps / bare_wall, 1),
+        "sim_seconds": round(sim_seconds, 6),
+        "physics_steps": physics_steps,
+        "energy_samples": energy_samples,
+        "energy_gaps": summary.get("gaps"),
+        "abs_torque_integral": abs_torque,
+        "stepping_wall_s": round(stepping_wall, 3),
+        "whole_run_wall_s": round(result.wall_time, 3),
+        "model": args.model,
+        "speed": args.speed,
+        "steps": args.steps,
+        "load_average_1min": round(os.getloadavg()[0], 2),
+    }
+    if not math.isfinite(pipeline_rtf):
+        raise RuntimeError("no stepping phase measured")
+    print(json.dumps(record))
+
+
+if __name__ == "__main__":
+    main()
