@@ -1,15 +1,19 @@
-"""Entry point of ``make demo``: plan the paper's two walks with every model and compare them.
+"""Library-only comparison (``python -m cipm_planner.demo``): the paper's walks, every model.
+
+``make demo`` runs the whole experiment (:mod:`cipm_sim_bridge.experiment`); this module is
+the quick point-mass view of it, with no simulator and no ROS.
 
 For each paper case (S = 0.10 m, T = 0.8 s and S = 0.12 m, T = 0.6 s) and each model (LIPM,
 exact CIPM, linearised CIPM, IPM) a 20-step walk is planned; the table lists the steady
 forward speed, the single-support leg work W (eq. 10, 19, mean over the steady steps), the
 peak leg force in single support, the COM height range over the walk, and the knee flexion a
-two-link leg (thigh = shank = 0.12 m) needs to span the pivot-to-COM distance in single
+two-link leg (thigh and shank from the URDF) needs to span the pivot-to-COM distance in single
 support (0 deg = straight).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 
@@ -26,6 +30,8 @@ from cipm_planner.gait import (
     point_mass_zmp,
     support_margin,
 )
+from cipm_planner.robot import RobotKinematics, load_robot_description
+from cipm_planner.robot.kinematics import LegGeometry
 
 CASES = ((0.10, 0.8), (0.12, 0.6))
 MODELS: tuple[tuple[str, ModelParameters], ...] = (
@@ -34,11 +40,12 @@ MODELS: tuple[tuple[str, ModelParameters], ...] = (
     ("CIPM lin.", CipmParameters(linearized=True)),
     (f"IPM r={IpmParameters().radius:.4g}", IpmParameters()),
 )
-SEGMENT = 0.12  # thigh = shank [m]
 
 
 def knee_flexion_deg(leg_length: float) -> float:
-    """Knee flexion of a two-link leg spanning ``leg_length`` [deg], 0 = straight.
+    """Knee flexion of the robot's two-link leg spanning ``leg_length`` [deg], 0 = straight.
+
+    Thigh and shank lengths come from the URDF (the one source of the robot's dimensions).
 
     Args:
         leg_length: Hip-to-ankle distance [m].
@@ -46,7 +53,15 @@ def knee_flexion_deg(leg_length: float) -> float:
     Returns:
         Flexion angle [deg].
     """
-    return math.degrees(2.0 * math.acos(min(leg_length / (2.0 * SEGMENT), 1.0)))
+    leg = _left_leg()
+    thigh, shank = leg.thigh_length, leg.shank_length
+    cos_inner = (thigh**2 + shank**2 - leg_length**2) / (2.0 * thigh * shank)
+    return 180.0 - math.degrees(math.acos(max(-1.0, min(cos_inner, 1.0))))
+
+
+@functools.cache
+def _left_leg() -> LegGeometry:
+    return RobotKinematics(load_robot_description()).legs["l"]
 
 
 def comparison_rows() -> list[tuple[str, ...]]:
