@@ -17,7 +17,12 @@ sim_bridge_node:
     lockstep: true             # step only when commands cover the step (deterministic)
     real_time_factor: 1.0      # [-] when lockstep is false
     monitor_max_lag: 2.0       # [s] lockstep: lead over the energy monitor's last sample
-    state_publish_every: 1     # [steps] /odom, /com/measured, /zmp/measured
+    state_publish_every: 10    # [steps] /odom, /com/measured, /zmp/measured
+    clock_publish_every: 5     # [steps] /clock (every node on sim time handles each one)
+    startup_time: 0.1          # [s] the clock's reading until the first command
+    startup_wait: 2.0          # [s] wall: 0 -> startup_time jump. Long enough for every
+                               # /joint_states subscriber (the energy monitor) to match
+                               # before the first sample: a late match loses samples.
     # stabiliser (StabilizerConfig)
     stabilizer:
       enabled: true
