@@ -185,3 +185,33 @@ def test_invalid_parameters_are_rejected_with_reason(
     pub, totals, _ = started
     _publish(pub, *_record(20))
     probe.spin_until(lambda: bool(totals) and _total(totals[-1])["samples"] == "20", 20.0)
+
+
+def test_phase_split_follows_the_planned_feet(
+    started: tuple[Any, list[Any], Path], probe: Probe, nodes: ProcessGroup
+) -> None:
+    """Samples inside a planned swing of the left foot count as single support, by stamp."""
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from cipm_msgs_py.arrays import LEFT_FOOT, ReferenceChunk
+
+    pub, totals, summary = started
+    n = 200
+    position = np.zeros((n, 4, 3))
+    position[50:150, LEFT_FOOT, 2] = 0.02  # left foot in the air: right single support
+    chunk = ReferenceChunk(1.0, DT * np.arange(n), position, np.zeros_like(position),
+                           np.zeros_like(position))
+    reference = probe.node.create_publisher(
+        MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, qos_for(names.GAIT_REFERENCE_TOPIC)
+    )
+    reference.publish(convert.reference_chunk_to_msg(chunk))
+    probe.spin_for(1.0)  # transient local: the monitor gets it even if it matches later
+    rng = np.random.default_rng(5)
+    _publish(pub, chunk.times, rng.normal(size=(n, 12)), rng.normal(size=(n, 12)))
+    probe.spin_until(lambda: bool(totals) and _total(totals[-1])["samples"] == str(n), 20.0)
+    assert nodes.processes[names.ENERGY_MONITOR_NODE].stop() == 0
+    phases = json.loads(summary.read_text())["phase_duration_s"]
+    # sample k closes (t_{k-1}, t_k]: samples 50..149 are single support, 1..49, 150..199 double
+    assert phases["single"] == pytest.approx(100 * DT)
+    assert phases["double"] == pytest.approx(99 * DT)
+    assert phases["unknown"] == 0.0

@@ -26,7 +26,7 @@ def _run(ros_env: dict[str, str], out: Path) -> dict:
 def test_two_lockstep_runs_give_the_same_energy_to_1e_9(
     ros_env: dict[str, str], tmp_path: Path
 ) -> None:
-    """Same samples, zero gaps, and every total and per-joint value equal to 1e-9 relative."""
+    """Same samples, zero gaps; totals per joint and per phase equal to 1e-9 relative."""
     first = _run(ros_env, tmp_path / "a")
     second = _run(ros_env, tmp_path / "b")
     for data in (first, second):
@@ -40,4 +40,10 @@ def test_two_lockstep_runs_give_the_same_energy_to_1e_9(
         a = np.array(list(first["per_joint"][measure].values()))
         b = np.array(list(second["per_joint"][measure].values()))
         np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-12)
+        for phase in ("double", "single"):
+            assert second["total_by_phase"][phase][measure] == pytest.approx(
+                first["total_by_phase"][phase][measure], rel=1e-9
+            )
+    assert first["phase_duration_s"] == second["phase_duration_s"]
+    assert first["phase_duration_s"]["unknown"] == 0.0
     assert second["distance_m"] == pytest.approx(first["distance_m"], rel=1e-9)

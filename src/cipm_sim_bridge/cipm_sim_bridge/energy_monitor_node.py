@@ -3,7 +3,8 @@
 Subscribes:
     ``/joint_states`` (sensor_msgs/JointState, reliable, 5000 deep: no sample is lost),
     ``/odom`` (nav_msgs/Odometry: the base position, for the distance walked),
-    ``/gait/support_phase`` (std_msgs/UInt8, latched: the phase split).
+    ``/gait/reference`` (trajectory_msgs/MultiDOFJointTrajectory, transient local) and
+    ``/gait/support_phase`` (std_msgs/UInt8, latched): the phase split.
 Publishes:
     ``/energy/totals`` (diagnostic_msgs/DiagnosticArray): running totals per joint, per phase
     and in total, with the sample, gap, duplicate, out-of-order and rejected-message counts;
@@ -13,9 +14,13 @@ Services:
     ``/energy/reset`` (std_srvs/Trigger): zero the totals.
 
 The integration itself is :mod:`cipm_sim_bridge.energy` (see there for the rule and how gaps,
-duplicates and out-of-order stamps are handled). The support phase of a sample is the last
-phase message received before it (phase messages are published on change by the planner, so
-the split is exact up to the delivery latency between the two topics).
+duplicates and out-of-order stamps are handled). The support phase of a sample is looked up
+by its stamp in the planned feet of the /gait/reference chunks (published ahead of time; a
+foot off the ground or moving swings: the same rule and code as the simulator's stabiliser,
+:class:`cipm_sim_bridge.sim_bridge_node.PhaseBuffer`), so the split is exact and the same in
+every run. A sample no chunk covers takes the last /gait/support_phase message received (the
+planner's phase, on change, so exact only up to the delivery latency), and is ``unknown``
+before any.
 
 Shutdown: on SIGINT or SIGTERM the node first handles the samples DDS has already delivered
 (until none arrived for ``drain_quiet_time`` wall seconds, at most ``drain_timeout``), then
@@ -195,6 +200,9 @@ def _make_node_class() -> type:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import UInt8
     from std_srvs.srv import Trigger
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from cipm_sim_bridge.sim_bridge_node import PhaseBuffer
 
     class EnergyMonitorNode(Node):
         """Energy monitor: a thin wrapper of :class:`EnergyIntegrator`."""
@@ -210,10 +218,13 @@ def _make_node_class() -> type:
             )
             self._integrator = EnergyIntegrator(self._energy_params.value, names.JOINT_NAMES)
             self._phase = PHASE_UNKNOWN
+            self._planned_phases = PhaseBuffer()
+            self._planned_from = math.inf  # [s] first time the reference chunks cover
             self._rejected = {
                 names.JOINT_STATES_TOPIC: 0,
                 names.ODOM_TOPIC: 0,
                 names.SUPPORT_PHASE_TOPIC: 0,
+                names.GAIT_REFERENCE_TOPIC: 0,
             }
             self._unpublished = 0
             self._last_sample_wall = time.monotonic()
@@ -231,6 +242,10 @@ def _make_node_class() -> type:
             self.create_subscription(
                 UInt8, names.SUPPORT_PHASE_TOPIC, self._on_phase,
                 qos_for(names.SUPPORT_PHASE_TOPIC),
+            )
+            self.create_subscription(
+                MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, self._on_reference,
+                qos_for(names.GAIT_REFERENCE_TOPIC),
             )
             self.create_service(Trigger, names.ENERGY_RESET_SERVICE, self._on_reset)
             self._idle_timer = self.create_timer(
@@ -265,7 +280,7 @@ def _make_node_class() -> type:
                 sample = convert.joint_state_from_msg(msg)
                 sample.require("velocity", "effort")
                 report = self._integrator.add_sample(
-                    sample.time, sample.velocity, sample.effort, self._phase
+                    sample.time, sample.velocity, sample.effort, self._phase_at(sample.time)
                 )
             except MessageError as error:
                 self._reject(names.JOINT_STATES_TOPIC, error)
@@ -295,6 +310,23 @@ def _make_node_class() -> type:
                 )
                 return
             self._phase = int(msg.data)
+
+        def _on_reference(self, msg: Any) -> None:
+            try:
+                chunk = convert.reference_chunk_from_msg(msg)
+            except MessageError as error:
+                self._reject(names.GAIT_REFERENCE_TOPIC, error)
+                return
+            self._planned_phases.add(chunk)
+            self._planned_from = min(self._planned_from, chunk.start_time)
+
+        def _phase_at(self, time: float) -> int:
+            """Planned phase at a sample time; the last phase message where none is planned."""
+            if self._planned_from - 1e-9 <= time and self._planned_phases.covers(time):
+                phase = self._planned_phases.at(time)
+                self._planned_phases.discard_before(time)
+                return phase
+            return self._phase
 
         def _on_idle_timer(self) -> None:
             if self._unpublished:
