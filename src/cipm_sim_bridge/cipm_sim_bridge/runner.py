@@ -766,6 +766,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CipmError as error:
         print(f"cipm_walk: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # the nodes were stopped on the way out of run_walk
+        print("cipm_walk: interrupted", file=sys.stderr)
+        return 130
     record = result.to_dict()
     record.update(model=args.model, speed=args.speed, steps=args.steps)
     record["energy_summary"] = str(summary) if summary.exists() else None
