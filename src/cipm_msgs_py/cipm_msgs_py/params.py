@@ -327,7 +327,6 @@ class DataclassParameters(Generic[T]):
             parameter = node.declare_parameter(name, _ros_value(default), descriptor)
             declared[name] = parameter.value
         self._value: T = replace_from_flat(instance, declared, prefix)
-        self._pending: T | None = None
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._commit)
 
@@ -352,9 +351,8 @@ class DataclassParameters(Generic[T]):
         if not mine:
             return SetParametersResult(successful=True)
         try:
-            self._pending = replace_from_flat(self._value, mine, self._prefix)
+            replace_from_flat(self._value, mine, self._prefix)
         except ParameterError as error:
-            self._pending = None
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
@@ -364,7 +362,6 @@ class DataclassParameters(Generic[T]):
         if not mine:
             return
         new = replace_from_flat(self._value, mine, self._prefix)
-        self._pending = None
         if new is self._value:
             return
         self._value = new
