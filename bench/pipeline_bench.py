@@ -16,8 +16,8 @@ two cores):
 
 Real-time factor = simulated seconds per wall second. The pipeline's figure (``pipeline_rtf``)
 is measured over its stepping phase: sim time advanced divided by the wall time between the
-/clock message that marks the robot's creation (the first of the regularly spaced /clock
-advances) and the last /clock advance. ``pipeline_whole_run_rtf`` divides the same sim time
+/clock message that marks the robot's creation (the first reading above the bridge's
+``startup_time``) and the last /clock advance. ``pipeline_whole_run_rtf`` divides the same sim time
 by the wall time of the whole run_walk call (process start-up, DDS discovery, the bridge's
 start-up wait, the idle wait that ends the walk, shutdown).
 
@@ -34,19 +34,21 @@ import fcntl
 import json
 import math
 import os
+import sys
 import tempfile
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import IO, Any
 
-import numpy as np
 import pybullet
 import yaml
 
 from cipm_msgs_py import names
 from cipm_planner.robot.description import JOINT_NAMES, default_urdf_path
 from cipm_sim_bridge.runner import ros_environment, run_walk, walk_specs
+from cipm_sim_bridge.sim_bridge_node import BridgeSettings
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG_DIR = REPO / "config"
@@ -115,27 +117,94 @@ class ClockRecorder:
 
 
 def stepping_phase(
-    samples: list[tuple[float, float]], tick: float
+    samples: list[tuple[float, float]], startup_time: float
 ) -> tuple[float, float, float]:
-    """The regular /clock advances: (sim start [s], sim end [s], wall duration [s]).
+    """The stepping phase of a /clock record: (sim start [s], sim end [s], wall duration [s]).
 
-    The stepping phase starts at the last irregular advance (the jump to the robot's
-    creation time) before the run of advances by ``tick`` (clock_publish_every * dt) that
-    ends the record.
+    Before the robot exists the bridge's clock reads 0, then ``startup_time``; the first
+    reading above that is the robot's creation (published when it is created, at the time
+    of the first command), and the stepping phase runs from there to the last advance. Stalls
+    in between (the bridge waiting for commands or for the energy monitor) are included.
     """
-    times = np.array([s[0] for s in samples])
-    walls = np.array([s[1] for s in samples])
-    if times.shape[0] < 3:
-        raise RuntimeError(f"only {times.shape[0]} /clock advances recorded")
-    irregular = np.flatnonzero(np.abs(np.diff(times) - tick) > 1e-6)
-    first = int(irregular[-1]) + 1 if irregular.shape[0] else 0
-    if irregular.shape[0] and irregular[-1] >= times.shape[0] - 10:
-        raise RuntimeError("the /clock record does not end in regular advances")
-    return float(times[first]), float(times[-1]), float(walls[-1] - walls[first])
+    later = [(t, wall) for t, wall in samples if t > startup_time + 1e-9]
+    if len(later) < 2:
+        raise RuntimeError(f"only {len(later)} /clock advances after the start-up recorded")
+    (t0, wall0), (t1, wall1) = later[0], later[-1]
+    return t0, t1, wall1 - wall0
 
 
-def run_pipeline(model: str, speed: str, steps: int) -> dict[str, Any]:
-    """One lockstep walk through the four node processes."""
+class ChildCpu:
+    """Samples the CPU seconds (user + system) of this process's child processes by name."""
+
+    def __init__(self) -> None:
+        self.cpu: dict[str, float] = {}
+        self._tick = os.sysconf("SC_CLK_TCK")
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _sample(self) -> None:
+        me = os.getpid()
+        for entry in os.listdir("/proc"):
+            if not entry.isdigit():
+                continue
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+                cmdline = Path(f"/proc/{entry}/cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            fields = stat[stat.rindex(")") + 2 :].split()
+            if int(fields[1]) != me or not cmdline[0]:
+                continue  # not a child, or a zombie (its figures were sampled before)
+            name = next(
+                (Path(a.decode()).name for a in cmdline if a.decode().endswith("_node")),
+                " ".join(a.decode() for a in cmdline)[:80],
+            )
+            self.cpu[name] = (int(fields[11]) + int(fields[12])) / self._tick
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.2):
+            self._sample()
+
+    def close(self) -> None:
+        """Stop sampling."""
+        self._stop.set()
+        self._thread.join()
+
+
+NODE_MODULES = {
+    names.SIM_BRIDGE_NODE: "cipm_sim_bridge.sim_bridge_node",
+    names.ENERGY_MONITOR_NODE: "cipm_sim_bridge.energy_monitor_node",
+    names.PLANNER_NODE: "cipm_planner.planner_node",
+    names.IK_NODE: "cipm_planner.ik_node",
+}
+
+
+def print_profile(path: Path, name: str, lines: int = 30) -> None:
+    """The functions of one node's cProfile dump with the most own time."""
+    import pstats
+
+    print(f"----- cProfile of {name} (sorted by own time)")
+    stats = pstats.Stats(str(path))
+    stats.sort_stats("tottime").print_stats(lines)
+
+
+def run_pipeline(
+    model: str,
+    speed: str,
+    steps: int,
+    profile: tuple[str, ...] = (),
+    extra: dict[str, dict[str, str]] | None = None,
+) -> dict[str, Any]:
+    """One lockstep walk through the four node processes.
+
+    Args:
+        model: Pendulum model.
+        speed: Gait preset.
+        steps: Steps of the walk.
+        profile: Nodes run under cProfile.
+        extra: More ``-p`` parameters per node (on top of the YAML files).
+    """
     domain, lock = claim_domain()
     env = ros_environment(domain)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -147,12 +216,28 @@ def run_pipeline(model: str, speed: str, steps: int) -> dict[str, Any]:
         with tempfile.TemporaryDirectory(prefix="cipm_pipeline_bench_") as tmp:
             out = Path(tmp)
             specs = walk_specs(
-                model, speed, CONFIG_DIR, steps=steps, summary_path=out / "energy_summary.json"
+                model, speed, CONFIG_DIR, steps=steps, summary_path=out / "energy_summary.json",
+                extra_parameters=extra,
             )
+            profiles = {name: out / f"{name}.prof" for name in profile}
+            specs = [
+                replace(
+                    spec,
+                    command=(
+                        sys.executable, "-m", "cProfile", "-o", str(profiles[spec.name]),
+                        "-m", NODE_MODULES[spec.name],
+                    ),
+                )
+                if spec.name in profiles
+                else spec
+                for spec in specs
+            ]
             recorder = ClockRecorder(env)
+            cpu = ChildCpu()
             try:
                 result = run_walk(specs, env, log_dir=out / "logs", idle=2.0, timeout=900.0)
             finally:
+                cpu.close()
                 recorder.close()
             summary_file = out / "energy_summary.json"
             summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
@@ -161,9 +246,14 @@ def run_pipeline(model: str, speed: str, steps: int) -> dict[str, Any]:
                     print(f"----- {log.name}\n{log.read_text()[-3000:]}")
                 raise RuntimeError(f"pipeline walk failed: {result.reason}")
             samples = list(recorder.samples)
+            for name, path in profiles.items():
+                print_profile(path, name)
     finally:
         lock.close()
-    return {"result": result, "samples": samples, "summary": summary, "domain": domain}
+    return {
+        "result": result, "samples": samples, "summary": summary, "domain": domain,
+        "cpu": cpu.cpu,
+    }
 
 
 def bare_pybullet(steps: int, dt: float, solver_iterations: int, gravity: float) -> float:
@@ -246,22 +336,39 @@ def main() -> None:
     parser.add_argument("--model", default="cipm", choices=("lipm", "cipm", "ipm"))
     parser.add_argument("--speed", default="slow", choices=("slow", "fast"))
     parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument(
+        "--profile", action="append", default=[], choices=sorted(NODE_MODULES),
+        help="run this node under cProfile and print its hottest functions (slows it down:"
+        " the figures of such a run are not the benchmark)",
+    )
+    parser.add_argument(
+        "-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+        help="extra node parameter on top of config/*.yaml, e.g."
+        " sim_bridge_node:state_publish_every:=10 (the figures then measure that variant)",
+    )
     args = parser.parse_args()
+    extra: dict[str, dict[str, str]] = {}
+    for item in args.param:
+        node, _, rest = item.partition(":")
+        key, sep, value = rest.partition(":=")
+        if node not in NODE_MODULES or not key or not sep:
+            parser.error(f"-p {item!r}: expected NODE:NAME:=VALUE, NODE in {sorted(NODE_MODULES)}")
+        extra.setdefault(node, {})[key] = value
 
     sim_yaml = yaml.safe_load((CONFIG_DIR / "sim_bridge.yaml").read_text())
     sim = sim_yaml["sim_bridge_node"]["ros__parameters"]
     dt = float(sim.get("dt", 0.002))
     solver_iterations = int(sim.get("solver_iterations", 50))
     gravity = float(sim.get("gravity", 9.81))
-    clock_every = int(sim.get("clock_publish_every", 5))
+    startup_time = float(sim.get("startup_time", BridgeSettings().startup_time))
 
     print(
         f"pipeline: {args.steps}-step {args.model} walk, preset {args.speed}, lockstep,"
         f" dt {dt} s, {solver_iterations} solver iterations, 4 node processes ..."
     )
-    run = run_pipeline(args.model, args.speed, args.steps)
+    run = run_pipeline(args.model, args.speed, args.steps, tuple(args.profile), extra)
     result = run["result"]
-    sim_start, sim_end, stepping_wall = stepping_phase(run["samples"], clock_every * dt)
+    sim_start, sim_end, stepping_wall = stepping_phase(run["samples"], startup_time)
     sim_seconds = sim_end - sim_start
     physics_steps = int(round(sim_seconds / dt))
     pipeline_rtf = sim_seconds / stepping_wall
@@ -284,6 +391,8 @@ def main() -> None:
         f" time integral of |torque| {abs_torque} N·m·s"
     )
 
+    cpu = {name: round(seconds, 2) for name, seconds in sorted(run["cpu"].items())}
+    print(f"  CPU seconds per node process over the whole run (last 0.2 s sample): {cpu}")
     print(f"bare PyBullet: {physics_steps} steps of the same robot, position control ...")
     bare_wall = bare_pybullet(physics_steps, dt, solver_iterations, gravity)
     bare_rtf = physics_steps * dt / bare_wall
@@ -297,7 +406,7 @@ def main() -> None:
         "pipeline_rtf": round(pipeline_rtf, 4),
         "bare_rtf": round(bare_rtf, 4),
         "ratio": round(ratio, 4),
-        "pipeline_rtf_measured_over": "stepping phase (first to last regular /clock advance)",
+        "pipeline_rtf_measured_over": "stepping phase (robot creation to last /clock advance)",
         "pipeline_whole_run_rtf": round(whole_rtf, 4),
         "pipeline_steps_per_s": round(physics_steps / stepping_wall, 1),
         "bare_steps_per_s": round(physics_steps / bare_wall, 1),
@@ -311,6 +420,8 @@ def main() -> None:
         "model": args.model,
         "speed": args.speed,
         "steps": args.steps,
+        "extra_parameters": extra,
+        "node_cpu_s": cpu,
         "load_average_1min": round(os.getloadavg()[0], 2),
     }
     if not math.isfinite(pipeline_rtf):

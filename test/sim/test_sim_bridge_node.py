@@ -385,3 +385,60 @@ def test_main_exits_zero_on_sigint() -> None:
     finally:
         if process.poll() is None:
             process.kill()
+
+
+@pytest.mark.ros
+def test_reused_state_messages_carry_each_steps_own_state(ros_context: Any) -> None:
+    """Every /odom and /com/measured sample received is the state of the step it is stamped.
+
+    The bridge refills one message object per topic; each published sample must still carry
+    the state of its own step, not the state of a later refill.
+    """
+    from geometry_msgs.msg import PointStamped
+
+    from cipm_msgs_py.qos import qos_for
+    from cipm_sim_bridge.sim_bridge_node import base_twist_in_base
+
+    h = Harness(ros_context, state_publish_every=1)
+    com: list[Any] = []
+    h.peer.create_subscription(
+        PointStamped, names.COM_MEASURED_TOPIC, com.append, qos_for(names.COM_MEASURED_TOPIC)
+    )
+    states: dict[int, Any] = {}  # step -> the observation published for it
+    publish = h.node._publish
+
+    def recording_publish(observation: Any) -> None:
+        states[observation.step_count] = observation
+        publish(observation)
+
+    h.node._publish = recording_publish
+    try:
+        h.send(0, 101)
+        assert h.spin_until(lambda: h.node.step_count == 100)
+        h.spin_for(0.5)
+        odom = h.received[names.ODOM_TOPIC]
+        assert len(odom) >= 10 and len(com) >= 10  # (keep-last 10: a burst drops some)
+
+        def step_of(msg: Any) -> int:
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            return round((t - START) / DT)
+
+        for msg in odom:
+            observation = states[step_of(msg)]
+            pose, twist = msg.pose.pose, msg.twist.twist
+            assert [pose.position.x, pose.position.y, pose.position.z] == (
+                observation.base_position_in_world.tolist()
+            )
+            o = pose.orientation
+            assert [o.x, o.y, o.z, o.w] == observation.base_orientation_in_world.tolist()
+            linear, angular = base_twist_in_base(observation)
+            assert [twist.linear.x, twist.linear.y, twist.linear.z] == linear.tolist()
+            assert [twist.angular.x, twist.angular.y, twist.angular.z] == angular.tolist()
+            assert (msg.header.frame_id, msg.child_frame_id) == ("odom", "base_link")
+        for msg in com:
+            expected = states[step_of(msg)].com_position_in_world.tolist()
+            assert [msg.point.x, msg.point.y, msg.point.z] == expected
+            assert msg.header.frame_id == "odom"
+        assert len({step_of(m) for m in odom}) == len(odom)  # one sample per step
+    finally:
+        h.close()

@@ -349,6 +349,11 @@ def _doubles(values: FloatArray) -> array.array[float]:
     return out
 
 
+def _set_xyz(target: Any, values: FloatArray) -> None:
+    """Copy a (3,) array into the x, y, z fields of a Point / Vector3 message."""
+    target.x, target.y, target.z = values.tolist()
+
+
 def base_twist_in_base(observation: Observation) -> tuple[FloatArray, FloatArray]:
     """Base linear and angular velocity in the ``base_link`` frame (the Odometry convention).
 
@@ -491,9 +496,20 @@ def _make_node_class() -> type:
                 clock=Clock(clock_type=ClockType.STEADY_TIME),
             )
             self._convert = convert
-            self._odometry_type = Odometry
+            # One message object per topic, refilled on every publication: building a message
+            # per step costs more than filling one (the subscribers get a serialised copy
+            # either way, so reusing the object is safe).
             self._joint_state_msg = JointState()
             self._joint_state_msg.name = list(self._backend.joint_names)
+            self._odometry_msg = Odometry()
+            self._odometry_msg.header.frame_id = names.ODOM_FRAME
+            self._odometry_msg.child_frame_id = names.BASE_FRAME
+            self._com_msg = PointStamped()
+            self._com_msg.header.frame_id = names.ODOM_FRAME
+            self._zmp_msg = PointStamped()
+            self._zmp_msg.header.frame_id = names.ODOM_FRAME
+            self._clock_msg = ClockMsg()
+            self._monitor_present = False
             self._clock_pub.publish(convert.clock_msg(0.0))
             self.get_logger().info(
                 f"PyBullet ready ({'GUI' if config.gui else 'headless'}, dt {config.dt} s,"
@@ -621,7 +637,7 @@ def _make_node_class() -> type:
 
         def _monitor_allows(self, next_time: float) -> bool:
             lag = self.settings.monitor_max_lag
-            if lag <= 0.0 or self.count_publishers(names.ENERGY_TOTALS_TOPIC) == 0:
+            if lag <= 0.0 or not self._monitor_present:
                 return True
             # Before the monitor's first report, count from the start of the run.
             return next_time - max(self._monitor_time, self._time_offset) <= lag + _TIME_EPSILON
@@ -652,6 +668,9 @@ def _make_node_class() -> type:
                 return 0
             taken = 0
             limit = self.settings.max_steps_per_spin
+            # Whether an energy monitor paces the run, looked up once per batch (a graph
+            # query per step would cost as much as the step's own bookkeeping).
+            self._monitor_present = self.count_publishers(names.ENERGY_TOTALS_TOPIC) > 0
             while taken < limit and self.ready_to_step():
                 self._step()
                 taken += 1
@@ -678,45 +697,47 @@ def _make_node_class() -> type:
             self._publish(self._observation)
 
         def _publish(self, observation: Observation) -> None:
-            convert = self._convert
             t = self._time_offset + observation.time
             sec, nanosec = seconds_to_sec_nanosec(t)
-            # One message object reused: building a JointState per step costs more than
-            # filling one (the subscriber gets a serialised copy either way).
             msg = self._joint_state_msg
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
             msg.position = _doubles(observation.joint_positions)
             msg.velocity = _doubles(observation.joint_velocities)
             msg.effort = _doubles(observation.joint_torques)
             self._joint_pub.publish(msg)
-            if observation.step_count % self.settings.state_publish_every == 0:
-                self._odom_pub.publish(self._odometry(observation))
-                self._com_pub.publish(
-                    convert.point_stamped_to_msg(t, observation.com_position_in_world)
-                )
-                if bool(np.all(np.isfinite(observation.zmp_in_world))):
-                    self._zmp_pub.publish(
-                        convert.point_stamped_to_msg(t, observation.zmp_in_world)
-                    )
-            if observation.step_count % self.settings.clock_publish_every == 0:
-                self._clock_pub.publish(convert.clock_msg(t))
+            settings = self.settings
+            if observation.step_count % settings.state_publish_every == 0:
+                self._odom_pub.publish(self._odometry(observation, sec, nanosec))
+                com_in_world = observation.com_position_in_world
+                if not bool(np.all(np.isfinite(com_in_world))):
+                    raise SimulationError(f"the simulated COM {com_in_world} is not finite")
+                com = self._com_msg
+                com.header.stamp.sec, com.header.stamp.nanosec = sec, nanosec
+                _set_xyz(com.point, com_in_world)
+                self._com_pub.publish(com)
+                zmp_in_world = observation.zmp_in_world
+                if bool(np.all(np.isfinite(zmp_in_world))):
+                    zmp = self._zmp_msg
+                    zmp.header.stamp.sec, zmp.header.stamp.nanosec = sec, nanosec
+                    _set_xyz(zmp.point, zmp_in_world)
+                    self._zmp_pub.publish(zmp)
+            if observation.step_count % settings.clock_publish_every == 0:
+                clock = self._clock_msg
+                clock.clock.sec, clock.clock.nanosec = sec, nanosec
+                self._clock_pub.publish(clock)
 
-        def _odometry(self, observation: Observation) -> Any:
-            msg = self._odometry_type()
-            stamp = self._time_offset + observation.time
-            msg.header.stamp = self._convert.seconds_to_time_msg(stamp)
-            msg.header.frame_id = names.ODOM_FRAME
-            msg.child_frame_id = names.BASE_FRAME
-            p = observation.base_position_in_world
-            q = observation.base_orientation_in_world
+        def _odometry(self, observation: Observation, sec: int, nanosec: int) -> Any:
+            """The reused /odom message filled with ``observation`` (stamp sec, nanosec)."""
+            msg = self._odometry_msg
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
             pose = msg.pose.pose
-            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in p)
+            _set_xyz(pose.position, observation.base_position_in_world)
             o = pose.orientation
-            o.x, o.y, o.z, o.w = (float(v) for v in q)
+            o.x, o.y, o.z, o.w = observation.base_orientation_in_world.tolist()
             linear, angular = base_twist_in_base(observation)
             twist = msg.twist.twist
-            twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in linear)
-            twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in angular)
+            _set_xyz(twist.linear, linear)
+            _set_xyz(twist.angular, angular)
             return msg
 
         def destroy_node(self) -> None:

@@ -33,8 +33,10 @@ plus joint encoders) and the joint angles.
    re-solved with the analytic leg IK so that, seen from the measured pelvis orientation, the
    swing sole keeps its planned offset from the stance sole (measured by forward kinematics
    of the stance leg's encoders) and stays flat in the world. The 5-DOF leg cannot turn the
-   foot about z, so the small residual yaw (of the order roll x pitch) is left out. A target
-   beyond the leg's reach keeps the planned angles and is counted.
+   foot about z, so the small residual yaw (of the order roll x pitch: about 0.4 mrad in
+   nominal walks, 12 mrad after a 10 N push) is left out, up to ``SWING_YAW_TOLERANCE``
+   (0.1 rad, a trunk tilted some 18 degrees both ways: a fall by the acceptance criteria). A
+   target beyond the leg's reach or beyond that yaw keeps the planned angles and is counted.
 
 Gains: gait-notes section 7 measured 0.6 and 0.02 s for the absolute-tilt law; 0.6 and 0.05 s
 (with the relative tilt and the swing compensation) walked every model at both paper speeds
@@ -62,11 +64,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cipm_planner.errors import ParameterError, SimulationError
+from cipm_planner.errors import ParameterError, SimulationError, UnreachableError
 from cipm_planner.gait.trajectory import SupportPhase
 from cipm_planner.robot.description import JOINT_NAMES, load_robot_description
-from cipm_planner.robot.kinematics import LEG_JOINTS, LEG_SIDES, RobotKinematics
+from cipm_planner.robot.kinematics import LEG_JOINTS, LEG_SIDES, LegGeometry, RobotKinematics
 from cipm_sim_bridge.backend import FloatArray, Observation, quaternion_to_roll_pitch_yaw
+
+SWING_YAW_TOLERANCE = 0.1  # [rad] leftover swing-sole yaw the compensation accepts
 
 
 @dataclass(frozen=True)
@@ -101,6 +105,33 @@ def _rx(angle: float) -> FloatArray:
 def _ry(angle: float) -> FloatArray:
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+_Vector = tuple[float, float, float]
+
+
+def _sole_position_in_pelvis(leg: LegGeometry, angles: Sequence[float]) -> _Vector:
+    """Sole origin in the pelvis frame [m], the :meth:`AnkleStabilizer.sole_in_pelvis` FK.
+
+    Plain floats, rotating the vector link by link from the sole up: three 3-vectors per
+    step cost less in Python than the numpy matrix products of the array version.
+    """
+    hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll = angles
+    x, y, z = leg.sole_in_foot.tolist()
+    c, s = math.cos(ankle_roll), math.sin(ankle_roll)  # Rx
+    y, z = c * y - s * z, s * y + c * z
+    c, s = math.cos(ankle_pitch), math.sin(ankle_pitch)  # Ry
+    x, z = c * x + s * z, c * z - s * x
+    z -= leg.shank_length
+    c, s = math.cos(knee), math.sin(knee)  # Ry
+    x, z = c * x + s * z, c * z - s * x
+    z -= leg.thigh_length
+    c, s = math.cos(hip_pitch), math.sin(hip_pitch)  # Ry
+    x, z = c * x + s * z, c * z - s * x
+    c, s = math.cos(hip_roll), math.sin(hip_roll)  # Rx
+    y, z = c * y - s * z, s * y + c * z
+    hx, hy, hz = leg.hip_in_pelvis.tolist()
+    return hx + x, hy + y, hz + z
 
 
 class AnkleStabilizer:
@@ -173,21 +204,29 @@ class AnkleStabilizer:
         Returns:
             (ankle pitch correction, ankle roll correction) [rad].
         """
+        roll, pitch, yaw = quaternion_to_roll_pitch_yaw(
+            observation.base_orientation_in_world
+        ).tolist()
+        return self._ankle_correction(observation, side, roll, pitch, yaw)
+
+    def _ankle_correction(
+        self, observation: Observation, side: str, roll: float, pitch: float, yaw: float
+    ) -> tuple[float, float]:
+        """:meth:`ankle_correction` for a pelvis roll, pitch, yaw already computed [rad]."""
         cfg = self._config
-        roll, pitch, yaw = quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)
         sole = (
             observation.left_sole_orientation_in_world
             if side == "l"
             else observation.right_sole_orientation_in_world
         )
-        foot_roll, foot_pitch, _ = quaternion_to_roll_pitch_yaw(sole)
+        foot_roll, foot_pitch, _ = quaternion_to_roll_pitch_yaw(sole).tolist()
         cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
-        omega = observation.base_angular_velocity_in_world
-        roll_rate = cos_yaw * omega[0] + sin_yaw * omega[1]
-        pitch_rate = -sin_yaw * omega[0] + cos_yaw * omega[1]
+        omega_x, omega_y, _ = observation.base_angular_velocity_in_world.tolist()
+        roll_rate = cos_yaw * omega_x + sin_yaw * omega_y
+        pitch_rate = -sin_yaw * omega_x + cos_yaw * omega_y
         pitch_correction = cfg.tilt_gain * (pitch - foot_pitch) + cfg.tilt_rate_gain * pitch_rate
         roll_correction = cfg.tilt_gain * (roll - foot_roll) + cfg.tilt_rate_gain * roll_rate
-        return float(pitch_correction), float(roll_correction)
+        return pitch_correction, roll_correction
 
     def sole_in_pelvis(self, side: str, leg_angles: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Forward kinematics of one leg: its sole frame in the pelvis frame.
@@ -226,23 +265,42 @@ class AnkleStabilizer:
     ) -> None:
         """Re-solve the swing leg for the measured tilt, in place (see the module docstring)."""
         assert self._kinematics is not None
+        legs = self._kinematics.legs
         anchor_columns = self._columns[anchor]
         swing_columns = self._columns[swing]
-        anchor_measured, _ = self.sole_in_pelvis(
-            anchor, observation.joint_positions[anchor_columns]
+        ax, ay, az = _sole_position_in_pelvis(
+            legs[anchor], observation.joint_positions[anchor_columns].tolist()
         )
-        anchor_planned, _ = self.sole_in_pelvis(anchor, targets[anchor_columns])
-        swing_planned, _ = self.sole_in_pelvis(swing, targets[swing_columns])
-        tilt = _ry(pitch) @ _rx(roll)  # heading frame from pelvis
-        offset = swing_planned - anchor_planned  # planned, heading axes (upright pelvis)
-        sole_position = anchor_measured + tilt.T @ offset
-        sole_rotation = tilt.T  # flat in the world, seen from the tilted pelvis
-        # The 5-DOF leg cannot turn the foot about z; the tilt asks for a residual yaw of the
-        # order roll x pitch (or hip roll x pitch), which the leg IK leaves out.
-        angles, excess, _ = self._kinematics._leg_ik(
-            swing, np.zeros((1, 3)), sole_position[None, :], None, sole_rotation[None, :, :]
+        px, py, pz = _sole_position_in_pelvis(legs[anchor], targets[anchor_columns].tolist())
+        sx, sy, sz = _sole_position_in_pelvis(legs[swing], targets[swing_columns].tolist())
+        # tilt = Ry(pitch) Rx(roll), heading frame from pelvis; its transpose maps the planned
+        # offset (heading axes, upright pelvis) into the tilted pelvis and is the rotation
+        # that keeps the sole flat in the world, seen from the pelvis.
+        cr, sr = math.cos(roll), math.sin(roll)
+        cp, sp = math.cos(pitch), math.sin(pitch)
+        sole_rotation = np.array(
+            [[cp, 0.0, -sp], [sp * sr, cr, cp * sr], [sp * cr, -sr, cp * cr]]
         )
-        if excess[0] > 0.0:
+        ox, oy, oz = sx - px, sy - py, sz - pz
+        sole_position = np.array(
+            [
+                [
+                    ax + cp * ox - sp * oz,
+                    ay + sp * sr * ox + cr * oy + cp * sr * oz,
+                    az + sp * cr * ox - sr * oy + cp * cr * oz,
+                ]
+            ]
+        )
+        try:
+            angles = self._kinematics.leg_ik(
+                swing,
+                np.zeros((1, 3)),
+                sole_position,
+                None,
+                sole_rotation[None, :, :],
+                yaw_tolerance=SWING_YAW_TOLERANCE,
+            )
+        except UnreachableError:
             self._unreachable += 1
             return
         targets[swing_columns] = angles[0]
@@ -289,13 +347,18 @@ class AnkleStabilizer:
         else:
             stance = list(LEG_SIDES)
             swing = None
+        roll, pitch, yaw = quaternion_to_roll_pitch_yaw(
+            observation.base_orientation_in_world
+        ).tolist()
         if self._kinematics is not None and swing is not None:
-            roll, pitch, _ = quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)
             self._compensate_swing(observation, targets, stance[0], swing, roll, pitch)
         if phase != SupportPhase.DOUBLE:
             self._landed_side = swing
         for side in stance:
-            pitch_correction, roll_correction = self.ankle_correction(observation, side)
-            targets[self._columns[side][3]] += pitch_correction
-            targets[self._columns[side][4]] += roll_correction
+            pitch_correction, roll_correction = self._ankle_correction(
+                observation, side, roll, pitch, yaw
+            )
+            columns = self._columns[side]
+            targets[columns[3]] += pitch_correction
+            targets[columns[4]] += roll_correction
         return targets

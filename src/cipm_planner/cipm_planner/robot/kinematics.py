@@ -12,6 +12,7 @@ that intersect; :class:`RobotKinematics` checks the URDF has that structure.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -322,8 +323,16 @@ class RobotKinematics:
         sole_rotation: FloatArray | None = None,
         *,
         time: FloatArray | None = None,
+        yaw_tolerance: float = 1e-9,
     ) -> FloatArray:
         """Analytic IK of one 5-DOF leg.
+
+        The leg has no hip yaw joint, so it can only realise sole orientations without a yaw
+        relative to the pelvis. A pelvis tilted in both roll and pitch over a flat foot asks
+        for a small hip yaw (of the order roll x pitch). The angles returned leave that yaw
+        out: the sole ends up turned by about it, and off its target position by about the
+        yaw times the horizontal hip-to-ankle offset. ``yaw_tolerance`` is the leftover yaw
+        the caller accepts; a larger one makes the target unreachable.
 
         Args:
             side: ``"l"`` or ``"r"``.
@@ -332,13 +341,19 @@ class RobotKinematics:
             pelvis_rotation: World-from-pelvis rotations (N, 3, 3); upright if None.
             sole_rotation: World-from-sole rotations (N, 3, 3); flat with zero yaw if None.
             time: Sample times (N,) [s], only used to name the sample in errors.
+            yaw_tolerance: Largest accepted leftover sole yaw about the sole's z axis [rad],
+                >= 0; the default only absorbs rounding.
 
         Returns:
             Angles hip roll, hip pitch, knee, ankle pitch, ankle roll, shape (N, 5) [rad].
 
         Raises:
-            UnreachableError: If a target is beyond full reach, or needs a hip yaw.
+            UnreachableError: If a target is beyond full reach, or needs a hip yaw larger
+                than ``yaw_tolerance``.
+            ParameterError: If ``yaw_tolerance`` is negative or not finite.
         """
+        if not (math.isfinite(yaw_tolerance) and yaw_tolerance >= 0.0):
+            raise ParameterError(f"yaw_tolerance {yaw_tolerance} rad must be finite and >= 0")
         angles, excess, yaw = self._leg_ik(
             side, pelvis_position, sole_position, pelvis_rotation, sole_rotation
         )
@@ -352,10 +367,11 @@ class RobotKinematics:
                 f"thigh + shank = {leg.reach:.5f} m (pelvis too high or foot too far)"
             )
         worst = int(np.argmax(np.abs(yaw)))
-        if abs(yaw[worst]) > 1e-9:
+        if abs(yaw[worst]) > yaw_tolerance:
             raise UnreachableError(
                 f"{leg.name} leg: the pelvis and foot orientations at {_sample_name(worst, time)} "
                 f"need a hip yaw of {yaw[worst]:.3g} rad; this robot has no hip yaw joint"
+                f" (accepted leftover yaw {yaw_tolerance:.3g} rad)"
             )
         return angles
 
