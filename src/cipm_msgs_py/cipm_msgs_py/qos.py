@@ -8,7 +8,7 @@
 |  |  |  |  | ``/gait/support_phase``, ``/gait/footsteps``, ``/gait/footstep_plan`` |
 | ``CHUNK_QOS`` | reliable | transient local | keep last 64 | ``/gait/reference``, |
 |  |  |  |  | ``/joint_commands`` |
-| ``STATE_QOS`` | reliable | volatile | keep last 10 | ``/odom``, COM/ZMP points, |
+| ``STATE_QOS`` | reliable | volatile | keep last 1000 | ``/odom``, COM/ZMP points, |
 |  |  |  |  | ``/cmd_vel``, ``/energy/totals`` |
 
 Why these choices:
@@ -20,6 +20,9 @@ Why these choices:
   QoS (reliable, depth 10) is compatible with it.
 * Reference and command chunks are published ahead of time, possibly before a subscriber has
   matched; transient local with a deep history hands a late joiner the chunks already sent.
+* Streams sampled with the physics (``/odom``, measured and reference COM/ZMP) keep 1000
+  samples (2 s at 2 ms) so that a recorder that stalls for a moment loses none of them; a
+  reliable keep-last writer overwrites what a slow reader has not taken yet.
 * State that is published on change only (support phase, footstep plan, the URDF) is latched.
 """
 
@@ -60,7 +63,7 @@ CHUNK_QOS: Final[QoSProfile] = QoSProfile(
 )
 STATE_QOS: Final[QoSProfile] = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
