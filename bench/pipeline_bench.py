@@ -377,8 +377,8 @@ def main() -> None:
     energy_samples = int(summary.get("samples", result.energy_samples))
     abs_torque = summary.get("total", {}).get("abs_torque_integral")
     print(
-        f"  stepping phase (robot created at sim {sim_start:.3f} s -> last /clock advance"
-        f" {sim_end:.3f} s): {sim_seconds:.3f} sim s ({physics_steps} physics steps) in"
+        f"  stepping phase (first /clock reading after start-up, sim {sim_start:.3f} s -> last"
+        f" advance {sim_end:.3f} s): {sim_seconds:.3f} sim s ({physics_steps} physics steps) in"
         f" {stepping_wall:.3f} wall s = {pipeline_rtf:.3f} x real time"
     )
     print(
