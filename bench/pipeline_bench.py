@@ -406,7 +406,7 @@ def main() -> None:
         "pipeline_rtf": round(pipeline_rtf, 4),
         "bare_rtf": round(bare_rtf, 4),
         "ratio": round(ratio, 4),
-        "pipeline_rtf_measured_over": "stepping phase (robot creation to last /clock advance)",
+        "pipeline_rtf_measured_over": "stepping: first /clock after start-up to last advance",
         "pipeline_whole_run_rtf": round(whole_rtf, 4),
         "pipeline_steps_per_s": round(physics_steps / stepping_wall, 1),
         "bare_steps_per_s": round(physics_steps / bare_wall, 1),
