@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PACKAGES := src/cipm_planner src/cipm_msgs_py src/cipm_sim_bridge
 
-.PHONY: all demo test lint typecheck pytest bench clean venv
+.PHONY: all demo test lint typecheck pytest bench clean venv build walk
 
 all: test
 
@@ -24,6 +24,14 @@ venv: $(STAMP)
 
 demo: $(STAMP)
 	$(PY) -m cipm_sim_bridge.experiment
+
+# colcon workspace build (the layout a ROS 2 user gets), then one walk through the installed
+# executables with the project's own runner (no ros2 launch needed).
+build: $(STAMP)
+	$(VENV)/bin/colcon --log-base build/log build --base-paths src --build-base build --install-base install
+
+walk: build
+	$(VENV)/bin/cipm_walk --install-base install --model $(or $(MODEL),cipm) --speed $(or $(SPEED),slow)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
