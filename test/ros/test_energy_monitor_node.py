@@ -215,3 +215,32 @@ def test_phase_split_follows_the_planned_feet(
     assert phases["single"] == pytest.approx(100 * DT)
     assert phases["double"] == pytest.approx(99 * DT)
     assert phases["unknown"] == 0.0
+
+
+def test_bad_messages_inside_a_drained_burst_are_rejected_alone(
+    started: tuple[Any, list[Any], Path], probe: Probe, nodes: ProcessGroup
+) -> None:
+    """Bad messages amid a burst are rejected one by one; the good rest equals offline."""
+    pub, totals, summary = started
+    n = 600
+    times, velocities, efforts = _record(n)
+    bad_at = {100, 101, 350, 599}
+    position = np.zeros(12)
+    for k in range(n):
+        msg = convert.joint_state_to_msg(times[k], position, velocities[k], efforts[k])
+        if k in bad_at:
+            msg.velocity[k % 12] = float("inf")
+        pub.publish(msg)
+    good = np.array([k not in bad_at for k in range(n)])
+    expected = str(int(good.sum()))
+    probe.spin_until(
+        lambda: bool(totals) and _total(totals[-1])["samples"] == expected, 30.0, "good samples"
+    )
+    assert nodes.processes[names.ENERGY_MONITOR_NODE].stop() == 0
+    data = json.loads(summary.read_text())
+    offline = integrate_offline(times[good], velocities[good], efforts[good])
+    assert data["joint_states_received"] == n
+    assert data["rejected_messages"][names.JOINT_STATES_TOPIC] == len(bad_at)
+    assert data["gaps"] == offline.gaps == 2  # the holes the rejects at 100-101 and 350 leave
+    for measure in ("abs_torque_integral", "positive_mechanical_work", "electrical_energy"):
+        assert data["total"][measure] == pytest.approx(offline.total(measure), rel=1e-12)

@@ -40,6 +40,8 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+import numpy as np
+
 from cipm_msgs_py import convert, names
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -56,6 +58,9 @@ from cipm_sim_bridge.energy import (
 
 HARDWARE_ID = "cipm_biped"
 _VALID_PHASES = (0, 1, 2)
+# Joint-state messages taken from the subscription queue per executor wake-up, beyond the one
+# the executor delivered: bounds the time one callback blocks the other subscriptions.
+_MAX_DRAIN = 500
 
 
 @dataclass(frozen=True)
@@ -232,7 +237,7 @@ def _make_node_class() -> type:
             self._pub = self.create_publisher(
                 DiagnosticArray, names.ENERGY_TOTALS_TOPIC, qos_for(names.ENERGY_TOTALS_TOPIC)
             )
-            self.create_subscription(
+            self._joint_state_subscription = self.create_subscription(
                 JointState, names.JOINT_STATES_TOPIC, self._on_joint_state,
                 qos_for(names.JOINT_STATES_TOPIC),
             )
@@ -274,20 +279,46 @@ def _make_node_class() -> type:
             )
 
         def _on_joint_state(self, msg: Any) -> None:
-            self._received += 1
+            # One executor wake-up per sample costs more than integrating it: take what DDS
+            # has already queued and integrate it as one batch (same totals as one by one).
+            messages = [msg]
+            subscription = self._joint_state_subscription
+            for _ in range(_MAX_DRAIN):
+                taken = subscription.handle.take_message(subscription.msg_type, False)
+                if taken is None:
+                    break
+                messages.append(taken[0])
+            self._received += len(messages)
             self._last_sample_wall = time.monotonic()
+            times: list[float] = []
+            velocities = []
+            efforts = []
+            phases: list[int] = []
+            for message in messages:
+                # Each message is checked on its own so a bad one is rejected and counted
+                # alone and never takes the rest of the batch with it.
+                try:
+                    sample = convert.joint_state_from_msg(message)
+                    sample.require("velocity", "effort")
+                except MessageError as error:
+                    self._reject(names.JOINT_STATES_TOPIC, error)
+                    continue
+                times.append(sample.time)
+                velocities.append(sample.velocity)
+                efforts.append(sample.effort)
+                phases.append(self._phase_at(sample.time))
+            if not times:
+                return
             try:
-                sample = convert.joint_state_from_msg(msg)
-                sample.require("velocity", "effort")
-                report = self._integrator.add_sample(
-                    sample.time, sample.velocity, sample.effort, self._phase_at(sample.time)
+                report = self._integrator.add_samples(
+                    np.array(times), np.array(velocities), np.array(efforts), np.array(phases)
                 )
             except MessageError as error:
                 self._reject(names.JOINT_STATES_TOPIC, error)
                 return
             if report.duplicates or report.out_of_order or report.gaps:
                 self.get_logger().warning(
-                    f"joint state at {sample.time:.6f} s: duplicates {report.duplicates},"
+                    f"joint states up to {times[-1]:.6f} s: duplicates {report.duplicates},"
                     f" out of order {report.out_of_order}, gaps {report.gaps}",
                     throttle_duration_sec=1.0,
                 )
