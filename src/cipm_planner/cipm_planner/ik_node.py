@@ -158,7 +158,7 @@ def _make_node_class() -> type:
     from rclpy.node import Node
     from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-    from cipm_msgs_py import convert
+    from cipm_msgs_py import convert, fastcdr
     from cipm_msgs_py.params import declare_parameters_from_dataclass
     from cipm_msgs_py.qos import qos_for
 
@@ -184,6 +184,7 @@ def _make_node_class() -> type:
                 names.GAIT_REFERENCE_TOPIC,
                 self.on_reference,
                 qos_for(names.GAIT_REFERENCE_TOPIC),
+                raw=True,  # serialized bytes, read with numpy (fastcdr)
             )
             self.get_logger().info(
                 f"IK for {self.model.description.name}: {names.GAIT_REFERENCE_TOPIC} -> "
@@ -195,10 +196,10 @@ def _make_node_class() -> type:
             """The current, valid parameters."""
             return self._settings.value
 
-        def on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        def on_reference(self, msg: bytes | MultiDOFJointTrajectory) -> None:
             """Solve one chunk and publish its joint commands, or reject and count it."""
             try:
-                chunk = convert.reference_chunk_from_msg(msg)
+                chunk = fastcdr.reference_chunk_from_wire(msg)
                 now = self.get_clock().now().nanoseconds * 1e-9
                 check_not_in_past(
                     "reference chunk", float(chunk.times[0]), now, self.parameters.past_tolerance

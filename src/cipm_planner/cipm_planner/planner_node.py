@@ -118,7 +118,7 @@ def _make_node_class() -> type:
     from trajectory_msgs.msg import MultiDOFJointTrajectory
     from visualization_msgs.msg import Marker, MarkerArray
 
-    from cipm_msgs_py import convert
+    from cipm_msgs_py import convert, fastcdr
     from cipm_msgs_py.arrays import ReferenceChunk
     from cipm_msgs_py.params import declare_parameters_from_dataclass
     from cipm_msgs_py.qos import qos_for
@@ -211,7 +211,8 @@ def _make_node_class() -> type:
                 self.get_logger().info(f"walk starts at t = {self.walk.planner.start_time:.3f} s")
             for chunk in self.walk.advance(now):
                 reference = ReferenceChunk.from_walk_trajectory(chunk)
-                self._reference_pub.publish(convert.reference_chunk_to_msg(reference))
+                # Pre-serialized: the same message, without building 4 800 message objects.
+                self._reference_pub.publish(fastcdr.reference_chunk_to_cdr(reference))
                 self.chunks_published += 1
             if len(self.walk.footsteps) != self._footsteps_published:
                 self._publish_footsteps()

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from cipm_msgs_py import convert, names
+from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
 from cipm_planner.errors import MessageError, ParameterError
@@ -251,6 +251,7 @@ def _make_node_class() -> type:
             self.create_subscription(
                 MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, self._on_reference,
                 qos_for(names.GAIT_REFERENCE_TOPIC),
+                raw=True,  # serialized bytes, read with numpy (fastcdr)
             )
             self.create_service(Trigger, names.ENERGY_RESET_SERVICE, self._on_reset)
             self._idle_timer = self.create_timer(
@@ -344,7 +345,7 @@ def _make_node_class() -> type:
 
         def _on_reference(self, msg: Any) -> None:
             try:
-                chunk = convert.reference_chunk_from_msg(msg)
+                chunk = fastcdr.reference_chunk_from_wire(msg)
             except MessageError as error:
                 self._reject(names.GAIT_REFERENCE_TOPIC, error)
                 return

@@ -395,7 +395,7 @@ def _make_node_class() -> type:
     from std_msgs.msg import String
     from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-    from cipm_msgs_py import convert
+    from cipm_msgs_py import convert, fastcdr
     from cipm_msgs_py.params import declare_parameters_from_dataclass
     from cipm_msgs_py.qos import qos_for
     from cipm_planner.robot.description import load_robot_description
@@ -483,6 +483,7 @@ def _make_node_class() -> type:
                 names.GAIT_REFERENCE_TOPIC,
                 self._on_reference,
                 qos_for(names.GAIT_REFERENCE_TOPIC),
+                raw=True,  # serialized bytes, read with numpy (fastcdr)
             )
             self.create_subscription(
                 DiagnosticArray,
@@ -578,7 +579,7 @@ def _make_node_class() -> type:
 
         def _on_reference(self, msg: Any) -> None:
             try:
-                chunk = self._convert.reference_chunk_from_msg(msg)
+                chunk = fastcdr.reference_chunk_from_wire(msg)
             except MessageError as error:
                 self._reject(names.GAIT_REFERENCE_TOPIC, error)
                 return
