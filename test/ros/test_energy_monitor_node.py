@@ -244,3 +244,27 @@ def test_bad_messages_inside_a_drained_burst_are_rejected_alone(
     assert data["gaps"] == offline.gaps == 2  # the holes the rejects at 100-101 and 350 leave
     for measure in ("abs_torque_integral", "positive_mechanical_work", "electrical_energy"):
         assert data["total"][measure] == pytest.approx(offline.total(measure), rel=1e-12)
+
+
+def test_odometry_burst_gives_distance_from_first_to_last_good_pose(
+    started: tuple[Any, list[Any], Path], probe: Probe, nodes: ProcessGroup
+) -> None:
+    """A burst of /odom poses is applied in order; a NaN pose is rejected alone."""
+    from nav_msgs.msg import Odometry
+
+    pub, totals, summary = started
+    odom = probe.node.create_publisher(Odometry, names.ODOM_TOPIC, qos_for(names.ODOM_TOPIC))
+    probe.spin_until(lambda: odom.get_subscription_count() > 0, 30.0, "monitor /odom")
+    xs = 0.001 * np.arange(300)
+    for k, x in enumerate(xs):
+        msg = Odometry()
+        msg.pose.pose.position.x = float(x)
+        msg.pose.pose.position.y = float("nan") if k in (0, 150, 299) else 0.5
+        odom.publish(msg)
+    times, velocities, efforts = _record(20)  # afterwards, so /odom is in when totals report
+    _publish(pub, times, velocities, efforts)
+    probe.spin_until(lambda: bool(totals) and _total(totals[-1])["samples"] == "20", 20.0)
+    assert nodes.processes[names.ENERGY_MONITOR_NODE].stop() == 0
+    data = json.loads(summary.read_text())
+    assert data["rejected_messages"][names.ODOM_TOPIC] == 3
+    assert data["distance_m"] == pytest.approx(xs[298] - xs[1], rel=1e-12)

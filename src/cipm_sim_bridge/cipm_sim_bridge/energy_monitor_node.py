@@ -241,7 +241,7 @@ def _make_node_class() -> type:
                 JointState, names.JOINT_STATES_TOPIC, self._on_joint_state,
                 qos_for(names.JOINT_STATES_TOPIC),
             )
-            self.create_subscription(
+            self._odom_subscription = self.create_subscription(
                 Odometry, names.ODOM_TOPIC, self._on_odom, qos_for(names.ODOM_TOPIC)
             )
             self.create_subscription(
@@ -282,13 +282,7 @@ def _make_node_class() -> type:
         def _on_joint_state(self, msg: Any) -> None:
             # One executor wake-up per sample costs more than integrating it: take what DDS
             # has already queued and integrate it as one batch (same totals as one by one).
-            messages = [msg]
-            subscription = self._joint_state_subscription
-            for _ in range(_MAX_DRAIN):
-                taken = subscription.handle.take_message(subscription.msg_type, False)
-                if taken is None:
-                    break
-                messages.append(taken[0])
+            messages = self._drain(self._joint_state_subscription, msg)
             self._received += len(messages)
             self._last_sample_wall = time.monotonic()
             times: list[float] = []
@@ -328,11 +322,24 @@ def _make_node_class() -> type:
                 self.publish_totals()
 
         def _on_odom(self, msg: Any) -> None:
-            p = msg.pose.pose.position
-            try:
-                self._integrator.update_position((p.x, p.y))
-            except MessageError as error:
-                self._reject(names.ODOM_TOPIC, error)
+            # /odom comes once per physics step too: applied in order, one wake-up per batch.
+            for message in self._drain(self._odom_subscription, msg):
+                p = message.pose.pose.position
+                try:
+                    self._integrator.update_position((p.x, p.y))
+                except MessageError as error:
+                    self._reject(names.ODOM_TOPIC, error)
+
+        @staticmethod
+        def _drain(subscription: Any, first: Any) -> list[Any]:
+            """The message the executor delivered and up to ``_MAX_DRAIN`` already queued."""
+            messages = [first]
+            for _ in range(_MAX_DRAIN):
+                taken = subscription.handle.take_message(subscription.msg_type, False)
+                if taken is None:
+                    break
+                messages.append(taken[0])
+            return messages
 
         def _on_phase(self, msg: Any) -> None:
             if msg.data not in _VALID_PHASES:
