@@ -75,6 +75,9 @@ class MonitorSettings:
         drain_quiet_time: At shutdown, stop draining once no sample arrived for this long
             (wall clock) [s], > 0.
         drain_timeout: At shutdown, drain for at most this long (wall clock) [s], > 0.
+        batch_wait: After a wake-up that emptied the /joint_states queue, wait this long
+            (wall clock) so the next wake-up takes a batch [s], >= 0; 0 disables. Executor
+            wake-ups, not samples, dominate the node's CPU; the totals do not depend on it.
     """
 
     summary_path: str = ""
@@ -82,6 +85,7 @@ class MonitorSettings:
     idle_publish_period: float = 0.5  # [s] wall clock
     drain_quiet_time: float = 0.3  # [s] wall clock
     drain_timeout: float = 3.0  # [s] wall clock
+    batch_wait: float = 0.01  # [s] wall clock, ~15 samples at 1500 steps/s
 
     def __post_init__(self) -> None:
         if self.publish_every < 1:
@@ -90,6 +94,8 @@ class MonitorSettings:
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0.0:
                 raise ParameterError(f"{name} = {value} s; it must be finite and > 0")
+        if not math.isfinite(self.batch_wait) or self.batch_wait < 0.0:
+            raise ParameterError(f"batch_wait = {self.batch_wait} s; it must be finite and >= 0")
 
 
 ENERGY_RANGES = {
@@ -107,6 +113,7 @@ MONITOR_RANGES = {
     "idle_publish_period": (0.01, 60.0),
     "drain_quiet_time": (0.01, 60.0),
     "drain_timeout": (0.01, 600.0),
+    "batch_wait": (0.0, 1.0),
 }
 
 
@@ -283,6 +290,8 @@ def _make_node_class() -> type:
             # One executor wake-up per sample costs more than integrating it: take what DDS
             # has already queued and integrate it as one batch (same totals as one by one).
             messages = self._drain(self._joint_state_subscription, msg)
+            if len(messages) <= _MAX_DRAIN and self._settings.value.batch_wait > 0.0:
+                time.sleep(self._settings.value.batch_wait)  # the queue is empty: let it fill
             self._received += len(messages)
             self._last_sample_wall = time.monotonic()
             times: list[float] = []
