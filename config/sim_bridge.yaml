@@ -20,9 +20,10 @@ sim_bridge_node:
     state_publish_every: 10    # [steps] /odom, /com/measured, /zmp/measured
     clock_publish_every: 5     # [steps] /clock (every node on sim time handles each one)
     startup_time: 0.1          # [s] the clock's reading until the first command
-    startup_wait: 2.0          # [s] wall: 0 -> startup_time jump. Long enough for every
-                               # /joint_states subscriber (the energy monitor) to match
-                               # before the first sample: a late match loses samples.
+    startup_wait: 2.0          # [s] wall: least time before the 0 -> startup_time jump
+    min_state_subscribers: 1   # the jump also waits for this many /joint_states subscribers
+                               # (the energy monitor): a late match loses samples
+    startup_timeout: 30.0      # [s] wall: most time the jump waits for them
     # stabiliser (StabilizerConfig)
     stabilizer:
       enabled: true

@@ -88,7 +88,7 @@ def pipeline(
     summary = tmp / "energy.json"
     # The probe must match the simulator's /joint_states before the first sample (volatile
     # QoS): a longer start-up wait, checked below by the first stamps.
-    extra = {names.SIM_BRIDGE_NODE: {"startup_wait": 4.0}}
+    extra = {names.SIM_BRIDGE_NODE: {"startup_wait": 4.0, "min_state_subscribers": 2}}
     for spec in walk_specs(
         "cipm", "fast", CONFIG_DIR, steps=STEPS, summary_path=summary, extra_parameters=extra
     ):
@@ -184,23 +184,27 @@ def test_malformed_messages_are_rejected_and_the_nodes_keep_running(pipeline: Pi
     twist = Twist()  # (a zero command would stop the walk)
     twist.linear.x = float("nan")
     cmd_vel.publish(twist)  # first: the planner only takes commands while steps remain
-    commands.publish(nan_chunk)
     reference.publish(bad_reference)
     joint_states.publish(short)
-    # The nodes log rejections at most once a second: the past chunk goes out 1.1 s after
-    # the NaN chunk's rejection has been logged.
-    probe.spin_until(
-        lambda: "rejected /joint_commands message #1" in pipeline.log(names.SIM_BRIDGE_NODE),
-        20.0,
-        "the NaN command's rejection",
+    # The NaN chunk goes out again every 1.1 s until the simulator reports its rejection: a
+    # publisher that sees the subscription may still be unknown to the subscriber for a
+    # moment under load, and a message sent in that moment never arrives. Every copy is
+    # rejected; the rejections are logged at most once a second.
+    deadline = time.monotonic() + 20.0
+    while "rejected /joint_commands message #" not in pipeline.log(names.SIM_BRIDGE_NODE):
+        assert time.monotonic() < deadline, "timed out waiting for the NaN command's rejection"
+        commands.publish(nan_chunk)
+        probe.spin_for(1.1)
+    rejected_before_past_chunk = pipeline.log(names.SIM_BRIDGE_NODE).count(
+        "rejected /joint_commands message #"
     )
-    probe.spin_for(1.1)
+    probe.spin_for(1.1)  # past the log throttle of the last NaN rejection
     commands.publish(past_chunk)
 
     def reported() -> bool:
         sim_log = pipeline.log(names.SIM_BRIDGE_NODE)
         return (
-            "rejected /joint_commands message #2" in sim_log
+            sim_log.count("rejected /joint_commands message #") > rejected_before_past_chunk
             and "in the past" in sim_log
             and "rejected /gait/reference" in pipeline.log(names.IK_NODE)
             and "cmd_vel refused" in pipeline.log(names.PLANNER_NODE)
@@ -211,8 +215,10 @@ def test_malformed_messages_are_rejected_and_the_nodes_keep_running(pipeline: Pi
     except pytest.fail.Exception:
         tails = {n: pipeline.log(n)[-1500:] for n in WALK_NODES}
         pytest.fail(f"rejections not all logged: {json.dumps(tails, indent=1)}")
-    before = pipeline.sim_time()
-    probe.spin_until(lambda: pipeline.sim_time() > before, 30.0, "/clock after bad input")
+    # The simulator still serves /clock (advancing while the walk lasts, republished while it
+    # waits afterwards) and no node has exited.
+    seen = len(pipeline.clock)
+    probe.spin_until(lambda: len(pipeline.clock) > seen, 30.0, "/clock after bad input")
     assert pipeline.alive()
     for topic_publisher in (commands, reference, cmd_vel, joint_states):
         node.destroy_publisher(topic_publisher)

@@ -619,8 +619,12 @@ def run_ros_case(
             extra_parameters={
                 names.PLANNER_NODE: planner,
                 # Time for the recorder to match the simulator's publishers before the first
-                # joint state (volatile topics give a late subscriber nothing).
-                names.SIM_BRIDGE_NODE: {"startup_wait": _STARTUP_WAIT},
+                # joint state (volatile topics give a late subscriber nothing); the clock
+                # also waits for both /joint_states subscribers, the monitor and the recorder.
+                names.SIM_BRIDGE_NODE: {
+                    "startup_wait": _STARTUP_WAIT,
+                    "min_state_subscribers": 2,
+                },
             },
         )
         gait = GaitParameters(

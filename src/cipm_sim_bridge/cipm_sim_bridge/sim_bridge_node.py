@@ -115,8 +115,13 @@ class BridgeSettings:
         initial_base_x: Pelvis x at the start [m].
         initial_base_y: Pelvis y at the start [m].
         startup_time: The clock's reading before the first command (no robot yet) [s].
-        startup_wait: Wall time from start-up to the clock's jump from 0 to
+        startup_wait: Least wall time from start-up to the clock's jump from 0 to
             ``startup_time`` [s].
+        min_state_subscribers: The clock jump also waits until /joint_states has this many
+            matched subscribers (the energy monitor, a recorder) [-]: /joint_states is
+            volatile, so a subscriber that matches late misses the first samples. 0: no wait.
+        startup_timeout: Most wall time the clock jump waits for those subscribers; then the
+            run starts anyway, with a warning [s].
         clock_publish_every: Publish /clock every this many physics steps [-] (every node on
             sim time processes each /clock message; the joint states carry their own stamps).
     """
@@ -132,6 +137,8 @@ class BridgeSettings:
     initial_base_y: float = 0.0  # [m]
     startup_time: float = field(default=0.1, metadata={"range": (0.001, 100.0)})  # [s]
     startup_wait: float = field(default=0.5, metadata={"range": (0.0, 60.0)})  # [s]
+    min_state_subscribers: int = field(default=0, metadata={"range": (0, 100)})  # [-]
+    startup_timeout: float = field(default=30.0, metadata={"range": (0.0, 600.0)})  # [s]
     clock_publish_every: int = field(default=5, metadata={"range": (1, 1000)})  # [-]
 
     def __post_init__(self) -> None:
@@ -621,12 +628,26 @@ def _make_node_class() -> type:
         def _advance_startup_clock(self) -> None:
             """Before the first command: one jump of the clock from 0 to ``startup_time``."""
             s = self.settings
-            if self._startup_time == 0.0 and (
-                time.monotonic() - self._node_wall_start >= s.startup_wait
-            ):
-                dt = self._backend.dt
-                self._startup_time = math.ceil(s.startup_time / dt - 1e-6) * dt
-                self._clock_pub.publish(self._convert.clock_msg(self._startup_time))
+            elapsed = time.monotonic() - self._node_wall_start
+            if self._startup_time != 0.0 or elapsed < s.startup_wait:
+                return
+            matched = self._joint_pub.get_subscription_count()
+            if matched < s.min_state_subscribers:
+                if elapsed < s.startup_timeout:
+                    self.get_logger().info(
+                        f"waiting for {s.min_state_subscribers} /joint_states subscribers"
+                        f" ({matched} matched)",
+                        throttle_duration_sec=2.0,
+                    )
+                    return
+                self.get_logger().warning(
+                    f"starting after {elapsed:.1f} s with {matched} of"
+                    f" {s.min_state_subscribers} /joint_states subscribers matched; the"
+                    " missing ones will lose the first samples"
+                )
+            dt = self._backend.dt
+            self._startup_time = math.ceil(s.startup_time / dt - 1e-6) * dt
+            self._clock_pub.publish(self._convert.clock_msg(self._startup_time))
 
         def _on_idle_timer(self) -> None:
             steps = self.step_count
