@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from cipm_msgs_py import names
+from cipm_msgs_py.node_main import run_node
 from cipm_planner.errors import CipmError, InfeasibleStepError, ParameterError
 from cipm_planner.gait.online import OnlineWalk
 from cipm_planner.gait.parameters import (
@@ -273,7 +274,7 @@ def make_node(**node_options: Any) -> Any:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the planner node until Ctrl-C or an external shutdown, then exit 0.
+    """Run the planner node until SIGINT/SIGTERM or an external shutdown, then exit 0.
 
     Args:
         args: Command-line arguments (ROS arguments such as ``--ros-args -p ...``).
@@ -281,22 +282,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = make_node()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
+    return run_node(make_node, args)
 
 if __name__ == "__main__":
     raise SystemExit(main())

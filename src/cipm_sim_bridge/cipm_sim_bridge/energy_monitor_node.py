@@ -32,17 +32,16 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
 
 from cipm_msgs_py import convert, fastcdr, names
+from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
 from cipm_planner.errors import MessageError, ParameterError
@@ -453,6 +452,30 @@ def make_node(**node_options: Any) -> Any:
     return _make_node_class()(**node_options)
 
 
+def spin_and_drain(node: Any, executor: Any, stop: threading.Event) -> None:
+    """Integrate until a stop is requested, then drain what DDS has already delivered.
+
+    Args:
+        node: The energy monitor node.
+        executor: A rclpy executor holding the node.
+        stop: Set by SIGINT / SIGTERM.
+    """
+    import rclpy
+
+    while not stop.is_set() and rclpy.ok():
+        executor.spin_once(timeout_sec=0.1)
+    settings = node.settings
+    deadline = time.monotonic() + settings.drain_timeout
+    last_count, quiet_since = node.received, time.monotonic()
+    while rclpy.ok() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.02)
+        if node.received != last_count:
+            last_count, quiet_since = node.received, time.monotonic()
+        elif time.monotonic() - quiet_since >= settings.drain_quiet_time:
+            break
+    node.publish_totals()
+
+
 def main(args: list[str] | None = None) -> int:
     """Run the energy monitor until SIGINT/SIGTERM, drain, write the summary, exit 0.
 
@@ -462,48 +485,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def request_stop(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    executor = SingleThreadedExecutor()
-    try:
-        node = make_node()
-        executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        # Drain what DDS has already delivered before writing the summary.
-        settings = node.settings
-        deadline = time.monotonic() + settings.drain_timeout
-        last_count, quiet_since = node.received, time.monotonic()
-        while rclpy.ok() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.02)
-            if node.received != last_count:
-                last_count, quiet_since = node.received, time.monotonic()
-            elif time.monotonic() - quiet_since >= settings.drain_quiet_time:
-                break
-        node.publish_totals()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.write_summary()
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown(timeout_sec=0.0)
-        rclpy.try_shutdown()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    return 0
-
+    return run_node(make_node, args, spin=spin_and_drain, finish=lambda node: node.write_summary())
 
 if __name__ == "__main__":
     raise SystemExit(main())

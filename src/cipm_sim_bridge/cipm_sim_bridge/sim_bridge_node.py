@@ -62,12 +62,10 @@ from __future__ import annotations
 
 import array
 import math
-import signal
 import threading
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -80,6 +78,7 @@ from cipm_msgs_py.arrays import (
     check_not_in_past,
     seconds_to_sec_nanosec,
 )
+from cipm_msgs_py.node_main import run_node
 from cipm_planner.errors import CipmError, MessageError, ParameterError, SimulationError
 from cipm_planner.gait.trajectory import SupportPhase
 from cipm_sim_bridge.backend import (
@@ -809,35 +808,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def request_stop(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    executor = SingleThreadedExecutor()
-    try:
-        node = make_node()
-        executor.add_node(node)
-        spin_bridge(node, executor, stop)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown(timeout_sec=0.0)
-        rclpy.try_shutdown()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    return 0
-
+    return run_node(make_node, args, spin=spin_bridge)
 
 if __name__ == "__main__":
     raise SystemExit(main())
