@@ -30,7 +30,6 @@ Usage: ``.venv/bin/python bench/pipeline_bench.py [--model cipm] [--speed slow] 
 from __future__ import annotations
 
 import argparse
-import fcntl
 import json
 import math
 import os
@@ -40,33 +39,18 @@ import threading
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import pybullet
 import yaml
 
 from cipm_msgs_py import names
 from cipm_planner.robot.description import JOINT_NAMES, default_urdf_path
-from cipm_sim_bridge.runner import ros_environment, run_walk, walk_specs
+from cipm_sim_bridge.runner import claim_domain_id, ros_environment, run_walk, walk_specs
 from cipm_sim_bridge.sim_bridge_node import BridgeSettings
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG_DIR = REPO / "config"
-
-
-def claim_domain() -> tuple[int, IO[str]]:
-    """A ROS_DOMAIN_ID in 1..101 held by an flock (the same lock files as test/ros)."""
-    start = os.getpid() % 101
-    for offset in range(101):
-        domain = 1 + (start + offset) % 101
-        handle = open(f"/tmp/cipm_ros_domain_{domain}.lock", "w")  # noqa: SIM115
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError("all ROS domains 1..101 are taken")
 
 
 class ClockRecorder:
@@ -205,7 +189,7 @@ def run_pipeline(
         profile: Nodes run under cProfile.
         extra: More ``-p`` parameters per node (on top of the YAML files).
     """
-    domain, lock = claim_domain()
+    domain, lock = claim_domain_id()
     env = ros_environment(domain)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"

@@ -6,7 +6,6 @@ The test publishes /clock itself, so the node runs on sim time.
 
 from __future__ import annotations
 
-import fcntl
 import os
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -14,6 +13,7 @@ from typing import Any
 import pytest
 
 from cipm_planner.gait import CipmParameters
+from cipm_sim_bridge.runner import claim_domain_id
 
 rclpy = pytest.importorskip("rclpy")
 
@@ -22,15 +22,7 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def ros_context() -> Iterator[Any]:
-    handle = None
-    for offset in range(101):
-        domain = 102 + (os.getpid() + offset) % 101  # 102..202, apart from test/ros
-        handle = open(f"/tmp/cipm_ros_domain_{domain}.lock", "w")  # noqa: SIM115
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            break
-        except OSError:
-            handle.close()
+    domain, handle = claim_domain_id(102, 202)  # apart from test/ros
     saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

@@ -13,17 +13,16 @@
 
 from __future__ import annotations
 
-import fcntl
 import os
 import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import pytest
 
-from cipm_sim_bridge.runner import NodeSpec, ProcessGroup, ros_environment
+from cipm_sim_bridge.runner import NodeSpec, ProcessGroup, claim_domain_id, ros_environment
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
@@ -37,24 +36,10 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.ros)
 
 
-def _claim_domain() -> tuple[int, IO[str]]:
-    start = os.getpid() % 101
-    for offset in range(101):
-        domain = 1 + (start + offset) % 101
-        handle = open(f"/tmp/cipm_ros_domain_{domain}.lock", "w")  # noqa: SIM115
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError("all ROS domains 1..101 are taken by other test runs")
-
-
 @pytest.fixture(scope="session", autouse=True)
 def ros_env() -> Iterator[dict[str, str]]:
     """Environment of an isolated DDS domain, also applied to this process."""
-    domain, lock = _claim_domain()
+    domain, lock = claim_domain_id()
     saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
                                             "RMW_IMPLEMENTATION", "ROS_LOCALHOST_ONLY")}
     env = ros_environment(domain)

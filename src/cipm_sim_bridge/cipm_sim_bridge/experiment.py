@@ -48,7 +48,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shutil
 import sys
 import threading
@@ -866,7 +865,13 @@ def run_experiment(
         heights[walk.label] = fair
         say(fair.describe())
     cases = [(m, w) for w in config.walks for m in config.models]
-    domain = config.domain_id if config.domain_id is not None else 1 + os.getpid() % 100
+    domain_lock = None
+    if config.domain_id is not None or config.pipeline == "offline":
+        domain = config.domain_id if config.domain_id is not None else 0
+    else:  # held until the process ends, so a concurrent test run cannot share it
+        from cipm_sim_bridge.runner import claim_domain_id
+
+        domain, domain_lock = claim_domain_id()
     results: list[CaseResult] = []
     for index, (model, walk) in enumerate(cases):
         fair = heights[walk.label]
@@ -962,6 +967,8 @@ def run_experiment(
     files["experiment"].write_text(
         json.dumps(_experiment_record(config, heights, results, sweeps, files), indent=2) + "\n"
     )
+    if domain_lock is not None:
+        domain_lock.close()  # release the ROS domain
     return ExperimentResult(config, heights, tuple(results), files, tuple(sweeps), table)
 
 

@@ -25,6 +25,7 @@ what the ROS integration tests use to start and stop nodes.
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import math
 import os
@@ -166,6 +167,40 @@ def ros_environment(
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy, conflicts with the range
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+def claim_domain_id(first: int = 1, last: int = 101) -> tuple[int, IO[str]]:
+    """A ROS_DOMAIN_ID no other cipm run on this machine holds, with its lock.
+
+    The domain is held by an exclusive flock on ``/tmp/cipm_ros_domain_<id>.lock`` for as
+    long as the returned file stays open, so concurrent test runs, benchmarks and demos never
+    share a DDS domain. The search starts at a pid-derived domain.
+
+    Args:
+        first: Lowest domain id to use.
+        last: Highest domain id to use.
+
+    Returns:
+        The domain id and the open lock file (close it to release the domain).
+
+    Raises:
+        ParameterError: If the range is empty or outside 0..232, or every domain in it is
+            held.
+    """
+    if not 0 <= first <= last <= 232:
+        raise ParameterError(f"domain range {first}..{last} must lie within 0..232")
+    count = last - first + 1
+    start = os.getpid() % count
+    for offset in range(count):
+        domain = first + (start + offset) % count
+        handle = open(f"/tmp/cipm_ros_domain_{domain}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise ParameterError(f"every ROS domain in {first}..{last} is held by another cipm run")
 
 
 def _parameter_text(value: Any) -> str:
