@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any, Generic, TypeVar
 
 from cipm_planner.errors import ParameterError
@@ -34,6 +34,29 @@ _SCALAR_TYPES = (bool, int, float, str)
 
 def _join(prefix: str, name: str) -> str:
     return f"{prefix}.{name}" if prefix else name
+
+
+def _leaf_fields(
+    instance: Any, prefix: str = "", excluded: frozenset[str] = frozenset()
+) -> Iterator[tuple[str, Any, dataclasses.Field[Any], Any]]:
+    """Every leaf field of a nested dataclass instance, in field order.
+
+    Yields:
+        ``(flattened name, the dataclass instance owning the field, the field, its value)``;
+        init=False fields and the names in ``excluded`` (leaves or whole nested dataclasses)
+        are skipped.
+    """
+    for f in dataclasses.fields(instance):
+        if not f.init:
+            continue
+        value = getattr(instance, f.name)
+        name = _join(prefix, f.name)
+        if name in excluded:
+            continue
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            yield from _leaf_fields(value, name, excluded)
+        else:
+            yield name, instance, f, value
 
 
 def _check_supported(name: str, value: Any) -> None:
@@ -69,20 +92,10 @@ def flatten_dataclass(
     """
     if not dataclasses.is_dataclass(instance) or isinstance(instance, type):
         raise TypeError(f"{instance!r} is not a dataclass instance")
-    excluded = frozenset(exclude)
     flat: dict[str, Any] = {}
-    for f in dataclasses.fields(instance):
-        if not f.init:
-            continue
-        value = getattr(instance, f.name)
-        name = _join(prefix, f.name)
-        if name in excluded:
-            continue
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            flat.update(flatten_dataclass(value, name, excluded))
-        else:
-            _check_supported(name, value)
-            flat[name] = value
+    for name, _owner, _field, value in _leaf_fields(instance, prefix, frozenset(exclude)):
+        _check_supported(name, value)
+        flat[name] = value
     return flat
 
 
@@ -191,34 +204,25 @@ def attribute_descriptions(cls: type) -> dict[str, str]:
 
 def _flat_descriptions(instance: Any, prefix: str = "") -> dict[str, str]:
     """Docstring descriptions of every leaf, keyed by flattened name."""
-    doc = attribute_descriptions(type(instance))
+    docs: dict[type, dict[str, str]] = {}  # one docstring parse per dataclass type
     result: dict[str, str] = {}
-    for f in dataclasses.fields(instance):
-        if not f.init:
-            continue
-        value = getattr(instance, f.name)
-        name = _join(prefix, f.name)
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            result.update(_flat_descriptions(value, name))
-        else:
-            text = f.metadata.get("description") if f.metadata else None
-            result[name] = str(text) if text else doc.get(f.name, "")
+    for name, owner, f, _value in _leaf_fields(instance, prefix):
+        text = f.metadata.get("description") if f.metadata else None
+        if not text:
+            if type(owner) not in docs:
+                docs[type(owner)] = attribute_descriptions(type(owner))
+            text = docs[type(owner)].get(f.name, "")
+        result[name] = str(text)
     return result
 
 
 def _flat_ranges(instance: Any, prefix: str = "") -> dict[str, Range]:
     """Ranges given as dataclass field metadata ``{"range": (low, high[, step])}``."""
-    result: dict[str, Range] = {}
-    for f in dataclasses.fields(instance):
-        if not f.init:
-            continue
-        value = getattr(instance, f.name)
-        name = _join(prefix, f.name)
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            result.update(_flat_ranges(value, name))
-        elif f.metadata and "range" in f.metadata:
-            result[name] = tuple(f.metadata["range"])
-    return result
+    return {
+        name: tuple(f.metadata["range"])
+        for name, _owner, f, _value in _leaf_fields(instance, prefix)
+        if f.metadata and "range" in f.metadata
+    }
 
 
 def make_descriptor(
