@@ -68,3 +68,19 @@ def test_fig6_shows_three_joints_in_model_colours(runs: list[tuple[RunSummary, R
     assert colours == {"CIPM": "tab:red", "LIPM": "tab:blue"}
     for ax in axes:
         assert all(len(line.get_xdata()) > 10 for line in ax.get_lines())
+
+
+def test_fig5_has_one_column_per_speed(tmp_path: Path) -> None:
+    """Runs at two (S, T) give Fig. 5 two columns: top and side view for each speed."""
+    two_speeds = []
+    for model, length, period in (("cipm", 0.10, 0.8), ("lipm", 0.12, 0.6)):
+        bag = synth.write_run_bag(
+            tmp_path / f"{model}_{period}", model=model, step_length=length, step_period=period
+        )
+        data = load_run(bag)
+        two_speeds.append((summarize(data), data))
+    axes = com_paths_figure(two_speeds).get_axes()
+    assert len(axes) == 4
+    titles = [ax.get_title() for ax in axes]
+    assert any("S = 0.10 m" in t for t in titles) and any("S = 0.12 m" in t for t in titles)
+    assert all(ax.get_legend() is not None for ax in axes)

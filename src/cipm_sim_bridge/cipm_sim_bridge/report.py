@@ -1014,41 +1014,21 @@ def com_paths_figure(runs: Sequence[tuple[RunSummary, RunData]]) -> Figure:
                 measured, what = data.com_position, "COM"
             else:
                 measured, what = data.base_position, "pelvis"
+            paths = []
             if measured.size:
-                top.plot(
-                    measured[:, 0],
-                    measured[:, 1],
-                    "-",
-                    color=color,
-                    lw=1.4,
-                    label=f"{summary.model.upper()} measured {what}",
-                )
-                side.plot(
-                    measured[:, 0],
-                    measured[:, 2],
-                    "-",
-                    color=color,
-                    lw=1.4,
-                    label=f"{summary.model.upper()} measured {what}",
-                )
+                paths.append((measured, "-", 1.4, f"measured {what}"))
             if data.reference_time.size:
-                ref = data.reference_position[:, 0]
-                top.plot(
-                    ref[:, 0],
-                    ref[:, 1],
-                    "--",
-                    color=color,
-                    lw=1.0,
-                    label=f"{summary.model.upper()} reference COM",
-                )
-                side.plot(
-                    ref[:, 0],
-                    ref[:, 2],
-                    "--",
-                    color=color,
-                    lw=1.0,
-                    label=f"{summary.model.upper()} reference COM",
-                )
+                paths.append((data.reference_position[:, 0], "--", 1.0, "reference COM"))
+            for path, style, width, kind in paths:
+                for view, column in ((top, 1), (side, 2)):  # y (top view), z (side view)
+                    view.plot(
+                        path[:, 0],
+                        path[:, column],
+                        style,
+                        color=color,
+                        lw=width,
+                        label=f"{summary.model.upper()} {kind}",
+                    )
         title = f"v = {length / period:.3f} m/s (S = {length:.2f} m, T = {period:.2f} s)"
         top.set_title(f"top view, {title}")
         top.set_xlabel("x (forward) [m]")
