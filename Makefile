@@ -7,7 +7,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-PACKAGES := src/cipm_planner src/cipm_msgs_py src/cipm_sim_bridge
+PACKAGES := src/cipm_core src/cipm_msgs_py src/cipm_planner src/cipm_sim_bridge src/cipm_tools src/cipm_bringup
 
 .PHONY: all demo test lint typecheck pytest bench clean venv build walk
 
@@ -23,7 +23,7 @@ $(STAMP): requirements.txt requirements-dev.txt $(foreach p,$(PACKAGES),$(p)/set
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m cipm_sim_bridge.experiment
+	$(PY) -m cipm_tools.experiment
 
 # colcon workspace build (the layout a ROS 2 user gets), then one walk through the installed
 # executables with the project's own runner (no ros2 launch needed).

@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from cipm_planner.gait import (
+from cipm_core.gait import (
     CipmParameters,
     GaitParameters,
     IpmParameters,
     LipmParameters,
     plan_walk,
 )
-from cipm_planner.robot import (
+from cipm_core.robot import (
     RobotKinematics,
     leg_reach_margin,
     load_robot_description,

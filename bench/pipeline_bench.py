@@ -5,7 +5,7 @@ two cores):
 
 1. the four-node walk (``sim_bridge_node``, ``planner_node``, ``ik_node``,
    ``energy_monitor_node``) as separate processes through the runner's Python API
-   (:func:`cipm_sim_bridge.runner.walk_specs` + :func:`cipm_sim_bridge.runner.run_walk`), in
+   (:func:`cipm_tools.runner.walk_specs` + :func:`cipm_tools.runner.run_walk`), in
    lockstep, in its own ROS_DOMAIN_ID (flock-claimed like test/ros) with
    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; an in-process subscriber records the wall time of
    every /clock advance;
@@ -44,10 +44,10 @@ from typing import Any
 import pybullet
 import yaml
 
+from cipm_core.robot.description import JOINT_NAMES, default_urdf_path
 from cipm_msgs_py import names
-from cipm_planner.robot.description import JOINT_NAMES, default_urdf_path
-from cipm_sim_bridge.runner import claim_domain_id, ros_environment, run_walk, walk_specs
 from cipm_sim_bridge.sim_bridge_node import BridgeSettings
+from cipm_tools.runner import claim_domain_id, ros_environment, run_walk, walk_specs
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG_DIR = REPO / "config"

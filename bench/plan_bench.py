@@ -15,7 +15,7 @@ import json
 import statistics
 import time
 
-from cipm_planner.gait import (
+from cipm_core.gait import (
     CipmParameters,
     GaitParameters,
     GaitPlanner,

@@ -1,4 +1,4 @@
-# Energy model of the energy_monitor_node (cipm_sim_bridge.energy). SI units.
+# Energy model of the energy_monitor_node (cipm_core.energy). SI units.
 # Integration rule, gap/duplicate handling and the measures: see cipm_sim_bridge/energy.py.
 energy_monitor_node:
   ros__parameters:
@@ -7,7 +7,6 @@ energy_monitor_node:
     expected_dt: 0.002         # [s] physics step of sim_bridge_node
     gap_tolerance: 0.5         # [-] interval > expected_dt * (1 + tol) is a gap
     integrate_gaps: true       # weight the sample after a gap by the whole interval
-    gravity: 9.80665           # [m/s^2]
     motor:                     # 6 N·m class smart servo (Dynamixel MX-64 data, 12 V)
       resistance: 2.9          # [ohm] 12 V / 4.1 A stall
       torque_constant: 0.0073  # [N·m/A] at the motor; k_t * N = 6.0 N·m / 4.1 A

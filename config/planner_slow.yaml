@@ -1,4 +1,4 @@
-# Gait preset "slow" of the paper (gait-notes section 4): S = 0.10 m, T = 0.8 s,
+# Gait preset "slow" of the paper (docs/design.md section 4): S = 0.10 m, T = 0.8 s,
 # 0.125 m/s, 20 % double support, 20 steps including setting off. Parameters of
 # planner_node (cipm_planner.planner_node); every parameter not listed keeps its documented
 # default (gait/parameters.py); robot facts (mass, foot, reach) are in robot.yaml. The model

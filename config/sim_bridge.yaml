@@ -1,5 +1,5 @@
 # sim_bridge_node (cipm_sim_bridge.sim_bridge_node): PyBullet, clock master, 2 ms physics step.
-# Physics values measured in gait-notes section 7 (50 solver iterations; rigid contact); the
+# Physics values measured in docs/design.md section 7 (50 solver iterations; rigid contact); the
 # stabiliser is stabilizer.py's, on by default and the same for every model. Simulator
 # settings are read-only after start-up; bridge and stabiliser settings can change at run time.
 sim_bridge_node:
@@ -9,10 +9,9 @@ sim_bridge_node:
     gui: false                 # PyBullet window (headless by default)
     dt: 0.002                  # [s] physics step
     solver_iterations: 50
-    gravity: 9.81              # [m/s^2]
     lateral_friction: 1.0      # [-]
     urdf_path: ""              # empty: the installed cipm_biped.urdf
-    trunk_com_offset: [0.0, 0.0, 0.0]  # [m] simulated trunk COM error (acceptance: 0.04 in x)
+    trunk_com_offset: [0.0, 0.0, 0.0]  # [m] simulated trunk COM error (the robustness tests use 0.04 in x)
     # bridge (BridgeSettings)
     lockstep: true             # step only when commands cover the step (deterministic)
     real_time_factor: 1.0      # [-] when lockstep is false

@@ -2,19 +2,19 @@
 
 import pytest
 
-import cipm_planner
-from cipm_planner.errors import CipmError
+import cipm_core
+from cipm_core.errors import CipmError
 
 
 @pytest.mark.parametrize(
     "error",
     [
-        cipm_planner.ParameterError,
-        cipm_planner.InfeasibleStepError,
-        cipm_planner.UnreachableError,
-        cipm_planner.JointLimitError,
-        cipm_planner.MessageError,
-        cipm_planner.SimulationError,
+        cipm_core.ParameterError,
+        cipm_core.InfeasibleStepError,
+        cipm_core.UnreachableError,
+        cipm_core.JointLimitError,
+        cipm_core.MessageError,
+        cipm_core.SimulationError,
     ],
 )
 def test_every_error_derives_from_cipm_error(error: type[Exception]) -> None:

@@ -3,10 +3,12 @@
 <package format="3">
   <name>cipm_msgs_py</name>
   <version>0.1.0</version>
-  <description>Topic names, QoS profiles, joint order, frame ids and message conversions shared by the cipm nodes (standard message types only).</description>
+  <description>The contract of the cipm nodes: topic, frame and node names, QoS profiles, joint order, message conversions of plain arrays, the CDR fast path, dataclass parameters and the node main (standard message types only).</description>
   <maintainer email="maintainers@cipm.example.org">cipm maintainers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>cipm_core</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -15,7 +17,6 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>cipm_planner</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_flake8</test_depend>

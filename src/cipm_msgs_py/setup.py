@@ -10,20 +10,15 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-
     ],
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="cipm maintainers",
     maintainer_email="maintainers@cipm.example.org",
     description=(
-        "Topic names, QoS profiles, joint order, frame ids and message conversions"
-        " shared by the cipm nodes (standard message types only)."
+        "The contract of the cipm nodes: names, QoS, joint order, message conversions,"
+        " CDR fast path, parameter helpers and node main."
     ),
     license="Apache-2.0",
-    entry_points={
-        "console_scripts": [
-
-        ],
-    },
+    entry_points={"console_scripts": []},
 )

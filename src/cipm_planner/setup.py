@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = "cipm_planner"
@@ -11,18 +9,12 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/urdf", glob("cipm_planner/robot/urdf/*.urdf")),
-        ("share/" + package_name + "/config", glob("../../config/planner*.yaml")),
     ],
-    package_data={package_name: ["robot/urdf/*.urdf"]},
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="cipm maintainers",
     maintainer_email="maintainers@cipm.example.org",
-    description=(
-        "Online LIPM, CIPM and IPM walking-pattern generation, robot kinematics"
-        " and the planner and IK nodes."
-    ),
+    description="The planner and IK nodes of cipm (thin ROS 2 wrappers of cipm_core).",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

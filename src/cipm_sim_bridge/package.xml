@@ -3,9 +3,11 @@
 <package format="3">
   <name>cipm_sim_bridge</name>
   <version>0.1.0</version>
-  <description>PyBullet bridge for the 12-DOF biped (clock master, joint states with torques) and the energy monitor.</description>
+  <description>PyBullet backend, balance stabiliser, the simulator bridge node (clock master, joint states with torques) and the energy monitor node.</description>
   <maintainer email="maintainers@cipm.example.org">cipm maintainers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>cipm_core</exec_depend>
+  <exec_depend>cipm_msgs_py</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
@@ -14,11 +16,7 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
-  <exec_depend>cipm_planner</exec_depend>
-  <exec_depend>cipm_msgs_py</exec_depend>
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
-  <exec_depend>robot_state_publisher</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>

@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = "cipm_sim_bridge"
@@ -11,26 +9,20 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
-        ("share/" + package_name + "/config", glob("../../config/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="cipm maintainers",
     maintainer_email="maintainers@cipm.example.org",
     description=(
-        "PyBullet bridge for the 12-DOF biped (clock master, joint states with torques)"
-        " and the energy monitor."
+        "PyBullet backend, balance stabiliser, the simulator bridge node and the energy"
+        " monitor node of cipm."
     ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "sim_bridge_node = cipm_sim_bridge.sim_bridge_node:main",
             "energy_monitor_node = cipm_sim_bridge.energy_monitor_node:main",
-            "cipm_walk = cipm_sim_bridge.runner:main",
-            "cipm_record = cipm_sim_bridge.recorder:main",
-            "cipm_report = cipm_sim_bridge.report:main",
-            "cipm_experiment = cipm_sim_bridge.experiment:main",
         ],
     },
 )

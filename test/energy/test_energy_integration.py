@@ -1,4 +1,4 @@
-"""Energy integration (cipm_sim_bridge.energy): rule, measures, anomalies, phases, CoT."""
+"""Energy integration (cipm_core.energy): rule, measures, anomalies, phases, CoT."""
 
 from __future__ import annotations
 
@@ -8,8 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from cipm_planner.errors import MessageError, ParameterError
-from cipm_sim_bridge.energy import (
+from cipm_core.energy import (
     MEASURES,
     PHASE_UNKNOWN,
     EnergyConfig,
@@ -18,6 +17,7 @@ from cipm_sim_bridge.energy import (
     integrate_offline,
     power_integrands,
 )
+from cipm_core.errors import MessageError, ParameterError
 
 J = 12
 DT = 0.002

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cipm_planner.gait import (
+from cipm_core.gait import (
     CipmParameters,
     GaitParameters,
     GaitPlanner,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cipm_planner.gait.analysis import (
+from cipm_core.gait.analysis import (
     convex_hull,
     leg_force,
     leg_length_rate,

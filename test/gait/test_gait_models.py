@@ -1,4 +1,4 @@
-"""Model equations in the single supports of the paper's walks (acceptance item 2)."""
+"""Model equations in the single supports of the paper's walks."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from gait_walks import planned_walk
 
-from cipm_planner.gait import (
+from cipm_core.gait import (
     GaitParameters,
     SupportPhase,
     WalkTrajectory,
@@ -15,7 +15,7 @@ from cipm_planner.gait import (
     point_mass_zmp,
     stance_pivot,
 )
-from cipm_planner.gait.analysis import phase_segments
+from cipm_core.gait.analysis import phase_segments
 
 G = 9.81
 

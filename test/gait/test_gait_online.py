@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cipm_planner.errors import InfeasibleStepError, ParameterError
-from cipm_planner.gait import GaitParameters, LipmParameters, SupportPhase, plan_walk
-from cipm_planner.gait.online import OnlineWalk
+from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.gait import GaitParameters, LipmParameters, SupportPhase, plan_walk
+from cipm_core.gait.online import OnlineWalk
 
 GAIT = GaitParameters(num_steps=6)
 

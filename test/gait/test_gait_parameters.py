@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from cipm_planner.errors import CipmError, InfeasibleStepError, ParameterError
-from cipm_planner.gait import (
+from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.gait import (
     Cipm,
     CipmParameters,
     GaitParameters,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cipm_planner.gait import (
+from cipm_core.gait import (
     Cipm,
     CipmParameters,
     Ipm,

@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cipm_planner.errors import InfeasibleStepError, ParameterError
-from cipm_planner.gait import (
+from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.gait import (
     CipmParameters,
     GaitParameters,
     GaitPlanner,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from gait_walks import planned_walk
 
-from cipm_planner.gait import (
+from cipm_core.gait import (
     SupportPhase,
     point_mass_zmp,
     support_margin,

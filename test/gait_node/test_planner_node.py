@@ -12,8 +12,8 @@ from typing import Any
 
 import pytest
 
-from cipm_planner.gait import CipmParameters
-from cipm_sim_bridge.runner import claim_domain_id
+from cipm_core.gait import CipmParameters
+from cipm_tools.runner import claim_domain_id
 
 rclpy = pytest.importorskip("rclpy")
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cipm_core.errors import MessageError
+from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_msgs_py.arrays import (
     JointStateSample,
     JointTrajectoryArrays,
@@ -15,8 +17,6 @@ from cipm_msgs_py.arrays import (
     seconds_to_sec_nanosec,
 )
 from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS
-from cipm_planner.errors import MessageError
-from cipm_planner.gait.trajectory import SupportPhase, WalkTrajectory
 
 
 def test_stamp_split_is_exact_on_the_physics_grid() -> None:

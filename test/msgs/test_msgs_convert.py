@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cipm_core.errors import MessageError
 from cipm_msgs_py import convert
 from cipm_msgs_py.arrays import JointTrajectoryArrays, ReferenceChunk
 from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, REFERENCE_POINT_NAMES
-from cipm_planner.errors import MessageError
 
 RNG = np.random.default_rng(7)
 

@@ -10,12 +10,12 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from cipm_core.errors import MessageError
+from cipm_core.gait import GaitParameters, LipmParameters
+from cipm_core.gait.online import OnlineWalk
 from cipm_msgs_py import convert, fastcdr
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.names import REFERENCE_POINT_NAMES
-from cipm_planner.errors import MessageError
-from cipm_planner.gait import GaitParameters, LipmParameters
-from cipm_planner.gait.online import OnlineWalk
 
 RNG = np.random.default_rng(5)
 FIELDS = ("time_from_start", "position", "velocity", "acceleration")

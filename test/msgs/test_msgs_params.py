@@ -9,13 +9,13 @@ from typing import Any
 
 import pytest
 
+from cipm_core.errors import ParameterError
 from cipm_msgs_py.params import (
     attribute_descriptions,
     declare_parameters_from_dataclass,
     flatten_dataclass,
     replace_from_flat,
 )
-from cipm_planner.errors import ParameterError
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,9 @@
 """Synthetic walking-run bags for the report tests (rosbags serialisation + BagWriter).
 
 The run: 12 joints sampled every DT from t = 0; torques and velocities are known closed-form
-functions; the left reference foot never moves, the right one moves for SWING_START < t <=
-SWING_END, so the report's rule gives single support (left) exactly for the samples with
+functions; the left reference foot never moves, the right one moves (non-zero reference
+velocity) for SWING_START < t <= SWING_END, so the support-phase rule (a foot on the ground and
+at rest supports) gives single support (left) exactly for the samples with
 SWING_START < t <= SWING_END. The pelvis moves forward at a constant speed at a fixed height.
 """
 
@@ -16,9 +17,9 @@ from typing import Any
 import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
+from cipm_core.robot import default_urdf_path
 from cipm_msgs_py import names
-from cipm_planner.robot import default_urdf_path
-from cipm_sim_bridge.bagio import BagWriter
+from cipm_tools.bagio import BagWriter
 
 DT = 0.002  # [s]
 SAMPLES = 600
@@ -89,6 +90,11 @@ def joint_state(
     )
 
 
+def right_foot_speed(k: int) -> float:
+    """Reference right-foot forward speed at sample k [m/s]: 0.5 while it swings."""
+    return 0.5 if round(SWING_START / DT) < k <= round(SWING_END / DT) else 0.0
+
+
 def reference_chunk(start: int, stop: int) -> Any:
     """A /gait/reference chunk holding samples start..stop-1."""
     points = []
@@ -107,11 +113,14 @@ def reference_chunk(start: int, stop: int) -> Any:
             )
             for p in positions
         ]
-        zero = [T["geometry_msgs/msg/Twist"](linear=_vec(0, 0, 0), angular=_vec(0, 0, 0))] * 4
+        twist = T["geometry_msgs/msg/Twist"]
+        zero = [twist(linear=_vec(0, 0, 0), angular=_vec(0, 0, 0))] * 4
+        velocities = list(zero)
+        velocities[2] = twist(linear=_vec(right_foot_speed(k), 0, 0), angular=_vec(0, 0, 0))
         points.append(
             T["trajectory_msgs/msg/MultiDOFJointTrajectoryPoint"](
                 transforms=transforms,
-                velocities=zero,
+                velocities=velocities,
                 accelerations=zero,
                 time_from_start=_duration((k - start) * DT),
             )

@@ -9,17 +9,17 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from cipm_core.errors import ParameterError
+from cipm_core.gait import CipmParameters, GaitParameters, plan_walk
 from cipm_msgs_py import names
-from cipm_planner.errors import ParameterError
-from cipm_planner.gait import CipmParameters, GaitParameters, plan_walk
-from cipm_sim_bridge.experiment import (
+from cipm_tools.experiment import (
     PAPER_CONFIG,
     Walk,
     config_from_mapping,
     load_config,
     write_walk_bag,
 )
-from cipm_sim_bridge.report import load_run, summarize
+from cipm_tools.report import load_run, summarize
 
 
 def test_paper_config_is_the_issue_experiment() -> None:
@@ -82,7 +82,7 @@ def test_bad_config_rejected(data: dict[str, object], match: str) -> None:
 
 @pytest.fixture(scope="module")
 def offline_bag(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
-    from cipm_sim_bridge.offline_walk import run_planned_walk
+    from cipm_tools.offline_walk import run_planned_walk
 
     gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=3)
     result = run_planned_walk(plan_walk(gait, CipmParameters(radius=0.2105)))
@@ -105,7 +105,7 @@ def test_offline_bag_efforts_integrate_to_simulator_totals(offline_bag) -> None:
 
 def test_offline_bag_phase_rule_matches_plan(offline_bag) -> None:  # type: ignore[no-untyped-def]
     """The report's phase rule (reference feet) gives the planned single-support time."""
-    from cipm_sim_bridge.report import phase_at
+    from cipm_tools.report import phase_at
 
     result, bag = offline_bag
     run = load_run(bag)
@@ -115,7 +115,7 @@ def test_offline_bag_phase_rule_matches_plan(offline_bag) -> None:  # type: igno
 
 
 def test_offline_bag_holds_contract_topics(offline_bag) -> None:  # type: ignore[no-untyped-def]
-    """Every topic the issue lists is in the bag with the contract's type."""
+    """Every topic of the contract (docs/contract.md) is in the bag with the contract's type."""
     _, bag = offline_bag
     with AnyReader([bag]) as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}

@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from cipm_planner.errors import InfeasibleStepError, ParameterError
-from cipm_planner.fairness import FairnessRule, fair_heights, highest_feasible, knee_statistics
-from cipm_planner.gait import CipmParameters, GaitParameters, LipmParameters
-from cipm_planner.robot import RobotKinematics, load_robot_description
+from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.fairness import FairnessRule, fair_heights, highest_feasible, knee_statistics
+from cipm_core.gait import CipmParameters, GaitParameters, LipmParameters
+from cipm_core.robot import RobotKinematics, load_robot_description
 
 GAIT = GaitParameters(step_length=0.10, step_period=0.8, num_steps=20)
 RULE = FairnessRule(steps=3, tolerance=1e-3)

@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cipm_planner.errors import ParameterError
-from cipm_planner.figures import (
+from cipm_core.errors import ParameterError
+from cipm_core.gait import CipmParameters, GaitParameters, LipmParameters
+from cipm_tools.figures import (
     SizeSweep,
     fig4_curves,
     fig4_figure,
@@ -18,7 +19,6 @@ from cipm_planner.figures import (
     sweep_figure,
     sweep_grid,
 )
-from cipm_planner.gait import CipmParameters, GaitParameters, LipmParameters
 
 SLOW = GaitParameters(step_length=0.10, step_period=0.8)
 

@@ -66,7 +66,7 @@ def test_recorder_keeps_every_message(ros_env: dict[str, str], tmp_path: Path) -
             [
                 sys.executable,
                 "-m",
-                "cipm_sim_bridge.recorder",
+                "cipm_tools.recorder",
                 "-o",
                 str(bag),
                 "--ready-file",

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import report_synth as synth
 
-from cipm_sim_bridge.report import (
+from cipm_tools.report import (
     RunData,
     RunSummary,
     com_paths_figure,

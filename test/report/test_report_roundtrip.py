@@ -9,10 +9,10 @@ import pytest
 import report_synth as synth
 from rosbags.highlevel import AnyReader
 
+from cipm_core.gait.trajectory import SupportPhase
+from cipm_core.robot import load_robot_description
 from cipm_msgs_py import names
-from cipm_planner.gait.trajectory import SupportPhase
-from cipm_planner.robot import load_robot_description
-from cipm_sim_bridge.report import JOINT_GROUPS, load_run, phase_at, summarize
+from cipm_tools.report import JOINT_GROUPS, load_run, phase_at, summarize
 
 
 def _hand_integrals() -> dict[tuple[str, str], float]:

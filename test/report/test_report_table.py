@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import report_synth as synth
 
-from cipm_sim_bridge.report import load_run, main, run_report, summarize
+from cipm_tools.report import load_run, main, run_report, summarize
 
 
 @pytest.fixture(scope="module")

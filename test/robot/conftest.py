@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from cipm_planner.robot import load_robot_description
-from cipm_planner.robot.kinematics import RobotKinematics
+from cipm_core.robot import load_robot_description
+from cipm_core.robot.kinematics import RobotKinematics
 
 
 @pytest.fixture(scope="session")

@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from cipm_core.errors import MessageError, ParameterError
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
-from cipm_planner.errors import MessageError, ParameterError
 from cipm_planner.ik_node import IkNodeParameters, chunk_period, solve_reference_chunk
 
 DT = 0.002  # [s]
@@ -41,7 +41,7 @@ def test_solve_reference_chunk_keeps_times_and_reaches_the_feet(model):
     commands = solve_reference_chunk(model, chunk, IkNodeParameters())
     assert commands.start_time == chunk.start_time
     np.testing.assert_array_equal(commands.time_from_start, chunk.time_from_start)
-    from cipm_planner.robot.walk_ik import place_pelvis
+    from cipm_core.robot.walk_ik import place_pelvis
 
     pelvis, _ = place_pelvis(
         model, chunk.com_position, chunk.left_foot_position, chunk.right_foot_position

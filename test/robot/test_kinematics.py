@@ -1,4 +1,4 @@
-"""Tests of cipm_planner.robot.kinematics: FK against PyBullet, analytic leg IK, errors."""
+"""Tests of cipm_core.robot.kinematics: FK against PyBullet, analytic leg IK, errors."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import pybullet
 import pytest
 from scipy.spatial.transform import Rotation
 
-from cipm_planner.errors import JointLimitError, ParameterError, UnreachableError
-from cipm_planner.robot import default_urdf_path, load_robot_description, parse_urdf
-from cipm_planner.robot.kinematics import RobotKinematics, rotation_x, rotation_y
+from cipm_core.errors import JointLimitError, ParameterError, UnreachableError
+from cipm_core.robot import default_urdf_path, load_robot_description, parse_urdf
+from cipm_core.robot.kinematics import RobotKinematics, rotation_x, rotation_y
 
 
 @pytest.fixture(scope="module")

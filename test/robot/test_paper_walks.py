@@ -12,15 +12,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cipm_planner.errors import UnreachableError
-from cipm_planner.gait import (
+from cipm_core.errors import UnreachableError
+from cipm_core.gait import (
     CipmParameters,
     GaitParameters,
     IpmParameters,
     LipmParameters,
     plan_walk,
 )
-from cipm_planner.robot import (
+from cipm_core.robot import (
     leg_reach_margin,
     multibody_zmp,
     single_support_knee_angles,

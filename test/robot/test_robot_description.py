@@ -1,4 +1,4 @@
-"""Tests of the URDF and of cipm_planner.robot.description (acceptance 1)."""
+"""Tests of the URDF and of cipm_core.robot.description."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pybullet
 import pytest
 
-from cipm_planner.errors import ParameterError
-from cipm_planner.robot import (
+from cipm_core.errors import ParameterError
+from cipm_core.robot import (
     JOINT_NAMES,
     RobotDescription,
     default_urdf_path,

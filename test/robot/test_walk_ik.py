@@ -1,12 +1,12 @@
-"""Tests of cipm_planner.robot.walk_ik on a synthetic step (COM placement, trajectory IK)."""
+"""Tests of cipm_core.robot.walk_ik on a synthetic step (COM placement, trajectory IK)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from cipm_planner.errors import JointLimitError, ParameterError, UnreachableError
-from cipm_planner.robot.walk_ik import place_pelvis, solve_walk_ik, stance_knee_angle
+from cipm_core.errors import JointLimitError, ParameterError, UnreachableError
+from cipm_core.robot.walk_ik import place_pelvis, solve_walk_ik, stance_knee_angle
 
 DT = 0.0025  # [s]
 

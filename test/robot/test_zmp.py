@@ -1,13 +1,13 @@
-"""Tests of cipm_planner.robot.zmp: multibody ZMP and support-polygon margin."""
+"""Tests of cipm_core.robot.zmp: multibody ZMP and support-polygon margin."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from cipm_planner.errors import ParameterError
-from cipm_planner.robot.kinematics import rotation_x
-from cipm_planner.robot.zmp import (
+from cipm_core.errors import ParameterError
+from cipm_core.robot.kinematics import rotation_x
+from cipm_core.robot.zmp import (
     angular_velocities,
     multibody_zmp,
     second_difference,

@@ -5,7 +5,7 @@
   share a domain), sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
   RMW_IMPLEMENTATION=rmw_fastrtps_cpp in os.environ, and returns the environment for child
   processes.
-* ``nodes``: a :class:`cipm_sim_bridge.runner.ProcessGroup`; every process it started is
+* ``nodes``: a :class:`cipm_tools.runner.ProcessGroup`; every process it started is
   stopped with SIGINT at teardown and must exit 0 (the test fails otherwise, with its log).
 * ``probe``: an in-process rclpy node in its own context, with helpers to spin until a
   condition holds, wait for topics, call services and collect messages.
@@ -22,7 +22,7 @@ from typing import Any
 
 import pytest
 
-from cipm_sim_bridge.runner import NodeSpec, ProcessGroup, claim_domain_id, ros_environment
+from cipm_tools.runner import NodeSpec, ProcessGroup, claim_domain_id, ros_environment
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]

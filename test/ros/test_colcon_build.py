@@ -1,4 +1,4 @@
-"""`colcon build` of the repository installs the three ament_python packages correctly."""
+"""`colcon build` of the repository installs every ament_python package correctly."""
 
 from __future__ import annotations
 
@@ -11,7 +11,10 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-PACKAGES = ("cipm_planner", "cipm_msgs_py", "cipm_sim_bridge")
+PACKAGES = (
+    "cipm_core", "cipm_msgs_py", "cipm_planner", "cipm_sim_bridge", "cipm_tools", "cipm_bringup"
+)
+PYTHON_PACKAGES = PACKAGES[:-1]
 COLCON = Path(sys.executable).parent / "colcon"
 
 
@@ -68,46 +71,50 @@ def test_console_scripts_are_in_lib_pkg(install: Path, package: str) -> None:
 
 
 def test_expected_executables_are_declared() -> None:
-    """The four nodes and the runner are console scripts."""
-    assert set(console_scripts("cipm_planner")) >= {"planner_node", "ik_node"}
-    assert set(console_scripts("cipm_sim_bridge")) >= {
-        "sim_bridge_node", "energy_monitor_node", "cipm_walk",
+    """The four nodes and the four tools are console scripts of their packages."""
+    assert set(console_scripts("cipm_planner")) == {"planner_node", "ik_node"}
+    assert set(console_scripts("cipm_sim_bridge")) == {"sim_bridge_node", "energy_monitor_node"}
+    assert set(console_scripts("cipm_tools")) == {
+        "cipm_walk", "cipm_record", "cipm_report", "cipm_experiment",
     }
 
 
 def test_config_and_launch_files_are_installed(install: Path) -> None:
-    """share/cipm_sim_bridge holds every config/*.yaml and the launch file, unchanged."""
-    share = install / "cipm_sim_bridge" / "share" / "cipm_sim_bridge"
+    """share/cipm_bringup holds every config/*.yaml and the launch file, unchanged."""
+    share = install / "cipm_bringup" / "share" / "cipm_bringup"
     sources = sorted((REPO / "config").glob("*.yaml"))
     assert sources
     for source in sources:
         assert (share / "config" / source.name).read_text() == source.read_text()
-    launch = REPO / "src" / "cipm_sim_bridge" / "launch" / "walk.launch.py"
+    assert {p.name for p in (share / "config").glob("*.yaml")} == {p.name for p in sources}
+    launch = REPO / "src" / "cipm_bringup" / "launch" / "walk.launch.py"
     assert (share / "launch" / "walk.launch.py").read_text() == launch.read_text()
 
 
-def test_planner_config_is_installed(install: Path) -> None:
-    """share/cipm_planner/config holds the planner presets (config/planner*.yaml)."""
-    share = install / "cipm_planner" / "share" / "cipm_planner" / "config"
-    expected = {p.name for p in (REPO / "config").glob("planner*.yaml")}
-    assert {p.name for p in share.glob("*.yaml")} == expected
+def test_config_is_installed_once(install: Path) -> None:
+    """No package but cipm_bringup installs a YAML file (one installed copy of config/)."""
+    for package in PYTHON_PACKAGES:
+        assert not list((install / package / "share").rglob("*.yaml")), package
 
 
 def test_urdf_is_installed(install: Path) -> None:
-    """The robot URDF is in share/cipm_planner/urdf and in the Python package."""
-    source = REPO / "src" / "cipm_planner" / "cipm_planner" / "robot" / "urdf" / "cipm_biped.urdf"
-    installed = install / "cipm_planner" / "share" / "cipm_planner" / "urdf" / "cipm_biped.urdf"
+    """The robot URDF is in share/cipm_core/urdf and in the Python package."""
+    source = REPO / "src" / "cipm_core" / "cipm_core" / "robot" / "urdf" / "cipm_biped.urdf"
+    installed = install / "cipm_core" / "share" / "cipm_core" / "urdf" / "cipm_biped.urdf"
     assert installed.read_text() == source.read_text()
-    site = list((install / "cipm_planner" / "lib").glob("python3*/site-packages"))
-    assert site and (site[0] / "cipm_planner" / "robot" / "urdf" / "cipm_biped.urdf").is_file()
+    site = list((install / "cipm_core" / "lib").glob("python3*/site-packages"))
+    assert site and (site[0] / "cipm_core" / "robot" / "urdf" / "cipm_biped.urdf").is_file()
 
 
 def test_installed_packages_import_from_the_install(install: Path) -> None:
     """With the install's site-packages first on the path, the packages import from there."""
-    paths = [str(next((install / p / "lib").glob("python3*/site-packages"))) for p in PACKAGES]
+    paths = [
+        str(next((install / p / "lib").glob("python3*/site-packages"))) for p in PYTHON_PACKAGES
+    ]
     code = (
-        "import cipm_msgs_py.names, cipm_sim_bridge.energy, cipm_planner.robot;"
-        "print(cipm_msgs_py.names.__file__);print(cipm_sim_bridge.energy.__file__)"
+        "import cipm_msgs_py.names, cipm_core.energy, cipm_tools.report;"
+        "print(cipm_msgs_py.names.__file__);print(cipm_core.energy.__file__);"
+        "print(cipm_tools.report.__file__)"
     )
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(paths))
     out = subprocess.run(
@@ -120,10 +127,10 @@ def test_installed_packages_import_from_the_install(install: Path) -> None:
 
 def test_runner_resolves_executables_from_the_install(install: Path) -> None:
     """find_executable finds the colcon-installed node under lib/<pkg>/."""
-    from cipm_sim_bridge.runner import find_config_dir, find_executable
+    from cipm_tools.runner import find_config_dir, find_executable
 
     path = find_executable("cipm_sim_bridge", "energy_monitor_node", install_base=install)
     assert path == install / "cipm_sim_bridge" / "lib" / "cipm_sim_bridge" / "energy_monitor_node"
     assert find_config_dir(install) == (
-        install / "cipm_sim_bridge" / "share" / "cipm_sim_bridge" / "config"
+        install / "cipm_bringup" / "share" / "cipm_bringup" / "config"
     )

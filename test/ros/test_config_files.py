@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 import yaml
 
-from cipm_sim_bridge.runner import CONFIG_FILES
+from cipm_tools.runner import CONFIG_FILES
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config"
@@ -96,7 +96,7 @@ def test_node_declares_every_key(node_name: str, files: tuple[str, ...]) -> None
 
 def test_robot_facts_match_the_urdf() -> None:
     """robot.yaml's masses are the URDF's total mass."""
-    from cipm_planner.robot.description import load_robot_description
+    from cipm_core.robot.description import load_robot_description
 
     mass = load_robot_description().total_mass
     sections = _sections(CONFIG / "robot.yaml")

@@ -14,10 +14,10 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from cipm_core.energy import integrate_offline
 from cipm_msgs_py import convert, names
 from cipm_msgs_py.qos import qos_for
-from cipm_sim_bridge.energy import integrate_offline
-from cipm_sim_bridge.runner import NodeSpec, ProcessGroup
+from cipm_tools.runner import NodeSpec, ProcessGroup
 
 N = 1500
 DT = 0.002

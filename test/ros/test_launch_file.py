@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-LAUNCH = REPO / "src" / "cipm_sim_bridge" / "launch" / "walk.launch.py"
+LAUNCH = REPO / "src" / "cipm_bringup" / "launch" / "walk.launch.py"
 
 
 @pytest.fixture(scope="module")

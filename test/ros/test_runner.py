@@ -10,10 +10,10 @@ import pytest
 from conftest import CONFIG_DIR, HERE, python_node
 from fake_sim import torques
 
+from cipm_core.energy import integrate_offline
+from cipm_core.errors import ParameterError
 from cipm_msgs_py import names
-from cipm_planner.errors import ParameterError
-from cipm_sim_bridge.energy import integrate_offline
-from cipm_sim_bridge.runner import (
+from cipm_tools.runner import (
     NodeSpec,
     find_executable,
     main,
@@ -103,7 +103,7 @@ def test_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture
 
 def test_cli_rejects_bad_extra_parameter(tmp_path: Path) -> None:
     """-p must be NODE:NAME:=VALUE with a known node."""
-    from cipm_sim_bridge.runner import _parse_extra
+    from cipm_tools.runner import _parse_extra
 
     assert _parse_extra(["sim_bridge_node:real_time_factor:=1.0"]) == {
         "sim_bridge_node": {"real_time_factor": "1.0"}
@@ -114,7 +114,7 @@ def test_cli_rejects_bad_extra_parameter(tmp_path: Path) -> None:
 
 def test_walk_specs_pass_the_launch_files_and_arguments(tmp_path: Path) -> None:
     """Each node gets robot.yaml then its own file, use_sim_time, and its argument."""
-    from cipm_sim_bridge.runner import WALK_NODES, walk_specs
+    from cipm_tools.runner import WALK_NODES, walk_specs
 
     specs = walk_specs("lipm", "fast", CONFIG_DIR, steps=6, summary_path=tmp_path / "e.json")
     assert [s.name for s in specs] == list(WALK_NODES)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from conftest import CONFIG_DIR
 
-from cipm_sim_bridge.energy import MEASURES
-from cipm_sim_bridge.runner import run_walk, walk_specs
+from cipm_core.energy import MEASURES
+from cipm_tools.runner import run_walk, walk_specs
 
 pytestmark = pytest.mark.slow
 

@@ -3,7 +3,7 @@
 One short CIPM walk (fast preset, 10 steps) is started once for the module; the tests run in
 file order while it walks, then stop it. A probe node records every /joint_states sample the
 simulator publishes, so the energy monitor's summary can be checked against an offline
-integration of the simulator's own torques (acceptance 5), and injects malformed messages and
+integration of the simulator's own torques, and injects malformed messages and
 invalid parameters, after which every node must still be running and finally exit 0 on SIGINT.
 """
 
@@ -27,11 +27,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
+from cipm_core.energy import MEASURES, EnergyConfig, integrate_offline
 from cipm_msgs_py import convert, names
 from cipm_msgs_py.arrays import JointTrajectoryArrays, ReferenceChunk
 from cipm_msgs_py.qos import qos_for
-from cipm_sim_bridge.energy import MEASURES, EnergyConfig, integrate_offline
-from cipm_sim_bridge.runner import WALK_NODES, ProcessGroup, walk_specs
+from cipm_tools.runner import WALK_NODES, ProcessGroup, walk_specs
 
 pytestmark = pytest.mark.slow
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from cipm_planner.errors import ParameterError
+from cipm_core.errors import ParameterError
 from cipm_sim_bridge.energy_monitor_node import MonitorSettings
 
 

@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from cipm_planner.errors import ParameterError
-from cipm_planner.gait import (
+from cipm_core.errors import ParameterError
+from cipm_core.gait import (
     CipmParameters,
     GaitParameters,
     IpmParameters,
@@ -21,12 +21,12 @@ from cipm_planner.gait import (
     WalkTrajectory,
     plan_walk,
 )
-from cipm_planner.robot import load_robot_description
-from cipm_planner.robot.kinematics import RobotKinematics
-from cipm_planner.robot.walk_ik import JointTrajectoryArrays, solve_walk_trajectory_ik
+from cipm_core.robot import load_robot_description
+from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.robot.walk_ik import JointTrajectoryArrays, solve_walk_trajectory_ik
 from cipm_sim_bridge.backend import ExternalPush, SimulationConfig
-from cipm_sim_bridge.offline_walk import WalkResult, run_planned_walk, run_walk
 from cipm_sim_bridge.stabilizer import StabilizerConfig
+from cipm_tools.offline_walk import WalkResult, run_planned_walk, run_walk
 
 MODELS = {"lipm": LipmParameters, "cipm": CipmParameters, "ipm": IpmParameters}
 SPEEDS = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # the paper's (S [m], T [s])
@@ -76,7 +76,7 @@ def mid_walk_push(model: str, speed: str) -> SimulationConfig:
 @pytest.mark.slow
 @pytest.mark.parametrize(("model", "speed"), CASES)
 def test_walks_twenty_steps(model: str, speed: str) -> None:
-    """Every model walks 20 steps at both paper speeds within the issue's criteria."""
+    """Every model walks 20 steps at both paper speeds within the fall criteria (WalkCriteria)."""
     result = walk(model, speed)
     assert_walked(result)
     assert result.plan.footsteps[-1].index >= 19  # twenty foot placements after the start
@@ -137,7 +137,7 @@ def test_result_arrays_line_up_with_the_plan() -> None:
     assert result.abs_torque_integral_per_joint.sum() == pytest.approx(
         result.summary.abs_torque_integral, rel=1e-12
     )
-    # Knees carry the most (gait-notes section 7).
+    # Knees carry the most (docs/design.md section 7).
     per_joint = dict(zip(result.joint_names, result.abs_torque_integral_per_joint, strict=True))
     assert per_joint["l_knee"] > per_joint["l_ankle_roll"]
 

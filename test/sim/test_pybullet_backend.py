@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from cipm_planner.errors import ParameterError, SimulationError
-from cipm_planner.robot import JOINT_NAMES
+from cipm_core.errors import ParameterError, SimulationError
+from cipm_core.robot import JOINT_NAMES
 from cipm_sim_bridge.backend import ExternalPush, JointCommand, Observation, SimulationConfig
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 

@@ -15,18 +15,17 @@ from typing import Any
 import numpy as np
 import pytest
 
+from cipm_core.errors import ParameterError, SimulationError
+from cipm_core.gait import CipmParameters, GaitParameters, WalkTrajectory, plan_walk
+from cipm_core.robot import load_robot_description
+from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.robot.walk_ik import JointTrajectoryArrays as JointPlan
+from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import JointTrajectoryArrays, ReferenceChunk
-from cipm_planner.errors import ParameterError, SimulationError
-from cipm_planner.gait import CipmParameters, GaitParameters, WalkTrajectory, plan_walk
-from cipm_planner.robot import load_robot_description
-from cipm_planner.robot.kinematics import RobotKinematics
-from cipm_planner.robot.walk_ik import JointTrajectoryArrays as JointPlan
-from cipm_planner.robot.walk_ik import solve_walk_trajectory_ik
 from cipm_sim_bridge.sim_bridge_node import (
     BridgeSettings,
     CommandBuffer,
-    PhaseBuffer,
     PushParameters,
 )
 
@@ -84,23 +83,6 @@ def test_empty_command_buffer_raises() -> None:
     """Asking an empty buffer for a command is an error, not a silent zero posture."""
     with pytest.raises(SimulationError, match="no joint command"):
         CommandBuffer(12).at(0.0)
-
-
-def test_phase_from_the_reference_feet_is_the_plans() -> None:
-    """The phase from the reference feet is the plan's, but for each single support's first sample.
-
-    There the swing foot has not moved yet.
-    """
-    plan, _ = walk()
-    phases = PhaseBuffer.phases_of(ReferenceChunk.from_walk_trajectory(plan))
-    differ = np.nonzero(phases != plan.support_phase)[0]
-    assert len(differ) == 4  # one per single support
-    assert np.all(plan.support_phase[differ - 1] == 0)  # right after a double support
-    buffer = PhaseBuffer()
-    buffer.add(ReferenceChunk.from_walk_trajectory(plan, 0, 400))
-    k = int(differ[0]) + 5
-    assert buffer.at(plan.time[k]) == plan.support_phase[k]
-    assert buffer.covers(plan.time[399]) and not buffer.covers(plan.time[400])
 
 
 @pytest.mark.parametrize(

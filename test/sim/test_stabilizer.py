@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from cipm_planner.errors import ParameterError, SimulationError
-from cipm_planner.gait.trajectory import SupportPhase
-from cipm_planner.robot import JOINT_NAMES, load_robot_description
-from cipm_planner.robot.kinematics import LEG_JOINTS, RobotKinematics
+from cipm_core.errors import ParameterError, SimulationError
+from cipm_core.gait.trajectory import SupportPhase
+from cipm_core.robot import JOINT_NAMES, load_robot_description
+from cipm_core.robot.kinematics import LEG_JOINTS, RobotKinematics
 from cipm_sim_bridge.backend import JointCommand, Observation, SimulationConfig
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from cipm_planner.errors import ParameterError, UnreachableError
-from cipm_planner.gait.trajectory import SupportPhase
-from cipm_planner.robot import JOINT_NAMES, load_robot_description
-from cipm_planner.robot.kinematics import LEG_JOINTS, RobotKinematics, rotation_x, rotation_y
+from cipm_core.errors import ParameterError, UnreachableError
+from cipm_core.gait.trajectory import SupportPhase
+from cipm_core.robot import JOINT_NAMES, load_robot_description
+from cipm_core.robot.kinematics import LEG_JOINTS, RobotKinematics, rotation_x, rotation_y
 from cipm_sim_bridge.backend import Observation
 from cipm_sim_bridge.stabilizer import SWING_YAW_TOLERANCE, AnkleStabilizer, StabilizerConfig
 

@@ -1,7 +1,7 @@
 """Pure array containers and checks behind the message conversions (no rclpy import).
 
 The containers hold exactly what one message carries, as numpy arrays, and validate their
-contents on construction: a malformed message raises :class:`~cipm_planner.errors.MessageError`
+contents on construction: a malformed message raises :class:`~cipm_core.errors.MessageError`
 at the ROS boundary and never reaches the library.
 """
 
@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cipm_core.errors import MessageError
+from cipm_core.gait.trajectory import WalkTrajectory, support_phase_of_feet
 from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, REFERENCE_POINT_NAMES
-from cipm_planner.errors import MessageError
-from cipm_planner.gait.trajectory import WalkTrajectory
 
 FloatArray = NDArray[np.float64]
 
@@ -333,6 +333,14 @@ class ReferenceChunk:
     def right_foot_velocity(self) -> FloatArray:
         """Right sole-frame origin velocity, shape (N, 3) [m/s]."""
         return self.velocity[:, RIGHT_FOOT]
+
+    @property
+    def support_phase(self) -> NDArray[np.int8]:
+        """``SupportPhase`` of each point, by the one rule (``support_phase_of_feet``)."""
+        return support_phase_of_feet(
+            self.left_foot_position, self.left_foot_velocity,
+            self.right_foot_position, self.right_foot_velocity,
+        )
 
     @property
     def zmp_position(self) -> FloatArray:

@@ -2,7 +2,7 @@
 
 This module is the ROS boundary: it imports message types, but no node machinery. Every
 ``*_from_msg`` function validates what it reads and raises
-:class:`~cipm_planner.errors.MessageError` on a malformed message (NaN, wrong joint count or
+:class:`~cipm_core.errors.MessageError` on a malformed message (NaN, wrong joint count or
 names, bad shapes), so a node can count and drop the message instead of crashing.
 """
 
@@ -24,6 +24,7 @@ from trajectory_msgs.msg import (
     MultiDOFJointTrajectoryPoint,
 )
 
+from cipm_core.errors import MessageError
 from cipm_msgs_py.arrays import (
     JointStateSample,
     JointTrajectoryArrays,
@@ -34,7 +35,6 @@ from cipm_msgs_py.arrays import (
     seconds_to_sec_nanosec,
 )
 from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, ODOM_FRAME, REFERENCE_POINT_NAMES
-from cipm_planner.errors import MessageError
 
 FloatArray = NDArray[np.float64]
 

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from rclpy.serialization import deserialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from cipm_core.errors import MessageError
 from cipm_msgs_py import convert
 from cipm_msgs_py.arrays import (
     NANOSECONDS_PER_SECOND,
@@ -37,7 +38,6 @@ from cipm_msgs_py.arrays import (
     seconds_to_sec_nanosec,
 )
 from cipm_msgs_py.names import ODOM_FRAME, REFERENCE_POINT_NAMES
-from cipm_planner.errors import MessageError
 
 IndexArray = NDArray[np.intp]
 

@@ -1,6 +1,6 @@
 """Topic, service and frame names and the joint order shared by every cipm node.
 
-``JOINT_NAMES`` is re-exported from :mod:`cipm_planner.robot.description`. This module is
+``JOINT_NAMES`` is re-exported from :mod:`cipm_core.robot.description`. This module is
 pure (no rclpy import): library code and tests may use it freely. The names
 follow ``docs/contract.md``; change them only together with every user.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Final
 
-from cipm_planner.robot.description import JOINT_NAMES
+from cipm_core.robot.description import JOINT_NAMES
 
 # Joint order of every joint array and every JointState / JointTrajectory on the wire
 # (URDF joint names); the robot description owns it.

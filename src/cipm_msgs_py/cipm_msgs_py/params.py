@@ -1,7 +1,7 @@
 """Frozen dataclasses as ROS 2 parameters, validated so that a bad value is refused.
 
 A node keeps its settings in frozen dataclasses whose ``__post_init__`` raises
-:class:`~cipm_planner.errors.ParameterError`. :class:`DataclassParameters` declares one ROS
+:class:`~cipm_core.errors.ParameterError`. :class:`DataclassParameters` declares one ROS
 parameter per field (``<prefix>.<field>``, nested dataclasses as ``<prefix>.<field>.<sub>``)
 with a ParameterDescriptor (description, FloatingPointRange / IntegerRange, read-only flag),
 reads the values the node was started with (YAML overrides), and on ``ros2 param set`` builds
@@ -23,7 +23,7 @@ import re
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any, Generic, TypeVar
 
-from cipm_planner.errors import ParameterError
+from cipm_core.errors import ParameterError
 
 T = TypeVar("T")
 
@@ -277,7 +277,7 @@ class DataclassParameters(Generic[T]):
     Construction declares the parameters (taking start-up overrides into account) and
     registers the validation callbacks. ``value`` is always a valid instance: a rejected
     ``set_parameters`` leaves it unchanged and returns ``successful=False`` with the
-    :class:`~cipm_planner.errors.ParameterError` message as reason.
+    :class:`~cipm_core.errors.ParameterError` message as reason.
 
     Args:
         node: The rclpy node.

@@ -8,7 +8,7 @@ Publishes:
     positions and velocities, header.stamp = chunk start, the chunk's time_from_start.
 
 Each chunk is solved in one library call (:func:`solve_reference_chunk`, which wraps
-:func:`cipm_planner.robot.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
+:func:`cipm_core.robot.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
 follows the reference, analytic leg IK, velocities by differentiation, URDF limits checked).
 A malformed chunk (NaN, wrong names or counts, uneven sampling, start in the past) or one
 the robot cannot follow (unreachable, joint limit) is rejected, logged and counted per
@@ -25,20 +25,20 @@ from typing import Any
 
 import numpy as np
 
-from cipm_msgs_py import names
-from cipm_msgs_py.arrays import JointTrajectoryArrays as JointCommandChunk
-from cipm_msgs_py.arrays import ReferenceChunk, check_not_in_past
-from cipm_msgs_py.node_main import run_node
-from cipm_planner.errors import (
+from cipm_core.errors import (
     CipmError,
     JointLimitError,
     MessageError,
     ParameterError,
     UnreachableError,
 )
-from cipm_planner.robot.description import load_robot_description
-from cipm_planner.robot.kinematics import RobotKinematics
-from cipm_planner.robot.walk_ik import solve_walk_ik
+from cipm_core.robot.description import load_robot_description
+from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.robot.walk_ik import solve_walk_ik
+from cipm_msgs_py import names
+from cipm_msgs_py.arrays import JointTrajectoryArrays as JointCommandChunk
+from cipm_msgs_py.arrays import ReferenceChunk, check_not_in_past
+from cipm_msgs_py.node_main import run_node
 
 _UNIFORM_SAMPLING = 1e-6  # relative spread of point spacings accepted as "every dt"
 

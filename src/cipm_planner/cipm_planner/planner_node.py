@@ -18,7 +18,7 @@ Parameters: ``model`` (lipm, cipm, ipm), ``steps_ahead``, ``start_delay``, ``upd
 ``gait.*`` (GaitParameters), ``lipm.com_height``, ``cipm.radius``, ``cipm.linearized``,
 ``ipm.radius``. Changes at run time take effect from the next unplanned step; an invalid or
 infeasible value is refused with the reason and the node keeps the old one. The library does
-the work (:class:`cipm_planner.gait.online.OnlineWalk`); this node only converts.
+the work (:class:`cipm_core.gait.online.OnlineWalk`); this node only converts.
 Runs on sim time with ``use_sim_time:=true`` (/clock from the sim bridge).
 """
 
@@ -28,19 +28,19 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from cipm_msgs_py import names
-from cipm_msgs_py.node_main import run_node
-from cipm_planner.errors import CipmError, InfeasibleStepError, ParameterError
-from cipm_planner.gait.online import OnlineWalk
-from cipm_planner.gait.parameters import (
+from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.gait.online import OnlineWalk
+from cipm_core.gait.parameters import (
     CipmParameters,
     GaitParameters,
     IpmParameters,
     LipmParameters,
     ModelParameters,
 )
-from cipm_planner.gait.pattern import make_model, validate_reach
-from cipm_planner.gait.trajectory import Footstep, SupportPhase
+from cipm_core.gait.pattern import make_model, validate_reach
+from cipm_core.gait.trajectory import Footstep, SupportPhase
+from cipm_msgs_py import names
+from cipm_msgs_py.node_main import run_node
 
 MODEL_NAMES = ("lipm", "cipm", "ipm")
 

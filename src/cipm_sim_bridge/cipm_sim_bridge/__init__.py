@@ -1,1 +1,1 @@
-"""cipm_sim_bridge: PyBullet simulation of the 12-DOF biped, and energy accounting."""
+"""cipm_sim_bridge: simulator backend, balance stabiliser, bridge and energy-monitor nodes."""

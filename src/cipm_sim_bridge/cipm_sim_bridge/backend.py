@@ -21,7 +21,8 @@ from types import TracebackType
 import numpy as np
 from numpy.typing import NDArray
 
-from cipm_planner.errors import ParameterError
+from cipm_core.constants import GRAVITY, PHYSICS_DT
+from cipm_core.errors import ParameterError
 
 FloatArray = NDArray[np.float64]
 
@@ -77,7 +78,7 @@ class ExternalPush:
 class SimulationConfig:
     """Settings of a simulated run (the physics, the joint servos and the disturbances).
 
-    The defaults are the measured ones of gait-notes section 7: a 2 ms step with 50 solver
+    The defaults are the measured ones of docs/design.md section 7: a 2 ms step with 50 solver
     iterations (5 falls, 10 drifts), small joint damping (1.0 N·m·s/rad falls), rigid contact.
 
     Attributes:
@@ -85,7 +86,7 @@ class SimulationConfig:
         solver_iterations: Constraint solver iterations per step.
         gui: Open a PyBullet window instead of running headless (DIRECT).
         urdf_path: Robot URDF; empty for the project's own
-            (``cipm_planner.robot.description.default_urdf_path()``).
+            (``cipm_core.robot.description.default_urdf_path()``).
         gravity: Gravity magnitude, acting along -z [m/s^2].
         position_gain: Servo position gain (PyBullet ``positionGain``, per step; see the
             PyBullet backend for the servo law) [-].
@@ -100,11 +101,11 @@ class SimulationConfig:
         pushes: External forces applied during the run.
     """
 
-    dt: float = 0.002  # [s]
+    dt: float = PHYSICS_DT  # [s]
     solver_iterations: int = 50
     gui: bool = False
     urdf_path: str = ""
-    gravity: float = 9.81  # [m/s^2]
+    gravity: float = GRAVITY  # [m/s^2]
     position_gain: float = 0.1  # [-]
     velocity_gain: float = 1.0  # [-]
     effort_scale: float = 1.0  # [-]
@@ -276,7 +277,7 @@ class Backend(abc.ABC):
     """A stepped simulator of the biped: reset, then step one ``dt`` at a time, then close.
 
     Usable as a context manager (``with PyBulletBackend(config) as sim: ...``), which closes
-    it on exit. Implementations raise :class:`cipm_planner.errors.SimulationError` when used
+    it on exit. Implementations raise :class:`cipm_core.errors.SimulationError` when used
     out of order (step before reset, use after close) or with a malformed command.
     """
 

@@ -13,11 +13,11 @@ Publishes:
 Services:
     ``/energy/reset`` (std_srvs/Trigger): zero the totals.
 
-The integration itself is :mod:`cipm_sim_bridge.energy` (see there for the rule and how gaps,
+The integration itself is :mod:`cipm_core.energy` (see there for the rule and how gaps,
 duplicates and out-of-order stamps are handled). The support phase of a sample is looked up
 by its stamp in the planned feet of the /gait/reference chunks (published ahead of time; a
 foot off the ground or moving swings: the same rule and code as the simulator's stabiliser,
-:class:`cipm_sim_bridge.sim_bridge_node.PhaseBuffer`), so the split is exact and the same in
+:func:`cipm_core.gait.trajectory.support_phase_of_feet`), so the split is exact and the same in
 every run. A sample no chunk covers takes the last /gait/support_phase message received (the
 planner's phase, on change, so exact only up to the delivery latency), and is ``unknown``
 before any.
@@ -40,12 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from cipm_msgs_py import convert, fastcdr, names
-from cipm_msgs_py.node_main import run_node
-from cipm_msgs_py.params import declare_parameters_from_dataclass
-from cipm_msgs_py.qos import qos_for
-from cipm_planner.errors import MessageError, ParameterError
-from cipm_sim_bridge.energy import (
+from cipm_core.energy import (
     MEASURE_UNITS,
     MEASURES,
     PHASE_BUCKETS,
@@ -54,6 +49,12 @@ from cipm_sim_bridge.energy import (
     EnergyIntegrator,
     EnergyTotals,
 )
+from cipm_core.errors import MessageError, ParameterError
+from cipm_core.gait.trajectory import SupportPhaseTimeline
+from cipm_msgs_py import convert, fastcdr, names
+from cipm_msgs_py.node_main import run_node
+from cipm_msgs_py.params import declare_parameters_from_dataclass
+from cipm_msgs_py.qos import qos_for
 
 HARDWARE_ID = "cipm_biped"
 _VALID_PHASES = (0, 1, 2)
@@ -213,7 +214,6 @@ def _make_node_class() -> type:
     from std_srvs.srv import Trigger
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from cipm_sim_bridge.sim_bridge_node import PhaseBuffer
 
     class EnergyMonitorNode(Node):
         """Energy monitor: a thin wrapper of :class:`EnergyIntegrator`."""
@@ -229,7 +229,7 @@ def _make_node_class() -> type:
             )
             self._integrator = EnergyIntegrator(self._energy_params.value, names.JOINT_NAMES)
             self._phase = PHASE_UNKNOWN
-            self._planned_phases = PhaseBuffer()
+            self._planned_phases = SupportPhaseTimeline()
             self._planned_from = math.inf  # [s] first time the reference chunks cover
             self._rejected = {
                 names.JOINT_STATES_TOPIC: 0,
@@ -364,7 +364,7 @@ def _make_node_class() -> type:
             except MessageError as error:
                 self._reject(names.GAIT_REFERENCE_TOPIC, error)
                 return
-            self._planned_phases.add(chunk)
+            self._planned_phases.add(chunk.times, chunk.support_phase)
             self._planned_from = min(self._planned_from, chunk.start_time)
 
         def _phase_at(self, time: float) -> int:

@@ -2,7 +2,7 @@
 
 The world is a rigid ground plane z = 0 and the project's URDF, loaded with
 ``URDF_USE_INERTIA_FROM_FILE`` (``changeDynamics(mass=...)`` would silently discard the URDF
-inertia, gait-notes section 7). Each backend owns one physics client (DIRECT by default, GUI on
+inertia, docs/design.md section 7). Each backend owns one physics client (DIRECT by default, GUI on
 request) and passes its ``physicsClientId`` to every call, so several backends can coexist in
 one process. Every :meth:`PyBulletBackend.reset` rebuilds the world from scratch, so two runs
 of the same configuration and commands are bit-identical.
@@ -36,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet
 
-from cipm_planner.errors import CipmError, SimulationError
-from cipm_planner.robot.description import JOINT_NAMES, default_urdf_path
+from cipm_core.errors import CipmError, SimulationError
+from cipm_core.robot.description import JOINT_NAMES, default_urdf_path
 from cipm_sim_bridge.backend import (
     Backend,
     FloatArray,

@@ -69,18 +69,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from cipm_core.errors import CipmError, MessageError, ParameterError, SimulationError
+from cipm_core.gait.trajectory import SupportPhaseTimeline
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import (
     JointTrajectoryArrays,
-    ReferenceChunk,
     check_not_in_past,
     seconds_to_sec_nanosec,
 )
 from cipm_msgs_py.node_main import run_node
-from cipm_planner.errors import CipmError, MessageError, ParameterError, SimulationError
-from cipm_planner.gait.trajectory import SupportPhase
 from cipm_sim_bridge.backend import (
     ExternalPush,
     FloatArray,
@@ -92,7 +90,6 @@ from cipm_sim_bridge.backend import (
 from cipm_sim_bridge.stabilizer import StabilizerConfig
 
 _TIME_EPSILON = 1e-9  # [s] sample times that differ by less are the same time
-_FOOT_MOVING = 1e-9  # [m], [m/s] reference foot height / speed above which it swings
 
 
 @dataclass(frozen=True)
@@ -290,64 +287,6 @@ class CommandBuffer:
             self._velocities = self._velocities[k:]
 
 
-class PhaseBuffer:
-    """Planned support phase by absolute time, from the /gait/reference feet."""
-
-    def __init__(self) -> None:
-        self._times = np.empty(0)
-        self._phases: NDArray[np.int8] = np.empty(0, dtype=np.int8)
-
-    @property
-    def last_time(self) -> float:
-        """Time of the latest buffered sample [s]; -inf when empty."""
-        return float(self._times[-1]) if self._times.shape[0] else -math.inf
-
-    @staticmethod
-    def phases_of(chunk: ReferenceChunk) -> NDArray[np.int8]:
-        """Support phase per sample: a foot off the ground or moving swings.
-
-        Args:
-            chunk: Reference chunk.
-
-        Returns:
-            ``SupportPhase`` values, shape (N,).
-        """
-
-        def swings(position: FloatArray, velocity: FloatArray) -> NDArray[np.bool_]:
-            speed = np.linalg.norm(velocity, axis=1)
-            return (position[:, 2] > _FOOT_MOVING) | (speed > _FOOT_MOVING)
-
-        left = swings(chunk.left_foot_position, chunk.left_foot_velocity)
-        right = swings(chunk.right_foot_position, chunk.right_foot_velocity)
-        phase = np.full(len(chunk), int(SupportPhase.DOUBLE), dtype=np.int8)
-        phase[right & ~left] = int(SupportPhase.LEFT)
-        phase[left & ~right] = int(SupportPhase.RIGHT)
-        return phase
-
-    def add(self, chunk: ReferenceChunk) -> None:
-        """Buffer a reference chunk; it replaces the samples from its first one on."""
-        times = chunk.times
-        keep = self._times < times[0] - _TIME_EPSILON
-        self._times = np.concatenate([self._times[keep], times])
-        self._phases = np.concatenate([self._phases[keep], self.phases_of(chunk)])
-
-    def covers(self, time: float) -> bool:
-        """Whether the buffer has the phase up to ``time`` [s]."""
-        return self.last_time >= time - _TIME_EPSILON
-
-    def at(self, time: float) -> int:
-        """Phase of the latest sample at or before ``time`` (double support before any)."""
-        k = int(np.searchsorted(self._times, time + _TIME_EPSILON)) - 1
-        return int(self._phases[k]) if k >= 0 else int(SupportPhase.DOUBLE)
-
-    def discard_before(self, time: float) -> None:
-        """Drop samples no longer needed for times >= ``time``."""
-        k = int(np.searchsorted(self._times, time + _TIME_EPSILON)) - 2
-        if k > 0:
-            self._times = self._times[k:]
-            self._phases = self._phases[k:]
-
-
 def _doubles(values: FloatArray) -> array.array[float]:
     """A float64 array as the array.array a ROS sequence<double> field takes directly."""
     out = array.array("d")
@@ -401,11 +340,11 @@ def _make_node_class() -> type:
     from std_msgs.msg import String
     from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
+    from cipm_core.robot.description import load_robot_description
+    from cipm_core.robot.kinematics import RobotKinematics
     from cipm_msgs_py import convert, fastcdr
     from cipm_msgs_py.params import declare_parameters_from_dataclass
     from cipm_msgs_py.qos import qos_for
-    from cipm_planner.robot.description import load_robot_description
-    from cipm_planner.robot.kinematics import RobotKinematics
     from cipm_sim_bridge.pybullet_backend import PyBulletBackend
     from cipm_sim_bridge.stabilizer import AnkleStabilizer
 
@@ -451,7 +390,7 @@ def _make_node_class() -> type:
                 self._stabilizer_params.value, self._backend.joint_names, self._kinematics
             )
             self._commands = CommandBuffer(len(self._backend.joint_names))
-            self._phases = PhaseBuffer()
+            self._phases = SupportPhaseTimeline()
             self._observation: Observation | None = None
             self._rejected = {
                 names.JOINT_COMMANDS_TOPIC: 0,
@@ -589,7 +528,7 @@ def _make_node_class() -> type:
             except MessageError as error:
                 self._reject(names.GAIT_REFERENCE_TOPIC, error)
                 return
-            self._phases.add(chunk)
+            self._phases.add(chunk.times, chunk.support_phase)
 
         def _on_energy_totals(self, msg: Any) -> None:
             stamp = msg.header.stamp

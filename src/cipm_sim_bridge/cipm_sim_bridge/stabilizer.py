@@ -35,10 +35,11 @@ plus joint encoders) and the joint angles.
    of the stance leg's encoders) and stays flat in the world. The 5-DOF leg cannot turn the
    foot about z, so the small residual yaw (of the order roll x pitch: about 0.4 mrad in
    nominal walks, 12 mrad after a 10 N push) is left out, up to ``SWING_YAW_TOLERANCE``
-   (0.1 rad, a trunk tilted some 18 degrees both ways: a fall by the acceptance criteria). A
-   target beyond the leg's reach or beyond that yaw keeps the planned angles and is counted.
+   (0.1 rad, a trunk tilted some 18 degrees both ways: a fall by the 15 degree tilt criterion
+   of the walking tests). A target beyond the leg's reach or beyond that yaw keeps the planned
+   angles and is counted.
 
-Gains: gait-notes section 7 measured 0.6 and 0.02 s for the absolute-tilt law; 0.6 and 0.05 s
+Gains: docs/design.md section 7 measured 0.6 and 0.02 s for the absolute-tilt law; 0.6 and 0.05 s
 (with the relative tilt and the swing compensation) walked every model at both paper speeds
 nominally, with the trunk COM 4 cm forward, and after a 10 N, 0.1 s push at mid-walk
 (test/sim). Gains of 1.5 and more made nominal walking fall in the prototype. The correction is
@@ -64,10 +65,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cipm_planner.errors import ParameterError, SimulationError, UnreachableError
-from cipm_planner.gait.trajectory import SupportPhase
-from cipm_planner.robot.description import JOINT_NAMES, load_robot_description
-from cipm_planner.robot.kinematics import LEG_JOINTS, LEG_SIDES, LegGeometry, RobotKinematics
+from cipm_core.errors import ParameterError, SimulationError, UnreachableError
+from cipm_core.gait.trajectory import SupportPhase
+from cipm_core.robot.description import JOINT_NAMES, load_robot_description
+from cipm_core.robot.kinematics import LEG_JOINTS, LEG_SIDES, LegGeometry, RobotKinematics
 from cipm_sim_bridge.backend import FloatArray, Observation, quaternion_to_roll_pitch_yaw
 
 SWING_YAW_TOLERANCE = 0.1  # [rad] leftover swing-sole yaw the compensation accepts

@@ -1,0 +1,297 @@
+"""How LIPM's height h and CIPM's (and IPM's) radius r are chosen, by one stated rule.
+
+**The rule** (:func:`fair_heights`): for the given walk, each model gets the *highest* COM
+its family allows such that, over the whole walk (setting off, every single and double
+support, stopping; whole-body COM placed by the robot's inverse kinematics), **no knee is ever
+straighter than** :attr:`FairnessRule.knee_margin` (default 15 degrees of bend). Every model
+gets the same knee budget; what differs is where its COM path spends it:
+
+* LIPM keeps z = h, so its legs are longest at the ends of single support and in double
+  support, and h is set by those instants; at mid-stance its stance knee is bent far more;
+* CIPM keeps the sagittal pivot-to-COM distance r, so its stance leg stays near the limit over
+  the whole single support: the straighter knee the paper argues for.
+
+A higher h or r than the rule's is either unreachable (the inverse kinematics has no
+solution) or leaves the knee within the margin of its singular, straight posture, where a
+position servo loses authority; a lower one gives the model a needlessly crouched gait. A
+straighter-knee LIPM (a higher h with a smaller margin) recovers part of CIPM's advantage:
+:func:`highest_feasible` with another margin, and the sweep figure of
+:mod:`cipm_tools.figures`, show how much.
+
+The search is a bisection on h (or r): the smallest knee bend over the walk decreases as
+the COM rises. The walk evaluated is the requested one shortened to
+:attr:`FairnessRule.steps` steps (setting off, steady steps, stopping: the steady steps repeat
+exactly, so a longer walk adds no new posture).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.gait import (
+    CipmParameters,
+    GaitParameters,
+    IpmParameters,
+    LipmParameters,
+    ModelParameters,
+    SupportPhase,
+    plan_walk,
+)
+from cipm_core.robot import RobotKinematics, load_robot_description, solve_walk_trajectory_ik
+
+#: Models the rule applies to and the parameter it chooses.
+MODEL_SIZES: dict[str, str] = {"lipm": "com_height", "cipm": "radius", "ipm": "radius"}
+
+_FACTORIES: dict[str, Callable[[float], ModelParameters]] = {
+    "lipm": lambda value: LipmParameters(com_height=value),
+    "cipm": lambda value: CipmParameters(radius=value),
+    "ipm": lambda value: IpmParameters(radius=value),
+}
+
+
+@dataclass(frozen=True)
+class FairnessRule:
+    """Settings of the height rule.
+
+    Attributes:
+        knee_margin: Smallest knee bend allowed at any time of the walk, any leg [rad].
+        steps: Steps of the walk evaluated (the requested walk shortened), >= 3.
+        lower: Lowest h or r searched [m].
+        tolerance: Bisection stops when the bracket is narrower than this [m].
+    """
+
+    knee_margin: float = math.radians(15.0)  # [rad]
+    steps: int = 5  # [-]
+    lower: float = 0.15  # [m]
+    tolerance: float = 2e-4  # [m]
+
+    def __post_init__(self) -> None:
+        for name in ("knee_margin", "lower", "tolerance"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"{name} {value} must be finite and > 0")
+        if self.knee_margin >= math.pi / 2:
+            raise ParameterError(
+                f"knee_margin {math.degrees(self.knee_margin):.1f} deg must be below 90 deg"
+            )
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 3:
+            raise ParameterError(f"steps {self.steps!r} must be an integer >= 3")
+
+
+@dataclass(frozen=True)
+class KneeStatistics:
+    """Knee angles of a planned walk after the robot's inverse kinematics.
+
+    Attributes:
+        min_knee: Smallest knee bend of any leg at any sample [rad]; -inf if unreachable.
+        stance_knee_min: Smallest stance-knee bend in single support [rad].
+        stance_knee_max: Largest stance-knee bend in single support [rad].
+        binding: Where the smallest bend occurs, e.g. "swing leg in single support at
+            t = 0.968 s" ("" if unreachable).
+        reason: Why the walk could not be evaluated ("" if it could).
+    """
+
+    min_knee: float
+    stance_knee_min: float
+    stance_knee_max: float
+    binding: str = ""
+    reason: str = ""
+
+    @property
+    def feasible(self) -> bool:
+        """Whether the walk was planned and the inverse kinematics solved."""
+        return math.isfinite(self.min_knee)
+
+
+@dataclass(frozen=True)
+class FairChoice:
+    """The rule's value for one model.
+
+    Attributes:
+        model: ``lipm``, ``cipm`` or ``ipm``.
+        value: h (LIPM) or r (CIPM, IPM) [m].
+        knees: Knee angles of the walk at that value.
+    """
+
+    model: str
+    value: float
+    knees: KneeStatistics
+
+    def parameters(self) -> ModelParameters:
+        """The model parameters with the chosen value."""
+        return _FACTORIES[self.model](self.value)
+
+
+@dataclass(frozen=True)
+class FairHeights:
+    """LIPM height and CIPM / IPM radius chosen by one rule for one walk.
+
+    Attributes:
+        gait: The walk they were chosen for.
+        rule: The rule's settings.
+        choices: Model name -> choice, for every model the rule could place.
+    """
+
+    gait: GaitParameters
+    rule: FairnessRule
+    choices: dict[str, FairChoice]
+
+    @property
+    def lipm_height(self) -> float:
+        """LIPM height h [m]."""
+        return self.choices["lipm"].value
+
+    @property
+    def cipm_radius(self) -> float:
+        """CIPM radius r [m]."""
+        return self.choices["cipm"].value
+
+    def parameters(self, model: str) -> ModelParameters:
+        """The model parameters the rule gives ``model``.
+
+        Raises:
+            KeyError: The rule has no value for this model.
+        """
+        return self.choices[model].parameters()
+
+    def describe(self) -> str:
+        """One line per model: value and knee angles, for printing."""
+        lines = [
+            f"rule: highest COM with every knee bent >= "
+            f"{math.degrees(self.rule.knee_margin):.1f} deg over the whole walk "
+            f"(S = {self.gait.step_length:.3f} m, T = {self.gait.step_period:.2f} s)"
+        ]
+        for choice in self.choices.values():
+            k = choice.knees
+            lines.append(
+                f"  {choice.model}: {MODEL_SIZES[choice.model]} = {choice.value:.4f} m, "
+                f"smallest knee bend {math.degrees(k.min_knee):.1f} deg, stance knee in single "
+                f"support {math.degrees(k.stance_knee_min):.1f}-"
+                f"{math.degrees(k.stance_knee_max):.1f} deg; smallest at {k.binding}"
+            )
+        return "\n".join(lines)
+
+
+def knee_statistics(
+    gait: GaitParameters, model: ModelParameters, kinematics: RobotKinematics
+) -> KneeStatistics:
+    """Plan the walk, solve the whole-body inverse kinematics, measure the knee angles.
+
+    Args:
+        gait: The walk.
+        model: The model and its size.
+        kinematics: The robot.
+
+    Returns:
+        The knee statistics; ``min_knee = -inf`` with the reason if the walk cannot be planned
+        or the legs cannot reach it.
+    """
+    try:
+        walk = plan_walk(gait, model)
+        joints = solve_walk_trajectory_ik(kinematics, walk, check_limits=False)
+    except CipmError as err:
+        return KneeStatistics(-math.inf, math.nan, math.nan, reason=f"{type(err).__name__}: {err}")
+    names = kinematics.description.joint_names
+    left = joints.positions[:, names.index("l_knee")]
+    right = joints.positions[:, names.index("r_knee")]
+    phase = walk.support_phase
+    stance = np.concatenate([left[phase == SupportPhase.LEFT], right[phase == SupportPhase.RIGHT]])
+    both = np.minimum(left, right)
+    k = int(np.argmin(both))
+    side = SupportPhase.LEFT if left[k] <= right[k] else SupportPhase.RIGHT
+    if phase[k] == SupportPhase.DOUBLE:
+        role = "in double support"
+    elif phase[k] == side:
+        role = "stance leg in single support"
+    else:
+        role = "swing leg in single support"
+    which = "left" if side == SupportPhase.LEFT else "right"
+    return KneeStatistics(
+        min_knee=float(both[k]),
+        stance_knee_min=float(stance.min()) if stance.size else math.nan,
+        stance_knee_max=float(stance.max()) if stance.size else math.nan,
+        binding=f"{which} knee, {role}, at t = {walk.time[k]:.3f} s (step {walk.step_index[k]})",
+    )
+
+
+def highest_feasible(
+    gait: GaitParameters,
+    model: str,
+    kinematics: RobotKinematics | None = None,
+    rule: FairnessRule | None = None,
+) -> FairChoice:
+    """The highest h (LIPM) or r (CIPM, IPM) that keeps every knee bent by the margin.
+
+    Args:
+        gait: The walk (shortened to ``rule.steps`` steps for the search).
+        model: ``lipm``, ``cipm`` or ``ipm``.
+        kinematics: The robot; the project's URDF if None.
+        rule: The rule's settings; defaults if None.
+
+    Returns:
+        The choice, knee statistics evaluated on the shortened walk.
+
+    Raises:
+        ParameterError: Unknown model.
+        InfeasibleStepError: Even ``rule.lower`` violates the margin.
+    """
+    if model not in _FACTORIES:
+        raise ParameterError(f"model {model!r} is unknown; allowed: {sorted(_FACTORIES)}")
+    rule = rule or FairnessRule()
+    kinematics = kinematics or RobotKinematics(load_robot_description())
+    short = replace(gait, num_steps=min(gait.num_steps, rule.steps))
+    factory = _FACTORIES[model]
+
+    def evaluate(value: float) -> KneeStatistics:
+        return knee_statistics(short, factory(value), kinematics)
+
+    low, high = rule.lower, gait.max_leg_length - 1e-6
+    low_stats = evaluate(low)
+    if not (low_stats.feasible and low_stats.min_knee >= rule.knee_margin):
+        raise InfeasibleStepError(
+            f"{model} at {MODEL_SIZES[model]} = {low} m already breaks the knee margin "
+            f"{math.degrees(rule.knee_margin):.1f} deg (smallest bend "
+            f"{math.degrees(low_stats.min_knee):.1f} deg) {low_stats.reason}".strip()
+        )
+    high_stats = evaluate(high)
+    if high_stats.feasible and high_stats.min_knee >= rule.knee_margin:
+        return FairChoice(model, high, high_stats)
+    while high - low > rule.tolerance:
+        mid = 0.5 * (low + high)
+        stats = evaluate(mid)
+        if stats.feasible and stats.min_knee >= rule.knee_margin:
+            low, low_stats = mid, stats
+        else:
+            high = mid
+    return FairChoice(model, low, low_stats)
+
+
+def fair_heights(
+    gait: GaitParameters,
+    kinematics: RobotKinematics | None = None,
+    rule: FairnessRule | None = None,
+    models: tuple[str, ...] = ("lipm", "cipm"),
+) -> FairHeights:
+    """LIPM height and CIPM radius (and IPM radius if asked) by the module's rule.
+
+    Args:
+        gait: The walk.
+        kinematics: The robot; the project's URDF if None.
+        rule: The rule's settings; defaults if None.
+        models: Models to place.
+
+    Returns:
+        The chosen values with their knee angles.
+
+    Raises:
+        InfeasibleStepError: A model cannot keep the margin at any height of the search.
+    """
+    rule = rule or FairnessRule()
+    kinematics = kinematics or RobotKinematics(load_robot_description())
+    choices = {m: highest_feasible(gait, m, kinematics, rule) for m in models}
+    return FairHeights(gait=gait, rule=rule, choices=choices)

@@ -1,0 +1,68 @@
+"""Walking-pattern generation with the LIPM, CIPM and IPM pendulum models (no rclpy).
+
+Typical use::
+
+    from cipm_core.gait import CipmParameters, GaitParameters, plan_walk
+
+    walk = plan_walk(GaitParameters(step_length=0.10, step_period=0.8), CipmParameters())
+"""
+
+from cipm_core.gait.analysis import (
+    SingleSupportAnalysis,
+    analyze_single_supports,
+    leg_force,
+    leg_length,
+    leg_length_rate,
+    point_mass_zmp,
+    stance_pivot,
+    support_margin,
+    work_integral,
+)
+from cipm_core.gait.cipm import Cipm, CipmArc, LinearizedCipmArc
+from cipm_core.gait.ipm import Ipm, IpmArc
+from cipm_core.gait.lipm import Lipm, LipmArc
+from cipm_core.gait.parameters import (
+    CipmParameters,
+    GaitParameters,
+    IpmParameters,
+    LipmParameters,
+    ModelParameters,
+)
+from cipm_core.gait.pattern import GaitPlanner, Phase, make_model, plan_walk, validate_reach
+from cipm_core.gait.pendulum import PendulumModel, SingleSupportArc, SteadyStep
+from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
+
+__all__ = [
+    "Cipm",
+    "CipmArc",
+    "CipmParameters",
+    "Footstep",
+    "GaitParameters",
+    "GaitPlanner",
+    "Ipm",
+    "IpmArc",
+    "IpmParameters",
+    "LinearizedCipmArc",
+    "Lipm",
+    "LipmArc",
+    "LipmParameters",
+    "ModelParameters",
+    "PendulumModel",
+    "Phase",
+    "SingleSupportAnalysis",
+    "SingleSupportArc",
+    "SteadyStep",
+    "SupportPhase",
+    "WalkTrajectory",
+    "analyze_single_supports",
+    "leg_force",
+    "leg_length",
+    "leg_length_rate",
+    "make_model",
+    "plan_walk",
+    "point_mass_zmp",
+    "stance_pivot",
+    "support_margin",
+    "validate_reach",
+    "work_integral",
+]

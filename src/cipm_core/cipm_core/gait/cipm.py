@@ -1,0 +1,489 @@
+"""Cylindrical inverted pendulum (the paper, eq. 11-17).
+
+Constraint (x - xp)^2 + z^2 = r^2 with x - xp = r sin(phi), z = r cos(phi).
+
+Exact model (eq. 12, 13): r phi'' = g sin(phi), first integral r phi'^2 / 2 + g cos(phi) = C,
+lateral Hill equation r y'' = (3 g cos(phi) - 2C) y (y relative to the pivot).
+
+The sagittal equation is the inverted simple pendulum above its separatrix (C > g). With
+theta = phi + pi it is the ordinary pendulum in rotation, whose exact solution is
+``theta = 2 am(beta (t - t_mid) + K(kappa) | kappa)``, ``kappa = 2 / (k + 1)``, ``k = C / g``,
+``beta^2 = g (k + 1) / (2 r)`` (phi = 0 at t_mid). Travel times are incomplete elliptic integrals
+of the first kind, so a boundary-value problem is a scalar root find on ``s = k - 1``. The
+lateral equation is linear with a coefficient known in closed form; it is solved by Chebyshev
+collocation (:mod:`cipm_core.gait.chebyshev`), exact to rounding.
+
+Linearised model (eq. 14-17): r phi'' = g phi and r y'' = (3 g - 2C) y, with the COM kept on
+the cylinder (x = r sin(phi), z = r cos(phi)) and C = g + r phi'^2 / 2 - g phi^2 / 2, the
+small-angle first integral.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import brentq
+from scipy.special import ellipj, ellipkinc, ellipkm1
+
+from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.gait.chebyshev import HillSolution
+from cipm_core.gait.parameters import CipmParameters
+from cipm_core.gait.pendulum import (
+    FloatArray,
+    PendulumModel,
+    SingleSupportArc,
+    State,
+    SteadyStep,
+    check_boundary,
+    check_steady_arguments,
+    sinh_bvp,
+)
+
+_HALF_PI = 0.5 * math.pi
+
+
+def _elliptic(excess: float) -> tuple[float, float]:
+    """Parameter kappa and the complete integral K(kappa) for s = k - 1 > 0."""
+    kappa = 2.0 / (excess + 2.0)
+    return kappa, float(ellipkm1(excess / (excess + 2.0)))
+
+
+def _time_from_top(phi: float, excess: float, radius: float, gravity: float) -> float:
+    """Time to go from phi = 0 to ``phi`` (negative for phi < 0) on the exact CIPM [s]."""
+    kappa, k_complete = _elliptic(excess)
+    beta = math.sqrt(gravity * (excess + 2.0) / (2.0 * radius))
+    return (float(ellipkinc(0.5 * phi + _HALF_PI, kappa)) - k_complete) / beta
+
+
+def _check_lateral(coefficient: float, phi: float, c_value: float, gravity: float) -> None:
+    if not coefficient > 0.0:
+        raise InfeasibleStepError(
+            f"CIPM lateral coefficient 3 g cos(phi) - 2C = {coefficient:.6g} m/s^2 at "
+            f"phi = {phi:.6g} rad (C = {c_value:.6g} m/s^2, g = {gravity} m/s^2) is not "
+            "positive: the step is too fast for this radius (the foot would unload); "
+            "use a longer step_period, a shorter step_length or a larger radius"
+        )
+
+
+class CipmArc(SingleSupportArc):
+    """Exact CIPM single support.
+
+    Args:
+        radius: r [m].
+        gravity: g [m/s^2].
+        excess: s = C / g - 1 > 0.
+        t_mid: Time at which phi = 0, from the start of the arc [s].
+        duration: [s].
+        lateral: Solution of the lateral Hill equation (y relative to the pivot) [m].
+    """
+
+    def __init__(
+        self,
+        radius: float,
+        gravity: float,
+        excess: float,
+        t_mid: float,
+        duration: float,
+        lateral: HillSolution,
+    ) -> None:
+        self.radius = radius
+        self.gravity = gravity
+        self.excess = excess
+        self.t_mid = t_mid
+        self.duration = duration
+        self.lateral = lateral
+        self.kappa, self.k_complete = _elliptic(excess)
+        self.one_minus_kappa = excess / (excess + 2.0)
+        self.beta = math.sqrt(gravity * (excess + 2.0) / (2.0 * radius))
+
+    @property
+    def energy_constant(self) -> float:
+        """C = r phi'^2 / 2 + g cos(phi) [m/s^2]."""
+        return self.gravity * (1.0 + self.excess)
+
+    def angle(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Pitch angle of the COM about the cylinder axis and its derivatives.
+
+        Args:
+            t: Times from the start of the arc, shape (N,) [s].
+
+        Returns:
+            phi [rad], phi' [rad/s], phi'' [rad/s^2] (phi'' from eq. 12), each shape (N,).
+        """
+        u = self.beta * (np.asarray(t, dtype=float) - self.t_mid) + self.k_complete
+        amplitude = ellipj(u, self.kappa)[3]
+        phi = 2.0 * amplitude - math.pi
+        cos_amp = np.cos(amplitude)
+        # dn^2 = 1 - kappa sn^2 = (1 - kappa) + kappa cn^2, written without cancellation.
+        dphi = 2.0 * self.beta * np.sqrt(self.one_minus_kappa + self.kappa * cos_amp * cos_amp)
+        ddphi = self.gravity / self.radius * np.sin(phi)
+        return phi, dphi, ddphi
+
+    def lateral_coefficient(self, phi: FloatArray) -> FloatArray:
+        """(3 g cos(phi) - 2C) / r [1/s^2], the lateral Hill coefficient.
+
+        Args:
+            phi: Pitch angles [rad].
+
+        Returns:
+            Coefficient, same shape.
+        """
+        return (3.0 * self.gravity * np.cos(phi) - 2.0 * self.energy_constant) / self.radius
+
+    def sample(self, t: FloatArray) -> State:
+        """See :meth:`SingleSupportArc.sample`.
+
+        Args:
+            t: Times from the start of the single support, shape (N,) [s].
+
+        Returns:
+            Position, velocity and acceleration, each shape (N, 3).
+        """
+        t = np.asarray(t, dtype=float)
+        phi, dphi, ddphi = self.angle(t)
+        return _cylinder_state(
+            self.radius, phi, dphi, ddphi, self.lateral, self.lateral_coefficient(phi), t
+        )
+
+
+def _cylinder_state(
+    radius: float,
+    phi: FloatArray,
+    dphi: FloatArray,
+    ddphi: FloatArray,
+    lateral: HillSolution | tuple[FloatArray, FloatArray],
+    coefficient: FloatArray | float,
+    t: FloatArray,
+) -> State:
+    """COM state on the cylinder from phi(t) and the lateral solution."""
+    sin_phi = np.sin(phi)
+    cos_phi = np.cos(phi)
+    if isinstance(lateral, HillSolution):
+        y, vy = lateral.evaluate(t)
+    else:
+        y, vy = lateral
+    pos = np.stack([radius * sin_phi, y, radius * cos_phi], axis=1)
+    vel = np.stack([radius * cos_phi * dphi, vy, -radius * sin_phi * dphi], axis=1)
+    dphi2 = dphi * dphi
+    acc = np.stack(
+        [
+            radius * (cos_phi * ddphi - sin_phi * dphi2),
+            coefficient * y,
+            -radius * (sin_phi * ddphi + cos_phi * dphi2),
+        ],
+        axis=1,
+    )
+    return pos, vel, acc
+
+
+class LinearizedCipmArc(SingleSupportArc):
+    """CIPM single support with the linearised equations 14-17 (see module docstring).
+
+    Args:
+        radius: r [m].
+        gravity: g [m/s^2].
+        phi_start: Pitch angle at t = 0 [rad].
+        phi_end: Pitch angle at t = duration [rad].
+        y_start: Lateral position relative to the pivot at t = 0 [m].
+        y_end: Lateral position at t = duration [m].
+        duration: [s].
+    """
+
+    def __init__(
+        self,
+        radius: float,
+        gravity: float,
+        phi_start: float,
+        phi_end: float,
+        y_start: float,
+        y_end: float,
+        duration: float,
+    ) -> None:
+        self.radius = radius
+        self.gravity = gravity
+        self.omega = math.sqrt(gravity / radius)
+        self.phi_start = phi_start
+        self.phi_end = phi_end
+        self.y_start = y_start
+        self.y_end = y_end
+        self.duration = duration
+        _, dphi0, _ = sinh_bvp(phi_start, phi_end, self.omega, duration, np.array([0.0]))
+        linear_energy = 0.5 * radius * float(dphi0[0]) ** 2 - 0.5 * gravity * phi_start**2
+        self.energy_constant = gravity + linear_energy
+        self.coefficient = (3.0 * gravity - 2.0 * self.energy_constant) / radius
+        _check_lateral(
+            self.coefficient * radius, 0.0, self.energy_constant, gravity
+        )
+        self.lateral_rate = math.sqrt(self.coefficient)
+
+    def sample(self, t: FloatArray) -> State:
+        """See :meth:`SingleSupportArc.sample`.
+
+        Args:
+            t: Times from the start of the single support, shape (N,) [s].
+
+        Returns:
+            Position, velocity and acceleration, each shape (N, 3).
+        """
+        t = np.asarray(t, dtype=float)
+        phi, dphi, ddphi = sinh_bvp(self.phi_start, self.phi_end, self.omega, self.duration, t)
+        y, vy, _ = sinh_bvp(self.y_start, self.y_end, self.lateral_rate, self.duration, t)
+        return _cylinder_state(self.radius, phi, dphi, ddphi, (y, vy), self.coefficient, t)
+
+
+class Cipm(PendulumModel):
+    """The cylindrical inverted pendulum model (exact or linearised).
+
+    Args:
+        parameters: Radius and the linearisation switch.
+        gravity: g [m/s^2].
+    """
+
+    name = "cipm"
+
+    def __init__(self, parameters: CipmParameters | None = None, gravity: float = 9.81) -> None:
+        self.parameters = parameters if parameters is not None else CipmParameters()
+        self.gravity = float(gravity)
+        self.radius = self.parameters.radius
+        self.omega = math.sqrt(self.gravity / self.radius)
+
+    @property
+    def size(self) -> float:
+        """Cylinder radius r [m]."""
+        return self.radius
+
+    def _angle(self, x: float, what: str) -> float:
+        if not abs(x) < self.radius:
+            raise InfeasibleStepError(
+                f"CIPM needs |x - xp| < r: {what} {x:.6g} m is not below the radius "
+                f"{self.radius} m"
+            )
+        return math.asin(x / self.radius)
+
+    def solve(
+        self, start_in_pivot: ArrayLike, end_in_pivot: ArrayLike, duration: float
+    ) -> SingleSupportArc:
+        """Solve the boundary-value problem (see :meth:`PendulumModel.solve`).
+
+        The COM must pass over or start/end at the top (x_start <= 0 <= x_end).
+
+        Args:
+            start_in_pivot: Start (x, y) relative to the pivot [m].
+            end_in_pivot: End (x, y) [m].
+            duration: [s].
+
+        Returns:
+            A :class:`CipmArc` or :class:`LinearizedCipmArc`.
+
+        Raises:
+            InfeasibleStepError: |x| >= r, the COM does not pass the top, or the lateral
+                coefficient is not positive.
+        """
+        start, end, duration = check_boundary(start_in_pivot, end_in_pivot, duration)
+        phi_a = self._angle(float(start[0]), "start x")
+        phi_b = self._angle(float(end[0]), "end x")
+        if self.parameters.linearized:
+            return LinearizedCipmArc(
+                self.radius, self.gravity, phi_a, phi_b, float(start[1]), float(end[1]), duration
+            )
+        if not (phi_a <= 0.0 <= phi_b):
+            raise InfeasibleStepError(
+                f"the CIPM single support must pass over the pivot: start x {start[0]:.6g} m "
+                f"must be <= 0 and end x {end[0]:.6g} m >= 0"
+            )
+        excess = self._solve_excess(phi_a, phi_b, duration)
+        return self._arc(phi_a, phi_b, excess, duration, float(start[1]), float(end[1]), None)
+
+    def _travel_time(self, phi_a: float, phi_b: float, excess: float) -> float:
+        r, g = self.radius, self.gravity
+        return _time_from_top(phi_b, excess, r, g) - _time_from_top(phi_a, excess, r, g)
+
+    def _solve_excess(self, phi_a: float, phi_b: float, duration: float) -> float:
+        """Find s = C/g - 1 such that the COM goes from phi_a to phi_b in ``duration``."""
+        # Initial guess from the linearised pendulum: phi'(t_mid)^2 r / (2 g) at phi = 0.
+        w = self.omega
+        span = math.sinh(w * duration)
+        guess_rate = w * math.sqrt(max(phi_a * phi_b * -2.0 * math.cosh(w * duration)
+                                       + phi_a**2 + phi_b**2, 1e-300)) / span
+        guess = max(self.radius * guess_rate**2 / (2.0 * self.gravity), 1e-14)
+
+        def residual(log_excess: float) -> float:
+            return self._travel_time(phi_a, phi_b, math.exp(log_excess)) - duration
+
+        lo, hi = math.log(guess) - 1.0, math.log(guess) + 1.0
+        f_lo, f_hi = residual(lo), residual(hi)
+        if not (f_lo > 0.0 > f_hi):
+            lo, hi = math.log(1e-15), math.log(1e4)
+            f_lo, f_hi = residual(lo), residual(hi)
+            if not (f_lo > 0.0 > f_hi):
+                raise InfeasibleStepError(
+                    f"no CIPM arc goes from phi = {phi_a:.6g} to {phi_b:.6g} rad in "
+                    f"{duration:.6g} s with radius {self.radius} m"
+                )
+        log_s = brentq(residual, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=200)
+        return math.exp(float(log_s))
+
+    def _arc(
+        self,
+        phi_a: float,
+        phi_b: float,
+        excess: float,
+        duration: float,
+        y_start: float,
+        y_end: float,
+        foot_separation_rule: tuple[float, float] | None,
+    ) -> CipmArc:
+        r, g = self.radius, self.gravity
+        t_mid = -_time_from_top(phi_a, excess, r, g)
+        c_value = g * (1.0 + excess)
+        phi_max = max(abs(phi_a), abs(phi_b))
+        _check_lateral(3.0 * g * math.cos(phi_max) - 2.0 * c_value, phi_max, c_value, g)
+        probe = CipmArc(r, g, excess, t_mid, duration, _DUMMY_LATERAL)
+
+        def coefficient(t: FloatArray) -> FloatArray:
+            return probe.lateral_coefficient(probe.angle(t)[0])
+
+        if foot_separation_rule is None:
+            lateral = HillSolution(coefficient, duration, y_start, y_end)
+        else:
+            foot_separation, double_support = foot_separation_rule
+            unit = HillSolution(coefficient, duration, 1.0, 1.0)
+            offset = foot_separation / (2.0 + double_support * unit.end_derivative)
+            lateral = unit.scaled(-offset)
+        return CipmArc(r, g, excess, t_mid, duration, lateral)
+
+    def steady_step(
+        self,
+        step_length: float,
+        foot_separation: float,
+        single_support_duration: float,
+        double_support_duration: float,
+    ) -> SteadyStep:
+        """Steady step by a scalar root find on the half-excursion a.
+
+        Given a, the end velocity follows from S - 2a = v T_dsp, hence C; the residual is the
+        elliptic travel time from -a to a minus T_ssp (increasing in a).
+
+        Args:
+            step_length: S [m].
+            foot_separation: W [m].
+            single_support_duration: T_ssp [s].
+            double_support_duration: T_dsp [s].
+
+        Returns:
+            The steady step (see :meth:`PendulumModel.steady_step`).
+
+        Raises:
+            InfeasibleStepError: a >= r would be needed, or the lateral coefficient is not
+                positive.
+        """
+        check_steady_arguments(
+            step_length, foot_separation, single_support_duration, double_support_duration
+        )
+        r, g = self.radius, self.gravity
+        t_ssp, t_dsp = single_support_duration, double_support_duration
+        w = self.omega
+        a_guess = step_length / (2.0 + w * t_dsp / math.tanh(0.5 * w * t_ssp))
+        if a_guess >= r:
+            raise InfeasibleStepError(
+                f"step_length {step_length} m needs a half-excursion of about {a_guess:.4g} m, "
+                f"but the CIPM needs a < r = {r} m"
+            )
+        if self.parameters.linearized:
+            return self._linearized_steady(step_length, foot_separation, t_ssp, t_dsp)
+
+        def excess_of(a: float) -> tuple[float, float]:
+            phi0 = math.asin(a / r)
+            rate = (step_length - 2.0 * a) / (t_dsp * r * math.cos(phi0))
+            return phi0, r * rate * rate / (2.0 * g) - 2.0 * math.sin(0.5 * phi0) ** 2
+
+        def residual(a: float) -> float:
+            phi0, excess = excess_of(a)
+            if excess <= 0.0:
+                return t_ssp  # the COM would not pass the top: "infinitely slow"
+            return 2.0 * _time_from_top(phi0, excess, r, g) - t_ssp
+
+        a_max = min(0.5 * step_length, r) * (1.0 - 1e-12)
+        lo, hi = 0.9 * a_guess, min(1.1 * a_guess, a_max)
+        if not (residual(lo) < 0.0 < residual(hi)):
+            lo, hi = 1e-9 * step_length, a_max
+            if not (residual(lo) < 0.0 < residual(hi)):
+                raise InfeasibleStepError(
+                    f"step_length {step_length} m with T_ssp {t_ssp} s: no CIPM half-excursion "
+                    f"a < r = {r} m satisfies S - 2a = v T_dsp"
+                )
+        a = float(brentq(residual, lo, hi, xtol=1e-16, rtol=1e-15, maxiter=200))
+        phi0, excess = excess_of(a)
+        arc = self._arc(-phi0, phi0, excess, t_ssp, 0.0, 0.0, (foot_separation, t_dsp))
+        offset = -float(arc.lateral.values[0])
+        return SteadyStep(arc, a, offset, arc.end_state[1])
+
+    def _linearized_steady(
+        self, step_length: float, foot_separation: float, t_ssp: float, t_dsp: float
+    ) -> SteadyStep:
+        r, g, w = self.radius, self.gravity, self.omega
+        half = 0.5 * w * t_ssp
+        coth = 1.0 / math.tanh(half)
+
+        def residual(phi0: float) -> float:
+            return (
+                2.0 * r * math.sin(phi0) + t_dsp * r * math.cos(phi0) * phi0 * w * coth
+                - step_length
+            )
+
+        hi = min(math.asin(min(0.5 * step_length / r, 1.0)), _HALF_PI) * (1.0 - 1e-12)
+        if not residual(hi) > 0.0:
+            raise InfeasibleStepError(
+                f"step_length {step_length} m: no linearised CIPM half-excursion a < r = {r} m"
+            )
+        phi0 = float(brentq(residual, 1e-12, hi, xtol=1e-16, rtol=1e-15))
+        amplitude = phi0 / math.sinh(half)
+        c_value = g + 0.5 * r * (amplitude * w) ** 2
+        coefficient = (3.0 * g - 2.0 * c_value) / r
+        _check_lateral(coefficient * r, 0.0, c_value, g)
+        mu = math.sqrt(coefficient)
+        offset = foot_separation / (2.0 + t_dsp * mu * math.tanh(0.5 * mu * t_ssp))
+        a = r * math.sin(phi0)
+        arc = LinearizedCipmArc(r, g, -phi0, phi0, -offset, -offset, t_ssp)
+        return SteadyStep(arc, a, offset, arc.end_state[1])
+
+    def constraint_residual(self, position_in_pivot: FloatArray) -> FloatArray:
+        """(x - xp)^2 + z^2 - r^2 [m^2].
+
+        Args:
+            position_in_pivot: Shape (N, 3) [m].
+
+        Returns:
+            Shape (N,) [m^2].
+        """
+        p = np.asarray(position_in_pivot)
+        return np.asarray(p[:, 0] ** 2 + p[:, 2] ** 2 - self.radius**2)
+
+
+class _NoLateral(HillSolution):
+    """Placeholder lateral solution used while the coefficient is evaluated."""
+
+    def __init__(self) -> None:  # noqa: D107 - nothing to set up
+        pass
+
+
+_DUMMY_LATERAL = _NoLateral()
+
+
+def validate_cipm_radius(radius: float, max_leg_length: float) -> None:
+    """Raise ParameterError if the leg cannot reach the cylinder radius.
+
+    Args:
+        radius: r [m].
+        max_leg_length: Reach limit [m].
+
+    Raises:
+        ParameterError: r >= max_leg_length.
+    """
+    if not radius < max_leg_length:
+        raise ParameterError(
+            f"radius {radius} m is not reachable: it must be below max_leg_length "
+            f"{max_leg_length} m"
+        )

@@ -1,0 +1,143 @@
+"""Linear inverted pendulum (Kajita): constant COM height, closed-form cosh/sinh solution."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from cipm_core.gait.parameters import LipmParameters
+from cipm_core.gait.pendulum import (
+    FloatArray,
+    PendulumModel,
+    SingleSupportArc,
+    State,
+    SteadyStep,
+    check_boundary,
+    check_steady_arguments,
+    sinh_bvp,
+)
+
+
+class LipmArc(SingleSupportArc):
+    """x'' = w^2 x, y'' = w^2 y, z = h, relative to the pivot.
+
+    Args:
+        start: Start (x, y) [m].
+        end: End (x, y) [m].
+        duration: [s].
+        height: h [m].
+        omega: w = sqrt(g / h) [1/s].
+    """
+
+    def __init__(
+        self, start: FloatArray, end: FloatArray, duration: float, height: float, omega: float
+    ) -> None:
+        self.start = start
+        self.end = end
+        self.duration = duration
+        self.height = height
+        self.omega = omega
+
+    def sample(self, t: FloatArray) -> State:
+        """See :meth:`SingleSupportArc.sample`.
+
+        Args:
+            t: Times from the start of the single support, shape (N,) [s].
+
+        Returns:
+            Position, velocity and acceleration, each shape (N, 3).
+        """
+        t = np.asarray(t, dtype=float)
+        x, vx, ax = sinh_bvp(self.start[0], self.end[0], self.omega, self.duration, t)
+        y, vy, ay = sinh_bvp(self.start[1], self.end[1], self.omega, self.duration, t)
+        zero = np.zeros_like(t)
+        pos = np.stack([x, y, np.full_like(t, self.height)], axis=1)
+        vel = np.stack([vx, vy, zero], axis=1)
+        acc = np.stack([ax, ay, zero], axis=1)
+        return pos, vel, acc
+
+
+class Lipm(PendulumModel):
+    """The linear inverted pendulum model.
+
+    Args:
+        parameters: COM height.
+        gravity: g [m/s^2].
+    """
+
+    name = "lipm"
+
+    def __init__(self, parameters: LipmParameters | None = None, gravity: float = 9.81) -> None:
+        self.parameters = parameters if parameters is not None else LipmParameters()
+        self.gravity = float(gravity)
+        self.omega = math.sqrt(self.gravity / self.parameters.com_height)
+
+    @property
+    def size(self) -> float:
+        """COM height h [m]."""
+        return self.parameters.com_height
+
+    def solve(
+        self, start_in_pivot: ArrayLike, end_in_pivot: ArrayLike, duration: float
+    ) -> LipmArc:
+        """Closed-form boundary-value solution (see :meth:`PendulumModel.solve`).
+
+        Args:
+            start_in_pivot: Start (x, y) relative to the pivot [m].
+            end_in_pivot: End (x, y) [m].
+            duration: [s].
+
+        Returns:
+            The arc.
+        """
+        start, end, duration = check_boundary(start_in_pivot, end_in_pivot, duration)
+        return LipmArc(start, end, duration, self.parameters.com_height, self.omega)
+
+    def steady_step(
+        self,
+        step_length: float,
+        foot_separation: float,
+        single_support_duration: float,
+        double_support_duration: float,
+    ) -> SteadyStep:
+        """Steady step in closed form.
+
+        a = S / (2 + w T_dsp coth(w T_ssp / 2)), d = W / (2 + w T_dsp tanh(w T_ssp / 2)).
+
+        Args:
+            step_length: S [m].
+            foot_separation: W [m].
+            single_support_duration: T_ssp [s].
+            double_support_duration: T_dsp [s].
+
+        Returns:
+            The steady step (see :meth:`PendulumModel.steady_step`).
+        """
+        check_steady_arguments(
+            step_length, foot_separation, single_support_duration, double_support_duration
+        )
+        w = self.omega
+        half = w * single_support_duration / 2.0
+        a = step_length / (2.0 + w * double_support_duration / math.tanh(half))
+        d = foot_separation / (2.0 + w * double_support_duration * math.tanh(half))
+        arc = LipmArc(
+            np.array([-a, -d]),
+            np.array([a, -d]),
+            single_support_duration,
+            self.parameters.com_height,
+            w,
+        )
+        return SteadyStep(arc, a, d, arc.end_state[1])
+
+    def constraint_residual(self, position_in_pivot: FloatArray) -> FloatArray:
+        """Height residual z - h [m].
+
+        Args:
+            position_in_pivot: Shape (N, 3) [m].
+
+        Returns:
+            Shape (N,) [m].
+        """
+        return np.asarray(position_in_pivot[:, 2] - self.parameters.com_height)

@@ -1,0 +1,214 @@
+"""Parameters of a walk and of the three pendulum models, validated on construction.
+
+All values are SI. Every invalid value raises :class:`cipm_core.errors.ParameterError`
+naming the parameter, the value and what is allowed; nothing is clipped.
+
+Default heights: the values the robot of ``cipm_core.robot`` (Table I, 3.4 kg, whole-body
+COM about 45 mm below the hip axis) can really walk at both paper speeds, not the bare
+``max_leg_length = 0.24 m`` reach of ``|COM - pivot|``, which a point mass could use but this
+robot cannot (flat feet, no toe-off: the trailing leg runs out of reach first).
+
+* LIPM height ``h = 0.205 m`` and CIPM / IPM radius ``r = 0.2075 m``: the highest values on a
+  2.5 mm grid for which whole-body inverse kinematics of both paper walks leaves every leg at
+  least 2 mm of spare reach (``bench/knee_angles.py``). They also satisfy the project's
+  fairness rule (:mod:`cipm_core.fairness`: no knee bent less than 15 degrees anywhere in
+  the walk), which gives h = 0.2094 / 0.2057 m and r = 0.2105 / 0.2077 m for the slow / fast
+  paper case; ``make demo`` uses the rule's values per case.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from cipm_core.constants import GRAVITY, PHYSICS_DT
+from cipm_core.errors import ParameterError
+
+
+def require_finite(obj: object) -> None:
+    """Raise ParameterError if any float or int field of a dataclass is NaN or infinite.
+
+    Args:
+        obj: A dataclass instance.
+
+    Raises:
+        ParameterError: A field is not a finite number.
+    """
+    for f in fields(obj):  # type: ignore[arg-type]
+        value = getattr(obj, f.name)
+        if isinstance(value, bool):
+            continue
+        if isinstance(value, (int, float)) and not math.isfinite(value):
+            raise ParameterError(f"{f.name} is {value}; it must be a finite number")
+
+
+def require_positive(name: str, value: float, unit: str) -> None:
+    """Raise ParameterError unless ``value > 0``.
+
+    Args:
+        name: Parameter name for the message.
+        value: The value to check.
+        unit: Unit for the message, e.g. ``"m"``.
+
+    Raises:
+        ParameterError: ``value <= 0``.
+    """
+    if not value > 0.0:
+        raise ParameterError(f"{name} {value} {unit} is not allowed; it must be > 0 {unit}")
+
+
+@dataclass(frozen=True)
+class GaitParameters:
+    """What the walk looks like, shared by every pendulum model.
+
+    A step is one single support (SSP) followed by one double support (DSP); the walk starts
+    with both feet side by side and the COM at rest midway between them, takes ``num_steps``
+    foot placements (the first lands ``step_length`` ahead, the last lands beside the stance
+    foot) and ends at rest again.
+
+    Attributes:
+        step_length: S, forward distance between consecutive footholds [m].
+        step_period: T, duration of one SSP plus one DSP [s].
+        double_support_ratio: Share of T spent in double support, in (0, 1).
+        foot_separation: Lateral distance between the left and right footholds [m].
+        swing_height: Peak height of the swing sole above the ground [m].
+        num_steps: Foot placements in the walk, including the first and the closing one.
+        dt: Sample period of the output [s].
+        max_leg_length: Reach limit of |COM - foothold|: thigh plus shank [m].
+        gravity: g [m/s^2].
+        mass: Total mass, the point mass of the pendulum models [kg].
+        foot_length: Sole length along x, centred on the sole origin [m].
+        foot_width: Sole width along y, centred on the sole origin [m].
+        start_duration: Double support that takes the COM from rest to the first SSP [s].
+        stop_duration: Double support that brings the COM to rest after the last SSP [s].
+        lateral_step: Sideways displacement of the body per step, + to the left [m].
+    """
+
+    step_length: float = 0.10  # [m]
+    step_period: float = 0.8  # [s]
+    double_support_ratio: float = 0.2  # [-]
+    foot_separation: float = 0.06  # [m]
+    swing_height: float = 0.025  # [m]
+    num_steps: int = 20  # [-]
+    dt: float = PHYSICS_DT  # [s]
+    max_leg_length: float = 0.24  # [m]
+    gravity: float = GRAVITY  # [m/s^2]
+    mass: float = 3.4  # [kg]
+    foot_length: float = 0.09  # [m]
+    foot_width: float = 0.05  # [m]
+    start_duration: float = 0.4  # [s]
+    stop_duration: float = 0.4  # [s]
+    lateral_step: float = 0.0  # [m]
+
+    def __post_init__(self) -> None:
+        require_finite(self)
+        require_positive("step_length", self.step_length, "m")
+        require_positive("step_period", self.step_period, "s")
+        if not 0.0 < self.double_support_ratio < 1.0:
+            raise ParameterError(
+                f"double_support_ratio {self.double_support_ratio} is not allowed; "
+                "it must lie in the open interval (0, 1)"
+            )
+        for name, unit in (
+            ("foot_separation", "m"),
+            ("swing_height", "m"),
+            ("dt", "s"),
+            ("max_leg_length", "m"),
+            ("gravity", "m/s^2"),
+            ("mass", "kg"),
+            ("foot_length", "m"),
+            ("foot_width", "m"),
+            ("start_duration", "s"),
+            ("stop_duration", "s"),
+        ):
+            require_positive(name, getattr(self, name), unit)
+        if isinstance(self.num_steps, bool) or not isinstance(self.num_steps, int):
+            raise ParameterError(f"num_steps {self.num_steps!r} must be an integer >= 2")
+        if self.num_steps < 2:
+            raise ParameterError(
+                f"num_steps {self.num_steps} is not allowed; a walk needs >= 2 steps "
+                "(setting off and closing)"
+            )
+        shortest = min(self.double_support_duration, self.start_duration, self.stop_duration)
+        if self.dt * 4.0 > shortest:
+            raise ParameterError(
+                f"dt {self.dt} s is too coarse; every phase needs >= 4 samples, "
+                f"so dt <= {shortest / 4.0:.6g} s"
+            )
+        if self.swing_height >= self.max_leg_length:
+            raise ParameterError(
+                f"swing_height {self.swing_height} m must be below max_leg_length "
+                f"{self.max_leg_length} m"
+            )
+        if abs(self.lateral_step) >= self.foot_separation:
+            raise ParameterError(
+                f"lateral_step {self.lateral_step} m is not allowed; |lateral_step| must be "
+                f"below foot_separation {self.foot_separation} m so the feet do not cross"
+            )
+
+    @property
+    def single_support_duration(self) -> float:
+        """Duration of one single support, (1 - ratio) T [s]."""
+        return self.step_period * (1.0 - self.double_support_ratio)
+
+    @property
+    def double_support_duration(self) -> float:
+        """Duration of one double support, ratio T [s]."""
+        return self.step_period * self.double_support_ratio
+
+    @property
+    def speed(self) -> float:
+        """Steady forward speed S / T [m/s]."""
+        return self.step_length / self.step_period
+
+
+@dataclass(frozen=True)
+class LipmParameters:
+    """Linear inverted pendulum: the COM stays at a constant height.
+
+    Attributes:
+        com_height: h, COM height above the ground [m] (default rule in the module docstring).
+    """
+
+    com_height: float = 0.205  # [m]
+
+    def __post_init__(self) -> None:
+        require_finite(self)
+        require_positive("com_height", self.com_height, "m")
+
+
+@dataclass(frozen=True)
+class CipmParameters:
+    """Cylindrical inverted pendulum (the paper): (x - xp)^2 + z^2 = r^2.
+
+    Attributes:
+        radius: r, cylinder radius [m] (default rule in the module docstring).
+        linearized: Use the small-angle model of the paper's eq. 14-17 instead of eq. 11-13.
+    """
+
+    radius: float = 0.2075  # [m]
+    linearized: bool = False
+
+    def __post_init__(self) -> None:
+        require_finite(self)
+        require_positive("radius", self.radius, "m")
+        if not isinstance(self.linearized, bool):
+            raise ParameterError(f"linearized {self.linearized!r} must be a bool")
+
+
+@dataclass(frozen=True)
+class IpmParameters:
+    """Spherical inverted pendulum with zero moment about the pivot: |COM - p| = r.
+
+    Attributes:
+        radius: r, leg length [m] (default rule in the module docstring).
+    """
+
+    radius: float = 0.2075  # [m]
+
+    def __post_init__(self) -> None:
+        require_finite(self)
+        require_positive("radius", self.radius, "m")
+
+
+ModelParameters = LipmParameters | CipmParameters | IpmParameters

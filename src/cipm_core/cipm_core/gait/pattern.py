@@ -1,0 +1,504 @@
+"""Walking patterns: footsteps, single support from a pendulum model, shared double support.
+
+The walk (docs/design.md section 3, first stance foot: left):
+
+* chunk 0: a start double support (``start_duration``) takes the COM from rest midway between
+  the feet to the first single support, which runs from over the left foot (x = 0 relative to
+  the pivot) to the steady ``+a``; the right foot lands ``step_length`` ahead;
+* chunk i (1 <= i < last): the double support that follows the previous single support, then a
+  steady single support from ``-a`` to ``+a`` on the next foot;
+* chunk ``last`` (= num_steps - 1): the double support, then a single support from ``-a`` to
+  over the stance foot (x = 0), and the swing foot lands beside the stance foot;
+* chunk ``num_steps``: a stop double support (``stop_duration``) that brings the COM to rest
+  midway between the feet.
+
+Every double support is a quintic Hermite that matches position, velocity and acceleration of
+the adjacent phases (C2), the same code for every model, so models differ in single support
+only. The steady half-excursion ``a`` and lateral offset ``d`` make constant velocity
+consistent: ``S - 2a = v_x T_dsp``, ``W - 2d = |v_y| T_dsp``.
+
+Online use: :class:`GaitPlanner` plans one chunk at a time; :meth:`GaitPlanner.set_gait`,
+:meth:`GaitPlanner.set_model` and :meth:`GaitPlanner.request_stop` take effect from the next
+unplanned chunk, i.e. at the next step boundary (a landing). :func:`plan_walk` concatenates the
+chunks, so the offline and online paths are the same code.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cipm_core.constants import GRAVITY
+from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.gait.analysis import point_mass_zmp
+from cipm_core.gait.cipm import Cipm
+from cipm_core.gait.hermite import quintic_hermite
+from cipm_core.gait.ipm import Ipm
+from cipm_core.gait.lipm import Lipm
+from cipm_core.gait.parameters import (
+    CipmParameters,
+    GaitParameters,
+    IpmParameters,
+    LipmParameters,
+    ModelParameters,
+)
+from cipm_core.gait.pendulum import FloatArray, PendulumModel, SingleSupportArc, State
+from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
+
+_EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the dt grid
+_SIDE_SIGN = {SupportPhase.LEFT: 1.0, SupportPhase.RIGHT: -1.0}
+_OTHER = {SupportPhase.LEFT: SupportPhase.RIGHT, SupportPhase.RIGHT: SupportPhase.LEFT}
+
+
+def make_model(
+    model: PendulumModel | ModelParameters, gravity: float = GRAVITY
+) -> PendulumModel:
+    """Build a pendulum model from its parameters (a model is returned unchanged).
+
+    Args:
+        model: A model, or LipmParameters, CipmParameters or IpmParameters.
+        gravity: g [m/s^2].
+
+    Returns:
+        The model.
+
+    Raises:
+        ParameterError: Unknown type, or a model whose gravity differs from ``gravity``.
+    """
+    if isinstance(model, PendulumModel):
+        if model.gravity != gravity:
+            raise ParameterError(
+                f"model gravity {model.gravity} m/s^2 differs from gravity {gravity} m/s^2"
+            )
+        return model
+    if isinstance(model, LipmParameters):
+        return Lipm(model, gravity)
+    if isinstance(model, CipmParameters):
+        return Cipm(model, gravity)
+    if isinstance(model, IpmParameters):
+        return Ipm(model, gravity)
+    raise ParameterError(f"model {model!r} is not a PendulumModel or model parameters")
+
+
+def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
+    """Check that the leg can reach the model's height and the steady step.
+
+    Args:
+        model: The pendulum model.
+        gait: The walk parameters.
+
+    Raises:
+        ParameterError: h or r is not below ``max_leg_length``.
+        InfeasibleStepError: The steady step needs a leg longer than ``max_leg_length``
+            (stance leg over single support, or either leg at the ends of double support).
+    """
+    what = "com_height" if model.name == "lipm" else "radius"
+    if not model.size < gait.max_leg_length:
+        raise ParameterError(
+            f"{what} {model.size} m: the {gait.max_leg_length} m leg cannot reach it "
+            f"(allowed 0 < {what} < max_leg_length)"
+        )
+    steady = model.steady_step(
+        gait.step_length,
+        gait.foot_separation,
+        gait.single_support_duration,
+        gait.double_support_duration,
+    )
+    arc = steady.arc
+    pos, _, _ = arc.sample(np.linspace(0.0, arc.duration, 41))
+    stance = float(np.max(np.linalg.norm(pos, axis=1)))
+    # At the ends of the single support the other foot is one step behind / ahead.
+    # Left stance (COM at y < 0): the rear foot is at (-S, -W), the landing foot at (S, -W).
+    rear = float(np.linalg.norm(pos[0] - np.array([-gait.step_length, -gait.foot_separation, 0])))
+    front = float(np.linalg.norm(pos[-1] - np.array([gait.step_length, -gait.foot_separation, 0])))
+    longest = max(stance, rear, front)
+    if longest > gait.max_leg_length:
+        raise InfeasibleStepError(
+            f"step_length {gait.step_length} m with step_period {gait.step_period} s and "
+            f"{what} {model.size} m needs a leg of {longest:.4f} m, beyond max_leg_length "
+            f"{gait.max_leg_length} m"
+        )
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One planned phase, kept for inspection (continuity checks, plots).
+
+    Attributes:
+        support: DOUBLE, LEFT or RIGHT.
+        step_index: Chunk the phase belongs to.
+        start_time: Start, in walk time (seconds from the planner's start_time) [s].
+        duration: [s].
+        pivot_in_world: Stance-foot sole origin in single support, None in double support.
+        evaluate: World-frame COM position, velocity, acceleration at times from the phase
+            start, each shape (N, 3).
+    """
+
+    support: SupportPhase
+    step_index: int
+    start_time: float
+    duration: float
+    pivot_in_world: FloatArray | None
+    evaluate: Callable[[FloatArray], State]
+
+
+def _arc_in_world(arc: SingleSupportArc, pivot: FloatArray) -> Callable[[FloatArray], State]:
+    def evaluate(t: FloatArray) -> State:
+        pos, vel, acc = arc.sample(t)
+        return pos + pivot, vel, acc
+
+    return evaluate
+
+
+def _quintic_phase(start: State, end: State, duration: float) -> Callable[[FloatArray], State]:
+    def evaluate(t: FloatArray) -> State:
+        return quintic_hermite(start, end, duration, t)
+
+    return evaluate
+
+
+def _swing(
+    start: FloatArray, end: FloatArray, height: float, duration: float, t: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Swing sole: minimum-jerk horizontal path, lift 64 h tau^3 (1 - tau)^3 (peak h).
+
+    Position, velocity (and acceleration) vanish at lift-off and landing.
+    """
+    tau = np.clip(t / duration, 0.0, 1.0)[:, None]
+    blend = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+    blend_rate = 30.0 * tau * tau * (1.0 - tau) ** 2 / duration
+    pos = start + (end - start) * blend
+    vel = (end - start) * blend_rate
+    bump = 64.0 * height * (tau * (1.0 - tau)) ** 3
+    bump_rate = 192.0 * height * (tau * (1.0 - tau)) ** 2 * (1.0 - 2.0 * tau) / duration
+    pos[:, 2] = pos[:, 2] + bump[:, 0]
+    vel[:, 2] = vel[:, 2] + bump_rate[:, 0]
+    return pos, vel
+
+
+class GaitPlanner:
+    """Incremental walking-pattern planner: one chunk (one step) per call.
+
+    Args:
+        gait: Walk parameters of the first chunk.
+        model: Pendulum model, or its parameters.
+        start_time: Time of the first sample [s]; sample k is at ``start_time + k dt``.
+        phase_history: How many planned phases to keep in :attr:`phases`.
+
+    Raises:
+        ParameterError: Invalid parameters, or a height the leg cannot reach.
+        InfeasibleStepError: The model cannot realise the steady step.
+    """
+
+    def __init__(
+        self,
+        gait: GaitParameters,
+        model: PendulumModel | ModelParameters,
+        start_time: float = 0.0,
+        phase_history: int = 512,
+    ) -> None:
+        if not math.isfinite(start_time):
+            raise ParameterError(f"start_time {start_time} s must be finite")
+        self._model = make_model(model, gait.gravity)
+        validate_reach(self._model, gait)
+        self._gait = gait
+        self._pending_gait: GaitParameters | None = None
+        self._pending_model: PendulumModel | None = None
+        self.start_time = float(start_time)
+        self._next = 0  # next chunk to plan
+        self._last = gait.num_steps - 1  # chunk of the closing single support
+        self._k_next = 0  # global sample index of the next chunk's first sample
+        self._t_next = 0.0  # start of the next chunk, walk time [s]
+        half = 0.5 * gait.foot_separation
+        self._feet = {
+            SupportPhase.LEFT: np.array([0.0, half, 0.0]),
+            SupportPhase.RIGHT: np.array([0.0, -half, 0.0]),
+        }
+        self._com_end: State | None = None
+        self._stop_requested = False
+        self.phases: deque[Phase] = deque(maxlen=phase_history)
+        self.finished = False
+
+    @property
+    def gait(self) -> GaitParameters:
+        """Parameters the next chunk will use."""
+        return self._pending_gait if self._pending_gait is not None else self._gait
+
+    @property
+    def model(self) -> PendulumModel:
+        """Model the next chunk will use."""
+        return self._pending_model if self._pending_model is not None else self._model
+
+    @property
+    def next_step_index(self) -> int:
+        """Index of the next chunk to plan."""
+        return self._next
+
+    @property
+    def next_chunk_start_time(self) -> float:
+        """Time of the next chunk's first sample [s]."""
+        return self.start_time + self._k_next * self._gait.dt
+
+    @property
+    def last_step_index(self) -> int:
+        """Index of the closing single support (the stop chunk follows it)."""
+        return self._last
+
+    def set_gait(self, gait: GaitParameters) -> None:
+        """Use new walk parameters from the next unplanned step on.
+
+        ``dt``, ``gravity`` and ``foot_separation`` cannot change during a walk. A new
+        ``num_steps`` moves the closing step, but never before the next unplanned one.
+
+        Args:
+            gait: The new parameters.
+
+        Raises:
+            ParameterError: dt, gravity or foot_separation changed, or a height is unreachable.
+            InfeasibleStepError: The current model cannot realise the new step.
+        """
+        current = self.gait
+        for name in ("dt", "gravity", "foot_separation"):
+            if getattr(gait, name) != getattr(current, name):
+                raise ParameterError(
+                    f"{name} cannot change during a walk ({getattr(current, name)} -> "
+                    f"{getattr(gait, name)})"
+                )
+        validate_reach(self.model, gait)
+        self._pending_gait = gait
+        if not self._stop_requested:
+            self._last = max(gait.num_steps - 1, self._next, 1)
+
+    def set_model(self, model: PendulumModel | ModelParameters) -> None:
+        """Use another pendulum model from the next unplanned step on.
+
+        Args:
+            model: The model or its parameters.
+
+        Raises:
+            ParameterError: Unreachable height or radius.
+            InfeasibleStepError: The model cannot realise the current step.
+        """
+        built = make_model(model, self.gait.gravity)
+        validate_reach(built, self.gait)
+        self._pending_model = built
+
+    def request_stop(self) -> None:
+        """Make the next unplanned step the closing one (the walk then comes to rest)."""
+        self._stop_requested = True
+        self._last = max(min(self._last, self._next), 1)
+
+    def plan_next_chunk(self) -> WalkTrajectory:
+        """Plan the next step (see the module docstring for what a chunk covers).
+
+        Returns:
+            The chunk, sampled on the global dt grid; consecutive chunks join exactly.
+
+        Raises:
+            ParameterError: The walk is finished.
+            InfeasibleStepError: The step cannot be realised (the planner state is unchanged).
+        """
+        if self.finished:
+            raise ParameterError("the walk is finished; create a new GaitPlanner")
+        gait = self._pending_gait if self._pending_gait is not None else self._gait
+        model = self._pending_model if self._pending_model is not None else self._model
+        if self._next > self._last:
+            chunk = self._plan_stop(gait)
+            self.finished = True
+        else:
+            chunk = self._plan_step(gait, model)
+        self._gait, self._model = gait, model
+        self._pending_gait = self._pending_model = None
+        return chunk
+
+    def _indices(self, t_end: float, inclusive: bool, dt: float) -> NDArray[np.int64]:
+        if inclusive:
+            k_end = math.floor(t_end / dt + _EPS) + 1
+        else:
+            k_end = math.ceil(t_end / dt - _EPS)
+        return np.arange(self._k_next, max(k_end, self._k_next), dtype=np.int64)
+
+    def _plan_step(self, gait: GaitParameters, model: PendulumModel) -> WalkTrajectory:
+        i = self._next
+        stance = SupportPhase.LEFT if i % 2 == 0 else SupportPhase.RIGHT
+        swing = _OTHER[stance]
+        sign = _SIDE_SIGN[stance]
+        t_ssp = gait.single_support_duration
+        steady = model.steady_step(
+            gait.step_length, gait.foot_separation, t_ssp, gait.double_support_duration
+        )
+        a, d = steady.half_excursion, steady.lateral_offset
+        arc: SingleSupportArc
+        if i == 0:
+            arc = model.solve((0.0, -d), (a, -d), t_ssp)
+        elif i == self._last:
+            arc = model.solve((-a, -d), (0.0, -d), t_ssp)
+        else:
+            arc = steady.arc
+        if stance == SupportPhase.RIGHT:
+            arc = arc.mirrored()
+        pivot = self._feet[stance]
+        ssp_start = arc.start_state
+        ssp_start = (ssp_start[0] + pivot, ssp_start[1], ssp_start[2])
+        zero = np.zeros(3)
+        if i == 0:
+            mid = 0.5 * (self._feet[SupportPhase.LEFT] + self._feet[SupportPhase.RIGHT])
+            rest = np.array([mid[0], mid[1], ssp_start[0][2]])
+            dsp_start: State = (rest, zero, zero)
+            t_dsp = gait.start_duration
+        else:
+            assert self._com_end is not None
+            dsp_start = self._com_end
+            t_dsp = gait.double_support_duration
+        landing = pivot + np.array(
+            [0.0 if i == self._last else gait.step_length, -sign * gait.foot_separation, 0.0]
+        )
+        dt = gait.dt
+        t0 = self._t_next
+        t_lift = t0 + t_dsp
+        t_land = t_lift + t_ssp
+        k_dsp = self._indices(t_lift, False, dt)
+        k_all = self._indices(t_land, False, dt)
+        k_ssp = k_all[k_dsp.size:]
+        dsp_eval = _quintic_phase(dsp_start, ssp_start, t_dsp)
+        ssp_eval = _arc_in_world(arc, pivot)
+        tau_dsp = np.maximum(k_dsp * dt - t0, 0.0)
+        tau_ssp = np.clip(k_ssp * dt - t_lift, 0.0, t_ssp)
+        p1, v1, a1 = dsp_eval(tau_dsp)
+        p2, v2, a2 = ssp_eval(tau_ssp)
+        com = (np.vstack([p1, p2]), np.vstack([v1, v2]), np.vstack([a1, a2]))
+        zmp = np.vstack([point_mass_zmp(p1, a1, gait.gravity), np.tile(pivot, (k_ssp.size, 1))])
+        n = k_all.size
+        feet_pos = {s: np.tile(self._feet[s], (n, 1)) for s in self._feet}
+        feet_vel = {s: np.zeros((n, 3)) for s in self._feet}
+        sw_pos, sw_vel = _swing(self._feet[swing], landing, gait.swing_height, t_ssp, tau_ssp)
+        feet_pos[swing][k_dsp.size:] = sw_pos
+        feet_vel[swing][k_dsp.size:] = sw_vel
+        phase = np.full(n, SupportPhase.DOUBLE, dtype=np.int8)
+        phase[k_dsp.size:] = stance
+        self._check_chunk_reach(gait, com[0], feet_pos, phase, stance, model)
+        end = arc.end_state
+        footsteps: list[Footstep] = []
+        if i == 0:
+            footsteps += [
+                Footstep(-2, SupportPhase.LEFT, self._feet[SupportPhase.LEFT].copy(),
+                         self.start_time),
+                Footstep(-1, SupportPhase.RIGHT, self._feet[SupportPhase.RIGHT].copy(),
+                         self.start_time),
+            ]
+        footsteps.append(Footstep(i, swing, landing.copy(), self.start_time + t_land))
+        chunk = self._make_chunk(gait, model, k_all, com, zmp, feet_pos, feet_vel, phase, i,
+                                 footsteps)
+        # Commit only after everything succeeded.
+        self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, t_dsp, None, dsp_eval))
+        self.phases.append(Phase(stance, i, t_lift, t_ssp, pivot.copy(), ssp_eval))
+        self._com_end = (end[0] + pivot, end[1], end[2])
+        self._feet[swing] = landing
+        self._t_next = t_land
+        self._k_next = int(k_all[-1]) + 1 if n else self._k_next
+        self._next = i + 1
+        return chunk
+
+    def _plan_stop(self, gait: GaitParameters) -> WalkTrajectory:
+        assert self._com_end is not None
+        i = self._next
+        mid = 0.5 * (self._feet[SupportPhase.LEFT] + self._feet[SupportPhase.RIGHT])
+        rest = np.array([mid[0], mid[1], self._com_end[0][2]])
+        zero = np.zeros(3)
+        duration = gait.stop_duration
+        evaluate = _quintic_phase(self._com_end, (rest, zero, zero), duration)
+        t0 = self._t_next
+        k = self._indices(t0 + duration, True, gait.dt)
+        tau = np.clip(k * gait.dt - t0, 0.0, duration)
+        com = evaluate(tau)
+        n = k.size
+        feet_pos = {s: np.tile(self._feet[s], (n, 1)) for s in self._feet}
+        feet_vel = {s: np.zeros((n, 3)) for s in self._feet}
+        phase = np.full(n, SupportPhase.DOUBLE, dtype=np.int8)
+        chunk = self._make_chunk(gait, self._model, k, com,
+                                 point_mass_zmp(com[0], com[2], gait.gravity),
+                                 feet_pos, feet_vel, phase, i, [])
+        self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, duration, None, evaluate))
+        self._t_next = t0 + duration
+        self._k_next = int(k[-1]) + 1
+        self._next = i + 1
+        return chunk
+
+    def _check_chunk_reach(
+        self,
+        gait: GaitParameters,
+        com: FloatArray,
+        feet_pos: dict[SupportPhase, FloatArray],
+        phase: NDArray[np.int8],
+        stance: SupportPhase,
+        model: PendulumModel,
+    ) -> None:
+        double = phase == SupportPhase.DOUBLE
+        lengths = [np.linalg.norm(com - feet_pos[stance], axis=1)]
+        other = _OTHER[stance]
+        lengths.append(np.linalg.norm(com[double] - feet_pos[other][double], axis=1))
+        longest = max(float(np.max(x)) if x.size else 0.0 for x in lengths)
+        if longest > gait.max_leg_length:
+            raise InfeasibleStepError(
+                f"step {self._next}: a leg of {longest:.4f} m is needed (model {model.name}, "
+                f"size {model.size} m), beyond max_leg_length {gait.max_leg_length} m"
+            )
+
+    def _make_chunk(
+        self,
+        gait: GaitParameters,
+        model: PendulumModel,
+        k: NDArray[np.int64],
+        com: State,
+        zmp: FloatArray,
+        feet_pos: dict[SupportPhase, FloatArray],
+        feet_vel: dict[SupportPhase, FloatArray],
+        phase: NDArray[np.int8],
+        step: int,
+        footsteps: list[Footstep],
+    ) -> WalkTrajectory:
+        zmp = zmp.copy()
+        zmp[:, 2] = 0.0
+        return WalkTrajectory(
+            dt=gait.dt,
+            time=np.asarray(self.start_time + k * gait.dt, dtype=np.float64),
+            com_position=com[0],
+            com_velocity=com[1],
+            com_acceleration=com[2],
+            zmp_reference=zmp,
+            left_foot_position=feet_pos[SupportPhase.LEFT],
+            right_foot_position=feet_pos[SupportPhase.RIGHT],
+            left_foot_velocity=feet_vel[SupportPhase.LEFT],
+            right_foot_velocity=feet_vel[SupportPhase.RIGHT],
+            support_phase=phase.astype(np.int8),
+            step_index=np.full(k.size, step, dtype=np.int64),
+            footsteps=tuple(footsteps),
+            model=model.name,
+        )
+
+
+def plan_walk(
+    gait: GaitParameters,
+    model: PendulumModel | ModelParameters,
+    start_time: float = 0.0,
+) -> WalkTrajectory:
+    """Plan a whole walk: the chunks of a :class:`GaitPlanner`, concatenated.
+
+    Args:
+        gait: Walk parameters.
+        model: Pendulum model or its parameters.
+        start_time: Time of the first sample [s].
+
+    Returns:
+        The walk from rest to rest.
+    """
+    planner = GaitPlanner(gait, model, start_time)
+    chunks = []
+    while not planner.finished:
+        chunks.append(planner.plan_next_chunk())
+    return WalkTrajectory.concatenate(chunks)

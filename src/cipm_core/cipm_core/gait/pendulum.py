@@ -1,0 +1,287 @@
+"""The inverted-pendulum interface shared by LIPM, CIPM and IPM.
+
+A model solves the single-support boundary-value problem: the COM (a point mass) moves from a
+start to an end position, both given relative to the pivot (the stance-foot ZMP) in the
+horizontal plane, in a given time, with zero moment about the pivot. The height follows from
+the model's constraint. The result is a :class:`SingleSupportArc` that samples position,
+velocity and acceleration; accelerations come from the model's own equations.
+
+Relative coordinates: x forward, y left, z up, origin at the pivot. The steady step is given
+for a LEFT stance foot (the COM passes to its right, ``y < 0``); :meth:`SingleSupportArc.mirrored`
+gives the right-foot version.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cipm_core.errors import InfeasibleStepError, ParameterError
+
+FloatArray = NDArray[np.float64]
+State = tuple[FloatArray, FloatArray, FloatArray]
+
+_MIRROR = np.array([1.0, -1.0, 1.0])
+
+
+class SingleSupportArc(ABC):
+    """COM motion over one single support, relative to the pivot.
+
+    Attributes:
+        duration: Length of the single support [s].
+    """
+
+    duration: float
+
+    @abstractmethod
+    def sample(self, t: FloatArray) -> State:
+        """Position, velocity and acceleration of the COM relative to the pivot.
+
+        Args:
+            t: Times from the start of the single support, in [0, duration], shape (N,) [s].
+
+        Returns:
+            Position [m], velocity [m/s] and acceleration [m/s^2], each shape (N, 3).
+        """
+
+    def state_at(self, t: float) -> State:
+        """Position, velocity and acceleration at one time, each shape (3,).
+
+        Args:
+            t: Time from the start of the single support [s].
+
+        Returns:
+            Position [m], velocity [m/s], acceleration [m/s^2].
+        """
+        pos, vel, acc = self.sample(np.array([t]))
+        return pos[0], vel[0], acc[0]
+
+    @property
+    def start_state(self) -> State:
+        """State at t = 0."""
+        return self.state_at(0.0)
+
+    @property
+    def end_state(self) -> State:
+        """State at t = duration."""
+        return self.state_at(self.duration)
+
+    def mirrored(self) -> SingleSupportArc:
+        """The same motion reflected in the sagittal plane (y -> -y).
+
+        Returns:
+            An arc for the other stance foot.
+        """
+        return MirroredArc(self)
+
+
+class MirroredArc(SingleSupportArc):
+    """An arc reflected in the sagittal plane; every model is symmetric under y -> -y.
+
+    Args:
+        inner: The arc to reflect.
+    """
+
+    def __init__(self, inner: SingleSupportArc) -> None:
+        self.inner = inner
+        self.duration = inner.duration
+
+    def sample(self, t: FloatArray) -> State:
+        """Samples of the inner arc with y reflected (see :meth:`SingleSupportArc.sample`).
+
+        Args:
+            t: Times from the start of the single support, shape (N,) [s].
+
+        Returns:
+            Position, velocity and acceleration, each shape (N, 3).
+        """
+        pos, vel, acc = self.inner.sample(t)
+        return pos * _MIRROR, vel * _MIRROR, acc * _MIRROR
+
+    def mirrored(self) -> SingleSupportArc:
+        """The original arc.
+
+        Returns:
+            The inner arc.
+        """
+        return self.inner
+
+
+@dataclass(frozen=True)
+class SteadyStep:
+    """The symmetric single support of steady walking, for a LEFT stance foot.
+
+    The COM goes from ``(-a, -d)`` to ``(+a, -d)`` relative to the pivot, symmetric about
+    mid-stance, with ``S - 2a = v_x T_dsp`` and ``w - 2d = |v_y| T_dsp`` (constant-velocity
+    consistency with the double support, docs/design.md section 3).
+
+    Attributes:
+        arc: The single-support motion.
+        half_excursion: a [m].
+        lateral_offset: d, lateral distance of the COM from the pivot at both ends [m].
+        end_velocity: COM velocity at the end of single support, shape (3,) [m/s].
+    """
+
+    arc: SingleSupportArc
+    half_excursion: float
+    lateral_offset: float
+    end_velocity: FloatArray
+
+
+class PendulumModel(ABC):
+    """A point-mass inverted pendulum with zero moment about its pivot.
+
+    Attributes:
+        name: Short name, "lipm", "cipm" or "ipm".
+        gravity: g [m/s^2].
+    """
+
+    name: str
+    gravity: float
+
+    @abstractmethod
+    def solve(
+        self, start_in_pivot: ArrayLike, end_in_pivot: ArrayLike, duration: float
+    ) -> SingleSupportArc:
+        """Solve the single-support boundary-value problem.
+
+        Args:
+            start_in_pivot: Horizontal COM position (x, y) relative to the pivot at t = 0 [m].
+            end_in_pivot: Horizontal COM position (x, y) at t = duration [m].
+            duration: Single-support duration [s].
+
+        Returns:
+            The arc joining the two positions.
+
+        Raises:
+            InfeasibleStepError: The model cannot realise the motion.
+        """
+
+    @abstractmethod
+    def steady_step(
+        self,
+        step_length: float,
+        foot_separation: float,
+        single_support_duration: float,
+        double_support_duration: float,
+    ) -> SteadyStep:
+        """The symmetric single support of steady walking (left stance foot).
+
+        Args:
+            step_length: S [m].
+            foot_separation: w, lateral distance between the footholds [m].
+            single_support_duration: T_ssp [s].
+            double_support_duration: T_dsp [s].
+
+        Returns:
+            The steady step.
+
+        Raises:
+            InfeasibleStepError: The model cannot realise the step.
+        """
+
+    @abstractmethod
+    def constraint_residual(self, position_in_pivot: FloatArray) -> FloatArray:
+        """Residual of the model's geometric constraint, zero on the constraint surface.
+
+        Args:
+            position_in_pivot: COM positions relative to the pivot, shape (N, 3) [m].
+
+        Returns:
+            Residual, shape (N,) [m^2 or m, see the model].
+        """
+
+    @property
+    @abstractmethod
+    def size(self) -> float:
+        """The model's length parameter, h or r [m]."""
+
+
+def check_boundary(
+    start_in_pivot: ArrayLike, end_in_pivot: ArrayLike, duration: float
+) -> tuple[FloatArray, FloatArray, float]:
+    """Validate the arguments of :meth:`PendulumModel.solve`.
+
+    Args:
+        start_in_pivot: Start (x, y) [m].
+        end_in_pivot: End (x, y) [m].
+        duration: Duration [s].
+
+    Returns:
+        The start and end as float arrays of shape (2,), and the duration.
+
+    Raises:
+        ParameterError: Wrong shape, non-finite values or non-positive duration.
+        InfeasibleStepError: The COM does not move forward.
+    """
+    start = np.asarray(start_in_pivot, dtype=float).reshape(-1)
+    end = np.asarray(end_in_pivot, dtype=float).reshape(-1)
+    if start.shape != (2,) or end.shape != (2,):
+        raise ParameterError(
+            f"start_in_pivot and end_in_pivot must be (x, y) pairs; got shapes "
+            f"{start.shape} and {end.shape}"
+        )
+    if not (np.all(np.isfinite(start)) and np.all(np.isfinite(end))):
+        raise ParameterError(f"boundary positions must be finite; got {start} and {end}")
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ParameterError(f"duration {duration} s is not allowed; it must be > 0 s")
+    if not end[0] > start[0]:
+        raise InfeasibleStepError(
+            f"the COM must move forward over the pivot: start x {start[0]:.6g} m, "
+            f"end x {end[0]:.6g} m"
+        )
+    return start, end, float(duration)
+
+
+def check_steady_arguments(
+    step_length: float,
+    foot_separation: float,
+    single_support_duration: float,
+    double_support_duration: float,
+) -> None:
+    """Validate the arguments of :meth:`PendulumModel.steady_step`.
+
+    Args:
+        step_length: S [m].
+        foot_separation: w [m].
+        single_support_duration: T_ssp [s].
+        double_support_duration: T_dsp [s].
+
+    Raises:
+        ParameterError: A value is not finite or not positive.
+    """
+    for name, value, unit in (
+        ("step_length", step_length, "m"),
+        ("foot_separation", foot_separation, "m"),
+        ("single_support_duration", single_support_duration, "s"),
+        ("double_support_duration", double_support_duration, "s"),
+    ):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ParameterError(f"{name} {value} {unit} is not allowed; it must be > 0 {unit}")
+
+
+def sinh_bvp(
+    y0: float, y1: float, rate: float, duration: float, t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Solution of y'' = rate^2 y with y(0) = y0, y(duration) = y1.
+
+    Args:
+        y0: Start value.
+        y1: End value.
+        rate: Growth rate [1/s], > 0.
+        duration: Interval [s].
+        t: Times, shape (N,) [s].
+
+    Returns:
+        y, y', y'' at ``t``, each shape (N,).
+    """
+    s = math.sinh(rate * duration)
+    a = rate * (duration - t)
+    b = rate * t
+    y = (y0 * np.sinh(a) + y1 * np.sinh(b)) / s
+    dy = rate * (-y0 * np.cosh(a) + y1 * np.cosh(b)) / s
+    return y, dy, rate * rate * y

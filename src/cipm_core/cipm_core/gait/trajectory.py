@@ -1,0 +1,274 @@
+"""Sampled walking trajectories: the data type every part of cipm exchanges.
+
+A :class:`WalkTrajectory` holds arrays sampled at a fixed ``dt`` (no Python lists of
+objects). Frames follow REP-103: x forward, y left, z up, SI units, in the ``odom``/world
+frame whose origin lies on the ground midway between the feet at the start of the walk.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cipm_core.errors import ParameterError
+
+FloatArray = NDArray[np.float64]
+
+
+class SupportPhase(enum.IntEnum):
+    """Which feet carry the robot. Values are stable: they go on the wire as integers."""
+
+    DOUBLE = 0
+    LEFT = 1  # single support on the left foot, right foot swinging
+    RIGHT = 2  # single support on the right foot, left foot swinging
+
+
+FOOT_AT_REST = 1e-9  # [m], [m/s] a reference foot lower and slower than this supports
+
+
+def support_phase_of_feet(
+    left_foot_position: FloatArray,
+    left_foot_velocity: FloatArray,
+    right_foot_position: FloatArray,
+    right_foot_velocity: FloatArray,
+    tolerance: float = FOOT_AT_REST,
+) -> NDArray[np.int8]:
+    """The support phase of each sample of a reference, from its feet alone.
+
+    The one rule of cipm for every part that sees only the feet (the simulator's stabiliser,
+    the energy monitor's single/double split, the report): a foot supports when its sole is on
+    the ground (height at most ``tolerance``) and at rest (speed at most ``tolerance``). So the
+    lift-off sample (the swing foot still on the ground, at rest) is double support, as is the
+    touchdown sample; the planner's own phase differs only in calling the lift-off sample
+    single support.
+
+    Args:
+        left_foot_position: Left sole position in the world, shape (N, 3) [m].
+        left_foot_velocity: Left sole velocity in the world, shape (N, 3) [m/s].
+        right_foot_position: Right sole position in the world, shape (N, 3) [m].
+        right_foot_velocity: Right sole velocity in the world, shape (N, 3) [m/s].
+        tolerance: Largest height [m] and speed [m/s] of a supporting foot.
+
+    Returns:
+        ``SupportPhase`` values, shape (N,): LEFT when only the left foot supports, RIGHT when
+        only the right one does, DOUBLE otherwise (both, or, never planned, neither).
+    """
+    left = foot_supports(left_foot_position, left_foot_velocity, tolerance)
+    right = foot_supports(right_foot_position, right_foot_velocity, tolerance)
+    phase = np.full(left.shape[0], int(SupportPhase.DOUBLE), dtype=np.int8)
+    phase[left & ~right] = int(SupportPhase.LEFT)
+    phase[right & ~left] = int(SupportPhase.RIGHT)
+    return phase
+
+
+def foot_supports(
+    foot_position: FloatArray, foot_velocity: FloatArray, tolerance: float = FOOT_AT_REST
+) -> NDArray[np.bool_]:
+    """Whether a reference foot supports at each sample (:func:`support_phase_of_feet`).
+
+    Args:
+        foot_position: Sole position in the world, shape (N, 3) [m].
+        foot_velocity: Sole velocity in the world, shape (N, 3) [m/s].
+        tolerance: Largest height [m] and speed [m/s] of a supporting foot.
+
+    Returns:
+        Shape (N,).
+    """
+    position = np.asarray(foot_position, dtype=float)
+    speed = np.linalg.norm(np.asarray(foot_velocity, dtype=float), axis=-1)
+    return (position[..., 2] <= tolerance) & (speed <= tolerance)
+
+
+class SupportPhaseTimeline:
+    """Support phase by absolute time, from reference chunks that arrive ahead of time.
+
+    The bridge (for its stabiliser) and the energy monitor (for its single/double split) keep
+    one each, filled with :func:`support_phase_of_feet` of every reference chunk.
+    """
+
+    _TIME_EPSILON = 1e-9  # [s] sample times that differ by less are the same time
+
+    def __init__(self) -> None:
+        self._times = np.empty(0)
+        self._phases: NDArray[np.int8] = np.empty(0, dtype=np.int8)
+
+    @property
+    def last_time(self) -> float:
+        """Time of the latest buffered sample [s]; -inf when empty."""
+        return float(self._times[-1]) if self._times.shape[0] else -float("inf")
+
+    def add(self, times: FloatArray, phases: NDArray[np.int8]) -> None:
+        """Buffer the phases of a chunk; they replace the samples from its first time on.
+
+        Args:
+            times: Absolute sample times, increasing, shape (N,) [s].
+            phases: ``SupportPhase`` values, shape (N,).
+        """
+        times = np.asarray(times, dtype=float)
+        phases = np.asarray(phases, dtype=np.int8)
+        if times.ndim != 1 or times.shape != phases.shape or not times.size:
+            raise ParameterError(
+                f"support phases need matching non-empty 1-D times and phases; got shapes"
+                f" {times.shape} and {phases.shape}"
+            )
+        keep = self._times < times[0] - self._TIME_EPSILON
+        self._times = np.concatenate([self._times[keep], times])
+        self._phases = np.concatenate([self._phases[keep], phases])
+
+    def covers(self, time: float) -> bool:
+        """Whether the timeline has the phase up to ``time`` [s]."""
+        return self.last_time >= time - self._TIME_EPSILON
+
+    def at(self, time: float) -> int:
+        """Phase of the latest sample at or before ``time`` (double support before any)."""
+        k = int(np.searchsorted(self._times, time + self._TIME_EPSILON)) - 1
+        return int(self._phases[k]) if k >= 0 else int(SupportPhase.DOUBLE)
+
+    def discard_before(self, time: float) -> None:
+        """Drop samples no longer needed for times >= ``time``."""
+        k = int(np.searchsorted(self._times, time + self._TIME_EPSILON)) - 2
+        if k > 0:
+            self._times = self._times[k:]
+            self._phases = self._phases[k:]
+
+
+@dataclass(frozen=True)
+class Footstep:
+    """One foot placement.
+
+    Attributes:
+        index: Step number in the walk, 0 for the first foot placed.
+        side: ``SupportPhase.LEFT`` or ``SupportPhase.RIGHT``: the foot that is placed.
+        position_in_world: Sole-frame origin on the ground, shape (3,) [m].
+        time: Time at which the foot lands [s].
+    """
+
+    index: int
+    side: SupportPhase
+    position_in_world: FloatArray
+    time: float
+
+
+@dataclass(frozen=True)
+class WalkTrajectory:
+    """A walk sampled at a fixed period.
+
+    All arrays share the first dimension N (number of samples). Positions are in the world
+    frame. Feet are flat and keep a zero yaw (the robot has no hip yaw), so a foot pose is
+    its sole-frame origin plus the identity orientation.
+
+    Attributes:
+        dt: Sample period [s].
+        time: Sample times, shape (N,) [s], ``time[k] = time[0] + k * dt``.
+        com_position: COM position, shape (N, 3) [m].
+        com_velocity: COM velocity, shape (N, 3) [m/s].
+        com_acceleration: COM acceleration, shape (N, 3) [m/s^2].
+        zmp_reference: Reference ZMP on the ground, shape (N, 3) [m] (z = 0). In single
+            support it is the pendulum pivot.
+        left_foot_position: Left sole-frame origin, shape (N, 3) [m].
+        right_foot_position: Right sole-frame origin, shape (N, 3) [m].
+        left_foot_velocity: Left sole-frame origin velocity, shape (N, 3) [m/s].
+        right_foot_velocity: Right sole-frame origin velocity, shape (N, 3) [m/s].
+        support_phase: ``SupportPhase`` values as int8, shape (N,).
+        step_index: Index of the step each sample belongs to, shape (N,) int.
+        footsteps: Foot placements in time order, including the two initial feet.
+        model: Name of the pendulum model used in single support ("lipm", "cipm", "ipm").
+    """
+
+    dt: float
+    time: FloatArray
+    com_position: FloatArray
+    com_velocity: FloatArray
+    com_acceleration: FloatArray
+    zmp_reference: FloatArray
+    left_foot_position: FloatArray
+    right_foot_position: FloatArray
+    left_foot_velocity: FloatArray
+    right_foot_velocity: FloatArray
+    support_phase: NDArray[np.int8]
+    step_index: NDArray[np.int64]
+    footsteps: tuple[Footstep, ...] = field(default_factory=tuple)
+    model: str = ""
+
+    def __post_init__(self) -> None:
+        n = self.time.shape[0]
+        for name in (
+            "com_position",
+            "com_velocity",
+            "com_acceleration",
+            "zmp_reference",
+            "left_foot_position",
+            "right_foot_position",
+            "left_foot_velocity",
+            "right_foot_velocity",
+        ):
+            shape = getattr(self, name).shape
+            if shape != (n, 3):
+                raise ParameterError(f"{name} has shape {shape}; expected ({n}, 3)")
+        for name in ("support_phase", "step_index"):
+            shape = getattr(self, name).shape
+            if shape != (n,):
+                raise ParameterError(f"{name} has shape {shape}; expected ({n},)")
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last sample [s]."""
+        return float(self.time[-1] - self.time[0])
+
+    def single_support_mask(self) -> NDArray[np.bool_]:
+        """Boolean mask of the samples in single support, shape (N,)."""
+        return self.support_phase != SupportPhase.DOUBLE
+
+    @classmethod
+    def concatenate(cls, chunks: Sequence[WalkTrajectory]) -> WalkTrajectory:
+        """Join consecutive chunks into one trajectory.
+
+        Args:
+            chunks: Chunks in time order, with the same ``dt`` and ``model``, each starting one
+                ``dt`` after the previous one ends.
+
+        Returns:
+            The joined trajectory; its footsteps are those of all chunks, in order.
+
+        Raises:
+            ParameterError: No chunks, a different dt, or a gap or overlap in time.
+        """
+        if not chunks:
+            raise ParameterError("concatenate needs at least one chunk")
+        dt = chunks[0].dt
+        for before, after in zip(chunks[:-1], chunks[1:], strict=True):
+            if after.dt != dt:
+                raise ParameterError(f"chunk dt {after.dt} s differs from {dt} s")
+            gap = after.time[0] - before.time[-1]
+            if abs(gap - dt) > 1e-9 * max(1.0, abs(after.time[0])):
+                raise ParameterError(
+                    f"chunks do not continue on the dt grid: gap {gap} s, expected dt {dt} s"
+                )
+
+        def join(name: str) -> NDArray[Any]:
+            return np.concatenate([getattr(c, name) for c in chunks], axis=0)
+
+        return cls(
+            dt=dt,
+            time=join("time"),
+            com_position=join("com_position"),
+            com_velocity=join("com_velocity"),
+            com_acceleration=join("com_acceleration"),
+            zmp_reference=join("zmp_reference"),
+            left_foot_position=join("left_foot_position"),
+            right_foot_position=join("right_foot_position"),
+            left_foot_velocity=join("left_foot_velocity"),
+            right_foot_velocity=join("right_foot_velocity"),
+            support_phase=join("support_phase"),
+            step_index=join("step_index"),
+            footsteps=tuple(f for c in chunks for f in c.footsteps),
+            model=chunks[0].model,
+        )

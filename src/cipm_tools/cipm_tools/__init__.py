@@ -1,0 +1,1 @@
+"""cipm_tools: runner, recorder, bag I/O, report, experiment, offline pipeline and figures."""

@@ -1,0 +1,1131 @@
+"""Experiment command: models x walks, simulated, recorded as bags, reported and plotted.
+
+Usage::
+
+    python -m cipm_tools.experiment [CONFIG.yaml|CONFIG.json] [--out DIR]
+        [--pipeline ros|offline] [--steps N] [--no-sweep] [--no-fig4]
+
+Without a config file it runs the paper's experiment (:data:`PAPER_CONFIG`): CIPM, LIPM and
+IPM at 0.125 m/s (S = 0.10 m, T = 0.8 s) and 0.2 m/s (S = 0.12 m, T = 0.6 s), 20 steps,
+2 ms physics step.
+
+For every walk (S, T) the LIPM height and the CIPM / IPM radius come from the fairness rule
+(:func:`cipm_core.fairness.fair_heights`) unless the config fixes them. Every case (model x
+walk) is run by one of two pipelines and recorded as a rosbag2 bag (mcap):
+
+* ``ros``: the four-node pipeline (:mod:`cipm_tools.runner`: planner, IK, PyBullet
+  bridge, energy monitor as processes, lockstep on sim time) with the recorder
+  (:mod:`cipm_tools.recorder`) started first, in its own ROS domain;
+* ``offline``: the same library calls in one process (:mod:`cipm_tools.offline_walk`),
+  the result written to a bag with the contract's topics and types (:func:`write_walk_bag`).
+
+Then :func:`cipm_tools.report.run_report` reads the bags (table, JSON/CSV summary, Fig. 5,
+Fig. 6); Fig. 4 and the fairness sweep come from :mod:`cipm_tools.figures` (the sweep's
+simulated torque integrals from offline walks over h and r).
+
+Config keys (all optional; JSON, or YAML with the same structure)::
+
+    output_dir: results/experiment
+    pipeline: offline            # or ros
+    models: [cipm, lipm, ipm]
+    walks:                       # explicit (S, T) pairs ...
+      - {step_length: 0.10, step_period: 0.8}
+      - {speed: 0.2, step_period: 0.6}      # S = v T
+    step_lengths: [0.08, 0.10]   # ... and/or a grid S x T (added to walks)
+    step_periods: [0.6, 0.8]
+    steps: 20
+    sizes: {lipm: 0.205, cipm: 0.207}       # fixed h / r instead of the fairness rule
+    knee_margin_deg: 15.0        # the fairness rule's margin
+    sweep: true                  # fairness sweep figure (library + simulation)
+    sweep_points: 4              # simulated h and r values per walk (plus the rule's)
+    fig4: true
+    domain_id: null              # ROS domain of the ros pipeline (default from the pid)
+    timeout: 600                 # [s] wall-clock limit of one ros run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from cipm_core.energy import MEASURE_UNITS, MEASURES, EnergyConfig, integrate_offline
+from cipm_core.errors import CipmError, ParameterError, SimulationError
+from cipm_core.fairness import (
+    MODEL_SIZES,
+    FairHeights,
+    FairnessRule,
+    fair_heights,
+    highest_feasible,
+)
+from cipm_core.gait import (
+    CipmParameters,
+    GaitParameters,
+    IpmParameters,
+    LipmParameters,
+    ModelParameters,
+    plan_walk,
+)
+from cipm_core.robot import RobotKinematics, default_urdf_path, load_robot_description
+from cipm_msgs_py import names
+from cipm_msgs_py.arrays import ReferenceChunk
+from cipm_tools.bagio import BagWriter, jazzy_typestore
+from cipm_tools.figures import (
+    SizeSweep,
+    fig4_curves,
+    fig4_figure,
+    library_sweep,
+    save_figure,
+    sweep_figure,
+    sweep_grid,
+)
+
+MODELS: tuple[str, ...] = ("cipm", "lipm", "ipm")
+_STARTUP_WAIT = 3.0  # [s] wall: sim_bridge_node's wait before the clock starts (default 0.5)
+_ROS_ATTEMPTS = 2  # a ROS run whose bag misses joint states is run once more
+PIPELINES: tuple[str, ...] = ("ros", "offline")
+
+
+@dataclass(frozen=True)
+class Walk:
+    """One walk of the experiment.
+
+    Attributes:
+        step_length: S [m].
+        step_period: T [s].
+    """
+
+    step_length: float  # [m]
+    step_period: float  # [s]
+
+    def __post_init__(self) -> None:
+        for name in ("step_length", "step_period"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"{name} {value} must be finite and > 0")
+
+    @property
+    def speed(self) -> float:
+        """S / T [m/s]."""
+        return self.step_length / self.step_period
+
+    @property
+    def label(self) -> str:
+        """Short name, e.g. ``S100mm_T800ms``."""
+        return f"S{self.step_length * 1000:.0f}mm_T{self.step_period * 1000:.0f}ms"
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """What to run (see the module docstring for the file format).
+
+    Attributes:
+        output_dir: Where bags, report, figures and logs go.
+        pipeline: ``ros`` (four nodes + recorder) or ``offline`` (library + simulator).
+        models: Pendulum models.
+        walks: The (S, T) pairs.
+        steps: Foot placements per walk, including setting off and closing.
+        sizes: Fixed h / r per model [m]; models not listed use the fairness rule.
+        knee_margin_deg: The fairness rule's knee margin [deg].
+        sweep: Make the fairness sweep figure (library + offline simulations).
+        sweep_points: Simulated h and r values per walk in the sweep (plus the rule's).
+        fig4: Make Fig. 4.
+        domain_id: ROS domain of the ros pipeline; None for one derived from the pid.
+        timeout: Wall-clock limit of one ros run [s].
+    """
+
+    output_dir: str = "results/experiment"
+    pipeline: str = "offline"
+    models: tuple[str, ...] = MODELS
+    walks: tuple[Walk, ...] = (Walk(0.10, 0.8), Walk(0.12, 0.6))
+    steps: int = 20
+    sizes: Mapping[str, float] = field(default_factory=dict)
+    knee_margin_deg: float = 15.0  # [deg]
+    sweep: bool = True
+    sweep_points: int = 4
+    fig4: bool = True
+    domain_id: int | None = None
+    timeout: float = 600.0  # [s]
+
+    def __post_init__(self) -> None:
+        if self.pipeline not in PIPELINES:
+            raise ParameterError(f"pipeline {self.pipeline!r} unknown; allowed: {PIPELINES}")
+        unknown = [m for m in self.models if m not in MODELS]
+        if unknown or not self.models:
+            raise ParameterError(
+                f"models {list(self.models)} must be a non-empty subset of {list(MODELS)}"
+            )
+        if not self.walks:
+            raise ParameterError("walks is empty; give walks or step_lengths x step_periods")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 2:
+            raise ParameterError(f"steps {self.steps!r} must be an integer >= 2")
+        for model, size in self.sizes.items():
+            if model not in MODELS or not (math.isfinite(size) and size > 0.0):
+                raise ParameterError(f"sizes[{model!r}] = {size} must name a model and be > 0")
+        if not (0.0 < self.knee_margin_deg < 90.0):
+            raise ParameterError(f"knee_margin_deg {self.knee_margin_deg} must lie in (0, 90)")
+        if self.sweep_points < 2:
+            raise ParameterError(f"sweep_points {self.sweep_points} must be >= 2")
+        if not (self.timeout > 0.0 and math.isfinite(self.timeout)):
+            raise ParameterError(f"timeout {self.timeout} s must be finite and > 0")
+
+    @property
+    def rule(self) -> FairnessRule:
+        """The fairness rule with this config's margin."""
+        return FairnessRule(knee_margin=math.radians(self.knee_margin_deg))
+
+
+#: The paper's experiment (issue 5's ``make demo``): three models, two walks, 20 steps.
+PAPER_CONFIG = ExperimentConfig(output_dir="results/demo", pipeline="ros")
+
+
+def config_from_mapping(data: Mapping[str, Any]) -> ExperimentConfig:
+    """Build a config from parsed JSON / YAML (keys of the module docstring).
+
+    Raises:
+        ParameterError: Unknown keys or invalid values.
+    """
+    data = dict(data)
+    allowed = {f for f in ExperimentConfig.__dataclass_fields__} | {"step_lengths", "step_periods"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ParameterError(f"unknown config keys {unknown}; allowed: {sorted(allowed)}")
+    walks: list[Walk] = []
+    for item in data.pop("walks", None) or []:
+        if not isinstance(item, Mapping):
+            raise ParameterError(
+                f"walk {item!r} must be a mapping with step_length/speed and step_period"
+            )
+        period = float(item["step_period"])
+        if "step_length" in item:
+            walks.append(Walk(float(item["step_length"]), period))
+        elif "speed" in item:
+            walks.append(Walk(float(item["speed"]) * period, period))
+        else:
+            raise ParameterError(f"walk {dict(item)} needs step_length or speed")
+    lengths = data.pop("step_lengths", None)
+    periods = data.pop("step_periods", None)
+    if (lengths is None) != (periods is None):
+        raise ParameterError("step_lengths and step_periods go together (a grid S x T)")
+    if lengths is not None and periods is not None:
+        walks += [Walk(float(s), float(t)) for t in periods for s in lengths]
+    kwargs: dict[str, Any] = dict(data)
+    if walks:
+        kwargs["walks"] = tuple(walks)
+    if "models" in kwargs:
+        kwargs["models"] = tuple(kwargs["models"])
+    if "sizes" in kwargs:
+        kwargs["sizes"] = {str(k): float(v) for k, v in (kwargs["sizes"] or {}).items()}
+    return ExperimentConfig(**kwargs)
+
+
+def load_config(path: str | Path) -> ExperimentConfig:
+    """Read a config file (``.json``, or ``.yaml`` / ``.yml``).
+
+    Raises:
+        ParameterError: Unreadable file or invalid content.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ParameterError(f"config {path} cannot be read: {err}") from err
+    data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"config {path} must hold a mapping of keys, got {type(data)}")
+    return config_from_mapping(data)
+
+
+# --------------------------------------------------------------------------- offline bags
+_TS = jazzy_typestore()
+_T = _TS.types
+
+
+def _time_msg(seconds: float) -> Any:
+    ns = round(seconds * 1e9)
+    return _T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _duration_msg(seconds: float) -> Any:
+    ns = round(seconds * 1e9)
+    return _T["builtin_interfaces/msg/Duration"](
+        sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000
+    )
+
+
+def _header(seconds: float, frame: str) -> Any:
+    return _T["std_msgs/msg/Header"](stamp=_time_msg(seconds), frame_id=frame)
+
+
+def _vector(values: Sequence[float]) -> Any:
+    return _T["geometry_msgs/msg/Vector3"](
+        x=float(values[0]), y=float(values[1]), z=float(values[2])
+    )
+
+
+def _point(values: Sequence[float]) -> Any:
+    return _T["geometry_msgs/msg/Point"](
+        x=float(values[0]), y=float(values[1]), z=float(values[2])
+    )
+
+
+def _reference_msg(chunk: ReferenceChunk) -> Any:
+    identity = _T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    zero = _vector((0.0, 0.0, 0.0))
+    points = []
+    for k in range(len(chunk)):
+        points.append(
+            _T["trajectory_msgs/msg/MultiDOFJointTrajectoryPoint"](
+                transforms=[
+                    _T["geometry_msgs/msg/Transform"](translation=_vector(p), rotation=identity)
+                    for p in chunk.position[k]
+                ],
+                velocities=[
+                    _T["geometry_msgs/msg/Twist"](linear=_vector(v), angular=zero)
+                    for v in chunk.velocity[k]
+                ],
+                accelerations=[
+                    _T["geometry_msgs/msg/Twist"](linear=_vector(a), angular=zero)
+                    for a in chunk.acceleration[k]
+                ],
+                time_from_start=_duration_msg(float(chunk.time_from_start[k])),
+            )
+        )
+    return _T["trajectory_msgs/msg/MultiDOFJointTrajectory"](
+        header=_header(chunk.start_time, names.ODOM_FRAME),
+        joint_names=list(names.REFERENCE_POINT_NAMES),
+        points=points,
+    )
+
+
+def write_walk_bag(result: Any, path: str | Path, meta: Mapping[str, str]) -> Path:
+    """Write a simulated walk (:class:`cipm_tools.offline_walk.WalkResult`) as a bag.
+
+    The bag holds the contract's topics and types, as the ROS pipeline records them:
+    ``/robot_description``, ``/joint_states`` (every physics step, effort = torque),
+    ``/odom``, ``/com/measured``, ``/zmp/measured`` (steps with contact), ``/gait/reference``
+    (one chunk per step), ``/gait/support_phase`` (on change), ``/joint_commands`` (the
+    inverse-kinematics targets, one chunk per step) and a final ``/energy/totals`` (the
+    energy library on the whole record). Bag timestamps are sim time.
+
+    Args:
+        result: The walk.
+        path: Bag directory to create.
+        meta: ``custom_data`` of the bag (model, step length, period, label).
+
+    Returns:
+        The bag path.
+    """
+    topics = (
+        names.ROBOT_DESCRIPTION_TOPIC,
+        names.JOINT_STATES_TOPIC,
+        names.ODOM_TOPIC,
+        names.COM_MEASURED_TOPIC,
+        names.ZMP_MEASURED_TOPIC,
+        names.GAIT_REFERENCE_TOPIC,
+        names.SUPPORT_PHASE_TOPIC,
+        names.JOINT_COMMANDS_TOPIC,
+        names.ENERGY_TOTALS_TOPIC,
+    )
+    time_s = np.asarray(result.time, dtype=float)
+    with BagWriter(path, custom_data=meta) as bag:
+        for topic in topics:
+            bag.add_topic(topic, names.TOPIC_TYPES[topic])
+
+        def put(topic: str, msg: Any, seconds: float) -> None:
+            bag.write(
+                topic,
+                _TS.serialize_cdr(msg, names.TOPIC_TYPES[topic]),
+                max(round(seconds * 1e9), 0),
+            )
+
+        put(
+            names.ROBOT_DESCRIPTION_TOPIC,
+            _T["std_msgs/msg/String"](data=default_urdf_path().read_text()),
+            0.0,
+        )
+        plan = result.plan
+        steps = np.asarray(plan.step_index)
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(steps)) + 1])
+        stops = np.append(starts[1:], len(plan))
+        for a, b in zip(starts, stops, strict=True):
+            put(
+                names.GAIT_REFERENCE_TOPIC,
+                _reference_msg(ReferenceChunk.from_walk_trajectory(plan, int(a), int(b))),
+                float(plan.time[a]),
+            )
+        _write_commands(put, result, starts, stops)
+        joint_names = list(result.joint_names)
+        phase = np.asarray(result.support_phase)
+        identity = (0.0, 0.0, 0.0, 1.0)
+        zmp = np.asarray(result.zmp_measured)
+        for k, t in enumerate(time_s):
+            if k == 0 or phase[k] != phase[k - 1]:
+                put(names.SUPPORT_PHASE_TOPIC, _T["std_msgs/msg/UInt8"](data=int(phase[k])), t)
+            put(
+                names.JOINT_STATES_TOPIC,
+                _T["sensor_msgs/msg/JointState"](
+                    header=_header(t, ""),
+                    name=joint_names,
+                    position=np.asarray(result.joint_positions[k], dtype=float),
+                    velocity=np.asarray(result.joint_velocities[k], dtype=float),
+                    effort=np.asarray(result.joint_torques[k], dtype=float),
+                ),
+                t,
+            )
+            q = result.base_orientation[k] if result.base_orientation.shape[1] == 4 else identity
+            pose = _T["geometry_msgs/msg/Pose"](
+                position=_point(result.base_position[k]),
+                orientation=_T["geometry_msgs/msg/Quaternion"](
+                    x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])
+                ),
+            )
+            zero = _vector((0.0, 0.0, 0.0))
+            put(
+                names.ODOM_TOPIC,
+                _T["nav_msgs/msg/Odometry"](
+                    header=_header(t, names.ODOM_FRAME),
+                    child_frame_id=names.BASE_FRAME,
+                    pose=_T["geometry_msgs/msg/PoseWithCovariance"](
+                        pose=pose, covariance=np.zeros(36)
+                    ),
+                    twist=_T["geometry_msgs/msg/TwistWithCovariance"](
+                        twist=_T["geometry_msgs/msg/Twist"](linear=zero, angular=zero),
+                        covariance=np.zeros(36),
+                    ),
+                ),
+                t,
+            )
+            put(
+                names.COM_MEASURED_TOPIC,
+                _T["geometry_msgs/msg/PointStamped"](
+                    header=_header(t, names.ODOM_FRAME), point=_point(result.com_position[k])
+                ),
+                t,
+            )
+            if np.all(np.isfinite(zmp[k])):
+                put(
+                    names.ZMP_MEASURED_TOPIC,
+                    _T["geometry_msgs/msg/PointStamped"](
+                        header=_header(t, names.ODOM_FRAME), point=_point(zmp[k])
+                    ),
+                    t,
+                )
+        _write_energy(put, result, time_s)
+    return Path(path)
+
+
+def _write_commands(
+    put: Callable[[str, Any, float], None], result: Any, starts: np.ndarray, stops: np.ndarray
+) -> None:
+    plan = result.joint_plan
+    joint_names = list(plan.joint_names)
+    for a, b in zip(starts, stops, strict=True):
+        start = float(plan.time[a])
+        points = [
+            _T["trajectory_msgs/msg/JointTrajectoryPoint"](
+                positions=np.asarray(plan.positions[k], dtype=float),
+                velocities=np.asarray(plan.velocities[k], dtype=float),
+                accelerations=np.zeros(0),
+                effort=np.zeros(0),
+                time_from_start=_duration_msg(float(plan.time[k]) - start),
+            )
+            for k in range(int(a), int(b))
+        ]
+        put(
+            names.JOINT_COMMANDS_TOPIC,
+            _T["trajectory_msgs/msg/JointTrajectory"](
+                header=_header(start, ""), joint_names=joint_names, points=points
+            ),
+            start,
+        )
+
+
+def _write_energy(put: Callable[[str, Any, float], None], result: Any, time_s: np.ndarray) -> None:
+    totals = integrate_offline(
+        time_s,
+        result.joint_velocities,
+        result.joint_torques,
+        EnergyConfig(joint_count=len(result.joint_names), expected_dt=float(result.dt)),
+        np.asarray(result.support_phase, dtype=np.int64),
+    )
+    kv = _T["diagnostic_msgs/msg/KeyValue"]
+    values = [
+        kv(key=f"{m} [{MEASURE_UNITS[m]}]", value=f"{totals.total(m):.9g}") for m in MEASURES
+    ]
+    values.append(kv(key="samples", value=str(totals.samples)))
+    status = _T["diagnostic_msgs/msg/DiagnosticStatus"](
+        level=0,
+        name="energy/total",
+        message="offline walk",
+        hardware_id="cipm_offline",
+        values=values,
+    )
+    put(
+        names.ENERGY_TOTALS_TOPIC,
+        _T["diagnostic_msgs/msg/DiagnosticArray"](
+            header=_header(float(time_s[-1]), ""), status=[status]
+        ),
+        float(time_s[-1]),
+    )
+
+
+# ------------------------------------------------------------------------------ running
+def model_parameters(model: str, size: float) -> ModelParameters:
+    """The parameters of ``model`` with h (LIPM) or r (CIPM, IPM) = ``size`` [m]."""
+    if model == "lipm":
+        return LipmParameters(com_height=size)
+    if model == "cipm":
+        return CipmParameters(radius=size)
+    if model == "ipm":
+        return IpmParameters(radius=size)
+    raise ParameterError(f"model {model!r} unknown; allowed: {MODELS}")
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """One simulated and recorded case.
+
+    Attributes:
+        name: Case name (the bag directory name).
+        model: Pendulum model.
+        walk: The walk.
+        size: h or r used [m].
+        bag: The bag, None if the run failed before recording.
+        ok: The run completed (it may still have fallen; the report says).
+        message: What happened.
+        wall_time: Wall-clock time of the run [s].
+    """
+
+    name: str
+    model: str
+    walk: Walk
+    size: float
+    bag: Path | None
+    ok: bool
+    message: str
+    wall_time: float
+
+
+def _meta(model: str, walk: Walk, size: float, name: str, pipeline: str) -> dict[str, str]:
+    return {
+        "cipm.model": model,
+        "cipm.step_length": repr(walk.step_length),
+        "cipm.step_period": repr(walk.step_period),
+        "cipm.label": name,
+        "cipm.size": repr(size),
+        "cipm.pipeline": pipeline,
+    }
+
+
+def run_offline_case(
+    model: str, walk: Walk, size: float, steps: int, bag: Path, meta: Mapping[str, str]
+) -> tuple[bool, str]:
+    """Plan, simulate (no ROS) and write the bag of one case.
+
+    Returns:
+        (completed, message).
+    """
+    from cipm_tools.offline_walk import run_planned_walk
+
+    gait = GaitParameters(
+        step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
+    )
+    result = run_planned_walk(plan_walk(gait, model_parameters(model, size)))
+    write_walk_bag(result, bag, meta)
+    s = result.summary
+    return True, (
+        f"fell: {'yes' if s.fell else 'no'}, walked {s.distance_walked:.3f} m of "
+        f"{s.planned_distance:.3f} m" + (f" ({s.failure})" if s.failure else "")
+    )
+
+
+def run_ros_case(
+    model: str,
+    walk: Walk,
+    size: float,
+    steps: int,
+    bag: Path,
+    meta: Mapping[str, str],
+    log_dir: Path,
+    domain_id: int,
+    timeout: float,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[bool, str]:
+    """Run one case through the four-node pipeline with the recorder.
+
+    ``progress`` receives a progress bar line at every 10 % of the planned sim time.
+
+    The recorder is started first and the nodes only once it has subscribed (its ready
+    file), so the bag holds the walk from its first message; it is stopped (SIGINT: the bag
+    is closed) after the nodes.
+
+    Returns:
+        (completed, message).
+    """
+    from cipm_tools import runner
+
+    env = runner.ros_environment(domain_id)
+    ready = log_dir / "recorder.ready"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    if ready.exists():
+        ready.unlink()
+    command = [
+        sys.executable,
+        "-m",
+        "cipm_tools.recorder",
+        "-o",
+        str(bag),
+        "--ready-file",
+        str(ready),
+    ]
+    for key, value in meta.items():
+        command += ["--meta", f"{key}={value}"]
+    recorder = runner.NodeProcess(
+        runner.NodeSpec(
+            name="cipm_recorder", command=tuple(command), parameters={"use_sim_time": True}
+        ),
+        env,
+        log_dir,
+    )
+    try:
+        deadline = time.monotonic() + 60.0
+        while not ready.exists():
+            if recorder.poll() is not None or time.monotonic() > deadline:
+                raise SimulationError(f"recorder did not start: {recorder.log_text()[-2000:]}")
+            time.sleep(0.05)
+        planner = {
+            "gait.step_length": walk.step_length,
+            "gait.step_period": walk.step_period,
+            f"{model}.{MODEL_SIZES[model]}": size,
+        }
+        specs = runner.walk_specs(
+            model,
+            "slow",
+            runner.find_config_dir(),
+            steps,
+            extra_parameters={
+                names.PLANNER_NODE: planner,
+                # Time for the recorder to match the simulator's publishers before the first
+                # joint state (volatile topics give a late subscriber nothing); the clock
+                # also waits for both /joint_states subscribers, the monitor and the recorder.
+                names.SIM_BRIDGE_NODE: {
+                    "startup_wait": _STARTUP_WAIT,
+                    "min_state_subscribers": 2,
+                },
+            },
+        )
+        gait = GaitParameters(
+            step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
+        )
+        expected = plan_walk(gait, model_parameters(model, size)).duration
+        with ClockProgress(env, expected, progress or (lambda line: None)):
+            result = runner.run_walk(specs, env, log_dir, timeout=timeout)
+    finally:
+        code = recorder.stop(30.0)
+    ok = result.ok and code == 0
+    message = f"{result.reason}; sim {result.sim_time:.2f} s in {result.wall_time:.1f} s wall" + (
+        "" if code == 0 else f"; recorder exit {code}"
+    )
+    if not result.ok:
+        message += f"; node exit codes {result.exit_codes}, logs in {log_dir}"
+    recorded = bag_message_counts(bag).get(names.JOINT_STATES_TOPIC, 0)
+    if result.energy_samples and recorded < result.energy_samples:
+        ok = False
+        message += (
+            f"; the bag holds {recorded} joint states, the energy monitor integrated "
+            f"{result.energy_samples}: the recorder missed the start of the walk"
+        )
+    return ok, message
+
+
+class ClockProgress:
+    """Reports the sim time of a running ROS walk as a progress bar (a context manager).
+
+    A thread with its own rclpy context follows ``/clock`` (best effort, depth 1, like the
+    runner's watcher) and calls ``say`` at every 10 % of ``expected`` sim seconds.
+
+    Args:
+        env: Environment with the walk's ROS_DOMAIN_ID.
+        expected: Planned duration of the walk [s].
+        say: Receives the progress lines.
+    """
+
+    def __init__(
+        self, env: Mapping[str, str], expected: float, say: Callable[[str], None]
+    ) -> None:
+        self._env = env
+        self._expected = max(expected, 1e-3)
+        self._say = say
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="clock-progress", daemon=True)
+
+    def __enter__(self) -> ClockProgress:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+    def _run(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from rosgraph_msgs.msg import Clock
+
+        domain = self._env.get("ROS_DOMAIN_ID")
+        context = Context()
+        rclpy.init(
+            context=context,
+            args=[],
+            domain_id=int(domain) if domain else None,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
+        node = rclpy.create_node(
+            "cipm_experiment_progress", context=context, start_parameter_services=False
+        )
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        shown = [-1]
+
+        def on_clock(msg: Clock) -> None:
+            now = msg.clock.sec + 1e-9 * msg.clock.nanosec
+            tenth = min(int(10 * now / self._expected), 10)
+            if tenth > shown[0]:
+                shown[0] = tenth
+                self._say(
+                    f"    {_progress_bar(tenth, 10, 20)[:22]} sim {now:5.1f} s of "
+                    f"{self._expected:.1f} s"
+                )
+
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+        )
+        node.create_subscription(Clock, names.CLOCK_TOPIC, on_clock, qos)
+        try:
+            while not self._stop.is_set():
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            executor.shutdown(timeout_sec=0.0)
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+
+
+def bag_message_counts(bag: Path) -> dict[str, int]:
+    """Topic -> message count from a bag's ``metadata.yaml`` (empty if there is none)."""
+    meta = bag / "metadata.yaml"
+    if not meta.is_file():
+        return {}
+    info = yaml.safe_load(meta.read_text()).get("rosbag2_bagfile_information", {})
+    return {
+        str(t["topic_metadata"]["name"]): int(t["message_count"])
+        for t in info.get("topics_with_message_count") or []
+    }
+
+
+def _progress_bar(done: int, total: int, width: int = 24) -> str:
+    filled = int(round(width * done / max(total, 1)))
+    return "[" + "#" * filled + "-" * (width - filled) + f"] {done}/{total}"
+
+
+@dataclass(frozen=True)
+class ExperimentResult:
+    """What :func:`run_experiment` did.
+
+    Attributes:
+        config: The config run.
+        heights: Fairness-rule values per walk (label -> FairHeights).
+        cases: Every case run.
+        files: Name -> path of every file written.
+        sweeps: The sweeps of the fairness figure.
+        table: The report table.
+    """
+
+    config: ExperimentConfig
+    heights: Mapping[str, FairHeights]
+    cases: tuple[CaseResult, ...]
+    files: Mapping[str, Path]
+    sweeps: tuple[SizeSweep, ...]
+    table: str
+
+
+def _sizes_for(
+    config: ExperimentConfig,
+    walk: Walk,
+    kinematics: RobotKinematics,
+    cache: dict[tuple[float, float, tuple[str, ...]], FairHeights],
+    models: tuple[str, ...],
+) -> FairHeights:
+    key = (walk.step_length, walk.step_period, models)
+    if key not in cache:
+        gait = GaitParameters(
+            step_length=walk.step_length, step_period=walk.step_period, num_steps=config.steps
+        )
+        cache[key] = fair_heights(gait, kinematics, config.rule, models)
+    return cache[key]
+
+
+def simulated_sweep(
+    walk: Walk,
+    fair: FairHeights,
+    points: int,
+    steps: int,
+    kinematics: RobotKinematics,
+    progress: Callable[[str], None],
+) -> SizeSweep:
+    """Time integral of |torque| of offline walks over h (LIPM) and r (CIPM).
+
+    The grids run from 2 cm below the rule's value to the highest value that keeps a 3-degree
+    knee bend (the straighter-knee region beyond the rule), ``points`` values plus the
+    rule's. A walk that falls counts as missing (NaN): its integral is not comparable.
+    """
+    from cipm_tools.offline_walk import run_planned_walk
+
+    gait = GaitParameters(
+        step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
+    )
+    loose = FairnessRule(knee_margin=math.radians(3.0))
+    grids = {}
+    for model, value in (("lipm", fair.lipm_height), ("cipm", fair.cipm_radius)):
+        top = highest_feasible(gait, model, kinematics, loose).value
+        grids[model] = sweep_grid(value, value - 0.02, max(top, value), points)
+    values: dict[str, list[float]] = {"lipm": [], "cipm": []}
+    total = sum(g.size for g in grids.values())
+    done = 0
+    for model, grid in grids.items():
+        for size in grid:
+            try:
+                result = run_planned_walk(plan_walk(gait, model_parameters(model, float(size))))
+                s = result.summary
+                values[model].append(math.nan if s.fell else float(s.abs_torque_integral))
+            except CipmError as err:
+                progress(f"    sweep {model} {size:.4f} m: {err}")
+                values[model].append(math.nan)
+            done += 1
+            progress(
+                f"    sweep {walk.label} {_progress_bar(done, total)} {model} "
+                f"{MODEL_SIZES[model]} = {size:.4f} m"
+            )
+    return SizeSweep(
+        step_length=walk.step_length,
+        step_period=walk.step_period,
+        quantity="time integral of |torque| [N·m·s]",
+        source="simulation",
+        heights=grids["lipm"],
+        lipm=np.array(values["lipm"]),
+        radii=grids["cipm"],
+        cipm=np.array(values["cipm"]),
+        fair_height=fair.lipm_height,
+        fair_radius=fair.cipm_radius,
+    )
+
+
+def run_experiment(
+    config: ExperimentConfig, progress: Callable[[str], None] | None = None
+) -> ExperimentResult:
+    """Run every case, then the report and the figures (see the module docstring).
+
+    Args:
+        config: What to run.
+        progress: Receives one line per event (default: print to stdout, flushed).
+
+    Returns:
+        The cases, the files written and the report table.
+    """
+    from cipm_tools.report import run_report
+
+    say = progress or (lambda line: print(line, flush=True))
+    out = Path(config.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    kinematics = RobotKinematics(load_robot_description())
+    cache: dict[tuple[float, float, tuple[str, ...]], FairHeights] = {}
+    # LIPM and CIPM always (the ratio and the sweep need them), IPM when it is run.
+    rule_models = ("lipm", "cipm") + (("ipm",) if "ipm" in config.models else ())
+    say(
+        f"experiment: {len(config.models)} models x {len(config.walks)} walks, "
+        f"{config.steps} steps, pipeline {config.pipeline}, output {out}"
+    )
+    heights: dict[str, FairHeights] = {}
+    for walk in config.walks:
+        fair = _sizes_for(config, walk, kinematics, cache, rule_models)
+        heights[walk.label] = fair
+        say(fair.describe())
+    cases = [(m, w) for w in config.walks for m in config.models]
+    domain_lock = None
+    if config.domain_id is not None or config.pipeline == "offline":
+        domain = config.domain_id if config.domain_id is not None else 0
+    else:  # held until the process ends, so a concurrent test run cannot share it
+        from cipm_tools.runner import claim_domain_id
+
+        domain, domain_lock = claim_domain_id()
+    results: list[CaseResult] = []
+    for index, (model, walk) in enumerate(cases):
+        fair = heights[walk.label]
+        size = config.sizes.get(model, fair.choices[model].value)
+        name = f"{model}_{walk.label}"
+        bag = out / "bags" / name
+        say(
+            f"{_progress_bar(index, len(cases))} {name}: {MODEL_SIZES[model]} = {size:.4f} m, "
+            f"v = {walk.speed:.3f} m/s ..."
+        )
+        started = time.monotonic()
+        if bag.exists():
+            shutil.rmtree(bag)
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        meta = _meta(model, walk, size, name, config.pipeline)
+        try:
+            if config.pipeline == "offline":
+                ok, message = run_offline_case(model, walk, size, config.steps, bag, meta)
+            else:
+                for attempt in range(1, _ROS_ATTEMPTS + 1):
+                    if bag.exists():
+                        shutil.rmtree(bag)
+                    ok, message = run_ros_case(
+                        model,
+                        walk,
+                        size,
+                        config.steps,
+                        bag,
+                        meta,
+                        out / "logs" / name,
+                        domain,
+                        config.timeout,
+                        say,
+                    )
+                    if ok or attempt == _ROS_ATTEMPTS:
+                        break
+                    say(f"    attempt {attempt} failed ({message}); running it again")
+        except CipmError as err:
+            ok, message = False, f"{type(err).__name__}: {err}"
+        wall = time.monotonic() - started
+        recorded = bag if (bag / "metadata.yaml").is_file() else None
+        results.append(CaseResult(name, model, walk, size, recorded, ok, message, wall))
+        say(
+            f"{_progress_bar(index + 1, len(cases))} {name}: {'done' if ok else 'FAILED'} in "
+            f"{wall:.1f} s: {message}"
+        )
+    files: dict[str, Path] = {}
+    bags = [c.bag for c in results if c.bag is not None]
+    table = ""
+    if bags:
+        say(f"report: reading {len(bags)} bags")
+        report = run_report(bags, out / "report")
+        files.update(report.files)
+        table = report.table
+    figures_dir = out / "figures"
+    if config.fig4:
+        say("figures: Fig. 4 (library, three step lengths x two periods, fairness rule)")
+
+        def rule_sizes(gait: GaitParameters) -> tuple[float, float]:
+            walk = Walk(gait.step_length, gait.step_period)
+            fh = _sizes_for(config, walk, kinematics, cache, ("lipm", "cipm"))
+            return fh.lipm_height, fh.cipm_radius
+
+        files["fig4"] = save_figure(
+            fig4_figure(fig4_curves(rule_sizes)), figures_dir / "fig4_leg_length_force.png"
+        )
+    sweeps: list[SizeSweep] = []
+    if config.sweep:
+        say("figures: fairness sweep (library W on a 15 x 15 grid, simulated |torque| integral)")
+        for walk in config.walks:
+            fair = heights[walk.label]
+            gait = GaitParameters(step_length=walk.step_length, step_period=walk.step_period)
+            sweeps.append(
+                library_sweep(
+                    gait,
+                    sweep_grid(
+                        fair.lipm_height, fair.lipm_height - 0.03, gait.max_leg_length - 0.02, 15
+                    ),
+                    sweep_grid(
+                        fair.cipm_radius, fair.cipm_radius - 0.03, gait.max_leg_length - 0.02, 15
+                    ),
+                    fair.lipm_height,
+                    fair.cipm_radius,
+                )
+            )
+            sweeps.append(
+                simulated_sweep(walk, fair, config.sweep_points, config.steps, kinematics, say)
+            )
+        files["sweep"] = save_figure(
+            sweep_figure(sweeps, config.knee_margin_deg), figures_dir / "fairness_sweep.png"
+        )
+    files["experiment"] = out / "experiment.json"
+    files["experiment"].write_text(
+        json.dumps(_experiment_record(config, heights, results, sweeps, files), indent=2) + "\n"
+    )
+    if domain_lock is not None:
+        domain_lock.close()  # release the ROS domain
+    return ExperimentResult(config, heights, tuple(results), files, tuple(sweeps), table)
+
+
+def sweep_summary(sweep: SizeSweep) -> str:
+    """One line: the ratio at the rule, with the straightest LIPM, with the best LIPM."""
+    top_h, top_ratio = sweep.straightest_lipm()
+    best_h, best_ratio = sweep.most_favourable_lipm()
+    return (
+        f"sweep ({sweep.source}, {sweep.quantity}, S = {sweep.step_length:.2f} m, "
+        f"T = {sweep.step_period:.2f} s): CIPM/LIPM {sweep.fair_ratio:.3f} at the rule's "
+        f"h = {sweep.fair_height:.4f} m, r = {sweep.fair_radius:.4f} m; {top_ratio:.3f} "
+        f"against the straightest LIPM of the sweep (h = {top_h:.4f} m); at most "
+        f"{best_ratio:.3f} over h (h = {best_h:.4f} m)"
+    )
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def _experiment_record(
+    config: ExperimentConfig,
+    heights: Mapping[str, FairHeights],
+    cases: Sequence[CaseResult],
+    sweeps: Sequence[SizeSweep],
+    files: Mapping[str, Path],
+) -> dict[str, Any]:
+    sweep_rows = []
+    for s in sweeps:
+        top_h, top_ratio = s.straightest_lipm()
+        best_h, best_ratio = s.most_favourable_lipm()
+        sweep_rows.append(
+            {
+                "source": s.source,
+                "quantity": s.quantity,
+                "step_length_m": s.step_length,
+                "step_period_s": s.step_period,
+                "fair_height_m": s.fair_height,
+                "fair_radius_m": s.fair_radius,
+                "ratio_at_rule": _finite(s.fair_ratio),
+                "straightest_lipm_height_m": _finite(top_h),
+                "ratio_with_straightest_lipm": _finite(top_ratio),
+                "most_favourable_lipm_height_m": _finite(best_h),
+                "ratio_with_most_favourable_lipm": _finite(best_ratio),
+                "heights_m": s.heights.tolist(),
+                "lipm": [_finite(v) for v in s.lipm.tolist()],
+                "radii_m": s.radii.tolist(),
+                "cipm": [_finite(v) for v in s.cipm.tolist()],
+            }
+        )
+    return {
+        "config": {
+            "pipeline": config.pipeline,
+            "models": list(config.models),
+            "steps": config.steps,
+            "walks": [
+                {"step_length_m": w.step_length, "step_period_s": w.step_period}
+                for w in config.walks
+            ],
+            "sizes": dict(config.sizes),
+            "knee_margin_deg": config.knee_margin_deg,
+        },
+        "fairness_rule": {
+            label: {
+                "rule": fh.describe().splitlines()[0],
+                "values": {
+                    m: {
+                        "size_m": c.value,
+                        "min_knee_deg": math.degrees(c.knees.min_knee),
+                        "stance_knee_deg": [
+                            math.degrees(c.knees.stance_knee_min),
+                            math.degrees(c.knees.stance_knee_max),
+                        ],
+                        "binding": c.knees.binding,
+                    }
+                    for m, c in fh.choices.items()
+                },
+            }
+            for label, fh in heights.items()
+        },
+        "cases": [
+            {
+                "name": c.name,
+                "model": c.model,
+                "step_length_m": c.walk.step_length,
+                "step_period_s": c.walk.step_period,
+                "size_m": c.size,
+                "ok": c.ok,
+                "message": c.message,
+                "wall_time_s": c.wall_time,
+                "bag": None if c.bag is None else str(c.bag),
+            }
+            for c in cases
+        ],
+        "sweeps": sweep_rows,
+        "files": {k: str(v) for k, v in files.items()},
+    }
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of the experiment command."""
+    parser = argparse.ArgumentParser(
+        prog="python -m cipm_tools.experiment",
+        description="Run models x walks, record bags, write the report and the figures.",
+    )
+    parser.add_argument("config", nargs="?", help="YAML or JSON config (default: the paper's)")
+    parser.add_argument("--out", help="output directory (overrides the config)")
+    parser.add_argument("--pipeline", choices=PIPELINES, help="overrides the config")
+    parser.add_argument("--steps", type=int, help="steps per walk (overrides the config)")
+    parser.add_argument("--models", nargs="+", choices=MODELS, help="overrides the config")
+    parser.add_argument("--no-sweep", action="store_true", help="skip the fairness sweep")
+    parser.add_argument("--no-fig4", action="store_true", help="skip Fig. 4")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the experiment command; exit 0 if every case completed, 1 if one failed."""
+    args = build_parser().parse_args(argv)
+    started = time.monotonic()
+    try:
+        config = load_config(args.config) if args.config else PAPER_CONFIG
+        overrides: dict[str, Any] = {}
+        if args.out:
+            overrides["output_dir"] = args.out
+        if args.pipeline:
+            overrides["pipeline"] = args.pipeline
+        if args.steps is not None:
+            overrides["steps"] = args.steps
+        if args.models:
+            overrides["models"] = tuple(args.models)
+        if args.no_sweep:
+            overrides["sweep"] = False
+        if args.no_fig4:
+            overrides["fig4"] = False
+        config = replace(config, **overrides)
+        result = run_experiment(config)
+    except CipmError as err:
+        print(f"experiment: {err}", file=sys.stderr)
+        return 2
+    if result.table:
+        print()
+        print(result.table)
+    for walk_label, fair in result.heights.items():
+        del walk_label
+        print(fair.describe())
+    for sweep in result.sweeps:
+        print(sweep_summary(sweep))
+    print(f"\nwrote (in {time.monotonic() - started:.0f} s):")
+    for key, path in result.files.items():
+        print(f"  {key}: {path}")
+    print(f"  bags: {Path(config.output_dir) / 'bags'}")
+    failed = [c.name for c in result.cases if not c.ok]
+    if failed:
+        print(f"experiment: failed cases: {failed}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

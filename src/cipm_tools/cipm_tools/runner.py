@@ -1,0 +1,819 @@
+"""cipm_walk: run the four-node walk without ros2 launch (this machine, CI).
+
+Starts the installed executables ``sim_bridge_node``, ``planner_node``, ``ik_node`` and
+``energy_monitor_node`` as separate processes with the same YAML files walk.launch.py uses
+(``--ros-args --params-file robot.yaml --params-file <node>.yaml -p use_sim_time:=true ...``;
+the simulator, the clock master, takes use_sim_time from its file),
+watches ``/clock`` until the walk is over, waits until the energy monitor has integrated the
+last joint state, stops every node with SIGINT (the energy monitor last, so it drains and
+writes its summary), and returns non-zero if any node failed (early exit or a non-zero exit
+code) or the walk did not finish within the timeout.
+
+The walk is over when sim time reaches ``--duration`` or, without it, when ``/clock`` has
+stood still for ``--idle`` wall seconds after it has advanced past its first value (in
+lockstep the simulator stops stepping once the last command is used up; while it waits for
+the first command it repeats the same time, which does not count).
+
+Executables are resolved from, in order: ``<prefix>/lib/<package>/<name>`` for every prefix in
+``AMENT_PREFIX_PATH`` (a sourced colcon install), ``--install-base`` if given, the directory of
+the running Python interpreter (a virtual environment's ``bin``), then ``PATH``.
+
+The process helpers (:class:`NodeSpec`, :class:`NodeProcess`, :class:`ProcessGroup`) are also
+what the ROS integration tests use to start and stop nodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from cipm_core.errors import CipmError, ParameterError
+from cipm_msgs_py import names
+
+MODELS = ("lipm", "cipm", "ipm")
+SPEEDS = ("slow", "fast")
+PACKAGE_OF = {
+    names.SIM_BRIDGE_NODE: "cipm_sim_bridge",
+    names.PLANNER_NODE: "cipm_planner",
+    names.IK_NODE: "cipm_planner",
+    names.ENERGY_MONITOR_NODE: "cipm_sim_bridge",
+}
+# Start order; they are stopped in the reverse of it except the energy monitor, which is
+# stopped last so it can integrate every sample the simulator sent.
+WALK_NODES = (
+    names.ENERGY_MONITOR_NODE,
+    names.SIM_BRIDGE_NODE,
+    names.IK_NODE,
+    names.PLANNER_NODE,
+)
+CONFIG_FILES = {
+    names.SIM_BRIDGE_NODE: ("robot.yaml", "sim_bridge.yaml"),
+    names.PLANNER_NODE: ("robot.yaml", "planner_{speed}.yaml"),
+    names.IK_NODE: ("robot.yaml", "ik.yaml"),
+    names.ENERGY_MONITOR_NODE: ("robot.yaml", "energy_monitor.yaml"),
+}
+MODEL_PARAMETER = "model"  # planner_node
+STEPS_PARAMETER = "gait.num_steps"  # planner_node
+GUI_PARAMETER = "gui"  # sim_bridge_node
+SUMMARY_PARAMETER = "summary_path"  # energy_monitor_node
+
+
+class RunnerError(CipmError):
+    """The runner could not find an executable or a config file, or a node failed."""
+
+
+def find_executable(
+    package: str, name: str, install_base: str | os.PathLike[str] | None = None
+) -> Path:
+    """Locate an installed node executable.
+
+    Args:
+        package: ROS package that installs it.
+        name: Console-script name.
+        install_base: A colcon install directory to look in (``<base>/<package>/lib/...``
+            for an isolated install, ``<base>/lib/...`` for a merged one).
+
+    Returns:
+        Path of the executable.
+
+    Raises:
+        RunnerError: If it is not found anywhere (the message lists where it looked).
+    """
+    candidates: list[Path] = []
+    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        candidates.append(Path(prefix) / "lib" / package / name)
+    if install_base is not None:
+        base = Path(install_base)
+        candidates += [base / package / "lib" / package / name, base / "lib" / package / name]
+    candidates.append(Path(sys.executable).parent / name)
+    for candidate in candidates:
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    found = shutil.which(name)
+    if found:
+        return Path(found)
+    raise RunnerError(
+        f"executable {name} of {package} not found; looked in {[str(c) for c in candidates]}"
+        " and PATH (build with colcon and source install/setup.sh, or pip install -e)"
+    )
+
+
+def find_config_dir(install_base: str | os.PathLike[str] | None = None) -> Path:
+    """Locate the directory of the walk's YAML files.
+
+    Looks in ``share/cipm_bringup/config`` of every ``AMENT_PREFIX_PATH`` prefix and of
+    ``install_base``, then in the source checkout's ``config/`` next to ``src/``.
+
+    Args:
+        install_base: A colcon install directory to look in.
+
+    Returns:
+        The directory.
+
+    Raises:
+        RunnerError: If no directory holds ``energy_monitor.yaml``.
+    """
+    candidates: list[Path] = []
+    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        candidates.append(Path(prefix) / "share" / "cipm_bringup" / "config")
+    if install_base is not None:
+        base = Path(install_base)
+        candidates += [
+            base / "cipm_bringup" / "share" / "cipm_bringup" / "config",
+            base / "share" / "cipm_bringup" / "config",
+        ]
+    candidates.append(Path(__file__).resolve().parents[3] / "config")
+    for candidate in candidates:
+        if (candidate / "energy_monitor.yaml").is_file():
+            return candidate
+    raise RunnerError(f"no config directory found; looked in {[str(c) for c in candidates]}")
+
+
+def ros_environment(
+    domain_id: int | None = None, base: Mapping[str, str] | None = None
+) -> dict[str, str]:
+    """Environment for node processes: localhost discovery, Fast DDS, an optional domain.
+
+    Args:
+        domain_id: ROS_DOMAIN_ID (0..101 for the default port mapping), or ``None`` to keep
+            the base environment's.
+        base: Environment to start from (default ``os.environ``).
+
+    Returns:
+        The environment.
+
+    Raises:
+        ParameterError: If the domain id is outside 0..101.
+    """
+    env = dict(os.environ if base is None else base)
+    if domain_id is not None:
+        if not 0 <= domain_id <= 101:
+            raise ParameterError(f"domain id {domain_id} outside 0..101")
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy, conflicts with the range
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def claim_domain_id(first: int = 1, last: int = 101) -> tuple[int, IO[str]]:
+    """A ROS_DOMAIN_ID no other cipm run on this machine holds, with its lock.
+
+    The domain is held by an exclusive flock on ``/tmp/cipm_ros_domain_<id>.lock`` for as
+    long as the returned file stays open, so concurrent test runs, benchmarks and demos never
+    share a DDS domain. The search starts at a pid-derived domain.
+
+    Args:
+        first: Lowest domain id to use.
+        last: Highest domain id to use.
+
+    Returns:
+        The domain id and the open lock file (close it to release the domain).
+
+    Raises:
+        ParameterError: If the range is empty or outside 0..232, or every domain in it is
+            held.
+    """
+    if not 0 <= first <= last <= 232:
+        raise ParameterError(f"domain range {first}..{last} must lie within 0..232")
+    count = last - first + 1
+    start = os.getpid() % count
+    for offset in range(count):
+        domain = first + (start + offset) % count
+        handle = open(f"/tmp/cipm_ros_domain_{domain}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise ParameterError(f"every ROS domain in {first}..{last} is held by another cipm run")
+
+
+def _parameter_text(value: Any) -> str:
+    """Format a value for ``-p name:=value`` (YAML syntax, as ros2 run expects).
+
+    Strings pass verbatim (so text from the command line keeps its YAML meaning).
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return value if value else "''"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_parameter_text(v) for v in value) + "]"
+    return repr(value)
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """How to start one node process.
+
+    Attributes:
+        name: Node name (also the log file name).
+        package: ROS package of the executable.
+        executable: Console-script name.
+        params_files: YAML files passed with ``--params-file``, in order.
+        parameters: Single parameters passed with ``-p name:=value`` (after the files).
+        command: Explicit command that replaces the executable lookup (tests, fakes); the
+            ROS arguments are appended to it.
+    """
+
+    name: str
+    package: str = ""
+    executable: str = ""
+    params_files: tuple[Path, ...] = ()
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+    command: tuple[str, ...] = ()
+
+    def argv(self, install_base: str | os.PathLike[str] | None = None) -> list[str]:
+        """Full command line.
+
+        Raises:
+            RunnerError: If the executable cannot be found.
+        """
+        head = (
+            list(self.command)
+            if self.command
+            else [str(find_executable(self.package, self.executable or self.name, install_base))]
+        )
+        ros_args: list[str] = []
+        for path in self.params_files:
+            ros_args += ["--params-file", str(path)]
+        for key, value in self.parameters.items():
+            ros_args += ["-p", f"{key}:={_parameter_text(value)}"]
+        return head + (["--ros-args", *ros_args] if ros_args else [])
+
+
+class NodeProcess:
+    """One running node process with its output in a log file.
+
+    Args:
+        spec: What to start.
+        env: Environment.
+        log_dir: Directory of ``<name>.log`` (stdout and stderr); None to inherit the
+            terminal.
+        install_base: A colcon install directory to resolve the executable in.
+    """
+
+    def __init__(
+        self,
+        spec: NodeSpec,
+        env: Mapping[str, str],
+        log_dir: Path | None = None,
+        install_base: str | os.PathLike[str] | None = None,
+    ) -> None:
+        self.spec = spec
+        self.argv = spec.argv(install_base)
+        self.log_path: Path | None = None
+        self._log: IO[bytes] | None = None
+        if log_dir is not None:
+            log_dir.mkdir(parents=True, exist_ok=True)
+            self.log_path = log_dir / f"{spec.name}.log"
+            self._log = self.log_path.open("wb")
+        self.popen = subprocess.Popen(
+            self.argv,
+            env=dict(env),
+            stdin=subprocess.DEVNULL,
+            stdout=self._log,
+            stderr=subprocess.STDOUT if self._log is not None else None,
+        )
+        self.returncode: int | None = None
+
+    @property
+    def pid(self) -> int:
+        """Process id."""
+        return self.popen.pid
+
+    def poll(self) -> int | None:
+        """Exit code if the process has ended, else None."""
+        code = self.popen.poll()
+        if code is not None:
+            self._finish(code)
+        return code
+
+    def interrupt(self) -> None:
+        """Send SIGINT (a no-op if the process has ended)."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGINT)
+
+    def wait(self, timeout: float) -> int | None:
+        """Wait for the exit; None on timeout."""
+        try:
+            code = self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+        self._finish(code)
+        return code
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGINT, wait up to ``timeout`` s, then SIGKILL; returns the exit code.
+
+        A process that had to be killed reports its (negative) kill code, so it counts as
+        failed.
+        """
+        self.interrupt()
+        code = self.wait(timeout)
+        if code is None:
+            self.popen.kill()
+            code = self.popen.wait()
+            self._finish(code)
+        return code
+
+    def log_text(self) -> str:
+        """The process output so far (empty if it went to the terminal)."""
+        if self.log_path is None or not self.log_path.exists():
+            return ""
+        return self.log_path.read_text(errors="replace")
+
+    def _finish(self, code: int) -> None:
+        self.returncode = code
+        if self._log is not None and not self._log.closed:
+            self._log.close()
+
+
+class ProcessGroup:
+    """Node processes started together and stopped together (a context manager).
+
+    Args:
+        env: Environment of every process.
+        log_dir: Directory of the per-node log files; None to inherit the terminal.
+        install_base: A colcon install directory to resolve executables in.
+    """
+
+    def __init__(
+        self,
+        env: Mapping[str, str],
+        log_dir: Path | None = None,
+        install_base: str | os.PathLike[str] | None = None,
+    ) -> None:
+        self.env = dict(env)
+        self.log_dir = log_dir
+        self.install_base = install_base
+        self.processes: dict[str, NodeProcess] = {}
+
+    def start(self, spec: NodeSpec) -> NodeProcess:
+        """Start one node.
+
+        Raises:
+            RunnerError: If a node of that name runs already or its executable is missing.
+        """
+        if spec.name in self.processes:
+            raise RunnerError(f"node {spec.name} started twice")
+        process = NodeProcess(spec, self.env, self.log_dir, self.install_base)
+        self.processes[spec.name] = process
+        return process
+
+    def exited(self) -> dict[str, int]:
+        """Processes that have ended, with their exit codes."""
+        result = {}
+        for name, process in self.processes.items():
+            code = process.poll()
+            if code is not None:
+                result[name] = code
+        return result
+
+    def stop(self, order: Iterable[str] | None = None, timeout: float = 10.0) -> dict[str, int]:
+        """SIGINT the nodes one after another (each waited for) and collect exit codes.
+
+        Args:
+            order: Node names in stopping order; the default is the reverse start order.
+                Nodes not named are stopped afterwards.
+            timeout: Per-node wait before SIGKILL [s].
+
+        Returns:
+            Exit code per node.
+        """
+        names_in_order = list(order) if order is not None else list(reversed(self.processes))
+        names_in_order += [n for n in reversed(self.processes) if n not in names_in_order]
+        return {
+            name: self.processes[name].stop(timeout)
+            for name in names_in_order
+            if name in self.processes
+        }
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def walk_specs(
+    model: str,
+    speed: str,
+    config_dir: Path,
+    steps: int | None = None,
+    gui: bool = False,
+    summary_path: Path | None = None,
+    extra_parameters: Mapping[str, Mapping[str, Any]] | None = None,
+) -> list[NodeSpec]:
+    """The four walk nodes with the launch file's configuration.
+
+    Args:
+        model: ``lipm``, ``cipm`` or ``ipm``.
+        speed: Gait preset, ``slow`` or ``fast``.
+        config_dir: Directory of the YAML files.
+        steps: Number of steps for the planner; None keeps the preset's.
+        gui: Open the PyBullet window.
+        summary_path: Energy summary JSON file; None for none.
+        extra_parameters: More ``-p`` parameters per node name.
+
+    Returns:
+        The specs in start order (``WALK_NODES``).
+
+    Raises:
+        ParameterError: On an unknown model or speed, or steps < 2.
+        RunnerError: If a config file is missing.
+    """
+    if model not in MODELS:
+        raise ParameterError(f"model {model!r} unknown; allowed: {MODELS}")
+    if speed not in SPEEDS:
+        raise ParameterError(f"speed preset {speed!r} unknown; allowed: {SPEEDS}")
+    if steps is not None and steps < 2:
+        raise ParameterError(f"steps {steps} is not allowed; a walk needs >= 2 steps")
+    specs = []
+    for node in WALK_NODES:
+        files = []
+        for template in CONFIG_FILES[node]:
+            path = config_dir / template.format(speed=speed)
+            if not path.is_file():
+                raise RunnerError(f"config file {path} for {node} is missing")
+            files.append(path)
+        # The clock master's own use_sim_time is left to its YAML file.
+        parameters: dict[str, Any] = {}
+        if node != names.SIM_BRIDGE_NODE:
+            parameters["use_sim_time"] = True
+        if node == names.PLANNER_NODE:
+            parameters[MODEL_PARAMETER] = model
+            if steps is not None:
+                parameters[STEPS_PARAMETER] = steps
+        if node == names.SIM_BRIDGE_NODE and gui:
+            parameters[GUI_PARAMETER] = True
+        if node == names.ENERGY_MONITOR_NODE and summary_path is not None:
+            parameters[SUMMARY_PARAMETER] = str(summary_path)
+        parameters.update((extra_parameters or {}).get(node, {}))
+        specs.append(
+            NodeSpec(
+                name=node,
+                package=PACKAGE_OF[node],
+                executable=node,
+                params_files=tuple(files),
+                parameters=parameters,
+            )
+        )
+    return specs
+
+
+@dataclass
+class WatchState:
+    """What the runner has seen on the wire.
+
+    Attributes:
+        sim_time: Latest /clock time [s] (NaN before the first).
+        first_sim_time: First /clock time seen [s] (NaN before the first).
+        clock_messages: /clock messages received.
+        last_clock_wall: Wall time (monotonic) of the last /clock advance [s].
+        energy_last_time: ``last_time`` of the latest /energy/totals [s] (NaN before one).
+        energy_samples: ``samples`` of the latest /energy/totals.
+    """
+
+    sim_time: float = math.nan
+    first_sim_time: float = math.nan
+    clock_messages: int = 0
+    last_clock_wall: float = math.nan
+    energy_last_time: float = math.nan
+    energy_samples: int = 0
+
+
+class Watcher:
+    """An in-process rclpy node that follows /clock and /energy/totals.
+
+    Args:
+        env: Environment whose ROS_DOMAIN_ID and discovery range it uses.
+    """
+
+    def __init__(self, env: Mapping[str, str]) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        from cipm_msgs_py.convert import time_msg_to_seconds
+        from cipm_msgs_py.qos import qos_for
+
+        for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
+            if key in env:
+                os.environ[key] = env[key]
+        self.state = WatchState()
+        self._context = Context()
+        domain = env.get("ROS_DOMAIN_ID")
+        rclpy.init(
+            context=self._context, args=[], domain_id=int(domain) if domain else None
+        )
+        self._node = rclpy.create_node("cipm_walk_runner", context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+
+        def on_clock(msg: Clock) -> None:
+            t = time_msg_to_seconds(msg.clock)
+            self.state.clock_messages += 1
+            if math.isnan(self.state.first_sim_time):
+                self.state.first_sim_time = t
+            if math.isnan(self.state.sim_time) or t > self.state.sim_time:
+                self.state.sim_time = t
+                self.state.last_clock_wall = time.monotonic()
+
+        def on_totals(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                if status.name != "energy/total":
+                    continue
+                values = {kv.key: kv.value for kv in status.values}
+                self.state.energy_samples = int(values.get("samples", "0"))
+                self.state.energy_last_time = float(values.get("last_time [s]", "nan"))
+
+        # Best effort, depth 1: the runner only needs the latest time, and must not slow
+        # the clock master down with acknowledgements.
+        clock_qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+        )
+        self._node.create_subscription(Clock, names.CLOCK_TOPIC, on_clock, clock_qos)
+        self._node.create_subscription(
+            DiagnosticArray, names.ENERGY_TOTALS_TOPIC, on_totals,
+            qos_for(names.ENERGY_TOTALS_TOPIC),
+        )
+
+    def spin(self, duration: float) -> None:
+        """Process callbacks for about ``duration`` wall seconds."""
+        deadline = time.monotonic() + duration
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return
+            self._executor.spin_once(timeout_sec=min(remaining, 0.05))
+
+    def node_names(self) -> set[str]:
+        """Names of the nodes currently in the ROS graph."""
+        return set(self._node.get_node_names())
+
+    def wait_for_nodes(self, wanted: Iterable[str], timeout: float) -> set[str]:
+        """Spin until every wanted node is in the graph; returns the ones still missing."""
+        deadline = time.monotonic() + timeout
+        missing = set(wanted) - self.node_names()
+        while missing and time.monotonic() < deadline:
+            self.spin(0.1)
+            missing -= self.node_names()
+        return missing
+
+    def close(self) -> None:
+        """Destroy the node and shut its context down."""
+        import rclpy
+
+        self._executor.shutdown(timeout_sec=0.0)
+        self._node.destroy_node()
+        rclpy.try_shutdown(context=self._context)
+
+
+@dataclass
+class RunResult:
+    """Outcome of :func:`run_walk`.
+
+    Attributes:
+        exit_codes: Exit code per node.
+        finished: The walk ended (duration reached or clock idle) before the timeout.
+        reason: Why the run stopped.
+        sim_time: Last sim time seen [s].
+        wall_time: Wall time from start to stop [s].
+        energy_samples: Samples the energy monitor reported integrating.
+        early_exits: Nodes that ended before they were asked to.
+    """
+
+    exit_codes: dict[str, int]
+    finished: bool
+    reason: str
+    sim_time: float
+    wall_time: float
+    energy_samples: int
+    early_exits: dict[str, int]
+
+    @property
+    def ok(self) -> bool:
+        """Every node exited 0 when asked, none ended early, and the walk finished."""
+        return (
+            self.finished
+            and not self.early_exits
+            and all(code == 0 for code in self.exit_codes.values())
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-compatible form."""
+        return {
+            "ok": self.ok,
+            "finished": self.finished,
+            "reason": self.reason,
+            "exit_codes": self.exit_codes,
+            "early_exits": self.early_exits,
+            "sim_time_s": None if math.isnan(self.sim_time) else self.sim_time,
+            "wall_time_s": self.wall_time,
+            "real_time_factor": (
+                None
+                if math.isnan(self.sim_time) or self.wall_time <= 0
+                else self.sim_time / self.wall_time
+            ),
+            "energy_samples": self.energy_samples,
+        }
+
+
+def run_walk(
+    specs: Sequence[NodeSpec],
+    env: Mapping[str, str],
+    log_dir: Path | None = None,
+    duration: float | None = None,
+    idle: float = 3.0,
+    timeout: float = 600.0,
+    start_timeout: float = 60.0,
+    install_base: str | os.PathLike[str] | None = None,
+    stop_last: str = names.ENERGY_MONITOR_NODE,
+    energy_settle: float = 10.0,
+) -> RunResult:
+    """Start the nodes, wait for the walk to end, stop them, collect exit codes.
+
+    Args:
+        specs: Nodes in start order.
+        env: Environment of the processes (see :func:`ros_environment`).
+        log_dir: Per-node log files; None to inherit the terminal.
+        duration: Stop when sim time reaches this [s]; None to stop on an idle clock.
+        idle: Wall seconds without a /clock advance that end the walk [s].
+        timeout: Wall seconds after which the run is abandoned (failure) [s].
+        start_timeout: Wall seconds to wait for the first /clock message [s].
+        install_base: A colcon install directory to resolve executables in.
+        stop_last: Node stopped after all others (the energy monitor drains).
+        energy_settle: Wall seconds to wait for the energy totals to reach the last sim
+            time before stopping [s].
+
+    Returns:
+        The result; ``result.ok`` says whether the run succeeded.
+    """
+    start_wall = time.monotonic()
+    watcher = Watcher(env)
+    group = ProcessGroup(env, log_dir, install_base)
+    finished = False
+    reason = ""
+    early: dict[str, int] = {}
+    try:
+        for spec in specs:
+            group.start(spec)
+        while True:
+            watcher.spin(0.1)
+            now = time.monotonic()
+            early = group.exited()
+            state = watcher.state
+            if early:
+                reason = f"nodes ended early: {early}"
+                break
+            if now - start_wall > timeout:
+                reason = f"timeout after {timeout} s at sim time {state.sim_time}"
+                break
+            if state.clock_messages == 0:
+                if now - start_wall > start_timeout:
+                    reason = f"no /clock within {start_timeout} s"
+                    break
+                continue
+            if duration is not None and state.sim_time >= duration:
+                finished, reason = True, f"sim time {state.sim_time:.3f} s reached {duration} s"
+                break
+            moved = state.sim_time > state.first_sim_time
+            if duration is None and moved and now - state.last_clock_wall > idle:
+                finished, reason = True, f"/clock idle for {idle} s at {state.sim_time:.3f} s"
+                break
+        if finished and stop_last in group.processes:
+            # Let the energy monitor catch up with the last joint state (its idle publication
+            # reports the final totals within idle_publish_period).
+            settle_deadline = time.monotonic() + energy_settle
+            while time.monotonic() < settle_deadline:
+                watcher.spin(0.1)
+                last = watcher.state.energy_last_time
+                if not math.isnan(last) and last >= watcher.state.sim_time - 1e-6:
+                    break
+        # A SIGINT that arrives while a node is still importing kills it with a traceback;
+        # wait until every node still running has joined the graph before stopping any.
+        running = [name for name, p in group.processes.items() if p.poll() is None]
+        watcher.wait_for_nodes(running, start_timeout)
+        order = [n for n in reversed(list(group.processes)) if n != stop_last] + [stop_last]
+        codes = group.stop(order)
+        for name, code in early.items():
+            codes[name] = code
+    finally:
+        group.stop()
+        watcher.close()
+    return RunResult(
+        exit_codes=codes,
+        finished=finished,
+        reason=reason,
+        sim_time=watcher.state.sim_time,
+        wall_time=time.monotonic() - start_wall,
+        energy_samples=watcher.state.energy_samples,
+        early_exits=early,
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line interface of ``cipm_walk``."""
+    parser = argparse.ArgumentParser(
+        prog="cipm_walk",
+        description="Run the cipm walk (planner, IK, PyBullet bridge, energy monitor) as"
+        " separate processes, without ros2 launch.",
+    )
+    parser.add_argument("--model", choices=MODELS, default="cipm", help="pendulum model")
+    parser.add_argument("--speed", choices=SPEEDS, default="slow", help="gait preset")
+    parser.add_argument("--steps", type=int, default=None, help="steps (default: preset's)")
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (0..101)")
+    parser.add_argument(
+        "--output-dir", type=Path, default=Path("results/walk"),
+        help="energy_summary.json, run.json and logs/ go here",
+    )
+    parser.add_argument("--duration", type=float, default=None, help="stop at this sim time")
+    parser.add_argument("--idle", type=float, default=3.0, help="idle /clock that ends a walk")
+    parser.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit [s]")
+    parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
+    parser.add_argument("--install-base", type=Path, default=None, help="colcon install dir")
+    parser.add_argument("--config-dir", type=Path, default=None, help="YAML directory")
+    parser.add_argument(
+        "-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+        help="extra parameter, e.g. sim_bridge_node:real_time_factor:=1.0",
+    )
+    return parser
+
+
+def _parse_extra(items: Sequence[str]) -> dict[str, dict[str, str]]:
+    extra: dict[str, dict[str, str]] = {}
+    for item in items:
+        node, sep, rest = item.partition(":")
+        key, sep2, value = rest.partition(":=")
+        if not (sep and sep2 and node in PACKAGE_OF and key):
+            raise ParameterError(
+                f"parameter {item!r} must be NODE:NAME:=VALUE with NODE in {sorted(PACKAGE_OF)}"
+            )
+        extra.setdefault(node, {})[key] = value
+    return extra
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one walk; exit 0 only if every node exited 0 and the walk finished.
+
+    Args:
+        argv: Command-line arguments (default ``sys.argv[1:]``).
+
+    Returns:
+        The exit code.
+    """
+    args = build_parser().parse_args(argv)
+    try:
+        config_dir = args.config_dir or find_config_dir(args.install_base)
+        out = args.output_dir
+        out.mkdir(parents=True, exist_ok=True)
+        summary = (out / "energy_summary.json").resolve()
+        if summary.exists():
+            summary.unlink()
+        specs = walk_specs(
+            args.model, args.speed, config_dir, args.steps, args.gui, summary,
+            _parse_extra(args.param),
+        )
+        env = ros_environment(args.domain_id)
+        result = run_walk(
+            specs, env, out / "logs", args.duration, args.idle, args.timeout,
+            install_base=args.install_base,
+        )
+    except CipmError as error:
+        print(f"cipm_walk: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # the nodes were stopped on the way out of run_walk
+        print("cipm_walk: interrupted", file=sys.stderr)
+        return 130
+    record = result.to_dict()
+    record.update(model=args.model, speed=args.speed, steps=args.steps)
+    record["energy_summary"] = str(summary) if summary.exists() else None
+    (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")
+    print(json.dumps(record))
+    if not result.ok:
+        print(f"cipm_walk: failed: {result.reason}; logs in {out / 'logs'}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,90 @@
+"""The one support-phase rule (feet on the ground and at rest) and its timeline."""
+
+import numpy as np
+import pytest
+
+from cipm_core.errors import ParameterError
+from cipm_core.gait import CipmParameters, GaitParameters, LipmParameters, plan_walk
+from cipm_core.gait.trajectory import (
+    SupportPhase,
+    SupportPhaseTimeline,
+    foot_supports,
+    support_phase_of_feet,
+)
+from cipm_msgs_py.arrays import ReferenceChunk
+
+
+def _walk(model=None):
+    gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=4)
+    return plan_walk(gait, model or CipmParameters())
+
+
+def _rule(plan):
+    return support_phase_of_feet(
+        plan.left_foot_position, plan.left_foot_velocity,
+        plan.right_foot_position, plan.right_foot_velocity,
+    )
+
+
+@pytest.mark.parametrize("model", [CipmParameters(), LipmParameters()])
+def test_rule_is_the_plan_but_for_each_lift_off_sample(model) -> None:
+    """The rule gives the plan's phase except at the first sample of each single support.
+
+    There the swing foot is still on the ground and at rest, so it supports.
+    """
+    plan = _walk(model)
+    phases = _rule(plan)
+    differ = np.nonzero(phases != plan.support_phase)[0]
+    assert len(differ) == 4  # one per single support
+    assert np.all(plan.support_phase[differ - 1] == SupportPhase.DOUBLE)
+    assert np.all(phases[differ] == SupportPhase.DOUBLE)
+
+
+def test_a_raised_or_moving_foot_does_not_support() -> None:
+    """Height or speed above the tolerance makes a foot swing; both feet swinging is DOUBLE."""
+    ground, rest = np.zeros((1, 3)), np.zeros((1, 3))
+    raised = np.array([[0.0, 0.0, 1e-6]])
+    moving = np.array([[1e-6, 0.0, 0.0]])
+    assert not foot_supports(raised, rest)[0]
+    assert not foot_supports(ground, moving)[0]
+    assert foot_supports(ground, rest)[0]
+    assert support_phase_of_feet(ground, rest, raised, rest)[0] == SupportPhase.LEFT
+    assert support_phase_of_feet(ground, moving, ground, rest)[0] == SupportPhase.RIGHT
+    assert support_phase_of_feet(raised, rest, ground, moving)[0] == SupportPhase.DOUBLE
+
+
+def test_reference_chunk_phase_is_the_rule() -> None:
+    """A reference chunk's support phase is the rule applied to its feet."""
+    plan = _walk()
+    chunk = ReferenceChunk.from_walk_trajectory(plan)
+    np.testing.assert_array_equal(chunk.support_phase, _rule(plan))
+
+
+def test_timeline_answers_by_time_and_knows_its_end() -> None:
+    """The timeline returns the phase of the latest sample at or before a time."""
+    plan = _walk()
+    phases = _rule(plan)
+    timeline = SupportPhaseTimeline()
+    assert timeline.at(0.0) == SupportPhase.DOUBLE and not timeline.covers(0.0)
+    timeline.add(plan.time[:400], phases[:400])
+    k = int(np.flatnonzero(phases != SupportPhase.DOUBLE)[0]) + 5
+    assert timeline.at(plan.time[k]) == phases[k]
+    assert timeline.covers(plan.time[399]) and not timeline.covers(plan.time[400])
+    timeline.discard_before(plan.time[300])
+    assert timeline.at(plan.time[350]) == phases[350]
+
+
+def test_timeline_newer_chunk_replaces_the_overlap() -> None:
+    """A chunk replaces the buffered samples from its first time on."""
+    times = np.arange(10) * 0.002
+    timeline = SupportPhaseTimeline()
+    timeline.add(times, np.zeros(10, dtype=np.int8))
+    timeline.add(times[5:], np.full(5, SupportPhase.LEFT, dtype=np.int8))
+    assert timeline.at(times[4]) == SupportPhase.DOUBLE
+    assert timeline.at(times[7]) == SupportPhase.LEFT
+
+
+def test_timeline_rejects_mismatched_arrays() -> None:
+    """Times and phases of different shapes are a ParameterError naming both shapes."""
+    with pytest.raises(ParameterError, match=r"\(3,\) and \(2,\)"):
+        SupportPhaseTimeline().add(np.zeros(3), np.zeros(2, dtype=np.int8))
