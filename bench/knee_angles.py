@@ -20,10 +20,9 @@ from __future__ import annotations
 import numpy as np
 
 from cipm_core.gait import (
-    CipmParameters,
+    MODELS,
     GaitParameters,
-    IpmParameters,
-    LipmParameters,
+    model_parameters,
     plan_walk,
 )
 from cipm_core.robot import (
@@ -37,16 +36,6 @@ from cipm_core.robot import (
 )
 
 CASES = ((0.10, 0.8), (0.12, 0.6))  # (step length [m], step period [s])
-MODELS = {
-    "lipm": lambda value: LipmParameters(com_height=value),
-    "cipm": lambda value: CipmParameters(radius=value),
-    "ipm": lambda value: IpmParameters(radius=value),
-}
-DEFAULTS = {
-    "lipm": LipmParameters().com_height,
-    "cipm": CipmParameters().radius,
-    "ipm": IpmParameters().radius,
-}
 GRID = 0.0025  # [m]
 SPARE = 0.002  # [m] reach every leg keeps
 PHASE_NAMES = {0: "double", 1: "left", 2: "right"}
@@ -54,9 +43,8 @@ PHASE_NAMES = {0: "double", 1: "left", 2: "right"}
 
 def walk(model: str, value: float, case: tuple[float, float]):
     step_length, step_period = case
-    return plan_walk(
-        GaitParameters(step_length=step_length, step_period=step_period), MODELS[model](value)
-    )
+    gait = GaitParameters(step_length=step_length, step_period=step_period)
+    return plan_walk(gait, model_parameters(model, value))
 
 
 def min_reach(robot: RobotKinematics, model: str, value: float, case) -> float:
@@ -77,7 +65,7 @@ def feasible_height(robot: RobotKinematics, model: str) -> float:
 def main() -> None:
     robot = RobotKinematics(load_robot_description())
     print("1. reach at the gait library's default heights (smallest spare reach of any leg)")
-    for model, value in DEFAULTS.items():
+    for model, value in ((m, spec.default_size()) for m, spec in MODELS.items()):
         cells = [f"{min_reach(robot, model, value, case) * 1e3:+6.1f} mm" for case in CASES]
         print(f"   {model:4s} {value:.4f} m   slow {cells[0]}   fast {cells[1]}")
     heights = {model: feasible_height(robot, model) for model in MODELS}

@@ -25,7 +25,8 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
-MODELS = ("lipm", "cipm", "ipm")
+from cipm_core.gait.registry import MODEL_NAMES
+
 SPEEDS = ("slow", "fast")
 
 
@@ -67,7 +68,7 @@ def generate_launch_description() -> LaunchDescription:
             DeclareLaunchArgument(
                 "model",
                 default_value="cipm",
-                choices=list(MODELS),
+                choices=list(MODEL_NAMES),
                 description="Pendulum model of single support: lipm, cipm or ipm.",
             ),
             DeclareLaunchArgument(

@@ -27,31 +27,21 @@ exactly, so a longer walk adds no new posture).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
 from cipm_core.gait import (
-    CipmParameters,
+    MODELS,
     GaitParameters,
-    IpmParameters,
-    LipmParameters,
     ModelParameters,
     SupportPhase,
+    model_parameters,
+    model_spec,
     plan_walk,
 )
 from cipm_core.robot import RobotKinematics, load_robot_description, solve_walk_trajectory_ik
-
-#: Models the rule applies to and the parameter it chooses.
-MODEL_SIZES: dict[str, str] = {"lipm": "com_height", "cipm": "radius", "ipm": "radius"}
-
-_FACTORIES: dict[str, Callable[[float], ModelParameters]] = {
-    "lipm": lambda value: LipmParameters(com_height=value),
-    "cipm": lambda value: CipmParameters(radius=value),
-    "ipm": lambda value: IpmParameters(radius=value),
-}
 
 
 @dataclass(frozen=True)
@@ -124,7 +114,7 @@ class FairChoice:
 
     def parameters(self) -> ModelParameters:
         """The model parameters with the chosen value."""
-        return _FACTORIES[self.model](self.value)
+        return model_parameters(self.model, self.value)
 
 
 @dataclass(frozen=True)
@@ -169,7 +159,7 @@ class FairHeights:
         for choice in self.choices.values():
             k = choice.knees
             lines.append(
-                f"  {choice.model}: {MODEL_SIZES[choice.model]} = {choice.value:.4f} m, "
+                f"  {choice.model}: {MODELS[choice.model].size_field} = {choice.value:.4f} m, "
                 f"smallest knee bend {math.degrees(k.min_knee):.1f} deg, stance knee in single "
                 f"support {math.degrees(k.stance_knee_min):.1f}-"
                 f"{math.degrees(k.stance_knee_max):.1f} deg; smallest at {k.binding}"
@@ -240,21 +230,18 @@ def highest_feasible(
         ParameterError: Unknown model.
         InfeasibleStepError: Even ``rule.lower`` violates the margin.
     """
-    if model not in _FACTORIES:
-        raise ParameterError(f"model {model!r} is unknown; allowed: {sorted(_FACTORIES)}")
+    spec = model_spec(model)  # ParameterError for an unknown model
     rule = rule or FairnessRule()
     kinematics = kinematics or RobotKinematics(load_robot_description())
     short = replace(gait, num_steps=min(gait.num_steps, rule.steps))
-    factory = _FACTORIES[model]
-
     def evaluate(value: float) -> KneeStatistics:
-        return knee_statistics(short, factory(value), kinematics)
+        return knee_statistics(short, spec.parameters(value), kinematics)
 
     low, high = rule.lower, gait.max_leg_length - 1e-6
     low_stats = evaluate(low)
     if not (low_stats.feasible and low_stats.min_knee >= rule.knee_margin):
         raise InfeasibleStepError(
-            f"{model} at {MODEL_SIZES[model]} = {low} m already breaks the knee margin "
+            f"{model} at {spec.size_field} = {low} m already breaks the knee margin "
             f"{math.degrees(rule.knee_margin):.1f} deg (smallest bend "
             f"{math.degrees(low_stats.min_knee):.1f} deg) {low_stats.reason}".strip()
         )

@@ -37,12 +37,11 @@ from cipm_core.gait.parameters import (
     LipmParameters,
     ModelParameters,
 )
-from cipm_core.gait.pattern import make_model, validate_reach
+from cipm_core.gait.pattern import validate_reach
+from cipm_core.gait.registry import MODEL_NAMES, make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase
 from cipm_msgs_py import names
 from cipm_msgs_py.node_main import run_node
-
-MODEL_NAMES = ("lipm", "cipm", "ipm")
 
 
 @dataclass(frozen=True)
@@ -87,10 +86,8 @@ class PlannerNodeParameters:
     @property
     def model_parameters(self) -> ModelParameters:
         """Parameters of the selected model."""
-        choices: dict[str, ModelParameters] = {
-            "lipm": self.lipm, "cipm": self.cipm, "ipm": self.ipm
-        }
-        return choices[self.model]
+        parameters: ModelParameters = getattr(self, self.model)  # one field per registry entry
+        return parameters
 
 
 def footstep_times_and_positions(

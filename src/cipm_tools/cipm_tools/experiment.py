@@ -63,20 +63,12 @@ import yaml
 from cipm_core.energy import MEASURE_UNITS, MEASURES, EnergyConfig, integrate_offline
 from cipm_core.errors import CipmError, ParameterError, SimulationError
 from cipm_core.fairness import (
-    MODEL_SIZES,
     FairHeights,
     FairnessRule,
     fair_heights,
     highest_feasible,
 )
-from cipm_core.gait import (
-    CipmParameters,
-    GaitParameters,
-    IpmParameters,
-    LipmParameters,
-    ModelParameters,
-    plan_walk,
-)
+from cipm_core.gait import MODEL_NAMES, MODELS, GaitParameters, model_parameters, plan_walk
 from cipm_core.robot import RobotKinematics, default_urdf_path, load_robot_description
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
@@ -91,7 +83,7 @@ from cipm_tools.figures import (
     sweep_grid,
 )
 
-MODELS: tuple[str, ...] = ("cipm", "lipm", "ipm")
+DEFAULT_MODELS: tuple[str, ...] = ("cipm", "lipm", "ipm")  # the table's column order
 _STARTUP_WAIT = 3.0  # [s] wall: sim_bridge_node's wait before the clock starts (default 0.5)
 _ROS_ATTEMPTS = 2  # a ROS run whose bag misses joint states is run once more
 PIPELINES: tuple[str, ...] = ("ros", "offline")
@@ -147,7 +139,7 @@ class ExperimentConfig:
 
     output_dir: str = "results/experiment"
     pipeline: str = "offline"
-    models: tuple[str, ...] = MODELS
+    models: tuple[str, ...] = DEFAULT_MODELS
     walks: tuple[Walk, ...] = (Walk(0.10, 0.8), Walk(0.12, 0.6))
     steps: int = 20
     sizes: Mapping[str, float] = field(default_factory=dict)
@@ -164,7 +156,7 @@ class ExperimentConfig:
         unknown = [m for m in self.models if m not in MODELS]
         if unknown or not self.models:
             raise ParameterError(
-                f"models {list(self.models)} must be a non-empty subset of {list(MODELS)}"
+                f"models {list(self.models)} must be a non-empty subset of {list(MODEL_NAMES)}"
             )
         if not self.walks:
             raise ParameterError("walks is empty; give walks or step_lengths x step_periods")
@@ -482,17 +474,6 @@ def _write_energy(put: Callable[[str, Any, float], None], result: Any, time_s: n
 
 
 # ------------------------------------------------------------------------------ running
-def model_parameters(model: str, size: float) -> ModelParameters:
-    """The parameters of ``model`` with h (LIPM) or r (CIPM, IPM) = ``size`` [m]."""
-    if model == "lipm":
-        return LipmParameters(com_height=size)
-    if model == "cipm":
-        return CipmParameters(radius=size)
-    if model == "ipm":
-        return IpmParameters(radius=size)
-    raise ParameterError(f"model {model!r} unknown; allowed: {MODELS}")
-
-
 @dataclass(frozen=True)
 class CaseResult:
     """One simulated and recorded case.
@@ -608,7 +589,7 @@ def run_ros_case(
         planner = {
             "gait.step_length": walk.step_length,
             "gait.step_period": walk.step_period,
-            f"{model}.{MODEL_SIZES[model]}": size,
+            f"{model}.{MODELS[model].size_field}": size,
         }
         specs = runner.walk_specs(
             model,
@@ -818,7 +799,7 @@ def simulated_sweep(
             done += 1
             progress(
                 f"    sweep {walk.label} {_progress_bar(done, total)} {model} "
-                f"{MODEL_SIZES[model]} = {size:.4f} m"
+                f"{MODELS[model].size_field} = {size:.4f} m"
             )
     return SizeSweep(
         step_length=walk.step_length,
@@ -879,7 +860,8 @@ def run_experiment(
         name = f"{model}_{walk.label}"
         bag = out / "bags" / name
         say(
-            f"{_progress_bar(index, len(cases))} {name}: {MODEL_SIZES[model]} = {size:.4f} m, "
+            f"{_progress_bar(index, len(cases))} {name}:"
+            f" {MODELS[model].size_field} = {size:.4f} m, "
             f"v = {walk.speed:.3f} m/s ..."
         )
         started = time.monotonic()
@@ -1078,7 +1060,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", help="output directory (overrides the config)")
     parser.add_argument("--pipeline", choices=PIPELINES, help="overrides the config")
     parser.add_argument("--steps", type=int, help="steps per walk (overrides the config)")
-    parser.add_argument("--models", nargs="+", choices=MODELS, help="overrides the config")
+    parser.add_argument("--models", nargs="+", choices=MODEL_NAMES, help="overrides the config")
     parser.add_argument("--no-sweep", action="store_true", help="skip the fairness sweep")
     parser.add_argument("--no-fig4", action="store_true", help="skip Fig. 4")
     return parser

@@ -40,9 +40,9 @@ from pathlib import Path
 from typing import IO, Any
 
 from cipm_core.errors import CipmError, ParameterError
+from cipm_core.gait.registry import MODEL_NAMES, model_spec
 from cipm_msgs_py import names
 
-MODELS = ("lipm", "cipm", "ipm")
 SPEEDS = ("slow", "fast")
 PACKAGE_OF = {
     names.SIM_BRIDGE_NODE: "cipm_sim_bridge",
@@ -438,8 +438,7 @@ def walk_specs(
         ParameterError: On an unknown model or speed, or steps < 2.
         RunnerError: If a config file is missing.
     """
-    if model not in MODELS:
-        raise ParameterError(f"model {model!r} unknown; allowed: {MODELS}")
+    model_spec(model)  # ParameterError for a model not in the registry
     if speed not in SPEEDS:
         raise ParameterError(f"speed preset {speed!r} unknown; allowed: {SPEEDS}")
     if steps is not None and steps < 2:
@@ -738,7 +737,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run the cipm walk (planner, IK, PyBullet bridge, energy monitor) as"
         " separate processes, without ros2 launch.",
     )
-    parser.add_argument("--model", choices=MODELS, default="cipm", help="pendulum model")
+    parser.add_argument("--model", choices=MODEL_NAMES, default="cipm", help="pendulum model")
     parser.add_argument("--speed", choices=SPEEDS, default="slow", help="gait preset")
     parser.add_argument("--steps", type=int, default=None, help="steps (default: preset's)")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (0..101)")

@@ -28,8 +28,16 @@ from cipm_core.gait.parameters import (
     LipmParameters,
     ModelParameters,
 )
-from cipm_core.gait.pattern import GaitPlanner, Phase, make_model, plan_walk, validate_reach
+from cipm_core.gait.pattern import GaitPlanner, Phase, plan_walk, validate_reach
 from cipm_core.gait.pendulum import PendulumModel, SingleSupportArc, SteadyStep
+from cipm_core.gait.registry import (
+    MODEL_NAMES,
+    MODELS,
+    ModelSpec,
+    make_model,
+    model_parameters,
+    model_spec,
+)
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 
 __all__ = [
@@ -46,7 +54,10 @@ __all__ = [
     "Lipm",
     "LipmArc",
     "LipmParameters",
+    "MODELS",
+    "MODEL_NAMES",
     "ModelParameters",
+    "ModelSpec",
     "PendulumModel",
     "Phase",
     "SingleSupportAnalysis",
@@ -59,6 +70,8 @@ __all__ = [
     "leg_length",
     "leg_length_rate",
     "make_model",
+    "model_parameters",
+    "model_spec",
     "plan_walk",
     "point_mass_zmp",
     "stance_pivot",

@@ -18,13 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from cipm_core.constants import GRAVITY
 from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 
 FloatArray = NDArray[np.float64]
 
 
 def point_mass_zmp(
-    com_position: FloatArray, com_acceleration: FloatArray, gravity: float = 9.81
+    com_position: FloatArray, com_acceleration: FloatArray, gravity: float = GRAVITY
 ) -> FloatArray:
     """ZMP of a point mass on flat ground (eq. 20, 21 with one mass).
 
@@ -80,7 +81,7 @@ def leg_force(
     com_acceleration: FloatArray,
     pivot: FloatArray,
     mass: float,
-    gravity: float = 9.81,
+    gravity: float = GRAVITY,
 ) -> FloatArray:
     """Force along the leg F = m (a + g e_z) . (c - p) / L [N] (eq. 7, 18).
 
@@ -168,7 +169,7 @@ class SingleSupportAnalysis:
 
 
 def analyze_single_supports(
-    trajectory: WalkTrajectory, mass: float, gravity: float = 9.81
+    trajectory: WalkTrajectory, mass: float, gravity: float = GRAVITY
 ) -> SingleSupportAnalysis:
     """Leg length, leg force and work of every single support of a walk.
 

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 from scipy.special import ellipj, ellipkinc, ellipkm1
 
+from cipm_core.constants import GRAVITY
 from cipm_core.errors import InfeasibleStepError, ParameterError
 from cipm_core.gait.chebyshev import HillSolution
 from cipm_core.gait.parameters import CipmParameters
@@ -243,7 +244,7 @@ class Cipm(PendulumModel):
 
     name = "cipm"
 
-    def __init__(self, parameters: CipmParameters | None = None, gravity: float = 9.81) -> None:
+    def __init__(self, parameters: CipmParameters | None = None, gravity: float = GRAVITY) -> None:
         self.parameters = parameters if parameters is not None else CipmParameters()
         self.gravity = float(gravity)
         self.radius = self.parameters.radius

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
+from cipm_core.constants import GRAVITY
 from cipm_core.errors import InfeasibleStepError
 from cipm_core.gait.parameters import IpmParameters
 from cipm_core.gait.pendulum import (
@@ -109,7 +110,7 @@ class Ipm(PendulumModel):
 
     name = "ipm"
 
-    def __init__(self, parameters: IpmParameters | None = None, gravity: float = 9.81) -> None:
+    def __init__(self, parameters: IpmParameters | None = None, gravity: float = GRAVITY) -> None:
         self.parameters = parameters if parameters is not None else IpmParameters()
         self.gravity = float(gravity)
         self.radius = self.parameters.radius

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from cipm_core.constants import GRAVITY
 from cipm_core.gait.parameters import LipmParameters
 from cipm_core.gait.pendulum import (
     FloatArray,
@@ -69,7 +70,7 @@ class Lipm(PendulumModel):
 
     name = "lipm"
 
-    def __init__(self, parameters: LipmParameters | None = None, gravity: float = 9.81) -> None:
+    def __init__(self, parameters: LipmParameters | None = None, gravity: float = GRAVITY) -> None:
         self.parameters = parameters if parameters is not None else LipmParameters()
         self.gravity = float(gravity)
         self.omega = math.sqrt(self.gravity / self.parameters.com_height)

@@ -33,56 +33,20 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from cipm_core.constants import GRAVITY
 from cipm_core.errors import InfeasibleStepError, ParameterError
 from cipm_core.gait.analysis import point_mass_zmp
-from cipm_core.gait.cipm import Cipm
 from cipm_core.gait.hermite import quintic_hermite
-from cipm_core.gait.ipm import Ipm
-from cipm_core.gait.lipm import Lipm
 from cipm_core.gait.parameters import (
-    CipmParameters,
     GaitParameters,
-    IpmParameters,
-    LipmParameters,
     ModelParameters,
 )
 from cipm_core.gait.pendulum import FloatArray, PendulumModel, SingleSupportArc, State
+from cipm_core.gait.registry import make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 
 _EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the dt grid
 _SIDE_SIGN = {SupportPhase.LEFT: 1.0, SupportPhase.RIGHT: -1.0}
 _OTHER = {SupportPhase.LEFT: SupportPhase.RIGHT, SupportPhase.RIGHT: SupportPhase.LEFT}
-
-
-def make_model(
-    model: PendulumModel | ModelParameters, gravity: float = GRAVITY
-) -> PendulumModel:
-    """Build a pendulum model from its parameters (a model is returned unchanged).
-
-    Args:
-        model: A model, or LipmParameters, CipmParameters or IpmParameters.
-        gravity: g [m/s^2].
-
-    Returns:
-        The model.
-
-    Raises:
-        ParameterError: Unknown type, or a model whose gravity differs from ``gravity``.
-    """
-    if isinstance(model, PendulumModel):
-        if model.gravity != gravity:
-            raise ParameterError(
-                f"model gravity {model.gravity} m/s^2 differs from gravity {gravity} m/s^2"
-            )
-        return model
-    if isinstance(model, LipmParameters):
-        return Lipm(model, gravity)
-    if isinstance(model, CipmParameters):
-        return Cipm(model, gravity)
-    if isinstance(model, IpmParameters):
-        return Ipm(model, gravity)
-    raise ParameterError(f"model {model!r} is not a PendulumModel or model parameters")
 
 
 def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
