@@ -1,42 +1,21 @@
 """planner_node with real rclpy in one process: sim-time look-ahead, cmd_vel, parameters.
 
-Isolated DDS domain (flock-claimed ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+The suite's isolated DDS domain (test/conftest.py: ros_env, ros_context).
 The test publishes /clock itself, so the node runs on sim time.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
 
 from cipm_core.gait import CipmParameters
-from cipm_tools.runner import claim_domain_id
 
 rclpy = pytest.importorskip("rclpy")
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.fixture(scope="module")
-def ros_context() -> Iterator[Any]:
-    domain, handle = claim_domain_id(102, 202)  # apart from test/ros
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
-    assert handle is not None
-    handle.close()
 
 
 class Harness:

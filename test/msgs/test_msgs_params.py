@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -103,20 +102,14 @@ def test_unsupported_field_type_is_refused() -> None:
 
 
 @pytest.fixture
-def node(monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
-    """An rclpy node in its own context, isolated to localhost and a pid-derived domain."""
+def node(ros_context: Any) -> Iterator[Any]:
+    """An rclpy node in the suite's isolated domain."""
     import rclpy
-    from rclpy.context import Context
-
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    context = Context()
-    rclpy.init(context=context)
     from rclpy.parameter import Parameter
 
     n = rclpy.create_node(
         "params_test",
-        context=context,
+        context=ros_context,
         parameter_overrides=[
             Parameter("gait.steps", value=12),
             Parameter("bad.com_height", value=0.4),
@@ -124,7 +117,6 @@ def node(monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
     )
     yield n
     n.destroy_node()
-    rclpy.shutdown(context=context)
 
 
 @pytest.mark.ros

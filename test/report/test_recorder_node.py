@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -26,14 +25,6 @@ def _wait_for(path: Path, timeout: float) -> None:
         if time.monotonic() > deadline:
             raise TimeoutError(f"{path} did not appear within {timeout} s")
         time.sleep(0.05)
-
-
-@pytest.fixture()
-def ros_env(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
-    domain = str(120 + os.getpid() % 100)
-    monkeypatch.setenv("ROS_DOMAIN_ID", domain)
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    return dict(os.environ)
 
 
 def test_recorder_keeps_every_message(ros_env: dict[str, str], tmp_path: Path) -> None:

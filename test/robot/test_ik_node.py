@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -69,20 +68,6 @@ def test_node_parameters_reject_bad_values():
     for bad in ({"com_tolerance": 0.0}, {"max_iterations": 0}, {"past_tolerance": -1.0}):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             IkNodeParameters(**bad)
-
-
-@pytest.fixture
-def ros_context(monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
-    """An rclpy context isolated to localhost and a pid-derived domain."""
-    import rclpy
-    from rclpy.context import Context
-
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(110 + os.getpid() % 100))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
 
 
 @pytest.fixture
@@ -199,10 +184,9 @@ def test_parameters_are_declared_with_descriptions_and_ranges(ik_node: Any) -> N
 
 
 @pytest.mark.ros
-def test_main_exits_zero_on_sigint() -> None:
+def test_main_exits_zero_on_sigint(ros_env: dict[str, str]) -> None:
     """The ik_node executable exits with status 0 on SIGINT."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(210 + os.getpid() % 20))
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env = dict(ros_env)
     process = subprocess.Popen(
         [sys.executable, "-c", "from cipm_planner.ik_node import main; raise SystemExit(main())"],
         env=env,

@@ -1,10 +1,7 @@
 """ROS 2 test harness: an isolated DDS domain per test run, node processes, a probe node.
 
-* ``ros_env`` (session, autouse): picks a ROS_DOMAIN_ID in 1..101 derived from the pid and
-  held by an flock on ``/tmp/cipm_ros_domain_<id>.lock`` (so two concurrent test runs never
-  share a domain), sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
-  RMW_IMPLEMENTATION=rmw_fastrtps_cpp in os.environ, and returns the environment for child
-  processes.
+* ``ros_env`` (session, autouse here): the suite's one isolated DDS domain
+  (``test/conftest.py``).
 * ``nodes``: a :class:`cipm_tools.runner.ProcessGroup`; every process it started is
   stopped with SIGINT at teardown and must exit 0 (the test fails otherwise, with its log).
 * ``probe``: an in-process rclpy node in its own context, with helpers to spin until a
@@ -22,7 +19,7 @@ from typing import Any
 
 import pytest
 
-from cipm_tools.runner import NodeSpec, ProcessGroup, claim_domain_id, ros_environment
+from cipm_tools.runner import NodeSpec, ProcessGroup
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
@@ -37,24 +34,9 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 
 
 @pytest.fixture(scope="session", autouse=True)
-def ros_env() -> Iterator[dict[str, str]]:
-    """Environment of an isolated DDS domain, also applied to this process."""
-    domain, lock = claim_domain_id()
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                            "RMW_IMPLEMENTATION", "ROS_LOCALHOST_ONLY")}
-    env = ros_environment(domain)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
-        os.environ[key] = env[key]
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)
-    yield env
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
-    lock.close()
+def _isolated(ros_env: dict[str, str]) -> dict[str, str]:
+    """Every test under test/ros runs in the suite's isolated domain (test/conftest.py)."""
+    return ros_env
 
 
 @pytest.fixture

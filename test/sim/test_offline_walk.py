@@ -23,7 +23,7 @@ from cipm_core.gait import (
 )
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import JointTrajectoryArrays, solve_walk_trajectory_ik
+from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
 from cipm_sim_bridge.backend import ExternalPush, SimulationConfig
 from cipm_sim_bridge.stabilizer import StabilizerConfig
 from cipm_tools.offline_walk import WalkResult, run_planned_walk, run_walk
@@ -40,7 +40,7 @@ def kinematics() -> RobotKinematics:
 
 
 @functools.cache
-def planned(model: str, speed: str) -> tuple[WalkTrajectory, JointTrajectoryArrays]:
+def planned(model: str, speed: str) -> tuple[WalkTrajectory, WalkJointPlan]:
     """The 20-step walk of the model at the speed (default heights), and its IK."""
     step_length, step_period = SPEEDS[speed]
     gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -19,7 +18,7 @@ from cipm_core.errors import ParameterError, SimulationError
 from cipm_core.gait import CipmParameters, GaitParameters, WalkTrajectory, plan_walk
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import JointTrajectoryArrays as JointPlan
+from cipm_core.robot.walk_ik import WalkJointPlan as JointPlan
 from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import JointTrajectoryArrays, ReferenceChunk
@@ -110,20 +109,6 @@ def test_push_parameters_map_to_an_external_push() -> None:
 
 
 # ------------------------------------------------------------------ the node
-
-
-@pytest.fixture
-def ros_context(monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
-    """An rclpy context isolated to localhost and a pid-derived domain."""
-    import rclpy
-    from rclpy.context import Context
-
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(130 + os.getpid() % 90))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
 
 
 class Harness:
@@ -343,10 +328,9 @@ def test_invalid_parameter_is_refused_and_the_node_keeps_its_value(harness: Harn
 
 
 @pytest.mark.ros
-def test_main_exits_zero_on_sigint() -> None:
+def test_main_exits_zero_on_sigint(ros_env: dict[str, str]) -> None:
     """The sim_bridge_node executable exits with status 0 on SIGINT."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(230 + os.getpid() % 2))
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env = dict(ros_env)
     code = "from cipm_sim_bridge.sim_bridge_node import main; raise SystemExit(main())"
     process = subprocess.Popen(
         [sys.executable, "-c", code],

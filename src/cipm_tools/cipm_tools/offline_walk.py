@@ -36,7 +36,7 @@ from cipm_core.gait.pendulum import PendulumModel
 from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import JointTrajectoryArrays, solve_walk_trajectory_ik
+from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
 from cipm_sim_bridge.backend import (
     Backend,
     FloatArray,
@@ -163,7 +163,7 @@ class WalkResult:
     pelvis_reference: FloatArray
     summary: WalkSummary
     plan: WalkTrajectory = field(repr=False)
-    joint_plan: JointTrajectoryArrays = field(repr=False)
+    joint_plan: WalkJointPlan = field(repr=False)
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
@@ -230,7 +230,7 @@ def simulate_walk(
     criteria: WalkCriteria | None = None,
     settle_time: float = 0.5,
     kinematics: RobotKinematics | None = None,
-    joint_plan: JointTrajectoryArrays | None = None,
+    joint_plan: WalkJointPlan | None = None,
 ) -> WalkResult:
     """Walk a planned trajectory in the simulator (inverse kinematics included).
 
@@ -377,7 +377,7 @@ def run_planned_walk(
     criteria: WalkCriteria | None = None,
     settle_time: float = 0.5,
     kinematics: RobotKinematics | None = None,
-    joint_plan: JointTrajectoryArrays | None = None,
+    joint_plan: WalkJointPlan | None = None,
 ) -> WalkResult:
     """Walk a planned trajectory in a fresh PyBullet backend, closed afterwards.
 

@@ -11,7 +11,7 @@ from cipm_core.robot.description import (
 )
 from cipm_core.robot.kinematics import LegGeometry, LinkFrames, RobotKinematics
 from cipm_core.robot.walk_ik import (
-    JointTrajectoryArrays,
+    WalkJointPlan,
     leg_reach_margin,
     place_pelvis,
     single_support_knee_angles,
@@ -24,7 +24,7 @@ from cipm_core.robot.zmp import multibody_zmp, support_polygon_margin
 __all__ = [
     "JOINT_NAMES",
     "JointDescription",
-    "JointTrajectoryArrays",
+    "WalkJointPlan",
     "LegGeometry",
     "LinkDescription",
     "LinkFrames",

@@ -28,7 +28,7 @@ _SLOW_CONVERGENCE = 0.1  # retake the Jacobian when an iteration shrinks the err
 
 
 @dataclass(frozen=True)
-class JointTrajectoryArrays:
+class WalkJointPlan:
     """Joint trajectory of a walk, with the pelvis motion and the COM it produces.
 
     Attributes:
@@ -236,7 +236,7 @@ def solve_walk_ik(
     max_iterations: int = 30,
     check_limits: bool = True,
     check_velocity_limits: bool = True,
-) -> JointTrajectoryArrays:
+) -> WalkJointPlan:
     """Joint trajectory that realises a COM reference with flat feet on given soles.
 
     Args:
@@ -291,7 +291,7 @@ def solve_walk_ik(
             positions, velocities if check_velocity_limits else None, time=times
         )
     frames = model.forward_kinematics(pelvis, positions)
-    return JointTrajectoryArrays(
+    return WalkJointPlan(
         dt=float(dt),
         time=times,
         joint_names=model.description.joint_names,
@@ -307,7 +307,7 @@ def solve_walk_ik(
 
 def solve_walk_trajectory_ik(
     model: RobotKinematics, walk: WalkTrajectory, **options: object
-) -> JointTrajectoryArrays:
+) -> WalkJointPlan:
     """:func:`solve_walk_ik` on a planned :class:`~cipm_core.gait.trajectory.WalkTrajectory`.
 
     Args:
@@ -330,7 +330,7 @@ def solve_walk_trajectory_ik(
 
 
 def stance_knee_angle(
-    trajectory: JointTrajectoryArrays, support_phase: NDArray[np.integer]
+    trajectory: WalkJointPlan, support_phase: NDArray[np.integer]
 ) -> FloatArray:
     """Knee angle of the supporting leg, NaN in double support.
 
@@ -349,7 +349,7 @@ def stance_knee_angle(
 
 
 def single_support_knee_angles(
-    trajectory: JointTrajectoryArrays, support_phase: NDArray[np.integer]
+    trajectory: WalkJointPlan, support_phase: NDArray[np.integer]
 ) -> FloatArray:
     """Stance knee angle at the start, middle and end of every single support.
 
