@@ -7,6 +7,7 @@
   <maintainer email="maintainers@cipm.example.org">cipm maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>cipm_core</exec_depend>
+  <exec_depend>cipm_msgs_py</exec_depend>
   <exec_depend>cipm_planner</exec_depend>
   <exec_depend>cipm_sim_bridge</exec_depend>
   <exec_depend>launch</exec_depend>

@@ -26,8 +26,25 @@ from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 from cipm_core.gait.registry import MODEL_NAMES
+from cipm_msgs_py import names
+from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resolved_time_step
 
 SPEEDS = ("slow", "fast")
+
+
+def _check_time_steps(context: LaunchContext) -> list[Node]:
+    """Refuse, before any node starts, a configuration whose nodes disagree on the step."""
+    config_dir = Path(get_package_share_directory("cipm_bringup")) / "config"
+    speed = LaunchConfiguration("speed").perform(context)
+    check_time_steps(
+        {
+            node: resolved_time_step(
+                node, [config_dir / f.format(speed=speed) for f in names.CONFIG_FILES[node]]
+            )
+            for node in TIME_STEP_PARAMETERS
+        }
+    )
+    return []
 
 
 def _robot_state_publisher(context: LaunchContext) -> list[Node]:
@@ -95,6 +112,7 @@ def generate_launch_description() -> LaunchDescription:
                 default_value="",
                 description="JSON file the energy monitor writes at shutdown; empty for none.",
             ),
+            OpaqueFunction(function=_check_time_steps),
             Node(
                 package="cipm_sim_bridge",
                 executable="sim_bridge_node",

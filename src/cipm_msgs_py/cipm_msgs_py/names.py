@@ -74,3 +74,12 @@ PLANNER_NODE: Final[str] = "planner_node"
 IK_NODE: Final[str] = "ik_node"
 SIM_BRIDGE_NODE: Final[str] = "sim_bridge_node"
 ENERGY_MONITOR_NODE: Final[str] = "energy_monitor_node"
+
+# The parameter files of each node, in command-line order (``{speed}``: the gait preset,
+# ``slow`` or ``fast``), as the launch file and cipm_walk pass them.
+CONFIG_FILES: Final[dict[str, tuple[str, ...]]] = {
+    SIM_BRIDGE_NODE: ("robot.yaml", "sim_bridge.yaml"),
+    PLANNER_NODE: ("robot.yaml", "planner_{speed}.yaml"),
+    IK_NODE: ("robot.yaml", "ik.yaml"),
+    ENERGY_MONITOR_NODE: ("robot.yaml", "energy_monitor.yaml"),
+}
