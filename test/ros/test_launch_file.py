@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -82,16 +83,110 @@ def test_rsp_is_conditional(tree: ast.Module) -> None:
 
 
 def test_referenced_config_files_exist(tree: ast.Module) -> None:
-    """Every YAML file the launch file names is in config/ (planner presets per speed)."""
-    names = {
-        node.value
-        for node in ast.walk(tree)
-        if isinstance(node, ast.Constant) and isinstance(node.value, str)
-        and node.value.endswith(".yaml")
+    """The launch file takes its files from names.CONFIG_FILES, and each one is in config/."""
+    from cipm_msgs_py import names
+
+    assert "names.CONFIG_FILES" in LAUNCH.read_text()
+    files = {
+        template.format(speed=speed)
+        for templates in names.CONFIG_FILES.values()
+        for template in templates
+        for speed in ("slow", "fast")
     }
-    files = {n.lstrip("/") for n in names}
-    files.discard(".yaml")
-    for speed in ("slow", "fast"):
-        files.add(f"planner_{speed}.yaml")
     missing = sorted(f for f in files if not (REPO / "config" / f).is_file())
     assert not missing, f"config files named by the launch file are missing: {missing}"
+
+
+# ---------------------------------------------------------------- executed with stub modules
+class _Config:
+    """Stand-in for launch.substitutions.LaunchConfiguration."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def perform(self, context: dict[str, str]) -> str:
+        return context[self.name]
+
+
+class _Action:
+    """Stand-in for every launch action: keeps its arguments."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        self.args, self.kwargs = args, kwargs
+
+
+@pytest.fixture
+def launch_module(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> object:
+    """walk.launch.py imported with stub launch modules and an ament share in tmp_path."""
+    import importlib.util
+    import sys
+    import types
+
+    share = tmp_path / "share"
+    for package in ("cipm_bringup", "cipm_core"):
+        (share / package).mkdir(parents=True)
+    (share / "cipm_bringup" / "config").symlink_to(REPO / "config")
+
+    class PackageNotFoundError(KeyError):
+        pass
+
+    def get_package_share_directory(package: str) -> str:
+        if not (share / package).is_dir():
+            raise PackageNotFoundError(package)
+        return str(share / package)
+
+    stubs = {
+        "ament_index_python.packages": {
+            "PackageNotFoundError": PackageNotFoundError,
+            "get_package_share_directory": get_package_share_directory,
+        },
+        "launch": {"LaunchContext": dict, "LaunchDescription": _Action},
+        "launch.actions": {"DeclareLaunchArgument": _Action, "OpaqueFunction": _Action},
+        "launch.conditions": {"IfCondition": _Action},
+        "launch.substitutions": {"LaunchConfiguration": _Config},
+        "launch_ros.actions": {"Node": _Action},
+        "launch_ros.parameter_descriptions": {"ParameterValue": _Action},
+    }
+    for name, attributes in stubs.items():
+        monkeypatch.setitem(sys.modules, name, types.SimpleNamespace(**attributes))
+    spec = importlib.util.spec_from_file_location("walk_launch", LAUNCH)
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.share = share  # type: ignore[attr-defined]
+    return module
+
+
+def _context(**arguments: str) -> dict[str, str]:
+    context = {"model": "cipm", "speed": "slow", "use_robot_state_publisher": "false"}
+    context.update({"steps": "", "step_length": "", "step_period": ""})
+    context.update(arguments)
+    return context
+
+
+def test_planner_gets_the_preset_and_only_the_given_gait_arguments(launch_module: Any) -> None:
+    """steps/step_length given on the command line override the preset; empty ones do not."""
+    [node] = launch_module._planner(_context(model="lipm", speed="fast", steps="8"))
+    *files, overrides = node.kwargs["parameters"]
+    assert [Path(f).name for f in files] == ["robot.yaml", "planner_fast.yaml"]
+    assert overrides == {"use_sim_time": True, "model": "lipm", "gait.num_steps": 8}
+
+
+def test_missing_robot_state_publisher_is_refused_before_any_node(launch_module: Any) -> None:
+    """use_robot_state_publisher:=true without the package stops the launch with the reason."""
+    with pytest.raises(RuntimeError, match="robot_state_publisher is not installed"):
+        launch_module._check_before_start(_context(use_robot_state_publisher="true"))
+    (launch_module.share / "robot_state_publisher").mkdir()
+    assert launch_module._check_before_start(_context(use_robot_state_publisher="true")) == []
+
+
+def test_check_runs_before_every_node(launch_module: Any) -> None:
+    """The start-up check is the first action after the arguments; every node comes later."""
+    entities = launch_module.generate_launch_description().args[0]
+    kinds = [
+        "check" if getattr(e, "kwargs", {}).get("function") is launch_module._check_before_start
+        else type(e).__name__
+        for e in entities
+        if not (e.args and isinstance(e.args[0], str))  # DeclareLaunchArgument
+    ]
+    assert kinds[0] == "check"

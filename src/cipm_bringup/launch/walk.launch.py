@@ -5,25 +5,28 @@ Usage::
     ros2 launch cipm_bringup walk.launch.py model:=cipm speed:=slow
     ros2 launch cipm_bringup walk.launch.py model:=lipm speed:=fast gui:=true
     ros2 launch cipm_bringup walk.launch.py use_robot_state_publisher:=true
+    ros2 launch cipm_bringup walk.launch.py model:=lipm steps:=8 step_length:=0.08
 
 Every node runs on sim time (sim_bridge_node publishes /clock and takes its own use_sim_time
 from sim_bridge.yaml). Parameters come from the YAML
 files installed in share/cipm_bringup/config: robot.yaml (robot facts, one section per
 node), then the node's own file (planner_<speed>.yaml, ik.yaml, sim_bridge.yaml,
-energy_monitor.yaml), then the launch arguments. Without ros2 launch, ``cipm_walk``
-(cipm_tools.runner) starts the same executables with the same files.
+energy_monitor.yaml), then the launch arguments (``steps``, ``step_length`` and
+``step_period`` override the preset when given). Before any node starts, the launch refuses a
+requested robot_state_publisher that is not installed and parameter files whose nodes
+disagree on the physics step. Without ros2 launch, ``cipm_walk`` (cipm_tools.runner) starts
+the same executables with the same files.
 """
 
 from pathlib import Path
 
-from ament_index_python.packages import get_package_share_directory
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from launch import LaunchContext, LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
-from launch_ros.substitutions import FindPackageShare
 
 from cipm_core.gait.registry import MODEL_NAMES
 from cipm_msgs_py import names
@@ -32,19 +35,62 @@ from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resol
 SPEEDS = ("slow", "fast")
 
 
-def _check_time_steps(context: LaunchContext) -> list[Node]:
-    """Refuse, before any node starts, a configuration whose nodes disagree on the step."""
+#: Launch arguments that override a planner parameter when given (empty: the preset's).
+PLANNER_ARGUMENTS = {
+    "steps": ("gait.num_steps", int, "Foot placements of the walk, including setting off"
+              " and stopping (empty: the preset's 20)."),
+    "step_length": ("gait.step_length", float, "Step length S [m] (empty: the preset's)."),
+    "step_period": ("gait.step_period", float, "Step period T [s] (empty: the preset's)."),
+}
+
+
+def _config_files(node: str, speed: str = "") -> list[str]:
+    """The installed parameter files of a node, in order (names.CONFIG_FILES)."""
     config_dir = Path(get_package_share_directory("cipm_bringup")) / "config"
+    return [str(config_dir / f.format(speed=speed)) for f in names.CONFIG_FILES[node]]
+
+
+def _check_before_start(context: LaunchContext) -> list[Node]:
+    """Refuse, before any node starts, what would fail later.
+
+    A requested robot_state_publisher that is not installed, and parameter files whose nodes
+    disagree on the physics step, stop the launch here, with the reason.
+    """
+    if LaunchConfiguration("use_robot_state_publisher").perform(context) == "true":
+        try:
+            get_package_share_directory("robot_state_publisher")
+        except PackageNotFoundError as error:
+            raise RuntimeError(
+                "use_robot_state_publisher:=true but the package robot_state_publisher is not"
+                " installed (apt install ros-jazzy-robot-state-publisher), so no node was"
+                " started"
+            ) from error
     speed = LaunchConfiguration("speed").perform(context)
-    check_time_steps(
-        {
-            node: resolved_time_step(
-                node, [config_dir / f.format(speed=speed) for f in names.CONFIG_FILES[node]]
-            )
-            for node in TIME_STEP_PARAMETERS
-        }
-    )
+    files = {node: _config_files(node, speed) for node in TIME_STEP_PARAMETERS}
+    check_time_steps({node: resolved_time_step(node, paths) for node, paths in files.items()})
     return []
+
+
+def _planner(context: LaunchContext) -> list[Node]:
+    """The planner with its preset, the model and the gait arguments that were given."""
+    speed = LaunchConfiguration("speed").perform(context)
+    overrides: dict[str, object] = {
+        "use_sim_time": True,
+        "model": LaunchConfiguration("model").perform(context),
+    }
+    for argument, (parameter, kind, _) in PLANNER_ARGUMENTS.items():
+        text = LaunchConfiguration(argument).perform(context)
+        if text:
+            overrides[parameter] = kind(text)
+    return [
+        Node(
+            package="cipm_planner",
+            executable="planner_node",
+            name="planner_node",
+            output="screen",
+            parameters=[*_config_files("planner_node", speed), overrides],
+        )
+    ]
 
 
 def _robot_state_publisher(context: LaunchContext) -> list[Node]:
@@ -68,16 +114,8 @@ def _robot_state_publisher(context: LaunchContext) -> list[Node]:
 
 
 def generate_launch_description() -> LaunchDescription:
-    model = LaunchConfiguration("model")
-    speed = LaunchConfiguration("speed")
     gui = LaunchConfiguration("gui")
     summary_path = LaunchConfiguration("energy_summary_path")
-    config_dir = PathJoinSubstitution([FindPackageShare("cipm_bringup"), "config"])
-
-    def config(file_name: str) -> PathJoinSubstitution:
-        return PathJoinSubstitution([config_dir, file_name])
-
-    robot_yaml = config("robot.yaml")
     sim_time = {"use_sim_time": True}
 
     return LaunchDescription(
@@ -112,36 +150,28 @@ def generate_launch_description() -> LaunchDescription:
                 default_value="",
                 description="JSON file the energy monitor writes at shutdown; empty for none.",
             ),
-            OpaqueFunction(function=_check_time_steps),
+            *(
+                DeclareLaunchArgument(name, default_value="", description=description)
+                for name, (_, _, description) in PLANNER_ARGUMENTS.items()
+            ),
+            OpaqueFunction(function=_check_before_start),
             Node(
                 package="cipm_sim_bridge",
                 executable="sim_bridge_node",
                 name="sim_bridge_node",
                 output="screen",
                 parameters=[
-                    robot_yaml,
-                    config("sim_bridge.yaml"),  # the clock master: use_sim_time from here
+                    *_config_files("sim_bridge_node"),  # the clock master: use_sim_time there
                     {"gui": ParameterValue(gui, value_type=bool)},
                 ],
             ),
-            Node(
-                package="cipm_planner",
-                executable="planner_node",
-                name="planner_node",
-                output="screen",
-                parameters=[
-                    robot_yaml,
-                    [config_dir, "/planner_", speed, ".yaml"],  # concatenated to one path
-                    sim_time,
-                    {"model": ParameterValue(model, value_type=str)},
-                ],
-            ),
+            OpaqueFunction(function=_planner),
             Node(
                 package="cipm_planner",
                 executable="ik_node",
                 name="ik_node",
                 output="screen",
-                parameters=[robot_yaml, config("ik.yaml"), sim_time],
+                parameters=[*_config_files("ik_node"), sim_time],
             ),
             Node(
                 package="cipm_sim_bridge",
@@ -149,8 +179,7 @@ def generate_launch_description() -> LaunchDescription:
                 name="energy_monitor_node",
                 output="screen",
                 parameters=[
-                    robot_yaml,
-                    config("energy_monitor.yaml"),
+                    *_config_files("energy_monitor_node"),
                     sim_time,
                     {"summary_path": ParameterValue(summary_path, value_type=str)},
                 ],
