@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from cipm_core.errors import MessageError
-from cipm_msgs_py import convert
+from cipm_msgs_py import convert, fastcdr
 from cipm_msgs_py.arrays import JointTrajectoryArrays, ReferenceChunk
 from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, REFERENCE_POINT_NAMES
 
@@ -125,6 +127,28 @@ def test_reference_chunk_from_msg_rejects_missing_accelerations() -> None:
     msg.points[0].accelerations = []
     with pytest.raises(MessageError):
         convert.reference_chunk_from_msg(msg)
+
+
+def test_reference_chunk_to_msg_is_the_encoders_message() -> None:
+    """reference_chunk_to_msg is deserialize_message of the one encoder's bytes."""
+    shape = (7, len(REFERENCE_POINT_NAMES), 3)
+    chunk = ReferenceChunk(0.5, 0.002 * np.arange(7), *RNG.normal(size=(3, *shape)))
+    expected = deserialize_message(
+        fastcdr.reference_chunk_to_cdr(chunk, "abc"), MultiDOFJointTrajectory
+    )
+    assert convert.reference_chunk_to_msg(chunk, "abc") == expected
+
+
+def test_reference_chunk_from_msg_is_the_decoder_on_its_bytes() -> None:
+    """reference_chunk_from_msg gives the one decoder's chunk of the serialized message."""
+    shape = (7, len(REFERENCE_POINT_NAMES), 3)
+    chunk = ReferenceChunk(0.5, 0.002 * np.arange(7), *RNG.normal(size=(3, *shape)))
+    msg = convert.reference_chunk_to_msg(chunk)
+    msg.joint_names = list(reversed(msg.joint_names))  # the decoder reorders: same either way
+    back = convert.reference_chunk_from_msg(msg)
+    expected = fastcdr.reference_chunk_from_cdr(serialize_message(msg))
+    for field in ("time_from_start", "position", "velocity", "acceleration"):
+        assert getattr(back, field).tobytes() == getattr(expected, field).tobytes()
 
 
 def test_point_stamped_round_trip_and_nan() -> None:

@@ -1,28 +1,42 @@
-"""cipm_msgs_py.fastcdr: /gait/reference chunks to and from serialized CDR (no DDS needed)."""
+"""cipm_msgs_py.fastcdr: the one codec of /gait/reference chunks (no DDS needed).
+
+The oracle is rclpy: messages are built field by field and serialized with
+``serialize_message``, and bytes are read back with ``deserialize_message`` and then field by
+field (:func:`_fields_chunk`, the element-wise reader the codec replaced, kept here as the
+reference).
+"""
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Transform, Twist
 from rclpy.serialization import deserialize_message, serialize_message
-from trajectory_msgs.msg import MultiDOFJointTrajectory
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from cipm_core.errors import MessageError
 from cipm_core.gait import GaitParameters, LipmParameters
 from cipm_core.gait.online import OnlineWalk
-from cipm_msgs_py import convert, fastcdr
-from cipm_msgs_py.arrays import ReferenceChunk
+from cipm_msgs_py import fastcdr
+from cipm_msgs_py.arrays import (
+    ReferenceChunk,
+    joint_order,
+    sec_nanosec_to_seconds,
+    seconds_to_sec_nanosec,
+)
 from cipm_msgs_py.names import REFERENCE_POINT_NAMES
 
 RNG = np.random.default_rng(5)
 FIELDS = ("time_from_start", "position", "velocity", "acceleration")
+M = len(REFERENCE_POINT_NAMES)
 
 
 def _random_chunk(n: int, start: float = 1.234) -> ReferenceChunk:
-    shape = (n, len(REFERENCE_POINT_NAMES), 3)
+    shape = (n, M, 3)
     return ReferenceChunk(
         start, 0.002 * np.arange(n), RNG.normal(size=shape), RNG.normal(size=shape),
         RNG.normal(size=shape),
@@ -35,6 +49,66 @@ def _planner_chunks() -> list[ReferenceChunk]:
     return [ReferenceChunk.from_walk_trajectory(c) for c in walk.advance(100.0)]
 
 
+def _fields_msg(chunk: ReferenceChunk, frame_id: str = "odom") -> MultiDOFJointTrajectory:
+    """The message of a chunk, built field by field with rclpy message objects."""
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = seconds_to_sec_nanosec(chunk.start_time)
+    msg.header.frame_id = frame_id
+    msg.joint_names = list(REFERENCE_POINT_NAMES)
+    points = []
+    for k in range(len(chunk)):
+        point = MultiDOFJointTrajectoryPoint()
+        for j in range(M):
+            transform = Transform()
+            p = chunk.position[k, j].tolist()
+            transform.translation.x, transform.translation.y, transform.translation.z = p
+            point.transforms.append(transform)
+            for field, values in (("velocities", chunk.velocity), ("accelerations",
+                                                                    chunk.acceleration)):
+                twist = Twist()
+                twist.linear.x, twist.linear.y, twist.linear.z = values[k, j].tolist()
+                getattr(point, field).append(twist)
+        sec, nanosec = seconds_to_sec_nanosec(float(chunk.time_from_start[k]))
+        point.time_from_start = Duration(sec=sec, nanosec=nanosec)
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+def _fields_chunk(msg: MultiDOFJointTrajectory) -> ReferenceChunk:
+    """The chunk of a message read field by field, with the checks in the contract's order."""
+    order = joint_order(msg.joint_names, REFERENCE_POINT_NAMES)
+    n = len(msg.points)
+    if n == 0:
+        raise MessageError("reference chunk has no points")
+    arrays = np.empty((3, n, M, 3))
+    tfs = np.empty(n)
+    for k, point in enumerate(msg.points):
+        if not (len(point.transforms) == len(point.velocities) == len(point.accelerations) == M):
+            raise MessageError(
+                f"reference point {k} has {len(point.transforms)} transforms,"
+                f" {len(point.velocities)} velocities, {len(point.accelerations)} accelerations;"
+                f" expected {M} of each"
+            )
+        for j in range(M):
+            t = point.transforms[j].translation
+            v = point.velocities[j].linear
+            a = point.accelerations[j].linear
+            arrays[:, k, j] = ((t.x, t.y, t.z), (v.x, v.y, v.z), (a.x, a.y, a.z))
+        tfs[k] = sec_nanosec_to_seconds(point.time_from_start.sec, point.time_from_start.nanosec)
+    if order is not None:
+        arrays = arrays[:, :, order]
+    return ReferenceChunk(
+        sec_nanosec_to_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec),
+        tfs, arrays[0], arrays[1], arrays[2],
+    )
+
+
+def _rclpy_chunk(data: bytes) -> ReferenceChunk:
+    """The chunk rclpy's deserialize_message and the field reader give for the bytes."""
+    return _fields_chunk(deserialize_message(data, MultiDOFJointTrajectory))
+
+
 def _assert_same_chunk(a: ReferenceChunk, b: ReferenceChunk) -> None:
     assert a.start_time == b.start_time
     for field in FIELDS:
@@ -43,82 +117,92 @@ def _assert_same_chunk(a: ReferenceChunk, b: ReferenceChunk) -> None:
         assert x.tobytes() == y.tobytes()  # bitwise, NaN payloads and -0.0 included
 
 
-def _no_deserialize(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Make the rclpy fallback fail loudly so a test proves the numpy path was taken."""
-
-    def refuse(*_: Any) -> None:
-        raise AssertionError("fell back to deserialize_message")
-
-    monkeypatch.setattr(fastcdr, "deserialize_message", refuse)
-
-
-def test_planner_chunks_decode_bitwise_equal_to_rclpy(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Real planner chunks read from serialize_message bytes equal the rclpy route bit for bit."""
+def test_planner_chunks_decode_bitwise_equal_to_rclpy() -> None:
+    """Real planner chunks read from serialize_message bytes equal rclpy's fields bit for bit."""
     chunks = _planner_chunks()
     assert len(chunks) >= 3
-    wire = [serialize_message(convert.reference_chunk_to_msg(c)) for c in chunks]
-    expected = [
-        convert.reference_chunk_from_msg(deserialize_message(w, MultiDOFJointTrajectory))
-        for w in wire
-    ]
-    _no_deserialize(monkeypatch)
-    for data, chunk in zip(wire, expected, strict=True):
-        _assert_same_chunk(fastcdr.reference_chunk_from_cdr(data), chunk)
+    for chunk in chunks:
+        data = serialize_message(_fields_msg(chunk))
+        _assert_same_chunk(fastcdr.reference_chunk_from_cdr(data), _rclpy_chunk(data))
 
 
 @pytest.mark.parametrize("frame_id", ["odom", "", "abc", "abcdefg", "world_frame_1"])
 @pytest.mark.parametrize("n", [1, 2, 3, 400])
-def test_decode_handles_every_alignment(
-    n: int, frame_id: str, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_decode_handles_every_alignment(n: int, frame_id: str) -> None:
     """Frame ids of every length mod 8 and any point count shift the padding; decode follows."""
-    data = serialize_message(convert.reference_chunk_to_msg(_random_chunk(n), frame_id))
-    expected = convert.reference_chunk_from_msg(deserialize_message(data, MultiDOFJointTrajectory))
-    _no_deserialize(monkeypatch)
-    _assert_same_chunk(fastcdr.reference_chunk_from_cdr(data), expected)
+    data = serialize_message(_fields_msg(_random_chunk(n), frame_id))
+    _assert_same_chunk(fastcdr.reference_chunk_from_cdr(data), _rclpy_chunk(data))
+
+
+@pytest.mark.parametrize("order", [[2, 0, 3, 1], [3, 2, 1, 0], [0, 1, 3, 2]])
+def test_decode_reorders_joint_names_sent_in_any_order(order: list[int]) -> None:
+    """Joint names and their elements in another order come back in the contract order."""
+    chunk = _random_chunk(6)
+    msg = _fields_msg(chunk, "abcde")
+    msg.joint_names = [msg.joint_names[i] for i in order]
+    for point in msg.points:
+        point.transforms = [point.transforms[i] for i in order]
+        point.velocities = [point.velocities[i] for i in order]
+        point.accelerations = [point.accelerations[i] for i in order]
+    data = serialize_message(msg)
+    decoded = fastcdr.reference_chunk_from_cdr(data)
+    _assert_same_chunk(decoded, _rclpy_chunk(data))
+    np.testing.assert_array_equal(decoded.position, chunk.position)
 
 
 @pytest.mark.parametrize("frame_id", ["odom", "", "abc", "abcdefg"])
 @pytest.mark.parametrize("n", [1, 2, 400])
 def test_encoded_bytes_deserialize_to_the_message(n: int, frame_id: str) -> None:
-    """reference_chunk_to_cdr gives the message reference_chunk_to_msg builds, same length."""
+    """reference_chunk_to_cdr gives the field-by-field message, at serialize_message's length."""
     chunk = _random_chunk(n)
-    msg = convert.reference_chunk_to_msg(chunk, frame_id)
+    msg = _fields_msg(chunk, frame_id)
     data = fastcdr.reference_chunk_to_cdr(chunk, frame_id)
     assert len(data) == len(serialize_message(msg))
     assert deserialize_message(data, MultiDOFJointTrajectory) == msg
 
 
 def test_encoded_planner_chunks_round_trip_bitwise() -> None:
-    """Planner chunks encoded with numpy decode (both routes) to the same arrays bit for bit."""
+    """Planner chunks encoded with numpy decode to rclpy's reading of the same bytes."""
     for chunk in _planner_chunks():
         data = fastcdr.reference_chunk_to_cdr(chunk)
-        msg = convert.reference_chunk_to_msg(chunk)
-        expected = convert.reference_chunk_from_msg(msg)  # the old route, message objects only
-        _assert_same_chunk(fastcdr.reference_chunk_from_cdr(data), expected)
-        back = convert.reference_chunk_from_msg(deserialize_message(data, MultiDOFJointTrajectory))
-        _assert_same_chunk(back, expected)
+        _assert_same_chunk(fastcdr.reference_chunk_from_cdr(data), _rclpy_chunk(data))
 
 
-def _permuted_names(msg: MultiDOFJointTrajectory) -> None:
-    order = [2, 0, 3, 1]
-    msg.joint_names = [msg.joint_names[i] for i in order]
-    for point in msg.points:
-        point.transforms = [point.transforms[i] for i in order]
-        point.velocities = [point.velocities[i] for i in order]
-        point.accelerations = [point.accelerations[i] for i in order]
+def test_encoded_padding_is_zero() -> None:
+    """The encoder's bytes equal rmw's except that padding is zero (rmw leaves it unset)."""
+    chunk = _random_chunk(3)
+    data = fastcdr.reference_chunk_to_cdr(chunk, "abc")
+    ours = serialize_message(deserialize_message(data, MultiDOFJointTrajectory))
+    differ = [k for k in range(len(data)) if data[k] != ours[k]]
+    assert all(data[k] == 0 for k in differ)
 
 
 def _fifth_name(msg: MultiDOFJointTrajectory) -> None:
     msg.joint_names = [*msg.joint_names, "head"]
 
 
+def _five_of_everything(msg: MultiDOFJointTrajectory) -> None:
+    msg.joint_names = [*msg.joint_names, "head"]
+    for point in msg.points:
+        point.transforms = [*point.transforms, point.transforms[0]]
+        point.velocities = [*point.velocities, point.velocities[0]]
+        point.accelerations = [*point.accelerations, point.accelerations[0]]
+
+
 def _wrong_name(msg: MultiDOFJointTrajectory) -> None:
     msg.joint_names = ["com", "left_foot", "right_foot", "cop"]
 
 
+def _no_names(msg: MultiDOFJointTrajectory) -> None:
+    msg.joint_names = []
+
+
 def _no_accelerations(msg: MultiDOFJointTrajectory) -> None:
     msg.points[1].accelerations = []
+
+
+def _no_transforms(msg: MultiDOFJointTrajectory) -> None:
+    msg.points[0].transforms = []
 
 
 def _extra_velocity(msg: MultiDOFJointTrajectory) -> None:
@@ -133,8 +217,43 @@ def _nan_position(msg: MultiDOFJointTrajectory) -> None:
     msg.points[3].transforms[1].translation.y = float("nan")
 
 
+def _inf_acceleration(msg: MultiDOFJointTrajectory) -> None:
+    msg.points[5].accelerations[3].linear.z = float("inf")
+
+
 def _time_not_increasing(msg: MultiDOFJointTrajectory) -> None:
     msg.points[4].time_from_start = msg.points[3].time_from_start
+
+
+def _negative_duration(msg: MultiDOFJointTrajectory) -> None:
+    msg.points[0].time_from_start.sec = -1
+
+
+def _bad_duration_nanosec(msg: MultiDOFJointTrajectory) -> None:
+    msg.points[4].time_from_start.nanosec = 1_500_000_000
+
+
+def _bad_nanosec_before_bad_count(msg: MultiDOFJointTrajectory) -> None:
+    msg.points[2].time_from_start.nanosec = 1_500_000_000
+    msg.points[5].velocities = []
+
+
+def _bad_count_before_bad_nanosec(msg: MultiDOFJointTrajectory) -> None:
+    msg.points[2].velocities = []
+    msg.points[5].time_from_start.nanosec = 1_500_000_000
+
+
+def _bad_stamp_nanosec(msg: MultiDOFJointTrajectory) -> None:
+    msg.header.stamp.nanosec = 2_000_000_000
+
+
+def _negative_stamp(msg: MultiDOFJointTrajectory) -> None:
+    msg.header.stamp.sec = -3
+
+
+def _huge_durations(msg: MultiDOFJointTrajectory) -> None:
+    for k, point in enumerate(msg.points):  # beyond 2^53 ns: exact integer division needed
+        point.time_from_start = Duration(sec=2**31 - 10 + k, nanosec=123_456_789)
 
 
 def _rotated_frame(msg: MultiDOFJointTrajectory) -> None:
@@ -143,28 +262,62 @@ def _rotated_frame(msg: MultiDOFJointTrajectory) -> None:
     msg.header.frame_id = "base_link_longer_name"
 
 
+def _unicode_names(msg: MultiDOFJointTrajectory) -> None:
+    msg.header.frame_id = "odöm✓"
+    msg.joint_names = ["cöm", "left_foot", "right_foot", "zmp"]
+
+
 ODD_MESSAGES: list[Callable[[MultiDOFJointTrajectory], None]] = [
-    _permuted_names, _fifth_name, _wrong_name, _no_accelerations, _extra_velocity,
-    _no_points, _nan_position, _time_not_increasing, _rotated_frame,
+    _fifth_name, _five_of_everything, _wrong_name, _no_names, _no_accelerations,
+    _no_transforms, _extra_velocity, _no_points, _nan_position, _inf_acceleration,
+    _time_not_increasing, _negative_duration, _bad_duration_nanosec,
+    _bad_nanosec_before_bad_count, _bad_count_before_bad_nanosec, _bad_stamp_nanosec,
+    _negative_stamp, _huge_durations, _rotated_frame, _unicode_names,
 ]
 
 
 @pytest.mark.parametrize("spoil", ODD_MESSAGES, ids=lambda f: f.__name__)
-def test_odd_messages_give_the_rclpy_result_or_error(
+def test_odd_messages_give_the_field_reader_result_or_error(
     spoil: Callable[[MultiDOFJointTrajectory], None],
 ) -> None:
-    """Any layout or content the fast path does not take gives exactly the rclpy route's answer."""
-    msg = convert.reference_chunk_to_msg(_random_chunk(8))
+    """Any odd layout or content gives the field reader's chunk, or its error word for word."""
+    msg = _fields_msg(_random_chunk(8))
     spoil(msg)
     data = serialize_message(msg)
     try:
-        expected = convert.reference_chunk_from_msg(msg)
+        expected = _fields_chunk(deserialize_message(data, MultiDOFJointTrajectory))
     except MessageError as error:
         with pytest.raises(MessageError) as raised:
             fastcdr.reference_chunk_from_cdr(data)
         assert str(raised.value) == str(error)
         return
     _assert_same_chunk(fastcdr.reference_chunk_from_cdr(data), expected)
+
+
+def test_corrupted_bytes_give_rclpy_result_or_message_error() -> None:
+    """Random byte corruptions give rclpy's reading, its error, or MessageError where it fails."""
+    data = serialize_message(_fields_msg(_random_chunk(4), "abc"))
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        spoilt = bytearray(data)
+        spoilt[int(rng.integers(4, len(data)))] = int(rng.integers(0, 256))
+        try:
+            msg = deserialize_message(bytes(spoilt), MultiDOFJointTrajectory)
+        except Exception:  # rclpy raises plain exceptions for undecodable bytes
+            with pytest.raises(MessageError):
+                fastcdr.reference_chunk_from_cdr(bytes(spoilt))
+            continue
+        try:
+            expected = _fields_chunk(msg)
+        except MessageError as error:
+            with pytest.raises(MessageError) as raised:
+                fastcdr.reference_chunk_from_cdr(bytes(spoilt))
+            # rclpy logs "sequence size exceeds remaining buffer" for a count beyond the end
+            # and returns the points read so far: the decoder says what the bytes are.
+            truncated = "not a serialized MultiDOFJointTrajectory" in str(raised.value)
+            assert truncated or str(raised.value) == str(error)
+            continue
+        _assert_same_chunk(fastcdr.reference_chunk_from_cdr(bytes(spoilt)), expected)
 
 
 @pytest.mark.parametrize(
@@ -178,22 +331,65 @@ def test_undecodable_bytes_raise_message_error(data: bytes) -> None:
         fastcdr.reference_chunk_from_cdr(data)
 
 
-def test_truncated_chunk_raises_message_error() -> None:
-    """A chunk cut short on the wire is rejected, not read past its end."""
-    data = serialize_message(convert.reference_chunk_to_msg(_random_chunk(20)))
-    with pytest.raises(MessageError):
-        fastcdr.reference_chunk_from_cdr(data[:-100])
+def test_every_truncation_raises_message_error() -> None:
+    """A chunk cut short anywhere on the wire is rejected, not read past its end."""
+    data = serialize_message(_fields_msg(_random_chunk(2), "abc"))
+    for end in range(len(data)):
+        with pytest.raises(MessageError):
+            fastcdr.reference_chunk_from_cdr(data[:end])
+
+
+def test_trailing_bytes_are_ignored() -> None:
+    """Bytes after the message are ignored, as rclpy's deserialize_message ignores them."""
+    data = serialize_message(_fields_msg(_random_chunk(3)))
+    longer = data + b"\xff" * 13
+    _assert_same_chunk(fastcdr.reference_chunk_from_cdr(longer), _rclpy_chunk(longer))
+
+
+def test_big_endian_bytes_are_refused() -> None:
+    """A big-endian encapsulation is a MessageError (rclpy refuses it too)."""
+    data = serialize_message(_fields_msg(_random_chunk(3)))
+    with pytest.raises(MessageError, match="encapsulation"):
+        fastcdr.reference_chunk_from_cdr(b"\x00\x00" + data[2:])
+
+
+def test_encapsulation_options_are_ignored() -> None:
+    """The two option bytes of the encapsulation header do not change the reading."""
+    data = serialize_message(_fields_msg(_random_chunk(3)))
+    optioned = data[:2] + b"\x00\x03" + data[4:]
+    _assert_same_chunk(fastcdr.reference_chunk_from_cdr(optioned), _rclpy_chunk(optioned))
+
+
+def test_string_of_length_zero_is_read_as_empty() -> None:
+    """A frame id sent with length 0 (no NUL), which rmw reads as empty, is read as empty."""
+    full = serialize_message(_fields_msg(_random_chunk(2), "abcd"))
+    # Body: stamp (8 bytes), length 5, "abcd" NUL, 3 padding bytes, the joint names at 20.
+    # Length 0 puts the joint names at 12: 8 bytes earlier, so every alignment stays.
+    data = full[:12] + struct.pack("<I", 0) + full[24:]
+    assert deserialize_message(data, MultiDOFJointTrajectory).header.frame_id == ""
+    _assert_same_chunk(fastcdr.reference_chunk_from_cdr(data), _rclpy_chunk(data))
 
 
 def test_from_wire_accepts_bytes_and_message_objects() -> None:
     """reference_chunk_from_wire reads serialized bytes and message objects alike."""
-    msg = convert.reference_chunk_to_msg(_random_chunk(5))
-    expected = convert.reference_chunk_from_msg(msg)
+    msg = _fields_msg(_random_chunk(5))
+    data = serialize_message(msg)
+    expected = _rclpy_chunk(data)
     _assert_same_chunk(fastcdr.reference_chunk_from_wire(msg), expected)
-    _assert_same_chunk(fastcdr.reference_chunk_from_wire(serialize_message(msg)), expected)
+    _assert_same_chunk(fastcdr.reference_chunk_from_wire(data), expected)
+    _assert_same_chunk(fastcdr.reference_chunk_from_wire(memoryview(data)), expected)
 
 
 def test_encode_rejects_unrepresentable_start_time() -> None:
-    """A start time that cannot be a stamp is an error, as in reference_chunk_to_msg."""
+    """A start time that cannot be a stamp is an error."""
     with pytest.raises(MessageError):
         fastcdr.reference_chunk_to_cdr(_random_chunk(3, start=2.0**31))
+
+
+def test_encode_rejects_unrepresentable_point_time() -> None:
+    """A time_from_start that cannot be a duration (>= 2^31 s) is an error."""
+    chunk = _random_chunk(3)
+    late = ReferenceChunk(0.0, np.array([0.0, 1.0, 2.0**31]), chunk.position, chunk.velocity,
+                          chunk.acceleration)
+    with pytest.raises(MessageError, match="cannot be a stamp"):
+        fastcdr.reference_chunk_to_cdr(late)

@@ -13,18 +13,15 @@ from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import PointStamped, Transform, Twist
+from geometry_msgs.msg import PointStamped
 from numpy.typing import ArrayLike, NDArray
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import (
-    JointTrajectory,
-    JointTrajectoryPoint,
-    MultiDOFJointTrajectory,
-    MultiDOFJointTrajectoryPoint,
-)
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory
 
 from cipm_core.errors import MessageError
+from cipm_msgs_py import fastcdr
 from cipm_msgs_py.arrays import (
     JointStateSample,
     JointTrajectoryArrays,
@@ -34,7 +31,7 @@ from cipm_msgs_py.arrays import (
     sec_nanosec_to_seconds,
     seconds_to_sec_nanosec,
 )
-from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, ODOM_FRAME, REFERENCE_POINT_NAMES
+from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, ODOM_FRAME
 
 FloatArray = NDArray[np.float64]
 
@@ -274,6 +271,10 @@ def reference_chunk_to_msg(
 ) -> MultiDOFJointTrajectory:
     """Build the /gait/reference trajectory_msgs/MultiDOFJointTrajectory.
 
+    The message is ``deserialize_message`` of the one encoder's bytes
+    (:func:`cipm_msgs_py.fastcdr.reference_chunk_to_cdr`), so it is exactly what the planner
+    publishes.
+
     Args:
         chunk: The chunk (validated on construction).
         frame_id: Frame of the positions (``odom``).
@@ -282,45 +283,21 @@ def reference_chunk_to_msg(
         The message: joint_names ``com, left_foot, right_foot, zmp``, header.stamp = chunk
         start, per point the translations (identity rotations), linear velocities and linear
         accelerations.
+
+    Raises:
+        MessageError: If a time cannot be a stamp (negative or >= 2^31 s).
     """
-    msg = MultiDOFJointTrajectory()
-    msg.header.stamp = seconds_to_time_msg(chunk.start_time)
-    msg.header.frame_id = frame_id
-    msg.joint_names = list(REFERENCE_POINT_NAMES)
-    position = chunk.position.tolist()
-    velocity = chunk.velocity.tolist()
-    acceleration = chunk.acceleration.tolist()
-    tfs = chunk.time_from_start.tolist()
-    points = []
-    for k in range(len(chunk)):
-        point = MultiDOFJointTrajectoryPoint()
-        transforms = []
-        twists = []
-        accels = []
-        for j in range(len(REFERENCE_POINT_NAMES)):
-            transform = Transform()
-            p = position[k][j]
-            transform.translation.x, transform.translation.y, transform.translation.z = p
-            transforms.append(transform)
-            twist = Twist()
-            v = velocity[k][j]
-            twist.linear.x, twist.linear.y, twist.linear.z = v
-            twists.append(twist)
-            accel = Twist()
-            a = acceleration[k][j]
-            accel.linear.x, accel.linear.y, accel.linear.z = a
-            accels.append(accel)
-        point.transforms = transforms
-        point.velocities = twists
-        point.accelerations = accels
-        point.time_from_start = seconds_to_duration_msg(tfs[k])
-        points.append(point)
-    msg.points = points
-    return msg
+    return deserialize_message(
+        fastcdr.reference_chunk_to_cdr(chunk, frame_id), MultiDOFJointTrajectory
+    )
 
 
 def reference_chunk_from_msg(msg: MultiDOFJointTrajectory) -> ReferenceChunk:
     """Read a /gait/reference trajectory_msgs/MultiDOFJointTrajectory.
+
+    The message is serialized and read by the one decoder
+    (:func:`cipm_msgs_py.fastcdr.reference_chunk_from_cdr`), so a message object and its
+    bytes give the same chunk and the same errors.
 
     Args:
         msg: The message.
@@ -333,41 +310,7 @@ def reference_chunk_from_msg(msg: MultiDOFJointTrajectory) -> ReferenceChunk:
             order), there are no points, a point lacks transforms, velocities or
             accelerations, times do not increase, or values are not finite.
     """
-    order = joint_order(msg.joint_names, REFERENCE_POINT_NAMES)
-    n = len(msg.points)
-    if n == 0:
-        raise MessageError("reference chunk has no points")
-    m = len(REFERENCE_POINT_NAMES)
-    position = np.empty((n, m, 3))
-    velocity = np.empty((n, m, 3))
-    acceleration = np.empty((n, m, 3))
-    tfs = np.empty(n)
-    for k, point in enumerate(msg.points):
-        if not (len(point.transforms) == len(point.velocities) == len(point.accelerations) == m):
-            raise MessageError(
-                f"reference point {k} has {len(point.transforms)} transforms,"
-                f" {len(point.velocities)} velocities, {len(point.accelerations)} accelerations;"
-                f" expected {m} of each"
-            )
-        for j in range(m):
-            t = point.transforms[j].translation
-            position[k, j] = (t.x, t.y, t.z)
-            v = point.velocities[j].linear
-            velocity[k, j] = (v.x, v.y, v.z)
-            a = point.accelerations[j].linear
-            acceleration[k, j] = (a.x, a.y, a.z)
-        tfs[k] = duration_msg_to_seconds(point.time_from_start)
-    if order is not None:
-        position = position[:, order]
-        velocity = velocity[:, order]
-        acceleration = acceleration[:, order]
-    return ReferenceChunk(
-        start_time=time_msg_to_seconds(msg.header.stamp),
-        time_from_start=tfs,
-        position=position,
-        velocity=velocity,
-        acceleration=acceleration,
-    )
+    return fastcdr.reference_chunk_from_cdr(serialize_message(msg))
 
 
 def point_stamped_to_msg(

@@ -1,22 +1,36 @@
-"""The /gait/reference chunk straight to and from its serialized CDR bytes, with numpy.
+"""The one codec of the /gait/reference chunk: CDR bytes to and from arrays, with numpy.
 
 A 400-point trajectory_msgs/MultiDOFJointTrajectory is 4 800 small Python message objects;
 building or reading them costs tens of milliseconds per chunk in every node. The chunk's wire
 form is fixed by the message definition, so the arrays are read from (and written into) the
-bytes directly.
+bytes directly. This module is the only encoder and the only decoder of the chunk:
+:func:`cipm_msgs_py.convert.reference_chunk_to_msg` and
+:func:`cipm_msgs_py.convert.reference_chunk_from_msg` are rclpy's ``deserialize_message`` /
+``serialize_message`` around these two functions, and the experiment writes the encoder's
+bytes into its bags as they are.
 
 Wire form (XCDR1, little endian, as rmw serializes it): a 4-byte encapsulation header
-``00 01 00 00``, then the fields in definition order, each primitive aligned to its own size
-counted from the end of the header; strings are a uint32 length (with the NUL) and the NUL
-terminated bytes; sequences a uint32 count and the elements. Per point: transforms
-(translation xyz + rotation xyzw, 7 doubles each), velocities and accelerations (linear xyz +
-angular xyz, 6 doubles each), time_from_start (int32 sec, uint32 nanosec).
+``00 01 xx xx`` (the two option bytes are ignored, as rmw ignores them), then the fields in
+definition order, each primitive aligned to its own size counted from the end of the header;
+strings are a uint32 length (with the NUL) and the NUL terminated bytes; sequences a uint32
+count and the elements (the first element aligned to its first primitive, nothing for an
+empty sequence). Per point: transforms (translation xyz + rotation xyzw, 7 doubles each),
+velocities and accelerations (linear xyz + angular xyz, 6 doubles each), time_from_start
+(int32 sec, uint32 nanosec).
 
-Decoding takes the fast path only for the exact layout the planner publishes (joint names
-``com, left_foot, right_foot, zmp`` in this order, every point with 4 transforms, 4
-velocities and 4 accelerations, valid nanoseconds, no trailing bytes); anything else is
-deserialized with rclpy and read by :func:`cipm_msgs_py.convert.reference_chunk_from_msg`, so
-every message gives the same chunk or the same error as that function.
+A valid chunk has 4 transforms, 4 velocities and 4 accelerations in every point, so once the
+first point's transforms are 8-byte aligned every point is 640 bytes long and every field of
+every point sits at a fixed stride: the decoder reads each field with one strided numpy view,
+whatever the frame id, the joint-name lengths and their order. Bytes that do not have that
+layout are walked element by element only to find which error to raise, in the order of the
+checks below.
+
+Checks, in order (each a :class:`~cipm_core.errors.MessageError`): the bytes must be a
+complete MultiDOFJointTrajectory (trailing bytes are ignored, as rmw ignores them); the joint
+names must be ``com, left_foot, right_foot, zmp`` in any order (the arrays are reordered to
+that order); there must be points; each point must have 4 transforms, velocities and
+accelerations, and valid nanoseconds; then :class:`~cipm_msgs_py.arrays.ReferenceChunk`
+checks the header stamp, finite values and strictly increasing times.
 """
 
 from __future__ import annotations
@@ -26,26 +40,32 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import serialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from cipm_core.errors import MessageError
-from cipm_msgs_py import convert
 from cipm_msgs_py.arrays import (
     NANOSECONDS_PER_SECOND,
     ReferenceChunk,
+    joint_order,
     sec_nanosec_to_seconds,
     seconds_to_sec_nanosec,
 )
 from cipm_msgs_py.names import ODOM_FRAME, REFERENCE_POINT_NAMES
 
-IndexArray = NDArray[np.intp]
-
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
+_ENCAPSULATION_CDR_LE = b"\x00\x01"
 _HEADER_SIZE = len(CDR_LE_HEADER)  # [bytes]
-_TRANSFORM_DOUBLES = 7
-_TWIST_DOUBLES = 6
 _M = len(REFERENCE_POINT_NAMES)
+_TRANSFORM_SIZE = 7 * 8  # [bytes] translation xyz, rotation xyzw
+_TWIST_SIZE = 6 * 8  # [bytes] linear xyz, angular xyz
+_DURATION_SIZE = 8  # [bytes] int32 sec, uint32 nanosec
+# Body offsets [bytes] of a valid point's fields after its first transform, and its stride.
+_VELOCITIES = _M * _TRANSFORM_SIZE + 8  # uint32 count, then aligned to 8 again
+_ACCELERATIONS = _VELOCITIES + _M * _TWIST_SIZE + 8
+_DURATION = _ACCELERATIONS + _M * _TWIST_SIZE
+_POINT_STRIDE = _DURATION + _DURATION_SIZE + 8  # next point: transforms count + padding
+_ROTATION_W = 6 * 8  # [bytes] from a transform's start
 # Integer nanosecond counts below this convert to float64 exactly, so numpy's division is the
 # same correctly rounded division as Python's int / int in sec_nanosec_to_seconds.
 _EXACT_INT = 2**53
@@ -56,142 +76,207 @@ def _align(offset: int, size: int) -> int:
     return (offset + size - 1) & -size
 
 
+class _TruncatedError(Exception):
+    """The bytes end (or a count points) before the message does."""
+
+
 @dataclass(frozen=True)
-class _PointLayout:
-    """Body offsets [bytes] of each point's fields, shape (N,) each."""
+class _Head:
+    """Everything before the first point.
 
-    counts: IndexArray  # the three uint32 counts per point, shape (N, 3)
-    transforms: IndexArray  # first double of the 4 transforms
-    velocities: IndexArray  # first double of the 4 twists
-    accelerations: IndexArray  # first double of the 4 accelerations
-    durations: IndexArray  # time_from_start.sec (nanosec follows)
-    end: int  # body offset just past the last point
+    Attributes:
+        sec: header.stamp.sec.
+        nanosec: header.stamp.nanosec.
+        joint_names: The joint names as sent.
+        points: Number of points.
+        end: Body offset just past the points count [bytes].
+    """
+
+    sec: int
+    nanosec: int
+    joint_names: list[str]
+    points: int
+    end: int
 
 
-def _point_layout(start: int, n: int) -> _PointLayout:
-    """Offsets of n points of 4+4+4 elements whose sequence count ends at body offset start."""
-    counts = np.empty((n, 3), dtype=np.intp)
-    fields = np.empty((4, n), dtype=np.intp)
-    offset = start
-    sizes = (8 * _M * _TRANSFORM_DOUBLES, 8 * _M * _TWIST_DOUBLES, 8 * _M * _TWIST_DOUBLES)
-    for k in range(n):
-        for f, size in enumerate(sizes):
-            offset = _align(offset, 4)
-            counts[k, f] = offset
-            offset = _align(offset + 4, 8)
-            fields[f, k] = offset
-            offset += size
-        offset = _align(offset, 4)
-        fields[3, k] = offset
-        offset += 8
-    return _PointLayout(counts, fields[0], fields[1], fields[2], fields[3], offset)
+def _read_u32(data: bytes, offset: int) -> tuple[int, int]:
+    """A uint32 at a body offset (aligned to 4 first); returns it and the offset after it."""
+    offset = _align(offset, 4)
+    if _HEADER_SIZE + offset + 4 > len(data):
+        raise _TruncatedError
+    (value,) = struct.unpack_from("<I", data, _HEADER_SIZE + offset)
+    return value, offset + 4
 
 
 def _read_string(data: bytes, offset: int) -> tuple[str, int]:
-    """Read a CDR string at a body offset; returns it and the offset after it."""
-    offset = _align(offset, 4)
-    (length,) = struct.unpack_from("<I", data, _HEADER_SIZE + offset)
-    start = _HEADER_SIZE + offset + 4
-    end = start + length
-    if length == 0 or end > len(data) or data[end - 1] != 0:
-        raise ValueError("bad CDR string")
-    return data[start : end - 1].decode("utf-8"), offset + 4 + length
+    """A CDR string at a body offset; returns it and the offset after it.
+
+    As rmw and rosidl read it: a length of 0 is the empty string, the text ends at the first
+    NUL, invalid UTF-8 is replaced.
+    """
+    length, offset = _read_u32(data, offset)
+    start = _HEADER_SIZE + offset
+    if start + length > len(data):
+        raise _TruncatedError
+    text = data[start : start + length].split(b"\x00", 1)[0]
+    return text.decode("utf-8", errors="replace"), offset + length
 
 
-def _element_index(first: IndexArray, stride: int) -> IndexArray:
-    """Double indices of the xyz of 4 elements of stride doubles, shape (N, 4, 3)."""
-    return (
-        (first // 8)[:, np.newaxis, np.newaxis]
-        + stride * np.arange(_M)[np.newaxis, :, np.newaxis]
-        + np.arange(3)[np.newaxis, np.newaxis, :]
-    )
+def _read_head(data: bytes) -> _Head:
+    """Header, joint names and the points count."""
+    if _HEADER_SIZE + 8 > len(data):
+        raise _TruncatedError
+    sec, nanosec = struct.unpack_from("<iI", data, _HEADER_SIZE)
+    _, offset = _read_string(data, 8)
+    name_count, offset = _read_u32(data, offset)
+    if name_count > len(data):  # each name takes at least 4 bytes: cannot fit
+        raise _TruncatedError
+    joint_names = []
+    for _ in range(name_count):
+        name, offset = _read_string(data, offset)
+        joint_names.append(name)
+    points, offset = _read_u32(data, offset)
+    return _Head(sec, nanosec, joint_names, points, offset)
 
 
-def _decode_fast(data: bytes) -> ReferenceChunk | None:
-    """The chunk of a message in the planner's exact layout, else ``None``."""
-    if data[:_HEADER_SIZE] != CDR_LE_HEADER:
-        return None
-    body_size = len(data) - _HEADER_SIZE
+def _not_a_message(data: bytes, why: str) -> MessageError:
+    return MessageError(f"{len(data)} bytes are not a serialized MultiDOFJointTrajectory: {why}")
+
+
+def _strided(
+    data: bytes, dtype: str, body_offset: int, shape: tuple[int, ...], strides: tuple[int, ...]
+) -> NDArray[np.generic]:
+    """A read-only view of the body at a byte offset with the given shape and byte strides."""
+    return np.ndarray(shape, dtype, data, _HEADER_SIZE + body_offset, strides)
+
+
+def _walk_points(data: bytes, head: _Head) -> list[tuple[int, int, int, int]]:
+    """Counts and time_from_start offset of every point, element by element.
+
+    Returns:
+        Per point ``(transforms, velocities, accelerations, duration body offset)``.
+
+    Raises:
+        _TruncatedError: If the points do not fit in the bytes.
+    """
+    points = []
+    offset = head.end
+    for _ in range(head.points):
+        counts = []
+        for size in (_TRANSFORM_SIZE, _TWIST_SIZE, _TWIST_SIZE):
+            count, offset = _read_u32(data, offset)
+            if count:
+                offset = _align(offset, 8) + count * size
+            counts.append(count)
+        offset = _align(offset, 4)
+        if _HEADER_SIZE + offset + _DURATION_SIZE > len(data):
+            raise _TruncatedError
+        points.append((counts[0], counts[1], counts[2], offset))
+        offset += _DURATION_SIZE
+    return points
+
+
+def _point_error(data: bytes, head: _Head) -> MessageError:
+    """The error of bytes whose points are not all 4 + 4 + 4 elements, in the checks' order."""
     try:
-        sec, nanosec = struct.unpack_from("<iI", data, _HEADER_SIZE)
-        _, offset = _read_string(data, 8)
-        offset = _align(offset, 4)
-        (name_count,) = struct.unpack_from("<I", data, _HEADER_SIZE + offset)
-        offset += 4
-        if name_count != _M:
-            return None
-        joint_names = []
-        for _ in range(_M):
-            name, offset = _read_string(data, offset)
-            joint_names.append(name)
-        offset = _align(offset, 4)
-        (n,) = struct.unpack_from("<I", data, _HEADER_SIZE + offset)
-    except (struct.error, ValueError):
-        return None
-    if joint_names != list(REFERENCE_POINT_NAMES) or n == 0:
-        return None
-    if not 0 <= nanosec < NANOSECONDS_PER_SECOND:
-        return None
-    # Each point takes at least 632 bytes: a count above what fits is not worth laying out.
-    if n * 632 > body_size:
-        return None
-    layout = _point_layout(offset + 4, n)
-    if layout.end != body_size:
-        return None
-    words = np.frombuffer(data, dtype="<u4", offset=_HEADER_SIZE, count=body_size // 4)
-    if np.any(words[layout.counts // 4] != _M):
-        return None
-    nanosecs = words[layout.durations // 4 + 1].astype(np.int64)
-    if np.any(nanosecs >= NANOSECONDS_PER_SECOND):
-        return None
-    secs = words[layout.durations // 4].view(np.int32).astype(np.int64)
+        points = _walk_points(data, head)
+    except _TruncatedError:
+        return _not_a_message(data, "it ends inside the points")
+    joint_order(head.joint_names, REFERENCE_POINT_NAMES)  # raises first on wrong names
+    for k, (transforms, velocities, accelerations, duration) in enumerate(points):
+        if not transforms == velocities == accelerations == _M:
+            return MessageError(
+                f"reference point {k} has {transforms} transforms, {velocities} velocities,"
+                f" {accelerations} accelerations; expected {_M} of each"
+            )
+        sec, nanosec = struct.unpack_from("<iI", data, _HEADER_SIZE + duration)
+        sec_nanosec_to_seconds(sec, nanosec)  # raises on bad nanoseconds
+    raise AssertionError("a point layout error without a bad point")  # pragma: no cover
+
+
+def _seconds(secs: NDArray[np.int64], nanosecs: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Durations [s] of (sec, nanosec) arrays, exactly as sec_nanosec_to_seconds gives them."""
+    bad = np.flatnonzero(nanosecs >= NANOSECONDS_PER_SECOND)
+    if bad.size:
+        sec_nanosec_to_seconds(int(secs[bad[0]]), int(nanosecs[bad[0]]))  # raises
     total = secs * NANOSECONDS_PER_SECOND + nanosecs
-    if np.any(np.abs(total) >= _EXACT_INT):
-        return None
-    doubles = np.frombuffer(data, dtype="<f8", offset=_HEADER_SIZE, count=body_size // 8)
-    position = doubles[_element_index(layout.transforms, _TRANSFORM_DOUBLES)]
-    velocity = doubles[_element_index(layout.velocities, _TWIST_DOUBLES)]
-    acceleration = doubles[_element_index(layout.accelerations, _TWIST_DOUBLES)]
-    return ReferenceChunk(
-        start_time=sec_nanosec_to_seconds(sec, nanosec),
-        time_from_start=total.astype(np.float64) / NANOSECONDS_PER_SECOND,
-        position=position,
-        velocity=velocity,
-        acceleration=acceleration,
-    )
+    seconds = total.astype(np.float64) / NANOSECONDS_PER_SECOND
+    for k in np.flatnonzero(np.abs(total) >= _EXACT_INT).tolist():
+        seconds[k] = sec_nanosec_to_seconds(int(secs[k]), int(nanosecs[k]))
+    return seconds
 
 
-def reference_chunk_from_cdr(data: bytes) -> ReferenceChunk:
+def reference_chunk_from_cdr(data: bytes | bytearray | memoryview) -> ReferenceChunk:
     """Read a serialized /gait/reference trajectory_msgs/MultiDOFJointTrajectory.
 
-    Same result, bit for bit, and same errors as
-    ``convert.reference_chunk_from_msg(deserialize_message(data, MultiDOFJointTrajectory))``.
+    Every layout rclpy serializes is read (any frame id and joint-name lengths, joint names in
+    any order); the result equals, bit for bit, the chunk built from the fields
+    ``deserialize_message`` gives.
 
     Args:
         data: The serialized message (CDR with its encapsulation header), as a subscription
-            created with ``raw=True`` delivers it.
+            created with ``raw=True`` delivers it or a bag stores it.
 
     Returns:
-        The chunk.
+        The chunk, axis 1 in the order ``com, left_foot, right_foot, zmp``.
 
     Raises:
-        MessageError: If the bytes are not a MultiDOFJointTrajectory, or for every reason
-            :func:`cipm_msgs_py.convert.reference_chunk_from_msg` gives.
+        MessageError: If the bytes are not a complete little-endian CDR
+            MultiDOFJointTrajectory, the joint names are not ``com, left_foot, right_foot,
+            zmp`` (in any order), there are no points, a point lacks transforms, velocities or
+            accelerations or has more, a nanosecond count is out of range, times do not
+            increase, or values are not finite.
     """
-    chunk = _decode_fast(bytes(data))
-    if chunk is not None:
-        return chunk
+    data = bytes(data)
+    if data[:2] != _ENCAPSULATION_CDR_LE or len(data) < _HEADER_SIZE:
+        raise _not_a_message(data, f"encapsulation {data[:4].hex(' ')!r} is not CDR_LE 00 01")
     try:
-        msg = deserialize_message(bytes(data), MultiDOFJointTrajectory)
-    except Exception as error:  # rclpy raises plain exceptions for undecodable bytes
-        raise MessageError(
-            f"{len(data)} bytes are not a serialized MultiDOFJointTrajectory: {error}"
-        ) from error
-    return convert.reference_chunk_from_msg(msg)
+        head = _read_head(data)
+    except _TruncatedError:
+        raise _not_a_message(data, "it ends before the first point") from None
+    n = head.points
+    body_size = len(data) - _HEADER_SIZE
+    if n:
+        first = _align(head.end + 4, 8)  # body offset of the first transform
+        end = first + (n - 1) * _POINT_STRIDE + _DURATION + _DURATION_SIZE
+        if end > body_size:
+            raise _point_error(data, head)
+        # The first transforms count sits 4 or 8 bytes before the first transform, every other
+        # count 8 bytes before its elements.
+        counts = [
+            _strided(data, "<u4", first + offset - 8, (n - k,), (_POINT_STRIDE,))
+            for k, offset in ((1, _POINT_STRIDE), (0, _VELOCITIES), (0, _ACCELERATIONS))
+            if n - k
+        ]
+        (first_count,) = struct.unpack_from("<I", data, _HEADER_SIZE + head.end)
+        if first_count != _M or any(np.any(c != _M) for c in counts):
+            raise _point_error(data, head)
+    order = joint_order(head.joint_names, REFERENCE_POINT_NAMES)
+    if n == 0:
+        raise MessageError("reference chunk has no points")
+    step = (_POINT_STRIDE,)
+    secs = _strided(data, "<i4", first + _DURATION, (n,), step).astype(np.int64)
+    nanosecs = _strided(data, "<u4", first + _DURATION + 4, (n,), step).astype(np.int64)
+    time_from_start = _seconds(secs, nanosecs)
+    fields = []
+    for offset, size in ((0, _TRANSFORM_SIZE), (_VELOCITIES, _TWIST_SIZE),
+                         (_ACCELERATIONS, _TWIST_SIZE)):
+        view = _strided(data, "<f8", first + offset, (n, _M, 3), (_POINT_STRIDE, size, 8))
+        fields.append(np.array(view if order is None else view[:, order], dtype=np.float64))
+    return ReferenceChunk(
+        start_time=sec_nanosec_to_seconds(head.sec, head.nanosec),
+        time_from_start=time_from_start,
+        position=fields[0],
+        velocity=fields[1],
+        acceleration=fields[2],
+    )
 
 
 def reference_chunk_from_wire(msg: bytes | MultiDOFJointTrajectory) -> ReferenceChunk:
     """Read a /gait/reference chunk given as serialized bytes or as a message object.
+
+    A message object is serialized and read by :func:`reference_chunk_from_cdr`, so both give
+    the same chunk and the same errors.
 
     Args:
         msg: The serialized message (``raw=True`` subscription) or the message.
@@ -200,12 +285,11 @@ def reference_chunk_from_wire(msg: bytes | MultiDOFJointTrajectory) -> Reference
         The chunk.
 
     Raises:
-        MessageError: As :func:`reference_chunk_from_cdr` or
-            :func:`cipm_msgs_py.convert.reference_chunk_from_msg`.
+        MessageError: As :func:`reference_chunk_from_cdr`.
     """
     if isinstance(msg, (bytes, bytearray, memoryview)):
-        return reference_chunk_from_cdr(bytes(msg))
-    return convert.reference_chunk_from_msg(msg)
+        return reference_chunk_from_cdr(msg)
+    return reference_chunk_from_cdr(serialize_message(msg))
 
 
 def _string_bytes(text: str) -> bytes:
@@ -214,13 +298,26 @@ def _string_bytes(text: str) -> bytes:
     return struct.pack("<I", len(raw)) + raw
 
 
+def _durations(time_from_start: NDArray[np.float64]) -> tuple[NDArray[np.int64], ...]:
+    """(sec, nanosec) arrays of times [s], as seconds_to_sec_nanosec splits each one."""
+    ok = np.isfinite(time_from_start) & (time_from_start >= 0.0)
+    ok &= time_from_start < 2**31 - 1
+    if not np.all(ok):
+        seconds_to_sec_nanosec(float(time_from_start[np.flatnonzero(~ok)[0]]))  # raises
+    # np.rint rounds the product half to even, as Python's round does: the same integer.
+    total = np.rint(time_from_start * NANOSECONDS_PER_SECOND).astype(np.int64)
+    return np.divmod(total, NANOSECONDS_PER_SECOND)
+
+
 def reference_chunk_to_cdr(chunk: ReferenceChunk, frame_id: str = ODOM_FRAME) -> bytes:
     """Serialize a chunk as the /gait/reference MultiDOFJointTrajectory.
 
-    The bytes deserialize to ``convert.reference_chunk_to_msg(chunk, frame_id)`` (identity
-    rotations, zero angular parts) and equal ``serialize_message`` of it except in the
-    alignment padding (zero here, left unset by rmw), so a publisher of that type sends them
-    as they are.
+    The message: header.stamp = chunk start, header.frame_id = frame_id, joint_names ``com,
+    left_foot, right_foot, zmp``, per point the translations (identity rotations), linear
+    velocities and linear accelerations (zero angular parts) and time_from_start, each time
+    rounded to the nearest nanosecond. The bytes equal ``serialize_message`` of that message
+    except in the alignment padding (zero here, left unset by rmw), so a publisher of that
+    type sends them as they are and a bag stores them as they are.
 
     Args:
         chunk: The chunk (validated on construction).
@@ -241,18 +338,31 @@ def reference_chunk_to_cdr(chunk: ReferenceChunk, frame_id: str = ODOM_FRAME) ->
         head += struct.pack("<I", _M) if name is None else _string_bytes(name)
     head += b"\x00" * (_align(len(head), 4) - len(head))
     head += struct.pack("<I", n)
-    layout = _point_layout(len(head), n)
-    body = np.zeros(layout.end, dtype=np.uint8)
+    first = _align(len(head) + 4, 8)
+    end = first + (n - 1) * _POINT_STRIDE + _DURATION + _DURATION_SIZE
+    body = np.zeros(end, dtype=np.uint8)
     body[: len(head)] = np.frombuffer(bytes(head), dtype=np.uint8)
-    words = body[: layout.end // 4 * 4].view("<u4")
-    words[layout.counts // 4] = _M
-    split = [seconds_to_sec_nanosec(t) for t in chunk.time_from_start.tolist()]
-    durations = np.array(split, dtype=np.int64).reshape(n, 2)
-    words[layout.durations // 4] = durations[:, 0].astype(np.int32).view(np.uint32)
-    words[layout.durations // 4 + 1] = durations[:, 1].astype(np.uint32)
-    doubles = body[: layout.end // 8 * 8].view("<f8")
-    doubles[_element_index(layout.transforms, _TRANSFORM_DOUBLES)] = chunk.position
-    doubles[(layout.transforms // 8)[:, np.newaxis] + _TRANSFORM_DOUBLES * np.arange(_M) + 6] = 1.0
-    doubles[_element_index(layout.velocities, _TWIST_DOUBLES)] = chunk.velocity
-    doubles[_element_index(layout.accelerations, _TWIST_DOUBLES)] = chunk.acceleration
+    buffer = body.data
+
+    def view(
+        dtype: str, offset: int, shape: tuple[int, ...], strides: tuple[int, ...]
+    ) -> NDArray[np.generic]:
+        return np.ndarray(shape, dtype, buffer, offset, strides)
+
+    step = (_POINT_STRIDE,)
+    view("<u4", len(head), (1,), step)[:] = _M
+    if n > 1:
+        view("<u4", first - 8 + _POINT_STRIDE, (n - 1,), step)[:] = _M
+    view("<u4", first + _VELOCITIES - 8, (n,), step)[:] = _M
+    view("<u4", first + _ACCELERATIONS - 8, (n,), step)[:] = _M
+    secs, nanosecs = _durations(chunk.time_from_start)
+    view("<i4", first + _DURATION, (n,), step)[:] = secs
+    view("<u4", first + _DURATION + 4, (n,), step)[:] = nanosecs
+    view("<f8", first + _ROTATION_W, (n, _M), (_POINT_STRIDE, _TRANSFORM_SIZE))[:] = 1.0
+    for offset, size, values in (
+        (0, _TRANSFORM_SIZE, chunk.position),
+        (_VELOCITIES, _TWIST_SIZE, chunk.velocity),
+        (_ACCELERATIONS, _TWIST_SIZE, chunk.acceleration),
+    ):
+        view("<f8", first + offset, (n, _M, 3), (_POINT_STRIDE, size, 8))[:] = values
     return CDR_LE_HEADER + body.tobytes()

@@ -72,6 +72,7 @@ from cipm_core.gait import MODEL_NAMES, MODELS, GaitParameters, model_parameters
 from cipm_core.robot import RobotKinematics, default_urdf_path, load_robot_description
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
+from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
 from cipm_tools.bagio import BagWriter, jazzy_typestore
 from cipm_tools.figures import (
     SizeSweep,
@@ -272,44 +273,16 @@ def _point(values: Sequence[float]) -> Any:
     )
 
 
-def _reference_msg(chunk: ReferenceChunk) -> Any:
-    identity = _T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
-    zero = _vector((0.0, 0.0, 0.0))
-    points = []
-    for k in range(len(chunk)):
-        points.append(
-            _T["trajectory_msgs/msg/MultiDOFJointTrajectoryPoint"](
-                transforms=[
-                    _T["geometry_msgs/msg/Transform"](translation=_vector(p), rotation=identity)
-                    for p in chunk.position[k]
-                ],
-                velocities=[
-                    _T["geometry_msgs/msg/Twist"](linear=_vector(v), angular=zero)
-                    for v in chunk.velocity[k]
-                ],
-                accelerations=[
-                    _T["geometry_msgs/msg/Twist"](linear=_vector(a), angular=zero)
-                    for a in chunk.acceleration[k]
-                ],
-                time_from_start=_duration_msg(float(chunk.time_from_start[k])),
-            )
-        )
-    return _T["trajectory_msgs/msg/MultiDOFJointTrajectory"](
-        header=_header(chunk.start_time, names.ODOM_FRAME),
-        joint_names=list(names.REFERENCE_POINT_NAMES),
-        points=points,
-    )
-
-
 def write_walk_bag(result: Any, path: str | Path, meta: Mapping[str, str]) -> Path:
     """Write a simulated walk (:class:`cipm_tools.offline_walk.WalkResult`) as a bag.
 
     The bag holds the contract's topics and types, as the ROS pipeline records them:
     ``/robot_description``, ``/joint_states`` (every physics step, effort = torque),
     ``/odom``, ``/com/measured``, ``/zmp/measured`` (steps with contact), ``/gait/reference``
-    (one chunk per step), ``/gait/support_phase`` (on change), ``/joint_commands`` (the
-    inverse-kinematics targets, one chunk per step) and a final ``/energy/totals`` (the
-    energy library on the whole record). Bag timestamps are sim time.
+    (one chunk per step, the bytes of :func:`cipm_msgs_py.fastcdr.reference_chunk_to_cdr`,
+    as the planner node publishes them), ``/gait/support_phase`` (on change),
+    ``/joint_commands`` (the inverse-kinematics targets, one chunk per step) and a final
+    ``/energy/totals`` (the energy library on the whole record). Bag timestamps are sim time.
 
     Args:
         result: The walk.
@@ -352,10 +325,11 @@ def write_walk_bag(result: Any, path: str | Path, meta: Mapping[str, str]) -> Pa
         starts = np.concatenate([[0], np.flatnonzero(np.diff(steps)) + 1])
         stops = np.append(starts[1:], len(plan))
         for a, b in zip(starts, stops, strict=True):
-            put(
+            # The planner's own encoder: the bag holds the bytes the planner node publishes.
+            bag.write(
                 names.GAIT_REFERENCE_TOPIC,
-                _reference_msg(ReferenceChunk.from_walk_trajectory(plan, int(a), int(b))),
-                float(plan.time[a]),
+                reference_chunk_to_cdr(ReferenceChunk.from_walk_trajectory(plan, int(a), int(b))),
+                max(round(float(plan.time[a]) * 1e9), 0),
             )
         _write_commands(put, result, starts, stops)
         joint_names = list(result.joint_names)
