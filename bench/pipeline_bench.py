@@ -7,8 +7,8 @@ two cores):
    ``energy_monitor_node``) as separate processes through the runner's Python API
    (:func:`cipm_tools.runner.walk_specs` + :func:`cipm_tools.runner.run_walk`), in
    lockstep, in its own ROS_DOMAIN_ID (flock-claimed like test/ros) with
-   ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; an in-process subscriber records the wall time of
-   every /clock advance;
+   ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; an in-process :class:`cipm_tools.clock.ClockFollower`
+   (reliable, depth 1000) records the wall time of every /clock advance;
 2. bare PyBullet stepping of the same robot: the same URDF, dt and solver iterations (read
    from config/sim_bridge.yaml), the 12 joints under POSITION_CONTROL towards a standing
    posture, the robot standing on the ground plane, as many steps as the pipeline took; per
@@ -47,57 +47,11 @@ import yaml
 from cipm_core.robot.description import JOINT_NAMES, default_urdf_path
 from cipm_msgs_py import names
 from cipm_sim_bridge.sim_bridge_node import BridgeSettings
+from cipm_tools.clock import ClockFollower
 from cipm_tools.runner import claim_domain_id, ros_environment, run_walk, walk_specs
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG_DIR = REPO / "config"
-
-
-class ClockRecorder:
-    """Records (sim time, wall time) of every /clock advance, in its own rclpy context."""
-
-    def __init__(self, env: dict[str, str]) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-
-        self.samples: list[tuple[float, float]] = []  # (sim [s], monotonic wall [s])
-        self._context = Context()
-        rclpy.init(context=self._context, args=[], domain_id=int(env["ROS_DOMAIN_ID"]))
-        self._node = rclpy.create_node("pipeline_bench_clock", context=self._context)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self._node)
-        # Reliable and deep: a missed /clock message would look like an irregular advance.
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
-        )
-
-        def on_clock(msg: Any) -> None:
-            wall = time.monotonic()
-            t = msg.clock.sec + msg.clock.nanosec * 1e-9
-            if not self.samples or t > self.samples[-1][0]:
-                self.samples.append((t, wall))
-
-        self._node.create_subscription(Clock, names.CLOCK_TOPIC, on_clock, qos)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self._executor.spin_once(timeout_sec=0.05)
-
-    def close(self) -> None:
-        """Stop spinning and shut the context down."""
-        import rclpy
-
-        self._stop.set()
-        self._thread.join()
-        self._executor.shutdown(timeout_sec=0.0)
-        self._node.destroy_node()
-        rclpy.try_shutdown(context=self._context)
 
 
 def stepping_phase(
@@ -216,7 +170,10 @@ def run_pipeline(
                 else spec
                 for spec in specs
             ]
-            recorder = ClockRecorder(env)
+            # Reliable and deep: a missed /clock message would look like an irregular advance.
+            recorder = ClockFollower(
+                env, "pipeline_bench_clock", reliable=True, depth=1000, record=True
+            ).start()
             cpu = ChildCpu()
             try:
                 result = run_walk(specs, env, log_dir=out / "logs", idle=2.0, timeout=900.0)
@@ -229,7 +186,7 @@ def run_pipeline(
                 for log in sorted((out / "logs").glob("*.log")):
                     print(f"----- {log.name}\n{log.read_text()[-3000:]}")
                 raise RuntimeError(f"pipeline walk failed: {result.reason}")
-            samples = list(recorder.samples)
+            samples = list(recorder.advances)
             for name, path in profiles.items():
                 print_profile(path, name)
     finally:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -137,3 +139,54 @@ def test_offline_bag_monitor_totals_agree(offline_bag) -> None:  # type: ignore[
     summary = summarize(load_run(bag))
     monitor = summary.metrics()["monitor_tau_int_total_Nms"]
     assert monitor == pytest.approx(summary.torque_integral[("total", "all")], rel=1e-6)
+
+
+@pytest.mark.ros
+def test_clock_progress_says_a_line_at_every_tenth(
+    ros_env: dict[str, str], ros_context: Any
+) -> None:
+    """The progress bar of a ROS case says one line per new 10 % of the planned sim time."""
+    import rclpy
+    from rclpy.qos import QoSProfile
+    from rosgraph_msgs.msg import Clock
+
+    from cipm_msgs_py.convert import clock_msg
+    from cipm_tools.experiment import ClockProgress
+
+    lines: list[str] = []
+    node = rclpy.create_node("test_progress_clock", context=ros_context)
+    publisher = node.create_publisher(Clock, names.CLOCK_TOPIC, QoSProfile(depth=10))
+
+    def wait(condition: Any, what: str) -> None:
+        deadline = time.monotonic() + 30.0
+        while not condition():
+            if time.monotonic() > deadline:
+                pytest.fail(f"timed out waiting for {what}; lines {lines}")
+            time.sleep(0.02)
+
+    # Times and whether each starts a new tenth (a line) of the 1 s walk.
+    times = [(0.0, True), (0.05, False), (0.12, True), (0.26, True), (0.57, True),
+             (0.93, True), (1.0, True), (1.5, False)]
+    try:
+        with ClockProgress(ros_env, 1.0, lines.append):
+            wait(lambda: publisher.get_subscription_count() > 0, "the progress subscriber")
+            expected = 0
+            for t, new_line in times:
+                publisher.publish(clock_msg(t))
+                if not new_line:
+                    time.sleep(0.1)
+                    continue
+                expected += 1
+
+                def said(count: int = expected, t: float = t) -> bool:
+                    if len(lines) < count:
+                        publisher.publish(clock_msg(t))  # best effort: send it again
+                        time.sleep(0.02)
+                    return len(lines) >= count
+
+                wait(said, f"the line of sim time {t}")
+    finally:
+        node.destroy_node()
+    sims = [line.split(" sim ")[1].split(" s of")[0].strip() for line in lines]
+    assert sims == ["0.0", "0.1", "0.3", "0.6", "0.9", "1.0"]
+    assert all(line.endswith("of 1.0 s") for line in lines)

@@ -50,7 +50,6 @@ import json
 import math
 import shutil
 import sys
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -74,6 +73,7 @@ from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
 from cipm_tools.bagio import BagWriter, jazzy_typestore
+from cipm_tools.clock import ClockFollower
 from cipm_tools.figures import (
     SizeSweep,
     fig4_curves,
@@ -608,8 +608,9 @@ def run_ros_case(
 class ClockProgress:
     """Reports the sim time of a running ROS walk as a progress bar (a context manager).
 
-    A thread with its own rclpy context follows ``/clock`` (best effort, depth 1, like the
-    runner's watcher) and calls ``say`` at every 10 % of ``expected`` sim seconds.
+    A :class:`cipm_tools.clock.ClockFollower` (best effort, depth 1, like the runner's)
+    follows ``/clock`` in a background thread and ``say`` receives a line at every 10 % of
+    ``expected`` sim seconds (the first at the first /clock message).
 
     Args:
         env: Environment with the walk's ROS_DOMAIN_ID.
@@ -623,61 +624,28 @@ class ClockProgress:
         self._env = env
         self._expected = max(expected, 1e-3)
         self._say = say
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="clock-progress", daemon=True)
+        self._shown = -1
+        self._follower: ClockFollower | None = None
+
+    def _on_advance(self, now: float) -> None:
+        tenth = min(int(10 * now / self._expected), 10)
+        if tenth > self._shown:
+            self._shown = tenth
+            self._say(
+                f"    {_progress_bar(tenth, 10, 20)[:22]} sim {now:5.1f} s of "
+                f"{self._expected:.1f} s"
+            )
 
     def __enter__(self) -> ClockProgress:
-        self._thread.start()
+        self._follower = ClockFollower(
+            self._env, "cipm_experiment_progress", on_advance=self._on_advance
+        ).start()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5.0)
-
-    def _run(self) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
-        from rosgraph_msgs.msg import Clock
-
-        domain = self._env.get("ROS_DOMAIN_ID")
-        context = Context()
-        rclpy.init(
-            context=context,
-            args=[],
-            domain_id=int(domain) if domain else None,
-            signal_handler_options=SignalHandlerOptions.NO,
-        )
-        node = rclpy.create_node(
-            "cipm_experiment_progress", context=context, start_parameter_services=False
-        )
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        shown = [-1]
-
-        def on_clock(msg: Clock) -> None:
-            now = msg.clock.sec + 1e-9 * msg.clock.nanosec
-            tenth = min(int(10 * now / self._expected), 10)
-            if tenth > shown[0]:
-                shown[0] = tenth
-                self._say(
-                    f"    {_progress_bar(tenth, 10, 20)[:22]} sim {now:5.1f} s of "
-                    f"{self._expected:.1f} s"
-                )
-
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-        )
-        node.create_subscription(Clock, names.CLOCK_TOPIC, on_clock, qos)
-        try:
-            while not self._stop.is_set():
-                executor.spin_once(timeout_sec=0.1)
-        finally:
-            executor.shutdown(timeout_sec=0.0)
-            node.destroy_node()
-            rclpy.try_shutdown(context=context)
+        if self._follower is not None:
+            self._follower.close()
+            self._follower = None
 
 
 def bag_message_counts(bag: Path) -> dict[str, int]:

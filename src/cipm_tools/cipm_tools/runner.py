@@ -42,6 +42,7 @@ from typing import IO, Any
 from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.registry import MODEL_NAMES, model_spec
 from cipm_msgs_py import names
+from cipm_tools.clock import ClockFollower
 
 SPEEDS = ("slow", "fast")
 PACKAGE_OF = {
@@ -476,115 +477,36 @@ def walk_specs(
     return specs
 
 
-@dataclass
-class WatchState:
-    """What the runner has seen on the wire.
-
-    Attributes:
-        sim_time: Latest /clock time [s] (NaN before the first).
-        first_sim_time: First /clock time seen [s] (NaN before the first).
-        clock_messages: /clock messages received.
-        last_clock_wall: Wall time (monotonic) of the last /clock advance [s].
-        energy_last_time: ``last_time`` of the latest /energy/totals [s] (NaN before one).
-        energy_samples: ``samples`` of the latest /energy/totals.
-    """
-
-    sim_time: float = math.nan
-    first_sim_time: float = math.nan
-    clock_messages: int = 0
-    last_clock_wall: float = math.nan
-    energy_last_time: float = math.nan
-    energy_samples: int = 0
-
-
-class Watcher:
-    """An in-process rclpy node that follows /clock and /energy/totals.
+class EnergyTotalsWatch:
+    """Follows /energy/totals on a node: the monitor's latest integrated time and samples.
 
     Args:
-        env: Environment whose ROS_DOMAIN_ID and discovery range it uses.
+        node: The rclpy node to subscribe on (the runner's clock follower's).
+
+    Attributes:
+        last_time: ``last_time`` of the latest /energy/totals [s] (NaN before one).
+        samples: ``samples`` of the latest /energy/totals.
     """
 
-    def __init__(self, env: Mapping[str, str]) -> None:
-        import rclpy
+    def __init__(self, node: Any) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
 
-        from cipm_msgs_py.convert import time_msg_to_seconds
         from cipm_msgs_py.qos import qos_for
 
-        for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
-            if key in env:
-                os.environ[key] = env[key]
-        self.state = WatchState()
-        self._context = Context()
-        domain = env.get("ROS_DOMAIN_ID")
-        rclpy.init(
-            context=self._context, args=[], domain_id=int(domain) if domain else None
-        )
-        self._node = rclpy.create_node("cipm_walk_runner", context=self._context)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self._node)
-
-        def on_clock(msg: Clock) -> None:
-            t = time_msg_to_seconds(msg.clock)
-            self.state.clock_messages += 1
-            if math.isnan(self.state.first_sim_time):
-                self.state.first_sim_time = t
-            if math.isnan(self.state.sim_time) or t > self.state.sim_time:
-                self.state.sim_time = t
-                self.state.last_clock_wall = time.monotonic()
-
-        def on_totals(msg: DiagnosticArray) -> None:
-            for status in msg.status:
-                if status.name != "energy/total":
-                    continue
-                values = {kv.key: kv.value for kv in status.values}
-                self.state.energy_samples = int(values.get("samples", "0"))
-                self.state.energy_last_time = float(values.get("last_time [s]", "nan"))
-
-        # Best effort, depth 1: the runner only needs the latest time, and must not slow
-        # the clock master down with acknowledgements.
-        clock_qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
-        )
-        self._node.create_subscription(Clock, names.CLOCK_TOPIC, on_clock, clock_qos)
-        self._node.create_subscription(
-            DiagnosticArray, names.ENERGY_TOTALS_TOPIC, on_totals,
+        self.last_time = math.nan
+        self.samples = 0
+        node.create_subscription(
+            DiagnosticArray, names.ENERGY_TOTALS_TOPIC, self._on_totals,
             qos_for(names.ENERGY_TOTALS_TOPIC),
         )
 
-    def spin(self, duration: float) -> None:
-        """Process callbacks for about ``duration`` wall seconds."""
-        deadline = time.monotonic() + duration
-        while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                return
-            self._executor.spin_once(timeout_sec=min(remaining, 0.05))
-
-    def node_names(self) -> set[str]:
-        """Names of the nodes currently in the ROS graph."""
-        return set(self._node.get_node_names())
-
-    def wait_for_nodes(self, wanted: Iterable[str], timeout: float) -> set[str]:
-        """Spin until every wanted node is in the graph; returns the ones still missing."""
-        deadline = time.monotonic() + timeout
-        missing = set(wanted) - self.node_names()
-        while missing and time.monotonic() < deadline:
-            self.spin(0.1)
-            missing -= self.node_names()
-        return missing
-
-    def close(self) -> None:
-        """Destroy the node and shut its context down."""
-        import rclpy
-
-        self._executor.shutdown(timeout_sec=0.0)
-        self._node.destroy_node()
-        rclpy.try_shutdown(context=self._context)
+    def _on_totals(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.name != "energy/total":
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            self.samples = int(values.get("samples", "0"))
+            self.last_time = float(values.get("last_time [s]", "nan"))
 
 
 @dataclass
@@ -668,7 +590,10 @@ def run_walk(
         The result; ``result.ok`` says whether the run succeeded.
     """
     start_wall = time.monotonic()
-    watcher = Watcher(env)
+    # Best effort, depth 1: the runner only needs the latest time, and must not slow the
+    # clock master down with acknowledgements.
+    clock = ClockFollower(env, "cipm_walk_runner")
+    energy = EnergyTotalsWatch(clock.node)
     group = ProcessGroup(env, log_dir, install_base)
     finished = False
     reason = ""
@@ -677,55 +602,55 @@ def run_walk(
         for spec in specs:
             group.start(spec)
         while True:
-            watcher.spin(0.1)
+            clock.spin(0.1)
             now = time.monotonic()
             early = group.exited()
-            state = watcher.state
             if early:
                 reason = f"nodes ended early: {early}"
                 break
             if now - start_wall > timeout:
-                reason = f"timeout after {timeout} s at sim time {state.sim_time}"
+                reason = f"timeout after {timeout} s at sim time {clock.latest_time}"
                 break
-            if state.clock_messages == 0:
+            if clock.messages == 0:
                 if now - start_wall > start_timeout:
                     reason = f"no /clock within {start_timeout} s"
                     break
                 continue
-            if duration is not None and state.sim_time >= duration:
-                finished, reason = True, f"sim time {state.sim_time:.3f} s reached {duration} s"
+            if duration is not None and clock.latest_time >= duration:
+                finished = True
+                reason = f"sim time {clock.latest_time:.3f} s reached {duration} s"
                 break
-            moved = state.sim_time > state.first_sim_time
-            if duration is None and moved and now - state.last_clock_wall > idle:
-                finished, reason = True, f"/clock idle for {idle} s at {state.sim_time:.3f} s"
+            if duration is None and clock.has_moved and clock.idle_seconds() > idle:
+                finished = True
+                reason = f"/clock idle for {idle} s at {clock.latest_time:.3f} s"
                 break
         if finished and stop_last in group.processes:
             # Let the energy monitor catch up with the last joint state (its idle publication
             # reports the final totals within idle_publish_period).
             settle_deadline = time.monotonic() + energy_settle
             while time.monotonic() < settle_deadline:
-                watcher.spin(0.1)
-                last = watcher.state.energy_last_time
-                if not math.isnan(last) and last >= watcher.state.sim_time - 1e-6:
+                clock.spin(0.1)
+                last = energy.last_time
+                if not math.isnan(last) and last >= clock.latest_time - 1e-6:
                     break
         # A SIGINT that arrives while a node is still importing kills it with a traceback;
         # wait until every node still running has joined the graph before stopping any.
         running = [name for name, p in group.processes.items() if p.poll() is None]
-        watcher.wait_for_nodes(running, start_timeout)
+        clock.wait_for_nodes(running, start_timeout)
         order = [n for n in reversed(list(group.processes)) if n != stop_last] + [stop_last]
         codes = group.stop(order)
         for name, code in early.items():
             codes[name] = code
     finally:
         group.stop()
-        watcher.close()
+        clock.close()
     return RunResult(
         exit_codes=codes,
         finished=finished,
         reason=reason,
-        sim_time=watcher.state.sim_time,
+        sim_time=clock.latest_time,
         wall_time=time.monotonic() - start_wall,
-        energy_samples=watcher.state.energy_samples,
+        energy_samples=energy.samples,
         early_exits=early,
     )
 
