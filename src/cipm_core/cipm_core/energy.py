@@ -56,6 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cipm_core.constants import GRAVITY, PHYSICS_DT
 from cipm_core.errors import MessageError, ParameterError
+from cipm_core.robot.description import default_robot_dimensions
 
 FloatArray = NDArray[np.float64]
 
@@ -138,7 +139,8 @@ class EnergyConfig:
             is a gap [-], >= 0.
         integrate_gaps: Weight a sample after a gap by the whole interval (True) or by
             ``expected_dt`` only (False).
-        robot_mass: Total robot mass for the cost of transport [kg], > 0.
+        robot_mass: Total robot mass for the cost of transport [kg], > 0; default: the
+            project's URDF (:func:`cipm_core.robot.description.default_robot_dimensions`).
         gravity: Gravitational acceleration for the cost of transport [m/s^2], > 0.
         motor: Motor constants of every joint.
     """
@@ -147,7 +149,7 @@ class EnergyConfig:
     expected_dt: float = PHYSICS_DT  # [s]
     gap_tolerance: float = 0.5  # [-]
     integrate_gaps: bool = True
-    robot_mass: float = 3.4  # [kg]
+    robot_mass: float = field(default_factory=lambda: default_robot_dimensions().mass)  # [kg]
     gravity: float = GRAVITY  # [m/s^2]
     motor: MotorModel = field(default_factory=MotorModel)
 

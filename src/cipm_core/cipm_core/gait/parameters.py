@@ -8,6 +8,12 @@ COM about 45 mm below the hip axis) can really walk at both paper speeds, not th
 ``max_leg_length = 0.24 m`` reach of ``|COM - pivot|``, which a point mass could use but this
 robot cannot (flat feet, no toe-off: the trailing leg runs out of reach first).
 
+Robot facts: the defaults of ``GaitParameters.mass``, ``max_leg_length``, ``foot_separation``,
+``foot_length`` and ``foot_width`` are read from the project's URDF
+(:func:`cipm_core.robot.description.default_robot_dimensions`: total mass, thigh + shank, hip
+width, sole box); :meth:`GaitParameters.for_robot` takes them from another robot's
+:class:`~cipm_core.robot.description.RobotDimensions`. No number of the robot is repeated here.
+
 * LIPM height ``h = 0.205 m`` and CIPM / IPM radius ``r = 0.2075 m``: the highest values on a
   2.5 mm grid for which whole-body inverse kinematics of both paper walks leaves every leg at
   least 2 mm of spare reach (``bench/knee_angles.py``). They also satisfy the project's
@@ -19,10 +25,11 @@ robot cannot (flat feet, no toe-off: the trailing leg runs out of reach first).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 from cipm_core.constants import GRAVITY, PHYSICS_DT
 from cipm_core.errors import ParameterError
+from cipm_core.robot.description import RobotDimensions, default_robot_dimensions
 
 
 def require_finite(obj: object) -> None:
@@ -70,15 +77,19 @@ class GaitParameters:
         step_length: S, forward distance between consecutive footholds [m].
         step_period: T, duration of one SSP plus one DSP [s].
         double_support_ratio: Share of T spent in double support, in (0, 1).
-        foot_separation: Lateral distance between the left and right footholds [m].
+        foot_separation: Lateral distance between the left and right footholds [m] (default:
+            the URDF's hip width).
         swing_height: Peak height of the swing sole above the ground [m].
         num_steps: Foot placements in the walk, including the first and the closing one.
         dt: Sample period of the output [s].
-        max_leg_length: Reach limit of |COM - foothold|: thigh plus shank [m].
+        max_leg_length: Reach limit of |COM - foothold|: thigh plus shank [m] (default: the
+            URDF's).
         gravity: g [m/s^2].
-        mass: Total mass, the point mass of the pendulum models [kg].
-        foot_length: Sole length along x, centred on the sole origin [m].
-        foot_width: Sole width along y, centred on the sole origin [m].
+        mass: Total mass, the point mass of the pendulum models [kg] (default: the URDF's).
+        foot_length: Sole length along x, centred on the sole origin [m] (default: the
+            URDF's sole box).
+        foot_width: Sole width along y, centred on the sole origin [m] (default: the URDF's
+            sole box).
         start_duration: Double support that takes the COM from rest to the first SSP [s].
         stop_duration: Double support that brings the COM to rest after the last SSP [s].
         lateral_step: Sideways displacement of the body per step, + to the left [m].
@@ -87,15 +98,23 @@ class GaitParameters:
     step_length: float = 0.10  # [m]
     step_period: float = 0.8  # [s]
     double_support_ratio: float = 0.2  # [-]
-    foot_separation: float = 0.06  # [m]
+    foot_separation: float = field(  # [m]
+        default_factory=lambda: default_robot_dimensions().hip_width
+    )
     swing_height: float = 0.025  # [m]
     num_steps: int = 20  # [-]
     dt: float = PHYSICS_DT  # [s]
-    max_leg_length: float = 0.24  # [m]
+    max_leg_length: float = field(  # [m]
+        default_factory=lambda: default_robot_dimensions().leg_length
+    )
     gravity: float = GRAVITY  # [m/s^2]
-    mass: float = 3.4  # [kg]
-    foot_length: float = 0.09  # [m]
-    foot_width: float = 0.05  # [m]
+    mass: float = field(default_factory=lambda: default_robot_dimensions().mass)  # [kg]
+    foot_length: float = field(  # [m]
+        default_factory=lambda: default_robot_dimensions().foot_length
+    )
+    foot_width: float = field(  # [m]
+        default_factory=lambda: default_robot_dimensions().foot_width
+    )
     start_duration: float = 0.4  # [s]
     stop_duration: float = 0.4  # [s]
     lateral_step: float = 0.0  # [m]
@@ -146,6 +165,31 @@ class GaitParameters:
                 f"below foot_separation {self.foot_separation} m so the feet do not cross"
             )
 
+    @classmethod
+    def for_robot(cls, robot: RobotDimensions, **gait: float | int) -> GaitParameters:
+        """Walk parameters whose robot facts are those of ``robot``.
+
+        Args:
+            robot: Dimensions read from a URDF
+                (:func:`cipm_core.robot.description.load_robot_dimensions`).
+            **gait: Any other field (step_length, step_period, ...).
+
+        Returns:
+            The parameters, with mass, max_leg_length, foot_separation, foot_length and
+            foot_width taken from ``robot``.
+
+        Raises:
+            ParameterError: A value is invalid, or ``gait`` names a robot fact too.
+        """
+        facts = robot_facts(robot)
+        clash = sorted(set(facts) & set(gait))
+        if clash:
+            raise ParameterError(
+                f"{', '.join(clash)} come from the robot description; give only the walk's "
+                "own fields besides the robot"
+            )
+        return cls(**facts, **gait)  # type: ignore[arg-type]
+
     @property
     def single_support_duration(self) -> float:
         """Duration of one single support, (1 - ratio) T [s]."""
@@ -160,6 +204,35 @@ class GaitParameters:
     def speed(self) -> float:
         """Steady forward speed S / T [m/s]."""
         return self.step_length / self.step_period
+
+
+ROBOT_FACT_FIELDS: tuple[str, ...] = (
+    "mass",
+    "max_leg_length",
+    "foot_separation",
+    "foot_length",
+    "foot_width",
+)
+"""The GaitParameters fields that are facts of the robot, read from its URDF."""
+
+
+def robot_facts(robot: RobotDimensions) -> dict[str, float]:
+    """The GaitParameters fields a robot's URDF fixes (:data:`ROBOT_FACT_FIELDS`).
+
+    Args:
+        robot: Dimensions read from a URDF.
+
+    Returns:
+        ``{"mass": [kg], "max_leg_length": [m], "foot_separation": [m], "foot_length": [m],
+        "foot_width": [m]}``.
+    """
+    return {
+        "mass": robot.mass,
+        "max_leg_length": robot.leg_length,
+        "foot_separation": robot.hip_width,
+        "foot_length": robot.foot_length,
+        "foot_width": robot.foot_width,
+    }
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from types import MappingProxyType
 
@@ -432,3 +433,101 @@ def load_robot_description(path: str | os.PathLike[str] | None = None) -> RobotD
     except OSError as exc:
         raise ParameterError(f"cannot read URDF {urdf_path}: {exc}") from exc
     return parse_urdf(text)
+
+
+@dataclass(frozen=True)
+class RobotDimensions:
+    """The robot facts the pendulum planner and the energy monitor need, read from the URDF.
+
+    Attributes:
+        mass: Total mass, the correctly rounded sum of every link mass (``math.fsum``) [kg].
+        leg_length: Thigh plus shank, hip pitch to knee plus knee to ankle pitch; the shorter
+            leg if they differ [m].
+        hip_width: Distance between the two hip joint centres (the hip roll origins) [m].
+        foot_length: Sole length along x: the foot link's collision box [m].
+        foot_width: Sole width along y: the foot link's collision box [m].
+    """
+
+    mass: float
+    leg_length: float
+    hip_width: float
+    foot_length: float
+    foot_width: float
+
+    @classmethod
+    def from_description(cls, description: RobotDescription) -> RobotDimensions:
+        """Read the dimensions from a parsed URDF.
+
+        Args:
+            description: The robot description.
+
+        Returns:
+            The dimensions.
+
+        Raises:
+            ParameterError: A foot link has no collision box, or a length is not > 0.
+        """
+
+        def distance(joint: str) -> float:
+            return float(np.linalg.norm(description.joint(joint).origin_xyz))
+
+        legs = [distance(f"{side}_knee") + distance(f"{side}_ankle_pitch") for side in "lr"]
+        hips = [description.joint(f"{side}_hip_roll").origin_xyz for side in "lr"]
+        feet = []
+        for side in "lr":
+            foot = description.link(description.joint(f"{side}_ankle_roll").child)
+            if foot.box_size is None:
+                raise ParameterError(
+                    f"foot link {foot.name} has no collision box; the sole size is read from"
+                    " the first <collision><geometry><box> of the link after the ankle roll"
+                )
+            feet.append(foot.box_size)
+        dimensions = cls(
+            mass=math.fsum(link.mass for link in description.links.values()),
+            leg_length=min(legs),
+            hip_width=float(np.linalg.norm(hips[0] - hips[1])),
+            foot_length=float(min(box[0] for box in feet)),
+            foot_width=float(min(box[1] for box in feet)),
+        )
+        for name in ("mass", "leg_length", "hip_width", "foot_length", "foot_width"):
+            value = getattr(dimensions, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(
+                    f"URDF {description.name}: {name} {value}; it must be finite and > 0"
+                )
+        return dimensions
+
+
+def load_robot_dimensions(path: str | os.PathLike[str] | None = None) -> RobotDimensions:
+    """Read the robot dimensions from a URDF file.
+
+    Args:
+        path: URDF file; the project's own (:func:`default_urdf_path`) if None or empty.
+            The project's URDF is parsed once per process (cached).
+
+    Returns:
+        The dimensions.
+
+    Raises:
+        ParameterError: If the file is missing or not a valid description of this robot.
+    """
+    if path is None or not os.fspath(path):
+        return default_robot_dimensions()
+    return RobotDimensions.from_description(load_robot_description(path))
+
+
+@cache
+def default_robot_dimensions() -> RobotDimensions:
+    """The dimensions of the project's own URDF, parsed once per process (cached).
+
+    The Python defaults of the robot facts (``GaitParameters.mass``, ``max_leg_length``,
+    ``foot_separation``, ``foot_length``, ``foot_width`` and ``EnergyConfig.robot_mass``)
+    are these values.
+
+    Returns:
+        The dimensions of ``cipm_biped.urdf``.
+
+    Raises:
+        ParameterError: If the project's URDF is missing or invalid.
+    """
+    return RobotDimensions.from_description(load_robot_description())
