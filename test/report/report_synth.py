@@ -45,9 +45,9 @@ def velocity(k: int, j: int) -> float:
     return 0.5 * math.cos(2.0 * math.pi * 0.7 * t + 0.3 * j)
 
 
-def joint_samples() -> list[int]:
-    """Indices of the joint-state samples in the bag (one dropped)."""
-    return [k for k in range(SAMPLES) if k != DROPPED_SAMPLE]
+def joint_samples(drop_sample: bool = True, stop: int = SAMPLES) -> list[int]:
+    """Indices of the joint-state samples in the bag (one dropped unless told otherwise)."""
+    return [k for k in range(stop) if not (drop_sample and k == DROPPED_SAMPLE)]
 
 
 def _time(seconds: float) -> Any:
@@ -165,8 +165,16 @@ def write_run_bag(
     shuffled_joints: bool = False,
     with_meta: bool = True,
     effort_scale: float = 1.0,
+    drop_sample: bool = True,
+    stop: int = SAMPLES,
+    reference_stop: int = SAMPLES,
 ) -> Path:
-    """Write the synthetic run to a new bag at ``path`` and return the path."""
+    """Write the synthetic run to a new bag at ``path`` and return the path.
+
+    ``drop_sample`` leaves out joint state DROPPED_SAMPLE (a gap); ``stop`` ends the joint
+    states, odometry and COM there (a simulation that froze); ``reference_stop`` cuts the
+    reference (a planner that stopped: the reference then ends in mid-walk).
+    """
     meta = (
         {
             "cipm.model": model,
@@ -193,10 +201,11 @@ def write_run_bag(
 
         urdf = T["std_msgs/msg/String"](data=default_urdf_path().read_text())
         put(names.ROBOT_DESCRIPTION_TOPIC, urdf, 0.0)
-        put(names.GAIT_REFERENCE_TOPIC, reference_chunk(0, 320), 0.0)
-        put(names.GAIT_REFERENCE_TOPIC, reference_chunk(300, SAMPLES), 0.0)
-        samples = set(joint_samples())
-        for k in range(SAMPLES):
+        put(names.GAIT_REFERENCE_TOPIC, reference_chunk(0, min(320, reference_stop)), 0.0)
+        if reference_stop > 300:
+            put(names.GAIT_REFERENCE_TOPIC, reference_chunk(300, reference_stop), 0.0)
+        samples = set(joint_samples(drop_sample, stop))
+        for k in range(stop):
             if k in samples:
                 put(names.JOINT_STATES_TOPIC, joint_state(k, order, effort_scale), k * DT)
             put(names.ODOM_TOPIC, odometry(k), k * DT)

@@ -69,14 +69,39 @@ def test_csv_summary_rows(pair: tuple[Path, Path], tmp_path: Path) -> None:
     assert float(rows[2]["tau_int_knee_ssp_Nms"]) == pytest.approx(0.5, rel=1e-12)
 
 
-def test_cli_reproduces_table(
-    pair: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """The CLI prints the same table that the library computes and exits 0."""
-    code = main([str(pair[0]), str(pair[1]), "--out", str(tmp_path), "--no-figures"])
+def test_cli_reproduces_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The CLI prints the same table that the library computes and exits 0 on complete walks."""
+    bags = [
+        synth.write_run_bag(tmp_path / f"{model}_slow", model=model, drop_sample=False)
+        for model in ("cipm", "lipm")
+    ]
+    code = main([*map(str, bags), "--out", str(tmp_path / "out"), "--no-figures"])
     printed = capsys.readouterr().out
     assert code == 0
-    assert run_report(pair, tmp_path / "again", figures=False).table in printed
+    assert run_report(bags, tmp_path / "again", figures=False).table in printed
+    assert "walk incomplete" not in printed
+
+
+@pytest.mark.parametrize(
+    ("broken", "reason"),
+    [
+        ({"stop": 450}, "the simulation stopped at 0.898 s of the planned 1.198 s"),
+        ({"stop": 200, "reference_stop": 201}, "the reference stops at 0.400 s in mid-walk"),
+        ({}, "lost /joint_states samples (1 gaps)"),
+    ],
+)
+def test_cli_fails_on_an_incomplete_walk(
+    broken: dict[str, int], reason: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A walk that froze, whose plan was cut off, or that lost samples: exit 3 and why."""
+    drop = not broken
+    bag = synth.write_run_bag(tmp_path / "broken", drop_sample=drop, **broken)
+    code = main([str(bag), "--out", str(tmp_path / "out"), "--no-figures"])
+    out, err = capsys.readouterr()
+    assert code == 3
+    assert f"walk incomplete: broken: {reason}" in err
+    assert reason in out  # the table says it too
+    assert summarize(load_run(bag)).incomplete.startswith(reason)
 
 
 def test_cli_missing_bag_fails(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

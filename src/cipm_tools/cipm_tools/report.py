@@ -34,6 +34,10 @@ Rules (stated once, used everywhere):
       double support).
     * Fall: the pelvis (``/odom``) drops below :attr:`ReportConfig.fall_height_fraction` of its
       initial height or tilts more than :attr:`ReportConfig.fall_tilt` at any time.
+    * Complete walk (:func:`walk_end`): the reference ends at rest (the planner planned the
+      walk to its stop: both feet supporting, COM at rest), ``/joint_states`` reach that end,
+      the robot did not fall and no ``/joint_states`` sample is missing. A run that froze,
+      fell or lost samples is *incomplete*: the table says why, and ``cipm_report`` exits 3.
     * Distance walked: horizontal distance of the pelvis between the first and the last
       ``/odom`` sample.
     * Model, step length and period of a run: from the bag's ``custom_data`` (keys
@@ -68,9 +72,14 @@ from cipm_core.energy import (
     MotorModel,
 )
 from cipm_core.errors import CipmError, MessageError, ParameterError
-from cipm_core.gait.trajectory import SupportPhase, foot_supports, support_phase_of_feet
+from cipm_core.gait.trajectory import (
+    FOOT_AT_REST,
+    SupportPhase,
+    foot_supports,
+    support_phase_of_feet,
+)
 from cipm_msgs_py import names
-from cipm_msgs_py.arrays import LEFT_FOOT, RIGHT_FOOT, ReferenceChunk
+from cipm_msgs_py.arrays import COM, LEFT_FOOT, RIGHT_FOOT, ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_from_cdr
 from cipm_tools.bagio import jazzy_typestore
 
@@ -498,6 +507,8 @@ class RunSummary:
         max_tilt: Largest pelvis tilt from upright [rad].
         robot_mass: Robot mass used for the cost of transport [kg].
         monitor_totals: The energy monitor's last ``/energy/totals`` key/values.
+        finished: Whether the walk reached its planned end (:func:`walk_end`).
+        end_reason: Why it did not, empty when it did.
     """
 
     name: str
@@ -521,6 +532,18 @@ class RunSummary:
     max_tilt: float | None
     robot_mass: float | None
     monitor_totals: Mapping[str, float] = field(default_factory=dict)
+    finished: bool = True
+    end_reason: str = ""
+
+    @property
+    def incomplete(self) -> str:
+        """Why the run is not a complete walk (froze, fell, lost samples); empty if it is."""
+        reasons = [self.end_reason] if not self.finished else []
+        if self.fell:
+            reasons.append(f"fell at {self.fall_time:.3f} s")
+        if self.gaps:
+            reasons.append(f"lost /joint_states samples ({self.gaps} gaps)")
+        return "; ".join(reasons)
 
     @property
     def speed(self) -> float:
@@ -539,6 +562,7 @@ class RunSummary:
         out["cost_of_transport"] = self.cost_of_transport
         out["distance_m"] = self.distance
         out["fell"] = None if self.fell is None else float(self.fell)
+        out["complete"] = float(not self.incomplete)
         out["max_tilt_deg"] = None if self.max_tilt is None else math.degrees(self.max_tilt)
         out["min_base_height_m"] = self.min_base_height
         out["monitor_tau_int_total_Nms"] = self.monitor_totals.get(_MONITOR_TAU_KEY)
@@ -604,6 +628,39 @@ def _fall(
     return bool(fallen.any()), fall_time, float(height.min()), float(tilt.max())
 
 
+def walk_end(run: RunData, tolerance: float = _TIME_MATCH) -> tuple[bool, str]:
+    """Whether a run reached the planned end of its walk, and if not, where it stopped.
+
+    The planner's last chunk ends with the robot standing: both reference feet supporting
+    and the reference COM at rest. A reference that ends otherwise was cut off (the planner
+    stopped or the recording did); ``/joint_states`` that end before the reference does mean
+    the simulation stopped (a frozen pipeline).
+
+    Args:
+        run: The run.
+        tolerance: Time within which the joint states count as reaching the end [s].
+
+    Returns:
+        ``(finished, reason)``; the reason is empty when finished.
+    """
+    stopped = float(run.joint_time[-1])
+    if not run.reference_time.size:
+        return False, f"no {names.GAIT_REFERENCE_TOPIC}: the planned end is unknown"
+    end = float(run.reference_time[-1])
+    at_rest = bool(
+        support_phase_from_reference(run)[-1] == SupportPhase.DOUBLE
+        and np.linalg.norm(run.reference_velocity[-1, COM]) <= FOOT_AT_REST
+    )
+    if not at_rest:
+        return False, (
+            f"the reference stops at {end:.3f} s in mid-walk (the planner or the recording"
+            " stopped before the walk's end)"
+        )
+    if stopped < end - tolerance:
+        return False, f"the simulation stopped at {stopped:.3f} s of the planned {end:.3f} s"
+    return True, ""
+
+
 def summarize(run: RunData, config: ReportConfig | None = None) -> RunSummary:
     """Compute the table row of one run (rules in the module docstring).
 
@@ -641,6 +698,7 @@ def summarize(run: RunData, config: ReportConfig | None = None) -> RunSummary:
         length = float(run.meta[META_KEYS["step_length"]])
     if META_KEYS["step_period"] in run.meta:
         period = float(run.meta[META_KEYS["step_period"]])
+    finished, end_reason = walk_end(run)
     energy_j = totals.total("electrical_energy") if has_velocity else None
     cot = totals.cost_of_transport() if has_velocity and distance else None
     return RunSummary(
@@ -665,6 +723,8 @@ def summarize(run: RunData, config: ReportConfig | None = None) -> RunSummary:
         max_tilt=max_tilt,
         robot_mass=totals.robot_mass,
         monitor_totals=dict(run.energy_totals),
+        finished=finished,
+        end_reason=end_reason,
     )
 
 
@@ -718,7 +778,10 @@ def compare(
         ratios: dict[str, float | None] = {}
         for key, value in num.items():
             base = den.get(key)
-            ok = value is not None and base is not None and base != 0.0 and key != "fell"
+            ok = (
+                value is not None and base is not None and base != 0.0
+                and key not in ("fell", "complete")
+            )
             ratios[key] = value / base if ok else None  # type: ignore[operator]
         out.append(
             Comparison(
@@ -757,6 +820,7 @@ def _table_rows() -> list[tuple[str, str]]:
         ("distance_m", "distance walked [m]"),
         ("max_tilt_deg", "max pelvis tilt [deg]"),
         ("fell", "fell"),
+        ("complete", "walk complete"),
         ("monitor_tau_int_total_Nms", "energy monitor: int |tau| [N·m·s]"),
     ]
     return rows
@@ -765,7 +829,7 @@ def _table_rows() -> list[tuple[str, str]]:
 def _fmt(value: float | None, key: str) -> str:
     if value is None:
         return "-"
-    if key == "fell":
+    if key in ("fell", "complete"):
         return "yes" if value else "no"
     return f"{value:.4g}"
 
@@ -804,10 +868,13 @@ def format_table(summaries: Sequence[RunSummary], comparisons: Sequence[Comparis
         metrics = [r.metrics() for r in runs]
         for key, label in rows:
             cells = [_fmt(m.get(key), key) for m in metrics]
-            cells += [_fmt(c.ratios.get(key), "") if key != "fell" else "" for c in ratios]
+            cells += [
+                "" if key in ("fell", "complete") else _fmt(c.ratios.get(key), "") for c in ratios
+            ]
             lines.append(label.ljust(width) + "".join(c.rjust(colw) for c in cells))
         gaps = ", ".join(f"{r.name}: {r.samples} samples, {r.gaps} gaps" for r in runs)
         lines.append(f"/joint_states: {gaps}")
+        lines += [f"walk incomplete: {r.name}: {r.incomplete}" for r in runs if r.incomplete]
         lines.append("")
     return "\n".join(lines)
 
@@ -839,6 +906,8 @@ def summary_dict(
                 "gaps": s.gaps,
                 "fell": s.fell,
                 "fall_time_s": s.fall_time,
+                "finished": s.finished,
+                "incomplete": s.incomplete,
                 "robot_mass_kg": s.robot_mass,
                 "metrics": {k: _json_value(v) for k, v in s.metrics().items()},
                 "monitor_totals": dict(s.monitor_totals),
@@ -1183,7 +1252,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(result.table)
     for name, path in result.files.items():
         print(f"wrote {name}: {path}")
-    return 0
+    incomplete = [s for s in result.summaries if s.incomplete]
+    for summary in incomplete:
+        print(f"report: walk incomplete: {summary.name}: {summary.incomplete}", file=sys.stderr)
+    return 3 if incomplete else 0
 
 
 if __name__ == "__main__":
