@@ -1,5 +1,6 @@
 # Energy model of the energy_monitor_node (cipm_core.energy). SI units.
-# Integration rule, gap/duplicate handling and the measures: see cipm_sim_bridge/energy.py.
+# Integration rule, gap/duplicate handling and the measures: see cipm_core/energy.py. The
+# robot mass of the cost of transport is the URDF's total mass (urdf_path, robot.yaml).
 energy_monitor_node:
   ros__parameters:
     use_sim_time: true
@@ -16,3 +17,5 @@ energy_monitor_node:
     idle_publish_period: 0.5   # [s] wall clock: final totals published when samples stop
     drain_quiet_time: 0.3      # [s] wall clock, at shutdown
     drain_timeout: 3.0         # [s] wall clock, at shutdown
+    batch_wait: 0.01           # [s] wall clock: longest a sample waits before its batch is
+                               # integrated (batch timer); 0 = integrate each on arrival

@@ -1,8 +1,8 @@
 # Gait preset "slow" of the paper (docs/design.md section 4): S = 0.10 m, T = 0.8 s,
 # 0.125 m/s, 20 % double support, 20 steps including setting off. Parameters of
 # planner_node (cipm_planner.planner_node); every parameter not listed keeps its documented
-# default (gait/parameters.py); robot facts (mass, foot, reach) are in robot.yaml. The model
-# heights follow the fairness rule of gait/parameters.py and are not repeated here.
+# default (gait/parameters.py); robot facts (mass, foot, reach) come from the URDF (robot.yaml).
+# The model heights follow the fairness rule of gait/parameters.py and are not repeated here.
 planner_node:
   ros__parameters:
     use_sim_time: true

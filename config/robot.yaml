@@ -1,5 +1,9 @@
-# Robot facts the nodes need besides the URDF (cipm_planner/robot/urdf/cipm_biped.urdf, the
-# source of dimensions, masses and limits). Passed before each node's own file.
+# The robot, for every node: its URDF (cipm_core/robot/urdf/cipm_biped.urdf, installed with
+# cipm_core) is the one source of its dimensions, masses and limits. The nodes read what they
+# need from it: planner_node the point mass (total mass), the leg reach (thigh + shank), the
+# foot separation (hip width) and the sole size; energy_monitor_node the total mass for the
+# cost of transport; ik_node the kinematics; sim_bridge_node loads it (its urdf_path is in
+# sim_bridge.yaml). No number of the robot is repeated here. Passed before each node's own file.
 #
 # No "/**" wildcard sections in these files: rcl merges every "/**" entry (the command line's
 # -p values and launch_ros's parameter dicts are "/**" entries too) into the position of the
@@ -7,15 +11,10 @@
 # would silently beat `-p model:=lipm` or a launch argument.
 energy_monitor_node:
   ros__parameters:
-    robot_mass: 3.4            # [kg] URDF total mass, for the cost of transport
+    urdf_path: ""              # empty: the installed cipm_biped.urdf
 planner_node:
   ros__parameters:
-    gait:
-      mass: 3.4                # [kg] URDF total mass (the pendulum's point mass)
-      max_leg_length: 0.24     # [m] thigh + shank (URDF), reach limit of |COM - foothold|
-      foot_separation: 0.06    # [m] hip width (paper, Table I)
-      foot_length: 0.09        # [m] URDF sole box
-      foot_width: 0.05         # [m] URDF sole box
+    urdf_path: ""              # empty: the installed cipm_biped.urdf
 ik_node:
   ros__parameters:
     urdf_path: ""              # empty: the installed cipm_biped.urdf

@@ -10,6 +10,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
+from urdf_variants import modified_urdf
 
 from cipm_core.gait import CipmParameters
 
@@ -137,3 +138,28 @@ def test_invalid_parameter_rejected_with_reason(harness: Harness) -> None:
     ok = harness.node.set_parameters([Parameter("model", value="lipm")])
     assert ok[0].successful
     assert harness.node.walk.planner.model.name == "lipm"
+
+
+def test_robot_facts_come_from_the_urdf_at_urdf_path(ros_context: Any, tmp_path: Any) -> None:
+    """The point mass, reach, foot separation and sole are the URDF's; none is a parameter."""
+    from rclpy.parameter import Parameter
+
+    from cipm_core.gait.parameters import ROBOT_FACT_FIELDS, robot_facts
+    from cipm_core.robot.description import default_robot_dimensions, load_robot_dimensions
+    from cipm_planner.planner_node import make_node
+
+    urdf = modified_urdf(tmp_path)
+    for path, expected in (("", default_robot_dimensions()), (str(urdf), None)):
+        node = make_node(
+            context=ros_context, parameter_overrides=[Parameter("urdf_path", value=path)]
+        )
+        try:
+            dims = expected or load_robot_dimensions(urdf)
+            gait = node.parameters.gait
+            assert node.robot == dims
+            assert {name: getattr(gait, name) for name in ROBOT_FACT_FIELDS} == robot_facts(dims)
+            assert not any(node.has_parameter(f"gait.{name}") for name in ROBOT_FACT_FIELDS)
+            assert node.describe_parameter("urdf_path").read_only
+        finally:
+            node.destroy_node()
+    assert load_robot_dimensions(urdf).mass != default_robot_dimensions().mass

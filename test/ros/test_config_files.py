@@ -94,14 +94,24 @@ def test_node_declares_every_key(node_name: str, files: tuple[str, ...]) -> None
         rclpy.try_shutdown(context=context)
 
 
-def test_robot_facts_match_the_urdf() -> None:
-    """robot.yaml's masses are the URDF's total mass."""
-    from cipm_core.robot.description import load_robot_description
+ROBOT_FACT_KEYS = (
+    "robot_mass", "gait.mass", "gait.max_leg_length", "gait.foot_separation",
+    "gait.foot_length", "gait.foot_width",
+)
 
-    mass = load_robot_description().total_mass
+
+def test_no_file_repeats_a_robot_fact_of_the_urdf() -> None:
+    """Mass, leg reach, hip width and sole size are nowhere in config/: the URDF has them."""
+    for path in sorted(CONFIG.glob("*.yaml")):
+        for node, keys in _sections(path).items():
+            assert not set(keys) & set(ROBOT_FACT_KEYS), f"{path.name}: {node}"
+
+
+def test_robot_yaml_names_the_urdf_of_the_planner_monitor_and_ik() -> None:
+    """robot.yaml stays (the runner and the launch file pass it): only urdf_path entries."""
     sections = _sections(CONFIG / "robot.yaml")
-    assert sections["energy_monitor_node"]["robot_mass"] == pytest.approx(mass, abs=1e-9)
-    assert sections["planner_node"]["gait.mass"] == pytest.approx(mass, abs=1e-9)
+    assert set(sections) == {"planner_node", "energy_monitor_node", "ik_node"}
+    assert all(keys == {"urdf_path": ""} for keys in sections.values())
 
 
 def test_presets_are_the_papers_two_speeds() -> None:

@@ -1,4 +1,4 @@
-"""MonitorSettings of energy_monitor_node: validation of the batching wait (no DDS needed)."""
+"""MonitorSettings of energy_monitor_node: validation of the batch timer period (no DDS)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from cipm_sim_bridge.energy_monitor_node import MonitorSettings
 
 
 def test_batch_wait_zero_disables_and_is_valid() -> None:
-    """batch_wait = 0 is allowed (no wait between wake-ups)."""
+    """batch_wait = 0 is allowed (every message is integrated as it arrives)."""
     assert MonitorSettings(batch_wait=0.0).batch_wait == 0.0
 
 

@@ -21,9 +21,12 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from cipm_core.errors import (
     CipmError,
@@ -35,10 +38,12 @@ from cipm_core.errors import (
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.walk_ik import solve_walk_ik
-from cipm_msgs_py import names
+from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import JointTrajectoryArrays as JointCommandChunk
 from cipm_msgs_py.arrays import ReferenceChunk, check_not_in_past
 from cipm_msgs_py.node_main import run_node
+from cipm_msgs_py.params import declare_parameters_from_dataclass
+from cipm_msgs_py.qos import qos_for
 
 _UNIFORM_SAMPLING = 1e-6  # relative spread of point spacings accepted as "every dt"
 
@@ -154,85 +159,93 @@ def _rejection_reason(error: CipmError) -> str:
     return "invalid"
 
 
-def _make_node_class() -> type:
-    """Build the node class (rclpy is imported only when a node is made)."""
-    from rclpy.node import Node
-    from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+class IkNode(Node):
+    """The IK node (see the module docstring).
 
-    from cipm_msgs_py import convert, fastcdr
-    from cipm_msgs_py.params import declare_parameters_from_dataclass
-    from cipm_msgs_py.qos import qos_for
+    Args:
+        context: rclpy context; the default one if None.
+        parameter_overrides: Start-up parameter values (besides the command line's).
+    """
 
-    class IkNode(Node):
-        """The IK node (see the module docstring)."""
+    def __init__(
+        self,
+        *,
+        context: Context | None = None,
+        parameter_overrides: list[Parameter] | None = None,
+    ) -> None:
+        super().__init__(names.IK_NODE, context=context, parameter_overrides=parameter_overrides)
+        self._settings = declare_parameters_from_dataclass(
+            self, "", IkNodeParameters(), read_only=("urdf_path",)
+        )
+        path = self._settings.value.urdf_path or None
+        self.model = RobotKinematics(load_robot_description(path))
+        self.solved = 0
+        self.rejected: Counter[str] = Counter()
+        self._publisher = self.create_publisher(
+            JointTrajectory,
+            names.JOINT_COMMANDS_TOPIC,
+            qos_for(names.JOINT_COMMANDS_TOPIC),
+        )
+        self._subscription = self.create_subscription(
+            MultiDOFJointTrajectory,
+            names.GAIT_REFERENCE_TOPIC,
+            self.on_reference,
+            qos_for(names.GAIT_REFERENCE_TOPIC),
+            raw=True,  # serialized bytes, read with numpy (fastcdr)
+        )
+        self.get_logger().info(
+            f"IK for {self.model.description.name}: {names.GAIT_REFERENCE_TOPIC} -> "
+            f"{names.JOINT_COMMANDS_TOPIC}"
+        )
 
-        def __init__(self, **node_options: Any) -> None:
-            super().__init__(names.IK_NODE, **node_options)
-            self._settings = declare_parameters_from_dataclass(
-                self, "", IkNodeParameters(), read_only=("urdf_path",)
+    @property
+    def parameters(self) -> IkNodeParameters:
+        """The current, valid parameters."""
+        return self._settings.value
+
+    def on_reference(self, msg: bytes | MultiDOFJointTrajectory) -> None:
+        """Solve one chunk and publish its joint commands, or reject and count it.
+
+        Args:
+            msg: The serialized chunk (the subscription is raw), or a message object.
+        """
+        try:
+            chunk = fastcdr.reference_chunk_from_wire(msg)
+            now = self.get_clock().now().nanoseconds * 1e-9
+            check_not_in_past(
+                "reference chunk", float(chunk.times[0]), now, self.parameters.past_tolerance
             )
-            path = self._settings.value.urdf_path or None
-            self.model = RobotKinematics(load_robot_description(path))
-            self.solved = 0
-            self.rejected: Counter[str] = Counter()
-            self._publisher = self.create_publisher(
-                JointTrajectory,
-                names.JOINT_COMMANDS_TOPIC,
-                qos_for(names.JOINT_COMMANDS_TOPIC),
+            commands = solve_reference_chunk(self.model, chunk, self.parameters)
+        except CipmError as error:
+            reason = _rejection_reason(error)
+            self.rejected[reason] += 1
+            self.get_logger().error(
+                f"rejected /gait/reference chunk ({reason}, {sum(self.rejected.values())} "
+                f"rejected so far): {error}"
             )
-            self._subscription = self.create_subscription(
-                MultiDOFJointTrajectory,
-                names.GAIT_REFERENCE_TOPIC,
-                self.on_reference,
-                qos_for(names.GAIT_REFERENCE_TOPIC),
-                raw=True,  # serialized bytes, read with numpy (fastcdr)
-            )
-            self.get_logger().info(
-                f"IK for {self.model.description.name}: {names.GAIT_REFERENCE_TOPIC} -> "
-                f"{names.JOINT_COMMANDS_TOPIC}"
-            )
-
-        @property
-        def parameters(self) -> IkNodeParameters:
-            """The current, valid parameters."""
-            return self._settings.value
-
-        def on_reference(self, msg: bytes | MultiDOFJointTrajectory) -> None:
-            """Solve one chunk and publish its joint commands, or reject and count it."""
-            try:
-                chunk = fastcdr.reference_chunk_from_wire(msg)
-                now = self.get_clock().now().nanoseconds * 1e-9
-                check_not_in_past(
-                    "reference chunk", float(chunk.times[0]), now, self.parameters.past_tolerance
-                )
-                commands = solve_reference_chunk(self.model, chunk, self.parameters)
-            except CipmError as error:
-                reason = _rejection_reason(error)
-                self.rejected[reason] += 1
-                self.get_logger().error(
-                    f"rejected /gait/reference chunk ({reason}, {sum(self.rejected.values())} "
-                    f"rejected so far): {error}"
-                )
-                return
-            self._publisher.publish(convert.joint_trajectory_to_msg(commands))
-            self.solved += 1
-            self.get_logger().debug(
-                f"chunk {commands.times[0]:.3f}..{commands.end_time:.3f} s: {len(commands)} points"
-            )
-
-    return IkNode
+            return
+        self._publisher.publish(convert.joint_trajectory_to_msg(commands))
+        self.solved += 1
+        self.get_logger().debug(
+            f"chunk {commands.times[0]:.3f}..{commands.end_time:.3f} s: {len(commands)} points"
+        )
 
 
-def make_node(**node_options: Any) -> Any:
+def make_node(
+    *,
+    context: Context | None = None,
+    parameter_overrides: list[Parameter] | None = None,
+) -> IkNode:
     """Create an IK node (rclpy must be initialised).
 
     Args:
-        **node_options: Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``).
+        context: rclpy context; the default one if None.
+        parameter_overrides: Start-up parameter values (besides the command line's).
 
     Returns:
         The node.
     """
-    return _make_node_class()(**node_options)
+    return IkNode(context=context, parameter_overrides=parameter_overrides)
 
 
 def main(args: list[str] | None = None) -> int:

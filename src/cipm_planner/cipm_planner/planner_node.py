@@ -14,23 +14,36 @@ Subscribes:
     unplanned step; 0 stops the walk; out-of-range or sideways requests are refused with a
     warning.
 
-Parameters: ``model`` (lipm, cipm, ipm), ``steps_ahead``, ``start_delay``, ``update_period``,
-``gait.*`` (GaitParameters), ``lipm.com_height``, ``cipm.radius``, ``cipm.linearized``,
-``ipm.radius``. Changes at run time take effect from the next unplanned step; an invalid or
-infeasible value is refused with the reason and the node keeps the old one. The library does
-the work (:class:`cipm_core.gait.online.OnlineWalk`); this node only converts.
-Runs on sim time with ``use_sim_time:=true`` (/clock from the sim bridge).
+Parameters: ``urdf_path`` (read-only; empty: the project's URDF), ``model`` (lipm, cipm,
+ipm), ``steps_ahead``, ``start_delay``, ``update_period``, ``gait.*`` (GaitParameters but its
+robot facts), ``lipm.com_height``, ``cipm.radius``, ``cipm.linearized``, ``ipm.radius``. The
+robot facts of the walk (point mass, leg reach, foot separation = hip width, sole size) come
+from the URDF at ``urdf_path``, not from parameters. Changes at run time take effect from
+the next unplanned step; an invalid or infeasible value is refused with the reason and the
+node keeps the old one. The library does the work
+(:class:`cipm_core.gait.online.OnlineWalk`); this node only converts. Runs on sim time with
+``use_sim_time:=true`` (/clock from the sim bridge).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+
+from geometry_msgs.msg import PointStamped, PoseStamped, Twist
+from nav_msgs.msg import Path
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from std_msgs.msg import UInt8
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import Marker, MarkerArray
 
 from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
 from cipm_core.gait.online import OnlineWalk
 from cipm_core.gait.parameters import (
+    ROBOT_FACT_FIELDS,
     CipmParameters,
     GaitParameters,
     IpmParameters,
@@ -40,8 +53,29 @@ from cipm_core.gait.parameters import (
 from cipm_core.gait.pattern import validate_reach
 from cipm_core.gait.registry import MODEL_NAMES, make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase
-from cipm_msgs_py import names
+from cipm_core.robot.description import load_robot_dimensions
+from cipm_msgs_py import convert, fastcdr, names
+from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.node_main import run_node
+from cipm_msgs_py.params import declare_parameters_from_dataclass
+from cipm_msgs_py.qos import qos_for
+
+# gait.* fields that are robot facts: read from the URDF (urdf_path), never parameters.
+ROBOT_FACT_PARAMETERS = tuple(f"gait.{name}" for name in ROBOT_FACT_FIELDS)
+
+
+@dataclass(frozen=True)
+class PlannerRobotSource:
+    """Where the planner node reads the robot from.
+
+    Attributes:
+        urdf_path: URDF of the robot; empty for the project's own (read at start-up). Its
+            total mass is the point mass (gait.mass), thigh + shank the reach
+            (gait.max_leg_length), the hip width the foot separation, the sole box the foot
+            size.
+    """
+
+    urdf_path: str = ""
 
 
 @dataclass(frozen=True)
@@ -107,167 +141,177 @@ def footstep_times_and_positions(
     ]
 
 
-def _make_node_class() -> type:
-    """Build the node class (rclpy is imported only when a node is made)."""
-    from geometry_msgs.msg import PointStamped, PoseStamped, Twist
-    from nav_msgs.msg import Path
-    from rclpy.node import Node
-    from std_msgs.msg import UInt8
-    from trajectory_msgs.msg import MultiDOFJointTrajectory
-    from visualization_msgs.msg import Marker, MarkerArray
+class PlannerNode(Node):
+    """The planner node (see the module docstring).
 
-    from cipm_msgs_py import convert, fastcdr
-    from cipm_msgs_py.arrays import ReferenceChunk
-    from cipm_msgs_py.params import declare_parameters_from_dataclass
-    from cipm_msgs_py.qos import qos_for
+    Args:
+        context: rclpy context; the default one if None.
+        parameter_overrides: Start-up parameter values (besides the command line's).
+    """
 
-    class PlannerNode(Node):
-        """The planner node (see the module docstring)."""
+    def __init__(
+        self,
+        *,
+        context: Context | None = None,
+        parameter_overrides: list[Parameter] | None = None,
+    ) -> None:
+        super().__init__(
+            names.PLANNER_NODE, context=context, parameter_overrides=parameter_overrides
+        )
+        self._robot_source = declare_parameters_from_dataclass(
+            self, "", PlannerRobotSource(), read_only=("urdf_path",)
+        )
+        self.robot = load_robot_dimensions(self._robot_source.value.urdf_path)
+        self._settings = declare_parameters_from_dataclass(
+            self,
+            "",
+            PlannerNodeParameters(gait=GaitParameters.for_robot(self.robot)),
+            read_only=("gait.dt", "gait.gravity", "update_period"),
+            on_change=self._on_parameters,
+            exclude=ROBOT_FACT_PARAMETERS,
+        )
+        self.walk: OnlineWalk | None = None
+        self.chunks_published = 0
+        self._last_phase: int | None = None
+        self._footsteps_published = 0
+        self._reference_pub = self._publisher(
+            MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC
+        )
+        self._com_pub = self._publisher(PointStamped, names.COM_REFERENCE_TOPIC)
+        self._zmp_pub = self._publisher(PointStamped, names.ZMP_REFERENCE_TOPIC)
+        self._phase_pub = self._publisher(UInt8, names.SUPPORT_PHASE_TOPIC)
+        self._markers_pub = self._publisher(MarkerArray, names.FOOTSTEPS_TOPIC)
+        self._path_pub = self._publisher(Path, names.FOOTSTEP_PLAN_TOPIC)
+        self._cmd_sub = self.create_subscription(
+            Twist, names.CMD_VEL_TOPIC, self.on_cmd_vel, qos_for(names.CMD_VEL_TOPIC)
+        )
+        self._timer = self.create_timer(self.parameters.update_period, self.on_timer)
+        p = self.parameters
+        r = self.robot
+        self.get_logger().info(
+            f"planner: model {p.model}, S = {p.gait.step_length} m, T = "
+            f"{p.gait.step_period} s, {p.gait.num_steps} steps, {p.steps_ahead} ahead; robot "
+            f"(URDF) m = {r.mass} kg, leg {r.leg_length} m, hip width {r.hip_width} m, "
+            f"sole {r.foot_length} x {r.foot_width} m"
+        )
 
-        def __init__(self, **node_options: Any) -> None:
-            super().__init__(names.PLANNER_NODE, **node_options)
-            self._settings = declare_parameters_from_dataclass(
-                self,
-                "",
-                PlannerNodeParameters(),
-                read_only=("gait.dt", "gait.gravity", "gait.foot_separation", "update_period"),
-                on_change=self._on_parameters,
-            )
-            self.walk: OnlineWalk | None = None
-            self.chunks_published = 0
-            self._last_phase: int | None = None
-            self._footsteps_published = 0
+    def _publisher(self, msg_type: type, topic: str) -> Publisher:
+        return self.create_publisher(msg_type, topic, qos_for(topic))
 
-            def pub(msg_type: type, topic: str) -> Any:
-                return self.create_publisher(msg_type, topic, qos_for(topic))
+    @property
+    def parameters(self) -> PlannerNodeParameters:
+        """The current, valid parameters."""
+        return self._settings.value
 
-            self._reference_pub = pub(MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC)
-            self._com_pub = pub(PointStamped, names.COM_REFERENCE_TOPIC)
-            self._zmp_pub = pub(PointStamped, names.ZMP_REFERENCE_TOPIC)
-            self._phase_pub = pub(UInt8, names.SUPPORT_PHASE_TOPIC)
-            self._markers_pub = pub(MarkerArray, names.FOOTSTEPS_TOPIC)
-            self._path_pub = pub(Path, names.FOOTSTEP_PLAN_TOPIC)
-            self._cmd_sub = self.create_subscription(
-                Twist, names.CMD_VEL_TOPIC, self.on_cmd_vel, qos_for(names.CMD_VEL_TOPIC)
-            )
-            self._timer = self.create_timer(self.parameters.update_period, self.on_timer)
+    def _now(self) -> float:
+        return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    def _on_parameters(self, new: PlannerNodeParameters) -> None:
+        """Accepted parameter change: hand it to the planner for the next step."""
+        if self.walk is None:
+            return
+        try:
+            self.walk.planner.set_model(new.model_parameters)
+            self.walk.planner.set_gait(new.gait)
+            self.walk.steps_ahead = new.steps_ahead
+        except CipmError as error:  # validated already; kept for safety
+            self.get_logger().error(f"parameter change not applied: {error}")
+            return
+        self.get_logger().info(
+            f"from step {self.walk.planner.next_step_index}: model {new.model}, "
+            f"S = {new.gait.step_length} m, T = {new.gait.step_period} s"
+        )
+
+    def on_cmd_vel(self, msg: Twist) -> None:
+        """Velocity command: step length of the next unplanned step, or stop."""
+        if self.walk is None or self.walk.finished:
+            self.get_logger().warning("cmd_vel ignored: no walk in progress")
+            return
+        try:
+            gait = self.walk.command_velocity(float(msg.linear.x), float(msg.linear.y))
+        except CipmError as error:
+            self.get_logger().warning(f"cmd_vel refused: {error}")
+            return
+        self.get_logger().info(
+            f"cmd_vel: from step {self.walk.planner.next_step_index} step_length "
+            f"{gait.step_length:.4f} m"
+            + (" (stopping)" if msg.linear.x == 0.0 else "")
+        )
+
+    def on_timer(self) -> None:
+        """Plan ahead, publish new chunks, the current references and the phase."""
+        now = self._now()
+        if self.walk is None:
+            if now <= 0.0:
+                return  # sim time not received yet
             p = self.parameters
-            self.get_logger().info(
-                f"planner: model {p.model}, S = {p.gait.step_length} m, T = "
-                f"{p.gait.step_period} s, {p.gait.num_steps} steps, {p.steps_ahead} ahead"
-            )
+            self.walk = OnlineWalk(p.gait, p.model_parameters, now + p.start_delay,
+                                   p.steps_ahead)
+            self.get_logger().info(f"walk starts at t = {self.walk.planner.start_time:.3f} s")
+        for chunk in self.walk.advance(now):
+            reference = ReferenceChunk.from_walk_trajectory(chunk)
+            # Pre-serialized: the same message, without building 4 800 message objects.
+            self._reference_pub.publish(fastcdr.reference_chunk_to_cdr(reference))
+            self.chunks_published += 1
+        if len(self.walk.footsteps) != self._footsteps_published:
+            self._publish_footsteps()
+        sample = self.walk.sample_at(now)
+        if sample is None:
+            return
+        self._com_pub.publish(convert.point_stamped_to_msg(now, sample.com_position))
+        self._zmp_pub.publish(convert.point_stamped_to_msg(now, sample.zmp))
+        if sample.support_phase != self._last_phase:
+            self._phase_pub.publish(UInt8(data=int(sample.support_phase)))
+            self._last_phase = int(sample.support_phase)
 
-        @property
-        def parameters(self) -> PlannerNodeParameters:
-            """The current, valid parameters."""
-            return self._settings.value
-
-        def _now(self) -> float:
-            return float(self.get_clock().now().nanoseconds) * 1e-9
-
-        def _on_parameters(self, new: PlannerNodeParameters) -> None:
-            """Accepted parameter change: hand it to the planner for the next step."""
-            if self.walk is None:
-                return
-            try:
-                self.walk.planner.set_model(new.model_parameters)
-                self.walk.planner.set_gait(new.gait)
-                self.walk.steps_ahead = new.steps_ahead
-            except CipmError as error:  # validated already; kept for safety
-                self.get_logger().error(f"parameter change not applied: {error}")
-                return
-            self.get_logger().info(
-                f"from step {self.walk.planner.next_step_index}: model {new.model}, "
-                f"S = {new.gait.step_length} m, T = {new.gait.step_period} s"
-            )
-
-        def on_cmd_vel(self, msg: Twist) -> None:
-            """Velocity command: step length of the next unplanned step, or stop."""
-            if self.walk is None or self.walk.finished:
-                self.get_logger().warning("cmd_vel ignored: no walk in progress")
-                return
-            try:
-                gait = self.walk.command_velocity(float(msg.linear.x), float(msg.linear.y))
-            except CipmError as error:
-                self.get_logger().warning(f"cmd_vel refused: {error}")
-                return
-            self.get_logger().info(
-                f"cmd_vel: from step {self.walk.planner.next_step_index} step_length "
-                f"{gait.step_length:.4f} m"
-                + (" (stopping)" if msg.linear.x == 0.0 else "")
-            )
-
-        def on_timer(self) -> None:
-            """Plan ahead, publish new chunks, the current references and the phase."""
-            now = self._now()
-            if self.walk is None:
-                if now <= 0.0:
-                    return  # sim time not received yet
-                p = self.parameters
-                self.walk = OnlineWalk(p.gait, p.model_parameters, now + p.start_delay,
-                                       p.steps_ahead)
-                self.get_logger().info(f"walk starts at t = {self.walk.planner.start_time:.3f} s")
-            for chunk in self.walk.advance(now):
-                reference = ReferenceChunk.from_walk_trajectory(chunk)
-                # Pre-serialized: the same message, without building 4 800 message objects.
-                self._reference_pub.publish(fastcdr.reference_chunk_to_cdr(reference))
-                self.chunks_published += 1
-            if len(self.walk.footsteps) != self._footsteps_published:
-                self._publish_footsteps()
-            sample = self.walk.sample_at(now)
-            if sample is None:
-                return
-            self._com_pub.publish(convert.point_stamped_to_msg(now, sample.com_position))
-            self._zmp_pub.publish(convert.point_stamped_to_msg(now, sample.zmp))
-            if sample.support_phase != self._last_phase:
-                self._phase_pub.publish(UInt8(data=int(sample.support_phase)))
-                self._last_phase = int(sample.support_phase)
-
-        def _publish_footsteps(self) -> None:
-            assert self.walk is not None
-            gait = self.walk.planner.gait
-            path = Path()
-            path.header.frame_id = names.ODOM_FRAME
-            path.header.stamp = convert.seconds_to_time_msg(self._now())
-            markers = MarkerArray()
-            for index, side, time, position in footstep_times_and_positions(self.walk.footsteps):
-                pose = PoseStamped()
-                pose.header.frame_id = names.ODOM_FRAME
-                pose.header.stamp = convert.seconds_to_time_msg(time)
-                pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = position
-                pose.pose.orientation.w = 1.0
-                path.poses.append(pose)
-                marker = Marker()
-                marker.header = pose.header
-                marker.ns = "footsteps"
-                marker.id = index + 2
-                marker.type = Marker.CUBE
-                marker.action = Marker.ADD
-                marker.pose = pose.pose
-                marker.scale.x, marker.scale.y, marker.scale.z = (
-                    gait.foot_length, gait.foot_width, 0.005)
-                left = side == SupportPhase.LEFT
-                marker.color.r, marker.color.g, marker.color.b = (
-                    (0.2, 0.4, 1.0) if left else (1.0, 0.3, 0.2))
-                marker.color.a = 0.8
-                markers.markers.append(marker)
-            self._path_pub.publish(path)
-            self._markers_pub.publish(markers)
-            self._footsteps_published = len(self.walk.footsteps)
-
-    return PlannerNode
+    def _publish_footsteps(self) -> None:
+        assert self.walk is not None
+        gait = self.walk.planner.gait
+        path = Path()
+        path.header.frame_id = names.ODOM_FRAME
+        path.header.stamp = convert.seconds_to_time_msg(self._now())
+        markers = MarkerArray()
+        for index, side, time, position in footstep_times_and_positions(self.walk.footsteps):
+            pose = PoseStamped()
+            pose.header.frame_id = names.ODOM_FRAME
+            pose.header.stamp = convert.seconds_to_time_msg(time)
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = position
+            pose.pose.orientation.w = 1.0
+            path.poses.append(pose)
+            marker = Marker()
+            marker.header = pose.header
+            marker.ns = "footsteps"
+            marker.id = index + 2
+            marker.type = Marker.CUBE
+            marker.action = Marker.ADD
+            marker.pose = pose.pose
+            marker.scale.x, marker.scale.y, marker.scale.z = (
+                gait.foot_length, gait.foot_width, 0.005)
+            left = side == SupportPhase.LEFT
+            marker.color.r, marker.color.g, marker.color.b = (
+                (0.2, 0.4, 1.0) if left else (1.0, 0.3, 0.2))
+            marker.color.a = 0.8
+            markers.markers.append(marker)
+        self._path_pub.publish(path)
+        self._markers_pub.publish(markers)
+        self._footsteps_published = len(self.walk.footsteps)
 
 
-def make_node(**node_options: Any) -> Any:
+def make_node(
+    *,
+    context: Context | None = None,
+    parameter_overrides: list[Parameter] | None = None,
+) -> PlannerNode:
     """Create a planner node (rclpy must be initialised).
 
     Args:
-        **node_options: Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``).
+        context: rclpy context; the default one if None.
+        parameter_overrides: Start-up parameter values (besides the command line's).
 
     Returns:
         The node.
     """
-    return _make_node_class()(**node_options)
+    return PlannerNode(context=context, parameter_overrides=parameter_overrides)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -14,17 +14,27 @@ Services:
     ``/energy/reset`` (std_srvs/Trigger): zero the totals.
 
 The integration itself is :mod:`cipm_core.energy` (see there for the rule and how gaps,
-duplicates and out-of-order stamps are handled). The support phase of a sample is looked up
-by its stamp in the planned feet of the /gait/reference chunks (published ahead of time; a
-foot off the ground or moving swings: the same rule and code as the simulator's stabiliser,
-:func:`cipm_core.gait.trajectory.support_phase_of_feet`), so the split is exact and the same in
-every run. A sample no chunk covers takes the last /gait/support_phase message received (the
-planner's phase, on change, so exact only up to the delivery latency), and is ``unknown``
-before any.
+duplicates and out-of-order stamps are handled); the robot mass of the cost of transport is
+the total mass of the URDF at ``urdf_path`` (empty: the project's own). The support phase of
+a sample is looked up by its stamp in the planned feet of the /gait/reference chunks
+(published ahead of time; a foot off the ground or moving swings: the same rule and code as
+the simulator's stabiliser, :class:`cipm_core.gait.trajectory.SupportPhaseTimeline`), so the
+split is exact and the same in every run. A sample no chunk covers takes the last
+/gait/support_phase message received before it (the planner's phase, on change, so exact
+only up to the delivery latency), and is ``unknown`` before any.
+
+Batching: integrating one sample costs about as much as integrating a hundred in one numpy
+call, so the /joint_states callback only appends the message to a pending batch; the batch
+is integrated in one :meth:`EnergyIntegrator.add_samples` call every ``batch_wait`` wall
+seconds (a steady-clock timer), as soon as it holds ``_MAX_BATCH`` messages, and before the
+totals are published, read, reset or summarised. Each message of a batch is still checked
+alone, so a bad one is rejected and counted alone; the totals are the same as integrating
+sample by sample. No callback sleeps or blocks.
 
 Shutdown: on SIGINT or SIGTERM the node first handles the samples DDS has already delivered
 (until none arrived for ``drain_quiet_time`` wall seconds, at most ``drain_timeout``), then
-writes the JSON summary to ``summary_path`` (if not empty) and exits 0.
+integrates the pending batch, publishes the totals, writes the JSON summary to
+``summary_path`` (if not empty) and exits 0.
 """
 
 from __future__ import annotations
@@ -39,6 +49,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.timer import Timer
+from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt8
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from cipm_core.energy import (
     MEASURE_UNITS,
@@ -51,6 +74,7 @@ from cipm_core.energy import (
 )
 from cipm_core.errors import MessageError, ParameterError
 from cipm_core.gait.trajectory import SupportPhaseTimeline
+from cipm_core.robot.description import load_robot_dimensions
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
@@ -58,9 +82,9 @@ from cipm_msgs_py.qos import qos_for
 
 HARDWARE_ID = "cipm_biped"
 _VALID_PHASES = (0, 1, 2)
-# Joint-state messages taken from the subscription queue per executor wake-up, beyond the one
-# the executor delivered: bounds the time one callback blocks the other subscriptions.
-_MAX_DRAIN = 500
+# Pending /joint_states messages that are integrated at once without waiting for the batch
+# timer: bounds the work of one callback and the memory of a burst.
+_MAX_BATCH = 500
 
 
 @dataclass(frozen=True)
@@ -75,9 +99,12 @@ class MonitorSettings:
         drain_quiet_time: At shutdown, stop draining once no sample arrived for this long
             (wall clock) [s], > 0.
         drain_timeout: At shutdown, drain for at most this long (wall clock) [s], > 0.
-        batch_wait: After a wake-up that emptied the /joint_states queue, wait this long
-            (wall clock) so the next wake-up takes a batch [s], >= 0; 0 disables. Executor
-            wake-ups, not samples, dominate the node's CPU; the totals do not depend on it.
+        batch_wait: Longest time a received /joint_states message waits in the pending batch
+            before the batch is integrated in one call (wall clock, the period of the batch
+            timer) [s], >= 0; 0 integrates every message as it arrives. Nothing sleeps: the
+            callback only appends. The totals do not depend on it.
+        urdf_path: URDF whose total mass is the robot mass of the cost of transport; empty
+            for the project's own (read at start-up).
     """
 
     summary_path: str = ""
@@ -86,6 +113,7 @@ class MonitorSettings:
     drain_quiet_time: float = 0.3  # [s] wall clock
     drain_timeout: float = 3.0  # [s] wall clock
     batch_wait: float = 0.01  # [s] wall clock, ~15 samples at 1500 steps/s
+    urdf_path: str = ""
 
     def __post_init__(self) -> None:
         if self.publish_every < 1:
@@ -102,12 +130,13 @@ ENERGY_RANGES = {
     "joint_count": (names.NUM_JOINTS, names.NUM_JOINTS),
     "expected_dt": (1e-4, 0.1),
     "gap_tolerance": (0.0, 100.0),
-    "robot_mass": (0.1, 500.0),
     "gravity": (0.1, 30.0),
     "motor.resistance": (1e-3, 1000.0),
     "motor.torque_constant": (1e-6, 10.0),
     "motor.gear_ratio": (1.0, 10000.0),
 }
+# Not parameters: the robot mass is the URDF's (``urdf_path``), never a second number.
+ENERGY_EXCLUDED = ("robot_mass",)
 MONITOR_RANGES = {
     "publish_every": (1, 100_000),
     "idle_publish_period": (0.01, 60.0),
@@ -124,7 +153,7 @@ def _fmt(value: float) -> str:
 
 def totals_to_diagnostics(
     totals: EnergyTotals, rejected: dict[str, int], stamp_time: float
-) -> Any:
+) -> DiagnosticArray:
     """Build the /energy/totals DiagnosticArray.
 
     Statuses: ``energy/total`` (every measure summed over joints, counts, distance, cost of
@@ -139,8 +168,6 @@ def totals_to_diagnostics(
     Returns:
         The diagnostic_msgs/DiagnosticArray.
     """
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
     anomalies = totals.gaps + totals.duplicates + totals.out_of_order + sum(rejected.values())
     level = DiagnosticStatus.WARN if anomalies else DiagnosticStatus.OK
     array = DiagnosticArray()
@@ -203,256 +230,296 @@ def totals_to_diagnostics(
     return array
 
 
-def _make_node_class() -> type:
-    """Define the node class (deferred so that importing this module needs no rclpy)."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from nav_msgs.msg import Odometry
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import UInt8
-    from std_srvs.srv import Trigger
-    from trajectory_msgs.msg import MultiDOFJointTrajectory
+class EnergyMonitorNode(Node):
+    """Energy monitor: a thin wrapper of :class:`EnergyIntegrator` (see the module docstring).
 
+    Args:
+        context: rclpy context; the default one if None.
+        parameter_overrides: Start-up parameter values (besides the command line's).
+    """
 
-    class EnergyMonitorNode(Node):
-        """Energy monitor: a thin wrapper of :class:`EnergyIntegrator`."""
+    def __init__(
+        self,
+        *,
+        context: Context | None = None,
+        parameter_overrides: list[Parameter] | None = None,
+    ) -> None:
+        super().__init__(
+            names.ENERGY_MONITOR_NODE, context=context, parameter_overrides=parameter_overrides
+        )
+        self._settings = declare_parameters_from_dataclass(
+            self, "", MonitorSettings(), ranges=MONITOR_RANGES, read_only=("urdf_path",),
+            on_change=self._on_settings,
+        )
+        robot_mass = load_robot_dimensions(self._settings.value.urdf_path).mass
+        self._energy_params = declare_parameters_from_dataclass(
+            self, "", EnergyConfig(joint_count=names.NUM_JOINTS, robot_mass=robot_mass),
+            ranges=ENERGY_RANGES, read_only=("joint_count",), exclude=ENERGY_EXCLUDED,
+            on_change=self._on_energy_config,
+        )
+        self._integrator = EnergyIntegrator(self._energy_params.value, names.JOINT_NAMES)
+        self._phase = PHASE_UNKNOWN
+        self._planned_phases = SupportPhaseTimeline()
+        self._planned_from = math.inf  # [s] first time the reference chunks cover
+        self._rejected = {
+            names.JOINT_STATES_TOPIC: 0,
+            names.ODOM_TOPIC: 0,
+            names.SUPPORT_PHASE_TOPIC: 0,
+            names.GAIT_REFERENCE_TOPIC: 0,
+        }
+        self._unpublished = 0
+        self._received = 0
+        # Received, not yet integrated: each message with the phase message current at arrival.
+        self._pending: list[tuple[JointState, int]] = []
+        self._pub = self.create_publisher(
+            DiagnosticArray, names.ENERGY_TOTALS_TOPIC, qos_for(names.ENERGY_TOTALS_TOPIC)
+        )
+        self.create_subscription(
+            JointState, names.JOINT_STATES_TOPIC, self._on_joint_state,
+            qos_for(names.JOINT_STATES_TOPIC),
+        )
+        self.create_subscription(
+            Odometry, names.ODOM_TOPIC, self._on_odom, qos_for(names.ODOM_TOPIC)
+        )
+        self.create_subscription(
+            UInt8, names.SUPPORT_PHASE_TOPIC, self._on_phase, qos_for(names.SUPPORT_PHASE_TOPIC)
+        )
+        self.create_subscription(
+            MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, self._on_reference,
+            qos_for(names.GAIT_REFERENCE_TOPIC),
+            raw=True,  # serialized bytes, read with numpy (fastcdr)
+        )
+        self.create_service(Trigger, names.ENERGY_RESET_SERVICE, self._on_reset)
+        self._idle_timer: Timer | None = None
+        self._batch_timer: Timer | None = None
+        self._start_timers(self._settings.value)
 
-        def __init__(self, **kwargs: Any) -> None:
-            super().__init__(names.ENERGY_MONITOR_NODE, **kwargs)
-            self._energy_params = declare_parameters_from_dataclass(
-                self, "", EnergyConfig(joint_count=names.NUM_JOINTS), ranges=ENERGY_RANGES,
-                read_only=("joint_count",), on_change=self._on_energy_config,
-            )
-            self._settings = declare_parameters_from_dataclass(
-                self, "", MonitorSettings(), ranges=MONITOR_RANGES
-            )
-            self._integrator = EnergyIntegrator(self._energy_params.value, names.JOINT_NAMES)
-            self._phase = PHASE_UNKNOWN
-            self._planned_phases = SupportPhaseTimeline()
-            self._planned_from = math.inf  # [s] first time the reference chunks cover
-            self._rejected = {
-                names.JOINT_STATES_TOPIC: 0,
-                names.ODOM_TOPIC: 0,
-                names.SUPPORT_PHASE_TOPIC: 0,
-                names.GAIT_REFERENCE_TOPIC: 0,
-            }
-            self._unpublished = 0
-            self._last_sample_wall = time.monotonic()
-            self._received = 0
-            self._pub = self.create_publisher(
-                DiagnosticArray, names.ENERGY_TOTALS_TOPIC, qos_for(names.ENERGY_TOTALS_TOPIC)
-            )
-            self._joint_state_subscription = self.create_subscription(
-                JointState, names.JOINT_STATES_TOPIC, self._on_joint_state,
-                qos_for(names.JOINT_STATES_TOPIC),
-            )
-            self._odom_subscription = self.create_subscription(
-                Odometry, names.ODOM_TOPIC, self._on_odom, qos_for(names.ODOM_TOPIC)
-            )
-            self.create_subscription(
-                UInt8, names.SUPPORT_PHASE_TOPIC, self._on_phase,
-                qos_for(names.SUPPORT_PHASE_TOPIC),
-            )
-            self.create_subscription(
-                MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, self._on_reference,
-                qos_for(names.GAIT_REFERENCE_TOPIC),
-                raw=True,  # serialized bytes, read with numpy (fastcdr)
-            )
-            self.create_service(Trigger, names.ENERGY_RESET_SERVICE, self._on_reset)
-            self._idle_timer = self.create_timer(
-                self._settings.value.idle_publish_period, self._on_idle_timer,
-                clock=Clock(clock_type=ClockType.STEADY_TIME),
-            )
+    @property
+    def received(self) -> int:
+        """Joint-state messages received so far (accepted, skipped or rejected)."""
+        return self._received
 
-        @property
-        def received(self) -> int:
-            """Joint-state messages received so far (accepted, skipped or rejected)."""
-            return self._received
+    @property
+    def pending(self) -> int:
+        """Joint-state messages received but not integrated yet."""
+        return len(self._pending)
 
-        @property
-        def settings(self) -> MonitorSettings:
-            """Current node settings."""
-            return self._settings.value
+    @property
+    def settings(self) -> MonitorSettings:
+        """Current node settings."""
+        return self._settings.value
 
-        def _on_energy_config(self, config: EnergyConfig) -> None:
-            self._integrator.reconfigure(config)
+    @property
+    def energy_config(self) -> EnergyConfig:
+        """Current energy model (its robot_mass is the URDF's total mass)."""
+        return self._integrator.config
 
-        def _reject(self, topic: str, error: MessageError) -> None:
-            self._rejected[topic] += 1
-            self.get_logger().warning(
-                f"rejected {topic} message #{self._rejected[topic]}: {error}",
-                throttle_duration_sec=1.0,
-            )
+    def _start_timers(self, settings: MonitorSettings) -> None:
+        """(Re)create the wall-clock timers with the periods of ``settings``."""
+        for timer in (self._idle_timer, self._batch_timer):
+            if timer is not None:
+                self.destroy_timer(timer)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._idle_timer = self.create_timer(
+            settings.idle_publish_period, self._on_idle_timer, clock=steady
+        )
+        self._batch_timer = (
+            self.create_timer(settings.batch_wait, self.integrate_pending, clock=steady)
+            if settings.batch_wait > 0.0
+            else None
+        )
 
-        def _on_joint_state(self, msg: Any) -> None:
-            # One executor wake-up per sample costs more than integrating it: take what DDS
-            # has already queued and integrate it as one batch (same totals as one by one).
-            messages = self._drain(self._joint_state_subscription, msg)
-            if len(messages) <= _MAX_DRAIN and self._settings.value.batch_wait > 0.0:
-                time.sleep(self._settings.value.batch_wait)  # the queue is empty: let it fill
-            self._received += len(messages)
-            self._last_sample_wall = time.monotonic()
-            times: list[float] = []
-            velocities = []
-            efforts = []
-            phases: list[int] = []
-            for message in messages:
-                # Each message is checked on its own so a bad one is rejected and counted
-                # alone and never takes the rest of the batch with it.
-                try:
-                    sample = convert.joint_state_from_msg(message)
-                    sample.require("velocity", "effort")
-                except MessageError as error:
-                    self._reject(names.JOINT_STATES_TOPIC, error)
-                    continue
-                times.append(sample.time)
-                velocities.append(sample.velocity)
-                efforts.append(sample.effort)
-                phases.append(self._phase_at(sample.time))
-            if not times:
-                return
+    def _on_settings(self, settings: MonitorSettings) -> None:
+        self.integrate_pending()  # batch_wait 0 from now on means nothing may stay pending
+        self._start_timers(settings)
+
+    def _on_energy_config(self, config: EnergyConfig) -> None:
+        self.integrate_pending()  # samples received before the change use the old model
+        self._integrator.reconfigure(config)
+
+    def _reject(self, topic: str, error: MessageError) -> None:
+        self._rejected[topic] += 1
+        self.get_logger().warning(
+            f"rejected {topic} message #{self._rejected[topic]}: {error}",
+            throttle_duration_sec=1.0,
+        )
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        # One executor wake-up per message; the work is done per batch (integrate_pending).
+        self._received += 1
+        self._pending.append((msg, self._phase))
+        if self.settings.batch_wait == 0.0 or len(self._pending) >= _MAX_BATCH:
+            self.integrate_pending()
+
+    def integrate_pending(self) -> None:
+        """Integrate the pending /joint_states messages in one ``add_samples`` call.
+
+        Each message is checked on its own, so a bad one is rejected and counted alone and
+        never takes the rest of the batch with it; the totals are those of integrating the
+        messages one by one. Publishes the totals when ``publish_every`` accepted samples
+        have not been published yet.
+        """
+        if not self._pending:
+            return
+        batch, self._pending = self._pending, []
+        times: list[float] = []
+        velocities = []
+        efforts = []
+        phases: list[int] = []
+        for message, phase_message in batch:
             try:
-                report = self._integrator.add_samples(
-                    np.array(times), np.array(velocities), np.array(efforts), np.array(phases)
-                )
+                sample = convert.joint_state_from_msg(message)
+                sample.require("velocity", "effort")
             except MessageError as error:
                 self._reject(names.JOINT_STATES_TOPIC, error)
-                return
-            if report.duplicates or report.out_of_order or report.gaps:
-                self.get_logger().warning(
-                    f"joint states up to {times[-1]:.6f} s: duplicates {report.duplicates},"
-                    f" out of order {report.out_of_order}, gaps {report.gaps}",
-                    throttle_duration_sec=1.0,
-                )
-            self._unpublished += report.accepted
-            if self._unpublished >= self._settings.value.publish_every:
-                self.publish_totals()
-
-        def _on_odom(self, msg: Any) -> None:
-            # /odom comes once per physics step too: applied in order, one wake-up per batch.
-            for message in self._drain(self._odom_subscription, msg):
-                p = message.pose.pose.position
-                try:
-                    self._integrator.update_position((p.x, p.y))
-                except MessageError as error:
-                    self._reject(names.ODOM_TOPIC, error)
-
-        @staticmethod
-        def _drain(subscription: Any, first: Any) -> list[Any]:
-            """The message the executor delivered and up to ``_MAX_DRAIN`` already queued."""
-            messages = [first]
-            for _ in range(_MAX_DRAIN):
-                taken = subscription.handle.take_message(subscription.msg_type, False)
-                if taken is None:
-                    break
-                messages.append(taken[0])
-            return messages
-
-        def _on_phase(self, msg: Any) -> None:
-            if msg.data not in _VALID_PHASES:
-                self._reject(
-                    names.SUPPORT_PHASE_TOPIC,
-                    MessageError(f"support phase {msg.data}; allowed {_VALID_PHASES}"),
-                )
-                return
-            self._phase = int(msg.data)
-
-        def _on_reference(self, msg: Any) -> None:
-            try:
-                chunk = fastcdr.reference_chunk_from_wire(msg)
-            except MessageError as error:
-                self._reject(names.GAIT_REFERENCE_TOPIC, error)
-                return
-            self._planned_phases.add(chunk.times, chunk.support_phase)
-            self._planned_from = min(self._planned_from, chunk.start_time)
-
-        def _phase_at(self, time: float) -> int:
-            """Planned phase at a sample time; the last phase message where none is planned."""
-            if self._planned_from - 1e-9 <= time and self._planned_phases.covers(time):
-                phase = self._planned_phases.at(time)
-                self._planned_phases.discard_before(time)
-                return phase
-            return self._phase
-
-        def _on_idle_timer(self) -> None:
-            if self._unpublished:
-                self.publish_totals()
-
-        def _on_reset(self, request: Any, response: Any) -> Any:
-            before = self._integrator.totals()
-            self._integrator.reset()
-            for topic in self._rejected:
-                self._rejected[topic] = 0
-            response.success = True
-            response.message = (
-                f"energy totals reset after {before.samples} samples"
-                f" ({before.total('abs_torque_integral'):.6g} N·m·s)"
+                continue
+            times.append(sample.time)
+            velocities.append(sample.velocity)
+            efforts.append(sample.effort)
+            phases.append(self._phase_at(sample.time, phase_message))
+        if not times:
+            return
+        try:
+            report = self._integrator.add_samples(
+                np.array(times), np.array(velocities), np.array(efforts), np.array(phases)
             )
-            self.get_logger().info(response.message)
-            self.publish_totals()
-            return response
+        except MessageError as error:
+            self._reject(names.JOINT_STATES_TOPIC, error)
+            return
+        if report.duplicates or report.out_of_order or report.gaps:
+            self.get_logger().warning(
+                f"joint states up to {times[-1]:.6f} s: duplicates {report.duplicates},"
+                f" out of order {report.out_of_order}, gaps {report.gaps}",
+                throttle_duration_sec=1.0,
+            )
+        self._unpublished += report.accepted
+        if self._unpublished >= self.settings.publish_every:
+            self._publish()
 
-        def totals(self) -> EnergyTotals:
-            """Snapshot of the integrated totals."""
-            return self._integrator.totals()
+    def _on_odom(self, msg: Odometry) -> None:
+        p = msg.pose.pose.position
+        try:
+            self._integrator.update_position((p.x, p.y))
+        except MessageError as error:
+            self._reject(names.ODOM_TOPIC, error)
 
-        def publish_totals(self) -> None:
-            """Publish the running totals on /energy/totals."""
-            totals = self._integrator.totals()
-            stamp = 0.0 if math.isnan(totals.last_time) else totals.last_time
-            self._pub.publish(totals_to_diagnostics(totals, dict(self._rejected), stamp))
-            self._unpublished = 0
+    def _on_phase(self, msg: UInt8) -> None:
+        if msg.data not in _VALID_PHASES:
+            self._reject(
+                names.SUPPORT_PHASE_TOPIC,
+                MessageError(f"support phase {msg.data}; allowed {_VALID_PHASES}"),
+            )
+            return
+        self._phase = int(msg.data)
 
-        def summary(self) -> dict[str, Any]:
-            """JSON-compatible summary: the totals plus the rejected-message counts."""
-            result = self._integrator.totals().to_dict()
-            result["rejected_messages"] = dict(self._rejected)
-            result["joint_states_received"] = self._received
-            config = self._integrator.config
-            result["energy_config"] = {
-                "expected_dt": config.expected_dt,
-                "gap_tolerance": config.gap_tolerance,
-                "integrate_gaps": config.integrate_gaps,
-                "robot_mass": config.robot_mass,
-                "gravity": config.gravity,
-                "motor": {
-                    "resistance": config.motor.resistance,
-                    "torque_constant": config.motor.torque_constant,
-                    "gear_ratio": config.motor.gear_ratio,
-                },
-            }
-            return result
+    def _on_reference(self, msg: bytes) -> None:
+        try:
+            chunk = fastcdr.reference_chunk_from_wire(msg)
+        except MessageError as error:
+            self._reject(names.GAIT_REFERENCE_TOPIC, error)
+            return
+        self._planned_phases.add(chunk.times, chunk.support_phase)
+        self._planned_from = min(self._planned_from, chunk.start_time)
 
-        def write_summary(self) -> Path | None:
-            """Write the JSON summary to ``summary_path`` (atomically); None if not set."""
-            path_text = self._settings.value.summary_path
-            if not path_text:
-                return None
-            path = Path(path_text).expanduser()
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-            tmp.write_text(json.dumps(self.summary(), indent=2, sort_keys=True) + "\n")
-            tmp.replace(path)
-            self.get_logger().info(f"energy summary written to {path}")
-            return path
+    def _phase_at(self, sample_time: float, phase_message: int) -> int:
+        """Planned phase at a sample time [s]; else the phase message current at its arrival."""
+        if self._planned_from - 1e-9 <= sample_time and self._planned_phases.covers(sample_time):
+            phase = self._planned_phases.at(sample_time)
+            self._planned_phases.discard_before(sample_time)
+            return phase
+        return phase_message
 
-    return EnergyMonitorNode
+    def _on_idle_timer(self) -> None:
+        self.integrate_pending()
+        if self._unpublished:
+            self._publish()
+
+    def _on_reset(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
+        del request
+        self.integrate_pending()  # samples received before the reset belong to the old totals
+        before = self._integrator.totals()
+        self._integrator.reset()
+        for topic in self._rejected:
+            self._rejected[topic] = 0
+        response.success = True
+        response.message = (
+            f"energy totals reset after {before.samples} samples"
+            f" ({before.total('abs_torque_integral'):.6g} N·m·s)"
+        )
+        self.get_logger().info(response.message)
+        self._publish()
+        return response
+
+    def totals(self) -> EnergyTotals:
+        """Snapshot of the integrated totals (the pending batch integrated first)."""
+        self.integrate_pending()
+        return self._integrator.totals()
+
+    def publish_totals(self) -> None:
+        """Integrate the pending batch, then publish the running totals on /energy/totals."""
+        self.integrate_pending()
+        self._publish()
+
+    def _publish(self) -> None:
+        totals = self._integrator.totals()
+        stamp = 0.0 if math.isnan(totals.last_time) else totals.last_time
+        self._pub.publish(totals_to_diagnostics(totals, dict(self._rejected), stamp))
+        self._unpublished = 0
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-compatible summary: the totals plus the rejected-message counts."""
+        result = self.totals().to_dict()
+        result["rejected_messages"] = dict(self._rejected)
+        result["joint_states_received"] = self._received
+        config = self._integrator.config
+        result["energy_config"] = {
+            "expected_dt": config.expected_dt,
+            "gap_tolerance": config.gap_tolerance,
+            "integrate_gaps": config.integrate_gaps,
+            "robot_mass": config.robot_mass,
+            "gravity": config.gravity,
+            "motor": {
+                "resistance": config.motor.resistance,
+                "torque_constant": config.motor.torque_constant,
+                "gear_ratio": config.motor.gear_ratio,
+            },
+        }
+        return result
+
+    def write_summary(self) -> Path | None:
+        """Write the JSON summary to ``summary_path`` (atomically); None if not set."""
+        path_text = self.settings.summary_path
+        if not path_text:
+            return None
+        path = Path(path_text).expanduser()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+        tmp.write_text(json.dumps(self.summary(), indent=2, sort_keys=True) + "\n")
+        tmp.replace(path)
+        self.get_logger().info(f"energy summary written to {path}")
+        return path
 
 
-def make_node(**node_options: Any) -> Any:
+def make_node(
+    *,
+    context: Context | None = None,
+    parameter_overrides: list[Parameter] | None = None,
+) -> EnergyMonitorNode:
     """Create an energy monitor node (rclpy must be initialised).
 
     Args:
-        **node_options: Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``).
+        context: rclpy context; the default one if None.
+        parameter_overrides: Start-up parameter values (besides the command line's).
 
     Returns:
         The node.
     """
-    return _make_node_class()(**node_options)
+    return EnergyMonitorNode(context=context, parameter_overrides=parameter_overrides)
 
 
-def spin_and_drain(node: Any, executor: Any, stop: threading.Event) -> None:
+def spin_and_drain(node: EnergyMonitorNode, executor: Executor, stop: threading.Event) -> None:
     """Integrate until a stop is requested, then drain what DDS has already delivered.
 
     Args:
@@ -460,14 +527,12 @@ def spin_and_drain(node: Any, executor: Any, stop: threading.Event) -> None:
         executor: A rclpy executor holding the node.
         stop: Set by SIGINT / SIGTERM.
     """
-    import rclpy
-
-    while not stop.is_set() and rclpy.ok():
+    while not stop.is_set() and rclpy.ok(context=executor.context):
         executor.spin_once(timeout_sec=0.1)
     settings = node.settings
     deadline = time.monotonic() + settings.drain_timeout
     last_count, quiet_since = node.received, time.monotonic()
-    while rclpy.ok() and time.monotonic() < deadline:
+    while rclpy.ok(context=executor.context) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.02)
         if node.received != last_count:
             last_count, quiet_since = node.received, time.monotonic()
@@ -485,7 +550,12 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    return run_node(make_node, args, spin=spin_and_drain, finish=lambda node: node.write_summary())
+    return run_node(make_node, args, spin=spin_and_drain, finish=_finish)
+
+
+def _finish(node: EnergyMonitorNode) -> None:
+    node.write_summary()
+
 
 if __name__ == "__main__":
     raise SystemExit(main())
