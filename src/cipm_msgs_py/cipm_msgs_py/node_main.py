@@ -41,6 +41,7 @@ def run_node(
     *,
     spin: SpinLoop = spin_until_stopped,
     finish: Callable[[Any], None] | None = None,
+    executor_factory: Callable[[], Any] | None = None,
 ) -> int:
     """Run one node until SIGINT, SIGTERM or an external shutdown; return 0.
 
@@ -50,6 +51,10 @@ def run_node(
         spin: The loop that processes callbacks until the stop event is set.
         finish: Called with the node before it is destroyed, also after an error in
             ``spin`` (e.g. to write a summary).
+        executor_factory: Creates the executor (after ``rclpy.init``); a
+            ``SingleThreadedExecutor`` if None. A node with one callback per high-rate message
+            (the energy monitor) passes rclpy's ``EventsExecutor``, which wakes once per batch
+            of ready events instead of once per message.
 
     Returns:
         0 on a clean shutdown.
@@ -69,7 +74,7 @@ def run_node(
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
-    executor = SingleThreadedExecutor()
+    executor = executor_factory() if executor_factory is not None else SingleThreadedExecutor()
     try:
         node = make_node()
         executor.add_node(node)

@@ -55,6 +55,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.executors import Executor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.timer import Timer
@@ -550,7 +551,9 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    return run_node(make_node, args, spin=spin_and_drain, finish=_finish)
+    return run_node(
+        make_node, args, spin=spin_and_drain, finish=_finish, executor_factory=EventsExecutor
+    )
 
 
 def _finish(node: EnergyMonitorNode) -> None:
