@@ -224,8 +224,8 @@ class RobotDescription:
 
     @property
     def total_mass(self) -> float:
-        """Sum of all link masses [kg]."""
-        return float(sum(link.mass for link in self.links.values()))
+        """Sum of all link masses, correctly rounded (``math.fsum``) [kg]."""
+        return math.fsum(link.mass for link in self.links.values())
 
     @property
     def lower_limits(self) -> FloatArray:
@@ -483,7 +483,7 @@ class RobotDimensions:
                 )
             feet.append(foot.box_size)
         dimensions = cls(
-            mass=math.fsum(link.mass for link in description.links.values()),
+            mass=description.total_mass,
             leg_length=min(legs),
             hip_width=float(np.linalg.norm(hips[0] - hips[1])),
             foot_length=float(min(box[0] for box in feet)),
