@@ -16,16 +16,20 @@ import pytest
 
 from cipm_core.errors import ParameterError, SimulationError
 from cipm_core.gait import CipmParameters, GaitParameters, WalkTrajectory, plan_walk
+from cipm_core.gait.trajectory import SupportPhase
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.walk_ik import WalkJointPlan as JointPlan
 from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import JointTrajectoryArrays, ReferenceChunk
+from cipm_sim_bridge.backend import SimulationConfig
+from cipm_sim_bridge.mock_backend import MockBackend
 from cipm_sim_bridge.sim_bridge_node import (
     BridgeSettings,
     CommandBuffer,
     PushParameters,
+    StepBlock,
 )
 
 DT = 0.002  # [s]
@@ -114,7 +118,7 @@ def test_push_parameters_map_to_an_external_push() -> None:
 class Harness:
     """The bridge node plus a peer node that publishes commands and records the outputs."""
 
-    def __init__(self, context: Any, **overrides: Any) -> None:
+    def __init__(self, context: Any, backend_factory: Any = None, **overrides: Any) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
@@ -128,9 +132,13 @@ class Harness:
         from cipm_msgs_py.qos import qos_for
         from cipm_sim_bridge.sim_bridge_node import make_node
 
+        options: dict[str, Any] = {} if backend_factory is None else {
+            "backend_factory": backend_factory
+        }
         self.node = make_node(
             context=context,
             parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+            **options,
         )
         self.peer = rclpy.create_node("sim_bridge_test_peer", context=context)
         self.received: dict[str, list[Any]] = {}
@@ -406,5 +414,42 @@ def test_reused_state_messages_carry_each_steps_own_state(ros_context: Any) -> N
             assert [msg.point.x, msg.point.y, msg.point.z] == expected
             assert msg.header.frame_id == "odom"
         assert len({step_of(m) for m in odom}) == len(odom)  # one sample per step
+    finally:
+        h.close()
+
+
+def mock_backend(config: SimulationConfig) -> MockBackend:
+    return MockBackend(config.dt)
+
+
+@pytest.mark.ros
+def test_node_with_the_mock_backend_steps_and_publishes_every_command(ros_context: Any) -> None:
+    """Policy + node + an injected backend: one backend step and one sample per command."""
+    h = Harness(ros_context, backend_factory=mock_backend)
+    try:
+        backend = h.node.backend
+        assert isinstance(backend, MockBackend)
+        h.send(0, 201)
+        assert h.spin_until(lambda: len(h.received[names.JOINT_STATES_TOPIC]) == 201)
+        h.spin_for(0.2)
+        assert h.node.step_count == 200 and len(backend.commands) == 200
+        assert h.node.waits[StepBlock.COMMANDS] > 0  # it waited at the end of the commands
+        states = h.received[names.JOINT_STATES_TOPIC]
+        stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in states]
+        assert stamps == pytest.approx(START + np.arange(201) * DT, abs=1e-9)
+        _, joints = walk()
+        # The mock's pelvis stays upright on flat feet: the stabiliser's ankle terms vanish,
+        # so double-support targets are the commands themselves.
+        plan = walk()[0]
+        double = [k for k in range(1, 201) if plan.support_phase[k] == int(SupportPhase.DOUBLE)]
+        assert double
+        for k in double:
+            assert np.allclose(backend.commands[k - 1].positions, joints.positions[k])
+        # The published sample is the backend's state, bit for bit.
+        torques = [m.effort for m in states[1:]]
+        mock_torques = [10.0 * (c.positions - q) for c, q in zip(
+            backend.commands, [np.array(m.position) for m in states[:-1]], strict=True
+        )]
+        assert np.array_equal(np.array(torques), np.array(mock_torques))
     finally:
         h.close()

@@ -291,6 +291,11 @@ class Backend(abc.ABC):
     def dt(self) -> float:
         """Physics step [s]."""
 
+    @property
+    @abc.abstractmethod
+    def urdf_path(self) -> str:
+        """The robot's URDF file (the text a bridge publishes as /robot_description)."""
+
     @abc.abstractmethod
     def reset(
         self,

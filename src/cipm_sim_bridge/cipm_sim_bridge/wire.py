@@ -1,0 +1,136 @@
+"""The bridge's per-step messages as serialized CDR bytes, written without message objects.
+
+/joint_states goes out on every physics step; converting a ``sensor_msgs/JointState`` object
+(12 names, three 12-double arrays) to its C form costs more than the publication itself. Its
+wire form is fixed once the joint names are known: only the stamp and the 36 doubles change.
+:class:`JointStateWire` serializes one message with rclpy once, locates the stamp and the three
+arrays in the bytes (by planting distinct marker values) and from then on writes the values
+into a copy of that template; :func:`clock_wire` does the same for ``rosgraph_msgs/Clock``,
+:func:`stamp_from_wire` reads the header stamp of a serialized message that starts with a
+``std_msgs/Header`` (/energy/totals). Published bytes are exactly those rclpy would produce
+for the same message, up to the padding bytes, whose value CDR leaves open
+(test/sim/test_wire.py).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+
+import numpy as np
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from cipm_core.errors import MessageError
+from cipm_sim_bridge.backend import FloatArray
+
+_CDR_LE = b"\x00\x01"  # encapsulation kind: CDR, little endian
+_CDR_BE = b"\x00\x00"  # encapsulation kind: CDR, big endian
+_HEADER_SIZE = 4  # [bytes] encapsulation header
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec
+_STAMP_BE = struct.Struct(">iI")
+_MARK_SEC, _MARK_NANOSEC = 0x3A5C_1E27, 0x2B6D_0F39  # marker stamp, unlikely in the rest
+
+
+class JointStateWire:
+    """Serialized ``sensor_msgs/JointState`` with fixed names (empty frame_id).
+
+    Args:
+        joint_names: The names every message carries.
+
+    Raises:
+        MessageError: The marker values cannot be located unambiguously in rclpy's bytes
+            (an unexpected wire format).
+    """
+
+    def __init__(self, joint_names: Sequence[str]) -> None:
+        n = len(joint_names)
+        self._n = n
+        msg = JointState()
+        msg.name = list(joint_names)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = _MARK_SEC, _MARK_NANOSEC
+        base = np.arange(n, dtype=np.float64)
+        marks = [base + (1.0e5 * (k + 1) + 0.123456789) for k in range(3)]
+        msg.position, msg.velocity, msg.effort = (m.tolist() for m in marks)
+        template = bytes(serialize_message(msg))
+        if template[:2] != _CDR_LE:
+            raise MessageError(
+                f"rclpy serialized JointState with encapsulation {template[:2].hex()};"
+                " only little-endian CDR (0001) is written directly"
+            )
+        self._stamp_at = self._locate(template, _STAMP.pack(_MARK_SEC, _MARK_NANOSEC), "stamp")
+        self._array_at = [self._locate(template, m.tobytes(), "array") for m in marks]
+        # CDR aligns doubles to 8 bytes counted from the end of the encapsulation header.
+        for offset in self._array_at:
+            if (offset - _HEADER_SIZE) % 8:
+                raise MessageError(f"JointState array at byte {offset} is not 8-byte aligned")
+        self._buffer = bytearray(template)
+        self._doubles = np.frombuffer(
+            self._buffer,
+            dtype=np.float64,
+            count=(len(template) - _HEADER_SIZE) // 8,
+            offset=_HEADER_SIZE,
+        )
+        first = [(offset - _HEADER_SIZE) // 8 for offset in self._array_at]
+        self._slices = [slice(k, k + n) for k in first]
+
+    @staticmethod
+    def _locate(data: bytes, needle: bytes, what: str) -> int:
+        offset = data.find(needle)
+        if offset < 0 or data.find(needle, offset + 1) >= 0:
+            raise MessageError(f"the JointState {what} marker is not found exactly once")
+        return offset
+
+    def encode(
+        self,
+        sec: int,
+        nanosec: int,
+        positions: FloatArray,
+        velocities: FloatArray,
+        efforts: FloatArray,
+    ) -> bytes:
+        """The serialized message with this stamp and these values.
+
+        Args:
+            sec: Stamp seconds.
+            nanosec: Stamp nanoseconds, 0 .. 999 999 999.
+            positions: Joint positions, shape (n,) [rad].
+            velocities: Joint velocities, shape (n,) [rad/s].
+            efforts: Joint efforts, shape (n,) [N·m].
+
+        Returns:
+            What rclpy's ``serialize_message`` gives for the same message (padding aside).
+        """
+        _STAMP.pack_into(self._buffer, self._stamp_at, sec, nanosec)
+        doubles = self._doubles
+        p, v, e = self._slices
+        doubles[p] = positions
+        doubles[v] = velocities
+        doubles[e] = efforts
+        return bytes(self._buffer)
+
+
+def clock_wire(sec: int, nanosec: int) -> bytes:
+    """Serialized ``rosgraph_msgs/Clock`` with this reading (sec, nanosec)."""
+    return _CDR_LE + b"\x00\x00" + _STAMP.pack(sec, nanosec)
+
+
+def stamp_from_wire(data: bytes) -> tuple[int, int]:
+    """Header stamp (sec, nanosec) of a serialized message whose first field is a Header.
+
+    Args:
+        data: Serialized CDR bytes (either byte order).
+
+    Raises:
+        MessageError: Too short, or not plain CDR.
+    """
+    if len(data) < _HEADER_SIZE + _STAMP.size:
+        raise MessageError(f"serialized message of {len(data)} bytes is too short for a stamp")
+    kind = bytes(data[:2])
+    if kind == _CDR_LE:
+        sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
+    elif kind == _CDR_BE:
+        sec, nanosec = _STAMP_BE.unpack_from(data, _HEADER_SIZE)
+    else:
+        raise MessageError(f"encapsulation {kind.hex()} is not plain CDR (0000 or 0001)")
+    return int(sec), int(nanosec)

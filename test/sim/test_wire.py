@@ -1,0 +1,57 @@
+"""The bridge's serialized /joint_states and /clock decode to the messages they stand for."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from cipm_core.errors import MessageError
+from cipm_msgs_py import names
+from cipm_sim_bridge.wire import JointStateWire, clock_wire, stamp_from_wire
+
+
+def test_joint_state_bytes_decode_to_the_values_written() -> None:
+    """Every field rclpy reads back is the value written, for many random samples."""
+    wire = JointStateWire(names.JOINT_NAMES)
+    rng = np.random.default_rng(3)
+    for k in range(50):
+        p, v, e = rng.normal(size=(3, 12)) * 10.0 ** rng.integers(-300, 300, size=(3, 12))
+        msg = deserialize_message(wire.encode(k, 2_000_000 * k, p, v, e), JointState)
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (k, 2_000_000 * k)
+        assert msg.header.frame_id == ""
+        assert tuple(msg.name) == names.JOINT_NAMES
+        for field, values in ((msg.position, p), (msg.velocity, v), (msg.effort, e)):
+            assert np.array_equal(np.array(field), values)  # bit for bit
+
+
+def test_joint_state_bytes_have_rclpys_size_and_layout() -> None:
+    """Same length as rclpy's bytes; they differ at most in the padding CDR leaves open."""
+    wire = JointStateWire(names.JOINT_NAMES)
+    p, v, e = np.arange(36.0).reshape(3, 12)
+    msg = JointState()
+    msg.name = list(names.JOINT_NAMES)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 5
+    msg.position, msg.velocity, msg.effort = p.tolist(), v.tolist(), e.tolist()
+    ours, theirs = wire.encode(7, 5, p, v, e), bytes(serialize_message(msg))
+    assert len(ours) == len(theirs)
+    assert deserialize_message(ours, JointState) == deserialize_message(theirs, JointState)
+
+
+def test_clock_bytes_are_rclpys() -> None:
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = 12, 345_000_000
+    assert clock_wire(12, 345_000_000) == bytes(serialize_message(msg))
+
+
+def test_stamp_is_read_from_a_serialized_diagnostic_array() -> None:
+    msg = DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 3, 250_000_000
+    assert stamp_from_wire(bytes(serialize_message(msg))) == (3, 250_000_000)
+    with pytest.raises(MessageError, match="too short"):
+        stamp_from_wire(b"\x00\x01\x00\x00")
+    with pytest.raises(MessageError, match="not plain CDR"):
+        stamp_from_wire(b"\x00\x07\x00\x00" + bytes(8))
