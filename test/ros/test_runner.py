@@ -41,7 +41,7 @@ def test_run_walk_stops_on_idle_clock_and_loses_no_sample(
     summary = tmp_path / "energy.json"
     specs = [_monitor(summary), python_node(
         "fake_sim", HERE / "fake_sim.py", f"--steps={STEPS}", "--wait-states",
-        "--clock-subscribers=2",  # the runner's watcher and the monitor's time source
+        "--clock-subscribers=2",  # the runner's clock follower and the monitor's time source
     )]
     result = run_walk(specs, ros_env, tmp_path / "logs", idle=1.0, timeout=120.0)
     assert result.ok, (result.reason, result.exit_codes)
