@@ -246,12 +246,23 @@ def quaternion_to_roll_pitch_yaw(quaternion_xyzw: Sequence[float] | FloatArray) 
         Roll (about x), pitch (about y), yaw (about z), shape (3,) [rad]; the rotation is
         ``Rz(yaw) Ry(pitch) Rx(roll)``.
     """
-    x, y, z, w = (float(c) for c in quaternion_xyzw)
+    return np.array(roll_pitch_yaw(quaternion_xyzw))
+
+
+def roll_pitch_yaw(quaternion_xyzw: Sequence[float] | FloatArray) -> tuple[float, float, float]:
+    """:func:`quaternion_to_roll_pitch_yaw` as three floats (roll, pitch, yaw) [rad].
+
+    The per-step form (the stabiliser's): the same arithmetic, without building an array.
+    """
+    values = (
+        quaternion_xyzw.tolist() if isinstance(quaternion_xyzw, np.ndarray) else quaternion_xyzw
+    )
+    x, y, z, w = (float(c) for c in values)
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     sin_pitch = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
     pitch = math.asin(sin_pitch)
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
+    return roll, pitch, yaw
 
 
 def quaternion_to_matrix(quaternion_xyzw: Sequence[float] | FloatArray) -> FloatArray:

@@ -503,12 +503,12 @@ class PyBulletBackend(Backend):
 
     def _observe(self) -> Observation:
         cid, robot = self._client, self._robot
+        # One call per kind of state: the joints, the base, the links (FK), the contacts.
         joint_states = pybullet.getJointStates(robot, self._joint_indices, physicsClientId=cid)
-        joint_positions = np.array([s[0] for s in joint_states])
-        joint_velocities = np.array([s[1] for s in joint_states])
-        joint_torques = np.array([s[3] for s in joint_states])
-        if self._step_count == 0:
-            joint_torques = np.zeros_like(joint_torques)
+        positions, velocities, _, torques = zip(*joint_states, strict=True)
+        joint_positions = np.array(positions)
+        joint_velocities = np.array(velocities)
+        joint_torques = np.array(torques) if self._step_count else np.zeros(len(torques))
 
         inertial_position, inertial_orientation = pybullet.getBasePositionAndOrientation(
             robot, physicsClientId=cid
@@ -533,10 +533,7 @@ class PyBulletBackend(Backend):
         link_states = pybullet.getLinkStates(
             robot, self._link_indices, computeForwardKinematics=1, physicsClientId=cid
         )
-        com_positions = np.empty((len(self._link_indices) + 1, 3))
-        com_positions[0] = inertial_position_array
-        for row, state in enumerate(link_states, start=1):
-            com_positions[row] = state[0]
+        com_positions = np.array([inertial_position, *(state[0] for state in link_states)])
         com = self._masses @ com_positions / self._total_mass
         left_sole = link_states[self._sole_indices[0]]
         right_sole = link_states[self._sole_indices[1]]

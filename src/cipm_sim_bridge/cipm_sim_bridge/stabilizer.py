@@ -69,7 +69,7 @@ from cipm_core.errors import ParameterError, SimulationError, UnreachableError
 from cipm_core.gait.trajectory import SupportPhase
 from cipm_core.robot.description import JOINT_NAMES, load_robot_description
 from cipm_core.robot.kinematics import LEG_JOINTS, LEG_SIDES, LegGeometry, RobotKinematics
-from cipm_sim_bridge.backend import FloatArray, Observation, quaternion_to_roll_pitch_yaw
+from cipm_sim_bridge.backend import FloatArray, Observation, roll_pitch_yaw
 
 SWING_YAW_TOLERANCE = 0.1  # [rad] leftover swing-sole yaw the compensation accepts
 
@@ -205,9 +205,7 @@ class AnkleStabilizer:
         Returns:
             (ankle pitch correction, ankle roll correction) [rad].
         """
-        roll, pitch, yaw = quaternion_to_roll_pitch_yaw(
-            observation.base_orientation_in_world
-        ).tolist()
+        roll, pitch, yaw = roll_pitch_yaw(observation.base_orientation_in_world)
         return self._ankle_correction(observation, side, roll, pitch, yaw)
 
     def _ankle_correction(
@@ -220,7 +218,7 @@ class AnkleStabilizer:
             if side == "l"
             else observation.right_sole_orientation_in_world
         )
-        foot_roll, foot_pitch, _ = quaternion_to_roll_pitch_yaw(sole).tolist()
+        foot_roll, foot_pitch, _ = roll_pitch_yaw(sole)
         cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
         omega_x, omega_y, _ = observation.base_angular_velocity_in_world.tolist()
         roll_rate = cos_yaw * omega_x + sin_yaw * omega_y
@@ -348,9 +346,7 @@ class AnkleStabilizer:
         else:
             stance = list(LEG_SIDES)
             swing = None
-        roll, pitch, yaw = quaternion_to_roll_pitch_yaw(
-            observation.base_orientation_in_world
-        ).tolist()
+        roll, pitch, yaw = roll_pitch_yaw(observation.base_orientation_in_world)
         if self._kinematics is not None and swing is not None:
             self._compensate_swing(observation, targets, stance[0], swing, roll, pitch)
         if phase != SupportPhase.DOUBLE:
