@@ -56,7 +56,7 @@ def main() -> int:
 
     while not matched() and not stop.wait(0.05):
         pass
-    stop.wait(0.5)  # let the other subscribers (the runner's watcher) match too
+    stop.wait(0.5)  # let the other subscribers (the runner's clock follower) match too
     velocity, effort = torques(np.arange(args.steps + 1), args.dt)
     position = np.zeros(12)
     for k in range(args.steps + 1):

@@ -131,3 +131,13 @@ def test_walk_specs_pass_the_launch_files_and_arguments(tmp_path: Path) -> None:
         walk_specs("zmp", "slow", CONFIG_DIR)
     with pytest.raises(ParameterError):
         walk_specs("cipm", "slow", CONFIG_DIR, steps=1)
+
+
+def test_walk_specs_refuse_nodes_with_different_physics_steps() -> None:
+    """A -p override that gives the planner another step than the simulator is refused."""
+    from cipm_tools.runner import walk_specs
+
+    with pytest.raises(ParameterError, match=r"planner_node gait\.dt = 0\.001 s"):
+        walk_specs(
+            "cipm", "slow", CONFIG_DIR, extra_parameters={names.PLANNER_NODE: {"gait.dt": 0.001}}
+        )

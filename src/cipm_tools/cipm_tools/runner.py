@@ -42,6 +42,7 @@ from typing import IO, Any
 from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.registry import MODEL_NAMES, model_spec
 from cipm_msgs_py import names
+from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resolved_time_step
 from cipm_tools.clock import ClockFollower
 
 SPEEDS = ("slow", "fast")
@@ -59,12 +60,6 @@ WALK_NODES = (
     names.IK_NODE,
     names.PLANNER_NODE,
 )
-CONFIG_FILES = {
-    names.SIM_BRIDGE_NODE: ("robot.yaml", "sim_bridge.yaml"),
-    names.PLANNER_NODE: ("robot.yaml", "planner_{speed}.yaml"),
-    names.IK_NODE: ("robot.yaml", "ik.yaml"),
-    names.ENERGY_MONITOR_NODE: ("robot.yaml", "energy_monitor.yaml"),
-}
 MODEL_PARAMETER = "model"  # planner_node
 STEPS_PARAMETER = "gait.num_steps"  # planner_node
 GUI_PARAMETER = "gui"  # sim_bridge_node
@@ -436,7 +431,8 @@ def walk_specs(
         The specs in start order (``WALK_NODES``).
 
     Raises:
-        ParameterError: On an unknown model or speed, or steps < 2.
+        ParameterError: On an unknown model or speed, steps < 2, or nodes whose files and
+            overrides give them different physics steps (:mod:`cipm_msgs_py.time_step`).
         RunnerError: If a config file is missing.
     """
     model_spec(model)  # ParameterError for a model not in the registry
@@ -447,7 +443,7 @@ def walk_specs(
     specs = []
     for node in WALK_NODES:
         files = []
-        for template in CONFIG_FILES[node]:
+        for template in names.CONFIG_FILES[node]:
             path = config_dir / template.format(speed=speed)
             if not path.is_file():
                 raise RunnerError(f"config file {path} for {node} is missing")
@@ -474,6 +470,13 @@ def walk_specs(
                 parameters=parameters,
             )
         )
+    check_time_steps(
+        {
+            spec.name: resolved_time_step(spec.name, spec.params_files, spec.parameters)
+            for spec in specs
+            if spec.name in TIME_STEP_PARAMETERS
+        }
+    )
     return specs
 
 
