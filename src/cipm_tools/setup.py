@@ -25,6 +25,7 @@ setup(
             "cipm_record = cipm_tools.recorder:main",
             "cipm_report = cipm_tools.report:main",
             "cipm_experiment = cipm_tools.experiment:main",
+            "cipm_bag_recover = cipm_tools.bag_recover:main",
         ],
     },
 )

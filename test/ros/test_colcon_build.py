@@ -75,7 +75,7 @@ def test_expected_executables_are_declared() -> None:
     assert set(console_scripts("cipm_planner")) == {"planner_node", "ik_node"}
     assert set(console_scripts("cipm_sim_bridge")) == {"sim_bridge_node", "energy_monitor_node"}
     assert set(console_scripts("cipm_tools")) == {
-        "cipm_walk", "cipm_record", "cipm_report", "cipm_experiment",
+        "cipm_walk", "cipm_record", "cipm_report", "cipm_experiment", "cipm_bag_recover",
     }
 
 

@@ -18,7 +18,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
+import yaml
 from rosbags.interfaces import (
     Connection,
     Qos,
@@ -41,6 +43,10 @@ from cipm_msgs_py import names
 DEFAULT_TOPICS: Mapping[str, str] = dict(names.TOPIC_TYPES)
 
 _INFINITE_TIME = QosTime(sec=9223372036, nsec=854775807)  # RMW_DURATION_INFINITE
+
+#: Written next to the storage file when the bag opens: its ``custom_data``, so a bag whose
+#: writer was killed (no ``metadata.yaml``) keeps it for :mod:`cipm_tools.bag_recover`.
+CUSTOM_DATA_FILE = "cipm_custom_data.yaml"
 
 
 def jazzy_typestore() -> Typestore:
@@ -115,9 +121,12 @@ class BagWriter:
             raise SimulationError(f"bag {self.path} exists already; choose a new directory")
         self._typestore = jazzy_typestore()
         self._writer = Writer(self.path, version=9, storage_plugin=plugins[storage])
-        for key, value in (custom_data or {}).items():
-            self._writer.set_custom_data(str(key), str(value))
+        custom = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        for key, value in custom.items():
+            self._writer.set_custom_data(key, value)
         self._writer.open()
+        (self.path / CUSTOM_DATA_FILE).write_text(yaml.safe_dump(custom), encoding="utf-8")
+        self._storage = storage
         self._connections: dict[str, Connection] = {}
         self._counts: dict[str, int] = {}
         self._closed = False
@@ -196,6 +205,28 @@ class BagWriter:
             raise ParameterError(f"bag timestamp {timestamp_ns} ns is negative; must be >= 0")
         self._writer.write(conn, int(timestamp_ns), bytes(data))
         self._counts[topic] += 1
+
+    def flush(self) -> None:
+        """Put every message written so far on disk as complete records.
+
+        With mcap storage the pending chunk is closed (a chunk record with its message
+        index) and the file flushed, so a writer killed after this call loses nothing written
+        before it: :mod:`cipm_tools.bag_recover` reads the file up to its last complete
+        record. A no-op for a closed bag and for sqlite3 (which commits per message).
+
+        Raises:
+            SimulationError: If the storage file cannot be written.
+        """
+        if self._closed or self._storage != "mcap":
+            return
+        # rosbags (0.11) has no public flush: close its pending chunk and flush its file.
+        storage: Any = self._writer.storage
+        try:
+            if storage.chunk.bio.tell():
+                storage.close_chunk()
+            storage.bio.flush()
+        except OSError as error:
+            raise SimulationError(f"cannot flush bag {self.path}: {error}") from error
 
     def close(self) -> None:
         """Flush and close the bag, writing ``metadata.yaml``. Safe to call twice."""

@@ -27,6 +27,9 @@ Behaviour:
       own ``header.stamp``, which is what :mod:`cipm_tools.report` uses.
     * SIGINT or SIGTERM: the node stops taking new work, drains what is queued, closes the bag
       (``metadata.yaml`` written) and the process exits 0.
+    * SIGKILL (or a crash): the bag is flushed to disk every ``--flush-period`` (0.5 s wall),
+      so ``cipm_bag_recover <bag>`` (:mod:`cipm_tools.bag_recover`) makes it readable with
+      every message up to the last flush.
 """
 
 from __future__ import annotations
@@ -126,6 +129,8 @@ class RecorderNode(Node):
         depth: Subscription queue depth [messages].
         use_sim_time: Stamp bag messages with sim time (``/clock``) instead of system time.
         discovery_period: Period of the discovery / QoS-matching check [s] (steady clock).
+        flush_period: Wall time between two flushes of the bag to disk [s]: what a SIGKILL
+            can lose at most (:mod:`cipm_tools.bag_recover` reads the rest); 0 never flushes.
     """
 
     def __init__(
@@ -136,6 +141,7 @@ class RecorderNode(Node):
         depth: int = 10000,
         use_sim_time: bool = True,
         discovery_period: float = 0.2,
+        flush_period: float = 0.5,
     ) -> None:
         super().__init__(
             "cipm_recorder",
@@ -153,6 +159,10 @@ class RecorderNode(Node):
         self._discovery_timer = self.create_timer(
             discovery_period, self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+        if flush_period > 0.0:
+            self._flush_timer = self.create_timer(
+                flush_period, self._writer.flush, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
 
     @property
     def message_count(self) -> int:
@@ -285,6 +295,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--ready-file", help="file created once the topics of known type are subscribed"
     )
+    parser.add_argument(
+        "--flush-period",
+        type=float,
+        default=0.5,
+        help="wall seconds between flushes to disk: the most a SIGKILL loses (0: never)",
+    )
     return parser
 
 
@@ -310,7 +326,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     node: RecorderNode | None = None
     try:
-        node = RecorderNode(writer, topics, depth=args.depth, use_sim_time=not args.no_sim_time)
+        node = RecorderNode(
+            writer,
+            topics,
+            depth=args.depth,
+            use_sim_time=not args.no_sim_time,
+            flush_period=args.flush_period,
+        )
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         if args.ready_file:
