@@ -3,7 +3,9 @@
 Publishes /clock and /joint_states (12 joints, deterministic torques, see ``torques``) for
 ``--steps`` physics steps of ``--dt`` as soon as ``--clock-subscribers`` /clock subscribers
 (and, with ``--wait-states``, a /joint_states subscriber) have matched, as fast as possible,
-then idles until SIGINT and exits 0.
+then idles until SIGINT and exits 0. With ``--plan``, it first publishes one /gait/reference
+chunk over the same time span that ends standing at rest (what the planner's last chunk looks
+like), so the runner's end-of-walk rule sees a complete plan.
 """
 
 from __future__ import annotations
@@ -31,14 +33,18 @@ def main() -> int:
     parser.add_argument("--dt", type=float, default=0.002)
     parser.add_argument("--wait-states", action="store_true")
     parser.add_argument("--clock-subscribers", type=int, default=1)
+    parser.add_argument("--plan", action="store_true")
     args, _ = parser.parse_known_args()
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
 
     from cipm_msgs_py import convert, names
+    from cipm_msgs_py.arrays import ReferenceChunk
+    from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
     from cipm_msgs_py.qos import qos_for
 
     rclpy.init(args=sys.argv, signal_handler_options=SignalHandlerOptions.NO)
@@ -49,6 +55,17 @@ def main() -> int:
     states = node.create_publisher(
         JointState, names.JOINT_STATES_TOPIC, qos_for(names.JOINT_STATES_TOPIC)
     )
+    reference = node.create_publisher(
+        MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, qos_for(names.GAIT_REFERENCE_TOPIC)
+    )
+    if args.plan:  # standing still for the whole span: feet on the ground, COM at rest
+        n = args.steps + 1
+        at_rest = np.zeros((n, 4, 3))
+        at_rest[:, 0, 2] = 0.2
+        chunk = ReferenceChunk(0.0, np.arange(n) * args.dt, at_rest, np.zeros((n, 4, 3)),
+                               np.zeros((n, 4, 3)))
+        reference.publish(reference_chunk_to_cdr(chunk))
+
     def matched() -> bool:
         if clock.get_subscription_count() < args.clock_subscribers:
             return False

@@ -34,17 +34,18 @@ def _monitor(summary: Path) -> NodeSpec:
     )
 
 
-def test_run_walk_stops_on_idle_clock_and_loses_no_sample(
+def test_run_walk_stops_at_the_planned_end_and_loses_no_sample(
     ros_env: dict[str, str], tmp_path: Path
 ) -> None:
     """Monitor + fake clock master: exit codes 0, every sample integrated, offline totals."""
     summary = tmp_path / "energy.json"
     specs = [_monitor(summary), python_node(
-        "fake_sim", HERE / "fake_sim.py", f"--steps={STEPS}", "--wait-states",
+        "fake_sim", HERE / "fake_sim.py", f"--steps={STEPS}", "--wait-states", "--plan",
         "--clock-subscribers=2",  # the runner's clock follower and the monitor's time source
     )]
-    result = run_walk(specs, ros_env, tmp_path / "logs", idle=1.0, timeout=120.0)
-    assert result.ok, (result.reason, result.exit_codes)
+    result = run_walk(specs, ros_env, tmp_path / "logs", idle=30.0, timeout=120.0)
+    assert result.ok, (result.reason, result.incomplete, result.exit_codes)
+    assert "planned end" in result.reason  # not the (30 s) idle clock
     assert result.exit_codes == {"fake_sim": 0, names.ENERGY_MONITOR_NODE: 0}
     assert result.sim_time == pytest.approx(STEPS * DT)
     data = json.loads(summary.read_text())
@@ -55,6 +56,17 @@ def test_run_walk_stops_on_idle_clock_and_loses_no_sample(
     assert data["total"]["abs_torque_integral"] == pytest.approx(
         offline.total("abs_torque_integral"), rel=1e-9
     )
+
+
+def test_a_walk_that_stops_before_its_plan_is_incomplete(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    """A clock that goes idle without a plan that ended at rest: not ok, and it says why."""
+    specs = [python_node("fake_sim", HERE / "fake_sim.py", f"--steps={STEPS}")]
+    result = run_walk(specs, ros_env, tmp_path / "logs", idle=1.0, timeout=120.0)
+    assert result.finished and not result.ok
+    assert result.incomplete == "no /gait/reference: the planned end is unknown"
+    assert result.to_dict()["incomplete"] == result.incomplete
 
 
 def test_run_walk_stops_at_duration(ros_env: dict[str, str], tmp_path: Path) -> None:

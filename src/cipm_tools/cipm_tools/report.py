@@ -72,16 +72,17 @@ from cipm_core.energy import (
     MotorModel,
 )
 from cipm_core.errors import CipmError, MessageError, ParameterError
-from cipm_core.gait.trajectory import (
-    FOOT_AT_REST,
-    SupportPhase,
-    foot_supports,
-    support_phase_of_feet,
-)
+from cipm_core.gait.trajectory import SupportPhase, foot_supports, support_phase_of_feet
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import COM, LEFT_FOOT, RIGHT_FOOT, ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_from_cdr
 from cipm_tools.bagio import jazzy_typestore
+from cipm_tools.walk_check import (
+    FALL_HEIGHT_FRACTION,
+    FALL_TILT,
+    plan_ends_at_rest,
+    walk_end_reason,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -124,8 +125,8 @@ class ReportConfig:
         motor: Motor constants for the electrical energy (same for every joint).
     """
 
-    fall_height_fraction: float = 0.6  # [1]
-    fall_tilt: float = math.radians(45.0)  # [rad]
+    fall_height_fraction: float = FALL_HEIGHT_FRACTION  # [1]
+    fall_tilt: float = FALL_TILT  # [rad]
     gap_factor: float = 1.5  # [1]
     motor: MotorModel = field(default_factory=MotorModel)
 
@@ -628,37 +629,25 @@ def _fall(
     return bool(fallen.any()), fall_time, float(height.min()), float(tilt.max())
 
 
-def walk_end(run: RunData, tolerance: float = _TIME_MATCH) -> tuple[bool, str]:
-    """Whether a run reached the planned end of its walk, and if not, where it stopped.
-
-    The planner's last chunk ends with the robot standing: both reference feet supporting
-    and the reference COM at rest. A reference that ends otherwise was cut off (the planner
-    stopped or the recording did); ``/joint_states`` that end before the reference does mean
-    the simulation stopped (a frozen pipeline).
+def walk_end(run: RunData) -> tuple[bool, str]:
+    """Whether a run reached the planned end of its walk (:mod:`cipm_tools.walk_check`).
 
     Args:
         run: The run.
-        tolerance: Time within which the joint states count as reaching the end [s].
 
     Returns:
         ``(finished, reason)``; the reason is empty when finished.
     """
-    stopped = float(run.joint_time[-1])
     if not run.reference_time.size:
-        return False, f"no {names.GAIT_REFERENCE_TOPIC}: the planned end is unknown"
-    end = float(run.reference_time[-1])
-    at_rest = bool(
-        support_phase_from_reference(run)[-1] == SupportPhase.DOUBLE
-        and np.linalg.norm(run.reference_velocity[-1, COM]) <= FOOT_AT_REST
-    )
-    if not at_rest:
-        return False, (
-            f"the reference stops at {end:.3f} s in mid-walk (the planner or the recording"
-            " stopped before the walk's end)"
+        reason = walk_end_reason(math.nan, False, float(run.joint_time[-1]))
+    else:
+        at_rest = plan_ends_at_rest(
+            int(support_phase_from_reference(run)[-1]), run.reference_velocity[-1, COM]
         )
-    if stopped < end - tolerance:
-        return False, f"the simulation stopped at {stopped:.3f} s of the planned {end:.3f} s"
-    return True, ""
+        reason = walk_end_reason(
+            float(run.reference_time[-1]), at_rest, float(run.joint_time[-1])
+        )
+    return not reason, reason
 
 
 def summarize(run: RunData, config: ReportConfig | None = None) -> RunSummary:

@@ -42,8 +42,11 @@ from typing import IO, Any
 from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.registry import MODEL_NAMES, model_spec
 from cipm_msgs_py import names
+from cipm_msgs_py.arrays import COM
+from cipm_msgs_py.fastcdr import reference_chunk_from_cdr
 from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resolved_time_step
 from cipm_tools.clock import ClockFollower
+from cipm_tools.walk_check import fell, plan_ends_at_rest, tilt_from_quaternion, walk_end_reason
 
 SPEEDS = ("slow", "fast")
 PACKAGE_OF = {
@@ -498,6 +501,7 @@ class EnergyTotalsWatch:
 
         self.last_time = math.nan
         self.samples = 0
+        self.gaps = 0
         node.create_subscription(
             DiagnosticArray, names.ENERGY_TOTALS_TOPIC, self._on_totals,
             qos_for(names.ENERGY_TOTALS_TOPIC),
@@ -509,7 +513,64 @@ class EnergyTotalsWatch:
                 continue
             values = {kv.key: kv.value for kv in status.values}
             self.samples = int(values.get("samples", "0"))
+            self.gaps = int(values.get("gaps", "0"))
             self.last_time = float(values.get("last_time [s]", "nan"))
+
+
+class WalkWatch:
+    """Follows the plan (/gait/reference) and the pelvis (/odom) on a node, for the end rule.
+
+    Args:
+        node: The rclpy node to subscribe on (the runner's clock follower's).
+
+    Attributes:
+        plan_end: Time of the latest reference sample [s] (NaN before a chunk).
+        plan_at_rest: Whether that sample is the planned walk's standing end.
+        fall_time: Sim time of the first /odom sample the fall rule holds for [s], or NaN.
+    """
+
+    def __init__(self, node: Any) -> None:
+        from nav_msgs.msg import Odometry
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+        from cipm_msgs_py.qos import qos_for
+
+        self.plan_end = math.nan
+        self.plan_at_rest = False
+        self.fall_time = math.nan
+        self._initial_height = math.nan
+        node.create_subscription(
+            MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, self._on_reference,
+            qos_for(names.GAIT_REFERENCE_TOPIC), raw=True,
+        )
+        node.create_subscription(
+            Odometry, names.ODOM_TOPIC, self._on_odom, qos_for(names.ODOM_TOPIC)
+        )
+
+    def _on_reference(self, data: bytes) -> None:
+        try:
+            chunk = reference_chunk_from_cdr(data)
+        except CipmError:
+            return  # the nodes reject and report bad chunks; the end rule ignores them
+        if math.isnan(self.plan_end) or chunk.end_time >= self.plan_end:
+            self.plan_end = chunk.end_time
+            self.plan_at_rest = plan_ends_at_rest(
+                int(chunk.support_phase[-1]), chunk.velocity[-1, COM]
+            )
+
+    def _on_odom(self, msg: Any) -> None:
+        pose = msg.pose.pose
+        if math.isnan(self._initial_height):
+            self._initial_height = pose.position.z
+        q = pose.orientation
+        tilt = tilt_from_quaternion(q.x, q.y, q.z, q.w)
+        if math.isnan(self.fall_time) and fell(self._initial_height, pose.position.z, tilt):
+            stamp = msg.header.stamp
+            self.fall_time = stamp.sec + 1e-9 * stamp.nanosec
+
+    def reached_end(self, sim_time: float) -> bool:
+        """Whether the simulation reached the end of a plan that ends at rest."""
+        return self.plan_at_rest and not walk_end_reason(self.plan_end, True, sim_time)
 
 
 @dataclass
@@ -524,6 +585,8 @@ class RunResult:
         wall_time: Wall time from start to stop [s].
         energy_samples: Samples the energy monitor reported integrating.
         early_exits: Nodes that ended before they were asked to.
+        incomplete: Why the walk is not complete (froze, fell, lost samples:
+            :mod:`cipm_tools.walk_check`), empty when it is or when a ``duration`` was given.
     """
 
     exit_codes: dict[str, int]
@@ -533,12 +596,14 @@ class RunResult:
     wall_time: float
     energy_samples: int
     early_exits: dict[str, int]
+    incomplete: str = ""
 
     @property
     def ok(self) -> bool:
-        """Every node exited 0 when asked, none ended early, and the walk finished."""
+        """Every node exited 0 when asked, none ended early, the walk finished and is complete."""
         return (
             self.finished
+            and not self.incomplete
             and not self.early_exits
             and all(code == 0 for code in self.exit_codes.values())
         )
@@ -559,6 +624,7 @@ class RunResult:
                 else self.sim_time / self.wall_time
             ),
             "energy_samples": self.energy_samples,
+            "incomplete": self.incomplete,
         }
 
 
@@ -580,7 +646,9 @@ def run_walk(
         specs: Nodes in start order.
         env: Environment of the processes (see :func:`ros_environment`).
         log_dir: Per-node log files; None to inherit the terminal.
-        duration: Stop when sim time reaches this [s]; None to stop on an idle clock.
+        duration: Stop when sim time reaches this [s]; None to stop when the simulation
+            reaches the end of a plan that ends at rest (lockstep or real time), or, failing
+            that, on an idle clock (then the walk is incomplete: it froze).
         idle: Wall seconds without a /clock advance that end the walk [s].
         timeout: Wall seconds after which the run is abandoned (failure) [s].
         start_timeout: Wall seconds to wait for the first /clock message [s].
@@ -597,6 +665,7 @@ def run_walk(
     # clock master down with acknowledgements.
     clock = ClockFollower(env, "cipm_walk_runner")
     energy = EnergyTotalsWatch(clock.node)
+    walk = WalkWatch(clock.node)
     group = ProcessGroup(env, log_dir, install_base)
     finished = False
     reason = ""
@@ -623,6 +692,10 @@ def run_walk(
                 finished = True
                 reason = f"sim time {clock.latest_time:.3f} s reached {duration} s"
                 break
+            if duration is None and walk.reached_end(clock.latest_time):
+                finished = True
+                reason = f"the simulation reached the walk's planned end, {walk.plan_end:.3f} s"
+                break
             if duration is None and clock.has_moved and clock.idle_seconds() > idle:
                 finished = True
                 reason = f"/clock idle for {idle} s at {clock.latest_time:.3f} s"
@@ -630,11 +703,13 @@ def run_walk(
         if finished and stop_last in group.processes:
             # Let the energy monitor catch up with the last joint state (its idle publication
             # reports the final totals within idle_publish_period).
+            # (The time of the end, not the latest: in real time the clock runs on.)
+            end_time = clock.latest_time
             settle_deadline = time.monotonic() + energy_settle
             while time.monotonic() < settle_deadline:
                 clock.spin(0.1)
                 last = energy.last_time
-                if not math.isnan(last) and last >= clock.latest_time - 1e-6:
+                if not math.isnan(last) and last >= end_time - 1e-6:
                     break
         # A SIGINT that arrives while a node is still importing kills it with a traceback;
         # wait until every node still running has joined the graph before stopping any.
@@ -647,6 +722,14 @@ def run_walk(
     finally:
         group.stop()
         clock.close()
+    problems = []
+    if duration is None:
+        end = walk_end_reason(walk.plan_end, walk.plan_at_rest, clock.latest_time)
+        problems += [end] if end else []
+    if not math.isnan(walk.fall_time):
+        problems.append(f"fell at {walk.fall_time:.3f} s")
+    if energy.gaps:
+        problems.append(f"the energy monitor counted {energy.gaps} gaps in /joint_states")
     return RunResult(
         exit_codes=codes,
         finished=finished,
@@ -655,6 +738,7 @@ def run_walk(
         wall_time=time.monotonic() - start_wall,
         energy_samples=energy.samples,
         early_exits=early,
+        incomplete="; ".join(problems),
     )
 
 
@@ -737,7 +821,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")
     print(json.dumps(record))
     if not result.ok:
-        print(f"cipm_walk: failed: {result.reason}; logs in {out / 'logs'}", file=sys.stderr)
+        why = result.reason if not result.incomplete else f"walk incomplete: {result.incomplete}"
+        print(f"cipm_walk: failed: {why}; logs in {out / 'logs'}", file=sys.stderr)
         return 1
     return 0
 

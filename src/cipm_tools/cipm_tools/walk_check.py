@@ -1,0 +1,68 @@
+"""The one rule of a complete walk, shared by ``cipm_report`` (bags) and ``cipm_walk`` (live).
+
+A walk is complete when the plan reached its stop (the last reference sample has both feet
+supporting and the COM at rest: the planner's closing double support), the simulation
+reached the end of that plan, the robot did not fall, and no ``/joint_states`` sample was
+lost. Pure functions on plain numbers, no rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from cipm_core.gait.trajectory import FOOT_AT_REST, SupportPhase
+
+FALL_HEIGHT_FRACTION = 0.6  # [1] pelvis below this share of its initial height: a fall
+FALL_TILT = math.radians(45.0)  # [rad] pelvis tilted more than this from upright: a fall
+END_TOLERANCE = 1e-6  # [s] the simulation reaching the plan's end within this reached it
+
+
+def plan_ends_at_rest(last_phase: int, last_com_velocity: ArrayLike) -> bool:
+    """Whether a reference ends the way a planned walk ends: standing on both feet, at rest.
+
+    Args:
+        last_phase: ``SupportPhase`` of the last reference sample.
+        last_com_velocity: Reference COM velocity at that sample, shape (3,) [m/s].
+    """
+    speed = float(np.linalg.norm(np.asarray(last_com_velocity, dtype=float)))
+    return last_phase == SupportPhase.DOUBLE and speed <= FOOT_AT_REST
+
+
+def walk_end_reason(plan_end: float, plan_at_rest: bool, stopped_at: float) -> str:
+    """Why a walk did not reach its planned end; empty when it did.
+
+    Args:
+        plan_end: Time of the last reference sample [s] (NaN without a reference).
+        plan_at_rest: :func:`plan_ends_at_rest` of that sample.
+        stopped_at: Last simulated time [s].
+    """
+    if math.isnan(plan_end):
+        return "no /gait/reference: the planned end is unknown"
+    if not plan_at_rest:
+        return (
+            f"the reference stops at {plan_end:.3f} s in mid-walk (the planner or the recording"
+            " stopped before the walk's end)"
+        )
+    if stopped_at < plan_end - END_TOLERANCE:
+        return f"the simulation stopped at {stopped_at:.3f} s of the planned {plan_end:.3f} s"
+    return ""
+
+
+def fell(initial_height: float, height: float, tilt: float) -> bool:
+    """The fall rule: pelvis below FALL_HEIGHT_FRACTION of its first height or tilted > FALL_TILT.
+
+    Args:
+        initial_height: Pelvis height at the start [m].
+        height: Pelvis height now [m].
+        tilt: Pelvis tilt from upright now [rad].
+    """
+    return height < FALL_HEIGHT_FRACTION * initial_height or tilt > FALL_TILT
+
+
+def tilt_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Angle between the body z axis and the world z axis of an orientation [rad]."""
+    del z, w
+    return math.acos(min(1.0, max(-1.0, 1.0 - 2.0 * (x * x + y * y))))
