@@ -359,7 +359,7 @@ class PyBulletBackend(Backend):
                 f"{name} has shape {array.shape}; expected ({n},) in the order"
                 f" {', '.join(self._joint_names)}"
             )
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise SimulationError(f"{name} contains NaN or inf: {array}")
         return array
 
