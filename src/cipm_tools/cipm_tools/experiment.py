@@ -676,6 +676,8 @@ class ExperimentResult:
         files: Name -> path of every file written.
         sweeps: The sweeps of the fairness figure.
         table: The report table.
+        incomplete: ``"<case>: <why>"`` for every recorded walk the report finds incomplete
+            (froze, fell, lost samples).
     """
 
     config: ExperimentConfig
@@ -684,6 +686,7 @@ class ExperimentResult:
     files: Mapping[str, Path]
     sweeps: tuple[SizeSweep, ...]
     table: str
+    incomplete: tuple[str, ...] = ()
 
 
 def _sizes_for(
@@ -845,11 +848,13 @@ def run_experiment(
     files: dict[str, Path] = {}
     bags = [c.bag for c in results if c.bag is not None]
     table = ""
+    incomplete: tuple[str, ...] = ()
     if bags:
         say(f"report: reading {len(bags)} bags")
         report = run_report(bags, out / "report")
         files.update(report.files)
         table = report.table
+        incomplete = tuple(f"{r.name}: {r.incomplete}" for r in report.summaries if r.incomplete)
     figures_dir = out / "figures"
     if config.fig4:
         say("figures: Fig. 4 (library, three step lengths x two periods, fairness rule)")
@@ -893,7 +898,9 @@ def run_experiment(
     )
     if domain_lock is not None:
         domain_lock.close()  # release the ROS domain
-    return ExperimentResult(config, heights, tuple(results), files, tuple(sweeps), table)
+    return ExperimentResult(
+        config, heights, tuple(results), files, tuple(sweeps), table, incomplete
+    )
 
 
 def sweep_summary(sweep: SizeSweep) -> str:
@@ -1047,8 +1054,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     failed = [c.name for c in result.cases if not c.ok]
     if failed:
         print(f"experiment: failed cases: {failed}", file=sys.stderr)
-        return 1
-    return 0
+    for line in result.incomplete:
+        print(f"experiment: walk incomplete: {line}", file=sys.stderr)
+    return 1 if failed or result.incomplete else 0
 
 
 if __name__ == "__main__":
