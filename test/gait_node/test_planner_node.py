@@ -163,3 +163,26 @@ def test_robot_facts_come_from_the_urdf_at_urdf_path(ros_context: Any, tmp_path:
         finally:
             node.destroy_node()
     assert load_robot_dimensions(urdf).mass != default_robot_dimensions().mass
+
+
+def test_describe_parameters_returns_the_ranges(harness: Harness) -> None:
+    """DescribeParameters over DDS (what `ros2 param describe` calls) carries the ranges."""
+    import time
+
+    from rcl_interfaces.srv import DescribeParameters
+
+    client = harness.probe.create_client(
+        DescribeParameters, f"/{harness.node.get_name()}/describe_parameters"
+    )
+    assert client.wait_for_service(timeout_sec=10.0)
+    wanted = ["gait.step_length", "gait.double_support_ratio", "gait.num_steps", "cipm.radius"]
+    future = client.call_async(DescribeParameters.Request(names=wanted))
+    deadline = time.monotonic() + 10.0
+    while not future.done() and time.monotonic() < deadline:
+        harness.executor.spin_once(timeout_sec=0.05)
+    descriptors = {d.name: d for d in future.result().descriptors}
+    assert descriptors["gait.step_length"].floating_point_range[0].to_value == 0.5
+    assert "reach" in descriptors["gait.step_length"].description  # the dependent limit
+    assert descriptors["gait.double_support_ratio"].floating_point_range[0].to_value == 1.0
+    assert descriptors["gait.num_steps"].integer_range[0].from_value == 2
+    assert descriptors["cipm.radius"].floating_point_range[0].from_value == 0.0

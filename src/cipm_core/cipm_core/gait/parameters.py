@@ -74,14 +74,18 @@ class GaitParameters:
     foot) and ends at rest again.
 
     Attributes:
-        step_length: S, forward distance between consecutive footholds [m].
+        step_length: S, forward distance between consecutive footholds [m]; > 0, and the
+            steady step must stay within the leg's reach (max_leg_length) for the model's
+            height.
         step_period: T, duration of one SSP plus one DSP [s].
         double_support_ratio: Share of T spent in double support, in (0, 1).
         foot_separation: Lateral distance between the left and right footholds [m] (default:
             the URDF's hip width).
-        swing_height: Peak height of the swing sole above the ground [m].
+        swing_height: Peak height of the swing sole above the ground [m], below
+            max_leg_length.
         num_steps: Foot placements in the walk, including the first and the closing one.
-        dt: Sample period of the output [s].
+        dt: Sample period of the output [s]: sim_bridge_node's dt; every phase needs >= 4
+            samples.
         max_leg_length: Reach limit of |COM - foothold|: thigh plus shank [m] (default: the
             URDF's).
         gravity: g [m/s^2].
@@ -92,22 +96,25 @@ class GaitParameters:
             sole box).
         start_duration: Double support that takes the COM from rest to the first SSP [s].
         stop_duration: Double support that brings the COM to rest after the last SSP [s].
-        lateral_step: Sideways displacement of the body per step, + to the left [m].
+        lateral_step: Sideways displacement of the body per step, + to the left [m];
+            |lateral_step| < foot_separation.
     """
 
-    step_length: float = 0.10  # [m]
-    step_period: float = 0.8  # [s]
-    double_support_ratio: float = 0.2  # [-]
+    # ``range`` metadata: the static bounds a ROS parameter descriptor carries (rclpy refuses
+    # a value outside them); the limits that depend on other fields are checked below.
+    step_length: float = field(default=0.10, metadata={"range": (0.0, 0.5)})  # [m]
+    step_period: float = field(default=0.8, metadata={"range": (0.0, 10.0)})  # [s]
+    double_support_ratio: float = field(default=0.2, metadata={"range": (0.0, 1.0)})  # [-]
     foot_separation: float = field(  # [m]
         default_factory=lambda: default_robot_dimensions().hip_width
     )
-    swing_height: float = 0.025  # [m]
-    num_steps: int = 20  # [-]
-    dt: float = PHYSICS_DT  # [s]
+    swing_height: float = field(default=0.025, metadata={"range": (0.0, 0.2)})  # [m]
+    num_steps: int = field(default=20, metadata={"range": (2, 100000)})  # [-]
+    dt: float = field(default=PHYSICS_DT, metadata={"range": (1e-4, 0.05)})  # [s]
     max_leg_length: float = field(  # [m]
         default_factory=lambda: default_robot_dimensions().leg_length
     )
-    gravity: float = GRAVITY  # [m/s^2]
+    gravity: float = field(default=GRAVITY, metadata={"range": (0.0, 30.0)})  # [m/s^2]
     mass: float = field(default_factory=lambda: default_robot_dimensions().mass)  # [kg]
     foot_length: float = field(  # [m]
         default_factory=lambda: default_robot_dimensions().foot_length
@@ -115,9 +122,9 @@ class GaitParameters:
     foot_width: float = field(  # [m]
         default_factory=lambda: default_robot_dimensions().foot_width
     )
-    start_duration: float = 0.4  # [s]
-    stop_duration: float = 0.4  # [s]
-    lateral_step: float = 0.0  # [m]
+    start_duration: float = field(default=0.4, metadata={"range": (0.0, 10.0)})  # [s]
+    stop_duration: float = field(default=0.4, metadata={"range": (0.0, 10.0)})  # [s]
+    lateral_step: float = field(default=0.0, metadata={"range": (-0.2, 0.2)})  # [m]
 
     def __post_init__(self) -> None:
         require_finite(self)
@@ -243,7 +250,7 @@ class LipmParameters:
         com_height: h, COM height above the ground [m] (default rule in the module docstring).
     """
 
-    com_height: float = 0.205  # [m]
+    com_height: float = field(default=0.205, metadata={"range": (0.0, 1.0)})  # [m]
 
     def __post_init__(self) -> None:
         require_finite(self)
@@ -259,7 +266,7 @@ class CipmParameters:
         linearized: Use the small-angle model of the paper's eq. 14-17 instead of eq. 11-13.
     """
 
-    radius: float = 0.2075  # [m]
+    radius: float = field(default=0.2075, metadata={"range": (0.0, 1.0)})  # [m]
     linearized: bool = False
 
     def __post_init__(self) -> None:
@@ -277,7 +284,7 @@ class IpmParameters:
         radius: r, leg length [m] (default rule in the module docstring).
     """
 
-    radius: float = 0.2075  # [m]
+    radius: float = field(default=0.2075, metadata={"range": (0.0, 1.0)})  # [m]
 
     def __post_init__(self) -> None:
         require_finite(self)
