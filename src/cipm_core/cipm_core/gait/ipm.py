@@ -35,6 +35,14 @@ from cipm_core.gait.pendulum import (
 
 _RTOL = 1e-12
 _ATOL = 1e-14
+EVALUATION_BUDGET = 100_000
+"""Most evaluations of the pendulum equations one shooting (solve or steady step) may use.
+
+The paper walks need fewer than 5000 per shooting (about 6 us each); a step the sphere
+cannot realise otherwise makes the integrator crawl for minutes (radius 0.1 m: over 120 s
+for a 3-step walk), so the budget turns it into an :class:`InfeasibleStepError` within a
+second or so.
+"""
 
 
 def _full_state(
@@ -114,6 +122,7 @@ class Ipm(PendulumModel):
         self.parameters = parameters if parameters is not None else IpmParameters()
         self.gravity = float(gravity)
         self.radius = self.parameters.radius
+        self._evaluations = 0
 
     @property
     def size(self) -> float:
@@ -121,6 +130,14 @@ class Ipm(PendulumModel):
         return self.radius
 
     def _rhs(self, _t: float, s: FloatArray) -> list[float]:
+        self._evaluations += 1
+        if self._evaluations > EVALUATION_BUDGET:
+            raise InfeasibleStepError(
+                f"IPM shooting with r = {self.radius} m gave up after {EVALUATION_BUDGET} "
+                "evaluations of the pendulum equations (the budget of one step; the paper "
+                "walks need < 5000): the sphere cannot realise this step; use a larger "
+                "radius, a longer step_period or a shorter step_length"
+            )
         x, y, vx, vy = s
         r2 = self.radius * self.radius
         z2 = r2 - x * x - y * y
@@ -163,9 +180,11 @@ class Ipm(PendulumModel):
             The arc.
 
         Raises:
-            InfeasibleStepError: The shooting does not converge or leaves the sphere.
+            InfeasibleStepError: The shooting does not converge, leaves the sphere or
+                exceeds :data:`EVALUATION_BUDGET`.
         """
         start, end, duration = check_boundary(start_in_pivot, end_in_pivot, duration)
+        self._evaluations = 0
         self._check_start(float(start[0]), float(start[1]))
         self._check_start(float(end[0]), float(end[1]))
         # Guess: LIPM at the mean height.
@@ -211,11 +230,13 @@ class Ipm(PendulumModel):
             The steady step (see :meth:`PendulumModel.steady_step`).
 
         Raises:
-            InfeasibleStepError: The shooting does not converge.
+            InfeasibleStepError: The shooting does not converge or exceeds
+                :data:`EVALUATION_BUDGET`.
         """
         check_steady_arguments(
             step_length, foot_separation, single_support_duration, double_support_duration
         )
+        self._evaluations = 0
         half = 0.5 * single_support_duration
         t_dsp = double_support_duration
         w = math.sqrt(self.gravity / self.radius)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, fields
 from cipm_core.constants import GRAVITY, PHYSICS_DT
 from cipm_core.errors import ParameterError
 from cipm_core.robot.description import RobotDimensions, default_robot_dimensions
+from cipm_core.validation import MAX_SAMPLES, check_dataclass_fields
 
 
 def require_finite(obj: object) -> None:
@@ -39,8 +40,10 @@ def require_finite(obj: object) -> None:
         obj: A dataclass instance.
 
     Raises:
-        ParameterError: A field is not a finite number.
+        ParameterError: A field is not a finite number, or not a number at all (a bool, a
+            str, None, ...; see :func:`cipm_core.validation.check_dataclass_fields`).
     """
+    check_dataclass_fields(obj)
     for f in fields(obj):  # type: ignore[arg-type]
         value = getattr(obj, f.name)
         if isinstance(value, bool):
@@ -156,17 +159,28 @@ class GaitParameters:
                 "(setting off and closing)"
             )
         shortest = min(self.double_support_duration, self.start_duration, self.stop_duration)
-        if self.dt * 4.0 > shortest:
+        if not self.dt * 4.0 <= shortest:
             raise ParameterError(
                 f"dt {self.dt} s is too coarse; every phase needs >= 4 samples, "
                 f"so dt <= {shortest / 4.0:.6g} s"
             )
-        if self.swing_height >= self.max_leg_length:
+        longest = max(
+            self.start_duration + self.single_support_duration,
+            self.step_period,
+            self.stop_duration,
+        )
+        if not longest / self.dt + 1.0 <= MAX_SAMPLES:
+            raise ParameterError(
+                f"dt {self.dt} s is too fine: the longest step of the walk ({longest:.6g} s) "
+                f"would have {longest / self.dt:.3g} samples, more than the {MAX_SAMPLES} "
+                f"samples a walk may have, so dt >= {longest / (MAX_SAMPLES - 1):.3g} s"
+            )
+        if not self.swing_height < self.max_leg_length:
             raise ParameterError(
                 f"swing_height {self.swing_height} m must be below max_leg_length "
                 f"{self.max_leg_length} m"
             )
-        if abs(self.lateral_step) >= self.foot_separation:
+        if not abs(self.lateral_step) < self.foot_separation:
             raise ParameterError(
                 f"lateral_step {self.lateral_step} m is not allowed; |lateral_step| must be "
                 f"below foot_separation {self.foot_separation} m so the feet do not cross"

@@ -43,6 +43,7 @@ from cipm_core.gait.parameters import (
 from cipm_core.gait.pendulum import FloatArray, PendulumModel, SingleSupportArc, State
 from cipm_core.gait.registry import make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
+from cipm_core.validation import MAX_SAMPLES, integer, real
 
 _EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the dt grid
 _SIDE_SIGN = {SupportPhase.LEFT: 1.0, SupportPhase.RIGHT: -1.0}
@@ -57,10 +58,13 @@ def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
         gait: The walk parameters.
 
     Raises:
-        ParameterError: h or r is not below ``max_leg_length``.
+        ParameterError: h or r is not below ``max_leg_length``, or an argument has the
+            wrong type.
         InfeasibleStepError: The steady step needs a leg longer than ``max_leg_length``
-            (stance leg over single support, or either leg at the ends of double support).
+            (stance leg over single support, or either leg at the ends of double support),
+            or its leg length is not finite.
     """
+    _check_types(model, gait)
     what = "com_height" if model.name == "lipm" else "radius"
     if not model.size < gait.max_leg_length:
         raise ParameterError(
@@ -81,11 +85,65 @@ def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
     rear = float(np.linalg.norm(pos[0] - np.array([-gait.step_length, -gait.foot_separation, 0])))
     front = float(np.linalg.norm(pos[-1] - np.array([gait.step_length, -gait.foot_separation, 0])))
     longest = max(stance, rear, front)
-    if longest > gait.max_leg_length:
+    if not math.isfinite(stance + rear + front):
+        raise InfeasibleStepError(
+            f"step_length {gait.step_length} m with step_period {gait.step_period} s, "
+            f"foot_separation {gait.foot_separation} m and {what} {model.size} m: the steady "
+            "step's leg length is not finite (the numbers overflow); use walk parameters of "
+            "the robot's size"
+        )
+    if not longest <= gait.max_leg_length:
         raise InfeasibleStepError(
             f"step_length {gait.step_length} m with step_period {gait.step_period} s and "
             f"{what} {model.size} m needs a leg of {longest:.4f} m, beyond max_leg_length "
             f"{gait.max_leg_length} m"
+        )
+
+
+def _check_types(model: object, gait: object) -> None:
+    if not isinstance(gait, GaitParameters):
+        raise ParameterError(
+            f"gait {gait!r} ({type(gait).__name__}) is not allowed; it must be GaitParameters"
+        )
+    if not isinstance(model, PendulumModel):
+        raise ParameterError(
+            f"model {model!r} ({type(model).__name__}) is not allowed; it must be a "
+            "PendulumModel"
+        )
+
+
+def walk_samples(gait: GaitParameters) -> float:
+    """Number of samples of the whole walk that ``gait`` describes (about) [-].
+
+    Args:
+        gait: Walk parameters.
+
+    Returns:
+        Duration of the walk divided by dt, plus one.
+    """
+    duration = (
+        gait.start_duration
+        + gait.single_support_duration
+        + (gait.num_steps - 1) * gait.step_period
+        + gait.stop_duration
+    )
+    return duration / gait.dt + 1.0
+
+
+def _check_com(com: State, step: int, model: PendulumModel) -> None:
+    """Refuse a planned COM that is not finite or not above the ground."""
+    for values in com:
+        if not np.all(np.isfinite(values)):
+            raise InfeasibleStepError(
+                f"step {step}: the planned COM is not finite (model {model.name}, size "
+                f"{model.size} m); the walk parameters are too extreme for a plan"
+            )
+    lowest = float(np.min(com[0][:, 2])) if com[0].size else math.inf
+    if not lowest > 0.0:
+        raise InfeasibleStepError(
+            f"step {step}: the planned COM goes down to z = {lowest:.4f} m, not above the "
+            f"ground (model {model.name}, size {model.size} m); use a larger height or "
+            "radius, or a shorter double_support_ratio"
         )
 
 
@@ -166,8 +224,14 @@ class GaitPlanner:
         start_time: float = 0.0,
         phase_history: int = 512,
     ) -> None:
-        if not math.isfinite(start_time):
-            raise ParameterError(f"start_time {start_time} s must be finite")
+        if not isinstance(gait, GaitParameters):
+            raise ParameterError(
+                f"gait {gait!r} ({type(gait).__name__}) is not allowed; it must be "
+                "GaitParameters"
+            )
+        real("start_time", start_time, "s")
+        if not integer("phase_history", phase_history) >= 0:
+            raise ParameterError(f"phase_history {phase_history} must be >= 0")
         self._model = make_model(model, gait.gravity)
         validate_reach(self._model, gait)
         self._gait = gait
@@ -226,6 +290,11 @@ class GaitPlanner:
             ParameterError: dt, gravity or foot_separation changed, or a height is unreachable.
             InfeasibleStepError: The current model cannot realise the new step.
         """
+        if not isinstance(gait, GaitParameters):
+            raise ParameterError(
+                f"gait {gait!r} ({type(gait).__name__}) is not allowed; it must be "
+                "GaitParameters"
+            )
         current = self.gait
         for name in ("dt", "gravity", "foot_separation"):
             if getattr(gait, name) != getattr(current, name):
@@ -346,6 +415,7 @@ class GaitPlanner:
         phase = np.full(n, SupportPhase.DOUBLE, dtype=np.int8)
         phase[k_dsp.size:] = stance
         self._check_chunk_reach(gait, com[0], feet_pos, phase, stance, model)
+        _check_com(com, i, model)
         end = arc.end_state
         footsteps: list[Footstep] = []
         if i == 0:
@@ -380,6 +450,7 @@ class GaitPlanner:
         k = self._indices(t0 + duration, True, gait.dt)
         tau = np.clip(k * gait.dt - t0, 0.0, duration)
         com = evaluate(tau)
+        _check_com(com, i, self._model)
         n = k.size
         feet_pos = {s: np.tile(self._feet[s], (n, 1)) for s in self._feet}
         feet_vel = {s: np.zeros((n, 3)) for s in self._feet}
@@ -407,7 +478,7 @@ class GaitPlanner:
         other = _OTHER[stance]
         lengths.append(np.linalg.norm(com[double] - feet_pos[other][double], axis=1))
         longest = max(float(np.max(x)) if x.size else 0.0 for x in lengths)
-        if longest > gait.max_leg_length:
+        if not longest <= gait.max_leg_length:
             raise InfeasibleStepError(
                 f"step {self._next}: a leg of {longest:.4f} m is needed (model {model.name}, "
                 f"size {model.size} m), beyond max_leg_length {gait.max_leg_length} m"
@@ -460,7 +531,21 @@ def plan_walk(
 
     Returns:
         The walk from rest to rest.
+
+    Raises:
+        ParameterError: Invalid arguments, or a walk of more than
+            :data:`~cipm_core.validation.MAX_SAMPLES` samples.
+        InfeasibleStepError: A step cannot be realised.
     """
+    if isinstance(gait, GaitParameters):
+        samples = walk_samples(gait)
+        if not samples <= MAX_SAMPLES:
+            raise ParameterError(
+                f"the walk of {gait.num_steps} steps at dt {gait.dt} s would have "
+                f"{samples:.3g} samples, more than the {MAX_SAMPLES} a walk may have; use "
+                f"dt >= {gait.dt * samples / MAX_SAMPLES:.3g} s or fewer num_steps "
+                "(or plan it step by step with GaitPlanner)"
+            )
     planner = GaitPlanner(gait, model, start_time)
     chunks = []
     while not planner.finished:

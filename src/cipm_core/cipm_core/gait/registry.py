@@ -23,6 +23,7 @@ from cipm_core.gait.parameters import (
     ModelParameters,
 )
 from cipm_core.gait.pendulum import PendulumModel
+from cipm_core.validation import real
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,7 @@ class ModelSpec:
         """The model's parameters, defaults except ``size_field`` = ``size`` [m] if given."""
         if size is None:
             return self.parameters_class()
-        size_only: dict[str, float] = {self.size_field: float(size)}
+        size_only: dict[str, float] = {self.size_field: real(self.size_field, size, "m")}
         return self.parameters_class(**size_only)  # type: ignore[arg-type]
 
     def default_size(self) -> float:
@@ -108,8 +109,11 @@ def make_model(model: PendulumModel | ModelParameters, gravity: float = GRAVITY)
         The model.
 
     Raises:
-        ParameterError: Unknown type, or a model whose gravity differs from ``gravity``.
+        ParameterError: Unknown type, a gravity that is not a finite number > 0, or a model
+            whose gravity differs from ``gravity``.
     """
+    if not real("gravity", gravity, "m/s^2") > 0.0:
+        raise ParameterError(f"gravity {gravity} m/s^2 is not allowed; it must be > 0 m/s^2")
     if isinstance(model, PendulumModel):
         if model.gravity != gravity:
             raise ParameterError(
