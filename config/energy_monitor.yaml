@@ -13,7 +13,7 @@ energy_monitor_node:
       torque_constant: 0.0073  # [N·m/A] at the motor; k_t * N = 6.0 N·m / 4.1 A
       gear_ratio: 200.0        # [-]
     summary_path: ""           # JSON summary written at shutdown; empty = none
-    publish_every: 50          # [samples] /energy/totals every 0.1 s of sim time
+    publish_every: 250         # [samples] /energy/totals every 0.5 s of sim time
     idle_publish_period: 0.5   # [s] wall clock: final totals published when samples stop
     drain_quiet_time: 0.3      # [s] wall clock, at shutdown
     drain_timeout: 3.0         # [s] wall clock, at shutdown

@@ -17,7 +17,7 @@ sim_bridge_node:
     real_time_factor: 1.0      # [-] when lockstep is false
     monitor_max_lag: 2.0       # [s] lockstep: lead over the energy monitor's last sample
     state_publish_every: 10    # [steps] /odom, /com/measured, /zmp/measured
-    clock_publish_every: 5     # [steps] /clock (every node on sim time handles each one)
+    clock_publish_every: 25    # [steps] /clock every 50 ms (every node on sim time handles each one)
     startup_time: 0.1          # [s] the clock's reading until the first command
     startup_wait: 2.0          # [s] wall: least time before the 0 -> startup_time jump
     min_state_subscribers: 1   # the jump also waits for this many /joint_states subscribers

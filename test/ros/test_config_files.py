@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 import yaml
 
-from cipm_tools.runner import CONFIG_FILES
+from cipm_msgs_py import names
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config"
@@ -56,7 +56,7 @@ def test_every_section_names_a_cipm_node() -> None:
 
 def _cases() -> list[tuple[str, tuple[str, ...]]]:
     cases = []
-    for node, templates in CONFIG_FILES.items():
+    for node, templates in names.CONFIG_FILES.items():
         speeds = ("slow", "fast") if any("{speed}" in t for t in templates) else ("slow",)
         for speed in speeds:
             cases.append((node, tuple(t.format(speed=speed) for t in templates)))

@@ -55,3 +55,46 @@ def test_stamp_is_read_from_a_serialized_diagnostic_array() -> None:
         stamp_from_wire(b"\x00\x01\x00\x00")
     with pytest.raises(MessageError, match="not plain CDR"):
         stamp_from_wire(b"\x00\x07\x00\x00" + bytes(8))
+
+
+def test_decode_batch_reads_the_bridge_messages_exactly_and_leaves_the_others() -> None:
+    """Bridge bytes decode to the written values; other names, NaN, a bad stamp are left."""
+    import math
+
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from cipm_msgs_py import names
+
+    wire = JointStateWire(names.JOINT_NAMES)
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(4, 3, 12))
+    good = [wire.encode(k, 2_000_000 * k, *values[k]) for k in range(4)]
+    nan = wire.encode(9, 0, values[0, 0], values[0, 1] * math.nan, values[0, 2])
+    other = JointState(name=list(reversed(names.JOINT_NAMES)))
+    other.position = other.velocity = other.effort = [0.0] * 12
+    bad_stamp = bytearray(good[0])
+    bad_stamp[8:12] = (1_500_000_000).to_bytes(4, "little")  # nanosec >= 1e9
+    batch = [good[0], nan, bytes(serialize_message(other)), good[1], bytes(bad_stamp), *good[2:]]
+    decoded = wire.decode_batch(batch)
+    assert decoded.read.tolist() == [True, False, False, True, False, True, True]
+    np.testing.assert_array_equal(decoded.sec, [0, 1, 2, 3])
+    np.testing.assert_array_equal(decoded.nanosec, [0, 2_000_000, 4_000_000, 6_000_000])
+    np.testing.assert_array_equal(decoded.position, values[:, 0])
+    np.testing.assert_array_equal(decoded.velocity, values[:, 1])
+    np.testing.assert_array_equal(decoded.effort, values[:, 2])
+
+
+def test_decode_batch_ignores_the_padding_bytes() -> None:
+    """Alignment padding (left open by CDR, garbage in rclpy's buffers) does not matter."""
+    from cipm_sim_bridge.wire import _significant_bytes
+
+    wire = JointStateWire(names.JOINT_NAMES)
+    message = bytearray(wire.encode(4, 5, np.ones(12), np.full(12, 2.0), np.full(12, 3.0)))
+    padding = np.flatnonzero(~_significant_bytes(bytes(message), 12))
+    assert padding.size > 0
+    for k in padding:
+        message[k] = 0xAB
+    decoded = wire.decode_batch([bytes(message)])
+    assert decoded.read.tolist() == [True]
+    np.testing.assert_array_equal(decoded.effort, np.full((1, 12), 3.0))

@@ -58,6 +58,7 @@ from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8
@@ -80,6 +81,7 @@ from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
+from cipm_sim_bridge.wire import JointStateWire
 
 HARDWARE_ID = "cipm_biped"
 _VALID_PHASES = (0, 1, 2)
@@ -109,7 +111,7 @@ class MonitorSettings:
     """
 
     summary_path: str = ""
-    publish_every: int = 50  # [samples] 10 Hz at the 2 ms physics step
+    publish_every: int = 250  # [samples] 2 Hz at the 2 ms physics step (pacing needs no more)
     idle_publish_period: float = 0.5  # [s] wall clock
     drain_quiet_time: float = 0.3  # [s] wall clock
     drain_timeout: float = 3.0  # [s] wall clock
@@ -271,13 +273,15 @@ class EnergyMonitorNode(Node):
         self._unpublished = 0
         self._received = 0
         # Received, not yet integrated: each message with the phase message current at arrival.
-        self._pending: list[tuple[JointState, int]] = []
+        self._pending: list[tuple[bytes, int]] = []
+        self._wire = JointStateWire(names.JOINT_NAMES)
         self._pub = self.create_publisher(
             DiagnosticArray, names.ENERGY_TOTALS_TOPIC, qos_for(names.ENERGY_TOTALS_TOPIC)
         )
         self.create_subscription(
             JointState, names.JOINT_STATES_TOPIC, self._on_joint_state,
             qos_for(names.JOINT_STATES_TOPIC),
+            raw=True,  # serialized bytes, read a batch at a time with numpy (wire.py)
         )
         self.create_subscription(
             Odometry, names.ODOM_TOPIC, self._on_odom, qos_for(names.ODOM_TOPIC)
@@ -345,7 +349,7 @@ class EnergyMonitorNode(Node):
             throttle_duration_sec=1.0,
         )
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: bytes) -> None:
         # One executor wake-up per message; the work is done per batch (integrate_pending).
         self._received += 1
         self._pending.append((msg, self._phase))
@@ -367,17 +371,36 @@ class EnergyMonitorNode(Node):
         velocities = []
         efforts = []
         phases: list[int] = []
-        for message, phase_message in batch:
-            try:
-                sample = convert.joint_state_from_msg(message)
-                sample.require("velocity", "effort")
-            except MessageError as error:
-                self._reject(names.JOINT_STATES_TOPIC, error)
-                continue
-            times.append(sample.time)
-            velocities.append(sample.velocity)
-            efforts.append(sample.effort)
-            phases.append(self._phase_at(sample.time, phase_message))
+        # The bridge's messages all have one wire form: read those in one numpy pass, and
+        # every other message (other names, NaN, a stamp out of range) the rclpy way, which
+        # also says what is wrong with it.
+        fast = self._wire.decode_batch([message for message, _ in batch])
+        stamps = (fast.sec * 1_000_000_000 + fast.nanosec) / 1_000_000_000  # nearest doubles
+        k = 0
+        for (message, phase_message), read in zip(batch, fast.read, strict=True):
+            if read:
+                time_s, velocity, effort = float(stamps[k]), fast.velocity[k], fast.effort[k]
+                k += 1
+            else:
+                try:
+                    sample = convert.joint_state_from_msg(
+                        deserialize_message(message, JointState)
+                    )
+                    sample.require("velocity", "effort")
+                except MessageError as error:
+                    self._reject(names.JOINT_STATES_TOPIC, error)
+                    continue
+                except Exception as error:  # rclpy raises plain exceptions for bad bytes
+                    self._reject(
+                        names.JOINT_STATES_TOPIC,
+                        MessageError(f"{len(message)} bytes are not a JointState: {error}"),
+                    )
+                    continue
+                time_s, velocity, effort = sample.time, sample.velocity, sample.effort
+            times.append(time_s)
+            velocities.append(velocity)
+            efforts.append(effort)
+            phases.append(self._phase_at(time_s, phase_message))
         if not times:
             return
         try:

@@ -1,7 +1,7 @@
 """sim_bridge_node: the PyBullet simulator on the ROS graph, and the clock master.
 
 Publishes:
-    ``/clock`` (rosgraph_msgs/Clock) every ``clock_publish_every`` physics steps (default 5:
+    ``/clock`` (rosgraph_msgs/Clock) every ``clock_publish_every`` physics steps (default 25:
     10 ms), and every ``idle_clock_period`` wall seconds while the simulator waits (so that a
     late node learns the time); the node itself never uses sim time (its timers run on the
     steady clock);

@@ -83,7 +83,7 @@ class BridgeSettings:
     startup_wait: float = field(default=0.5, metadata={"range": (0.0, 60.0)})  # [s]
     min_state_subscribers: int = field(default=0, metadata={"range": (0, 100)})  # [-]
     startup_timeout: float = field(default=30.0, metadata={"range": (0.0, 600.0)})  # [s]
-    clock_publish_every: int = field(default=5, metadata={"range": (1, 1000)})  # [-]
+    clock_publish_every: int = field(default=25, metadata={"range": (1, 1000)})  # [-] 50 ms
 
     def __post_init__(self) -> None:
         for name in (

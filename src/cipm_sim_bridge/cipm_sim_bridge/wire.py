@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
@@ -30,6 +32,27 @@ _HEADER_SIZE = 4  # [bytes] encapsulation header
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec
 _STAMP_BE = struct.Struct(">iI")
 _MARK_SEC, _MARK_NANOSEC = 0x3A5C_1E27, 0x2B6D_0F39  # marker stamp, unlikely in the rest
+
+
+@dataclass(frozen=True)
+class DecodedJointStates:
+    """Joint states read by :meth:`JointStateWire.decode_batch`.
+
+    Attributes:
+        read: Which of the given messages were read, shape (M,).
+        sec: Stamp seconds of those, shape (K,).
+        nanosec: Stamp nanoseconds, shape (K,).
+        position: Joint positions, shape (K, n) [rad].
+        velocity: Joint velocities, shape (K, n) [rad/s].
+        effort: Joint efforts, shape (K, n) [N·m].
+    """
+
+    read: NDArray[np.bool_]
+    sec: NDArray[np.int64]
+    nanosec: NDArray[np.int64]
+    position: FloatArray
+    velocity: FloatArray
+    effort: FloatArray
 
 
 class JointStateWire:
@@ -73,6 +96,15 @@ class JointStateWire:
         )
         first = [(offset - _HEADER_SIZE) // 8 for offset in self._array_at]
         self._slices = [slice(k, k + n) for k in first]
+        # Every byte but the stamp, the doubles and the alignment padding (whose value CDR
+        # leaves open: rclpy leaves whatever was in its buffer) is the same in every message
+        # of these names: decode_batch compares those.
+        self._template = np.frombuffer(template, dtype=np.uint8)
+        fixed = _significant_bytes(template, n)
+        fixed[self._stamp_at : self._stamp_at + _STAMP.size] = False
+        for offset in self._array_at:
+            fixed[offset : offset + 8 * n] = False
+        self._fixed = fixed
 
     @staticmethod
     def _locate(data: bytes, needle: bytes, what: str) -> int:
@@ -108,6 +140,82 @@ class JointStateWire:
         doubles[v] = velocities
         doubles[e] = efforts
         return bytes(self._buffer)
+
+
+    def decode_batch(self, messages: Sequence[bytes]) -> DecodedJointStates:
+        """Read the messages that have exactly this wire form, in one numpy pass.
+
+        A message is read here when it has the template's length and every byte outside the
+        stamp and the three arrays equals the template's (same names, empty frame_id, all
+        three arrays of n values, little-endian), its nanoseconds are below 1e9 and its values
+        are finite. Every other message is left to rclpy's ``deserialize_message`` and the
+        full checks of :func:`cipm_msgs_py.convert.joint_state_from_msg` (which then says what
+        is wrong with it).
+
+        Args:
+            messages: Serialized /joint_states messages.
+
+        Returns:
+            Which messages were read and, for those, their stamps and values.
+        """
+        size = len(self._template)
+        same_size = np.array([len(m) == size for m in messages], dtype=bool)
+        read = same_size.copy()
+        if same_size.any():
+            rows = np.frombuffer(
+                b"".join(m for m, ok in zip(messages, same_size, strict=True) if ok),
+                dtype=np.uint8,
+            ).reshape(-1, size)
+            fits = np.all(rows[:, self._fixed] == self._template[self._fixed], axis=1)
+            stamps = rows[:, self._stamp_at : self._stamp_at + _STAMP.size].copy()
+            sec = stamps[:, :4].view("<i4").ravel().astype(np.int64)
+            nanosec = stamps[:, 4:].view("<u4").ravel().astype(np.int64)
+            values = [
+                rows[:, o : o + 8 * self._n].copy().view("<f8") for o in self._array_at
+            ]
+            fits &= nanosec < 1_000_000_000
+            for array in values:
+                fits &= np.all(np.isfinite(array), axis=1)
+            read[same_size] = fits
+            position, velocity, effort = (v[fits] for v in values)
+            return DecodedJointStates(read, sec[fits], nanosec[fits], position, velocity, effort)
+        empty = np.zeros((0, self._n))
+        none = np.zeros(0, dtype=np.int64)
+        return DecodedJointStates(read, none, none, empty, empty, empty)
+
+
+def _significant_bytes(data: bytes, n: int) -> NDArray[np.bool_]:
+    """Mask of the bytes of a serialized JointState that are fields, not alignment padding.
+
+    Walks the layout: stamp, frame_id, the names sequence, then three double sequences of
+    length ``n`` (alignment counted from the end of the 4-byte encapsulation header).
+    """
+    mask = np.zeros(len(data), dtype=bool)
+    pos = _HEADER_SIZE
+
+    def field(size: int, align: int) -> int:
+        nonlocal pos
+        pos += -(pos - _HEADER_SIZE) % align
+        start = pos
+        mask[start : start + size] = True
+        pos += size
+        return start
+
+    def string() -> None:
+        start = field(4, 4)
+        field(int.from_bytes(data[start : start + 4], "little"), 1)
+
+    field(8, 4)  # stamp
+    string()  # frame_id
+    start = field(4, 4)
+    for _ in range(int.from_bytes(data[start : start + 4], "little")):
+        string()
+    for _ in range(3):
+        field(4, 4)
+        field(8 * n, 8)
+    if pos != len(data):
+        raise MessageError(f"JointState layout walk ends at byte {pos} of {len(data)}")
+    return mask
 
 
 def clock_wire(sec: int, nanosec: int) -> bytes:
