@@ -57,6 +57,7 @@ from numpy.typing import ArrayLike, NDArray
 from cipm_core.constants import GRAVITY, PHYSICS_DT
 from cipm_core.errors import MessageError, ParameterError
 from cipm_core.robot.description import default_robot_dimensions
+from cipm_core.validation import check_dataclass_fields, float_array, integer
 
 FloatArray = NDArray[np.float64]
 
@@ -107,6 +108,7 @@ class MotorModel:
     gear_ratio: float = 200.0  # [-]
 
     def __post_init__(self) -> None:
+        check_dataclass_fields(self)
         _finite_positive("motor resistance", self.resistance)
         _finite_positive("motor torque_constant", self.torque_constant)
         _finite_positive("motor gear_ratio", self.gear_ratio)
@@ -154,6 +156,9 @@ class EnergyConfig:
     motor: MotorModel = field(default_factory=MotorModel)
 
     def __post_init__(self) -> None:
+        check_dataclass_fields(self)
+        if not isinstance(self.motor, MotorModel):
+            raise ParameterError(f"motor {self.motor!r} must be a MotorModel")
         if self.joint_count < 1:
             raise ParameterError(f"joint_count = {self.joint_count}; it must be >= 1")
         _finite_positive("expected_dt", self.expected_dt)
@@ -372,7 +377,13 @@ class EnergyIntegrator:
     def __init__(
         self, config: EnergyConfig | None = None, joint_names: tuple[str, ...] = ()
     ) -> None:
+        if config is not None and not isinstance(config, EnergyConfig):
+            raise ParameterError(f"config {config!r} must be an EnergyConfig or None")
         self._config = config or EnergyConfig()
+        if not isinstance(joint_names, tuple) or not all(
+            isinstance(name, str) for name in joint_names
+        ):
+            raise ParameterError(f"joint_names {joint_names!r} must be a tuple of str")
         if joint_names and len(joint_names) != self._config.joint_count:
             raise ParameterError(
                 f"{len(joint_names)} joint names for joint_count {self._config.joint_count}"
@@ -391,6 +402,8 @@ class EnergyIntegrator:
         Raises:
             ParameterError: If the joint count changes (the totals would not fit).
         """
+        if not isinstance(config, EnergyConfig):
+            raise ParameterError(f"config {config!r} must be an EnergyConfig")
         if config.joint_count != self._config.joint_count:
             raise ParameterError(
                 f"joint_count cannot change from {self._config.joint_count} to"
@@ -423,9 +436,19 @@ class EnergyIntegrator:
         Raises:
             MessageError: If the position is not finite or too short.
         """
-        xy = np.asarray(base_position, dtype=np.float64)[:2]
+        try:
+            xy = float_array("base position", base_position, (None,), MessageError)[:2]
+        except MessageError:
+            xy = np.full(1, np.nan)
         if xy.shape != (2,) or not np.all(np.isfinite(xy)):
             raise MessageError(f"base position {base_position!r} must hold finite x and y")
+        if self._start_position is not None and not np.all(
+            np.isfinite(xy - self._start_position)
+        ):
+            raise MessageError(
+                f"base position {base_position!r} is too far from the start "
+                f"{self._start_position} m: the distance walked overflows"
+            )
         if self._start_position is None:
             self._start_position = xy.copy()
         self._position = xy.copy()
@@ -448,11 +471,13 @@ class EnergyIntegrator:
         Raises:
             MessageError: If a value is not finite or a shape is wrong (nothing is integrated).
         """
+        j = self._config.joint_count
         return self.add_samples(
-            np.array([time], dtype=np.float64),
-            np.asarray(velocity, dtype=np.float64)[np.newaxis],
-            np.asarray(effort, dtype=np.float64)[np.newaxis],
-            np.array([phase], dtype=np.int64),
+            float_array("time", [time] if not isinstance(time, (str, bytes)) else time,
+                        (1,), MessageError, finite=False),
+            float_array("velocity", velocity, (j,), MessageError, finite=False)[np.newaxis],
+            float_array("effort", effort, (j,), MessageError, finite=False)[np.newaxis],
+            np.array([integer("phase", phase, MessageError)], dtype=np.int64),
         )
 
     def add_samples(
@@ -477,21 +502,25 @@ class EnergyIntegrator:
             MessageError: If any value is not finite or a shape is wrong (nothing of the
                 batch is integrated).
         """
-        t = np.asarray(times, dtype=np.float64)
-        omega = np.asarray(velocities, dtype=np.float64)
-        tau = np.asarray(efforts, dtype=np.float64)
-        n = t.shape[0] if t.ndim == 1 else -1
         j = self._config.joint_count
+        t = float_array("times", times, (None,), MessageError, finite=False)
+        n = t.shape[0]
+        omega = float_array("velocities", velocities, (n, j), MessageError, finite=False)
+        tau = float_array("efforts", efforts, (n, j), MessageError, finite=False)
         if n < 0 or omega.shape != (n, j) or tau.shape != (n, j):
             raise MessageError(
                 f"batch shapes times {t.shape}, velocities {omega.shape}, efforts {tau.shape};"
                 f" expected (N,), (N, {j}), (N, {j})"
             )
-        phase = (
-            np.full(n, PHASE_UNKNOWN, dtype=np.int64)
-            if phases is None
-            else np.asarray(phases, dtype=np.int64)
-        )
+        if phases is None:
+            phase = np.full(n, PHASE_UNKNOWN, dtype=np.int64)
+        else:
+            raw = float_array("phases", phases, (None,) * max(np.ndim(phases), 1), MessageError)
+            if not np.all(np.isin(raw, (PHASE_UNKNOWN, 0, 1, 2))):
+                raise MessageError(
+                    f"phases must be SupportPhase values 0, 1, 2 or {PHASE_UNKNOWN} (unknown)"
+                )
+            phase = raw.astype(np.int64)
         if phase.shape != (n,):
             raise MessageError(f"phases have shape {phase.shape}; expected ({n},)")
         for name, values in (("times", t), ("velocities", omega), ("efforts", tau)):
@@ -516,26 +545,44 @@ class EnergyIntegrator:
         gaps = 0
         if n_acc:
             weights = np.empty(n_acc)
+            first_time = self._first_time
+            gap_time = self._gap_time
             if self._samples:
                 weights[0] = t_acc[0] - self._last_time
             else:
                 weights[0] = 0.0
-                self._first_time = float(t_acc[0])
+                first_time = float(t_acc[0])
             weights[1:] = np.diff(t_acc)
             gap = weights > self._config.gap_threshold
             gaps = int(np.count_nonzero(gap))
             if gaps:
-                self._gap_time += float(np.sum(weights[gap] - self._config.expected_dt))
+                gap_time += float(np.sum(weights[gap] - self._config.expected_dt))
                 if not self._config.integrate_gaps:
                     weights[gap] = self._config.expected_dt
             integrand = power_integrands(omega[accepted], tau[accepted], self._config.motor)
             bucket = _bucket_of(phase[accepted])
+            by_phase = self._by_phase.copy()
+            phase_duration = self._phase_duration.copy()
             for b in range(len(PHASE_BUCKETS)):
                 mask = bucket == b
                 if np.any(mask):
                     w = weights[mask]
-                    self._by_phase[b] += np.einsum("n,nmj->mj", w, integrand[mask])
-                    self._phase_duration[b] += float(w.sum())
+                    by_phase[b] += np.einsum("n,nmj->mj", w, integrand[mask])
+                    phase_duration[b] += float(w.sum())
+            if not (
+                np.all(np.isfinite(by_phase))
+                and np.all(np.isfinite(phase_duration))
+                and math.isfinite(gap_time)
+            ):
+                raise MessageError(
+                    "the integrated energy overflows (not finite): joint velocities or torques "
+                    f"up to {np.max(np.abs(omega)):.3g} rad/s and {np.max(np.abs(tau)):.3g} N·m "
+                    "are far beyond any joint's; nothing of the batch is integrated"
+                )
+            self._by_phase = by_phase
+            self._phase_duration = phase_duration
+            self._first_time = first_time
+            self._gap_time = gap_time
             self._last_time = float(t_acc[-1])
             self._samples += n_acc
             self._gaps += gaps
@@ -586,10 +633,15 @@ def integrate_offline(
 
     Returns:
         The totals.
+
+    Raises:
+        MessageError: A wrong shape (expected vs got), a non-numeric or non-finite value, or
+            an energy that overflows.
+        ParameterError: ``config`` is not an EnergyConfig.
     """
-    efforts_array = np.asarray(efforts, dtype=np.float64)
+    efforts_array = float_array("efforts", efforts, (None, None), MessageError, finite=False)
     if config is None:
-        config = EnergyConfig(joint_count=int(efforts_array.shape[-1]))
+        config = EnergyConfig(joint_count=max(int(efforts_array.shape[-1]), 1))
     integrator = EnergyIntegrator(config)
     integrator.add_samples(times, velocities, efforts_array, phases)
     return integrator.totals()

@@ -19,9 +19,35 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.constants import GRAVITY
+from cipm_core.errors import ParameterError
 from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
+from cipm_core.validation import float_array, real, require_finite_result
 
 FloatArray = NDArray[np.float64]
+
+
+def _samples(name: str, value: object, n: int | None = None) -> FloatArray:
+    return float_array(name, value, (n, 3))
+
+
+def _pivot(value: object, n: int) -> FloatArray:
+    try:
+        return float_array("pivot", value, (3,))
+    except ParameterError:
+        return float_array("pivot (shape (3,) or (N, 3))", value, (n, 3))
+
+
+def _result(name: str, values: FloatArray) -> FloatArray:
+    require_finite_result(name, values, error=ParameterError)
+    return values
+
+
+def _check_walk(trajectory: object) -> WalkTrajectory:
+    if not isinstance(trajectory, WalkTrajectory):
+        raise ParameterError(
+            f"trajectory {trajectory!r} ({type(trajectory).__name__}) must be a WalkTrajectory"
+        )
+    return trajectory
 
 
 def point_mass_zmp(
@@ -37,13 +63,14 @@ def point_mass_zmp(
     Returns:
         ZMP on the ground, shape (N, 3) [m], z = 0.
     """
-    c = np.asarray(com_position, dtype=float)
-    a = np.asarray(com_acceleration, dtype=float)
+    c = _samples("com_position", com_position)
+    a = _samples("com_acceleration", com_acceleration, c.shape[0])
+    real("gravity", gravity, "m/s^2")
     ratio = c[:, 2] / (a[:, 2] + gravity)
     zmp = np.zeros_like(c)
     zmp[:, 0] = c[:, 0] - ratio * a[:, 0]
     zmp[:, 1] = c[:, 1] - ratio * a[:, 1]
-    return zmp
+    return _result("the point-mass ZMP (vertical acceleration -g?)", zmp)
 
 
 def leg_length(com_position: FloatArray, pivot: FloatArray) -> FloatArray:
@@ -56,7 +83,9 @@ def leg_length(com_position: FloatArray, pivot: FloatArray) -> FloatArray:
     Returns:
         Shape (N,) [m].
     """
-    return np.asarray(np.linalg.norm(np.asarray(com_position) - pivot, axis=1))
+    c = _samples("com_position", com_position)
+    return _result("the leg length", np.asarray(np.linalg.norm(c - _pivot(pivot, c.shape[0]),
+                                                               axis=1)))
 
 
 def leg_length_rate(
@@ -72,8 +101,13 @@ def leg_length_rate(
     Returns:
         Shape (N,) [m/s].
     """
-    leg = np.asarray(com_position) - pivot
-    return np.asarray(np.einsum("ij,ij->i", leg, com_velocity) / np.linalg.norm(leg, axis=1))
+    c = _samples("com_position", com_position)
+    v = _samples("com_velocity", com_velocity, c.shape[0])
+    leg = c - _pivot(pivot, c.shape[0])
+    return _result(
+        "the leg length rate (COM on the pivot?)",
+        np.asarray(np.einsum("ij,ij->i", leg, v) / np.linalg.norm(leg, axis=1)),
+    )
 
 
 def leg_force(
@@ -95,10 +129,15 @@ def leg_force(
     Returns:
         Shape (N,) [N], positive when the leg pushes.
     """
-    leg = np.asarray(com_position) - pivot
-    total = np.asarray(com_acceleration, dtype=float).copy()
-    total[:, 2] += gravity
-    return np.asarray(mass * np.einsum("ij,ij->i", leg, total) / np.linalg.norm(leg, axis=1))
+    c = _samples("com_position", com_position)
+    leg = c - _pivot(pivot, c.shape[0])
+    total = _samples("com_acceleration", com_acceleration, c.shape[0]).copy()
+    real("mass", mass, "kg")
+    total[:, 2] += real("gravity", gravity, "m/s^2")
+    return _result(
+        "the leg force (COM on the pivot?)",
+        np.asarray(mass * np.einsum("ij,ij->i", leg, total) / np.linalg.norm(leg, axis=1)),
+    )
 
 
 def work_integral(time: FloatArray, force: FloatArray, length_rate: FloatArray) -> float:
@@ -112,7 +151,12 @@ def work_integral(time: FloatArray, force: FloatArray, length_rate: FloatArray) 
     Returns:
         Work [J].
     """
-    return float(np.trapezoid(np.abs(force * length_rate), time))
+    t = float_array("time", time, (None,))
+    f = float_array("force", force, t.shape)
+    rate = float_array("length_rate", length_rate, t.shape)
+    work = float(np.trapezoid(np.abs(f * rate), t))
+    require_finite_result("the work integral", work, error=ParameterError)
+    return work
 
 
 def stance_pivot(trajectory: WalkTrajectory) -> FloatArray:
@@ -181,6 +225,10 @@ def analyze_single_supports(
     Returns:
         The per-single-support figures.
     """
+    _check_walk(trajectory)
+    if not real("mass", mass, "kg") > 0.0:
+        raise ParameterError(f"mass {mass} kg must be > 0 kg")
+    real("gravity", gravity, "m/s^2")
     pivot = stance_pivot(trajectory)
     rows: list[tuple[int, float, float, float, float, float]] = []
     for seg in phase_segments(trajectory):
@@ -281,8 +329,15 @@ def support_margin(
     Returns:
         Signed margin, shape (N,) [m], positive inside.
     """
+    _check_walk(trajectory)
+    for name, value in (("foot_length", foot_length), ("foot_width", foot_width)):
+        if not real(name, value, "m") > 0.0:
+            raise ParameterError(f"{name} {value} m must be > 0 m")
+    zmp_array = float_array("zmp", zmp, (len(trajectory), None))
+    if zmp_array.shape[1] not in (2, 3):
+        raise ParameterError(f"zmp has shape {zmp_array.shape}; expected (N, 2) or (N, 3)")
     margin = np.empty(len(trajectory))
-    zmp_xy = np.asarray(zmp)[:, :2]
+    zmp_xy = zmp_array[:, :2]
     for seg in phase_segments(trajectory):
         phase = trajectory.support_phase[seg.start]
         left = trajectory.left_foot_position[seg.start]

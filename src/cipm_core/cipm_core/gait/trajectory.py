@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError
+from cipm_core.validation import float_array, real
 
 FloatArray = NDArray[np.float64]
 
@@ -57,7 +58,24 @@ def support_phase_of_feet(
     Returns:
         ``SupportPhase`` values, shape (N,): LEFT when only the left foot supports, RIGHT when
         only the right one does, DOUBLE otherwise (both, or, never planned, neither).
+
+    Raises:
+        ParameterError: A wrong shape (expected vs got), a non-numeric value, or a
+            tolerance that is not a finite number >= 0 (a NaN sample does not support).
     """
+    left_foot_position = float_array(
+        "left_foot_position", left_foot_position, (None, 3), finite=False
+    )
+    n = left_foot_position.shape[0]
+    left_foot_velocity = float_array(
+        "left_foot_velocity", left_foot_velocity, (n, 3), finite=False
+    )
+    right_foot_position = float_array(
+        "right_foot_position", right_foot_position, (n, 3), finite=False
+    )
+    right_foot_velocity = float_array(
+        "right_foot_velocity", right_foot_velocity, (n, 3), finite=False
+    )
     left = foot_supports(left_foot_position, left_foot_velocity, tolerance)
     right = foot_supports(right_foot_position, right_foot_velocity, tolerance)
     phase = np.full(left.shape[0], int(SupportPhase.DOUBLE), dtype=np.int8)
@@ -78,9 +96,16 @@ def foot_supports(
 
     Returns:
         Shape (N,).
+
+    Raises:
+        ParameterError: A wrong shape (expected vs got), a non-numeric value, or a
+            tolerance that is not a finite number >= 0 (a NaN sample does not support).
     """
-    position = np.asarray(foot_position, dtype=float)
-    speed = np.linalg.norm(np.asarray(foot_velocity, dtype=float), axis=-1)
+    if not real("tolerance", tolerance, "m") >= 0.0:
+        raise ParameterError(f"tolerance {tolerance} must be >= 0")
+    position = float_array("foot_position", foot_position, (None, 3), finite=False)
+    velocity = float_array("foot_velocity", foot_velocity, position.shape, finite=False)
+    speed = np.linalg.norm(velocity, axis=-1)
     return (position[..., 2] <= tolerance) & (speed <= tolerance)
 
 

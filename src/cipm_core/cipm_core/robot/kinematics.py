@@ -12,7 +12,6 @@ that intersect; :class:`RobotKinematics` checks the URDF has that structure.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +19,7 @@ from numpy.typing import NDArray
 
 from cipm_core.errors import JointLimitError, ParameterError, UnreachableError
 from cipm_core.robot.description import RobotDescription
+from cipm_core.validation import choice, float_array, real, require_finite_result
 
 FloatArray = NDArray[np.float64]
 
@@ -68,6 +68,45 @@ def rotation_x(angle: FloatArray) -> FloatArray:
 def rotation_y(angle: FloatArray) -> FloatArray:
     """Rotations about y, shape (N, 3, 3), for angles of shape (N,) [rad]."""
     return rotation_about_axis(_Y, angle)
+
+
+def _check_pose(
+    base_position: object, joint_positions: object, base_rotation: object
+) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """Validated (N, 3) base positions, (N, 12) joint angles and (N, 3, 3) rotations."""
+    q = float_array("joint_positions", joint_positions, (None, 12))
+    n = q.shape[0]
+    base = float_array("base_position", base_position, (None, 3))
+    if base.shape[0] != n:
+        raise ParameterError(
+            f"joint_positions {q.shape} and base_position {base.shape} must be (N, 12) and "
+            "(N, 3) with the same N"
+        )
+    rotation = (
+        None if base_rotation is None else float_array("base_rotation", base_rotation, (n, 3, 3))
+    )
+    return base, q, rotation
+
+
+def _check_leg_targets(
+    pelvis_position: object,
+    sole_position: object,
+    pelvis_rotation: object,
+    sole_rotation: object,
+) -> tuple[FloatArray, FloatArray, FloatArray | None, FloatArray | None]:
+    """Validated leg IK targets: (N, 3) positions and (N, 3, 3) rotations or None."""
+    pelvis = float_array("pelvis_position", pelvis_position, (None, 3))
+    n = pelvis.shape[0]
+    sole = float_array("sole_position", sole_position, (n, 3))
+    pelvis_r = (
+        None
+        if pelvis_rotation is None
+        else float_array("pelvis_rotation", pelvis_rotation, (n, 3, 3))
+    )
+    sole_r = (
+        None if sole_rotation is None else float_array("sole_rotation", sole_rotation, (n, 3, 3))
+    )
+    return pelvis, sole, pelvis_r, sole_r
 
 
 @dataclass(frozen=True)
@@ -249,16 +288,15 @@ class RobotKinematics:
 
         Returns:
             Every link frame, in the order of :attr:`link_names`.
+
+        Raises:
+            ParameterError: A wrong shape (expected vs got), a non-numeric or non-finite
+                value, or poses that overflow.
         """
-        q = np.asarray(joint_positions, dtype=float)
-        base_position = np.asarray(base_position, dtype=float)
-        n = q.shape[0]
-        if q.shape != (n, 12) or base_position.shape != (n, 3):
-            raise ParameterError(
-                f"joint_positions {q.shape} and base_position {base_position.shape} must be "
-                f"(N, 12) and (N, 3) with the same N"
-            )
+        base_position, q, base_rotation = _check_pose(base_position, joint_positions,
+                                                      base_rotation)
         positions, rotations = self._link_major_frames(base_position, q, base_rotation)
+        require_finite_result("forward kinematics", positions, rotations, error=ParameterError)
         return LinkFrames(
             self.link_names, np.moveaxis(positions, 0, 1), np.moveaxis(rotations, 0, 1)
         )
@@ -294,14 +332,16 @@ class RobotKinematics:
         """Whole-body COM straight from a base pose and joint angles, shape (N, 3) [m].
 
         Same as ``center_of_mass(forward_kinematics(...))``, without building the frames.
+
+        Raises:
+            ParameterError: As :meth:`forward_kinematics`.
         """
-        positions, rotations = self._link_major_frames(
-            np.asarray(base_position, dtype=float),
-            np.asarray(joint_positions, dtype=float),
-            base_rotation,
-        )
+        base, q, rotation = _check_pose(base_position, joint_positions, base_rotation)
+        positions, rotations = self._link_major_frames(base, q, rotation)
         coms = positions + (rotations @ self.link_com_offsets[:, None, :, None])[..., 0]
-        return np.tensordot(self.link_masses, coms, axes=((0,), (0,))) / self.total_mass
+        com: FloatArray = np.tensordot(self.link_masses, coms, axes=((0,), (0,))) / self.total_mass
+        require_finite_result("the centre of mass", com, error=ParameterError)
+        return com
 
     def link_com_positions(self, frames: LinkFrames) -> FloatArray:
         """COM of every link in the world, shape (N, L, 3) [m]."""
@@ -350,14 +390,28 @@ class RobotKinematics:
         Raises:
             UnreachableError: If a target is beyond full reach, or needs a hip yaw larger
                 than ``yaw_tolerance``.
-            ParameterError: If ``yaw_tolerance`` is negative or not finite.
+            ParameterError: If ``side`` is not ``"l"`` or ``"r"``, ``yaw_tolerance`` is
+                negative or not finite, or a target has the wrong shape (expected vs got) or
+                is not finite.
         """
-        if not (math.isfinite(yaw_tolerance) and yaw_tolerance >= 0.0):
+        choice("side", side, LEG_SIDES)
+        if not real("yaw_tolerance", yaw_tolerance, "rad") >= 0.0:
             raise ParameterError(f"yaw_tolerance {yaw_tolerance} rad must be finite and >= 0")
+        pelvis_position, sole_position, pelvis_rotation, sole_rotation = _check_leg_targets(
+            pelvis_position, sole_position, pelvis_rotation, sole_rotation
+        )
+        if time is not None:
+            time = float_array("time", time, (pelvis_position.shape[0],))
         angles, excess, yaw = self._leg_ik(
             side, pelvis_position, sole_position, pelvis_rotation, sole_rotation
         )
         leg = self.legs[side]
+        if not np.all(np.isfinite(excess)):
+            worst = int(np.argmin(np.isfinite(excess)))
+            raise UnreachableError(
+                f"{leg.name} leg: the hip-to-ankle distance at {_sample_name(worst, time)} is "
+                f"not finite (a target too far away); full reach is {leg.reach:.5f} m"
+            )
         worst = int(np.argmax(excess))
         if excess[worst] > _REACH_ROUNDING:
             when = _sample_name(worst, time)
@@ -373,6 +427,7 @@ class RobotKinematics:
                 f"need a hip yaw of {yaw[worst]:.3g} rad; this robot has no hip yaw joint"
                 f" (accepted leftover yaw {yaw_tolerance:.3g} rad)"
             )
+        require_finite_result(f"{leg.name} leg IK", angles, error=UnreachableError)
         return angles
 
     def _leg_ik(
@@ -454,8 +509,18 @@ class RobotKinematics:
 
         Raises:
             UnreachableError: If a foot target is out of its leg's reach.
+            ParameterError: A wrong shape (expected vs got) or a non-finite value.
         """
+        pelvis_position = float_array("pelvis_position", pelvis_position, (None, 3))
         n = pelvis_position.shape[0]
+        left_sole_position = float_array("left_sole_position", left_sole_position, (n, 3))
+        right_sole_position = float_array("right_sole_position", right_sole_position, (n, 3))
+        if pelvis_rotation is not None:
+            pelvis_rotation = float_array("pelvis_rotation", pelvis_rotation, (n, 3, 3))
+        if trunk_pitch is not None:
+            trunk_pitch = float_array("trunk_pitch", trunk_pitch, (n,))
+        if trunk_roll is not None:
+            trunk_roll = float_array("trunk_roll", trunk_roll, (n,))
         q = np.zeros((n, 12))
         for side, sole in (("l", left_sole_position), ("r", right_sole_position)):
             q[:, self.legs[side].columns] = self.leg_ik(
@@ -483,7 +548,13 @@ class RobotKinematics:
 
         Raises:
             JointLimitError: Naming the first joint out of its limit, the value and the limit.
+            ParameterError: A wrong shape (expected vs got) or a non-finite value.
         """
+        joint_positions = float_array("joint_positions", joint_positions, (None, 12))
+        if joint_velocities is not None:
+            joint_velocities = float_array(
+                "joint_velocities", joint_velocities, joint_positions.shape
+            )
         names = self.description.joint_names
         below = joint_positions < self.lower_limits
         above = joint_positions > self.upper_limits

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError, UnreachableError
 from cipm_core.robot.kinematics import LEG_SIDES, RobotKinematics
+from cipm_core.validation import flag, float_array, integer, real
 
 if TYPE_CHECKING:
     from cipm_core.gait.trajectory import WalkTrajectory
@@ -25,6 +26,7 @@ FloatArray = NDArray[np.float64]
 
 _JACOBIAN_STEP = 1e-6  # [m] pelvis displacement for the finite-difference COM Jacobian
 _SLOW_CONVERGENCE = 0.1  # retake the Jacobian when an iteration shrinks the error less
+MAX_ITERATIONS = 1000  # [-] most COM placement iterations a caller may ask for
 
 
 @dataclass(frozen=True)
@@ -76,13 +78,41 @@ class WalkJointPlan:
             raise ParameterError(f"no joint {joint_name!r}; joints: {self.joint_names}") from None
 
 
-def _check_samples(name: str, array: FloatArray, shape: tuple[int, ...]) -> FloatArray:
-    array = np.asarray(array, dtype=float)
-    if array.shape != shape:
-        raise ParameterError(f"{name} has shape {array.shape}; expected {shape}")
-    if not np.all(np.isfinite(array)):
-        raise ParameterError(f"{name} contains NaN or infinite values")
-    return array
+def _check_samples(name: str, array: object, shape: tuple[int, ...]) -> FloatArray:
+    return float_array(name, array, shape)
+
+
+def _check_placement(
+    model: object,
+    com_position: object,
+    left_foot_position: object,
+    right_foot_position: object,
+    trunk_pitch: object,
+    trunk_roll: object,
+    com_tolerance: object,
+    max_iterations: object,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None, FloatArray | None]:
+    """Validated arguments of :func:`place_pelvis` (raises ParameterError)."""
+    if not isinstance(model, RobotKinematics):
+        raise ParameterError(
+            f"model {model!r} ({type(model).__name__}) must be RobotKinematics"
+        )
+    com = float_array("com_position", com_position, (None, 3))
+    n = com.shape[0]
+    if n < 1:
+        raise ParameterError(f"com_position has shape {com.shape}; expected (N >= 1, 3)")
+    left = float_array("left_foot_position", left_foot_position, (n, 3))
+    right = float_array("right_foot_position", right_foot_position, (n, 3))
+    pitch = None if trunk_pitch is None else float_array("trunk_pitch", trunk_pitch, (n,))
+    roll = None if trunk_roll is None else float_array("trunk_roll", trunk_roll, (n,))
+    if not real("com_tolerance", com_tolerance, "m") > 0.0:
+        raise ParameterError(f"com_tolerance {com_tolerance} m must be > 0 m")
+    iterations = integer("max_iterations", max_iterations)
+    if not 1 <= iterations <= MAX_ITERATIONS:
+        raise ParameterError(
+            f"max_iterations {iterations} is not allowed; it must lie in [1, {MAX_ITERATIONS}]"
+        )
+    return com, left, right, pitch, roll
 
 
 class _ComPlacement:
@@ -124,7 +154,17 @@ def _inverse_jacobian(
         shifted = pelvis.copy()
         shifted[:, axis] += _JACOBIAN_STEP
         jacobian[:, :, axis] = (placement.com(shifted) - com_position - error) / _JACOBIAN_STEP
-    inverse: FloatArray = np.linalg.inv(jacobian).astype(np.float64, copy=False)
+    if not np.all(np.isfinite(jacobian)):
+        raise UnreachableError(
+            "whole-body COM placement: the COM Jacobian is not finite (targets too far away)"
+        )
+    try:
+        inverse: FloatArray = np.linalg.inv(jacobian).astype(np.float64, copy=False)
+    except np.linalg.LinAlgError:
+        raise UnreachableError(
+            "whole-body COM placement: the COM Jacobian is singular (the legs cannot move "
+            "the COM there; targets near or beyond the legs' reach)"
+        ) from None
     return inverse
 
 
@@ -162,7 +202,13 @@ def place_pelvis(
 
     Raises:
         UnreachableError: If the iteration does not converge (the COM cannot be placed).
+        ParameterError: Wrong shapes (expected vs got), non-finite values, a
+            ``com_tolerance`` not > 0 or ``max_iterations`` outside [1, MAX_ITERATIONS].
     """
+    com_position, left_foot_position, right_foot_position, trunk_pitch, trunk_roll = (
+        _check_placement(model, com_position, left_foot_position, right_foot_position,
+                         trunk_pitch, trunk_roll, com_tolerance, max_iterations)
+    )
     placement = _ComPlacement(
         model, left_foot_position, right_foot_position, trunk_pitch, trunk_roll
     )
@@ -178,6 +224,8 @@ def place_pelvis(
         previous, worst = worst, float(np.max(np.abs(error)))
         if worst <= com_tolerance:
             return pelvis, iteration
+        if not np.isfinite(worst):
+            break
         if worst > _SLOW_CONVERGENCE * previous:
             # The Jacobian changed too much since it was taken (deep crouch): retake it.
             inverse = _inverse_jacobian(placement, pelvis, com_position, error)
@@ -215,6 +263,8 @@ def leg_reach_margin(
     pelvis, _ = place_pelvis(
         model, com_position, left_foot_position, right_foot_position, **placement
     )
+    left_foot_position = float_array("left_foot_position", left_foot_position, pelvis.shape)
+    right_foot_position = float_array("right_foot_position", right_foot_position, pelvis.shape)
     margins = []
     for side, sole in (("l", left_foot_position), ("r", right_foot_position)):
         _, excess, _ = model._leg_ik(side, pelvis, sole, None, None)
@@ -262,9 +312,11 @@ def solve_walk_ik(
         UnreachableError: A foot out of its leg's reach (which leg, by how much, when).
         JointLimitError: An angle (or velocity) out of its limit (joint, value, limit).
     """
-    if not (np.isfinite(dt) and dt > 0.0):
+    if not real("dt", dt, "s") > 0.0:
         raise ParameterError(f"dt {dt} s must be finite and positive")
-    com_position = np.asarray(com_position, dtype=float)
+    flag("check_limits", check_limits)
+    flag("check_velocity_limits", check_velocity_limits)
+    com_position = float_array("com_position", com_position, (None, 3))
     n = com_position.shape[0] if com_position.ndim == 2 else -1
     if n < 3:
         raise ParameterError(f"com_position has shape {com_position.shape}; expected (N >= 3, 3)")

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from cipm_core.constants import GRAVITY
 from cipm_core.errors import ParameterError
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.validation import flag, real, require_finite_result
 
 FloatArray = NDArray[np.float64]
 
@@ -99,8 +100,13 @@ def multibody_zmp(
         ParameterError: Bad dt, too few samples, or a vertical force that is not positive
             (the robot would leave the ground).
     """
-    if not (np.isfinite(dt) and dt > 0.0):
+    if not real("dt", dt, "s") > 0.0:
         raise ParameterError(f"dt {dt} s must be finite and positive")
+    real("ground_height", ground_height, "m")
+    real("gravity", gravity, "m/s^2")
+    flag("include_angular_momentum", include_angular_momentum)
+    if not isinstance(model, RobotKinematics):
+        raise ParameterError(f"model {model!r} ({type(model).__name__}) must be RobotKinematics")
     frames = model.forward_kinematics(pelvis_position, joint_positions, pelvis_rotation)
     coms = model.link_com_positions(frames)
     acc = second_difference(coms, dt)
@@ -108,8 +114,8 @@ def multibody_zmp(
     x, y, z = coms[..., 0], coms[..., 1], coms[..., 2] - ground_height
     weight = m * (acc[..., 2] + gravity)  # (N, L) [N]
     normal = weight.sum(axis=1)
-    if np.any(normal <= 0.0):
-        k = int(np.argmin(normal))
+    if not np.all(normal > 0.0):
+        k = int(np.argmin(np.where(np.isnan(normal), -np.inf, normal)))
         raise ParameterError(
             f"vertical ground force {normal[k]:.3f} N at sample {k} is not positive: the robot "
             "would leave the ground, the ZMP is undefined"
@@ -124,9 +130,11 @@ def multibody_zmp(
         rate = np.gradient(momentum, dt, axis=0, edge_order=2)
         moment_y = moment_y - rate[:, 1]
         moment_x = moment_x + rate[:, 0]
-    return np.stack(
+    zmp = np.stack(
         (moment_y / normal, moment_x / normal, np.full(normal.shape, ground_height)), axis=1
     )
+    require_finite_result("the multibody ZMP", zmp, error=ParameterError)
+    return zmp
 
 
 def support_polygon_margin(
