@@ -414,3 +414,10 @@ def test_known_hangs_now_refused_quickly() -> None:
     for radius in (0.1, 0.01):
         assert check_call("plan_walk", plan_walk, GaitParameters(num_steps=3),
                           IpmParameters(radius=radius)) is None
+
+
+def test_tiny_model_size_is_refused_not_overflowing() -> None:
+    """A height or radius of 1e-6 m (sinh overflow before) ends in a CipmError."""
+    for parameters in (LipmParameters(com_height=1e-6), IpmParameters(radius=1e-6),
+                       CipmParameters(radius=1e-6)):
+        assert check_call("plan_walk", plan_walk, GaitParameters(), parameters) is None

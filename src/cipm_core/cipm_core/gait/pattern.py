@@ -27,7 +27,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,14 +72,15 @@ def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
             f"{what} {model.size} m: the {gait.max_leg_length} m leg cannot reach it "
             f"(allowed 0 < {what} < max_leg_length)"
         )
-    steady = model.steady_step(
-        gait.step_length,
-        gait.foot_separation,
-        gait.single_support_duration,
-        gait.double_support_duration,
-    )
-    arc = steady.arc
-    pos, _, _ = arc.sample(np.linspace(0.0, arc.duration, 41))
+    with _overflow_is_infeasible(model):
+        steady = model.steady_step(
+            gait.step_length,
+            gait.foot_separation,
+            gait.single_support_duration,
+            gait.double_support_duration,
+        )
+        arc = steady.arc
+        pos, _, _ = arc.sample(np.linspace(0.0, arc.duration, 41))
     stance = float(np.max(np.linalg.norm(pos, axis=1)))
     # At the ends of the single support the other foot is one step behind / ahead.
     # Left stance (COM at y < 0): the rear foot is at (-S, -W), the landing foot at (S, -W).
@@ -98,6 +100,19 @@ def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
             f"{what} {model.size} m needs a leg of {longest:.4f} m, beyond max_leg_length "
             f"{gait.max_leg_length} m"
         )
+
+
+@contextmanager
+def _overflow_is_infeasible(model: PendulumModel) -> Iterator[None]:
+    """Turn a float overflow inside a model (sinh of a huge w T) into InfeasibleStepError."""
+    try:
+        yield
+    except OverflowError as exc:
+        raise InfeasibleStepError(
+            f"model {model.name} with size {model.size} m overflows ({exc}): w T = "
+            "sqrt(g / size) T is far too large for this step; use a size of the robot's "
+            "order (tenths of a metre)"
+        ) from None
 
 
 def _check_types(model: object, gait: object) -> None:
@@ -344,7 +359,8 @@ class GaitPlanner:
             chunk = self._plan_stop(gait)
             self.finished = True
         else:
-            chunk = self._plan_step(gait, model)
+            with _overflow_is_infeasible(model):
+                chunk = self._plan_step(gait, model)
         self._gait, self._model = gait, model
         self._pending_gait = self._pending_model = None
         return chunk
