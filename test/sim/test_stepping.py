@@ -118,13 +118,32 @@ def test_lockstep_is_paced_by_the_monitor_report() -> None:
     assert block(policy, 49, monitor_present=True) is StepBlock.READY  # ends at 1.1 s
     assert block(policy, 50, monitor_present=True) is StepBlock.MONITOR
     assert block(policy, 50, monitor_present=False) is StepBlock.READY  # no monitor, no pace
-    policy.monitor_reported(1.3)
+    assert not policy.monitor_reported(1.3, 1.1)
     assert block(policy, 199, monitor_present=True) is StepBlock.READY
     assert block(policy, 200, monitor_present=True) is StepBlock.MONITOR
     unpaced = started(BridgeSettings(startup_wait=0.0, monitor_max_lag=0.0))
     unpaced.add_commands(chunk(1.0, 1001))
     phases(unpaced, 1.0, 1001)
     assert block(unpaced, 900, monitor_present=True) is StepBlock.READY
+
+
+def test_a_restarted_monitor_does_not_freeze_the_run() -> None:
+    """A report back in time (a new monitor, stamped 0) paces from the current time."""
+    policy = started(BridgeSettings(startup_wait=0.0, monitor_max_lag=0.1))
+    policy.add_commands(chunk(1.0, 1001))
+    phases(policy, 1.0, 1001)
+    assert not policy.monitor_reported(1.3, 1.35)
+    assert block(policy, 200, monitor_present=True) is StepBlock.MONITOR  # ends at 1.402 s
+    assert policy.monitor_reported(0.0, 1.4)  # the restarted monitor has no samples yet
+    assert policy.monitor_time == 1.4
+    assert block(policy, 200, monitor_present=True) is StepBlock.READY
+    assert block(policy, 250, monitor_present=True) is StepBlock.MONITOR  # 1.502 > 1.4 + 0.1
+    assert not policy.monitor_reported(0.0, 1.5)  # it announces itself again: no change
+    assert policy.monitor_time == 1.4
+    assert not policy.monitor_reported(1.35, 1.5)  # its first samples: still from 1.4
+    assert policy.monitor_time == 1.4
+    assert not policy.monitor_reported(1.45, 1.5)  # it has caught up: its own stamps pace
+    assert policy.monitor_time == 1.45
 
 
 def test_real_time_follows_the_wall_clock_and_holds_the_last_command() -> None:

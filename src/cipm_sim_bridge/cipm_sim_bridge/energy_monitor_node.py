@@ -264,6 +264,8 @@ class EnergyMonitorNode(Node):
         self._phase = PHASE_UNKNOWN
         self._planned_phases = SupportPhaseTimeline()
         self._planned_from = math.inf  # [s] first time the reference chunks cover
+        self._late_start_checked = False
+        self._first_sample_time = math.nan  # [s] first sample this monitor integrated
         self._rejected = {
             names.JOINT_STATES_TOPIC: 0,
             names.ODOM_TOPIC: 0,
@@ -417,6 +419,7 @@ class EnergyMonitorNode(Node):
                 throttle_duration_sec=1.0,
             )
         self._unpublished += report.accepted
+        self._check_late_start(times[0])
         if self._unpublished >= self.settings.publish_every:
             self._publish()
 
@@ -455,7 +458,10 @@ class EnergyMonitorNode(Node):
 
     def _on_idle_timer(self) -> None:
         self.integrate_pending()
-        if self._unpublished:
+        # Until its first sample, a monitor says every idle period that it is there and has
+        # integrated nothing (stamp 0): a simulator paced by an earlier monitor that died
+        # then counts from now instead of waiting for that monitor's stamp for ever.
+        if self._unpublished or self._integrator.totals().samples == 0:
             self._publish()
 
     def _on_reset(
@@ -492,9 +498,41 @@ class EnergyMonitorNode(Node):
         self._pub.publish(totals_to_diagnostics(totals, dict(self._rejected), stamp))
         self._unpublished = 0
 
+    @property
+    def missed_before_first_sample(self) -> float:
+        """Planned walk time before this monitor's first sample [s] (0 if it saw the start).
+
+        Non-zero for a monitor started (or restarted) after the walk began: the reference
+        chunks (transient local) tell it when the walk started, its first /joint_states
+        sample when it started counting.
+        """
+        first = self._first_sample_time
+        if math.isnan(first) or not math.isfinite(self._planned_from):
+            return 0.0
+        return max(0.0, first - self._planned_from)
+
+    def _check_late_start(self, first_time: float) -> None:
+        """Say once, when the first samples are integrated, that the walk began earlier."""
+        if self._late_start_checked:
+            return
+        if math.isnan(self._first_sample_time):
+            self._first_sample_time = first_time
+        if not math.isfinite(self._planned_from):
+            return  # the reference chunks (when the walk began) have not arrived yet
+        self._late_start_checked = True
+        first_time = self._first_sample_time
+        missed = self.missed_before_first_sample
+        if missed > 1.5 * self._integrator.config.expected_dt:
+            self.get_logger().warning(
+                f"first /joint_states sample at {first_time:.3f} s, but the planned walk began"
+                f" at {self._planned_from:.3f} s: these totals miss {missed:.3f} s of it (this"
+                " monitor started late or was restarted)"
+            )
+
     def summary(self) -> dict[str, Any]:
         """JSON-compatible summary: the totals plus the rejected-message counts."""
         result = self.totals().to_dict()
+        result["missed_before_first_sample_s"] = self.missed_before_first_sample
         result["rejected_messages"] = dict(self._rejected)
         result["joint_states_received"] = self._received
         config = self._integrator.config

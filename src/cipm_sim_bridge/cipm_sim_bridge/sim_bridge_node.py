@@ -436,7 +436,15 @@ class SimBridgeNode(Node):
         except MessageError as error:
             self._reject(names.ENERGY_TOTALS_TOPIC, error)
             return
-        self._policy.monitor_reported(sec + nanosec * 1e-9)
+        stamp = sec + nanosec * 1e-9
+        previous = self._policy.monitor_time
+        if self._policy.monitor_reported(stamp, self.sim_time):
+            self.get_logger().warning(
+                f"{names.ENERGY_TOTALS_TOPIC} went back from {previous:.3f} s to {stamp:.3f} s:"
+                " the energy monitor restarted (or was reset); pacing now counts from"
+                f" {self.sim_time:.3f} s, and its totals lack the samples before its first one",
+                throttle_duration_sec=5.0,
+            )
 
     def _start(self, chunk: JointTrajectoryArrays) -> None:
         """Stand the robot in the chunk's first posture at the chunk's first point time.

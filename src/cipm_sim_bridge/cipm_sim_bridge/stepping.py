@@ -277,7 +277,8 @@ class SteppingPolicy:
         self._clock_before_start = 0.0  # [s]
         self._offset: float | None = None  # [s] sim time of the robot's creation
         self._wall_start = math.nan  # [s] wall time of the start (real time)
-        self._monitor_time = -math.inf  # [s] last sample the energy monitor reported
+        self._monitor_time = -math.inf  # [s] the pacing counts from here
+        self._monitor_stamp = -math.inf  # [s] the stamp of the monitor's latest report
         self._held_steps = 0
 
     # ------------------------------------------------------------------ state
@@ -396,9 +397,31 @@ class SteppingPolicy:
         """
         self.phases.add(times, phases)
 
-    def monitor_reported(self, stamp_time: float) -> None:
-        """The energy monitor integrated samples up to ``stamp_time`` [s]."""
-        self._monitor_time = stamp_time
+    def monitor_reported(self, stamp_time: float, sim_time: float) -> bool:
+        """The energy monitor integrated samples up to ``stamp_time`` [s].
+
+        A report earlier than the previous one comes from a monitor that started again (a
+        restart, or a reset of its totals): it sees /joint_states only from now on, so the
+        pacing counts from ``sim_time`` instead of waiting for a stamp it can never reach
+        (waiting would freeze the run: no step, no sample, no new report), until the new
+        monitor's own stamps pass that time.
+
+        Args:
+            stamp_time: The report's stamp, the last sample the monitor integrated [s].
+            sim_time: The simulator's time now [s].
+
+        Returns:
+            True when the report went back in time (the caller says so in its log).
+        """
+        previous, self._monitor_stamp = self._monitor_stamp, stamp_time
+        if stamp_time < previous - TIME_EPSILON:
+            self._monitor_time = max(stamp_time, sim_time)
+            return True
+        if stamp_time > previous + TIME_EPSILON or not math.isfinite(self._monitor_time):
+            # (A repeated stamp, e.g. a new monitor announcing itself with no sample yet,
+            # leaves the pacing where the restart put it.)
+            self._monitor_time = max(stamp_time, self._monitor_time)
+        return False
 
     # ------------------------------------------------------------------ stepping
 
