@@ -44,6 +44,7 @@ ENERGY_TOTALS_TOPIC: Final[str] = "/energy/totals"
 
 # Services.
 ENERGY_RESET_SERVICE: Final[str] = "/energy/reset"
+DIAGNOSTICS_TOPIC: Final[str] = "/diagnostics"  # diagnostic_msgs/DiagnosticArray (REP-107)
 
 # Topic -> fully qualified ROS type name, as node.get_topic_names_and_types() reports it.
 TOPIC_TYPES: Final[dict[str, str]] = {
@@ -62,6 +63,7 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     CMD_VEL_TOPIC: "geometry_msgs/msg/Twist",
     JOINT_COMMANDS_TOPIC: "trajectory_msgs/msg/JointTrajectory",
     ENERGY_TOTALS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+    DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 # Service -> fully qualified ROS type name.

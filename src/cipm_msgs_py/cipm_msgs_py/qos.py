@@ -4,12 +4,14 @@
 |---|---|---|---|---|
 | ``CLOCK_QOS`` | reliable | volatile | keep last 10 | ``/clock`` (publisher side) |
 | ``JOINT_STATES_QOS`` | reliable | volatile | keep last 5000 | ``/joint_states`` |
+| ``CLOCK_QOS`` | reliable | volatile | keep last 10 | ``/diagnostics`` |
 | ``LATCHED_QOS`` | reliable | transient local | keep last 1 | ``/robot_description``, |
-|  |  |  |  | ``/gait/support_phase``, ``/gait/footsteps``, ``/gait/footstep_plan`` |
+|  |  |  |  | ``/gait/support_phase``, ``/gait/footsteps``, ``/gait/footstep_plan``, |
+|  |  |  |  | ``/energy/totals`` (the final totals stay readable after the walk) |
 | ``CHUNK_QOS`` | reliable | transient local | keep last 64 | ``/gait/reference``, |
 |  |  |  |  | ``/joint_commands`` |
 | ``STATE_QOS`` | reliable | volatile | keep last 1000 | ``/odom``, COM/ZMP points, |
-|  |  |  |  | ``/cmd_vel``, ``/energy/totals`` |
+|  |  |  |  | ``/cmd_vel`` |
 
 Why these choices:
 
@@ -84,7 +86,8 @@ TOPIC_QOS: Final[dict[str, QoSProfile]] = {
     names.FOOTSTEP_PLAN_TOPIC: LATCHED_QOS,
     names.CMD_VEL_TOPIC: STATE_QOS,
     names.JOINT_COMMANDS_TOPIC: CHUNK_QOS,
-    names.ENERGY_TOTALS_TOPIC: STATE_QOS,
+    names.ENERGY_TOTALS_TOPIC: LATCHED_QOS,  # the final totals stay readable after a walk
+    names.DIAGNOSTICS_TOPIC: CLOCK_QOS,  # reliable, volatile, depth 10 (what the tools expect)
 }
 
 

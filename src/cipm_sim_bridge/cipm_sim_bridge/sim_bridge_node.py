@@ -78,7 +78,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped, Vector3
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
@@ -93,10 +93,12 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from cipm_core.errors import CipmError, MessageError, ParameterError, SimulationError
+from cipm_core.gait.trajectory import plan_ends_at_rest
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import (
+    COM,
     JointTrajectoryArrays,
     check_not_in_past,
     seconds_to_sec_nanosec,
@@ -322,6 +324,12 @@ class SimBridgeNode(Node):
             qos_for(names.ENERGY_TOTALS_TOPIC),
             raw=True,  # only the stamp is read
         )
+        self._diagnostics_pub = publisher(DiagnosticArray, names.DIAGNOSTICS_TOPIC)
+        self._plan_end = math.nan  # [s] last reference sample
+        self._plan_at_rest = False  # whether that sample is the planned walk's standing end
+        self._last_step_wall = time.monotonic()
+        self._reported: tuple[bytes, str] | None = None  # (level, message) last on /diagnostics
+        self._last_report_wall = -math.inf
         self._idle_timer = self.create_timer(
             self._settings.value.idle_clock_period,
             self._on_idle_timer,
@@ -426,6 +434,11 @@ class SimBridgeNode(Node):
             self._reject(names.GAIT_REFERENCE_TOPIC, error)
             return
         self._policy.add_phases(chunk.times, chunk.support_phase)
+        if math.isnan(self._plan_end) or chunk.end_time >= self._plan_end:
+            self._plan_end = chunk.end_time
+            self._plan_at_rest = plan_ends_at_rest(
+                int(chunk.support_phase[-1]), chunk.velocity[-1, COM]
+            )
 
     def _on_energy_totals(self, msg: bytes | DiagnosticArray) -> None:
         try:
@@ -497,9 +510,67 @@ class SimBridgeNode(Node):
 
     def _on_idle_timer(self) -> None:
         steps = self.step_count
+        now = time.monotonic()
         if steps == self._steps_at_last_idle:
             self._publish_clock(self.sim_time)
+        else:
+            self._last_step_wall = now
         self._steps_at_last_idle = steps
+        self._report_progress(now)
+
+    def walk_status(self, wall_time: float) -> tuple[bytes, str]:
+        """The bridge's state for /diagnostics: (DiagnosticStatus level, message).
+
+        OK while it steps and once the simulation reached the end of a plan that ends at
+        rest (the walk is over); WARN when no physics step was taken for
+        ``stall_report_after`` wall seconds, saying what the next step waits for since when.
+        """
+        t = self.sim_time
+        if self._observation is None:
+            return DiagnosticStatus.OK, f"waiting for the first {names.JOINT_COMMANDS_TOPIC} chunk"
+        if self._plan_at_rest and t >= self._plan_end - 1e-6:
+            return DiagnosticStatus.OK, (
+                f"walk over: the simulation reached the end of the plan, standing at rest,"
+                f" at {self._plan_end:.3f} s"
+            )
+        stalled = wall_time - self._last_step_wall
+        if stalled < self.settings.stall_report_after:
+            return DiagnosticStatus.OK, "stepping"
+        block = self._block()
+        detail = {
+            StepBlock.COMMANDS: f" (commands end at {self._policy.commands.last_time:.3f} s)",
+            StepBlock.SUPPORT_PHASE: f" (reference ends at {self._policy.phases.last_time:.3f} s)",
+            StepBlock.MONITOR: f" (its last report: {self._policy.monitor_time:.3f} s)",
+        }.get(block, "")
+        return DiagnosticStatus.WARN, (
+            f"stalled at sim time {t:.3f} s for {stalled:.1f} s: {block.value}{detail}"
+        )
+
+    def _report_progress(self, wall_time: float) -> None:
+        """Publish the walk status on a change (a stall: every 5 s too) and log it."""
+        level, message = self.walk_status(wall_time)
+        changed = self._reported is None or (level, message.split(" for ")[0]) != (
+            self._reported[0], self._reported[1].split(" for ")[0]
+        )
+        stalled = level != DiagnosticStatus.OK
+        if not changed and not (stalled and wall_time - self._last_report_wall >= 5.0):
+            return
+        self._reported, self._last_report_wall = (level, message), wall_time
+        if stalled:
+            self.get_logger().warning(message)
+        elif message.startswith("walk over"):
+            self.get_logger().info(message)
+        status = DiagnosticStatus(
+            level=level, name=f"{names.SIM_BRIDGE_NODE}: walk",
+            message=message, hardware_id="pybullet",
+            values=[
+                KeyValue(key="sim_time [s]", value=f"{self.sim_time:.6f}"),
+                KeyValue(key="plan_end [s]", value=f"{self._plan_end:.6f}"),
+            ],
+        )
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(array)
 
     # ------------------------------------------------------------------ stepping
 

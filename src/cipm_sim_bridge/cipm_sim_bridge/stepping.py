@@ -66,6 +66,8 @@ class BridgeSettings:
             volatile, so a subscriber that matches late misses the first samples. 0: no wait.
         startup_timeout: Most wall time the clock jump waits for those subscribers; then the
             run starts anyway, with a warning [s].
+        stall_report_after: Wall time without a physics step after which the bridge reports
+            on /diagnostics and in its log what it waits for, and since when [s].
         clock_publish_every: Publish /clock every this many physics steps [-] (every node on
             sim time processes each /clock message; the joint states carry their own stamps).
     """
@@ -83,6 +85,7 @@ class BridgeSettings:
     startup_wait: float = field(default=0.5, metadata={"range": (0.0, 60.0)})  # [s]
     min_state_subscribers: int = field(default=0, metadata={"range": (0, 100)})  # [-]
     startup_timeout: float = field(default=30.0, metadata={"range": (0.0, 600.0)})  # [s]
+    stall_report_after: float = field(default=2.0, metadata={"range": (0.1, 600.0)})  # [s]
     clock_publish_every: int = field(default=25, metadata={"range": (1, 1000)})  # [-] 50 ms
 
     def __post_init__(self) -> None:
@@ -95,10 +98,13 @@ class BridgeSettings:
             "initial_base_y",
             "startup_time",
             "startup_wait",
+            "stall_report_after",
         ):
             value = float(getattr(self, name))
             if not math.isfinite(value):
                 raise ParameterError(f"{name} is {value}; it must be finite")
+        if not self.stall_report_after > 0.0:
+            raise ParameterError(f"stall_report_after {self.stall_report_after} s must be > 0")
         if not 0.01 <= self.real_time_factor <= 100.0:
             raise ParameterError(
                 f"real_time_factor {self.real_time_factor} is outside the allowed 0.01 .. 100"

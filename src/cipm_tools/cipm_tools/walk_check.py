@@ -10,25 +10,21 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-from numpy.typing import ArrayLike
+from cipm_core.gait.trajectory import plan_ends_at_rest
 
-from cipm_core.gait.trajectory import FOOT_AT_REST, SupportPhase
+__all__ = [
+    "END_TOLERANCE",
+    "FALL_HEIGHT_FRACTION",
+    "FALL_TILT",
+    "fell",
+    "plan_ends_at_rest",
+    "tilt_from_quaternion",
+    "walk_end_reason",
+]
 
 FALL_HEIGHT_FRACTION = 0.6  # [1] pelvis below this share of its initial height: a fall
 FALL_TILT = math.radians(45.0)  # [rad] pelvis tilted more than this from upright: a fall
 END_TOLERANCE = 1e-6  # [s] the simulation reaching the plan's end within this reached it
-
-
-def plan_ends_at_rest(last_phase: int, last_com_velocity: ArrayLike) -> bool:
-    """Whether a reference ends the way a planned walk ends: standing on both feet, at rest.
-
-    Args:
-        last_phase: ``SupportPhase`` of the last reference sample.
-        last_com_velocity: Reference COM velocity at that sample, shape (3,) [m/s].
-    """
-    speed = float(np.linalg.norm(np.asarray(last_com_velocity, dtype=float)))
-    return last_phase == SupportPhase.DOUBLE and speed <= FOOT_AT_REST
 
 
 def walk_end_reason(plan_end: float, plan_at_rest: bool, stopped_at: float) -> str:

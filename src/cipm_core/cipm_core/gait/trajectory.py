@@ -109,6 +109,20 @@ def foot_supports(
     return (position[..., 2] <= tolerance) & (speed <= tolerance)
 
 
+def plan_ends_at_rest(last_phase: int, last_com_velocity: FloatArray) -> bool:
+    """Whether a reference ends the way a planned walk ends: standing on both feet, at rest.
+
+    The planner's last chunk closes the walk with a double support that brings the COM to
+    rest; a reference whose last sample is anything else was cut off in mid-walk.
+
+    Args:
+        last_phase: ``SupportPhase`` of the last reference sample (:func:`support_phase_of_feet`).
+        last_com_velocity: Reference COM velocity at that sample, shape (3,) [m/s].
+    """
+    speed = float(np.linalg.norm(np.asarray(last_com_velocity, dtype=float)))
+    return last_phase == SupportPhase.DOUBLE and speed <= FOOT_AT_REST
+
+
 class SupportPhaseTimeline:
     """Support phase by absolute time, from reference chunks that arrive ahead of time.
 
