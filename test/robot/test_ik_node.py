@@ -159,7 +159,7 @@ def test_bad_chunks_are_rejected_counted_and_the_node_goes_on(ik_node: Any) -> N
 
 @pytest.mark.ros
 def test_chunk_in_the_past_is_rejected(ros_context: Any, ik_node: Any) -> None:
-    """With sim time at 10 s, a chunk starting at 1 s is rejected as malformed."""
+    """At sim time 10 s: a chunk over by then is stale history, one that began is malformed."""
     from rclpy.time import Time
 
     from cipm_msgs_py import convert
@@ -168,7 +168,9 @@ def test_chunk_in_the_past_is_rejected(ros_context: Any, ik_node: Any) -> None:
         Time(seconds=10, clock_type=ik_node.get_clock().clock_type)
     )
     ik_node.on_reference(convert.reference_chunk_to_msg(reference_chunk(start=1.0)))
-    assert ik_node.rejected == {"malformed": 1}
+    assert ik_node.rejected == {"stale": 1}  # replayed history: skipped, not an error
+    ik_node.on_reference(convert.reference_chunk_to_msg(reference_chunk(start=9.9)))
+    assert ik_node.rejected == {"stale": 1, "malformed": 1}  # began 0.1 s ago
     ik_node.on_reference(convert.reference_chunk_to_msg(reference_chunk(start=10.5)))
     assert ik_node.solved == 1
 

@@ -212,6 +212,17 @@ class IkNode(Node):
         try:
             chunk = fastcdr.reference_chunk_from_wire(msg)
             now = self.get_clock().now().nanoseconds * 1e-9
+            if chunk.end_time < now:
+                # Wholly in the past: history that the transient-local topic hands a node
+                # that (re)started mid-walk, not a bad chunk. Counted, said once a second.
+                self.rejected["stale"] += 1
+                self.get_logger().info(
+                    f"skipped {self.rejected['stale']} /gait/reference chunks that ended before"
+                    f" the current time {now:.3f} s (history replayed to a late or restarted"
+                    " node)",
+                    throttle_duration_sec=1.0,
+                )
+                return
             check_not_in_past(
                 "reference chunk", float(chunk.times[0]), now, self.parameters.past_tolerance
             )
@@ -220,8 +231,9 @@ class IkNode(Node):
             reason = _rejection_reason(error)
             self.rejected[reason] += 1
             self.get_logger().error(
-                f"rejected /gait/reference chunk ({reason}, {sum(self.rejected.values())} "
-                f"rejected so far): {error}"
+                f"rejected /gait/reference chunk ({reason}, {self.rejected[reason]} so far):"
+                f" {error}",
+                throttle_duration_sec=1.0,
             )
             return
         self._publisher.publish(convert.joint_trajectory_to_msg(commands))

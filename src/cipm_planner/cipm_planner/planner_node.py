@@ -225,12 +225,14 @@ class PlannerNode(Node):
     def on_cmd_vel(self, msg: Twist) -> None:
         """Velocity command: step length of the next unplanned step, or stop."""
         if self.walk is None or self.walk.finished:
-            self.get_logger().warning("cmd_vel ignored: no walk in progress")
+            self.get_logger().warning(
+                "cmd_vel ignored: no walk in progress", throttle_duration_sec=1.0
+            )
             return
         try:
             gait = self.walk.command_velocity(float(msg.linear.x), float(msg.linear.y))
         except CipmError as error:
-            self.get_logger().warning(f"cmd_vel refused: {error}")
+            self.get_logger().warning(f"cmd_vel refused: {error}", throttle_duration_sec=1.0)
             return
         self.get_logger().info(
             f"cmd_vel: from step {self.walk.planner.next_step_index} step_length "
