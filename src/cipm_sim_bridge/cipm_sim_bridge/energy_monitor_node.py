@@ -447,6 +447,7 @@ class EnergyMonitorNode(Node):
             return
         self._planned_phases.add(chunk.times, chunk.support_phase)
         self._planned_from = min(self._planned_from, chunk.start_time)
+        self._check_late_start()
 
     def _phase_at(self, sample_time: float, phase_message: int) -> int:
         """Planned phase at a sample time [s]; else the phase message current at its arrival."""
@@ -511,18 +512,20 @@ class EnergyMonitorNode(Node):
             return 0.0
         return max(0.0, first - self._planned_from)
 
-    def _check_late_start(self, first_time: float) -> None:
-        """Say once, when the first samples are integrated, that the walk began earlier."""
-        if self._late_start_checked:
-            return
+    def _check_late_start(self, first_time: float = math.nan) -> None:
+        """Say once that the walk began before this monitor's first sample.
+
+        Called with each integrated batch and each reference chunk: the replayed chunk
+        history may arrive after the first samples, and in any order.
+        """
         if math.isnan(self._first_sample_time):
             self._first_sample_time = first_time
-        if not math.isfinite(self._planned_from):
-            return  # the reference chunks (when the walk began) have not arrived yet
-        self._late_start_checked = True
+        if self._late_start_checked or math.isnan(self._first_sample_time):
+            return
         first_time = self._first_sample_time
         missed = self.missed_before_first_sample
         if missed > 1.5 * self._integrator.config.expected_dt:
+            self._late_start_checked = True
             self.get_logger().warning(
                 f"first /joint_states sample at {first_time:.3f} s, but the planned walk began"
                 f" at {self._planned_from:.3f} s: these totals miss {missed:.3f} s of it (this"
