@@ -44,6 +44,7 @@ from typing import Any
 import pybullet
 import yaml
 
+from cipm_core.gait.registry import MODEL_NAMES
 from cipm_core.robot.description import JOINT_NAMES, default_urdf_path
 from cipm_msgs_py import names
 from cipm_sim_bridge.sim_bridge_node import BridgeSettings
@@ -274,7 +275,7 @@ def bare_pybullet(steps: int, dt: float, solver_iterations: int, gravity: float)
 def main() -> None:
     """Run both, print the figures and the JSON line."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default="cipm", choices=("lipm", "cipm", "ipm"))
+    parser.add_argument("--model", default="cipm", choices=MODEL_NAMES)
     parser.add_argument("--speed", default="slow", choices=("slow", "fast"))
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument(
