@@ -90,6 +90,24 @@ def test_start_rounds_up_to_the_grid_and_a_late_command_starts_at_the_clock() ->
 # ------------------------------------------------------------------ lockstep
 
 
+def test_a_missing_chunk_is_a_hole_the_lockstep_waits_at() -> None:
+    """Chunks 1 and 3 without 2: no step across the hole (no interpolation over a step)."""
+    policy = started(BridgeSettings(startup_wait=0.0))
+    policy.add_commands(chunk(1.0, 100))  # 1.000 .. 1.198 s
+    policy.add_commands(chunk(1.4, 100))  # 1.400 .. 1.598 s; 1.2 .. 1.398 s never came
+    phases(policy, 1.0, 300)
+    assert block(policy, 98) is StepBlock.READY  # ends at 1.198 s
+    assert block(policy, 99) is StepBlock.COMMANDS  # ends at 1.200 s, inside the hole
+    assert policy.commands.hole_around(1.2) == pytest.approx((1.198, 1.4))
+    # The missing chunk arrives late: stepping resumes (a chunk replaces the points from its
+    # first one on, so the buffer now ends with it).
+    policy.add_commands(chunk(1.2, 100))
+    assert policy.commands.hole_around(1.2) is None
+    assert block(policy, 99) is StepBlock.READY
+    assert block(policy, 198) is StepBlock.READY
+    assert block(policy, 199) is StepBlock.COMMANDS
+
+
 def test_lockstep_steps_only_while_the_commands_and_the_phase_cover_the_step() -> None:
     policy = started()
     assert (

@@ -537,8 +537,14 @@ class SimBridgeNode(Node):
         if stalled < self.settings.stall_report_after:
             return DiagnosticStatus.OK, "stepping"
         block = self._block()
+        hole = self._policy.commands.hole_around(t + self._backend.dt)
         detail = {
-            StepBlock.COMMANDS: f" (commands end at {self._policy.commands.last_time:.3f} s)",
+            StepBlock.COMMANDS: (
+                f" (a hole in the commands from {hole[0]:.3f} s to {hole[1]:.3f} s: a chunk is"
+                " missing)"
+                if hole
+                else f" (commands end at {self._policy.commands.last_time:.3f} s)"
+            ),
             StepBlock.SUPPORT_PHASE: f" (reference ends at {self._policy.phases.last_time:.3f} s)",
             StepBlock.MONITOR: f" (its last report: {self._policy.monitor_time:.3f} s)",
         }.get(block, "")

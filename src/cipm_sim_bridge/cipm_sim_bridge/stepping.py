@@ -142,6 +142,7 @@ class CommandBuffer:
         self._positions = np.empty((0, n_joints))
         self._velocities = np.empty((0, n_joints))
         self._last_time = -math.inf
+        self._spacing = math.inf  # [s] smallest point spacing seen inside a chunk
 
     def __len__(self) -> int:
         return int(self._times.shape[0])
@@ -179,10 +180,29 @@ class CommandBuffer:
         self._positions = np.concatenate([self._positions[keep], chunk.positions])
         self._velocities = np.concatenate([self._velocities[keep], velocities])
         self._last_time = float(self._times[-1])
+        if len(times) > 1:
+            self._spacing = min(self._spacing, float(np.min(np.diff(times))))
+
+    def hole_around(self, time: float) -> tuple[float, float] | None:
+        """The hole in the commands that ``time`` falls into, if any.
+
+        A hole is an interval between two buffered points longer than 1.5 times the point
+        spacing of the chunks (a lost or skipped chunk): interpolating across it would
+        command a motion nobody planned.
+
+        Returns:
+            ``(start, end)`` of the hole [s], or None.
+        """
+        k = int(np.searchsorted(self._times, time - TIME_EPSILON))
+        if 0 < k < len(self):
+            start, end = float(self._times[k - 1]), float(self._times[k])
+            if end - start > 1.5 * self._spacing + TIME_EPSILON:
+                return start, end
+        return None
 
     def covers(self, time: float) -> bool:
-        """Whether the buffer has commands up to ``time`` [s]."""
-        return self._last_time >= time - TIME_EPSILON
+        """Whether the buffer has commands up to ``time`` [s], with no hole at ``time``."""
+        return self._last_time >= time - TIME_EPSILON and self.hole_around(time) is None
 
     def at(self, time: float) -> tuple[FloatArray, FloatArray]:
         """Command at ``time``: interpolated, the first point before it, the last after it.
@@ -320,7 +340,7 @@ class SteppingPolicy:
 
     @property
     def monitor_time(self) -> float:
-        """Stamp of the energy monitor's last report [s]; -inf before the first."""
+        """Sim time the monitor pacing counts from [s]: its last report, or a restart."""
         return self._monitor_time
 
     @property
