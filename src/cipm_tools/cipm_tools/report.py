@@ -80,7 +80,9 @@ from cipm_tools.bagio import jazzy_typestore
 from cipm_tools.walk_check import (
     FALL_HEIGHT_FRACTION,
     FALL_TILT,
+    fell,
     plan_ends_at_rest,
+    tilt_from_quaternion,
     walk_end_reason,
 )
 
@@ -622,9 +624,11 @@ def _fall(
         return None, None, None, None
     height = run.base_position[:, 2]
     q = run.base_orientation
-    cos_tilt = np.clip(1.0 - 2.0 * (q[:, 0] ** 2 + q[:, 1] ** 2), -1.0, 1.0)
-    tilt = np.arccos(cos_tilt)
-    fallen = (height < config.fall_height_fraction * height[0]) | (tilt > config.fall_tilt)
+    tilt = tilt_from_quaternion(q[:, 0], q[:, 1])
+    fallen = fell(
+        height[0], height, tilt,
+        height_fraction=config.fall_height_fraction, max_tilt=config.fall_tilt,
+    )
     fall_time = float(run.odom_time[np.argmax(fallen)]) if fallen.any() else None
     return bool(fallen.any()), fall_time, float(height.min()), float(tilt.max())
 

@@ -563,8 +563,8 @@ class WalkWatch:
         if math.isnan(self._initial_height):
             self._initial_height = pose.position.z
         q = pose.orientation
-        tilt = tilt_from_quaternion(q.x, q.y, q.z, q.w)
-        if math.isnan(self.fall_time) and fell(self._initial_height, pose.position.z, tilt):
+        tilt = tilt_from_quaternion(q.x, q.y)
+        if math.isnan(self.fall_time) and bool(fell(self._initial_height, pose.position.z, tilt)):
             stamp = msg.header.stamp
             self.fall_time = stamp.sec + 1e-9 * stamp.nanosec
 

@@ -9,6 +9,10 @@ lost. Pure functions on plain numbers, no rclpy.
 from __future__ import annotations
 
 import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
 
 from cipm_core.gait.trajectory import plan_ends_at_rest
 
@@ -47,18 +51,34 @@ def walk_end_reason(plan_end: float, plan_at_rest: bool, stopped_at: float) -> s
     return ""
 
 
-def fell(initial_height: float, height: float, tilt: float) -> bool:
-    """The fall rule: pelvis below FALL_HEIGHT_FRACTION of its first height or tilted > FALL_TILT.
+def fell(
+    initial_height: ArrayLike,
+    height: ArrayLike,
+    tilt: ArrayLike,
+    *,
+    height_fraction: float = FALL_HEIGHT_FRACTION,
+    max_tilt: float = FALL_TILT,
+) -> Any:
+    """The fall rule: pelvis below a share of its first height, or tilted too far.
+
+    Element-wise on arrays (the report), a single bool on floats (the runner).
 
     Args:
         initial_height: Pelvis height at the start [m].
         height: Pelvis height now [m].
         tilt: Pelvis tilt from upright now [rad].
+        height_fraction: Share of the initial height below which the robot fell [1].
+        max_tilt: Tilt above which the robot fell [rad].
     """
-    return height < FALL_HEIGHT_FRACTION * initial_height or tilt > FALL_TILT
+    return (np.asarray(height) < height_fraction * np.asarray(initial_height)) | (
+        np.asarray(tilt) > max_tilt
+    )
 
 
-def tilt_from_quaternion(x: float, y: float, z: float, w: float) -> float:
-    """Angle between the body z axis and the world z axis of an orientation [rad]."""
-    del z, w
-    return math.acos(min(1.0, max(-1.0, 1.0 - 2.0 * (x * x + y * y))))
+def tilt_from_quaternion(x: ArrayLike, y: ArrayLike) -> Any:
+    """Angle between the body z axis and the world z axis [rad], from the quaternion's x, y.
+
+    (The z component of the body z axis in the world is 1 - 2 (x^2 + y^2).)
+    """
+    x, y = np.asarray(x), np.asarray(y)
+    return np.arccos(np.clip(1.0 - 2.0 * (x**2 + y**2), -1.0, 1.0))
