@@ -88,3 +88,11 @@ def test_timeline_rejects_mismatched_arrays() -> None:
     """Times and phases of different shapes are a ParameterError naming both shapes."""
     with pytest.raises(ParameterError, match=r"\(3,\) and \(2,\)"):
         SupportPhaseTimeline().add(np.zeros(3), np.zeros(2, dtype=np.int8))
+
+
+def test_reference_chunk_knows_whether_it_ends_the_walk() -> None:
+    """A whole planned walk ends at rest; a chunk cut in single support does not."""
+    plan = _walk()
+    assert ReferenceChunk.from_walk_trajectory(plan).ends_at_rest
+    k = int(np.flatnonzero(plan.support_phase != SupportPhase.DOUBLE)[10])
+    assert not ReferenceChunk.from_walk_trajectory(plan, 0, k).ends_at_rest

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cipm_core.errors import MessageError
-from cipm_core.gait.trajectory import WalkTrajectory, support_phase_of_feet
+from cipm_core.gait.trajectory import WalkTrajectory, plan_ends_at_rest, support_phase_of_feet
 from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, REFERENCE_POINT_NAMES
 
 FloatArray = NDArray[np.float64]
@@ -341,6 +341,16 @@ class ReferenceChunk:
             self.left_foot_position, self.left_foot_velocity,
             self.right_foot_position, self.right_foot_velocity,
         )
+
+    @property
+    def ends_at_rest(self) -> bool:
+        """Whether the chunk ends the way a planned walk ends: on both feet, COM at rest."""
+        last = slice(-1, None)
+        phase = support_phase_of_feet(
+            self.left_foot_position[last], self.left_foot_velocity[last],
+            self.right_foot_position[last], self.right_foot_velocity[last],
+        )
+        return plan_ends_at_rest(int(phase[0]), self.velocity[-1, COM])
 
     @property
     def zmp_position(self) -> FloatArray:

@@ -93,12 +93,10 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from cipm_core.errors import CipmError, MessageError, ParameterError, SimulationError
-from cipm_core.gait.trajectory import plan_ends_at_rest
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import (
-    COM,
     JointTrajectoryArrays,
     check_not_in_past,
     seconds_to_sec_nanosec,
@@ -436,9 +434,7 @@ class SimBridgeNode(Node):
         self._policy.add_phases(chunk.times, chunk.support_phase)
         if math.isnan(self._plan_end) or chunk.end_time >= self._plan_end:
             self._plan_end = chunk.end_time
-            self._plan_at_rest = plan_ends_at_rest(
-                int(chunk.support_phase[-1]), chunk.velocity[-1, COM]
-            )
+            self._plan_at_rest = chunk.ends_at_rest
 
     def _on_energy_totals(self, msg: bytes | DiagnosticArray) -> None:
         try:

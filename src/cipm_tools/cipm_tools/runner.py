@@ -42,11 +42,10 @@ from typing import IO, Any
 from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.registry import MODEL_NAMES, model_spec
 from cipm_msgs_py import names
-from cipm_msgs_py.arrays import COM
 from cipm_msgs_py.fastcdr import reference_chunk_from_cdr
 from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resolved_time_step
 from cipm_tools.clock import ClockFollower
-from cipm_tools.walk_check import fell, plan_ends_at_rest, tilt_from_quaternion, walk_end_reason
+from cipm_tools.walk_check import fell, tilt_from_quaternion, walk_end_reason
 
 SPEEDS = ("slow", "fast")
 PACKAGE_OF = {
@@ -554,9 +553,7 @@ class WalkWatch:
             return  # the nodes reject and report bad chunks; the end rule ignores them
         if math.isnan(self.plan_end) or chunk.end_time >= self.plan_end:
             self.plan_end = chunk.end_time
-            self.plan_at_rest = plan_ends_at_rest(
-                int(chunk.support_phase[-1]), chunk.velocity[-1, COM]
-            )
+            self.plan_at_rest = chunk.ends_at_rest
 
     def _on_odom(self, msg: Any) -> None:
         pose = msg.pose.pose
