@@ -15,6 +15,7 @@ import pytest
 import yaml
 
 from cipm_msgs_py import names
+from cipm_msgs_py.time_step import flatten_parameter_tree
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config"
@@ -26,20 +27,12 @@ MODULES = {
 }
 
 
-def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}.{key}" if prefix else key
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name))
-        else:
-            flat[name] = value
-    return flat
-
-
 def _sections(path: Path) -> dict[str, dict[str, Any]]:
     data = yaml.safe_load(path.read_text())
-    return {node.lstrip("/"): _flatten(body["ros__parameters"]) for node, body in data.items()}
+    return {
+        node.lstrip("/"): flatten_parameter_tree(body["ros__parameters"])
+        for node, body in data.items()
+    }
 
 
 def test_no_wildcard_sections() -> None:

@@ -83,16 +83,17 @@ def _file_parameters(path: Path, node: str) -> dict[str, Any]:
     for key in ("/**", node, f"/{node}"):
         section = data.get(key)
         if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
-            flat.update(_flatten(section["ros__parameters"]))
+            flat.update(flatten_parameter_tree(section["ros__parameters"]))
     return flat
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten_parameter_tree(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """The ``ros__parameters`` tree of a YAML section as ``{"gait.dt": value, ...}``."""
     flat: dict[str, Any] = {}
     for key, value in tree.items():
         name = f"{prefix}.{key}" if prefix else str(key)
         if isinstance(value, Mapping):
-            flat.update(_flatten(value, name))
+            flat.update(flatten_parameter_tree(value, name))
         else:
             flat[name] = value
     return flat
