@@ -22,6 +22,12 @@ Why these choices:
   QoS (reliable, depth 10) is compatible with it.
 * Reference and command chunks are published ahead of time, possibly before a subscriber has
   matched; transient local with a deep history hands a late joiner the chunks already sent.
+  Their readers keep all (``CHUNK_READER_QOS``, :func:`reader_qos_for`): a reader never
+  overwrites a chunk it has not taken, so a flood of other messages on the topic can delay a
+  good chunk but not push it out (history is not a matching policy: any writer matches).
+* Every input topic also takes volatile publishers (``ros2 topic pub``, rclpy's default
+  profile): :func:`cipm_msgs_py.subscriptions.subscribe_input` adds a volatile twin to a
+  transient-local reader.
 * Streams sampled with the physics (``/odom``, measured and reference COM/ZMP) keep 1000
   samples (2 s at 2 ms) so that a recorder that stalls for a moment loses none of them; a
   reliable keep-last writer overwrites what a slow reader has not taken yet.
@@ -63,6 +69,11 @@ CHUNK_QOS: Final[QoSProfile] = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+CHUNK_READER_QOS: Final[QoSProfile] = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 STATE_QOS: Final[QoSProfile] = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
@@ -89,6 +100,28 @@ TOPIC_QOS: Final[dict[str, QoSProfile]] = {
     names.ENERGY_TOTALS_TOPIC: LATCHED_QOS,  # the final totals stay readable after a walk
     names.DIAGNOSTICS_TOPIC: CLOCK_QOS,  # reliable, volatile, depth 10 (what the tools expect)
 }
+
+
+# Topic -> the profile its subscribers use where it differs from the publishers' one.
+READER_QOS: Final[dict[str, QoSProfile]] = {
+    names.GAIT_REFERENCE_TOPIC: CHUNK_READER_QOS,
+    names.JOINT_COMMANDS_TOPIC: CHUNK_READER_QOS,
+}
+
+
+def reader_qos_for(topic: str) -> QoSProfile:
+    """Return the profile the suite's subscribers of a cipm topic use.
+
+    Args:
+        topic: Absolute topic name (see :func:`qos_for`).
+
+    Returns:
+        The reader profile: keep-all for the chunk topics, else the topic's profile.
+
+    Raises:
+        KeyError: If the topic is not a cipm topic.
+    """
+    return READER_QOS.get(topic) or qos_for(topic)
 
 
 def qos_for(topic: str) -> QoSProfile:

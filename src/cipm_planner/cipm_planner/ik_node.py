@@ -44,6 +44,7 @@ from cipm_msgs_py.arrays import ReferenceChunk, check_not_in_past
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
+from cipm_msgs_py.subscriptions import subscribe_input
 
 _UNIFORM_SAMPLING = 1e-6  # relative spread of point spacings accepted as "every dt"
 
@@ -186,11 +187,12 @@ class IkNode(Node):
             names.JOINT_COMMANDS_TOPIC,
             qos_for(names.JOINT_COMMANDS_TOPIC),
         )
-        self._subscription = self.create_subscription(
+        # Latched input that also takes volatile publishers (ros2 topic pub): subscriptions.py.
+        self._subscriptions = subscribe_input(
+            self,
             MultiDOFJointTrajectory,
             names.GAIT_REFERENCE_TOPIC,
             self.on_reference,
-            qos_for(names.GAIT_REFERENCE_TOPIC),
             raw=True,  # serialized bytes, read with numpy (fastcdr)
         )
         self.get_logger().info(

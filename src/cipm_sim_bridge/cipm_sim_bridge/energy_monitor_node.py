@@ -81,6 +81,7 @@ from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
+from cipm_msgs_py.subscriptions import subscribe_input
 from cipm_sim_bridge.wire import JointStateWire
 
 HARDWARE_ID = "cipm_biped"
@@ -288,12 +289,10 @@ class EnergyMonitorNode(Node):
         self.create_subscription(
             Odometry, names.ODOM_TOPIC, self._on_odom, qos_for(names.ODOM_TOPIC)
         )
-        self.create_subscription(
-            UInt8, names.SUPPORT_PHASE_TOPIC, self._on_phase, qos_for(names.SUPPORT_PHASE_TOPIC)
-        )
-        self.create_subscription(
-            MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, self._on_reference,
-            qos_for(names.GAIT_REFERENCE_TOPIC),
+        # Latched inputs also take volatile publishers (ros2 topic pub): subscriptions.py.
+        subscribe_input(self, UInt8, names.SUPPORT_PHASE_TOPIC, self._on_phase)
+        subscribe_input(
+            self, MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, self._on_reference,
             raw=True,  # serialized bytes, read with numpy (fastcdr)
         )
         self.create_service(Trigger, names.ENERGY_RESET_SERVICE, self._on_reset)

@@ -104,6 +104,7 @@ from cipm_msgs_py.arrays import (
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
+from cipm_msgs_py.subscriptions import subscribe_input
 from cipm_sim_bridge.backend import (
     Backend,
     ExternalPush,
@@ -302,25 +303,28 @@ class SimBridgeNode(Node):
         self._description_pub.publish(
             String(data=Path(self._backend.urdf_path).read_text(encoding="utf-8"))
         )
-        self.create_subscription(
-            JointTrajectory,
-            names.JOINT_COMMANDS_TOPIC,
-            self._on_commands,
-            qos_for(names.JOINT_COMMANDS_TOPIC),
+        # Latched inputs also take volatile publishers (ros2 topic pub): subscriptions.py.
+        # Every message taken is counted, so that spin_bridge drains the queues each wake-up.
+        self.inputs_taken = 0
+        subscribe_input(
+            self, JointTrajectory, names.JOINT_COMMANDS_TOPIC, self._on_commands,
+            on_take=self._count_input,
         )
-        self.create_subscription(
+        subscribe_input(
+            self,
             MultiDOFJointTrajectory,
             names.GAIT_REFERENCE_TOPIC,
             self._on_reference,
-            qos_for(names.GAIT_REFERENCE_TOPIC),
             raw=True,  # serialized bytes, read with numpy (fastcdr)
+            on_take=self._count_input,
         )
-        self.create_subscription(
+        subscribe_input(
+            self,
             DiagnosticArray,
             names.ENERGY_TOTALS_TOPIC,
             self._on_energy_totals,
-            qos_for(names.ENERGY_TOTALS_TOPIC),
             raw=True,  # only the stamp is read
+            on_take=self._count_input,
         )
         self._diagnostics_pub = publisher(DiagnosticArray, names.DIAGNOSTICS_TOPIC)
         self._plan_end = math.nan  # [s] last reference sample
@@ -406,6 +410,9 @@ class SimBridgeNode(Node):
 
     def _on_settings(self, settings: BridgeSettings) -> None:
         self._policy.settings = settings
+
+    def _count_input(self) -> None:
+        self.inputs_taken += 1
 
     # ------------------------------------------------------------------ inputs
 
@@ -716,11 +723,17 @@ def make_node(
     )
 
 
+# Input messages taken per wake-up at most, then the batch runs: a flood the bridge cannot keep
+# up with waits in the keep-all chunk readers (nothing is lost) but cannot stop the physics.
+_DRAIN_LIMIT = 256
+
+
 def spin_bridge(node: SimBridgeNode, executor: Executor, stop: threading.Event) -> None:
     """Run the bridge: handle messages, and step whenever a step is due, until ``stop``.
 
     While steps are due the executor is only polled (timeout 0) between batches of at most
-    ``max_steps_per_spin`` steps; otherwise it waits up to 5 ms for a message.
+    ``max_steps_per_spin`` steps; otherwise it waits up to 5 ms for a message. Each wake-up
+    takes the queued input messages (at most ``_DRAIN_LIMIT``) before the next batch.
 
     Args:
         node: The bridge node.
@@ -729,6 +742,13 @@ def spin_bridge(node: SimBridgeNode, executor: Executor, stop: threading.Event) 
     """
     while not stop.is_set() and rclpy.ok(context=node.context):
         executor.spin_once(timeout_sec=0.0 if node.ready_to_step() else 0.005)
+        # Drain: take the queued inputs before stepping on, so that a batch of steps never
+        # leaves a backlog behind it (qos.py: the chunk readers keep all).
+        for _ in range(_DRAIN_LIMIT):
+            taken = node.inputs_taken
+            executor.spin_once(timeout_sec=0.0)
+            if node.inputs_taken == taken:
+                break
         node.advance()
 
 
