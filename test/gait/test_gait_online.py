@@ -7,7 +7,8 @@ import pytest
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
 from cipm_core.gait import GaitParameters, LipmParameters, SupportPhase, plan_walk
-from cipm_core.gait.online import OnlineWalk
+from cipm_core.gait.online import OnlineWalk, Recovery
+from cipm_core.gait.pattern import GaitPlanner
 
 GAIT = GaitParameters(num_steps=6)
 
@@ -53,3 +54,103 @@ def test_zero_speed_stops_the_walk() -> None:
     walk.advance(1000.0)
     assert walk.finished
     assert walk.planner.last_step_index < 10
+
+
+def _walk_with_a_faster_step(num_steps: int = 8) -> tuple[OnlineWalk, list]:
+    """Steps 0-1 planned at the default S, then a cmd_vel that makes steps 2-3 longer."""
+    walk = OnlineWalk(GaitParameters(num_steps=num_steps), LipmParameters(), start_time=0.0)
+    chunks = walk.advance(0.0)  # steps 0 and 1
+    walk.command_velocity(0.15, 0.0)
+    chunks += walk.advance(1.5)  # steps 2 and 3 with S = 0.12 m
+    return walk, chunks
+
+
+def _step(chunks: list, index: int) -> object:
+    return next(c for c in chunks if int(c.step_index[0]) == index)
+
+
+def test_a_rejected_step_is_replanned_with_the_previous_steps_parameters() -> None:
+    """The step starts again at the same sample, from the same state, with the old S."""
+    walk, chunks = _walk_with_a_faster_step()
+    rejected = _step(chunks, 2)
+    event = walk.reject(2, now=1.0, reason="ankle beyond reach")
+    assert event.recovery is Recovery.REPLANNED
+    assert "ankle beyond reach" in event.message and "step 2" in event.message
+    assert walk.events == [event]
+    default = GaitParameters(num_steps=8)
+    assert walk.planner.gait == default  # the cmd_vel is undone
+    replanned = walk.advance(1.5)
+    assert [int(c.step_index[0]) for c in replanned] == [2, 3]
+    first = replanned[0]
+    assert first.time[0] == rejected.time[0]  # type: ignore[attr-defined]
+    np.testing.assert_array_equal(first.com_position[0], rejected.com_position[0])  # type: ignore[attr-defined]
+    undisturbed = OnlineWalk(default, LipmParameters(), start_time=0.0)
+    undisturbed.advance(1.0)
+    [landing] = [f for f in walk.footsteps if f.index == 2]
+    [expected] = [f for f in undisturbed.footsteps if f.index == 2]
+    np.testing.assert_array_equal(landing.position_in_world, expected.position_in_world)
+
+
+def test_a_step_rejected_again_becomes_the_closing_step() -> None:
+    """Second rejection: the walk stops there and its last chunk ends at rest."""
+    walk, _ = _walk_with_a_faster_step()
+    walk.reject(2, now=1.0, reason="first")
+    walk.advance(1.0)
+    event = walk.reject(2, now=1.0, reason="again")
+    assert event.recovery is Recovery.STOPPING
+    rest = walk.advance(100.0)
+    assert walk.finished and not walk.aborted
+    assert [int(c.step_index[0]) for c in rest] == [2, 3]  # closing step, then the stop
+    np.testing.assert_allclose(rest[-1].com_velocity[-1], 0.0, atol=1e-12)
+
+
+def test_nothing_feasible_left_aborts_the_walk() -> None:
+    """Third rejection (the stop too): aborted, nothing more is planned."""
+    walk, _ = _walk_with_a_faster_step()
+    for recovery in (Recovery.REPLANNED, Recovery.STOPPING, Recovery.ABORTED):
+        assert walk.reject(2, now=1.0, reason="no").recovery is recovery
+        walk.advance(1.0)
+    assert walk.finished and walk.aborted
+    assert walk.advance(100.0) == []
+    assert max(int(c.step_index[0]) for c in walk._chunks) == 1
+
+
+def test_a_steady_step_rejected_goes_straight_to_stopping() -> None:
+    """Nothing changed before the step: replanning it the same way is pointless."""
+    walk = OnlineWalk(GaitParameters(num_steps=8), LipmParameters(), start_time=0.0)
+    walk.advance(0.0)
+    assert walk.reject(1, now=0.0, reason="no").recovery is Recovery.STOPPING
+
+
+@pytest.mark.parametrize(
+    ("step", "now", "why"),
+    [(0, 0.0, "first step"), (2, 5.0, "before the current time"), (9, 0.0, "not one of")],
+)
+def test_unrecoverable_rejections_abort_and_say_why(step: int, now: float, why: str) -> None:
+    """The first step, a step already started, a step not kept: aborted with the reason."""
+    walk, _ = _walk_with_a_faster_step()
+    event = walk.reject(step, now=now, reason="no")
+    assert event.recovery is Recovery.ABORTED
+    assert why in event.message
+    assert walk.finished
+
+
+def test_a_step_infeasible_at_planning_time_is_recovered_not_raised(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """advance() never raises for an infeasible step: it records the recovery and goes on."""
+    walk, _ = _walk_with_a_faster_step()
+    original = GaitPlanner.plan_next_chunk
+    calls = []
+
+    def fail_once(self: GaitPlanner) -> object:
+        calls.append(self.next_step_index)
+        if len(calls) == 1:
+            raise InfeasibleStepError("a leg of 0.25 m is needed")
+        return original(self)
+
+    monkeypatch.setattr(GaitPlanner, "plan_next_chunk", fail_once)
+    chunks = walk.advance(2.0)
+    assert [e.recovery for e in walk.events] == [Recovery.STOPPING]
+    assert "0.25 m" in walk.events[0].reason
+    assert chunks and not walk.aborted

@@ -36,6 +36,7 @@ checks the header stamp, finite values and strictly increasing times.
 from __future__ import annotations
 
 import struct
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -366,3 +367,15 @@ def reference_chunk_to_cdr(chunk: ReferenceChunk, frame_id: str = ODOM_FRAME) ->
     ):
         view("<f8", first + offset, (n, _M, 3), (_POINT_STRIDE, size, 8))[:] = values
     return CDR_LE_HEADER + body.tobytes()
+
+
+def chunk_key(data: bytes) -> tuple[int, int]:
+    """How a rejection names a chunk: (length, CRC-32) of its serialized message.
+
+    Args:
+        data: The chunk's serialized (CDR) bytes as published.
+
+    Returns:
+        ``(len(data), zlib.crc32(data))``.
+    """
+    return len(data), zlib.crc32(data)

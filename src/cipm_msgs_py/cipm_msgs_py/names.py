@@ -41,6 +41,8 @@ FOOTSTEP_PLAN_TOPIC: Final[str] = "/gait/footstep_plan"
 CMD_VEL_TOPIC: Final[str] = "/cmd_vel"
 JOINT_COMMANDS_TOPIC: Final[str] = "/joint_commands"
 ENERGY_TOTALS_TOPIC: Final[str] = "/energy/totals"
+# The IK node's answer to a /gait/reference chunk it cannot follow (the planner replans).
+REFERENCE_REJECTIONS_TOPIC: Final[str] = "/gait/reference_rejections"
 
 # Services.
 ENERGY_RESET_SERVICE: Final[str] = "/energy/reset"
@@ -63,6 +65,7 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     CMD_VEL_TOPIC: "geometry_msgs/msg/Twist",
     JOINT_COMMANDS_TOPIC: "trajectory_msgs/msg/JointTrajectory",
     ENERGY_TOTALS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+    REFERENCE_REJECTIONS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 

@@ -11,7 +11,7 @@
 | ``CHUNK_QOS`` | reliable | transient local | keep last 64 | ``/gait/reference``, |
 |  |  |  |  | ``/joint_commands`` |
 | ``STATE_QOS`` | reliable | volatile | keep last 1000 | ``/odom``, COM/ZMP points, |
-|  |  |  |  | ``/cmd_vel`` |
+|  |  |  |  | ``/cmd_vel``, ``/gait/reference_rejections`` |
 
 Why these choices:
 
@@ -98,6 +98,7 @@ TOPIC_QOS: Final[dict[str, QoSProfile]] = {
     names.CMD_VEL_TOPIC: STATE_QOS,
     names.JOINT_COMMANDS_TOPIC: CHUNK_QOS,
     names.ENERGY_TOTALS_TOPIC: LATCHED_QOS,  # the final totals stay readable after a walk
+    names.REFERENCE_REJECTIONS_TOPIC: STATE_QOS,  # every rejection reaches the planner
     names.DIAGNOSTICS_TOPIC: CLOCK_QOS,  # reliable, volatile, depth 10 (what the tools expect)
 }
 

@@ -6,13 +6,20 @@ Subscribes:
 Publishes:
     ``/joint_commands`` (trajectory_msgs/JointTrajectory): the 12 joints in contract order,
     positions and velocities, header.stamp = chunk start, the chunk's time_from_start.
+    ``/gait/reference_rejections`` (diagnostic_msgs/DiagnosticArray): one ERROR status per
+    chunk it cannot follow, naming the chunk by the CRC-32 of its serialized bytes, so that
+    the planner replans that step (docs/contract.md); the same status on ``/diagnostics``.
 
 Each chunk is solved in one library call (:func:`solve_reference_chunk`, which wraps
 :func:`cipm_core.robot.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
 follows the reference, analytic leg IK, velocities by differentiation, URDF limits checked).
 A malformed chunk (NaN, wrong names or counts, uneven sampling, start in the past) or one
 the robot cannot follow (unreachable, joint limit) is rejected, logged and counted per
-reason; the node keeps running. Runs on sim time when started with ``use_sim_time:=true``
+reason; the node keeps running. A well-formed chunk the robot cannot follow is reported
+upstream on ``/gait/reference_rejections`` (each one: the planner replans); malformed ones,
+which may come from anyone, only on ``/diagnostics``, at most once a second (a flood of bad
+messages is not amplified). Chunks that ended before the current time (history replayed to
+a restarted node) are skipped quietly. Runs on sim time when started with ``use_sim_time:=true``
 (the launch file does; /clock comes from the sim bridge).
 """
 
@@ -21,11 +28,14 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
+from time import monotonic as now_wall
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from cipm_core.errors import (
@@ -41,6 +51,7 @@ from cipm_core.robot.walk_ik import solve_walk_ik
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import JointTrajectoryArrays as JointCommandChunk
 from cipm_msgs_py.arrays import ReferenceChunk, check_not_in_past
+from cipm_msgs_py.fastcdr import chunk_key
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -182,10 +193,19 @@ class IkNode(Node):
         self.model = RobotKinematics(load_robot_description(path))
         self.solved = 0
         self.rejected: Counter[str] = Counter()
+        self._last_malformed_report = -math.inf  # [s] wall clock (monotonic)
         self._publisher = self.create_publisher(
             JointTrajectory,
             names.JOINT_COMMANDS_TOPIC,
             qos_for(names.JOINT_COMMANDS_TOPIC),
+        )
+        self._rejections_pub = self.create_publisher(
+            DiagnosticArray,
+            names.REFERENCE_REJECTIONS_TOPIC,
+            qos_for(names.REFERENCE_REJECTIONS_TOPIC),
+        )
+        self._diagnostics_pub = self.create_publisher(
+            DiagnosticArray, names.DIAGNOSTICS_TOPIC, qos_for(names.DIAGNOSTICS_TOPIC)
         )
         # Latched input that also takes volatile publishers (ros2 topic pub): subscriptions.py.
         self._subscriptions = subscribe_input(
@@ -237,12 +257,55 @@ class IkNode(Node):
                 f" {error}",
                 throttle_duration_sec=1.0,
             )
+            if reason != "malformed":
+                self._report_rejection(msg, reason, error, upstream=True)
+            elif now_wall() - self._last_malformed_report >= 1.0:
+                self._last_malformed_report = now_wall()
+                self._report_rejection(msg, reason, error, upstream=False)
             return
         self._publisher.publish(convert.joint_trajectory_to_msg(commands))
         self.solved += 1
         self.get_logger().debug(
             f"chunk {commands.times[0]:.3f}..{commands.end_time:.3f} s: {len(commands)} points"
         )
+
+    def _report_rejection(
+        self,
+        msg: bytes | MultiDOFJointTrajectory,
+        reason: str,
+        error: CipmError,
+        *,
+        upstream: bool,
+    ) -> None:
+        """Say on /diagnostics (and to the planner if ``upstream``) which chunk was rejected."""
+        data = msg if isinstance(msg, bytes) else serialize_message(msg)
+        length, crc = chunk_key(data)
+        values = [
+            KeyValue(key="reason", value=reason),
+            KeyValue(key="rejected_so_far", value=str(self.rejected[reason])),
+        ]
+        try:  # the times, when the chunk is readable at all
+            chunk = fastcdr.reference_chunk_from_wire(msg)
+            values += [
+                KeyValue(key="start_time", value=f"{chunk.start_time:.6f}"),
+                KeyValue(key="end_time", value=f"{chunk.end_time:.6f}"),
+            ]
+        except CipmError:
+            pass
+        values += [KeyValue(key="bytes", value=str(length)), KeyValue(key="crc32", value=str(crc))]
+        report = DiagnosticArray()
+        report.header.stamp = self.get_clock().now().to_msg()
+        report.status = [
+            DiagnosticStatus(
+                level=DiagnosticStatus.ERROR,
+                name=f"{names.IK_NODE}: {names.GAIT_REFERENCE_TOPIC}",
+                message=str(error)[:500],
+                values=values,
+            )
+        ]
+        if upstream:
+            self._rejections_pub.publish(report)
+        self._diagnostics_pub.publish(report)
 
 
 def make_node(

@@ -9,10 +9,19 @@ Publishes (docs/contract.md):
     ``/gait/support_phase`` (std_msgs/UInt8): on change (0 double, 1 left, 2 right).
     ``/gait/footsteps`` (visualization_msgs/MarkerArray) and ``/gait/footstep_plan``
     (nav_msgs/Path, stamps = landing times): the footholds planned so far, on change.
+    ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): what it did about a step found
+    infeasible (WARN replanned or stopping, ERROR aborted).
 Subscribes:
     ``/cmd_vel`` (geometry_msgs/Twist): linear.x sets the step length (v T) of the next
     unplanned step; 0 stops the walk; out-of-range or sideways requests are refused with a
     warning.
+    ``/gait/reference_rejections`` (diagnostic_msgs/DiagnosticArray): chunks the IK node
+    cannot follow, named by the CRC-32 of their bytes. The planner plans that step again
+    (:meth:`cipm_core.gait.online.OnlineWalk.reject`): with the previous step's parameters
+    (undoing the /cmd_vel or parameter change that made it infeasible), else as the closing
+    step, else it aborts the walk; each outcome is logged and put on ``/diagnostics``, never
+    silent. A rejection of a chunk that is not one of its current ones (replaced already, or
+    someone else's) is ignored.
 
 Parameters: ``urdf_path`` (read-only; empty: the project's URDF), ``model`` (lipm, cipm,
 ipm), ``steps_ahead``, ``start_delay``, ``update_period``, ``gait.*`` (GaitParameters but its
@@ -30,6 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, Twist
 from nav_msgs.msg import Path
 from rclpy.context import Context
@@ -41,7 +51,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
-from cipm_core.gait.online import OnlineWalk
+from cipm_core.gait.online import OnlineWalk, Recovery, RecoveryEvent
 from cipm_core.gait.parameters import (
     ROBOT_FACT_FIELDS,
     CipmParameters,
@@ -56,6 +66,7 @@ from cipm_core.gait.trajectory import Footstep, SupportPhase
 from cipm_core.robot.description import load_robot_dimensions
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import ReferenceChunk
+from cipm_msgs_py.fastcdr import chunk_key
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -173,7 +184,7 @@ class PlannerNode(Node):
         self.walk: OnlineWalk | None = None
         self.chunks_published = 0
         self._last_phase: int | None = None
-        self._footsteps_published = 0
+        self._footsteps_published = 0  # footstep revision published
         self._reference_pub = self._publisher(
             MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC
         )
@@ -182,9 +193,19 @@ class PlannerNode(Node):
         self._phase_pub = self._publisher(UInt8, names.SUPPORT_PHASE_TOPIC)
         self._markers_pub = self._publisher(MarkerArray, names.FOOTSTEPS_TOPIC)
         self._path_pub = self._publisher(Path, names.FOOTSTEP_PLAN_TOPIC)
+        self._diagnostics_pub = self._publisher(DiagnosticArray, names.DIAGNOSTICS_TOPIC)
         self._cmd_sub = self.create_subscription(
             Twist, names.CMD_VEL_TOPIC, self.on_cmd_vel, qos_for(names.CMD_VEL_TOPIC)
         )
+        self._rejections_sub = self.create_subscription(
+            DiagnosticArray,
+            names.REFERENCE_REJECTIONS_TOPIC,
+            self.on_rejections,
+            qos_for(names.REFERENCE_REJECTIONS_TOPIC),
+        )
+        # (length, CRC-32) of each current chunk's bytes -> its step index
+        self._chunk_steps: dict[tuple[int, int], int] = {}
+        self.recoveries: list[RecoveryEvent] = []
         self._timer = self.create_timer(self.parameters.update_period, self.on_timer)
         p = self.parameters
         r = self.robot
@@ -250,13 +271,7 @@ class PlannerNode(Node):
             self.walk = OnlineWalk(p.gait, p.model_parameters, now + p.start_delay,
                                    p.steps_ahead)
             self.get_logger().info(f"walk starts at t = {self.walk.planner.start_time:.3f} s")
-        for chunk in self.walk.advance(now):
-            reference = ReferenceChunk.from_walk_trajectory(chunk)
-            # Pre-serialized: the same message, without building 4 800 message objects.
-            self._reference_pub.publish(fastcdr.reference_chunk_to_cdr(reference))
-            self.chunks_published += 1
-        if len(self.walk.footsteps) != self._footsteps_published:
-            self._publish_footsteps()
+        self._plan_and_publish(now)
         sample = self.walk.sample_at(now)
         if sample is None:
             return
@@ -265,6 +280,71 @@ class PlannerNode(Node):
         if sample.support_phase != self._last_phase:
             self._phase_pub.publish(UInt8(data=int(sample.support_phase)))
             self._last_phase = int(sample.support_phase)
+
+    def _plan_and_publish(self, now: float) -> None:
+        """Plan up to the horizon, publish the new chunks, report recoveries, footsteps."""
+        assert self.walk is not None
+        for chunk in self.walk.advance(now):
+            reference = ReferenceChunk.from_walk_trajectory(chunk)
+            # Pre-serialized: the same message, without building 4 800 message objects.
+            data = fastcdr.reference_chunk_to_cdr(reference)
+            self._reference_pub.publish(data)
+            self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])
+            self.chunks_published += 1
+        self._report_recoveries()
+        if self.walk.footstep_revision != self._footsteps_published:
+            self._publish_footsteps()
+
+    def on_rejections(self, msg: DiagnosticArray) -> None:
+        """The IK node cannot follow some chunks: plan those steps again (or stop, abort)."""
+        if self.walk is None:
+            return
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                key = (int(values["bytes"]), int(values["crc32"]))
+            except (KeyError, ValueError):
+                self.get_logger().warning(
+                    f"{names.REFERENCE_REJECTIONS_TOPIC}: a status without bytes/crc32 ignored",
+                    throttle_duration_sec=1.0,
+                )
+                continue
+            step = self._chunk_steps.get(key)
+            if step is None:
+                self.get_logger().debug("rejection of a chunk that is not a current one")
+                continue
+            self.walk.reject(step, self._now(), status.message)
+            # That step's chunks and every later one are replaced: forget them.
+            self._chunk_steps = {k: i for k, i in self._chunk_steps.items() if i < step}
+        # At once, not at the next timer tick: in lockstep the clock waits for these chunks.
+        self._plan_and_publish(self._now())
+
+    def _report_recoveries(self) -> None:
+        """Log and put on /diagnostics every recovery the walk made since the last call."""
+        assert self.walk is not None
+        events, self.walk.events = self.walk.events, []
+        for event in events:
+            self.recoveries.append(event)
+            aborted = event.recovery is Recovery.ABORTED
+            if aborted:
+                self.get_logger().error(event.message)
+            else:
+                self.get_logger().warning(event.message)
+            report = DiagnosticArray()
+            report.header.stamp = self.get_clock().now().to_msg()
+            report.status = [
+                DiagnosticStatus(
+                    level=DiagnosticStatus.ERROR if aborted else DiagnosticStatus.WARN,
+                    name=f"{names.PLANNER_NODE}: walk",
+                    message=event.message[:500],
+                    values=[
+                        KeyValue(key="step", value=str(event.step_index)),
+                        KeyValue(key="start_time", value=f"{event.start_time:.6f}"),
+                        KeyValue(key="recovery", value=event.recovery.name.lower()),
+                    ],
+                )
+            ]
+            self._diagnostics_pub.publish(report)
 
     def _publish_footsteps(self) -> None:
         assert self.walk is not None
@@ -296,7 +376,7 @@ class PlannerNode(Node):
             markers.markers.append(marker)
         self._path_pub.publish(path)
         self._markers_pub.publish(markers)
-        self._footsteps_published = len(self.walk.footsteps)
+        self._footsteps_published = self.walk.footstep_revision
 
 
 def make_node(

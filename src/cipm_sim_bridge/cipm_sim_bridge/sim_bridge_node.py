@@ -439,9 +439,9 @@ class SimBridgeNode(Node):
             self._reject(names.GAIT_REFERENCE_TOPIC, error)
             return
         self._policy.add_phases(chunk.times, chunk.support_phase)
-        if math.isnan(self._plan_end) or chunk.end_time >= self._plan_end:
-            self._plan_end = chunk.end_time
-            self._plan_at_rest = chunk.ends_at_rest
+        # The latest chunk wins: it replaces the plan from its start on (a replanned step).
+        self._plan_end = chunk.end_time
+        self._plan_at_rest = chunk.ends_at_rest
 
     def _on_energy_totals(self, msg: bytes | DiagnosticArray) -> None:
         try:

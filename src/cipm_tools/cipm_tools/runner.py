@@ -551,9 +551,9 @@ class WalkWatch:
             chunk = reference_chunk_from_cdr(data)
         except CipmError:
             return  # the nodes reject and report bad chunks; the end rule ignores them
-        if math.isnan(self.plan_end) or chunk.end_time >= self.plan_end:
-            self.plan_end = chunk.end_time
-            self.plan_at_rest = chunk.ends_at_rest
+        # The latest chunk wins: it replaces the plan from its start on (a replanned step).
+        self.plan_end = chunk.end_time
+        self.plan_at_rest = chunk.ends_at_rest
 
     def _on_odom(self, msg: Any) -> None:
         pose = msg.pose.pose

@@ -5,16 +5,29 @@ chunks needed to stay ``steps_ahead`` step periods ahead of the given time and r
 (to be published); :meth:`OnlineWalk.sample_at` returns the reference at a time from the
 chunks kept; :meth:`OnlineWalk.command_velocity` turns a /cmd_vel request into the step
 length of the next unplanned step, validated against the model's reach.
+
+When a step already planned turns out infeasible downstream (the IK node rejects its chunk:
+out of reach, beyond a joint limit) or at planning time, :meth:`OnlineWalk.reject` plans it
+again from the state the walk had before it, with the first recovery not tried yet for that
+step (:class:`Recovery`):
+
+1. ``REPLANNED``: the step with the parameters (gait and model) of the step before it, which
+   was feasible; a change that made the step infeasible (a /cmd_vel, a parameter) is undone;
+2. ``STOPPING``: the step as the closing one (the feet come together, the walk ends at rest);
+3. ``ABORTED``: nothing feasible is left (the first step, the closing step or the stop itself
+   is infeasible, or the step already started): nothing more is planned; the walk ends where
+   the last feasible chunk ends, and whoever runs it must be told.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from collections import deque
 from dataclasses import dataclass
 
-from cipm_core.errors import ParameterError
+from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.pendulum import FloatArray, PendulumModel
@@ -38,6 +51,33 @@ class ReferenceSample:
     zmp: FloatArray
     support_phase: SupportPhase
     step_index: int
+
+
+class Recovery(enum.Enum):
+    """What :meth:`OnlineWalk.reject` did with an infeasible step."""
+
+    REPLANNED = "replanned with the previous step's parameters"
+    STOPPING = "replanned as the closing step: the walk stops"
+    ABORTED = "aborted: nothing more is planned"
+
+
+@dataclass(frozen=True)
+class RecoveryEvent:
+    """One infeasible step and what the walk did about it.
+
+    Attributes:
+        step_index: The step (chunk) found infeasible.
+        start_time: Time of the step's first sample [s].
+        recovery: What was done.
+        reason: Why the step was infeasible (the rejecting stage's message).
+        message: One line for the log and the diagnostics: step, reason, recovery.
+    """
+
+    step_index: int
+    start_time: float
+    recovery: Recovery
+    reason: str
+    message: str
 
 
 class OnlineWalk:
@@ -69,11 +109,19 @@ class OnlineWalk:
         self.steps_ahead = steps_ahead
         self._chunks: deque[WalkTrajectory] = deque(maxlen=max(keep_chunks, steps_ahead + 2))
         self.footsteps: list[Footstep] = []
+        # step -> the planner before that step was planned, and the parameters it used
+        self._before: dict[int, GaitPlanner] = {}
+        self._used: dict[int, tuple[GaitParameters, PendulumModel]] = {}
+        self._tried: dict[int, set[Recovery]] = {}
+        self._keep_states = max(keep_chunks, steps_ahead + 2) + 1
+        self.events: list[RecoveryEvent] = []
+        self.aborted = False
+        self.footstep_revision = 0  # changes whenever :attr:`footsteps` does
 
     @property
     def finished(self) -> bool:
-        """Whether every chunk, including the stop, has been planned."""
-        return self.planner.finished
+        """Whether nothing more will be planned: every chunk including the stop, or aborted."""
+        return self.planner.finished or self.aborted
 
     @property
     def planned_until(self) -> float:
@@ -90,13 +138,127 @@ class OnlineWalk:
             The newly planned chunks, in time order (possibly none).
         """
         new: list[WalkTrajectory] = []
-        horizon = now + self.steps_ahead * self.planner.gait.step_period
-        while not self.planner.finished and self.planned_until <= horizon:
-            chunk = self.planner.plan_next_chunk()
+        while not self.finished and (
+            self.planned_until <= now + self.steps_ahead * self.planner.gait.step_period
+        ):
+            i = self.planner.next_step_index
+            self._before[i] = self.planner.copy()
+            self._used[i] = (self.planner.gait, self.planner.model)
+            self._before.pop(i - self._keep_states, None)
+            self._used.pop(i - self._keep_states, None)
+            try:
+                chunk = self.planner.plan_next_chunk()
+            except CipmError as error:  # the planner state is unchanged
+                self.reject(i, now, str(error))
+                new = [c for c in new if int(c.step_index[0]) < i]
+                continue
             self._chunks.append(chunk)
-            self.footsteps.extend(chunk.footsteps)
+            if chunk.footsteps:
+                self.footsteps.extend(chunk.footsteps)
+                self.footstep_revision += 1
             new.append(chunk)
         return new
+
+    def reject(self, step_index: int, now: float, reason: str) -> RecoveryEvent:
+        """Plan an infeasible step again with the next recovery (see the module docstring).
+
+        The chunks of that step and of every later one are dropped; :meth:`advance` plans
+        them again (with the same sample times). The event is also appended to
+        :attr:`events`.
+
+        Args:
+            step_index: The infeasible step.
+            now: Current clock time [s]; a step that started before it cannot be replanned.
+            reason: Why it is infeasible (for the event's message).
+
+        Returns:
+            What was done.
+        """
+        before = self._before.get(step_index)
+        start = before.next_chunk_start_time if before is not None else math.nan
+        tried = self._tried.setdefault(step_index, set())
+        recovery = Recovery.ABORTED
+        why_not = ""
+        if self.aborted:
+            why_not = "the walk was aborted already"
+        elif before is None:
+            why_not = f"step {step_index} is not one of the steps kept for replanning"
+        elif start < now - 1e-9:
+            why_not = f"it started at {start:.3f} s, before the current time {now:.3f} s"
+        elif step_index == 0:
+            why_not = "it is the first step: the walk cannot start"
+        else:
+            planner = before.copy()
+            previous = self._used.get(step_index - 1)
+            if (
+                Recovery.REPLANNED not in tried
+                and previous is not None
+                and self._differ(previous, self._used[step_index])
+            ):
+                recovery = self._install(planner, previous, stop=False, step=step_index)
+            if recovery is Recovery.ABORTED and Recovery.STOPPING not in tried:
+                if step_index >= before.last_step_index + 1 or before.finished:
+                    why_not = "the stop itself is infeasible"
+                else:
+                    planner = before.copy()
+                    recovery = self._install(planner, previous, stop=True, step=step_index)
+            if recovery is Recovery.ABORTED and not why_not:
+                why_not = "no recovery is left for it"
+        tried.add(recovery)
+        if recovery is Recovery.ABORTED:
+            self.aborted = True
+            self._drop_from(step_index)
+        what = recovery.value + (f" ({why_not})" if why_not else "")
+        gait = self.planner.gait
+        if recovery is Recovery.REPLANNED:
+            what += f": step_length {gait.step_length:.4f} m, step_period {gait.step_period} s"
+        event = RecoveryEvent(
+            step_index=step_index,
+            start_time=start,
+            recovery=recovery,
+            reason=reason,
+            message=f"step {step_index} (from {start:.3f} s) is infeasible: {reason}; {what}",
+        )
+        self.events.append(event)
+        return event
+
+    @staticmethod
+    def _differ(
+        a: tuple[GaitParameters, PendulumModel], b: tuple[GaitParameters, PendulumModel]
+    ) -> bool:
+        return a[0] != b[0] or (a[1].name, a[1].size) != (b[1].name, b[1].size)
+
+    def _install(
+        self,
+        planner: GaitPlanner,
+        parameters: tuple[GaitParameters, PendulumModel] | None,
+        *,
+        stop: bool,
+        step: int,
+    ) -> Recovery:
+        """Make ``planner`` (the state before ``step``) the walk's, with a recovery."""
+        try:
+            if parameters is not None:
+                planner.set_model(parameters[1])
+                planner.set_gait(parameters[0])
+            if stop:
+                planner.request_stop()
+        except CipmError:
+            return Recovery.ABORTED
+        self.planner = planner
+        self._drop_from(step)
+        return Recovery.STOPPING if stop else Recovery.REPLANNED
+
+    def _drop_from(self, step: int) -> None:
+        """Forget the chunks and footsteps of ``step`` and later (they are planned again)."""
+        kept = [c for c in self._chunks if int(c.step_index[0]) < step]
+        self._chunks.clear()
+        self._chunks.extend(kept)
+        self.footsteps = [f for f in self.footsteps if f.index < step]
+        self.footstep_revision += 1
+        for k in [k for k in self._before if k > step]:
+            del self._before[k]
+            self._used.pop(k, None)
 
     def sample_at(self, now: float) -> ReferenceSample | None:
         """Reference at the last sample at or before ``now``.

@@ -25,6 +25,7 @@ chunks, so the offline and online paths are the same code.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -291,6 +292,18 @@ class GaitPlanner:
     def last_step_index(self) -> int:
         """Index of the closing single support (the stop chunk follows it)."""
         return self._last
+
+    def copy(self) -> GaitPlanner:
+        """An independent planner in the same state (to plan again from this point later).
+
+        Returns:
+            The copy: planning with it leaves this planner unchanged, and the reverse.
+        """
+        twin = copy.copy(self)
+        # Arrays in _feet and _com_end are replaced, never written in place: sharing is safe.
+        twin._feet = dict(self._feet)
+        twin.phases = deque(self.phases, maxlen=self.phases.maxlen)
+        return twin
 
     def set_gait(self, gait: GaitParameters) -> None:
         """Use new walk parameters from the next unplanned step on.
