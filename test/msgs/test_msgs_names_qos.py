@@ -57,3 +57,42 @@ def test_unknown_topic_raises() -> None:
     """Asking the QoS of a topic that is not ours raises KeyError naming the known ones."""
     with pytest.raises(KeyError, match="not a cipm topic"):
         qos.qos_for("/tf")
+
+
+README = CONTRACT.parents[1] / "README.md"
+
+
+def test_readme_qos_column_is_the_profiles() -> None:
+    """The README topic table's QoS column (R/BE, V/TL, depth) is what qos.py publishes with."""
+    from rclpy.qos import HistoryPolicy
+
+    rows = [
+        [cell.strip() for cell in line.split("|")]
+        for line in README.read_text().splitlines()
+        if line.startswith("| `/") and "(service)" not in line
+    ]
+    seen = set()
+    for row in rows:
+        qos_cell = row[4].split(" (")[0].split()
+        reliability = {"R": ReliabilityPolicy.RELIABLE, "BE": ReliabilityPolicy.BEST_EFFORT}
+        durability = {"V": DurabilityPolicy.VOLATILE, "TL": DurabilityPolicy.TRANSIENT_LOCAL}
+        for topic in (t.strip(" `") for t in row[1].split(",")):
+            profile = qos.qos_for(topic)
+            assert profile.reliability == reliability[qos_cell[0]], topic
+            assert profile.durability == durability[qos_cell[1]], topic
+            assert profile.history == HistoryPolicy.KEEP_LAST and profile.depth == int(
+                qos_cell[2]
+            ), topic
+            seen.add(topic)
+    assert seen == set(qos.TOPIC_QOS)
+
+
+def test_every_latched_input_has_a_keep_all_or_latched_reader() -> None:
+    """Chunk topics are read keep-all; reader profiles never ask more durability than sent."""
+    from rclpy.qos import HistoryPolicy
+
+    for topic in (names.GAIT_REFERENCE_TOPIC, names.JOINT_COMMANDS_TOPIC):
+        reader = qos.reader_qos_for(topic)
+        assert reader.history == HistoryPolicy.KEEP_ALL
+        assert reader.durability == qos.qos_for(topic).durability
+    assert qos.reader_qos_for(names.CLOCK_TOPIC) == qos.qos_for(names.CLOCK_TOPIC)
