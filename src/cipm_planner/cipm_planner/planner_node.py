@@ -250,11 +250,14 @@ class PlannerNode(Node):
                 "cmd_vel ignored: no walk in progress", throttle_duration_sec=1.0
             )
             return
+        before = self.walk.planner.gait.step_length
         try:
             gait = self.walk.command_velocity(float(msg.linear.x), float(msg.linear.y))
         except CipmError as error:
             self.get_logger().warning(f"cmd_vel refused: {error}", throttle_duration_sec=1.0)
             return
+        if gait.step_length == before and msg.linear.x != 0.0:
+            return  # a teleop stream repeats its command: said once, when it changed
         self.get_logger().info(
             f"cmd_vel: from step {self.walk.planner.next_step_index} step_length "
             f"{gait.step_length:.4f} m"
