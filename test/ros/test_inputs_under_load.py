@@ -137,11 +137,11 @@ def test_default_qos_publishers_reach_every_input_topic(
 class _Flood:
     """Malformed chunks on /joint_commands and /gait/reference at ``rate`` each, in a thread.
 
-    The flood starts ``delay`` wall seconds after entering the context and lasts ``duration``.
+    The flood starts when the sim clock passes ``start`` and lasts ``duration`` wall seconds.
     """
 
     def __init__(
-        self, env: dict[str, str], delay: float, duration: float, rate: float = 1000.0
+        self, env: dict[str, str], start: float, duration: float, rate: float = 1000.0
     ) -> None:
         import rclpy
         from rclpy.context import Context
@@ -152,8 +152,15 @@ class _Flood:
         rclpy.init(context=self.context, domain_id=int(env["ROS_DOMAIN_ID"]))
         self.node = rclpy.create_node("flood", context=self.context)
         self.period = 1.0 / rate
-        self.delay, self.duration = delay, duration
+        self.start, self.duration = start, duration
         self.sent = 0
+        self.started_at = math.nan  # sim time when the flood began [s]
+        self._sim_time = math.nan
+        from rosgraph_msgs.msg import Clock
+
+        self.node.create_subscription(
+            Clock, names.CLOCK_TOPIC, self._on_clock, qos_for(names.CLOCK_TOPIC)
+        )
         self._stop = threading.Event()
         default = QoSProfile(depth=10)
         self._publishers = [
@@ -196,9 +203,18 @@ class _Flood:
         msg.points.append(MultiDOFJointTrajectoryPoint())
         return msg
 
+    def _on_clock(self, msg: Any) -> None:
+        self._sim_time = msg.clock.sec + 1e-9 * msg.clock.nanosec
+
     def _run(self) -> None:
-        if self._stop.wait(self.delay):
-            return
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self.node)
+        while not self._stop.is_set() and not self._sim_time >= self.start:
+            executor.spin_once(timeout_sec=0.01)
+        self.started_at = self._sim_time
+        executor.remove_node(self.node)
         k = 0
         next_time = time.monotonic()
         end = next_time + self.duration
@@ -227,7 +243,7 @@ class _Flood:
 
 def _walk(ros_env: dict[str, str], out: Path) -> dict[str, Any]:
     summary = out / "energy.json"
-    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4, summary_path=summary)
+    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=6, summary_path=summary)
     # idle 15 s: under the flood the lockstep walk may pause for seconds (it must not end)
     result = run_walk(specs, ros_env, out / "logs", idle=15.0, timeout=300.0)
     assert result.ok, (result.reason, result.incomplete, result.exit_codes)
@@ -237,10 +253,11 @@ def _walk(ros_env: dict[str, str], out: Path) -> dict[str, Any]:
 def test_a_flood_of_bad_chunks_leaves_a_lockstep_walk_unchanged(
     ros_env: dict[str, str], tmp_path: Path
 ) -> None:
-    """3 s of 1 kHz malformed commands and references per topic mid-walk: totals to 1e-9."""
+    """3 s of 1 kHz malformed commands and references per topic from 1 s on: totals to 1e-9."""
     quiet = _walk(ros_env, tmp_path / "quiet")
-    with _Flood(ros_env, delay=4.0, duration=3.0) as flood:
+    with _Flood(ros_env, start=1.0, duration=3.0) as flood:
         flooded = _walk(ros_env, tmp_path / "flooded")
+    assert flood.started_at < 2.0  # mid-walk: the walk ends at about 4.9 s
     assert flood.sent > 4000  # both topics, 3 s at (nearly) 1 kHz each
     for data in (quiet, flooded):
         assert (data["gaps"], data["duplicates"], data["out_of_order"]) == (0, 0, 0)

@@ -483,6 +483,7 @@ class SimBridgeNode(Node):
                 f" ({before:.3f} s); the run starts late and is not reproducible"
             )
         self._observation = observation
+        self._last_step_wall = time.monotonic()  # the stall clock starts with the robot
         self._stabilizer.reset()
         self._publish(observation)
         self.get_logger().info(
@@ -540,6 +541,8 @@ class SimBridgeNode(Node):
         if stalled < self.settings.stall_report_after:
             return DiagnosticStatus.OK, "stepping"
         block = self._block()
+        if block is StepBlock.READY:
+            return DiagnosticStatus.OK, "stepping"  # due now: nothing is waited for
         hole = self._policy.commands.hole_around(t + self._backend.dt)
         detail = {
             StepBlock.COMMANDS: (
