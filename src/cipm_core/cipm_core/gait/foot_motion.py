@@ -1,0 +1,435 @@
+"""Heel-strike and toe-off: pitched foot poses on top of a planned flat-foot walk (no rclpy).
+
+Groundwork for issue 10 (docs/design.md section 9); the flat-foot gait is unchanged, and
+zero angles (the default) give its foot poses bit for bit. One code for every model: it
+works on the feet of a :class:`~cipm_core.gait.trajectory.WalkTrajectory` only.
+
+* **Toe-off.** Before lift-off the trailing foot rotates about its toe edge, heel up, from
+  flat to ``toe_off_angle`` over ``toe_off_before`` seconds, its toe edge fixed on the
+  ground; after lift-off it rotates back to flat over ``toe_off_after`` seconds while its toe
+  edge follows the flat-foot swing path of that edge.
+* **Heel-strike.** Before touchdown the leading foot rotates, toe up, to ``heel_strike_angle``
+  over ``heel_strike_before`` seconds while its heel edge follows the flat-foot swing path of
+  that edge, so it lands on its heel edge; after touchdown it rotates flat about the heel
+  edge, fixed on the ground, over ``heel_strike_after`` seconds.
+
+Both are applied at every lift-off of a foot that is behind the other foot and every
+touchdown ahead of it, so the first lift-off (feet side by side) and the closing landing
+(beside the stance foot) of a planned walk stay flat, as in the prototype of docs/design.md
+section 8. The pitch follows a quintic blend (zero rate and acceleration at both ends of
+each window: C2), and the pitched sole-frame origin is the edge point minus the rotated
+edge offset, so the edge is exactly where the flat foot's edge is.
+
+Pitch is about the world y axis (no yaw; the robot has no hip yaw): + is toe down (heel
+raised, toe-off), - is toe up (heel-strike). The leg IK of a pitched foot under a rolled
+hip needs a small foot yaw: :func:`cipm_core.robot.support.yaw_compensated_sole_pose`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cipm_core.errors import ParameterError
+from cipm_core.gait.hermite import quintic_hermite
+from cipm_core.gait.parameters import GaitParameters, require_finite
+from cipm_core.gait.trajectory import WalkTrajectory, foot_supports
+from cipm_core.robot.kinematics import rotation_y
+from cipm_core.robot.support import (
+    ContactState,
+    SoleGeometry,
+    default_sole_geometry,
+    support_region_margin,
+)
+
+FloatArray = NDArray[np.float64]
+
+MIN_WINDOW_SAMPLES = 4  # [-] a rotation window needs at least this many samples of dt
+_TIME_ROUNDING = 1e-9  # [s] phase durations read from sample times are this exact
+_AHEAD = 1e-9  # [m] a foot this far ahead of the other one (in x) is ahead of it
+WINDOW_NAMES = ("toe_off_before", "toe_off_after", "heel_strike_before", "heel_strike_after")
+"""The rotation-window fields of :class:`FootRotationParameters` [s]."""
+
+
+@dataclass(frozen=True)
+class FootRotationParameters:
+    """Heel-strike and toe-off of the feet; zero angles are the flat-foot gait exactly.
+
+    Attributes:
+        toe_off_angle: Largest pitch of the trailing foot about its toe edge, heel up [rad];
+            in [0, pi/2): beyond pi/2 the foot would pass below the ground, and a negative
+            angle would put the heel edge below it. 0 = no toe-off.
+        heel_strike_angle: Pitch of the leading foot at touchdown about its heel edge, toe up
+            [rad]; in [0, pi/2) for the same reasons. 0 = no heel-strike.
+        toe_off_before: Time before lift-off during which the trailing foot rotates about its
+            toe edge, on the ground [s], > 0; it must fit in the double support before
+            lift-off.
+        toe_off_after: Time after lift-off during which the foot rotates back to flat [s],
+            > 0; with ``heel_strike_before`` it must fit in the swing.
+        heel_strike_before: Time before touchdown during which the leading foot rotates toe
+            up [s], > 0.
+        heel_strike_after: Time after touchdown during which the foot rotates flat about its
+            heel edge, on the ground [s], > 0; it must fit in the double support after
+            touchdown.
+    """
+
+    toe_off_angle: float = field(default=0.0, metadata={"range": (0.0, math.pi / 2)})  # [rad]
+    heel_strike_angle: float = field(  # [rad]
+        default=0.0, metadata={"range": (0.0, math.pi / 2)}
+    )
+    toe_off_before: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
+    toe_off_after: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
+    heel_strike_before: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
+    heel_strike_after: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
+
+    def __post_init__(self) -> None:
+        require_finite(self)
+        for name, edge, other in (
+            ("toe_off_angle", "toe", "heel"),
+            ("heel_strike_angle", "heel", "toe"),
+        ):
+            value = getattr(self, name)
+            if value < 0.0:
+                raise ParameterError(
+                    f"{name} {value} rad is not allowed; it must lie in [0, pi/2) rad: a "
+                    f"negative angle turns the foot about its {edge} edge the wrong way and "
+                    f"puts its {other} edge below the ground"
+                )
+            if not value < math.pi / 2:
+                raise ParameterError(
+                    f"{name} {value} rad is not allowed; it must lie in [0, pi/2) rad: at "
+                    f"pi/2 the sole stands vertical on its {edge} edge, beyond it the foot "
+                    "passes below the ground"
+                )
+        for name in WINDOW_NAMES:
+            value = getattr(self, name)
+            if not 0.0 < value <= 10.0:
+                raise ParameterError(
+                    f"{name} {value} s is not allowed; it must lie in (0, 10] s (a rotation "
+                    "needs time)"
+                )
+
+    @property
+    def flat(self) -> bool:
+        """Whether both angles are zero: the flat-foot gait."""
+        return self.toe_off_angle == 0.0 and self.heel_strike_angle == 0.0
+
+    def check_gait(self, gait: GaitParameters) -> None:
+        """Check that the rotation windows fit the phases of a walk.
+
+        Only the windows of a rotation that is on (angle > 0) are checked.
+
+        Args:
+            gait: The walk parameters.
+
+        Raises:
+            ParameterError: A window longer than the phase it lies in (naming it, its value
+                and the phase's length) or shorter than 4 samples of ``gait.dt``.
+        """
+        if not isinstance(gait, GaitParameters):
+            raise ParameterError(f"gait {gait!r} ({type(gait).__name__}) must be GaitParameters")
+        dsp = gait.double_support_duration
+        ssp = gait.single_support_duration
+        toe, heel = self.toe_off_angle > 0.0, self.heel_strike_angle > 0.0
+        if toe:
+            _fits("toe_off_before", self.toe_off_before, dsp, "the double support")
+        if heel:
+            _fits("heel_strike_after", self.heel_strike_after, dsp, "the double support")
+        swing = (self.toe_off_after if toe else 0.0) + (self.heel_strike_before if heel else 0.0)
+        if swing > 0.0:
+            _fits_swing(self, toe, heel, swing, ssp)
+        for name in WINDOW_NAMES:
+            if (toe and name.startswith("toe")) or (heel and name.startswith("heel")):
+                value = getattr(self, name)
+                if not value >= MIN_WINDOW_SAMPLES * gait.dt - _TIME_ROUNDING:
+                    raise ParameterError(
+                        f"{name} {value} s is too short for dt {gait.dt} s; a rotation window "
+                        f"needs >= {MIN_WINDOW_SAMPLES} samples, so >= "
+                        f"{MIN_WINDOW_SAMPLES * gait.dt:.6g} s"
+                    )
+
+
+def _fits(name: str, value: float, phase: float, what: str) -> None:
+    if not value <= phase + _TIME_ROUNDING:
+        raise ParameterError(
+            f"{name} {value} s is not allowed; it must fit in {what}, so <= {phase:.6g} s"
+        )
+
+
+def _fits_swing(
+    rotation: FootRotationParameters, toe: bool, heel: bool, total: float, swing: float
+) -> None:
+    if not total <= swing + _TIME_ROUNDING:
+        names = [n for n, on in (("toe_off_after", toe), ("heel_strike_before", heel)) if on]
+        values = " + ".join(f"{getattr(rotation, n)} s" for n in names)
+        raise ParameterError(
+            f"{' + '.join(names)} = {values} is not allowed; the rotations after lift-off and "
+            f"before touchdown must fit in the swing, so <= {swing:.6g} s together"
+        )
+
+
+@dataclass(frozen=True)
+class FootMotion:
+    """Pose, velocity and contact of one foot per sample.
+
+    Attributes:
+        position: Sole-frame origin in the world, shape (N, 3) [m].
+        velocity: Its velocity, shape (N, 3) [m/s].
+        pitch: Sole pitch about the world y axis, shape (N,) [rad]; + toe down (on the toe
+            edge), - toe up (on the heel edge), 0 flat.
+        pitch_rate: Its rate, the sole's angular velocity about y, shape (N,) [rad/s].
+        contact: ``ContactState`` per sample as int8, shape (N,).
+    """
+
+    position: FloatArray
+    velocity: FloatArray
+    pitch: FloatArray
+    pitch_rate: FloatArray
+    contact: NDArray[np.int8]
+
+    @property
+    def rotation(self) -> FloatArray:
+        """World-from-sole rotations ``Ry(pitch)``, shape (N, 3, 3)."""
+        return rotation_y(self.pitch)
+
+    def point_in_world(self, point_in_sole: FloatArray) -> FloatArray:
+        """Where a point fixed in the sole frame is, per sample, shape (N, 3) [m].
+
+        Args:
+            point_in_sole: The point in the sole frame, shape (3,) [m].
+        """
+        point = np.asarray(point_in_sole, dtype=float)
+        return self.position + np.einsum("nij,j->ni", self.rotation, point)
+
+
+@dataclass(frozen=True)
+class FeetMotion:
+    """Pitched foot motion of a walk (:func:`plan_foot_motion`).
+
+    Attributes:
+        time: Sample times, shape (N,) [s] (those of the walk).
+        left: The left foot.
+        right: The right foot.
+        sole: The sole rectangle the edges belong to.
+        rotation: The rotation parameters it was made with.
+    """
+
+    time: FloatArray
+    left: FootMotion
+    right: FootMotion
+    sole: SoleGeometry
+    rotation: FootRotationParameters
+
+    def support_margin(self, point: FloatArray) -> FloatArray:
+        """Signed distance of a point per sample (the ZMP) to the support region [m].
+
+        Edge contacts support along their edge only
+        (:func:`cipm_core.robot.support.support_region_margin`).
+
+        Args:
+            point: Shape (N, 2) or (N, 3) [m].
+
+        Returns:
+            Shape (N,) [m], positive inside.
+        """
+        return support_region_margin(
+            point,
+            self.left.position,
+            self.right.position,
+            self.left.contact,
+            self.right.contact,
+            self.sole,
+            left_rotation=self.left.rotation,
+            right_rotation=self.right.rotation,
+        )
+
+
+def plan_foot_motion(
+    walk: WalkTrajectory,
+    rotation: FootRotationParameters | None = None,
+    sole: SoleGeometry | None = None,
+) -> FeetMotion:
+    """Pitched sole poses, velocities and contact states of a planned flat-foot walk.
+
+    Outside the rotation windows every pose is the walk's flat-foot pose, bit for bit; with
+    zero angles that holds everywhere. The contact state follows the project's rule for the
+    flat feet (:func:`cipm_core.gait.trajectory.foot_supports`: a foot supports when its flat
+    sole is on the ground and at rest): a supporting foot is FLAT, TOE or HEEL by its pitch,
+    any other foot SWING.
+
+    Args:
+        walk: A whole planned walk (:func:`cipm_core.gait.pattern.plan_walk`): both feet on
+            the ground at its first and last sample, so every swing lifts off and lands
+            within it.
+        rotation: Angles and windows; zero angles (the flat-foot gait) if None.
+        sole: The sole rectangle; the project's URDF's if None.
+
+    Returns:
+        Both feet's motion.
+
+    Raises:
+        ParameterError: A wrong argument type, a walk that does not begin and end on both
+            feet (with a rotation on), or a rotation window that does not fit the phase it
+            lies in (naming the window, its value and the phase's length at that time).
+    """
+    if not isinstance(walk, WalkTrajectory):
+        raise ParameterError(f"walk {walk!r} ({type(walk).__name__}) must be WalkTrajectory")
+    rotation = FootRotationParameters() if rotation is None else rotation
+    if not isinstance(rotation, FootRotationParameters):
+        raise ParameterError(
+            f"rotation {rotation!r} ({type(rotation).__name__}) must be FootRotationParameters"
+        )
+    sole = default_sole_geometry() if sole is None else sole
+    if not isinstance(sole, SoleGeometry):
+        raise ParameterError(f"sole {sole!r} ({type(sole).__name__}) must be SoleGeometry")
+    feet = (
+        (walk.left_foot_position, walk.left_foot_velocity),
+        (walk.right_foot_position, walk.right_foot_velocity),
+    )
+    supports = [foot_supports(p, v) for p, v in feet]
+    if not rotation.flat and len(walk) and not (
+        supports[0][0] and supports[1][0] and supports[0][-1] and supports[1][-1]
+    ):
+        raise ParameterError(
+            "foot rotation needs a whole walk: both feet on the ground at its first and last "
+            "sample (a chunk cut in mid-swing has lift-offs or touchdowns outside it)"
+        )
+    motions = []
+    for own, other in ((0, 1), (1, 0)):
+        motions.append(
+            _foot_motion(walk.time, feet[own], feet[other][0], supports[own],
+                         supports[other], rotation, sole)
+        )
+    return FeetMotion(walk.time.copy(), motions[0], motions[1], sole, rotation)
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """(first, last) indices of the maximal runs of True in ``mask``."""
+    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
+    change = np.flatnonzero(np.diff(padded))
+    return [(int(a), int(b) - 1) for a, b in zip(change[::2], change[1::2], strict=True)]
+
+
+def _foot_motion(
+    time: FloatArray,
+    foot: tuple[FloatArray, FloatArray],
+    other_position: FloatArray,
+    supports: NDArray[np.bool_],
+    other_supports: NDArray[np.bool_],
+    rotation: FootRotationParameters,
+    sole: SoleGeometry,
+) -> FootMotion:
+    position, velocity = foot[0].copy(), foot[1].copy()
+    n = time.shape[0]
+    pitch = np.zeros(n)
+    pitch_rate = np.zeros(n)
+    edge = np.zeros(n)  # x of the rotation edge in the sole frame, where pitch != 0
+    if not rotation.flat:
+        both = supports & other_supports
+        double_runs = _runs(both)
+        for first, last in _runs(~supports):
+            lift, land = first - 1, last + 1  # last sample at rest, first at rest again
+            toe = rotation.toe_off_angle > 0.0 and (
+                position[lift, 0] < other_position[lift, 0] - _AHEAD
+            )
+            heel = rotation.heel_strike_angle > 0.0 and (
+                position[land, 0] > other_position[land, 0] + _AHEAD
+            )
+            t_lift, t_land = float(time[lift]), float(time[land])
+            swing = (rotation.toe_off_after if toe else 0.0) + (
+                rotation.heel_strike_before if heel else 0.0
+            )
+            if swing > 0.0:
+                _fits_swing_at(rotation, toe, heel, swing, t_land - t_lift, t_lift)
+            if toe:
+                before = _run_time(double_runs, time, lift, end=True)
+                _fits(
+                    "toe_off_before", rotation.toe_off_before, before,
+                    f"the double support before the lift-off at t = {t_lift:.4f} s",
+                )
+                _blend(time, pitch, pitch_rate, edge, sole.toe, rotation.toe_off_angle,
+                       t_lift - rotation.toe_off_before, t_lift, rising=True)
+                _blend(time, pitch, pitch_rate, edge, sole.toe, rotation.toe_off_angle,
+                       t_lift, t_lift + rotation.toe_off_after, rising=False)
+            if heel:
+                after = _run_time(double_runs, time, land, end=False)
+                _fits(
+                    "heel_strike_after", rotation.heel_strike_after, after,
+                    f"the double support after the touchdown at t = {t_land:.4f} s",
+                )
+                _blend(time, pitch, pitch_rate, edge, sole.heel, -rotation.heel_strike_angle,
+                       t_land - rotation.heel_strike_before, t_land, rising=True)
+                _blend(time, pitch, pitch_rate, edge, sole.heel, -rotation.heel_strike_angle,
+                       t_land, t_land + rotation.heel_strike_after, rising=False)
+        moving = pitch != 0.0
+        # The edge point (edge, 0, 0) of the sole is where the flat foot's edge point is:
+        # origin = flat origin + e - Ry(pitch) e, e = (edge, 0, 0).
+        e, s, c = edge[moving], np.sin(pitch[moving]), np.cos(pitch[moving])
+        rate = pitch_rate[moving]
+        position[moving, 0] += e * (1.0 - c)
+        position[moving, 2] += e * s
+        velocity[moving, 0] += e * s * rate
+        velocity[moving, 2] += e * c * rate
+    contact = np.full(n, int(ContactState.SWING), dtype=np.int8)
+    contact[supports & (pitch == 0.0)] = int(ContactState.FLAT)
+    contact[supports & (pitch > 0.0)] = int(ContactState.TOE)
+    contact[supports & (pitch < 0.0)] = int(ContactState.HEEL)
+    return FootMotion(position, velocity, pitch, pitch_rate, contact)
+
+
+def _run_time(
+    runs: list[tuple[int, int]], time: FloatArray, index: int, *, end: bool
+) -> float:
+    """Duration of the double-support run that ends (``end``) or starts at ``index`` [s]."""
+    for first, last in runs:
+        if (last if end else first) == index:
+            return float(time[last] - time[first])
+    return 0.0
+
+
+def _fits_swing_at(
+    rotation: FootRotationParameters,
+    toe: bool,
+    heel: bool,
+    total: float,
+    swing: float,
+    t_lift: float,
+) -> None:
+    try:
+        _fits_swing(rotation, toe, heel, total, swing)
+    except ParameterError as exc:
+        raise ParameterError(f"{exc} (the swing from t = {t_lift:.4f} s)") from None
+
+
+def _blend(
+    time: FloatArray,
+    pitch: FloatArray,
+    pitch_rate: FloatArray,
+    edge: FloatArray,
+    edge_x: float,
+    angle: float,
+    start: float,
+    end: float,
+    *,
+    rising: bool,
+) -> None:
+    """Write a quintic pitch blend 0 -> angle (``rising``) or angle -> 0 over [start, end]."""
+    inside = (time >= start - _TIME_ROUNDING) & (time <= end + _TIME_ROUNDING)
+    if rising:
+        inside &= time > start  # the start sample stays flat
+    else:
+        inside &= time < end  # the end sample is flat again
+    if not inside.any():
+        return
+    zero = np.zeros(1)
+    top = np.array([angle])
+    ends = ((zero, zero, zero), (top, zero, zero))
+    a, b = ends if rising else ends[::-1]
+    tau = np.clip(time[inside] - start, 0.0, end - start)
+    value, rate, _ = quintic_hermite(a, b, end - start, tau)
+    pitch[inside] = value[:, 0]
+    pitch_rate[inside] = rate[:, 0]
+    edge[inside] = edge_x
