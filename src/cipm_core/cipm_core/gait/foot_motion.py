@@ -419,9 +419,9 @@ def _blend(
     """Write a quintic pitch blend 0 -> angle (``rising``) or angle -> 0 over [start, end]."""
     inside = (time >= start - _TIME_ROUNDING) & (time <= end + _TIME_ROUNDING)
     if rising:
-        inside &= time > start  # the start sample stays flat
+        inside &= time > start + _TIME_ROUNDING  # the start sample stays as it was
     else:
-        inside &= time < end  # the end sample is flat again
+        inside &= time < end - _TIME_ROUNDING  # the end sample is flat again
     if not inside.any():
         return
     zero = np.zeros(1)
