@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from cipm_core.errors import JointLimitError, ParameterError, UnreachableError
+from cipm_core.errors import CipmError, JointLimitError, ParameterError, UnreachableError
 from cipm_core.robot.description import RobotDescription
 from cipm_core.validation import choice, float_array, real, require_finite_result
 
@@ -68,6 +68,48 @@ def rotation_x(angle: FloatArray) -> FloatArray:
 def rotation_y(angle: FloatArray) -> FloatArray:
     """Rotations about y, shape (N, 3, 3), for angles of shape (N,) [rad]."""
     return rotation_about_axis(_Y, angle)
+
+
+def rotations_from_quaternions(
+    quaternions_xyzw: FloatArray,
+    *,
+    error: type[CipmError] = ParameterError,
+    norm_tolerance: float = 1e-3,
+) -> FloatArray:
+    """Rotation matrices of unit quaternions (x, y, z, w) (ROS order), vectorised.
+
+    Args:
+        quaternions_xyzw: Quaternions, shape (N, 4).
+        error: Exception class for a bad quaternion.
+        norm_tolerance: Largest accepted | |q| - 1 |; within it q is normalised first.
+
+    Returns:
+        Frame-to-world rotations, shape (N, 3, 3).
+
+    Raises:
+        CipmError: ``error``, for a wrong shape, a non-finite value or a norm off by more than
+            ``norm_tolerance``.
+    """
+    q = float_array("quaternion", quaternions_xyzw, (None, 4), error)
+    norm = np.linalg.norm(q, axis=1)
+    worst = int(np.argmax(np.abs(norm - 1.0))) if q.shape[0] else 0
+    if q.shape[0] and not abs(norm[worst] - 1.0) <= norm_tolerance:
+        raise error(
+            f"quaternion {q[worst].tolist()} has norm {norm[worst]:.6g}; a rotation needs a unit"
+            f" quaternion (within {norm_tolerance})"
+        )
+    x, y, z, w = (q / norm[:, None]).T
+    out = np.empty((q.shape[0], 3, 3))
+    out[:, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[:, 0, 1] = 2.0 * (x * y - z * w)
+    out[:, 0, 2] = 2.0 * (x * z + y * w)
+    out[:, 1, 0] = 2.0 * (x * y + z * w)
+    out[:, 1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[:, 1, 2] = 2.0 * (y * z - x * w)
+    out[:, 2, 0] = 2.0 * (x * z - y * w)
+    out[:, 2, 1] = 2.0 * (y * z + x * w)
+    out[:, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return out
 
 
 def _check_pose(
