@@ -13,10 +13,17 @@ PACKAGES := src/cipm_core src/cipm_msgs_py src/cipm_planner src/cipm_sim_bridge 
 
 all: test
 
-$(STAMP): requirements.txt requirements-dev.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
+TF2_MSGS := tools/build_tf2_msgs.sh third_party/tf2_msgs/CMakeLists.txt \
+	third_party/tf2_msgs/package.xml third_party/tf2_msgs/msg/TFMessage.msg
+
+# tf2_msgs is not on the package index: tools/build_tf2_msgs.sh builds the vendored
+# third_party/tf2_msgs into the venv with the pip-installed rosidl tool chain (a few seconds),
+# only when `import tf2_msgs.msg` fails (a sourced ROS 2 installation has its own).
+$(STAMP): requirements.txt requirements-dev.txt $(foreach p,$(PACKAGES),$(p)/setup.py) $(TF2_MSGS)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements-dev.txt
+	bash tools/build_tf2_msgs.sh $(VENV)
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e $(p))
 	touch $@
 
