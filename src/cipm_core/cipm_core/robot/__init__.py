@@ -10,6 +10,7 @@ from cipm_core.robot.description import (
     parse_urdf,
 )
 from cipm_core.robot.kinematics import LegGeometry, LinkFrames, RobotKinematics
+from cipm_core.robot.transforms import FrameTransform, RobotTransforms, StampDecimator
 from cipm_core.robot.walk_ik import (
     WalkJointPlan,
     leg_reach_margin,
@@ -23,6 +24,7 @@ from cipm_core.robot.zmp import multibody_zmp, support_polygon_margin
 
 __all__ = [
     "JOINT_NAMES",
+    "FrameTransform",
     "JointDescription",
     "WalkJointPlan",
     "LegGeometry",
@@ -30,6 +32,8 @@ __all__ = [
     "LinkFrames",
     "RobotDescription",
     "RobotKinematics",
+    "RobotTransforms",
+    "StampDecimator",
     "default_urdf_path",
     "leg_reach_margin",
     "load_robot_description",

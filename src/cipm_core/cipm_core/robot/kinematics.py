@@ -323,6 +323,38 @@ class RobotKinematics:
             rotations[i] = rotation
         return positions, rotations
 
+    def joint_transforms(self, joint_positions: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Parent-from-child transform of every joint: the steps :meth:`forward_kinematics` chains.
+
+        Joint ``j`` of ``description.joints`` (fixed ones included, parents before children)
+        places its child link in its parent link: the child-frame origin is the joint origin,
+        and the child frame is the origin rotation followed by the rotation about the joint
+        axis by the joint angle. Chaining these from ``base_link`` gives the link frames of
+        :meth:`forward_kinematics` (to rounding).
+
+        Args:
+            joint_positions: Joint angles in contract order, shape (N, 12) [rad].
+
+        Returns:
+            Child-frame origins in the parent frames, shape (N, J, 3) [m], and
+            parent-from-child rotations, shape (N, J, 3, 3), for the J joints.
+
+        Raises:
+            ParameterError: A wrong shape (expected vs got), a non-numeric or non-finite
+                value.
+        """
+        q = float_array("joint_positions", joint_positions, (None, 12))
+        n = q.shape[0]
+        translations = np.empty((n, len(self._steps), 3))
+        rotations = np.empty((n, len(self._steps), 3, 3))
+        for j, step in enumerate(self._steps):
+            translations[:, j] = step.origin_xyz
+            rotation: FloatArray = _EYE if step.origin_rotation is None else step.origin_rotation
+            if step.axis is not None:
+                rotation = rotation @ rotation_about_axis(step.axis, q[:, step.column])
+            rotations[:, j] = rotation
+        return translations, rotations
+
     def center_of_mass_of(
         self,
         base_position: FloatArray,
