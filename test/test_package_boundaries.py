@@ -34,7 +34,7 @@ ROSDEP_KEYS = {
 ROS_PACKAGES = {
     "rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs", "sensor_msgs",
     "geometry_msgs", "nav_msgs", "trajectory_msgs", "visualization_msgs", "rosgraph_msgs",
-    "diagnostic_msgs", "launch", "launch_ros", "ament_index_python",
+    "diagnostic_msgs", "tf2_msgs", "launch", "launch_ros", "ament_index_python",
 }
 
 

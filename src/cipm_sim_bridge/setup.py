@@ -15,14 +15,15 @@ setup(
     maintainer="cipm maintainers",
     maintainer_email="maintainers@cipm.example.org",
     description=(
-        "PyBullet backend, balance stabiliser, the simulator bridge node and the energy"
-        " monitor node of cipm."
+        "PyBullet backend, balance stabiliser, the simulator bridge node, the energy"
+        " monitor node and the state publisher node (/tf) of cipm."
     ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "sim_bridge_node = cipm_sim_bridge.sim_bridge_node:main",
             "energy_monitor_node = cipm_sim_bridge.energy_monitor_node:main",
+            "state_publisher_node = cipm_sim_bridge.state_publisher_node:main",
         ],
     },
 )

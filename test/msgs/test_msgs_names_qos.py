@@ -13,12 +13,13 @@ CONTRACT = Path(__file__).resolve().parents[2] / "docs" / "contract.md"
 
 
 def test_every_topic_has_a_qos_profile() -> None:
-    """The type table and the QoS table cover the same topics."""
-    assert set(names.TOPIC_TYPES) == set(qos.TOPIC_QOS)
+    """The type tables and the QoS table cover the same topics."""
+    assert set(names.TOPIC_TYPES) | set(names.OPTIONAL_TOPIC_TYPES) == set(qos.TOPIC_QOS)
+    assert not set(names.TOPIC_TYPES) & set(names.OPTIONAL_TOPIC_TYPES)
 
 
 def test_topics_match_the_contract_table() -> None:
-    """Every topic row of docs/contract.md is in TOPIC_TYPES with the same type."""
+    """Every topic row of docs/contract.md is in (OPTIONAL_)TOPIC_TYPES with the same type."""
     lines = CONTRACT.read_text().splitlines()
     rows = [line.split("|") for line in lines if line.startswith("| `/")]
     documented = {}
@@ -28,7 +29,7 @@ def test_topics_match_the_contract_table() -> None:
             assert names.SERVICE_TYPES[topic] == msg_type.split()[0].replace("/", "/srv/")
         else:
             documented[topic] = msg_type.replace("/", "/msg/")
-    assert documented == names.TOPIC_TYPES
+    assert documented == {**names.TOPIC_TYPES, **names.OPTIONAL_TOPIC_TYPES}
 
 
 def test_joint_names_match_the_contract() -> None:
@@ -56,4 +57,16 @@ def test_robot_description_is_latched() -> None:
 def test_unknown_topic_raises() -> None:
     """Asking the QoS of a topic that is not ours raises KeyError naming the known ones."""
     with pytest.raises(KeyError, match="not a cipm topic"):
-        qos.qos_for("/tf")
+        qos.qos_for("/not_a_cipm_topic")
+
+
+def test_tf_qos_is_tf2_ros_broadcasters() -> None:
+    """/tf: reliable, volatile, depth 100; /tf_static: reliable, transient local, depth 1."""
+    tf = qos.qos_for(names.TF_TOPIC)
+    assert (tf.reliability, tf.durability, tf.depth) == (
+        ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 100
+    )
+    static = qos.qos_for(names.TF_STATIC_TOPIC)
+    assert (static.reliability, static.durability, static.depth) == (
+        ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, 1
+    )

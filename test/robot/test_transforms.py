@@ -149,7 +149,7 @@ def test_decimator_publishes_the_first_sample_of_each_period() -> None:
     decimator = StampDecimator(20.0)
     assert decimator.period_ns == 50_000_000
     stamps = [stamp_nanoseconds(0, 0) + 2_000_000 * k for k in range(3, 503)]  # 6 ms .. 1.004 s
-    due = [s for s in stamps if decimator.due(s)]
+    due = [s for s in stamps if decimator.offer(s)]
     assert due[0] == 6_000_000  # the first sample
     assert due[1:] == [50_000_000 * k for k in range(1, 21)]
 
@@ -157,19 +157,19 @@ def test_decimator_publishes_the_first_sample_of_each_period() -> None:
 def test_decimator_keeps_the_average_rate_for_a_period_off_the_grid() -> None:
     """30 Hz from 500 Hz samples: 30 per second on average (no drift), not 500 / 17."""
     decimator = StampDecimator(30.0)
-    due = sum(decimator.due(2_000_000 * k) for k in range(5000))  # 10 s
+    due = sum(decimator.offer(2_000_000 * k) for k in range(5000))  # 10 s
     assert due == 300
 
 
 def test_decimator_starts_over_when_time_goes_back_and_on_a_new_frequency() -> None:
     decimator = StampDecimator(10.0)
-    assert decimator.due(1_000_000_000)
-    assert not decimator.due(1_050_000_000)
-    assert decimator.due(20_000_000)  # a new simulation from 0
-    assert not decimator.due(40_000_000)
+    assert decimator.offer(1_000_000_000)
+    assert not decimator.offer(1_050_000_000)
+    assert decimator.offer(20_000_000)  # a new simulation from 0
+    assert not decimator.offer(40_000_000)
     decimator.set_frequency(100.0)
-    assert decimator.due(42_000_000)
-    assert decimator.due(50_000_000)
+    assert decimator.offer(42_000_000)
+    assert decimator.offer(50_000_000)
 
 
 @pytest.mark.parametrize("frequency", [0.0, -1.0, math.nan, math.inf])
@@ -182,3 +182,13 @@ def test_compose_refuses_a_frame_with_two_parents(tree: RobotTransforms) -> None
     transforms = [*tree.static_transforms, tree.static_transforms[0]]
     with pytest.raises(ParameterError, match="two transforms"):
         compose_to_frames(transforms, "l_foot")
+
+
+def test_a_due_sample_not_taken_leaves_its_period_open() -> None:
+    """due() changes nothing: after a skipped due sample the next one of its period is due."""
+    decimator = StampDecimator(20.0)
+    assert decimator.due(0) and decimator.due(0)
+    assert decimator.due(2_000_000)
+    decimator.take(2_000_000)
+    assert not decimator.due(4_000_000)
+    assert decimator.due(50_000_000)

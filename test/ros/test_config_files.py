@@ -24,6 +24,7 @@ MODULES = {
     "ik_node": "cipm_planner.ik_node",
     "sim_bridge_node": "cipm_sim_bridge.sim_bridge_node",
     "energy_monitor_node": "cipm_sim_bridge.energy_monitor_node",
+    "state_publisher_node": "cipm_sim_bridge.state_publisher_node",
 }
 
 
@@ -42,7 +43,7 @@ def test_no_wildcard_sections() -> None:
 
 
 def test_every_section_names_a_cipm_node() -> None:
-    """Sections are keyed by the four node names, in the ros__parameters form."""
+    """Sections are keyed by the five node names, in the ros__parameters form."""
     for path in sorted(CONFIG.glob("*.yaml")):
         assert set(_sections(path)) <= set(MODULES), path.name
 
@@ -100,10 +101,12 @@ def test_no_file_repeats_a_robot_fact_of_the_urdf() -> None:
             assert not set(keys) & set(ROBOT_FACT_KEYS), f"{path.name}: {node}"
 
 
-def test_robot_yaml_names_the_urdf_of_the_planner_monitor_and_ik() -> None:
+def test_robot_yaml_names_the_urdf_of_the_planner_monitor_ik_and_state_publisher() -> None:
     """robot.yaml stays (the runner and the launch file pass it): only urdf_path entries."""
     sections = _sections(CONFIG / "robot.yaml")
-    assert set(sections) == {"planner_node", "energy_monitor_node", "ik_node"}
+    assert set(sections) == {
+        "planner_node", "energy_monitor_node", "ik_node", "state_publisher_node"
+    }
     assert all(keys == {"urdf_path": ""} for keys in sections.values())
 
 

@@ -41,6 +41,8 @@ FOOTSTEP_PLAN_TOPIC: Final[str] = "/gait/footstep_plan"
 CMD_VEL_TOPIC: Final[str] = "/cmd_vel"
 JOINT_COMMANDS_TOPIC: Final[str] = "/joint_commands"
 ENERGY_TOTALS_TOPIC: Final[str] = "/energy/totals"
+TF_TOPIC: Final[str] = "/tf"  # state_publisher_node (opt-in): OPTIONAL_TOPIC_TYPES
+TF_STATIC_TOPIC: Final[str] = "/tf_static"
 
 # Services.
 ENERGY_RESET_SERVICE: Final[str] = "/energy/reset"
@@ -66,6 +68,13 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 
+# Topics of the nodes a walk starts only when asked (state_publisher_node: the launch file's
+# publish_tf, cipm_walk --tf), so a walk without them is complete; same form as TOPIC_TYPES.
+OPTIONAL_TOPIC_TYPES: Final[dict[str, str]] = {
+    TF_TOPIC: "tf2_msgs/msg/TFMessage",
+    TF_STATIC_TOPIC: "tf2_msgs/msg/TFMessage",
+}
+
 # Service -> fully qualified ROS type name.
 SERVICE_TYPES: Final[dict[str, str]] = {
     ENERGY_RESET_SERVICE: "std_srvs/srv/Trigger",
@@ -76,6 +85,7 @@ PLANNER_NODE: Final[str] = "planner_node"
 IK_NODE: Final[str] = "ik_node"
 SIM_BRIDGE_NODE: Final[str] = "sim_bridge_node"
 ENERGY_MONITOR_NODE: Final[str] = "energy_monitor_node"
+STATE_PUBLISHER_NODE: Final[str] = "state_publisher_node"
 
 # The parameter files of each node, in command-line order (``{speed}``: the gait preset,
 # ``slow`` or ``fast``), as the launch file and cipm_walk pass them.
@@ -84,4 +94,5 @@ CONFIG_FILES: Final[dict[str, tuple[str, ...]]] = {
     PLANNER_NODE: ("robot.yaml", "planner_{speed}.yaml"),
     IK_NODE: ("robot.yaml", "ik.yaml"),
     ENERGY_MONITOR_NODE: ("robot.yaml", "energy_monitor.yaml"),
+    STATE_PUBLISHER_NODE: ("robot.yaml", "state_publisher.yaml"),
 }

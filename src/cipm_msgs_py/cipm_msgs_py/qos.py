@@ -12,6 +12,8 @@
 |  |  |  |  | ``/joint_commands`` |
 | ``STATE_QOS`` | reliable | volatile | keep last 1000 | ``/odom``, COM/ZMP points, |
 |  |  |  |  | ``/cmd_vel`` |
+| ``TF_QOS`` | reliable | volatile | keep last 100 | ``/tf`` |
+| ``TF_STATIC_QOS`` | reliable | transient local | keep last 1 | ``/tf_static`` |
 
 Why these choices:
 
@@ -26,6 +28,8 @@ Why these choices:
   samples (2 s at 2 ms) so that a recorder that stalls for a moment loses none of them; a
   reliable keep-last writer overwrites what a slow reader has not taken yet.
 * State that is published on change only (support phase, footstep plan, the URDF) is latched.
+* ``/tf`` and ``/tf_static`` use tf2_ros' own profiles (``DynamicBroadcasterQoS``,
+  ``StaticBroadcasterQoS``), which RViz, Foxglove and every tf2 listener expect.
 """
 
 from __future__ import annotations
@@ -69,8 +73,21 @@ STATE_QOS: Final[QoSProfile] = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+TF_QOS: Final[QoSProfile] = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+TF_STATIC_QOS: Final[QoSProfile] = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
-# Topic -> the profile its publisher and subscribers use.
+# Topic -> the profile its publisher and subscribers use (names.TOPIC_TYPES and
+# names.OPTIONAL_TOPIC_TYPES).
 TOPIC_QOS: Final[dict[str, QoSProfile]] = {
     names.CLOCK_TOPIC: CLOCK_QOS,
     names.ROBOT_DESCRIPTION_TOPIC: LATCHED_QOS,
@@ -88,6 +105,8 @@ TOPIC_QOS: Final[dict[str, QoSProfile]] = {
     names.JOINT_COMMANDS_TOPIC: CHUNK_QOS,
     names.ENERGY_TOTALS_TOPIC: LATCHED_QOS,  # the final totals stay readable after a walk
     names.DIAGNOSTICS_TOPIC: CLOCK_QOS,  # reliable, volatile, depth 10 (what the tools expect)
+    names.TF_TOPIC: TF_QOS,
+    names.TF_STATIC_TOPIC: TF_STATIC_QOS,
 }
 
 

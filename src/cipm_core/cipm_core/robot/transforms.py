@@ -256,7 +256,7 @@ class StampDecimator:
 
     Time is cut into periods ``[k P, (k + 1) P)`` of ``P = 1 / frequency`` (integer
     nanoseconds, so stamps on a physics grid decimate exactly); a sample is due when it is the
-    first one seen in its period. A stamp in an earlier period than the last due one (the
+    first one taken in its period. A stamp in an earlier period than the last taken one (the
     simulation started again) starts over: it is due. Only stamps count, never the wall clock.
 
     Args:
@@ -292,11 +292,26 @@ class StampDecimator:
         self._last_period = None
 
     def due(self, stamp_ns: int) -> bool:
-        """Whether the sample stamped ``stamp_ns`` [ns] is to be published (and note it)."""
-        period = stamp_ns // self._period_ns
-        if period == self._last_period:
+        """Whether the sample stamped ``stamp_ns`` [ns] is to be published (changes nothing).
+
+        A sample is due when no sample of its period was taken yet, or when its period lies
+        before the last taken one (time went back: a new simulation).
+        """
+        return stamp_ns // self._period_ns != self._last_period
+
+    def take(self, stamp_ns: int) -> None:
+        """Note that the sample stamped ``stamp_ns`` [ns] was published.
+
+        Separate from :meth:`due` so that a due sample that turns out malformed leaves its
+        period open for the next one.
+        """
+        self._last_period = stamp_ns // self._period_ns
+
+    def offer(self, stamp_ns: int) -> bool:
+        """:meth:`due`, and :meth:`take` if it is; returns whether it was due."""
+        if not self.due(stamp_ns):
             return False
-        self._last_period = period  # a new period, the first sample, or time went back
+        self.take(stamp_ns)
         return True
 
 
