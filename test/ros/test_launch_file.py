@@ -39,17 +39,22 @@ def test_defines_generate_launch_description(tree: ast.Module) -> None:
 
 
 def test_declares_the_documented_arguments(tree: ast.Module) -> None:
-    """model, speed, gui and use_robot_state_publisher are launch arguments."""
+    """model, speed, gui, publish_tf and use_robot_state_publisher are launch arguments."""
     declared = {
         call.args[0].value
         for call in _calls(tree, "DeclareLaunchArgument")
         if isinstance(call.args[0], ast.Constant)
     }
-    assert {"model", "speed", "gui", "use_robot_state_publisher"} <= declared
+    assert {"model", "speed", "gui", "publish_tf", "use_robot_state_publisher"} <= declared
+    [publish_tf] = [
+        c for c in _calls(tree, "DeclareLaunchArgument")
+        if getattr(c.args[0], "value", None) == "publish_tf"
+    ]
+    assert getattr(_keyword(publish_tf, "default_value"), "value", None) == "true"
 
 
-def test_starts_the_four_nodes_and_robot_state_publisher(tree: ast.Module) -> None:
-    """Node actions for the four executables with their packages, plus robot_state_publisher."""
+def test_starts_the_five_nodes_and_robot_state_publisher(tree: ast.Module) -> None:
+    """Node actions for the five executables with their packages, plus robot_state_publisher."""
     nodes = {}
     for call in _calls(tree, "Node"):
         package, executable = _keyword(call, "package"), _keyword(call, "executable")
@@ -60,6 +65,7 @@ def test_starts_the_four_nodes_and_robot_state_publisher(tree: ast.Module) -> No
         "planner_node": "cipm_planner",
         "ik_node": "cipm_planner",
         "energy_monitor_node": "cipm_sim_bridge",
+        "state_publisher_node": "cipm_sim_bridge",
         "robot_state_publisher": "robot_state_publisher",
     }
 
@@ -158,7 +164,10 @@ def launch_module(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> object:
 
 
 def _context(**arguments: str) -> dict[str, str]:
-    context = {"model": "cipm", "speed": "slow", "use_robot_state_publisher": "false"}
+    context = {
+        "model": "cipm", "speed": "slow", "use_robot_state_publisher": "false",
+        "publish_tf": "true",
+    }
     context.update({"steps": "", "step_length": "", "step_period": ""})
     context.update(arguments)
     return context
@@ -190,3 +199,16 @@ def test_check_runs_before_every_node(launch_module: Any) -> None:
         if not (e.args and isinstance(e.args[0], str))  # DeclareLaunchArgument
     ]
     assert kinds[0] == "check"
+
+
+def test_state_publisher_follows_publish_tf_and_robot_state_publisher(
+    launch_module: Any,
+) -> None:
+    """publish_tf:=true starts it with its files; beside rsp it publishes only the base."""
+    [node] = launch_module._state_publisher(_context())
+    *files, overrides = node.kwargs["parameters"]
+    assert [Path(f).name for f in files] == ["robot.yaml", "state_publisher.yaml"]
+    assert overrides == {"use_sim_time": True, "publish_joint_transforms": True}
+    [node] = launch_module._state_publisher(_context(use_robot_state_publisher="true"))
+    assert node.kwargs["parameters"][-1]["publish_joint_transforms"] is False
+    assert launch_module._state_publisher(_context(publish_tf="false")) == []

@@ -145,6 +145,21 @@ def test_walk_specs_pass_the_launch_files_and_arguments(tmp_path: Path) -> None:
         walk_specs("cipm", "slow", CONFIG_DIR, steps=1)
 
 
+def test_walk_specs_add_the_state_publisher_only_with_tf() -> None:
+    """--tf (tf=True) adds state_publisher_node last with its files; off by default."""
+    from cipm_tools.runner import WALK_NODES, build_parser, walk_specs
+
+    assert [s.name for s in walk_specs("cipm", "slow", CONFIG_DIR)] == list(WALK_NODES)
+    specs = walk_specs("cipm", "slow", CONFIG_DIR, tf=True)
+    assert [s.name for s in specs] == [*WALK_NODES, names.STATE_PUBLISHER_NODE]
+    tf = specs[-1]
+    assert (tf.package, tf.executable) == ("cipm_sim_bridge", "state_publisher_node")
+    assert [p.name for p in tf.params_files] == ["robot.yaml", "state_publisher.yaml"]
+    assert tf.parameters == {"use_sim_time": True}
+    assert build_parser().parse_args(["--tf"]).tf
+    assert not build_parser().parse_args([]).tf
+
+
 def test_walk_specs_refuse_nodes_with_different_physics_steps() -> None:
     """A -p override that gives the planner another step than the simulator is refused."""
     from cipm_tools.runner import walk_specs

@@ -10,6 +10,7 @@ forward kinematics of what was sent.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,7 +28,7 @@ from cipm_core.robot.transforms import FrameTransform, compose_to_frames
 from cipm_msgs_py import convert, names
 from cipm_msgs_py.arrays import seconds_to_sec_nanosec
 from cipm_msgs_py.qos import qos_for
-from cipm_tools.runner import NodeSpec, ProcessGroup
+from cipm_tools.runner import NodeSpec, ProcessGroup, run_walk, walk_specs
 
 DT = 0.002
 STEPS = 150  # 0 .. 0.298 s: /tf at 0, 0.05, ..., 0.25 s
@@ -249,3 +250,48 @@ def test_without_joint_transforms_only_odom_to_base_link(
     assert not bridge.tf_static
     assert probe.node.get_publishers_info_by_topic(names.TF_STATIC_TOPIC) == []
     assert probe.node.get_subscriptions_info_by_topic(names.JOINT_STATES_TOPIC) == []
+
+
+@pytest.mark.slow
+def test_beside_a_walking_bridge(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """cipm_walk --tf: every link on /tf during a real walk, a sole on the ground throughout."""
+    import threading
+
+    extra = {names.SIM_BRIDGE_NODE: {"min_state_subscribers": 2}}  # the monitor and us
+    specs = walk_specs("lipm", "fast", CONFIG_DIR, steps=3, extra_parameters=extra, tf=True)
+    probe = Probe()
+    bridge = _Bridge(probe)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            probe.executor.spin_once(timeout_sec=0.05)
+
+    spinner = threading.Thread(target=spin)
+    spinner.start()
+    try:
+        result = run_walk(specs, ros_env, tmp_path / "logs", timeout=300.0)
+    finally:
+        stop.set()
+        spinner.join()
+        probe.close()
+    assert result.ok, (result.reason, result.incomplete, result.exit_codes)
+    assert result.exit_codes[names.STATE_PUBLISHER_NODE] == 0
+    log = (tmp_path / "logs" / f"{names.STATE_PUBLISHER_NODE}.log").read_text()
+    assert "refused" not in log
+    [static] = bridge.tf_static
+    assert {t.child_frame_id for t in static.transforms} == FIXED
+    by_stamp: dict[int, list[FrameTransform]] = {}
+    for t in bridge.transforms():
+        by_stamp.setdefault(_stamp_ns(t), []).append(_frame_transform(t))
+    static_transforms = [_frame_transform(t) for t in static.transforms]
+    complete = 0
+    for stamp, transforms in sorted(by_stamp.items()):
+        if len(transforms) != len(MOVING) + 1:  # odom and joints at this stamp
+            continue
+        complete += 1
+        poses = compose_to_frames(transforms + static_transforms, "odom")
+        assert set(poses) == {"odom", *DESCRIPTION.link_names}, stamp
+        lowest_sole = min(poses["l_sole"][0][2], poses["r_sole"][0][2])
+        assert abs(lowest_sole) < 0.005, (stamp, lowest_sole)
+    assert complete >= 10  # a 3-step walk of ~2.6 s: both streams on every 100 ms

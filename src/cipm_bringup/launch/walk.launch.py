@@ -4,6 +4,7 @@ Usage::
 
     ros2 launch cipm_bringup walk.launch.py model:=cipm speed:=slow
     ros2 launch cipm_bringup walk.launch.py model:=lipm speed:=fast gui:=true
+    ros2 launch cipm_bringup walk.launch.py publish_tf:=false
     ros2 launch cipm_bringup walk.launch.py use_robot_state_publisher:=true
     ros2 launch cipm_bringup walk.launch.py model:=lipm steps:=8 step_length:=0.08
 
@@ -12,7 +13,11 @@ from sim_bridge.yaml). Parameters come from the YAML
 files installed in share/cipm_bringup/config: robot.yaml (robot facts, one section per
 node), then the node's own file (planner_<speed>.yaml, ik.yaml, sim_bridge.yaml,
 energy_monitor.yaml), then the launch arguments (``steps``, ``step_length`` and
-``step_period`` override the preset when given). Before any node starts, the launch refuses a
+``step_period`` override the preset when given). With ``publish_tf:=true`` (the default)
+state_publisher_node publishes /tf and /tf_static (odom -> base_link and every URDF link), so
+RViz and Foxglove show the robot with fixed frame ``odom``; with
+``use_robot_state_publisher:=true`` as well, robot_state_publisher publishes the joints and
+state_publisher_node only odom -> base_link. Before any node starts, the launch refuses a
 requested robot_state_publisher that is not installed and parameter files whose nodes
 disagree on the physics step. Without ros2 launch, ``cipm_walk`` (cipm_tools.runner) starts
 the same executables with the same files.
@@ -93,6 +98,25 @@ def _planner(context: LaunchContext) -> list[Node]:
     ]
 
 
+def _state_publisher(context: LaunchContext) -> list[Node]:
+    """state_publisher_node when publish_tf is true (only odom -> base_link beside rsp)."""
+    if LaunchConfiguration("publish_tf").perform(context) != "true":
+        return []
+    joints = LaunchConfiguration("use_robot_state_publisher").perform(context) != "true"
+    return [
+        Node(
+            package="cipm_sim_bridge",
+            executable="state_publisher_node",
+            name="state_publisher_node",
+            output="screen",
+            parameters=[
+                *_config_files("state_publisher_node"),
+                {"use_sim_time": True, "publish_joint_transforms": joints},
+            ],
+        )
+    ]
+
+
 def _robot_state_publisher(context: LaunchContext) -> list[Node]:
     """robot_state_publisher with the installed URDF (read here: no xacro needed)."""
     urdf = Path(get_package_share_directory("cipm_core")) / "urdf" / "cipm_biped.urdf"
@@ -140,10 +164,18 @@ def generate_launch_description() -> LaunchDescription:
                 description="Open the PyBullet window (headless by default).",
             ),
             DeclareLaunchArgument(
+                "publish_tf",
+                default_value="true",
+                choices=["true", "false"],
+                description="Start state_publisher_node: /tf and /tf_static of every link"
+                " (odom -> base_link -> ...) for RViz / Foxglove with fixed frame odom.",
+            ),
+            DeclareLaunchArgument(
                 "use_robot_state_publisher",
                 default_value="false",
                 choices=["true", "false"],
-                description="Also start robot_state_publisher (TF for RViz / Foxglove).",
+                description="Also start robot_state_publisher (TF of the joints from"
+                " /joint_states; state_publisher_node then adds only odom -> base_link).",
             ),
             DeclareLaunchArgument(
                 "energy_summary_path",
@@ -184,6 +216,7 @@ def generate_launch_description() -> LaunchDescription:
                     {"summary_path": ParameterValue(summary_path, value_type=str)},
                 ],
             ),
+            OpaqueFunction(function=_state_publisher),
             OpaqueFunction(function=_robot_state_publisher),
         ]
     )

@@ -9,6 +9,9 @@ last joint state, stops every node with SIGINT (the energy monitor last, so it d
 writes its summary), and returns non-zero if any node failed (early exit or a non-zero exit
 code) or the walk did not finish within the timeout.
 
+With ``--tf`` it also starts ``state_publisher_node`` (/tf and /tf_static for RViz or Foxglove,
+fixed frame ``odom``); it is off by default, so a walk costs the same CPU as without it.
+
 The walk is over when sim time reaches ``--duration`` or, without it, when ``/clock`` has
 stood still for ``--idle`` wall seconds after it has advanced past its first value (in
 lockstep the simulator stops stepping once the last command is used up; while it waits for
@@ -53,6 +56,7 @@ PACKAGE_OF = {
     names.PLANNER_NODE: "cipm_planner",
     names.IK_NODE: "cipm_planner",
     names.ENERGY_MONITOR_NODE: "cipm_sim_bridge",
+    names.STATE_PUBLISHER_NODE: "cipm_sim_bridge",
 }
 # Start order; they are stopped in the reverse of it except the energy monitor, which is
 # stopped last so it can integrate every sample the simulator sent.
@@ -62,6 +66,8 @@ WALK_NODES = (
     names.IK_NODE,
     names.PLANNER_NODE,
 )
+# The opt-in node of --tf (walk_specs(tf=True)), started after WALK_NODES.
+TF_NODE = names.STATE_PUBLISHER_NODE
 MODEL_PARAMETER = "model"  # planner_node
 STEPS_PARAMETER = "gait.num_steps"  # planner_node
 GUI_PARAMETER = "gui"  # sim_bridge_node
@@ -417,8 +423,9 @@ def walk_specs(
     gui: bool = False,
     summary_path: Path | None = None,
     extra_parameters: Mapping[str, Mapping[str, Any]] | None = None,
+    tf: bool = False,
 ) -> list[NodeSpec]:
-    """The four walk nodes with the launch file's configuration.
+    """The four walk nodes with the launch file's configuration (and /tf's, on request).
 
     Args:
         model: ``lipm``, ``cipm`` or ``ipm``.
@@ -428,9 +435,10 @@ def walk_specs(
         gui: Open the PyBullet window.
         summary_path: Energy summary JSON file; None for none.
         extra_parameters: More ``-p`` parameters per node name.
+        tf: Also start ``state_publisher_node`` (:data:`TF_NODE`: /tf and /tf_static), last.
 
     Returns:
-        The specs in start order (``WALK_NODES``).
+        The specs in start order (``WALK_NODES``, then ``TF_NODE`` if ``tf``).
 
     Raises:
         ParameterError: On an unknown model or speed, steps < 2, or nodes whose files and
@@ -443,7 +451,7 @@ def walk_specs(
     if steps is not None and steps < 2:
         raise ParameterError(f"steps {steps} is not allowed; a walk needs >= 2 steps")
     specs = []
-    for node in WALK_NODES:
+    for node in (*WALK_NODES, *((TF_NODE,) if tf else ())):
         files = []
         for template in names.CONFIG_FILES[node]:
             path = config_dir / template.format(speed=speed)
@@ -758,6 +766,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--idle", type=float, default=3.0, help="idle /clock that ends a walk")
     parser.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit [s]")
     parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
+    parser.add_argument(
+        "--tf", action="store_true",
+        help="also start state_publisher_node: /tf and /tf_static (RViz / Foxglove, fixed"
+        " frame odom)",
+    )
     parser.add_argument("--install-base", type=Path, default=None, help="colcon install dir")
     parser.add_argument("--config-dir", type=Path, default=None, help="YAML directory")
     parser.add_argument(
@@ -799,7 +812,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             summary.unlink()
         specs = walk_specs(
             args.model, args.speed, config_dir, args.steps, args.gui, summary,
-            _parse_extra(args.param),
+            _parse_extra(args.param), tf=args.tf,
         )
         env = ros_environment(args.domain_id)
         result = run_walk(
