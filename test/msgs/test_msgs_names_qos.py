@@ -70,3 +70,27 @@ def test_tf_qos_is_tf2_ros_broadcasters() -> None:
     assert (static.reliability, static.durability, static.depth) == (
         ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, 1
     )
+
+
+def test_readme_topic_table_has_every_topic_with_its_qos() -> None:
+    """The README's topic table gives every topic's QoS as cipm_msgs_py.qos has it."""
+    readme = CONTRACT.parents[1] / "README.md"
+    rows = [
+        [cell.strip() for cell in line.split("|")[1:-1]]
+        for line in readme.read_text().splitlines()
+        if line.startswith("| `/")
+    ]
+    table = {}
+    for topic_cell, _type, _publisher, qos_text, _content in (r for r in rows if len(r) == 5):
+        for topic in topic_cell.replace("`", "").split(", "):
+            table[topic] = qos_text
+    reliability = {ReliabilityPolicy.RELIABLE: "reliable", ReliabilityPolicy.BEST_EFFORT:
+                   "best effort"}
+    durability = {DurabilityPolicy.VOLATILE: "volatile",
+                  DurabilityPolicy.TRANSIENT_LOCAL: "transient local"}
+    for topic, profile in qos.TOPIC_QOS.items():
+        expected = (
+            f"{reliability[profile.reliability]}, {durability[profile.durability]},"
+            f" {profile.depth}"
+        )
+        assert table.get(topic) == expected, topic
