@@ -71,9 +71,11 @@ def test_console_scripts_are_in_lib_pkg(install: Path, package: str) -> None:
 
 
 def test_expected_executables_are_declared() -> None:
-    """The four nodes and the four tools are console scripts of their packages."""
+    """The five nodes and the five tools are console scripts of their packages."""
     assert set(console_scripts("cipm_planner")) == {"planner_node", "ik_node"}
-    assert set(console_scripts("cipm_sim_bridge")) == {"sim_bridge_node", "energy_monitor_node"}
+    assert set(console_scripts("cipm_sim_bridge")) == {
+        "sim_bridge_node", "energy_monitor_node", "state_publisher_node",
+    }
     assert set(console_scripts("cipm_tools")) == {
         "cipm_walk", "cipm_record", "cipm_report", "cipm_experiment", "cipm_bag_recover",
     }
