@@ -72,25 +72,40 @@ def test_tf_qos_is_tf2_ros_broadcasters() -> None:
     )
 
 
-def test_readme_topic_table_has_every_topic_with_its_qos() -> None:
-    """The README's topic table gives every topic's QoS as cipm_msgs_py.qos has it."""
-    readme = CONTRACT.parents[1] / "README.md"
+README = CONTRACT.parents[1] / "README.md"
+
+
+def test_readme_qos_column_is_the_profiles() -> None:
+    """The README topic table's QoS column (R/BE, V/TL, depth) is what qos.py publishes with."""
+    from rclpy.qos import HistoryPolicy
+
     rows = [
-        [cell.strip() for cell in line.split("|")[1:-1]]
-        for line in readme.read_text().splitlines()
-        if line.startswith("| `/")
+        [cell.strip() for cell in line.split("|")]
+        for line in README.read_text().splitlines()
+        if line.startswith("| `/") and "(service)" not in line
     ]
-    table = {}
-    for topic_cell, _type, _publisher, qos_text, _content in (r for r in rows if len(r) == 5):
-        for topic in topic_cell.replace("`", "").split(", "):
-            table[topic] = qos_text
-    reliability = {ReliabilityPolicy.RELIABLE: "reliable", ReliabilityPolicy.BEST_EFFORT:
-                   "best effort"}
-    durability = {DurabilityPolicy.VOLATILE: "volatile",
-                  DurabilityPolicy.TRANSIENT_LOCAL: "transient local"}
-    for topic, profile in qos.TOPIC_QOS.items():
-        expected = (
-            f"{reliability[profile.reliability]}, {durability[profile.durability]},"
-            f" {profile.depth}"
-        )
-        assert table.get(topic) == expected, topic
+    seen = set()
+    for row in rows:
+        qos_cell = row[4].split(" (")[0].split()
+        reliability = {"R": ReliabilityPolicy.RELIABLE, "BE": ReliabilityPolicy.BEST_EFFORT}
+        durability = {"V": DurabilityPolicy.VOLATILE, "TL": DurabilityPolicy.TRANSIENT_LOCAL}
+        for topic in (t.strip(" `") for t in row[1].split(",")):
+            profile = qos.qos_for(topic)
+            assert profile.reliability == reliability[qos_cell[0]], topic
+            assert profile.durability == durability[qos_cell[1]], topic
+            assert profile.history == HistoryPolicy.KEEP_LAST and profile.depth == int(
+                qos_cell[2]
+            ), topic
+            seen.add(topic)
+    assert seen == set(qos.TOPIC_QOS)
+
+
+def test_every_latched_input_has_a_keep_all_or_latched_reader() -> None:
+    """Chunk topics are read keep-all; reader profiles never ask more durability than sent."""
+    from rclpy.qos import HistoryPolicy
+
+    for topic in (names.GAIT_REFERENCE_TOPIC, names.JOINT_COMMANDS_TOPIC):
+        reader = qos.reader_qos_for(topic)
+        assert reader.history == HistoryPolicy.KEEP_ALL
+        assert reader.durability == qos.qos_for(topic).durability
+    assert qos.reader_qos_for(names.CLOCK_TOPIC) == qos.qos_for(names.CLOCK_TOPIC)
