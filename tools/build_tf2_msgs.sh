@@ -33,8 +33,8 @@ fi
 build_dir="$(mktemp -d "${TMPDIR:-/tmp}/cipm_tf2_msgs.XXXXXX")"
 log="$build_dir/build.log"
 fail() {
-    echo "tf2_msgs: $1 failed; last lines of $log:" >&2
-    tail -n 40 "$log" >&2 || true
+    echo "tf2_msgs: $1 failed; the errors in $log:" >&2
+    grep -i -m 20 -B 2 -A 3 "error" "$log" >&2 || tail -n 40 "$log" >&2 || true
     echo "tf2_msgs: build directory kept for inspection: $build_dir" >&2
     exit 1
 }
