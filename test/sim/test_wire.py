@@ -11,7 +11,13 @@ from sensor_msgs.msg import JointState
 
 from cipm_core.errors import MessageError
 from cipm_msgs_py import names
-from cipm_sim_bridge.wire import JointStateWire, clock_wire, stamp_from_wire
+from cipm_sim_bridge.sim_bridge_node import ODOMETRY_FIELDS
+from cipm_sim_bridge.wire import (
+    JointStateWire,
+    StampedDoublesWire,
+    clock_wire,
+    stamp_from_wire,
+)
 
 
 def test_joint_state_bytes_decode_to_the_values_written() -> None:
@@ -39,6 +45,47 @@ def test_joint_state_bytes_have_rclpys_size_and_layout() -> None:
     ours, theirs = wire.encode(7, 5, p, v, e), bytes(serialize_message(msg))
     assert len(ours) == len(theirs)
     assert deserialize_message(ours, JointState) == deserialize_message(theirs, JointState)
+
+
+def _set_field(msg: object, path: str, value: float) -> None:
+    *parents, name = path.split(".")
+    for parent in parents:
+        msg = getattr(msg, parent)
+    setattr(msg, name, value)
+
+
+def test_stamped_doubles_bytes_decode_to_the_message_filled_field_by_field() -> None:
+    """/odom and the COM/ZMP points: the bytes are the message rclpy would send, bit for bit."""
+    from geometry_msgs.msg import PointStamped
+    from nav_msgs.msg import Odometry
+
+    def odometry() -> Odometry:
+        msg = Odometry()
+        msg.header.frame_id, msg.child_frame_id = names.ODOM_FRAME, names.BASE_FRAME
+        return msg
+
+    def point() -> PointStamped:
+        msg = PointStamped()
+        msg.header.frame_id = names.ODOM_FRAME
+        return msg
+
+    rng = np.random.default_rng(5)
+    cases = (
+        (odometry, ODOMETRY_FIELDS, Odometry),
+        (point, ("point.x", "point.y", "point.z"), PointStamped),
+    )
+    for make, fields, msg_type in cases:
+        wire = StampedDoublesWire(make(), fields)
+        for k in range(30):
+            values = (rng.normal(size=len(fields)) * 10.0 ** rng.integers(-300, 300)).tolist()
+            expected = make()
+            expected.header.stamp.sec, expected.header.stamp.nanosec = k, 1_000_000 * k
+            for path, value in zip(fields, values, strict=True):
+                _set_field(expected, path, value)
+            ours = wire.encode(k, 1_000_000 * k, values)
+            theirs = bytes(serialize_message(expected))
+            assert len(ours) == len(theirs)
+            assert deserialize_message(ours, msg_type) == expected
 
 
 def test_clock_bytes_are_rclpys() -> None:

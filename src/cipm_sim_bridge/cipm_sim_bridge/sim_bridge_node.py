@@ -59,9 +59,14 @@ Structure: the node converts messages and calls two objects it owns. The steppin
 (:class:`cipm_sim_bridge.stepping.SteppingPolicy`: start-up clock, start time, lockstep,
 pacing, real time, the command and support-phase buffers) decides when a step is due; the
 backend (any :class:`cipm_sim_bridge.backend.Backend`, ``SimBridgeNode(backend_factory=...)``,
-by default :class:`cipm_sim_bridge.pybullet_backend.PyBulletBackend`) takes it. /joint_states
-and /clock are published as serialized bytes written straight from the arrays
-(:mod:`cipm_sim_bridge.wire`), /energy/totals is taken serialized and only its stamp is read.
+by default :class:`cipm_sim_bridge.pybullet_backend.PyBulletBackend`) takes it. /joint_states,
+/clock, /odom and the COM and ZMP points are published as serialized bytes written straight
+from the arrays (:mod:`cipm_sim_bridge.wire`), /energy/totals is taken serialized and only its
+stamp is read. The messages of a batch of steps (at most ``max_steps_per_spin``, between two
+checks for incoming messages) are queued and published together, in step order, when the batch
+ends: every sample is still published, up to one batch later in wall time; back to back they
+wake each subscriber once per batch instead of once per sample, the largest cost of a
+publication (about 0.2 ms of the bridge's CPU per wake-up on the 2-core benchmark machine).
 At shutdown the node logs how many steps it took and what it waited for.
 
 ``main()`` exits 0 on SIGINT, SIGTERM, KeyboardInterrupt and ExternalShutdownException.
@@ -79,7 +84,7 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PointStamped, Vector3
+from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
@@ -122,7 +127,12 @@ from cipm_sim_bridge.stepping import (
     StepBlock,
     SteppingPolicy,
 )
-from cipm_sim_bridge.wire import JointStateWire, clock_wire, stamp_from_wire
+from cipm_sim_bridge.wire import (
+    JointStateWire,
+    StampedDoublesWire,
+    clock_wire,
+    stamp_from_wire,
+)
 
 __all__ = [
     "BackendFactory",
@@ -133,6 +143,7 @@ __all__ = [
     "base_twist_in_base",
     "main",
     "make_node",
+    "odometry_values",
     "spin_bridge",
 ]
 
@@ -172,11 +183,6 @@ class PushParameters:
         return ExternalPush(self.start_time, self.duration, (fx, fy, fz), self.link)
 
 
-def _set_xyz(target: Point | Vector3, values: FloatArray) -> None:
-    """Copy a (3,) array into the x, y, z fields of a Point / Vector3 message."""
-    target.x, target.y, target.z = values.tolist()
-
-
 def base_twist_in_base(observation: Observation) -> tuple[FloatArray, FloatArray]:
     """Base linear and angular velocity in the ``base_link`` frame (the Odometry convention).
 
@@ -191,6 +197,21 @@ def base_twist_in_base(observation: Observation) -> tuple[FloatArray, FloatArray
         rotation.T @ observation.base_linear_velocity_in_world,
         rotation.T @ observation.base_angular_velocity_in_world,
     )
+
+
+def odometry_values(observation: Observation) -> list[float]:
+    """The /odom fields of an observation, in the order of :data:`ODOMETRY_FIELDS`.
+
+    Pose of ``base_link`` in ``odom`` (position [m], orientation quaternion x, y, z, w), twist
+    in ``base_link`` (linear [m/s], angular [rad/s]).
+    """
+    linear, angular = base_twist_in_base(observation)
+    return [
+        *observation.base_position_in_world.tolist(),
+        *observation.base_orientation_in_world.tolist(),
+        *linear.tolist(),
+        *angular.tolist(),
+    ]
 
 
 def _backend_label(backend: Backend) -> str:
@@ -209,6 +230,14 @@ SIM_RANGES = {
     "lateral_friction": (0.0, 10.0),
 }
 STABILIZER_RANGES = {"tilt_gain": (0.0, 5.0), "tilt_rate_gain": (0.0, 1.0)}
+#: The /odom fields written per publication, in the order of :func:`odometry_values`.
+ODOMETRY_FIELDS = (
+    "pose.pose.position.x", "pose.pose.position.y", "pose.pose.position.z",
+    "pose.pose.orientation.x", "pose.pose.orientation.y", "pose.pose.orientation.z",
+    "pose.pose.orientation.w",
+    "twist.twist.linear.x", "twist.twist.linear.y", "twist.twist.linear.z",
+    "twist.twist.angular.x", "twist.twist.angular.y", "twist.twist.angular.z",
+)
 
 
 class SimBridgeNode(Node):
@@ -333,17 +362,19 @@ class SimBridgeNode(Node):
             self._on_idle_timer,
             clock=Clock(clock_type=ClockType.STEADY_TIME),
         )
-        # /joint_states and /clock go out as bytes written from the arrays (wire.py); the
-        # slower streams reuse one message object per topic, refilled on every publication
-        # (the subscribers get a serialised copy either way, so reusing the object is safe).
+        # Every per-step stream goes out as bytes written from the arrays (wire.py), and the
+        # messages of one batch of steps are queued and published together at its end
+        # (_flush): each publication that finds a subscriber asleep wakes it, which costs the
+        # publisher ~0.2 ms on a 2-core VM; back to back, one wake-up serves many samples.
         self._joint_wire = JointStateWire(self._backend.joint_names)
-        self._odometry_msg = Odometry()
-        self._odometry_msg.header.frame_id = names.ODOM_FRAME
-        self._odometry_msg.child_frame_id = names.BASE_FRAME
-        self._com_msg = PointStamped()
-        self._com_msg.header.frame_id = names.ODOM_FRAME
-        self._zmp_msg = PointStamped()
-        self._zmp_msg.header.frame_id = names.ODOM_FRAME
+        odometry = Odometry()
+        odometry.header.frame_id = names.ODOM_FRAME
+        odometry.child_frame_id = names.BASE_FRAME
+        self._odometry_wire = StampedDoublesWire(odometry, ODOMETRY_FIELDS)
+        point = PointStamped()
+        point.header.frame_id = names.ODOM_FRAME
+        self._point_wire = StampedDoublesWire(point, ("point.x", "point.y", "point.z"))
+        self._outbox: list[tuple[Publisher, bytes]] = []
         self._publish_clock(0.0)
         self.get_logger().info(
             f"{_backend_label(self._backend)} ready ({'GUI' if config.gui else 'headless'}, dt"
@@ -478,6 +509,7 @@ class SimBridgeNode(Node):
         self._observation = observation
         self._stabilizer.reset()
         self._publish(observation)
+        self._flush()
         self.get_logger().info(
             f"robot standing at sim time {self._policy.time_offset:.3f} s; pelvis at"
             f" {np.round(observation.base_position_in_world, 4).tolist()} m"
@@ -590,7 +622,10 @@ class SimBridgeNode(Node):
         return self._block() is StepBlock.READY
 
     def advance(self) -> int:
-        """Take the physics steps that are due, at most ``max_steps_per_spin``.
+        """Take the physics steps that are due, at most ``max_steps_per_spin``, then publish.
+
+        The messages of the steps are queued while stepping and published together at the
+        end, in step order (also when a step raises).
 
         Returns:
             Steps taken.
@@ -603,13 +638,16 @@ class SimBridgeNode(Node):
         self._monitor_present = self.count_publishers(names.ENERGY_TOTALS_TOPIC) > 0
         limit = self.settings.max_steps_per_spin
         taken = 0
-        while taken < limit:
-            block = self._block()
-            if block is not StepBlock.READY:
-                self._waits[block] += 1
-                break
-            self._step()
-            taken += 1
+        try:
+            while taken < limit:
+                block = self._block()
+                if block is not StepBlock.READY:
+                    self._waits[block] += 1
+                    break
+                self._step()
+                taken += 1
+        finally:
+            self._flush()
         if taken:
             self._batches += 1
             self._policy.discard_done(self.step_count)
@@ -632,55 +670,49 @@ class SimBridgeNode(Node):
     # ------------------------------------------------------------------ outputs
 
     def _publish_clock(self, sim_time: float) -> None:
+        self._flush()
         self._clock_pub.publish(clock_wire(*seconds_to_sec_nanosec(sim_time)))
 
+    def _flush(self) -> None:
+        """Publish the queued messages, in the order they were queued."""
+        outbox, self._outbox = self._outbox, []
+        for publisher, data in outbox:
+            publisher.publish(data)
+
     def _publish(self, observation: Observation) -> None:
+        """Queue the messages of one observation (published by the next :meth:`_flush`)."""
         sec, nanosec = seconds_to_sec_nanosec(self._policy.time_offset + observation.time)
-        self._joint_pub.publish(
-            self._joint_wire.encode(
-                sec,
-                nanosec,
-                observation.joint_positions,
-                observation.joint_velocities,
-                observation.joint_torques,
+        outbox = self._outbox
+        outbox.append(
+            (
+                self._joint_pub,
+                self._joint_wire.encode(
+                    sec,
+                    nanosec,
+                    observation.joint_positions,
+                    observation.joint_velocities,
+                    observation.joint_torques,
+                ),
             )
         )
         settings = self.settings
         if observation.step_count % settings.state_publish_every == 0:
             self._publish_state(observation, sec, nanosec)
         if observation.step_count % settings.clock_publish_every == 0:
-            self._clock_pub.publish(clock_wire(sec, nanosec))
+            outbox.append((self._clock_pub, clock_wire(sec, nanosec)))
 
     def _publish_state(self, observation: Observation, sec: int, nanosec: int) -> None:
-        """/odom, /com/measured and /zmp/measured (the ZMP only while a foot touches)."""
-        self._odom_pub.publish(self._odometry(observation, sec, nanosec))
-        com_in_world = observation.com_position_in_world
-        if not bool(np.all(np.isfinite(com_in_world))):
+        """Queue /odom, /com/measured and /zmp/measured (the ZMP only while a foot touches)."""
+        outbox = self._outbox
+        odometry = self._odometry_wire.encode(sec, nanosec, odometry_values(observation))
+        outbox.append((self._odom_pub, odometry))
+        com_in_world = observation.com_position_in_world.tolist()
+        if not all(math.isfinite(v) for v in com_in_world):
             raise SimulationError(f"the simulated COM {com_in_world} is not finite")
-        com = self._com_msg
-        com.header.stamp.sec, com.header.stamp.nanosec = sec, nanosec
-        _set_xyz(com.point, com_in_world)
-        self._com_pub.publish(com)
-        zmp_in_world = observation.zmp_in_world
-        if bool(np.all(np.isfinite(zmp_in_world))):
-            zmp = self._zmp_msg
-            zmp.header.stamp.sec, zmp.header.stamp.nanosec = sec, nanosec
-            _set_xyz(zmp.point, zmp_in_world)
-            self._zmp_pub.publish(zmp)
-
-    def _odometry(self, observation: Observation, sec: int, nanosec: int) -> Odometry:
-        """The reused /odom message filled with ``observation`` (stamp sec, nanosec)."""
-        msg = self._odometry_msg
-        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        pose = msg.pose.pose
-        _set_xyz(pose.position, observation.base_position_in_world)
-        o = pose.orientation
-        o.x, o.y, o.z, o.w = observation.base_orientation_in_world.tolist()
-        linear, angular = base_twist_in_base(observation)
-        twist = msg.twist.twist
-        _set_xyz(twist.linear, linear)
-        _set_xyz(twist.angular, angular)
-        return msg
+        outbox.append((self._com_pub, self._point_wire.encode(sec, nanosec, com_in_world)))
+        zmp_in_world = observation.zmp_in_world.tolist()
+        if all(math.isfinite(v) for v in zmp_in_world):
+            outbox.append((self._zmp_pub, self._point_wire.encode(sec, nanosec, zmp_in_world)))
 
     def destroy_node(self) -> None:
         """Log the stepping summary, close the simulator, then destroy the node."""

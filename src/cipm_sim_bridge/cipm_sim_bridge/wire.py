@@ -17,6 +17,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -141,7 +142,6 @@ class JointStateWire:
         doubles[e] = efforts
         return bytes(self._buffer)
 
-
     def decode_batch(self, messages: Sequence[bytes]) -> DecodedJointStates:
         """Read the messages that have exactly this wire form, in one numpy pass.
 
@@ -182,6 +182,74 @@ class JointStateWire:
         empty = np.zeros((0, self._n))
         none = np.zeros(0, dtype=np.int64)
         return DecodedJointStates(read, none, none, empty, empty, empty)
+
+
+class StampedDoublesWire:
+    """Serialized message whose only changing fields are its header stamp and some doubles.
+
+    For the bridge's slower state streams (``nav_msgs/Odometry``, ``geometry_msgs/PointStamped``):
+    everything else (frame ids, covariances) is fixed by the ``template`` message. Like
+    :class:`JointStateWire`, the wire form is found once by serializing the template with
+    distinct marker values planted in the stamp and in the named fields; :meth:`encode` then
+    writes the stamp and the values into a copy of those bytes.
+
+    Args:
+        template: A message with a ``header`` (its frame_id and every other field are kept).
+            It is modified (the markers are planted) and should not be used afterwards.
+        fields: Dotted attribute paths of the float64 fields that change, e.g.
+            ``("point.x", "point.y", "point.z")``; :meth:`encode` takes the values in this
+            order.
+
+    Raises:
+        MessageError: rclpy's bytes are not little-endian CDR, or a marker is not found
+            exactly once (an unexpected wire format).
+    """
+
+    def __init__(self, template: Any, fields: Sequence[str]) -> None:
+        header = template.header
+        header.stamp.sec, header.stamp.nanosec = _MARK_SEC, _MARK_NANOSEC
+        marks = [1.0e5 * (k + 1) + 0.123456789 for k in range(len(fields))]
+        for path, mark in zip(fields, marks, strict=True):
+            *parents, name = path.split(".")
+            owner = template
+            for parent in parents:
+                owner = getattr(owner, parent)
+            setattr(owner, name, mark)
+        data = bytes(serialize_message(template))
+        if data[:2] != _CDR_LE:
+            raise MessageError(
+                f"rclpy serialized {type(template).__name__} with encapsulation"
+                f" {data[:2].hex()}; only little-endian CDR (0001) is written directly"
+            )
+        locate = JointStateWire._locate
+        self._stamp_at = locate(data, _STAMP.pack(_MARK_SEC, _MARK_NANOSEC), "stamp")
+        offsets = [locate(data, struct.pack("<d", mark), "value") for mark in marks]
+        self._buffer = bytearray(data)
+        # One struct per run of consecutive doubles (a point, a quaternion): fewer calls.
+        self._runs: list[tuple[struct.Struct, int, int, int]] = []
+        start = 0
+        for k in range(1, len(offsets) + 1):
+            if k == len(offsets) or offsets[k] != offsets[k - 1] + 8:
+                count = k - start
+                self._runs.append((struct.Struct(f"<{count}d"), offsets[start], start, k))
+                start = k
+
+    def encode(self, sec: int, nanosec: int, values: Sequence[float]) -> bytes:
+        """The serialized message with this stamp and these field values.
+
+        Args:
+            sec: Stamp seconds.
+            nanosec: Stamp nanoseconds, 0 .. 999 999 999.
+            values: One float per field, in the order of ``fields``.
+
+        Returns:
+            What rclpy's ``serialize_message`` gives for the template with these values.
+        """
+        buffer = self._buffer
+        _STAMP.pack_into(buffer, self._stamp_at, sec, nanosec)
+        for packer, offset, first, stop in self._runs:
+            packer.pack_into(buffer, offset, *values[first:stop])
+        return bytes(buffer)
 
 
 def _significant_bytes(data: bytes, n: int) -> NDArray[np.bool_]:
