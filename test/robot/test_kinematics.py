@@ -165,6 +165,57 @@ def test_ik_with_tilted_pelvis_and_foot_round_trips(model):
     np.testing.assert_allclose(frames.rotation("l_sole"), pelvis_rotation, atol=1e-12)
 
 
+def test_one_sample_leg_ik_equals_the_vectorised_leg_ik(model):
+    """leg_ik_in_pelvis gives leg_ik's angles and refuses the same targets.
+
+    Tilted and arbitrarily rotated soles; bit for bit where numpy reduces the same way as on
+    the development machine, 1e-15 rad allowed elsewhere.
+    """
+    rng = np.random.default_rng(11)
+    compared = refused = 0
+    for k in range(3000):
+        side = "lr"[k % 2]
+        if k % 3:
+            rotation = Rotation.from_euler("xy", rng.normal(scale=0.1, size=2)).as_matrix()
+        else:
+            rotation = Rotation.random(random_state=k).as_matrix()
+        hip = model.legs[side].hip_in_pelvis
+        sole = hip + np.array([0.0, 0.0, -0.2]) + rng.normal(scale=[0.05, 0.05, 0.03])
+        try:
+            expected = model.leg_ik(
+                side, np.zeros((1, 3)), sole[None, :], None, rotation[None], yaw_tolerance=0.1
+            )[0]
+        except UnreachableError:
+            with pytest.raises(UnreachableError):
+                model.leg_ik_in_pelvis(side, sole.tolist(), rotation, yaw_tolerance=0.1)
+            refused += 1
+            continue
+        got = model.leg_ik_in_pelvis(side, sole.tolist(), rotation, yaw_tolerance=0.1)
+        assert isinstance(got, tuple) and all(isinstance(v, float) for v in got)
+        np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-15)
+        compared += 1
+    assert compared > 1000 and refused > 100  # both branches exercised
+
+
+def test_one_sample_leg_ik_reports_like_the_vectorised_one(model):
+    """Beyond reach, a needed hip yaw and bad arguments raise what leg_ik raises."""
+    leg = model.legs["r"]
+    flat = np.eye(3)
+    far = leg.hip_in_pelvis + leg.sole_in_foot - np.array([0.0, 0.0, leg.reach + 0.01])
+    with pytest.raises(UnreachableError, match=r"right leg: .*10\.000 mm beyond full reach"):
+        model.leg_ik_in_pelvis("r", far.tolist(), flat)
+    reachable = (leg.hip_in_pelvis + np.array([0.0, 0.0, -0.2])).tolist()
+    yawed = Rotation.from_euler("z", 0.2).as_matrix()
+    with pytest.raises(UnreachableError, match="hip yaw"):
+        model.leg_ik_in_pelvis("r", reachable, yawed)
+    with pytest.raises(ParameterError):
+        model.leg_ik_in_pelvis("x", reachable, flat)
+    with pytest.raises(ParameterError):
+        model.leg_ik_in_pelvis("r", reachable, flat, yaw_tolerance=-1.0)
+    with pytest.raises(ParameterError):
+        model.leg_ik_in_pelvis("r", reachable, np.eye(4))
+
+
 def test_target_needing_hip_yaw_is_unreachable(model):
     """A pelvis yawed against the foot raises UnreachableError naming the missing hip yaw."""
     pelvis, left, _ = _reachable_targets(3, seed=9)

@@ -281,28 +281,21 @@ class AnkleStabilizer:
             [[cp, 0.0, -sp], [sp * sr, cr, cp * sr], [sp * cr, -sr, cp * cr]]
         )
         ox, oy, oz = sx - px, sy - py, sz - pz
-        sole_position = np.array(
-            [
-                [
-                    ax + cp * ox - sp * oz,
-                    ay + sp * sr * ox + cr * oy + cp * sr * oz,
-                    az + sp * cr * ox - sr * oy + cp * cr * oz,
-                ]
-            ]
+        sole_position = (
+            ax + cp * ox - sp * oz,
+            ay + sp * sr * ox + cr * oy + cp * sr * oz,
+            az + sp * cr * ox - sr * oy + cp * cr * oz,
         )
         try:
-            angles = self._kinematics.leg_ik(
-                swing,
-                np.zeros((1, 3)),
-                sole_position,
-                None,
-                sole_rotation[None, :, :],
-                yaw_tolerance=SWING_YAW_TOLERANCE,
+            # The one-sample leg IK: bit for bit the vectorised leg_ik, without its per-call
+            # array overhead (this runs on every physics step of single support).
+            angles = self._kinematics.leg_ik_in_pelvis(
+                swing, sole_position, sole_rotation, yaw_tolerance=SWING_YAW_TOLERANCE
             )
         except UnreachableError:
             self._unreachable += 1
             return
-        targets[swing_columns] = angles[0]
+        targets[swing_columns] = angles
 
     def correct(
         self,

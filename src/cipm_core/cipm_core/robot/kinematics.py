@@ -12,6 +12,8 @@ that intersect; :class:`RobotKinematics` checks the URDF has that structure.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -428,6 +430,118 @@ class RobotKinematics:
                 f" (accepted leftover yaw {yaw_tolerance:.3g} rad)"
             )
         require_finite_result(f"{leg.name} leg IK", angles, error=UnreachableError)
+        return angles
+
+    def leg_ik_in_pelvis(
+        self,
+        side: str,
+        sole_position: Sequence[float],
+        sole_rotation: FloatArray,
+        *,
+        yaw_tolerance: float = 1e-9,
+    ) -> tuple[float, float, float, float, float]:
+        """:meth:`leg_ik` of one sample whose pelvis is upright at the origin, in plain floats.
+
+        The per-step form (the simulator's stabiliser re-solves one leg on every physics
+        step): the result is bit for bit that of ``leg_ik(side, np.zeros((1, 3)),
+        [sole_position], None, [sole_rotation], yaw_tolerance=...)[0]``, because every
+        operation is the vectorised path's own, in its order, on one sample: the roundings
+        of numpy's transcendental functions (its SIMD implementations differ from the
+        ``math`` module's in the last bit) come from numpy called on floats, the two
+        products with a rotation matrix from numpy's ``@`` on (3, 3) arrays (BLAS, which
+        fuses multiply-adds), the sums numpy reduces from the same sums of floats. What
+        it leaves out is the array validation and the per-call cost of numpy on arrays of
+        one sample (about 10x less time).
+
+        Args:
+            side: ``"l"`` or ``"r"``.
+            sole_position: Target sole-frame origin in the pelvis frame, 3 floats [m].
+            sole_rotation: Pelvis-from-sole rotation, shape (3, 3), float64.
+            yaw_tolerance: Largest accepted leftover sole yaw about the sole's z axis [rad],
+                >= 0.
+
+        Returns:
+            Angles hip roll, hip pitch, knee, ankle pitch, ankle roll [rad].
+
+        Raises:
+            UnreachableError: As :meth:`leg_ik`: beyond full reach, a hip yaw larger than
+                ``yaw_tolerance``, or a result that is not finite.
+            ParameterError: ``side`` is not ``"l"`` or ``"r"``, ``yaw_tolerance`` is
+                negative or not finite, or ``sole_rotation`` is not a (3, 3) array.
+        """
+        leg = self.legs.get(side)
+        if leg is None:
+            choice("side", side, LEG_SIDES)
+            raise AssertionError("unreachable")  # choice raised
+        if not (math.isfinite(yaw_tolerance) and yaw_tolerance >= 0.0):
+            raise ParameterError(f"yaw_tolerance {yaw_tolerance} rad must be finite and >= 0")
+        if not (isinstance(sole_rotation, np.ndarray) and sole_rotation.shape == (3, 3)):
+            raise ParameterError(
+                f"sole_rotation must be a (3, 3) array; got {np.shape(sole_rotation)}"
+            )
+        a, b = leg.thigh_length, leg.shank_length
+        hx, hy, hz = (0.0 + h for h in leg.hip_in_pelvis.tolist())  # pelvis at the origin
+        px, py, pz = (float(v) for v in sole_position)
+        mx, my, mz = (sole_rotation @ leg.sole_in_foot).tolist()
+        dx, dy, dz = hx - (px - mx), hy - (py - my), hz - (pz - mz)  # hip - ankle
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = sole_rotation.tolist()
+        # r = sole_rotation^T (hip - ankle): numpy's einsum sums the three products in order.
+        rx = r00 * dx + r10 * dy + r20 * dz
+        ry = r01 * dx + r11 * dy + r21 * dz
+        rz = r02 * dx + r12 * dy + r22 * dz
+        # |r|^2: numpy's einsum reduction adds the x and z terms first.
+        c = math.sqrt((rx * rx + rz * rz) + ry * ry)
+        excess = c - (a + b)
+        cos_knee = min(max((c * c - a * a - b * b) / (2.0 * a * b), -1.0), 1.0)
+        knee = float(np.arccos(cos_knee))
+        ankle_pitch_offset = float(
+            np.arcsin(min(max(a * float(np.sin(knee)) / c, -1.0), 1.0))
+        )
+        ankle_roll = float(np.arctan2(ry, rz))
+        if ankle_roll > np.pi / 2:
+            ankle_roll = ankle_roll - np.pi
+        if ankle_roll < -np.pi / 2:
+            ankle_roll = ankle_roll + np.pi
+        sign_z = 1.0 if rz > 0.0 else -1.0 if rz < 0.0 else rz  # np.sign (0 and NaN kept)
+        ankle_pitch = (
+            -float(np.arctan2(rx, sign_z * float(np.hypot(ry, rz)))) - ankle_pitch_offset
+        )
+        # rest = sole Rx(-ankle_roll) Ry(-ankle_pitch - knee), as rotation_x / rotation_y
+        # build the two matrices.
+        angle = -ankle_roll
+        cx, sx = float(np.cos(angle)), float(np.sin(angle))
+        angle = -ankle_pitch - knee
+        cy, sy = float(np.cos(angle)), float(np.sin(angle))
+        rest = sole_rotation @ (
+            np.array([[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]])
+            @ np.array([[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]])
+        )
+        (_, t01, _), (_, t11, _), (t20, t21, t22) = rest.tolist()
+        yaw = float(np.arctan2(-t01, t11))
+        hip_roll = float(
+            np.arctan2(t21, t11 * float(np.cos(yaw)) - t01 * float(np.sin(yaw)))
+        )
+        hip_pitch = float(np.arctan2(-t20, t22))
+        if not math.isfinite(excess):
+            raise UnreachableError(
+                f"{leg.name} leg: the hip-to-ankle distance at sample 0 is not finite (a"
+                f" target too far away); full reach is {leg.reach:.5f} m"
+            )
+        if excess > _REACH_ROUNDING:
+            raise UnreachableError(
+                f"{leg.name} leg: ankle target {excess * 1e3:.3f} mm beyond full reach at"
+                f" sample 0: hip-to-ankle distance {(leg.reach + excess):.5f} m exceeds"
+                f" thigh + shank = {leg.reach:.5f} m (pelvis too high or foot too far)"
+            )
+        if abs(yaw) > yaw_tolerance:
+            raise UnreachableError(
+                f"{leg.name} leg: the pelvis and foot orientations at sample 0 need a hip yaw"
+                f" of {yaw:.3g} rad; this robot has no hip yaw joint (accepted leftover yaw"
+                f" {yaw_tolerance:.3g} rad)"
+            )
+        angles = (hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll)
+        if not all(math.isfinite(v) for v in angles):
+            raise UnreachableError(f"{leg.name} leg IK gave a non-finite result {angles}")
         return angles
 
     def _leg_ik(
