@@ -521,13 +521,15 @@ class PyBulletBackend(Backend):
             inertial_position_array - base_rotation @ self._base_local_inertial_position
         )
         omega = np.array(angular_velocity)
-        lever = base_position - inertial_position_array
-        base_velocity = np.array(linear_velocity) + np.array(
-            [
-                omega[1] * lever[2] - omega[2] * lever[1],
-                omega[2] * lever[0] - omega[0] * lever[2],
-                omega[0] * lever[1] - omega[1] * lever[0],
-            ]
+        # The velocity of the base_link origin, v + omega x lever, in floats (the same
+        # roundings as the arrays, without numpy's per-element cost).
+        bx, by, bz = base_position.tolist()
+        ix, iy, iz = inertial_position_array.tolist()
+        lx, ly, lz = bx - ix, by - iy, bz - iz
+        wx, wy, wz = omega.tolist()
+        vx, vy, vz = (float(v) for v in linear_velocity)
+        base_velocity = np.array(
+            [vx + (wy * lz - wz * ly), vy + (wz * lx - wx * lz), vz + (wx * ly - wy * lx)]
         )
 
         link_states = pybullet.getLinkStates(

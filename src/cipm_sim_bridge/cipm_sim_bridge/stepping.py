@@ -193,7 +193,7 @@ class CommandBuffer:
         Returns:
             ``(start, end)`` of the hole [s], or None.
         """
-        k = int(np.searchsorted(self._times, time - TIME_EPSILON))
+        k = int(self._times.searchsorted(time - TIME_EPSILON))
         if 0 < k < len(self):
             start, end = float(self._times[k - 1]), float(self._times[k])
             if end - start > 1.5 * self._spacing + TIME_EPSILON:
@@ -218,7 +218,7 @@ class CommandBuffer:
         """
         if not len(self):
             raise SimulationError("no joint command received yet")
-        k = int(np.searchsorted(self._times, time - TIME_EPSILON))
+        k = int(self._times.searchsorted(time - TIME_EPSILON))
         if k >= len(self):
             return self._positions[-1], self._velocities[-1]
         if k == 0 or abs(self._times[k] - time) <= TIME_EPSILON:
@@ -232,7 +232,7 @@ class CommandBuffer:
 
     def discard_before(self, time: float) -> None:
         """Drop points no longer needed to answer :meth:`at` for times >= ``time``."""
-        k = int(np.searchsorted(self._times, time - TIME_EPSILON)) - 1
+        k = int(self._times.searchsorted(time - TIME_EPSILON)) - 1
         if k > 0:
             self._times = self._times[k:]
             self._positions = self._positions[k:]

@@ -165,12 +165,12 @@ class SupportPhaseTimeline:
 
     def at(self, time: float) -> int:
         """Phase of the latest sample at or before ``time`` (double support before any)."""
-        k = int(np.searchsorted(self._times, time + self._TIME_EPSILON)) - 1
+        k = int(self._times.searchsorted(time + self._TIME_EPSILON)) - 1
         return int(self._phases[k]) if k >= 0 else int(SupportPhase.DOUBLE)
 
     def discard_before(self, time: float) -> None:
         """Drop samples no longer needed for times >= ``time``."""
-        k = int(np.searchsorted(self._times, time + self._TIME_EPSILON)) - 2
+        k = int(self._times.searchsorted(time + self._TIME_EPSILON)) - 2
         if k > 0:
             self._times = self._times[k:]
             self._phases = self._phases[k:]
