@@ -581,9 +581,13 @@ class PyBulletBackend(Backend):
                 target = right
             else:
                 target = None
-            if target is not None:
-                for axis in range(3):
-                    target[axis] += normal_force * normal[axis] + f1 * dir1[axis] + f2 * dir2[axis]
+            if target is not None:  # per axis: normal + friction 1 + friction 2
+                nx, ny, nz = normal
+                ax, ay, az = dir1
+                bx, by, bz = dir2
+                target[0] += normal_force * nx + f1 * ax + f2 * bx
+                target[1] += normal_force * ny + f1 * ay + f2 * by
+                target[2] += normal_force * nz + f1 * az + f2 * bz
             if normal_force > 0.0:
                 point = contact[6]
                 moment_x += normal_force * point[0]
@@ -687,31 +691,32 @@ class PyBulletBackend(Backend):
 
 def _matrix_to_quaternion(rotation: FloatArray) -> list[float]:
     """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
-    m = rotation
-    trace = float(m[0, 0] + m[1, 1] + m[2, 2])
+    # Floats, not numpy scalars: the same double arithmetic, at a fraction of the cost.
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(rotation).tolist()
+    trace = m00 + m11 + m22
     if trace > 0.0:
         s = 2.0 * math.sqrt(trace + 1.0)
         w = 0.25 * s
-        x = (m[2, 1] - m[1, 2]) / s
-        y = (m[0, 2] - m[2, 0]) / s
-        z = (m[1, 0] - m[0, 1]) / s
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        w = (m[2, 1] - m[1, 2]) / s
+        x = (m21 - m12) / s
+        y = (m02 - m20) / s
+        z = (m10 - m01) / s
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        w = (m21 - m12) / s
         x = 0.25 * s
-        y = (m[0, 1] + m[1, 0]) / s
-        z = (m[0, 2] + m[2, 0]) / s
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        w = (m[0, 2] - m[2, 0]) / s
-        x = (m[0, 1] + m[1, 0]) / s
+        y = (m01 + m10) / s
+        z = (m02 + m20) / s
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        w = (m02 - m20) / s
+        x = (m01 + m10) / s
         y = 0.25 * s
-        z = (m[1, 2] + m[2, 1]) / s
+        z = (m12 + m21) / s
     else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        w = (m[1, 0] - m[0, 1]) / s
-        x = (m[0, 2] + m[2, 0]) / s
-        y = (m[1, 2] + m[2, 1]) / s
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        w = (m10 - m01) / s
+        x = (m02 + m20) / s
+        y = (m12 + m21) / s
         z = 0.25 * s
     norm = math.sqrt(w * w + x * x + y * y + z * z)
     return [float(x / norm), float(y / norm), float(z / norm), float(w / norm)]

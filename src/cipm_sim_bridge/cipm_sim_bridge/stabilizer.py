@@ -72,6 +72,7 @@ from cipm_core.robot.kinematics import LEG_JOINTS, LEG_SIDES, LegGeometry, Robot
 from cipm_sim_bridge.backend import FloatArray, Observation, roll_pitch_yaw
 
 SWING_YAW_TOLERANCE = 0.1  # [rad] leftover swing-sole yaw the compensation accepts
+_PHASES = {int(p): p for p in SupportPhase}  # a dict lookup costs less than SupportPhase(k)
 
 
 @dataclass(frozen=True)
@@ -324,8 +325,8 @@ class AnkleStabilizer:
                 f"joint_positions has shape {targets.shape}; expected ({self._n_joints},)"
             )
         try:
-            phase = SupportPhase(int(support_phase))
-        except ValueError as error:
+            phase = _PHASES[int(support_phase)]
+        except KeyError as error:
             raise SimulationError(
                 f"support phase {support_phase!r} is not one of {[int(p) for p in SupportPhase]}"
             ) from error
