@@ -59,6 +59,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
+from rclpy.task import Future
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt8
@@ -592,8 +593,11 @@ def spin_and_drain(node: EnergyMonitorNode, executor: Executor, stop: threading.
         executor: A rclpy executor holding the node.
         stop: Set by SIGINT / SIGTERM.
     """
+    # Up to 0.1 s of callbacks per call (the stop flag is looked at in between): one Python
+    # round trip per 0.1 s instead of one per /joint_states message.
+    never = Future()
     while not stop.is_set() and rclpy.ok(context=executor.context):
-        executor.spin_once(timeout_sec=0.1)
+        executor.spin_until_future_complete(never, timeout_sec=0.1)
     settings = node.settings
     deadline = time.monotonic() + settings.drain_timeout
     last_count, quiet_since = node.received, time.monotonic()
