@@ -22,7 +22,8 @@ by the wall time of the whole run_walk call (process start-up, DDS discovery, th
 start-up wait, the idle wait that ends the walk, shutdown).
 
 Ends with ONE JSON line with the keys ``pipeline_rtf``, ``bare_rtf``, ``ratio``
-(pipeline / bare) and extras. Goal: ``pipeline_rtf`` >= 2 on 2 cores and ``ratio`` >= 0.3.
+(pipeline / bare) and extras. Goal: ``pipeline_rtf`` >= 4 on 2 cores and ``ratio`` >= 0.35
+(0.5 the aim), median of three runs.
 
 Usage: ``.venv/bin/python bench/pipeline_bench.py [--model cipm] [--speed slow] [--steps 20]``
 """
@@ -343,7 +344,7 @@ def main() -> None:
         f" ({physics_steps / bare_wall:.0f} steps/s)"
     )
     ratio = pipeline_rtf / bare_rtf
-    print(f"pipeline / bare = {ratio:.3f} (goal: pipeline >= 2x real time, ratio >= 0.30)")
+    print(f"pipeline / bare = {ratio:.3f} (goal: pipeline >= 4x real time, ratio >= 0.35)")
     record = {
         "pipeline_rtf": round(pipeline_rtf, 4),
         "bare_rtf": round(bare_rtf, 4),
