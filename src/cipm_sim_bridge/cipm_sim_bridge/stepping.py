@@ -55,9 +55,7 @@ class BridgeSettings:
         idle_clock_period: Wall-clock period of the /clock republication while the
             simulator waits [s].
         past_tolerance: How far before the current sim time a command chunk may start [s].
-        max_steps_per_spin: Physics steps between two checks for new messages [-]; the
-            messages of these steps are published together at the end of the batch (so each
-            subscriber is woken about once per batch), 150 = 0.3 s of sim time at 2 ms.
+        max_steps_per_spin: Physics steps between two checks for new messages [-].
         initial_base_x: Pelvis x at the start [m].
         initial_base_y: Pelvis y at the start [m].
         startup_time: The clock's reading before the first command (no robot yet) [s].
@@ -80,7 +78,7 @@ class BridgeSettings:
     monitor_max_lag: float = field(default=2.0, metadata={"range": (0.0, 10.0)})  # [s]
     idle_clock_period: float = field(default=0.1, metadata={"range": (0.001, 10.0)})  # [s]
     past_tolerance: float = field(default=0.0, metadata={"range": (0.0, 10.0)})  # [s]
-    max_steps_per_spin: int = field(default=150, metadata={"range": (1, 10000)})  # [-]
+    max_steps_per_spin: int = field(default=50, metadata={"range": (1, 10000)})  # [-]
     initial_base_x: float = 0.0  # [m]
     initial_base_y: float = 0.0  # [m]
     startup_time: float = field(default=0.1, metadata={"range": (0.001, 100.0)})  # [s]
