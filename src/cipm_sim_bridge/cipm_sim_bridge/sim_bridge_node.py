@@ -138,6 +138,7 @@ __all__ = [
     "BackendFactory",
     "BridgeSettings",
     "CommandBuffer",
+    "ODOMETRY_FIELDS",
     "PushParameters",
     "SimBridgeNode",
     "base_twist_in_base",
