@@ -72,6 +72,7 @@ from cipm_core.robot.kinematics import LEG_JOINTS, LEG_SIDES, LegGeometry, Robot
 from cipm_sim_bridge.backend import FloatArray, Observation, roll_pitch_yaw
 
 SWING_YAW_TOLERANCE = 0.1  # [rad] leftover swing-sole yaw the compensation accepts
+_PHASES = {int(p): p for p in SupportPhase}  # a dict lookup costs less than SupportPhase(k)
 
 
 @dataclass(frozen=True)
@@ -281,28 +282,21 @@ class AnkleStabilizer:
             [[cp, 0.0, -sp], [sp * sr, cr, cp * sr], [sp * cr, -sr, cp * cr]]
         )
         ox, oy, oz = sx - px, sy - py, sz - pz
-        sole_position = np.array(
-            [
-                [
-                    ax + cp * ox - sp * oz,
-                    ay + sp * sr * ox + cr * oy + cp * sr * oz,
-                    az + sp * cr * ox - sr * oy + cp * cr * oz,
-                ]
-            ]
+        sole_position = (
+            ax + cp * ox - sp * oz,
+            ay + sp * sr * ox + cr * oy + cp * sr * oz,
+            az + sp * cr * ox - sr * oy + cp * cr * oz,
         )
         try:
-            angles = self._kinematics.leg_ik(
-                swing,
-                np.zeros((1, 3)),
-                sole_position,
-                None,
-                sole_rotation[None, :, :],
-                yaw_tolerance=SWING_YAW_TOLERANCE,
+            # The one-sample leg IK: bit for bit the vectorised leg_ik, without its per-call
+            # array overhead (this runs on every physics step of single support).
+            angles = self._kinematics.leg_ik_in_pelvis(
+                swing, sole_position, sole_rotation, yaw_tolerance=SWING_YAW_TOLERANCE
             )
         except UnreachableError:
             self._unreachable += 1
             return
-        targets[swing_columns] = angles[0]
+        targets[swing_columns] = angles
 
     def correct(
         self,
@@ -331,8 +325,8 @@ class AnkleStabilizer:
                 f"joint_positions has shape {targets.shape}; expected ({self._n_joints},)"
             )
         try:
-            phase = SupportPhase(int(support_phase))
-        except ValueError as error:
+            phase = _PHASES[int(support_phase)]
+        except KeyError as error:
             raise SimulationError(
                 f"support phase {support_phase!r} is not one of {[int(p) for p in SupportPhase]}"
             ) from error
