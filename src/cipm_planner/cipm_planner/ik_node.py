@@ -208,7 +208,7 @@ class IkNode(Node):
             DiagnosticArray, names.DIAGNOSTICS_TOPIC, qos_for(names.DIAGNOSTICS_TOPIC)
         )
         # Latched input that also takes volatile publishers (ros2 topic pub): subscriptions.py.
-        self._subscriptions = subscribe_input(
+        self._reference_subscriptions = subscribe_input(
             self,
             MultiDOFJointTrajectory,
             names.GAIT_REFERENCE_TOPIC,
