@@ -23,7 +23,9 @@ def test_walk_survives_a_sigkilled_and_restarted_monitor(
 ) -> None:
     """SIGKILL the monitor mid-walk, start a new one: the walk reaches its planned end."""
     summary = tmp_path / "energy.json"
-    specs = {s.name: s for s in walk_specs("lipm", "fast", CONFIG_DIR, steps=8,
+    # 30 steps (18.7 s of sim time): at 5x real time the walk goes on for seconds after the
+    # kill, time the new monitor needs to start (the bridge does not wait for a missing one).
+    specs = {s.name: s for s in walk_specs("lipm", "fast", CONFIG_DIR, steps=30,
                                            summary_path=summary)}
     group = ProcessGroup(ros_env, tmp_path / "logs")
     clock = ClockFollower(ros_env, "restart_test")
@@ -32,7 +34,7 @@ def test_walk_survives_a_sigkilled_and_restarted_monitor(
         for spec in specs.values():
             group.start(spec)
         deadline = time.monotonic() + 120.0
-        while not clock.latest_time >= 2.0:  # NaN before the first /clock; the walk ends ~6 s
+        while not clock.latest_time >= 2.0:  # NaN before the first /clock; the walk ends ~18.7 s
             assert time.monotonic() < deadline, "the walk never reached 2 s"
             clock.spin(0.05)
         group.processes[names.ENERGY_MONITOR_NODE].popen.send_signal(signal.SIGKILL)
