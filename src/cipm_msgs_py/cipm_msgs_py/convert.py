@@ -9,10 +9,11 @@ names, bad shapes), so a node can count and drop the message instead of crashing
 from __future__ import annotations
 
 import array
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from numpy.typing import ArrayLike, NDArray
 from rclpy.serialization import deserialize_message, serialize_message
@@ -353,3 +354,38 @@ def point_stamped_from_msg(msg: PointStamped) -> tuple[float, FloatArray, str]:
     """
     xyz = check_finite("point", (msg.point.x, msg.point.y, msg.point.z))
     return time_msg_to_seconds(msg.header.stamp), xyz, msg.header.frame_id
+
+
+def diagnostic_report(
+    stamp: Time,
+    level: bytes,
+    name: str,
+    message: str,
+    values: Mapping[str, str],
+    hardware_id: str = "",
+) -> DiagnosticArray:
+    """One status as a /diagnostics message (REP-107 DiagnosticArray).
+
+    Args:
+        stamp: Header stamp (the node's clock now).
+        level: ``DiagnosticStatus.OK``, ``WARN``, ``ERROR`` or ``STALE``.
+        name: ``"<node>: <what>"``.
+        message: One line for humans (cut to 500 characters).
+        values: Key -> value strings, in order.
+        hardware_id: What the status is about, if anything.
+
+    Returns:
+        The message.
+    """
+    report = DiagnosticArray()
+    report.header.stamp = stamp
+    report.status = [
+        DiagnosticStatus(
+            level=level,
+            name=name,
+            message=message[:500],
+            hardware_id=hardware_id,
+            values=[KeyValue(key=k, value=v) for k, v in values.items()],
+        )
+    ]
+    return report

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from time import monotonic as now_wall
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -231,6 +231,7 @@ class IkNode(Node):
         Args:
             msg: The serialized chunk (the subscription is raw), or a message object.
         """
+        chunk: ReferenceChunk | None = None
         try:
             chunk = fastcdr.reference_chunk_from_wire(msg)
             now = self.get_clock().now().nanoseconds * 1e-9
@@ -258,10 +259,10 @@ class IkNode(Node):
                 throttle_duration_sec=1.0,
             )
             if reason != "malformed":
-                self._report_rejection(msg, reason, error, upstream=True)
-            elif now_wall() - self._last_malformed_report >= 1.0:
-                self._last_malformed_report = now_wall()
-                self._report_rejection(msg, reason, error, upstream=False)
+                self._report_rejection(msg, chunk, reason, error, upstream=True)
+            elif (wall := now_wall()) - self._last_malformed_report >= 1.0:
+                self._last_malformed_report = wall
+                self._report_rejection(msg, chunk, reason, error, upstream=False)
             return
         self._publisher.publish(convert.joint_trajectory_to_msg(commands))
         self.solved += 1
@@ -272,41 +273,34 @@ class IkNode(Node):
     def _report_rejection(
         self,
         msg: bytes | MultiDOFJointTrajectory,
+        chunk: ReferenceChunk | None,
         reason: str,
         error: CipmError,
         *,
         upstream: bool,
     ) -> None:
-        """Say on /diagnostics (and to the planner if ``upstream``) which chunk was rejected."""
-        data = msg if isinstance(msg, bytes) else serialize_message(msg)
-        length, crc = chunk_key(data)
-        values = [
-            KeyValue(key="reason", value=reason),
-            KeyValue(key="rejected_so_far", value=str(self.rejected[reason])),
-        ]
-        try:  # the times, when the chunk is readable at all
-            chunk = fastcdr.reference_chunk_from_wire(msg)
-            values += [
-                KeyValue(key="start_time", value=f"{chunk.start_time:.6f}"),
-                KeyValue(key="end_time", value=f"{chunk.end_time:.6f}"),
-            ]
-        except CipmError:
-            pass
-        values += [KeyValue(key="bytes", value=str(length)), KeyValue(key="crc32", value=str(crc))]
-        report = DiagnosticArray()
-        report.header.stamp = self.get_clock().now().to_msg()
-        report.status = [
-            DiagnosticStatus(
-                level=DiagnosticStatus.ERROR,
-                name=f"{names.IK_NODE}: {names.GAIT_REFERENCE_TOPIC}",
-                message=str(error)[:500],
-                values=values,
-            )
-        ]
+        """Say on /diagnostics (and to the planner if ``upstream``) which chunk was rejected.
+
+        Args:
+            msg: The chunk as received (its bytes name it: :func:`fastcdr.chunk_key`).
+            chunk: The decoded chunk, None if it could not be decoded (no times then).
+            reason: Rejection reason (unreachable, joint_limit, malformed, invalid).
+            error: What was wrong.
+            upstream: Also publish on /gait/reference_rejections.
+        """
+        length, crc = chunk_key(msg if isinstance(msg, bytes) else serialize_message(msg))
+        values = {"reason": reason, "rejected_so_far": str(self.rejected[reason])}
+        if chunk is not None:
+            values["start_time"] = f"{chunk.start_time:.6f}"
+            values["end_time"] = f"{chunk.end_time:.6f}"
+        values["bytes"], values["crc32"] = str(length), str(crc)
+        report = convert.diagnostic_report(
+            self.get_clock().now().to_msg(), DiagnosticStatus.ERROR,
+            f"{names.IK_NODE}: {names.GAIT_REFERENCE_TOPIC}", str(error), values,
+        )
         if upstream:
             self._rejections_pub.publish(report)
         self._diagnostics_pub.publish(report)
-
 
 def make_node(
     *,

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped, Twist
 from nav_msgs.msg import Path
 from rclpy.context import Context
@@ -333,21 +333,17 @@ class PlannerNode(Node):
                 self.get_logger().error(event.message)
             else:
                 self.get_logger().warning(event.message)
-            report = DiagnosticArray()
-            report.header.stamp = self.get_clock().now().to_msg()
-            report.status = [
-                DiagnosticStatus(
-                    level=DiagnosticStatus.ERROR if aborted else DiagnosticStatus.WARN,
-                    name=f"{names.PLANNER_NODE}: walk",
-                    message=event.message[:500],
-                    values=[
-                        KeyValue(key="step", value=str(event.step_index)),
-                        KeyValue(key="start_time", value=f"{event.start_time:.6f}"),
-                        KeyValue(key="recovery", value=event.recovery.name.lower()),
-                    ],
-                )
-            ]
-            self._diagnostics_pub.publish(report)
+            self._diagnostics_pub.publish(convert.diagnostic_report(
+                self.get_clock().now().to_msg(),
+                DiagnosticStatus.ERROR if aborted else DiagnosticStatus.WARN,
+                f"{names.PLANNER_NODE}: walk",
+                event.message,
+                {
+                    "step": str(event.step_index),
+                    "start_time": f"{event.start_time:.6f}",
+                    "recovery": event.recovery.name.lower(),
+                },
+            ))
 
     def _publish_footsteps(self) -> None:
         assert self.walk is not None

@@ -83,7 +83,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
@@ -605,17 +605,11 @@ class SimBridgeNode(Node):
             self.get_logger().warning(message)
         elif message.startswith("walk over"):
             self.get_logger().info(message)
-        status = DiagnosticStatus(
-            level=level, name=f"{names.SIM_BRIDGE_NODE}: walk",
-            message=message, hardware_id="pybullet",
-            values=[
-                KeyValue(key="sim_time [s]", value=f"{self.sim_time:.6f}"),
-                KeyValue(key="plan_end [s]", value=f"{self._plan_end:.6f}"),
-            ],
-        )
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics_pub.publish(array)
+        self._diagnostics_pub.publish(convert.diagnostic_report(
+            self.get_clock().now().to_msg(), level, f"{names.SIM_BRIDGE_NODE}: walk", message,
+            {"sim_time [s]": f"{self.sim_time:.6f}", "plan_end [s]": f"{self._plan_end:.6f}"},
+            hardware_id="pybullet",
+        ))
 
     # ------------------------------------------------------------------ stepping
 

@@ -181,12 +181,9 @@ class StateEstimator:
                 keeps its previous state, so the next good sample continues from it).
         """
         t = real("time", time, "s", error=MessageError)
-        com, left, right = self.measure(
-            np.asarray(joint_positions, dtype=np.float64).reshape(1, -1)
-            if np.ndim(joint_positions) == 1 else joint_positions,
-            np.asarray(pelvis_orientation, dtype=np.float64).reshape(1, -1)
-            if np.ndim(pelvis_orientation) == 1 else pelvis_orientation,
-        )
+        q = float_array("joint_positions", joint_positions, (12,), MessageError)
+        quaternion = float_array("pelvis_orientation", pelvis_orientation, (4,), MessageError)
+        com, left, right = self.measure(q[None], quaternion[None])
         now = _Measured(com[0], {SupportPhase.LEFT: left[0], SupportPhase.RIGHT: right[0]})
         if self._previous is not None and not t > self._previous[0]:
             raise MessageError(
