@@ -40,7 +40,9 @@ def test_walk_end_and_a_stall_are_reported(ros_env: dict[str, str], tmp_path: Pa
     """A complete walk ends with 'walk over'; killing the IK node gives a WARN that says why."""
     from diagnostic_msgs.msg import DiagnosticStatus
 
-    specs = {s.name: s for s in walk_specs("lipm", "fast", CONFIG_DIR, steps=6)}
+    # 12 steps (the plan ends at 8.5 s): killed at 1.5 s, the IK cannot have converted the
+    # whole walk already (the planner is two steps ahead), however fast the pipeline runs.
+    specs = {s.name: s for s in walk_specs("lipm", "fast", CONFIG_DIR, steps=12)}
     group = ProcessGroup(ros_env, tmp_path / "logs")
     clock = ClockFollower(ros_env, "diagnostics_test")
     seen = _watch(clock)

@@ -592,18 +592,22 @@ class SimBridgeNode(Node):
         )
 
     def _report_progress(self, wall_time: float) -> None:
-        """Publish the walk status on a change (a stall: every 5 s too) and log it."""
+        """Publish the walk status on a change and every 5 s; log a change (a stall: each time).
+
+        The repetition lets a subscriber that joins late (``ros2 topic echo /diagnostics``
+        after the walk, a tool whose subscription matched after the change) learn the state.
+        """
         level, message = self.walk_status(wall_time)
         changed = self._reported is None or (level, message.split(" for ")[0]) != (
             self._reported[0], self._reported[1].split(" for ")[0]
         )
         stalled = level != DiagnosticStatus.OK
-        if not changed and not (stalled and wall_time - self._last_report_wall >= 5.0):
+        if not changed and wall_time - self._last_report_wall < 5.0:
             return
         self._reported, self._last_report_wall = (level, message), wall_time
         if stalled:
             self.get_logger().warning(message)
-        elif message.startswith("walk over"):
+        elif changed and message.startswith("walk over"):
             self.get_logger().info(message)
         self._diagnostics_pub.publish(convert.diagnostic_report(
             self.get_clock().now().to_msg(), level, f"{names.SIM_BRIDGE_NODE}: walk", message,
