@@ -31,7 +31,10 @@ from cipm_msgs_py.arrays import (
 from cipm_msgs_py.names import REFERENCE_POINT_NAMES
 
 RNG = np.random.default_rng(5)
-FIELDS = ("time_from_start", "position", "velocity", "acceleration")
+FIELDS = (
+    "time_from_start", "position", "velocity", "acceleration", "foot_pitch", "foot_pitch_rate"
+)
+FEET = (1, 2)  # left_foot, right_foot along axis 1
 M = len(REFERENCE_POINT_NAMES)
 
 
@@ -39,7 +42,7 @@ def _random_chunk(n: int, start: float = 1.234) -> ReferenceChunk:
     shape = (n, M, 3)
     return ReferenceChunk(
         start, 0.002 * np.arange(n), RNG.normal(size=shape), RNG.normal(size=shape),
-        RNG.normal(size=shape),
+        RNG.normal(size=shape), RNG.uniform(-1.5, 1.5, size=(n, 2)), RNG.normal(size=(n, 2)),
     )
 
 
@@ -62,11 +65,16 @@ def _fields_msg(chunk: ReferenceChunk, frame_id: str = "odom") -> MultiDOFJointT
             transform = Transform()
             p = chunk.position[k, j].tolist()
             transform.translation.x, transform.translation.y, transform.translation.z = p
+            if j in FEET and not chunk.flat_feet:
+                pitch = float(chunk.foot_pitch[k, FEET.index(j)])
+                transform.rotation.y, transform.rotation.w = np.sin(pitch / 2), np.cos(pitch / 2)
             point.transforms.append(transform)
             for field, values in (("velocities", chunk.velocity), ("accelerations",
                                                                     chunk.acceleration)):
                 twist = Twist()
                 twist.linear.x, twist.linear.y, twist.linear.z = values[k, j].tolist()
+                if field == "velocities" and j in FEET and not chunk.flat_feet:
+                    twist.angular.y = float(chunk.foot_pitch_rate[k, FEET.index(j)])
                 getattr(point, field).append(twist)
         sec, nanosec = seconds_to_sec_nanosec(float(chunk.time_from_start[k]))
         point.time_from_start = Duration(sec=sec, nanosec=nanosec)
@@ -82,6 +90,8 @@ def _fields_chunk(msg: MultiDOFJointTrajectory) -> ReferenceChunk:
     if n == 0:
         raise MessageError("reference chunk has no points")
     arrays = np.empty((3, n, M, 3))
+    quaternions = np.empty((n, M, 4))
+    rates = np.empty((n, M))
     tfs = np.empty(n)
     for k, point in enumerate(msg.points):
         if not (len(point.transforms) == len(point.velocities) == len(point.accelerations) == M):
@@ -95,12 +105,31 @@ def _fields_chunk(msg: MultiDOFJointTrajectory) -> ReferenceChunk:
             v = point.velocities[j].linear
             a = point.accelerations[j].linear
             arrays[:, k, j] = ((t.x, t.y, t.z), (v.x, v.y, v.z), (a.x, a.y, a.z))
+            q = point.transforms[j].rotation
+            quaternions[k, j] = (q.x, q.y, q.z, q.w)
+            rates[k, j] = point.velocities[j].angular.y
         tfs[k] = sec_nanosec_to_seconds(point.time_from_start.sec, point.time_from_start.nanosec)
     if order is not None:
-        arrays = arrays[:, :, order]
+        arrays, quaternions, rates = arrays[:, :, order], quaternions[:, order], rates[:, order]
+    feet, rate = quaternions[:, FEET[0]:FEET[1] + 1], rates[:, FEET[0]:FEET[1] + 1]
+    pitch = None
+    if np.any(feet[..., :3]) or np.any(rate) or not np.all(feet[..., 3] == 1.0):
+        for k in range(n):
+            for foot in range(2):
+                x, y, z, w = feet[k, foot].tolist()
+                if not (abs(x) <= 1e-6 and abs(z) <= 1e-6
+                        and abs(np.linalg.norm(feet[k, foot]) - 1.0) <= 1e-6):
+                    raise MessageError(
+                        f"reference point {k}: {REFERENCE_POINT_NAMES[FEET[foot]]} orientation "
+                        f"(x {x:.6g}, y {y:.6g}, z {z:.6g}, w {w:.6g}) is not a unit rotation "
+                        "about y; a sole may only pitch (the leg has no hip yaw and its sole "
+                        "does not roll)"
+                    )
+        sign = np.where(feet[..., 3] < 0.0, -1.0, 1.0)
+        pitch = 2.0 * np.arctan2(sign * feet[..., 1], sign * feet[..., 3])
     return ReferenceChunk(
         sec_nanosec_to_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec),
-        tfs, arrays[0], arrays[1], arrays[2],
+        tfs, arrays[0], arrays[1], arrays[2], pitch, None if pitch is None else rate.copy(),  # type: ignore[arg-type]
     )
 
 
@@ -393,3 +422,20 @@ def test_encode_rejects_unrepresentable_point_time() -> None:
                           chunk.acceleration)
     with pytest.raises(MessageError, match="cannot be a stamp"):
         fastcdr.reference_chunk_to_cdr(late)
+
+
+def test_foot_pitch_round_trips_through_the_wire() -> None:
+    """Foot pitches and pitch rates travel as quaternions about y and angular y, to 1e-15."""
+    chunk = _random_chunk(50)
+    back = fastcdr.reference_chunk_from_cdr(fastcdr.reference_chunk_to_cdr(chunk))
+    assert np.max(np.abs(back.foot_pitch - chunk.foot_pitch)) < 1e-15
+    assert back.foot_pitch_rate.tobytes() == chunk.foot_pitch_rate.tobytes()
+    assert back.position.tobytes() == chunk.position.tobytes()
+
+
+def test_foot_rotation_that_is_not_a_pitch_is_refused() -> None:
+    """A sole that rolls or yaws (the leg cannot) is a MessageError naming point and foot."""
+    msg = _fields_msg(_random_chunk(3))
+    msg.points[2].transforms[2].rotation.x = 0.1
+    with pytest.raises(MessageError, match="point 2: right_foot orientation"):
+        fastcdr.reference_chunk_from_cdr(serialize_message(msg))

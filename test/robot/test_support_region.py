@@ -257,3 +257,24 @@ def test_yaw_compensation_refuses_bad_arguments(
                 "sole_pitch": pitch, **kwargs}
         with pytest.raises(ParameterError, match=name):
             yaw_compensated_sole_pose(**call)  # type: ignore[arg-type]
+
+
+def test_contact_state_of_a_pitched_foot_follows_its_lowest_edge() -> None:
+    """On the ground and at rest: FLAT at zero pitch, TOE toe down, HEEL toe up; else SWING."""
+    from cipm_core.gait.trajectory import ContactState
+    from cipm_core.robot.support import default_sole_geometry, foot_contact_states
+
+    sole = default_sole_geometry()
+    pitch = np.array([0.0, 0.3, -0.3, 0.3, 0.0])
+    # Sole origins that put the toe / heel edge on the ground; the last two are lifted.
+    z = np.array([0.0, sole.toe * np.sin(0.3), sole.heel * np.sin(-0.3), 0.03, 0.01])
+    position = np.stack([np.zeros(5), np.zeros(5), z], axis=1)
+    # The edge at rest while rotating: origin velocity = -w x r of the edge point.
+    rate = np.array([0.0, 2.0, -2.0, 0.0, 0.0])
+    velocity = np.zeros((5, 3))
+    for k in (1, 2):
+        edge = sole.toe if pitch[k] > 0 else sole.heel
+        velocity[k] = (rate[k] * edge * np.sin(pitch[k]), 0.0, rate[k] * edge * np.cos(pitch[k]))
+    states = foot_contact_states(position, velocity, pitch, rate, sole)
+    assert states.tolist() == [ContactState.FLAT, ContactState.TOE, ContactState.HEEL,
+                               ContactState.SWING, ContactState.SWING]

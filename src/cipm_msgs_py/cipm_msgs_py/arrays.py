@@ -15,7 +15,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cipm_core.errors import MessageError
-from cipm_core.gait.trajectory import WalkTrajectory, plan_ends_at_rest, support_phase_of_feet
+from cipm_core.gait.trajectory import WalkTrajectory, plan_ends_at_rest
+from cipm_core.robot.support import foot_contact_states, support_phase_of_contacts
 from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, REFERENCE_POINT_NAMES
 
 FloatArray = NDArray[np.float64]
@@ -252,8 +253,9 @@ class ReferenceChunk:
     """One /gait/reference chunk: COM, both feet and ZMP sampled every dt, world frame.
 
     Axis 1 of the arrays follows ``REFERENCE_POINT_NAMES`` (``com, left_foot, right_foot,
-    zmp``; indices ``COM, LEFT_FOOT, RIGHT_FOOT, ZMP``). Orientations are the identity (flat
-    feet, no yaw), so only translations travel.
+    zmp``; indices ``COM, LEFT_FOOT, RIGHT_FOOT, ZMP``). The COM and ZMP carry no orientation
+    (identity on the wire); a foot may pitch about the world y axis (heel-strike, toe-off) and
+    never rolls or yaws (the leg has no hip yaw), so its orientation travels as its pitch.
 
     Attributes:
         start_time: Header stamp, the time of the first point minus its time_from_start [s].
@@ -261,6 +263,9 @@ class ReferenceChunk:
         position: Positions, shape (N, 4, 3) [m].
         velocity: Velocities, shape (N, 4, 3) [m/s].
         acceleration: Accelerations, shape (N, 4, 3) [m/s^2].
+        foot_pitch: Sole pitch about the world y axis, shape (N, 2) [rad], columns left and
+            right; + toe down (on the toe edge). Zeros (flat feet) if None.
+        foot_pitch_rate: Its rate, shape (N, 2) [rad/s]. Zeros if None.
     """
 
     start_time: float
@@ -268,6 +273,8 @@ class ReferenceChunk:
     position: FloatArray
     velocity: FloatArray
     acceleration: FloatArray
+    foot_pitch: FloatArray = None  # type: ignore[assignment]
+    foot_pitch_rate: FloatArray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.start_time) or self.start_time < 0.0:
@@ -285,6 +292,17 @@ class ReferenceChunk:
             if array.shape != shape:
                 raise MessageError(f"reference {name} has shape {array.shape}; expected {shape}")
             object.__setattr__(self, name, array)
+        for name in ("foot_pitch", "foot_pitch_rate"):
+            value = getattr(self, name)
+            array = np.zeros((n, 2)) if value is None else check_finite(f"reference {name}", value)
+            if array.shape != (n, 2):
+                raise MessageError(f"reference {name} has shape {array.shape}; expected ({n}, 2)")
+            object.__setattr__(self, name, array)
+        if np.any(np.abs(self.foot_pitch) >= 0.5 * math.pi):
+            raise MessageError(
+                f"reference foot_pitch reaches {np.max(np.abs(self.foot_pitch)):.4f} rad; a sole "
+                "pitch must lie in (-pi/2, pi/2)"
+            )
 
     def __len__(self) -> int:
         return int(self.time_from_start.shape[0])
@@ -335,20 +353,41 @@ class ReferenceChunk:
         return self.velocity[:, RIGHT_FOOT]
 
     @property
-    def support_phase(self) -> NDArray[np.int8]:
-        """``SupportPhase`` of each point, by the one rule (``support_phase_of_feet``)."""
-        return support_phase_of_feet(
-            self.left_foot_position, self.left_foot_velocity,
-            self.right_foot_position, self.right_foot_velocity,
+    def flat_feet(self) -> bool:
+        """Whether both soles stay flat (zero pitch) over the whole chunk."""
+        return not np.any(self.foot_pitch)
+
+    @property
+    def left_contact(self) -> NDArray[np.int8]:
+        """``ContactState`` of the left foot per point (the one rule, ``foot_contact_states``)."""
+        return self._contact(LEFT_FOOT, 0, slice(None))
+
+    @property
+    def right_contact(self) -> NDArray[np.int8]:
+        """``ContactState`` of the right foot per point."""
+        return self._contact(RIGHT_FOOT, 1, slice(None))
+
+    def _contact(self, point: int, column: int, rows: slice) -> NDArray[np.int8]:
+        return foot_contact_states(
+            self.position[rows, point], self.velocity[rows, point],
+            self.foot_pitch[rows, column], self.foot_pitch_rate[rows, column],
         )
+
+    @property
+    def support_phase(self) -> NDArray[np.int8]:
+        """``SupportPhase`` of each point from both feet's contact states.
+
+        With flat feet this is the one rule of ``support_phase_of_feet``; a foot on its toe or
+        heel edge supports too (``support_phase_of_contacts``).
+        """
+        return support_phase_of_contacts(self.left_contact, self.right_contact)
 
     @property
     def ends_at_rest(self) -> bool:
         """Whether the chunk ends the way a planned walk ends: on both feet, COM at rest."""
         last = slice(-1, None)
-        phase = support_phase_of_feet(
-            self.left_foot_position[last], self.left_foot_velocity[last],
-            self.right_foot_position[last], self.right_foot_velocity[last],
+        phase = support_phase_of_contacts(
+            self._contact(LEFT_FOOT, 0, last), self._contact(RIGHT_FOOT, 1, last)
         )
         return plan_ends_at_rest(int(phase[0]), self.velocity[-1, COM])
 
@@ -363,10 +402,11 @@ class ReferenceChunk:
     ) -> ReferenceChunk:
         """Cut samples ``[start, stop)`` of a walk into a chunk.
 
-        COM position, velocity and acceleration, foot positions and velocities and the ZMP
-        are copied. The trajectory has no foot accelerations and no ZMP derivatives: those
-        are central differences (``numpy.gradient``, one-sided at the chunk's ends) of the
-        foot velocities and of the ZMP, over the chunk, with the trajectory's dt.
+        COM position, velocity and acceleration, foot positions, velocities, pitches and
+        pitch rates and the ZMP are copied. The trajectory has no foot accelerations and no
+        ZMP derivatives: those are central differences (``numpy.gradient``, one-sided at the
+        chunk's ends) of the foot velocities and of the ZMP, over the chunk, with the
+        trajectory's dt.
 
         Args:
             trajectory: The walk.
@@ -415,4 +455,11 @@ class ReferenceChunk:
             position=position,
             velocity=velocity,
             acceleration=acceleration,
+            foot_pitch=np.stack(
+                [trajectory.left_foot_pitch[sl], trajectory.right_foot_pitch[sl]], axis=1
+            ),
+            foot_pitch_rate=np.stack(
+                [trajectory.left_foot_pitch_rate[sl], trajectory.right_foot_pitch_rate[sl]],
+                axis=1,
+            ),
         )

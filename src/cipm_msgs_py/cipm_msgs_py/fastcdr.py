@@ -46,7 +46,9 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from cipm_core.errors import MessageError
 from cipm_msgs_py.arrays import (
+    LEFT_FOOT,
     NANOSECONDS_PER_SECOND,
+    RIGHT_FOOT,
     ReferenceChunk,
     joint_order,
     sec_nanosec_to_seconds,
@@ -67,6 +69,11 @@ _ACCELERATIONS = _VELOCITIES + _M * _TWIST_SIZE + 8
 _DURATION = _ACCELERATIONS + _M * _TWIST_SIZE
 _POINT_STRIDE = _DURATION + _DURATION_SIZE + 8  # next point: transforms count + padding
 _ROTATION_W = 6 * 8  # [bytes] from a transform's start
+_ROTATION_Y = 4 * 8  # [bytes] from a transform's start
+_ANGULAR_Y = 4 * 8  # [bytes] from a twist's start
+_FEET = LEFT_FOOT * _TRANSFORM_SIZE  # [bytes] the left then the right foot's transform
+_FEET_TWIST = LEFT_FOOT * _TWIST_SIZE  # [bytes] the left then the right foot's twist
+_QUATERNION_TOLERANCE = 1e-6  # [-] a foot rotation this close to a unit pitch is one
 # Integer nanosecond counts below this convert to float64 exactly, so numpy's division is the
 # same correctly rounded division as Python's int / int in sec_nanosec_to_seconds.
 _EXACT_INT = 2**53
@@ -264,13 +271,51 @@ def reference_chunk_from_cdr(data: bytes | bytearray | memoryview) -> ReferenceC
                          (_ACCELERATIONS, _TWIST_SIZE)):
         view = _strided(data, "<f8", first + offset, (n, _M, 3), (_POINT_STRIDE, size, 8))
         fields.append(np.array(view if order is None else view[:, order], dtype=np.float64))
+    rotations = _strided(data, "<f8", first + _ROTATION_W - 3 * 8, (n, _M, 4),
+                         (_POINT_STRIDE, _TRANSFORM_SIZE, 8))
+    angular = _strided(data, "<f8", first + _VELOCITIES + 3 * 8, (n, _M, 3),
+                       (_POINT_STRIDE, _TWIST_SIZE, 8))
+    if order is not None:
+        rotations, angular = rotations[:, order], angular[:, order]
+    pitch, pitch_rate = _foot_pitches(rotations, angular)
     return ReferenceChunk(
         start_time=sec_nanosec_to_seconds(head.sec, head.nanosec),
         time_from_start=time_from_start,
         position=fields[0],
         velocity=fields[1],
         acceleration=fields[2],
+        foot_pitch=pitch,
+        foot_pitch_rate=pitch_rate,
     )
+
+
+def _foot_pitches(
+    rotations: NDArray[np.generic], angular: NDArray[np.generic]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Foot pitch and pitch rate (N, 2) from the points' rotations and angular velocities.
+
+    Rotations are quaternions (N, 4, 4) (x, y, z, w), angular velocities (N, 4, 3). Flat feet
+    (identity, zero rate) give zeros.
+    """
+    feet = np.asarray(rotations[:, LEFT_FOOT:RIGHT_FOOT + 1], dtype=np.float64)
+    rate = np.asarray(angular[:, LEFT_FOOT:RIGHT_FOOT + 1, 1], dtype=np.float64)
+    if not (np.any(feet[..., :3]) or np.any(rate)) and np.all(feet[..., 3] == 1.0):
+        return np.zeros(rate.shape), np.zeros(rate.shape)
+    norm = np.linalg.norm(feet, axis=-1)
+    bad = (np.abs(feet[..., 0]) > _QUATERNION_TOLERANCE) | (
+        np.abs(feet[..., 2]) > _QUATERNION_TOLERANCE
+    ) | ~(np.abs(norm - 1.0) <= _QUATERNION_TOLERANCE)
+    if np.any(bad):
+        k, foot = (int(i) for i in np.argwhere(bad)[0])
+        x, y, z, w = (float(v) for v in feet[k, foot])
+        raise MessageError(
+            f"reference point {k}: {REFERENCE_POINT_NAMES[LEFT_FOOT + foot]} orientation "
+            f"(x {x:.6g}, y {y:.6g}, z {z:.6g}, w {w:.6g}) is not a unit rotation about y; a "
+            "sole may only pitch (the leg has no hip yaw and its sole does not roll)"
+        )
+    sign = np.where(feet[..., 3] < 0.0, -1.0, 1.0)
+    pitch = 2.0 * np.arctan2(sign * feet[..., 1], sign * feet[..., 3])
+    return pitch, np.array(rate, dtype=np.float64)
 
 
 def reference_chunk_from_wire(msg: bytes | MultiDOFJointTrajectory) -> ReferenceChunk:
@@ -360,6 +405,15 @@ def reference_chunk_to_cdr(chunk: ReferenceChunk, frame_id: str = ODOM_FRAME) ->
     view("<i4", first + _DURATION, (n,), step)[:] = secs
     view("<u4", first + _DURATION + 4, (n,), step)[:] = nanosecs
     view("<f8", first + _ROTATION_W, (n, _M), (_POINT_STRIDE, _TRANSFORM_SIZE))[:] = 1.0
+    if not chunk.flat_feet:
+        # A foot's pitch p about y is the quaternion (0, sin p/2, 0, cos p/2), its rate the
+        # angular velocity about y.
+        feet = (_POINT_STRIDE, _TRANSFORM_SIZE)
+        half = 0.5 * chunk.foot_pitch
+        view("<f8", first + _FEET + _ROTATION_Y, (n, 2), feet)[:] = np.sin(half)
+        view("<f8", first + _FEET + _ROTATION_W, (n, 2), feet)[:] = np.cos(half)
+        view("<f8", first + _VELOCITIES + _FEET_TWIST + _ANGULAR_Y, (n, 2),
+             (_POINT_STRIDE, _TWIST_SIZE))[:] = chunk.foot_pitch_rate
     for offset, size, values in (
         (0, _TRANSFORM_SIZE, chunk.position),
         (_VELOCITIES, _TWIST_SIZE, chunk.velocity),

@@ -29,6 +29,21 @@ class SupportPhase(enum.IntEnum):
     RIGHT = 2  # single support on the right foot, left foot swinging
 
 
+class ContactState(enum.IntEnum):
+    """How a foot touches the ground. Values are stable: they go on the wire as integers.
+
+    FLAT: the whole sole is on the ground; the foot supports over its sole rectangle.
+    TOE: the foot is on its toe edge, heel raised (toe-off); it supports along that edge.
+    HEEL: the foot is on its heel edge, toe raised (heel-strike); it supports along that edge.
+    SWING: the foot is off the ground; it supports nothing.
+    """
+
+    FLAT = 0
+    TOE = 1
+    HEEL = 2
+    SWING = 3
+
+
 FOOT_AT_REST = 1e-9  # [m], [m/s] a reference foot lower and slower than this supports
 
 
@@ -176,6 +191,15 @@ class SupportPhaseTimeline:
             self._phases = self._phases[k:]
 
 
+_PITCH_FIELDS = (
+    "left_foot_pitch",
+    "right_foot_pitch",
+    "left_foot_pitch_rate",
+    "right_foot_pitch_rate",
+)
+_CONTACT_FIELDS = ("left_contact", "right_contact")
+
+
 @dataclass(frozen=True)
 class Footstep:
     """One foot placement.
@@ -198,8 +222,9 @@ class WalkTrajectory:
     """A walk sampled at a fixed period.
 
     All arrays share the first dimension N (number of samples). Positions are in the world
-    frame. Feet are flat and keep a zero yaw (the robot has no hip yaw), so a foot pose is
-    its sole-frame origin plus the identity orientation.
+    frame. A foot keeps a zero yaw (the robot has no hip yaw) and may pitch about the world
+    y axis (heel-strike and toe-off, :mod:`cipm_core.gait.foot_motion`), so a foot pose is
+    its sole-frame origin plus ``Ry(pitch)``; the flat-foot gait has zero pitch throughout.
 
     Attributes:
         dt: Sample period [s].
@@ -217,6 +242,15 @@ class WalkTrajectory:
         step_index: Index of the step each sample belongs to, shape (N,) int.
         footsteps: Foot placements in time order, including the two initial feet.
         model: Name of the pendulum model used in single support ("lipm", "cipm", "ipm").
+        left_foot_pitch: Left sole pitch about the world y axis, shape (N,) [rad]; + toe
+            down (on the toe edge), - toe up (on the heel edge). Zeros if None.
+        right_foot_pitch: Right sole pitch, shape (N,) [rad]. Zeros if None.
+        left_foot_pitch_rate: Its rate, shape (N,) [rad/s]. Zeros if None.
+        right_foot_pitch_rate: Shape (N,) [rad/s]. Zeros if None.
+        left_contact: ``ContactState`` of the left foot per sample as int8, shape (N,). If
+            None: FLAT where the foot supports by the flat-foot rule (:func:`foot_supports`),
+            SWING elsewhere.
+        right_contact: The same for the right foot.
     """
 
     dt: float
@@ -233,6 +267,12 @@ class WalkTrajectory:
     step_index: NDArray[np.int64]
     footsteps: tuple[Footstep, ...] = field(default_factory=tuple)
     model: str = ""
+    left_foot_pitch: FloatArray = None  # type: ignore[assignment]
+    right_foot_pitch: FloatArray = None  # type: ignore[assignment]
+    left_foot_pitch_rate: FloatArray = None  # type: ignore[assignment]
+    right_foot_pitch_rate: FloatArray = None  # type: ignore[assignment]
+    left_contact: NDArray[np.int8] = None  # type: ignore[assignment]
+    right_contact: NDArray[np.int8] = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         n = self.time.shape[0]
@@ -249,7 +289,18 @@ class WalkTrajectory:
             shape = getattr(self, name).shape
             if shape != (n, 3):
                 raise ParameterError(f"{name} has shape {shape}; expected ({n}, 3)")
-        for name in ("support_phase", "step_index"):
+        for name in _PITCH_FIELDS:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(n))
+        for name, position, velocity in (
+            ("left_contact", self.left_foot_position, self.left_foot_velocity),
+            ("right_contact", self.right_foot_position, self.right_foot_velocity),
+        ):
+            if getattr(self, name) is None:
+                supports = foot_supports(position, velocity)
+                contact = np.where(supports, ContactState.FLAT, ContactState.SWING)
+                object.__setattr__(self, name, contact.astype(np.int8))
+        for name in ("support_phase", "step_index", *_PITCH_FIELDS, *_CONTACT_FIELDS):
             shape = getattr(self, name).shape
             if shape != (n,):
                 raise ParameterError(f"{name} has shape {shape}; expected ({n},)")
@@ -261,6 +312,11 @@ class WalkTrajectory:
     def duration(self) -> float:
         """Time from the first to the last sample [s]."""
         return float(self.time[-1] - self.time[0])
+
+    @property
+    def flat_feet(self) -> bool:
+        """Whether both soles stay flat (zero pitch) over the whole walk."""
+        return not (np.any(self.left_foot_pitch) or np.any(self.right_foot_pitch))
 
     def single_support_mask(self) -> NDArray[np.bool_]:
         """Boolean mask of the samples in single support, shape (N,)."""
@@ -310,4 +366,5 @@ class WalkTrajectory:
             step_index=join("step_index"),
             footsteps=tuple(f for c in chunks for f in c.footsteps),
             model=chunks[0].model,
+            **{name: join(name) for name in (*_PITCH_FIELDS, *_CONTACT_FIELDS)},
         )

@@ -16,7 +16,6 @@ contact point by the small yaw the leg needs, so that the leg IK realises it exa
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 from functools import cache
@@ -25,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError, UnreachableError
+from cipm_core.gait.trajectory import FOOT_AT_REST, ContactState, SupportPhase
 from cipm_core.robot.description import RobotDescription, load_robot_description
 from cipm_core.robot.kinematics import LEG_SIDES, RobotKinematics, rotation_y
 from cipm_core.validation import choice, float_array, integer, real
@@ -34,21 +34,6 @@ FloatArray = NDArray[np.float64]
 _GEOMETRY_ROUNDING = 1e-12  # [m] URDF offsets that differ by less are the same
 _HULL_TOLERANCE = 1e-12  # [m] a point this close to a hull edge's line lies on it
 _BLOCK = 4096  # samples per block of the vectorised hull (bounds the temporary arrays)
-
-
-class ContactState(enum.IntEnum):
-    """How a foot touches the ground. Values are stable (they may go on the wire).
-
-    FLAT: the whole sole is on the ground; the foot supports over its sole rectangle.
-    TOE: the foot is on its toe edge, heel raised (toe-off); it supports along that edge.
-    HEEL: the foot is on its heel edge, toe raised (heel-strike); it supports along that edge.
-    SWING: the foot is off the ground; it supports nothing.
-    """
-
-    FLAT = 0
-    TOE = 1
-    HEEL = 2
-    SWING = 3
 
 
 @dataclass(frozen=True)
@@ -431,3 +416,89 @@ def yaw_compensated_sole_pose(
         f"converge in {iterations} iterations (leftover hip yaw {worst:.3g} rad > "
         f"{tolerance:.3g} rad; targets near or beyond the leg's reach)"
     )
+
+
+def foot_contact_states(
+    position: FloatArray,
+    velocity: FloatArray,
+    pitch: FloatArray,
+    pitch_rate: FloatArray,
+    sole: SoleGeometry | None = None,
+    tolerance: float = FOOT_AT_REST,
+) -> NDArray[np.int8]:
+    """Contact state of a reference foot per sample, from its pose and velocity alone.
+
+    The one rule for every part that sees only the feet (the simulator's stabiliser, the
+    energy monitor's single/double split, the report), the flat-foot rule of
+    :func:`~cipm_core.gait.trajectory.foot_supports` extended to a pitched sole: a foot with
+    zero pitch is FLAT when its sole is on the ground and at rest; a foot pitched toe down
+    (pitch > 0) is TOE when its toe edge is on the ground and at rest (it rotates about that
+    edge), one pitched toe up is HEEL by its heel edge; any other foot is SWING. "On the
+    ground and at rest" means height and speed at most ``tolerance``.
+
+    Args:
+        position: Sole-frame origin in the world, shape (N, 3) [m].
+        velocity: Its velocity, shape (N, 3) [m/s].
+        pitch: Sole pitch about the world y axis, shape (N,) [rad] (+ toe down).
+        pitch_rate: Its rate, shape (N,) [rad/s].
+        sole: The sole rectangle; the project's URDF's if None.
+        tolerance: Largest height [m] and speed [m/s] of a supporting edge or sole.
+
+    Returns:
+        ``ContactState`` values, shape (N,) int8.
+
+    Raises:
+        ParameterError: A wrong shape or type, or a tolerance that is not a finite number >= 0.
+    """
+    if not real("tolerance", tolerance, "m") >= 0.0:
+        raise ParameterError(f"tolerance {tolerance} must be >= 0")
+    sole = default_sole_geometry() if sole is None else sole
+    if not isinstance(sole, SoleGeometry):
+        raise ParameterError(f"sole {sole!r} ({type(sole).__name__}) must be SoleGeometry")
+    position = float_array("position", position, (None, 3), finite=False)
+    n = position.shape[0]
+    velocity = float_array("velocity", velocity, (n, 3), finite=False)
+    pitch = float_array("pitch", pitch, (n,), finite=False)
+    pitch_rate = float_array("pitch_rate", pitch_rate, (n,), finite=False)
+    # The edge that can touch: the toe edge of a toe-down sole, the heel edge of a toe-up one
+    # (x = 0 for a flat sole, whose whole underside is at the origin's height).
+    edge = np.where(pitch > 0.0, sole.toe, np.where(pitch < 0.0, sole.heel, 0.0))
+    sin, cos = np.sin(pitch), np.cos(pitch)
+    # Ry(pitch) (edge, 0, 0) = (edge cos, 0, -edge sin); its velocity adds w x r, w = (0, q, 0).
+    height = position[:, 2] - edge * sin
+    edge_velocity = velocity + np.stack(
+        [-pitch_rate * edge * sin, np.zeros(n), -pitch_rate * edge * cos], axis=1
+    )
+    on_ground = (height <= tolerance) & (np.linalg.norm(edge_velocity, axis=1) <= tolerance)
+    state = np.full(n, int(ContactState.SWING), dtype=np.int8)
+    state[on_ground & (pitch == 0.0)] = int(ContactState.FLAT)
+    state[on_ground & (pitch > 0.0)] = int(ContactState.TOE)
+    state[on_ground & (pitch < 0.0)] = int(ContactState.HEEL)
+    return state
+
+
+def support_phase_of_contacts(
+    left_contact: NDArray[np.integer], right_contact: NDArray[np.integer]
+) -> NDArray[np.int8]:
+    """``SupportPhase`` per sample from both feet's contact states.
+
+    Args:
+        left_contact: ``ContactState`` of the left foot, shape (N,).
+        right_contact: Of the right foot, shape (N,).
+
+    Returns:
+        LEFT when only the left foot touches (any of FLAT, TOE, HEEL), RIGHT when only the
+        right one does, DOUBLE otherwise, shape (N,) int8. With flat feet this is
+        :func:`~cipm_core.gait.trajectory.support_phase_of_feet`.
+
+    Raises:
+        ParameterError: A wrong shape or a value that is not a ContactState.
+    """
+    left = _contact_array("left_contact", left_contact, np.shape(left_contact)[0]) != (
+        ContactState.SWING
+    )
+    right = _contact_array("right_contact", right_contact, left.shape[0]) != ContactState.SWING
+    phase = np.full(left.shape[0], int(SupportPhase.DOUBLE), dtype=np.int8)
+    phase[left & ~right] = int(SupportPhase.LEFT)
+    phase[right & ~left] = int(SupportPhase.RIGHT)
+    return phase
