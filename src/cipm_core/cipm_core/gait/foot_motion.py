@@ -74,6 +74,9 @@ class FootRotationParameters:
         heel_strike_after: Time after touchdown during which the foot rotates flat about its
             heel edge, on the ground [s], > 0; it must fit in the double support after
             touchdown.
+        min_support_margin: Smallest distance the planned (point-mass) ZMP keeps inside the
+            support region, edge contacts included [m], in [0, 0.02]; the planner refuses a
+            heel-toe step that comes closer.
     """
 
     toe_off_angle: float = field(default=0.0, metadata={"range": (0.0, math.pi / 2)})  # [rad]
@@ -84,6 +87,9 @@ class FootRotationParameters:
     toe_off_after: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
     heel_strike_before: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
     heel_strike_after: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
+    min_support_margin: float = field(  # [m]
+        default=0.005, metadata={"range": (0.0, 0.02)}
+    )
 
     def __post_init__(self) -> None:
         require_finite(self)
@@ -104,6 +110,11 @@ class FootRotationParameters:
                     f"pi/2 the sole stands vertical on its {edge} edge, beyond it the foot "
                     "passes below the ground"
                 )
+        if not 0.0 <= self.min_support_margin <= 0.02:
+            raise ParameterError(
+                f"min_support_margin {self.min_support_margin} m is not allowed; it must lie "
+                "in [0, 0.02] m (the sole is 0.05 m wide)"
+            )
         for name in WINDOW_NAMES:
             value = getattr(self, name)
             if not 0.0 < value <= 10.0:
@@ -150,6 +161,24 @@ class FootRotationParameters:
                         f"needs >= {MIN_WINDOW_SAMPLES} samples, so >= "
                         f"{MIN_WINDOW_SAMPLES * gait.dt:.6g} s"
                     )
+
+
+HEEL_TOE = FootRotationParameters(
+    toe_off_angle=math.radians(10.0),
+    heel_strike_angle=math.radians(10.0),
+    toe_off_before=0.05,
+    toe_off_after=0.1,
+    heel_strike_before=0.1,
+    heel_strike_after=0.05,
+)
+"""The heel-toe preset: 10 degrees of toe-off and heel-strike for both paper speeds.
+
+On the ground, each rotation takes 0.05 s, so the toe-off before lift-off and the heel-strike
+after touchdown never overlap in the 0.12 s double support of the fast walk (0.16 s slow):
+a foot on its edge supports along that edge only, and with both feet on their edges the
+support region is too thin for the ZMP to cross it. In the air each takes 0.1 s. The
+fastest pitch rate is 1.875 x 10 degrees / 0.05 s = 6.5 rad/s, below the joints' 10 rad/s.
+"""
 
 
 def _fits(name: str, value: float, phase: float, what: str) -> None:
@@ -313,6 +342,97 @@ def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(change[::2], change[1::2], strict=True)]
 
 
+@dataclass(frozen=True)
+class PitchWindow:
+    """One rotation of a foot about one of its edges, a quintic blend of its pitch.
+
+    Attributes:
+        edge_x: x of the edge in the sole frame [m] (``SoleGeometry.toe`` or ``.heel``).
+        angle: Pitch at the rotated end of the blend [rad] (+ toe down, - toe up).
+        start: Start of the window [s].
+        end: End of the window [s].
+        rising: True for 0 -> angle (the start sample keeps its pose), False for
+            angle -> 0 (the end sample is flat again).
+    """
+
+    edge_x: float
+    angle: float
+    start: float
+    end: float
+    rising: bool
+
+
+def toe_off_windows(
+    rotation: FootRotationParameters, sole: SoleGeometry, lift_off_time: float
+) -> list[PitchWindow]:
+    """The two toe-off rotations around a lift-off at ``lift_off_time`` [s]."""
+    angle, t = rotation.toe_off_angle, lift_off_time
+    return [
+        PitchWindow(sole.toe, angle, t - rotation.toe_off_before, t, True),
+        PitchWindow(sole.toe, angle, t, t + rotation.toe_off_after, False),
+    ]
+
+
+def heel_strike_windows(
+    rotation: FootRotationParameters, sole: SoleGeometry, touchdown_time: float
+) -> list[PitchWindow]:
+    """The two heel-strike rotations around a touchdown at ``touchdown_time`` [s]."""
+    angle, t = -rotation.heel_strike_angle, touchdown_time
+    return [
+        PitchWindow(sole.heel, angle, t - rotation.heel_strike_before, t, True),
+        PitchWindow(sole.heel, angle, t, t + rotation.heel_strike_after, False),
+    ]
+
+
+def pitched_foot_motion(
+    time: FloatArray,
+    position: FloatArray,
+    velocity: FloatArray,
+    windows: list[PitchWindow],
+) -> FootMotion:
+    """A flat foot's motion with its rotation windows applied (the one pitching code).
+
+    Outside the windows the pose is the flat one, bit for bit. Inside, the sole-frame origin
+    is placed so that the edge point ``(edge_x, 0, 0)`` of the sole is where the flat foot's
+    edge point is. Samples of the windows outside ``time`` are ignored, so a walk planned
+    chunk by chunk gets the same poses as the whole walk.
+
+    Args:
+        time: Sample times, shape (N,) [s].
+        position: Flat-foot sole-frame origin, shape (N, 3) [m].
+        velocity: Its velocity, shape (N, 3) [m/s].
+        windows: The rotations of this foot.
+
+    Returns:
+        The foot's motion; its contact state is FLAT / TOE / HEEL (by the pitch) where the
+        flat foot supports (:func:`~cipm_core.gait.trajectory.foot_supports`), SWING
+        elsewhere.
+    """
+    supports = foot_supports(position, velocity)
+    position, velocity = position.copy(), velocity.copy()
+    n = time.shape[0]
+    pitch = np.zeros(n)
+    pitch_rate = np.zeros(n)
+    edge = np.zeros(n)  # x of the rotation edge in the sole frame, where pitch != 0
+    for window in windows:
+        _blend(time, pitch, pitch_rate, edge, window.edge_x, window.angle, window.start,
+               window.end, rising=window.rising)
+    moving = pitch != 0.0
+    # The edge point (edge, 0, 0) of the sole is where the flat foot's edge point is:
+    # origin = flat origin + e - Ry(pitch) e, e = (edge, 0, 0).
+    e, s, c = edge[moving], np.sin(pitch[moving]), np.cos(pitch[moving])
+    rate = pitch_rate[moving]
+    position[moving, 0] += e * (1.0 - c)
+    position[moving, 2] += e * s
+    velocity[moving, 0] += e * s * rate
+    velocity[moving, 2] += e * c * rate
+    contact = np.full(n, int(ContactState.SWING), dtype=np.int8)
+    contact[supports & (pitch == 0.0)] = int(ContactState.FLAT)
+    contact[supports & (pitch > 0.0)] = int(ContactState.TOE)
+    contact[supports & (pitch < 0.0)] = int(ContactState.HEEL)
+    return FootMotion(position, velocity, pitch, pitch_rate, contact)
+
+
 def _foot_motion(
     time: FloatArray,
     foot: tuple[FloatArray, FloatArray],
@@ -322,11 +442,8 @@ def _foot_motion(
     rotation: FootRotationParameters,
     sole: SoleGeometry,
 ) -> FootMotion:
-    position, velocity = foot[0].copy(), foot[1].copy()
-    n = time.shape[0]
-    pitch = np.zeros(n)
-    pitch_rate = np.zeros(n)
-    edge = np.zeros(n)  # x of the rotation edge in the sole frame, where pitch != 0
+    position = foot[0]
+    windows: list[PitchWindow] = []
     if not rotation.flat:
         both = supports & other_supports
         double_runs = _runs(both)
@@ -350,34 +467,15 @@ def _foot_motion(
                     "toe_off_before", rotation.toe_off_before, before,
                     f"the double support before the lift-off at t = {t_lift:.4f} s",
                 )
-                _blend(time, pitch, pitch_rate, edge, sole.toe, rotation.toe_off_angle,
-                       t_lift - rotation.toe_off_before, t_lift, rising=True)
-                _blend(time, pitch, pitch_rate, edge, sole.toe, rotation.toe_off_angle,
-                       t_lift, t_lift + rotation.toe_off_after, rising=False)
+                windows += toe_off_windows(rotation, sole, t_lift)
             if heel:
                 after = _run_time(double_runs, time, land, end=False)
                 _fits(
                     "heel_strike_after", rotation.heel_strike_after, after,
                     f"the double support after the touchdown at t = {t_land:.4f} s",
                 )
-                _blend(time, pitch, pitch_rate, edge, sole.heel, -rotation.heel_strike_angle,
-                       t_land - rotation.heel_strike_before, t_land, rising=True)
-                _blend(time, pitch, pitch_rate, edge, sole.heel, -rotation.heel_strike_angle,
-                       t_land, t_land + rotation.heel_strike_after, rising=False)
-        moving = pitch != 0.0
-        # The edge point (edge, 0, 0) of the sole is where the flat foot's edge point is:
-        # origin = flat origin + e - Ry(pitch) e, e = (edge, 0, 0).
-        e, s, c = edge[moving], np.sin(pitch[moving]), np.cos(pitch[moving])
-        rate = pitch_rate[moving]
-        position[moving, 0] += e * (1.0 - c)
-        position[moving, 2] += e * s
-        velocity[moving, 0] += e * s * rate
-        velocity[moving, 2] += e * c * rate
-    contact = np.full(n, int(ContactState.SWING), dtype=np.int8)
-    contact[supports & (pitch == 0.0)] = int(ContactState.FLAT)
-    contact[supports & (pitch > 0.0)] = int(ContactState.TOE)
-    contact[supports & (pitch < 0.0)] = int(ContactState.HEEL)
-    return FootMotion(position, velocity, pitch, pitch_rate, contact)
+                windows += heel_strike_windows(rotation, sole, t_land)
+    return pitched_foot_motion(time, foot[0], foot[1], windows)
 
 
 def _run_time(

@@ -37,6 +37,14 @@ from numpy.typing import NDArray
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
 from cipm_core.gait.analysis import point_mass_zmp
+from cipm_core.gait.foot_motion import (
+    FootMotion,
+    FootRotationParameters,
+    PitchWindow,
+    heel_strike_windows,
+    pitched_foot_motion,
+    toe_off_windows,
+)
 from cipm_core.gait.hermite import quintic_hermite
 from cipm_core.gait.parameters import (
     GaitParameters,
@@ -44,10 +52,12 @@ from cipm_core.gait.parameters import (
 )
 from cipm_core.gait.pendulum import FloatArray, PendulumModel, SingleSupportArc, State
 from cipm_core.gait.registry import make_model
-from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
+from cipm_core.gait.trajectory import ContactState, Footstep, SupportPhase, WalkTrajectory
+from cipm_core.robot.support import SoleGeometry, default_sole_geometry, support_region_margin
 from cipm_core.validation import MAX_SAMPLES, integer, real
 
 _EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the dt grid
+_AHEAD = 1e-9  # [m] a foot this far ahead of the other one (in x) is ahead of it
 _SIDE_SIGN = {SupportPhase.LEFT: 1.0, SupportPhase.RIGHT: -1.0}
 _OTHER = {SupportPhase.LEFT: SupportPhase.RIGHT, SupportPhase.RIGHT: SupportPhase.LEFT}
 
@@ -128,6 +138,23 @@ def _check_types(model: object, gait: object) -> None:
         )
 
 
+def _check_rotation(
+    rotation: FootRotationParameters | None, gait: GaitParameters
+) -> FootRotationParameters:
+    """The rotation parameters (flat if None), checked against the walk's phases."""
+    rotation = FootRotationParameters() if rotation is None else rotation
+    if not isinstance(rotation, FootRotationParameters):
+        raise ParameterError(
+            f"foot_rotation {rotation!r} ({type(rotation).__name__}) is not allowed; it must "
+            "be FootRotationParameters"
+        )
+    rotation.check_gait(gait)
+    return rotation
+
+
+_CONTACT_NAMES = {int(c): c.name.lower() for c in ContactState}
+
+
 def walk_samples(gait: GaitParameters) -> float:
     """Number of samples of the whole walk that ``gait`` describes (about) [-].
 
@@ -200,6 +227,102 @@ def _quintic_phase(start: State, end: State, duration: float) -> Callable[[Float
     return evaluate
 
 
+_BUMPS = 4  # [-] shape functions of the edge-aware double-support correction
+_MARGIN_TARGET = 0.005  # [m] the correction aims this far beyond min_support_margin
+_PROJECTIONS = 4  # [-] projected least-squares passes of the correction
+_REGULARISATION = 1e-6  # [-] keeps the correction small where no bound is active
+
+
+def _bump_polynomials() -> list[tuple[np.polynomial.Polynomial, ...]]:
+    """s^(3+j) (1 - s)^3 and its first two derivatives in s, j < _BUMPS.
+
+    Each vanishes with its first two derivatives at s = 0 and s = 1, so adding it to the
+    double-support quintic keeps the C2 joins with the adjacent phases.
+    """
+    out: list[tuple[np.polynomial.Polynomial, ...]] = []
+    for j in range(_BUMPS):
+        bump = np.polynomial.Polynomial([0.0] * (3 + j) + [1.0]) * np.polynomial.Polynomial(
+            [1.0, -1.0]
+        ) ** 3
+        out.append((bump, bump.deriv(1), bump.deriv(2)))
+    return out
+
+
+_BUMP_POLYNOMIALS = _bump_polynomials()
+
+
+def _bumps(t: FloatArray, duration: float) -> State:
+    """Shape functions of time (N, _BUMPS): values, rates, accelerations."""
+    s = np.clip(t / duration, 0.0, 1.0)
+    cols = [(f(s), df(s) / duration, d2f(s) / duration**2) for f, df, d2f in _BUMP_POLYNOMIALS]
+    return (
+        np.stack([c[0] for c in cols], axis=1),
+        np.stack([c[1] for c in cols], axis=1),
+        np.stack([c[2] for c in cols], axis=1),
+    )
+
+
+def _edge_bounds(
+    rear: FootMotion, front: FootMotion, n: int, sole: SoleGeometry, margin: float
+) -> tuple[FloatArray, FloatArray]:
+    """Bounds on the double support's ZMP x, (n,) each, from the feet on their edges.
+
+    While the rear foot is on its toe edge the region ends there behind, while the front
+    foot is on its heel edge it ends there in front; ``margin`` [m] inside.
+    """
+    lower = np.full(n, -np.inf)
+    upper = np.full(n, np.inf)
+    toe = rear.contact[:n] == ContactState.TOE
+    heel = front.contact[:n] == ContactState.HEEL
+    # The edge point (edge, 0, 0) of a pitched sole: x = origin x + edge cos(pitch).
+    lower[toe] = rear.position[:n][toe, 0] + sole.toe * np.cos(rear.pitch[:n][toe]) + margin
+    upper[heel] = (
+        front.position[:n][heel, 0] + sole.heel * np.cos(front.pitch[:n][heel]) - margin
+    )
+    return lower, upper
+
+
+def _edge_aware_phase(
+    start: State,
+    end: State,
+    duration: float,
+    tau: FloatArray,
+    gravity: float,
+    lower: FloatArray,
+    upper: FloatArray,
+) -> Callable[[FloatArray], State]:
+    """The double-support quintic plus the forward correction that keeps its ZMP in bounds.
+
+    The point-mass ZMP x of the quintic, ``x - z x'' / (g + z'')``, is projected onto
+    ``[lower, upper]`` at the samples ``tau``; a combination of the C2 shape functions
+    (:func:`_bumps`) is fitted so that the corrected ZMP follows the projection (a
+    regularised least-squares fit, repeated with the corrected ZMP). The vertical motion and
+    y are the quintic's, and the same code serves every model.
+    """
+    base = quintic_hermite(start, end, duration, tau)
+    if not (np.any(np.isfinite(lower)) or np.any(np.isfinite(upper))):
+        return _quintic_phase(start, end, duration)
+    ratio = base[0][:, 2] / (gravity + base[2][:, 2])  # z / (g + z'') [s^2]
+    phi, _, phi_acc = _bumps(tau, duration)
+    effect = phi - ratio[:, None] * phi_acc  # d ZMP x / d coefficient
+    zmp = base[0][:, 0] - ratio * base[2][:, 0]
+    system = np.vstack([effect, math.sqrt(_REGULARISATION) * np.eye(_BUMPS)])
+    coefficients = np.zeros(_BUMPS)
+    for _ in range(_PROJECTIONS):
+        target = np.clip(zmp + effect @ coefficients, lower, upper)
+        rhs = np.concatenate([target - zmp, np.zeros(_BUMPS)])
+        coefficients = np.linalg.lstsq(system, rhs, rcond=None)[0]
+
+    def evaluate(t: FloatArray) -> State:
+        pos, vel, acc = quintic_hermite(start, end, duration, t)
+        shapes = _bumps(t, duration)
+        for value, shape in zip((pos, vel, acc), shapes, strict=True):
+            value[:, 0] += shape @ coefficients
+        return pos, vel, acc
+
+    return evaluate
+
+
 def _swing(
     start: FloatArray, end: FloatArray, height: float, duration: float, t: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
@@ -227,9 +350,13 @@ class GaitPlanner:
         model: Pendulum model, or its parameters.
         start_time: Time of the first sample [s]; sample k is at ``start_time + k dt``.
         phase_history: How many planned phases to keep in :attr:`phases`.
+        foot_rotation: Heel-strike and toe-off (:mod:`cipm_core.gait.foot_motion`); the
+            flat-foot gait if None (zero angles).
+        sole: The sole rectangle the rotations pivot on; the project's URDF's if None.
 
     Raises:
-        ParameterError: Invalid parameters, or a height the leg cannot reach.
+        ParameterError: Invalid parameters, a height the leg cannot reach, or rotation
+            windows that do not fit the walk's phases.
         InfeasibleStepError: The model cannot realise the steady step.
     """
 
@@ -239,6 +366,8 @@ class GaitPlanner:
         model: PendulumModel | ModelParameters,
         start_time: float = 0.0,
         phase_history: int = 512,
+        foot_rotation: FootRotationParameters | None = None,
+        sole: SoleGeometry | None = None,
     ) -> None:
         if not isinstance(gait, GaitParameters):
             raise ParameterError(
@@ -250,9 +379,16 @@ class GaitPlanner:
             raise ParameterError(f"phase_history {phase_history} must be >= 0")
         self._model = make_model(model, gait.gravity)
         validate_reach(self._model, gait)
+        self._rotation = _check_rotation(foot_rotation, gait)
+        self._sole = default_sole_geometry() if sole is None else sole
+        if not isinstance(self._sole, SoleGeometry):
+            raise ParameterError(f"sole {sole!r} ({type(sole).__name__}) must be SoleGeometry")
         self._gait = gait
         self._pending_gait: GaitParameters | None = None
         self._pending_model: PendulumModel | None = None
+        self._pending_rotation: FootRotationParameters | None = None
+        # The heel-strike of the last landing, finished in the next chunk's double support.
+        self._landing_windows: list[PitchWindow] = []
         self.start_time = float(start_time)
         self._next = 0  # next chunk to plan
         self._last = gait.num_steps - 1  # chunk of the closing single support
@@ -279,6 +415,11 @@ class GaitPlanner:
         return self._pending_model if self._pending_model is not None else self._model
 
     @property
+    def foot_rotation(self) -> FootRotationParameters:
+        """Heel-strike and toe-off the next chunk will use."""
+        return self._pending_rotation if self._pending_rotation is not None else self._rotation
+
+    @property
     def next_step_index(self) -> int:
         """Index of the next chunk to plan."""
         return self._next
@@ -302,6 +443,7 @@ class GaitPlanner:
         twin = copy.copy(self)
         # Arrays in _feet and _com_end are replaced, never written in place: sharing is safe.
         twin._feet = dict(self._feet)
+        twin._landing_windows = list(self._landing_windows)
         twin.phases = deque(self.phases, maxlen=self.phases.maxlen)
         return twin
 
@@ -331,6 +473,7 @@ class GaitPlanner:
                     f"{getattr(gait, name)})"
                 )
         validate_reach(self.model, gait)
+        _check_rotation(self.foot_rotation, gait)
         self._pending_gait = gait
         if not self._stop_requested:
             self._last = max(gait.num_steps - 1, self._next, 1)
@@ -348,6 +491,19 @@ class GaitPlanner:
         built = make_model(model, self.gait.gravity)
         validate_reach(built, self.gait)
         self._pending_model = built
+
+    def set_foot_rotation(self, foot_rotation: FootRotationParameters) -> None:
+        """Use other heel-strike and toe-off parameters from the next unplanned step on.
+
+        A landing already planned keeps the heel-strike it was planned with.
+
+        Args:
+            foot_rotation: The new parameters (zero angles: flat feet).
+
+        Raises:
+            ParameterError: Not FootRotationParameters, or windows that do not fit the phases.
+        """
+        self._pending_rotation = _check_rotation(foot_rotation, self.gait)
 
     def request_stop(self) -> None:
         """Make the next unplanned step the closing one (the walk then comes to rest)."""
@@ -368,14 +524,15 @@ class GaitPlanner:
             raise ParameterError("the walk is finished; create a new GaitPlanner")
         gait = self._pending_gait if self._pending_gait is not None else self._gait
         model = self._pending_model if self._pending_model is not None else self._model
+        rotation = self.foot_rotation
         if self._next > self._last:
             chunk = self._plan_stop(gait)
             self.finished = True
         else:
             with _overflow_is_infeasible(model):
-                chunk = self._plan_step(gait, model)
-        self._gait, self._model = gait, model
-        self._pending_gait = self._pending_model = None
+                chunk = self._plan_step(gait, model, rotation)
+        self._gait, self._model, self._rotation = gait, model, rotation
+        self._pending_gait = self._pending_model = self._pending_rotation = None
         return chunk
 
     def _indices(self, t_end: float, inclusive: bool, dt: float) -> NDArray[np.int64]:
@@ -385,7 +542,9 @@ class GaitPlanner:
             k_end = math.ceil(t_end / dt - _EPS)
         return np.arange(self._k_next, max(k_end, self._k_next), dtype=np.int64)
 
-    def _plan_step(self, gait: GaitParameters, model: PendulumModel) -> WalkTrajectory:
+    def _plan_step(
+        self, gait: GaitParameters, model: PendulumModel, rotation: FootRotationParameters
+    ) -> WalkTrajectory:
         i = self._next
         stance = SupportPhase.LEFT if i % 2 == 0 else SupportPhase.RIGHT
         swing = _OTHER[stance]
@@ -427,24 +586,50 @@ class GaitPlanner:
         k_dsp = self._indices(t_lift, False, dt)
         k_all = self._indices(t_land, False, dt)
         k_ssp = k_all[k_dsp.size:]
-        dsp_eval = _quintic_phase(dsp_start, ssp_start, t_dsp)
-        ssp_eval = _arc_in_world(arc, pivot)
+        n = k_all.size
         tau_dsp = np.maximum(k_dsp * dt - t0, 0.0)
         tau_ssp = np.clip(k_ssp * dt - t_lift, 0.0, t_ssp)
-        p1, v1, a1 = dsp_eval(tau_dsp)
-        p2, v2, a2 = ssp_eval(tau_ssp)
-        com = (np.vstack([p1, p2]), np.vstack([v1, v2]), np.vstack([a1, a2]))
-        zmp = np.vstack([point_mass_zmp(p1, a1, gait.gravity), np.tile(pivot, (k_ssp.size, 1))])
-        n = k_all.size
         feet_pos = {s: np.tile(self._feet[s], (n, 1)) for s in self._feet}
         feet_vel = {s: np.zeros((n, 3)) for s in self._feet}
         sw_pos, sw_vel = _swing(self._feet[swing], landing, gait.swing_height, t_ssp, tau_ssp)
         feet_pos[swing][k_dsp.size:] = sw_pos
         feet_vel[swing][k_dsp.size:] = sw_vel
+        # Heel-strike and toe-off (flat feet when the angles are zero): the stance foot ends
+        # the heel-strike of its landing, the swing foot takes off from its toe if it is
+        # behind and lands on its heel if it lands ahead. Event times on the sample grid, so
+        # that a walk planned chunk by chunk equals plan_foot_motion of the whole walk.
+        time = np.asarray(self.start_time + k_all * dt, dtype=np.float64)
+        lift_time = self.start_time + (k_ssp[0] if k_ssp.size else t_lift / dt) * dt
+        land_time = self.start_time + (k_all[-1] + 1 if n else t_land / dt) * dt
+        windows = {stance: self._landing_windows, swing: []}
+        landing_windows: list[PitchWindow] = []
+        if rotation.toe_off_angle > 0.0 and self._feet[swing][0] < pivot[0] - _AHEAD:
+            windows[swing] += toe_off_windows(rotation, self._sole, lift_time)
+        if rotation.heel_strike_angle > 0.0 and landing[0] > pivot[0] + _AHEAD:
+            landing_windows = heel_strike_windows(rotation, self._sole, land_time)
+            windows[swing] += landing_windows
+        feet = {
+            s: pitched_foot_motion(time, feet_pos[s], feet_vel[s], windows[s]) for s in windows
+        }
+        dsp_eval = _quintic_phase(dsp_start, ssp_start, t_dsp)
+        if not rotation.flat:
+            lower, upper = _edge_bounds(
+                feet[swing], feet[stance], k_dsp.size, self._sole,
+                rotation.min_support_margin + _MARGIN_TARGET,
+            )
+            dsp_eval = _edge_aware_phase(
+                dsp_start, ssp_start, t_dsp, tau_dsp, gait.gravity, lower, upper
+            )
+        ssp_eval = _arc_in_world(arc, pivot)
+        p1, v1, a1 = dsp_eval(tau_dsp)
+        p2, v2, a2 = ssp_eval(tau_ssp)
+        com = (np.vstack([p1, p2]), np.vstack([v1, v2]), np.vstack([a1, a2]))
+        zmp = np.vstack([point_mass_zmp(p1, a1, gait.gravity), np.tile(pivot, (k_ssp.size, 1))])
         phase = np.full(n, SupportPhase.DOUBLE, dtype=np.int8)
         phase[k_dsp.size:] = stance
         self._check_chunk_reach(gait, com[0], feet_pos, phase, stance, model)
         _check_com(com, i, model)
+        self._check_support_margin(gait, rotation, feet, zmp, time, i)
         end = arc.end_state
         footsteps: list[Footstep] = []
         if i == 0:
@@ -455,13 +640,13 @@ class GaitPlanner:
                          self.start_time),
             ]
         footsteps.append(Footstep(i, swing, landing.copy(), self.start_time + t_land))
-        chunk = self._make_chunk(gait, model, k_all, com, zmp, feet_pos, feet_vel, phase, i,
-                                 footsteps)
+        chunk = self._make_chunk(gait, model, k_all, com, zmp, feet, phase, i, footsteps)
         # Commit only after everything succeeded.
         self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, t_dsp, None, dsp_eval))
         self.phases.append(Phase(stance, i, t_lift, t_ssp, pivot.copy(), ssp_eval))
         self._com_end = (end[0] + pivot, end[1], end[2])
         self._feet[swing] = landing
+        self._landing_windows = landing_windows
         self._t_next = t_land
         self._k_next = int(k_all[-1]) + 1 if n else self._k_next
         self._next = i + 1
@@ -481,12 +666,15 @@ class GaitPlanner:
         com = evaluate(tau)
         _check_com(com, i, self._model)
         n = k.size
-        feet_pos = {s: np.tile(self._feet[s], (n, 1)) for s in self._feet}
-        feet_vel = {s: np.zeros((n, 3)) for s in self._feet}
+        time = np.asarray(self.start_time + k * gait.dt, dtype=np.float64)
+        feet = {
+            s: pitched_foot_motion(time, np.tile(self._feet[s], (n, 1)), np.zeros((n, 3)), [])
+            for s in self._feet
+        }
         phase = np.full(n, SupportPhase.DOUBLE, dtype=np.int8)
         chunk = self._make_chunk(gait, self._model, k, com,
                                  point_mass_zmp(com[0], com[2], gait.gravity),
-                                 feet_pos, feet_vel, phase, i, [])
+                                 feet, phase, i, [])
         self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, duration, None, evaluate))
         self._t_next = t0 + duration
         self._k_next = int(k[-1]) + 1
@@ -513,6 +701,44 @@ class GaitPlanner:
                 f"size {model.size} m), beyond max_leg_length {gait.max_leg_length} m"
             )
 
+    def _check_support_margin(
+        self,
+        gait: GaitParameters,
+        rotation: FootRotationParameters,
+        feet: dict[SupportPhase, FootMotion],
+        zmp: FloatArray,
+        time: FloatArray,
+        step: int,
+    ) -> None:
+        """Refuse a heel-toe chunk whose planned ZMP comes too close to the support edge.
+
+        With foot rotation a foot on its toe or heel edge supports along that edge only; the
+        point-mass ZMP of the plan must stay ``rotation.min_support_margin`` inside the
+        region. The flat-foot gait is not checked here (its preset keeps its results).
+        """
+        if rotation.flat or not time.size:
+            return
+        left, right = feet[SupportPhase.LEFT], feet[SupportPhase.RIGHT]
+        margin = support_region_margin(
+            zmp, left.position, right.position, left.contact, right.contact, self._sole,
+            left_rotation=left.rotation, right_rotation=right.rotation,
+        )
+        k = int(np.argmin(margin))
+        if not margin[k] >= rotation.min_support_margin:
+            contacts = (
+                f"left foot {_CONTACT_NAMES[int(left.contact[k])]}, right foot "
+                f"{_CONTACT_NAMES[int(right.contact[k])]}"
+            )
+            raise InfeasibleStepError(
+                f"step {step}: the planned ZMP comes within {margin[k] * 1e3:.2f} mm of the "
+                f"support region's edge at t = {time[k]:.4f} s ({contacts}); "
+                f"min_support_margin is {rotation.min_support_margin * 1e3:.1f} mm. A foot "
+                "on its toe or heel edge supports along that edge only: shorten "
+                f"toe_off_before ({rotation.toe_off_before} s) or heel_strike_after "
+                f"({rotation.heel_strike_after} s) so that the two do not overlap in the "
+                f"{gait.double_support_duration:.3f} s double support"
+            )
+
     def _make_chunk(
         self,
         gait: GaitParameters,
@@ -520,14 +746,14 @@ class GaitPlanner:
         k: NDArray[np.int64],
         com: State,
         zmp: FloatArray,
-        feet_pos: dict[SupportPhase, FloatArray],
-        feet_vel: dict[SupportPhase, FloatArray],
+        feet: dict[SupportPhase, FootMotion],
         phase: NDArray[np.int8],
         step: int,
         footsteps: list[Footstep],
     ) -> WalkTrajectory:
         zmp = zmp.copy()
         zmp[:, 2] = 0.0
+        left, right = feet[SupportPhase.LEFT], feet[SupportPhase.RIGHT]
         return WalkTrajectory(
             dt=gait.dt,
             time=np.asarray(self.start_time + k * gait.dt, dtype=np.float64),
@@ -535,14 +761,20 @@ class GaitPlanner:
             com_velocity=com[1],
             com_acceleration=com[2],
             zmp_reference=zmp,
-            left_foot_position=feet_pos[SupportPhase.LEFT],
-            right_foot_position=feet_pos[SupportPhase.RIGHT],
-            left_foot_velocity=feet_vel[SupportPhase.LEFT],
-            right_foot_velocity=feet_vel[SupportPhase.RIGHT],
+            left_foot_position=left.position,
+            right_foot_position=right.position,
+            left_foot_velocity=left.velocity,
+            right_foot_velocity=right.velocity,
             support_phase=phase.astype(np.int8),
             step_index=np.full(k.size, step, dtype=np.int64),
             footsteps=tuple(footsteps),
             model=model.name,
+            left_foot_pitch=left.pitch,
+            right_foot_pitch=right.pitch,
+            left_foot_pitch_rate=left.pitch_rate,
+            right_foot_pitch_rate=right.pitch_rate,
+            left_contact=left.contact,
+            right_contact=right.contact,
         )
 
 
@@ -550,6 +782,7 @@ def plan_walk(
     gait: GaitParameters,
     model: PendulumModel | ModelParameters,
     start_time: float = 0.0,
+    foot_rotation: FootRotationParameters | None = None,
 ) -> WalkTrajectory:
     """Plan a whole walk: the chunks of a :class:`GaitPlanner`, concatenated.
 
@@ -557,6 +790,7 @@ def plan_walk(
         gait: Walk parameters.
         model: Pendulum model or its parameters.
         start_time: Time of the first sample [s].
+        foot_rotation: Heel-strike and toe-off; flat feet if None.
 
     Returns:
         The walk from rest to rest.
@@ -575,7 +809,7 @@ def plan_walk(
                 f"dt >= {gait.dt * samples / MAX_SAMPLES:.3g} s or fewer num_steps "
                 "(or plan it step by step with GaitPlanner)"
             )
-    planner = GaitPlanner(gait, model, start_time)
+    planner = GaitPlanner(gait, model, start_time, foot_rotation=foot_rotation)
     chunks = []
     while not planner.finished:
         chunks.append(planner.plan_next_chunk())
