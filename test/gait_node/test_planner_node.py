@@ -186,3 +186,47 @@ def test_describe_parameters_returns_the_ranges(harness: Harness) -> None:
     assert descriptors["gait.double_support_ratio"].floating_point_range[0].to_value == 1.0
     assert descriptors["gait.num_steps"].integer_range[0].from_value == 2
     assert descriptors["cipm.radius"].floating_point_range[0].from_value == 0.0
+
+
+def test_heel_toe_parameters_reach_the_wire(ros_context: Any) -> None:
+    """foot_rotation.* parameters make the planner publish pitched feet on /gait/reference."""
+    import math
+
+    import numpy as np
+
+    from cipm_msgs_py.convert import reference_chunk_from_msg
+
+    overrides = {
+        "model": "lipm", "gait.num_steps": 4, "start_delay": 0.2,
+        "foot_rotation.toe_off_angle": math.radians(10.0),
+        "foot_rotation.heel_strike_angle": math.radians(10.0),
+        "foot_rotation.toe_off_before": 0.05, "foot_rotation.heel_strike_after": 0.05,
+    }
+    h = Harness(ros_context, overrides)
+    try:
+        h.run_until(1.0)
+        assert h.chunks
+        pitch = np.concatenate([reference_chunk_from_msg(c).foot_pitch for c in h.chunks])
+        assert pitch.min() == pytest.approx(-math.radians(10.0), abs=1e-9)  # heel-strike
+        assert pitch.max() == pytest.approx(math.radians(10.0), abs=1e-9)  # toe-off
+    finally:
+        h.close()
+
+
+def test_foot_rotation_that_does_not_fit_is_refused(harness: Harness) -> None:
+    """A toe-off window longer than the double support is refused; the old value stays."""
+    from rclpy.parameter import Parameter
+
+    harness.run_until(0.3)
+    on = harness.node.set_parameters([Parameter("foot_rotation.toe_off_angle", value=0.2)])
+    assert on[0].successful
+    long = harness.node.set_parameters([Parameter("foot_rotation.toe_off_before", value=0.5)])
+    assert not long[0].successful and "toe_off_before 0.5 s" in long[0].reason
+    assert harness.node.parameters.foot_rotation.toe_off_before == 0.1
+    overlap = harness.node.set_parameters(
+        [Parameter("foot_rotation.heel_strike_angle", value=0.2)]  # 0.1 s + 0.1 s > 0.16 s
+    )
+    assert not overlap[0].successful and "min_support_margin" in overlap[0].reason
+    assert harness.node.parameters.foot_rotation.heel_strike_angle == 0.0
+    bad = harness.node.set_parameters([Parameter("foot_rotation.heel_strike_angle", value=-0.1)])
+    assert not bad[0].successful and "heel_strike_angle" in bad[0].reason

@@ -51,6 +51,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.online import OnlineWalk, Recovery, RecoveryEvent
 from cipm_core.gait.parameters import (
     ROBOT_FACT_FIELDS,
@@ -60,7 +61,7 @@ from cipm_core.gait.parameters import (
     LipmParameters,
     ModelParameters,
 )
-from cipm_core.gait.pattern import validate_reach
+from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.registry import MODEL_NAMES, make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase
 from cipm_core.robot.description import load_robot_dimensions
@@ -102,6 +103,8 @@ class PlannerNodeParameters:
         lipm: LIPM parameters.
         cipm: CIPM parameters.
         ipm: IPM parameters.
+        foot_rotation: Heel-strike and toe-off (angles [rad], windows [s]); zero angles, the
+            default, are the flat-foot gait of the paper.
     """
 
     model: str = "cipm"
@@ -112,6 +115,7 @@ class PlannerNodeParameters:
     lipm: LipmParameters = field(default_factory=LipmParameters)
     cipm: CipmParameters = field(default_factory=CipmParameters)
     ipm: IpmParameters = field(default_factory=IpmParameters)
+    foot_rotation: FootRotationParameters = field(default_factory=FootRotationParameters)
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_NAMES:
@@ -125,6 +129,11 @@ class PlannerNodeParameters:
                 raise ParameterError(f"{name} {value} s must be finite and > 0 (>= 0 for delay)")
         try:
             validate_reach(make_model(self.model_parameters, self.gait.gravity), self.gait)
+        except InfeasibleStepError as error:
+            raise ParameterError(str(error)) from error
+        try:
+            # Plans a short heel-toe template walk: the refusals planning would give, now.
+            GaitPlanner(self.gait, self.model_parameters, foot_rotation=self.foot_rotation)
         except InfeasibleStepError as error:
             raise ParameterError(str(error)) from error
 
@@ -234,6 +243,7 @@ class PlannerNode(Node):
         try:
             self.walk.planner.set_model(new.model_parameters)
             self.walk.planner.set_gait(new.gait)
+            self.walk.planner.set_foot_rotation(new.foot_rotation)
             self.walk.steps_ahead = new.steps_ahead
         except CipmError as error:  # validated already; kept for safety
             self.get_logger().error(f"parameter change not applied: {error}")
@@ -272,7 +282,7 @@ class PlannerNode(Node):
                 return  # sim time not received yet
             p = self.parameters
             self.walk = OnlineWalk(p.gait, p.model_parameters, now + p.start_delay,
-                                   p.steps_ahead)
+                                   p.steps_ahead, foot_rotation=p.foot_rotation)
             self.get_logger().info(f"walk starts at t = {self.walk.planner.start_time:.3f} s")
         self._plan_and_publish(now)
         sample = self.walk.sample_at(now)

@@ -28,6 +28,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from cipm_core.errors import CipmError, ParameterError
+from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.pendulum import FloatArray, PendulumModel
@@ -89,6 +90,7 @@ class OnlineWalk:
         start_time: Time of the first sample [s].
         steps_ahead: Keep planned at least this many step periods beyond the clock.
         keep_chunks: How many past chunks to keep for :meth:`sample_at`.
+        foot_rotation: Heel-strike and toe-off; flat feet if None.
 
     Raises:
         ParameterError: Invalid parameters (including ``steps_ahead < 1``).
@@ -102,10 +104,13 @@ class OnlineWalk:
         start_time: float,
         steps_ahead: int = 2,
         keep_chunks: int = 4,
+        foot_rotation: FootRotationParameters | None = None,
     ) -> None:
         if steps_ahead < 1:
             raise ParameterError(f"steps_ahead {steps_ahead} must be >= 1")
-        self.planner = GaitPlanner(gait, model, start_time, phase_history=16)
+        self.planner = GaitPlanner(
+            gait, model, start_time, phase_history=16, foot_rotation=foot_rotation
+        )
         self.steps_ahead = steps_ahead
         self._chunks: deque[WalkTrajectory] = deque(maxlen=max(keep_chunks, steps_ahead + 2))
         self.footsteps: list[Footstep] = []

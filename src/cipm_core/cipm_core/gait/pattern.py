@@ -26,6 +26,7 @@ chunks, so the offline and online paths are the same code.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -368,6 +369,8 @@ class GaitPlanner:
         phase_history: int = 512,
         foot_rotation: FootRotationParameters | None = None,
         sole: SoleGeometry | None = None,
+        *,
+        _check_template: bool = True,
     ) -> None:
         if not isinstance(gait, GaitParameters):
             raise ParameterError(
@@ -379,10 +382,12 @@ class GaitPlanner:
             raise ParameterError(f"phase_history {phase_history} must be >= 0")
         self._model = make_model(model, gait.gravity)
         validate_reach(self._model, gait)
-        self._rotation = _check_rotation(foot_rotation, gait)
         self._sole = default_sole_geometry() if sole is None else sole
         if not isinstance(self._sole, SoleGeometry):
             raise ParameterError(f"sole {sole!r} ({type(sole).__name__}) must be SoleGeometry")
+        self._rotation = _check_rotation(foot_rotation, gait)
+        if _check_template:
+            self._check_template(gait, self._model, self._rotation)
         self._gait = gait
         self._pending_gait: GaitParameters | None = None
         self._pending_model: PendulumModel | None = None
@@ -434,6 +439,27 @@ class GaitPlanner:
         """Index of the closing single support (the stop chunk follows it)."""
         return self._last
 
+    def _check_template(
+        self, gait: GaitParameters, model: PendulumModel, rotation: FootRotationParameters
+    ) -> None:
+        """Refuse, before walking, a heel-toe gait whose steps the planner would refuse.
+
+        A four-step walk has every kind of chunk (setting off, the first transition, the
+        steady step, the closing step and the stop), so planning it finds a support margin
+        or reach the gait cannot keep. The flat-foot gait needs no template.
+        """
+        if rotation.flat:
+            return
+        template = GaitPlanner(
+            dataclasses.replace(gait, num_steps=min(gait.num_steps, 4)), model,
+            foot_rotation=rotation, sole=self._sole, phase_history=0, _check_template=False,
+        )
+        try:
+            while not template.finished:
+                template.plan_next_chunk()
+        except InfeasibleStepError as error:
+            raise InfeasibleStepError(f"heel-toe gait refused: {error}") from None
+
     def copy(self) -> GaitPlanner:
         """An independent planner in the same state (to plan again from this point later).
 
@@ -474,6 +500,7 @@ class GaitPlanner:
                 )
         validate_reach(self.model, gait)
         _check_rotation(self.foot_rotation, gait)
+        self._check_template(gait, self.model, self.foot_rotation)
         self._pending_gait = gait
         if not self._stop_requested:
             self._last = max(gait.num_steps - 1, self._next, 1)
@@ -490,6 +517,7 @@ class GaitPlanner:
         """
         built = make_model(model, self.gait.gravity)
         validate_reach(built, self.gait)
+        self._check_template(self.gait, built, self.foot_rotation)
         self._pending_model = built
 
     def set_foot_rotation(self, foot_rotation: FootRotationParameters) -> None:
@@ -502,8 +530,11 @@ class GaitPlanner:
 
         Raises:
             ParameterError: Not FootRotationParameters, or windows that do not fit the phases.
+            InfeasibleStepError: The rotations leave the ZMP too little support margin.
         """
-        self._pending_rotation = _check_rotation(foot_rotation, self.gait)
+        rotation = _check_rotation(foot_rotation, self.gait)
+        self._check_template(self.gait, self.model, rotation)
+        self._pending_rotation = rotation
 
     def request_stop(self) -> None:
         """Make the next unplanned step the closing one (the walk then comes to rest)."""
