@@ -51,6 +51,40 @@ def test_solve_reference_chunk_keeps_times_and_reaches_the_feet(model):
     assert commands.velocities is not None
 
 
+def test_a_pitched_reference_chunk_is_solved_with_its_foot_pitch(model):
+    """A chunk whose feet pitch is solved with the chunk's pitches.
+
+    Its joints are those of solve_walk_ik given the pitches (heel-strike and toe-off), and
+    their FK soles carry those pitches.
+    """
+    from heel_toe_walks import paper_walk
+
+    from cipm_core.robot.walk_ik import solve_walk_ik
+
+    walk = paper_walk("cipm", "slow", heel_toe=True)
+    rows = slice(400, 700)  # the first heel-strike and the toe-off after it
+    zmp = walk.zmp_reference[rows]
+    feet = (walk.left_foot_position, walk.right_foot_position)
+    position = np.stack((walk.com_position[rows], feet[0][rows], feet[1][rows], zmp), axis=1)
+    velocity = np.gradient(position, DT, axis=0)
+    pitch = np.stack((walk.left_foot_pitch[rows], walk.right_foot_pitch[rows]), axis=1)
+    chunk = ReferenceChunk(1.0, np.arange(300) * DT, position, velocity,
+                           np.gradient(velocity, DT, axis=0), foot_pitch=pitch)
+    assert not chunk.flat_feet
+    commands = solve_reference_chunk(model, chunk, IkNodeParameters())
+    expected = solve_walk_ik(
+        model, chunk.com_position, chunk.left_foot_position, chunk.right_foot_position, DT,
+        time=chunk.times, com_tolerance=IkNodeParameters().com_tolerance,
+        left_foot_pitch=pitch[:, 0], right_foot_pitch=pitch[:, 1],
+    )
+    assert np.array_equal(commands.positions, expected.positions)
+    frames = model.forward_kinematics(expected.pelvis_position, commands.positions)
+    for side, column in (("l", 0), ("r", 1)):
+        rotation = frames.rotation(f"{side}_sole")
+        assert np.abs(np.arcsin(-rotation[:, 2, 0]) - pitch[:, column]).max() < 1e-9
+    assert np.abs(pitch).max() > 0.2
+
+
 def test_uneven_sampling_is_malformed():
     """Points not every dt raise MessageError."""
     chunk = reference_chunk()

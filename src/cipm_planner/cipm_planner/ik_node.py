@@ -13,6 +13,8 @@ Publishes:
 Each chunk is solved in one library call (:func:`solve_reference_chunk`, which wraps
 :func:`cipm_core.robot.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
 follows the reference, analytic leg IK, velocities by differentiation, URDF limits checked).
+A pitched foot (the chunk's foot pitch, heel-strike and toe-off) is solved with its pitch,
+turned by the foot yaw its leg needs about the edge it stands on or turns about.
 A malformed chunk (NaN, wrong names or counts, uneven sampling, start in the past) or one
 the robot cannot follow (unreachable, joint limit) is rejected, logged and counted per
 reason; the node keeps running. A well-formed chunk the robot cannot follow is reported
@@ -126,7 +128,7 @@ def solve_reference_chunk(
 
     Args:
         model: Robot kinematics.
-        chunk: COM and foot references.
+        chunk: COM and foot references (a pitched foot is solved with its pitch).
         parameters: Tolerances, limit checks and trunk attitude.
 
     Returns:
@@ -140,6 +142,7 @@ def solve_reference_chunk(
     """
     dt = chunk_period(chunk)
     n = len(chunk)
+    flat = chunk.flat_feet  # flat feet: the flat-foot code path, bit for bit
     solution = solve_walk_ik(
         model,
         chunk.com_position,
@@ -152,6 +155,8 @@ def solve_reference_chunk(
         com_tolerance=parameters.com_tolerance,
         max_iterations=parameters.max_iterations,
         check_velocity_limits=parameters.check_velocity_limits,
+        left_foot_pitch=None if flat else chunk.foot_pitch[:, 0],
+        right_foot_pitch=None if flat else chunk.foot_pitch[:, 1],
     )
     return JointCommandChunk(
         start_time=chunk.start_time,

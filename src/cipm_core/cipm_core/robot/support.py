@@ -391,31 +391,130 @@ def yaw_compensated_sole_pose(
     iterations = integer("max_iterations", max_iterations)
     if not 1 <= iterations <= 1000:
         raise ParameterError(f"max_iterations {iterations} must lie in [1, 1000]")
-    pitched = rotation_y(pitch)
-    offset = np.zeros((n, 3))
-    offset[:, 0] = pivot
-    contact = position + np.einsum("nij,nj->ni", pitched, offset)  # fixed point [m]
-    yaw = np.zeros(n)
-    leftover = np.full(n, math.inf)
-    for _ in range(iterations):
-        c, s = np.cos(yaw), np.sin(yaw)
-        turn = np.zeros((n, 3, 3))
-        turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1] = c, -s, s, c
-        turn[:, 2, 2] = 1.0
-        rotation = turn @ pitched
-        target = contact - np.einsum("nij,nj->ni", rotation, offset)
-        _, _, leftover = model._leg_ik(side, pelvis, target, pelvis_rotation, rotation)
-        if np.all(np.abs(leftover) <= tolerance):
-            return target, rotation, yaw
-        if not np.all(np.isfinite(leftover)):
-            break
-        yaw = yaw - leftover
+    turning = SoleTurn(position, pitch, pivot)
+    target, rotation, yaw, leftover = turning.solve(
+        model, side, pelvis, np.zeros(n), tolerance, iterations, pelvis_rotation
+    )
+    if np.all(np.abs(leftover) <= tolerance):
+        return target, rotation, yaw
+    raise UnreachableError(sole_turn_failure(side, leftover, tolerance, iterations))
+
+
+def sole_turn_failure(
+    side: str, leftover: FloatArray, tolerance: float, iterations: int
+) -> str:
+    """Message of a foot yaw that did not converge (:func:`yaw_compensated_sole_pose`)."""
     worst = float(np.max(np.abs(leftover)))
-    raise UnreachableError(
+    return (
         f"{'left' if side == 'l' else 'right'} leg: the foot yaw of a pitched sole did not "
         f"converge in {iterations} iterations (leftover hip yaw {worst:.3g} rad > "
         f"{tolerance:.3g} rad; targets near or beyond the leg's reach)"
     )
+
+
+class SoleTurn:
+    """Pitched sole targets turned about the vertical through a fixed sole point (no checks).
+
+    The fixed-point iteration of :func:`yaw_compensated_sole_pose`, split out so that the
+    walk IK can run it inside its COM placement, warm-started from the last yaw, and never
+    raise: the caller checks the leftover.
+
+    Args:
+        position: Zero-yaw sole-frame origins, shape (N, 3) [m].
+        pitch: Sole pitch about the world y axis, shape (N,) [rad].
+        pivot_x: x of the fixed sole point in the sole frame, shape (N,) [m].
+    """
+
+    def __init__(self, position: FloatArray, pitch: FloatArray, pivot_x: FloatArray) -> None:
+        n = position.shape[0]
+        self.pitched = rotation_y(pitch)
+        self.offset = np.zeros((n, 3))
+        self.offset[:, 0] = pivot_x
+        # The fixed point [m].
+        self.contact = position + np.einsum("nij,nj->ni", self.pitched, self.offset)
+
+    def solve(
+        self,
+        model: RobotKinematics,
+        side: str,
+        pelvis: FloatArray,
+        yaw: FloatArray,
+        tolerance: float,
+        iterations: int,
+        pelvis_rotation: FloatArray | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Iterate the yaw from ``yaw`` until the leg needs no hip yaw (or give up).
+
+        Returns:
+            Sole positions (N, 3) [m], world-from-sole rotations ``Rz(yaw) Ry(pitch)``
+            (N, 3, 3), the yaw (N,) [rad] and the hip yaw left over with it (N,) [rad]
+            (inf where it was not computed).
+        """
+        n = pelvis.shape[0]
+        target, rotation, leftover = self.contact, self.pitched, np.full(n, math.inf)
+        for iteration in range(iterations):
+            if iteration:
+                yaw = yaw - leftover
+            c, s = np.cos(yaw), np.sin(yaw)
+            turn = np.zeros((n, 3, 3))
+            turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1] = c, -s, s, c
+            turn[:, 2, 2] = 1.0
+            rotation = turn @ self.pitched
+            target = self.contact - np.einsum("nij,nj->ni", rotation, self.offset)
+            _, _, leftover = model._leg_ik(side, pelvis, target, pelvis_rotation, rotation)
+            if np.all(np.abs(leftover) <= tolerance) or not np.all(np.isfinite(leftover)):
+                break
+        return target, rotation, yaw, leftover
+
+
+def sole_pivot_x(
+    pitch: FloatArray, sole: SoleGeometry, contact: NDArray[np.integer] | None = None
+) -> FloatArray:
+    """Where a pitched foot turns about: the x of that sole point, per sample [m].
+
+    The x, in the sole frame, of the point :func:`yaw_compensated_sole_pose` keeps fixed:
+    the toe edge's midpoint where the sole is pitched toe down (pitch > 0), the heel edge's
+    midpoint where it is pitched toe up (pitch < 0), the sole origin where it is flat (a
+    flat sole under an upright pelvis needs no yaw, so any point would do). For a foot on
+    its toe or heel edge (TOE, HEEL) this is the edge it stands on. For a swinging pitched
+    foot it is the edge the plan rotates it about (:mod:`cipm_core.gait.foot_motion`: the
+    toe edge while the foot pitches back to flat after lift-off, the heel edge while it
+    pitches toe up before touchdown), so the pivot does not jump at lift-off or touchdown
+    and the edge follows its planned path. The sole origin as the swing pivot would shift
+    the turned target by about the yaw times the half-length of the foot within one sample
+    (0.8 / 1.1 mm at 15 / 20 degrees on the paper's slow CIPM walk).
+
+    Args:
+        pitch: Sole pitch about the world y axis, shape (N,) [rad] (+ toe down).
+        sole: The sole rectangle.
+        contact: ``ContactState`` per sample, shape (N,), checked against the pitch if given.
+
+    Returns:
+        Shape (N,) [m].
+
+    Raises:
+        ParameterError: A wrong shape or a non-finite pitch, a value that is not a
+            ContactState, or a contact that contradicts the pitch (TOE needs a pitch > 0,
+            HEEL < 0, FLAT = 0).
+    """
+    pitch = float_array("pitch", pitch, (None,))
+    if not isinstance(sole, SoleGeometry):
+        raise ParameterError(f"sole {sole!r} ({type(sole).__name__}) must be SoleGeometry")
+    if contact is not None:
+        state = _contact_array("contact", contact, pitch.shape[0])
+        for value, wrong, needs in (
+            (ContactState.TOE, pitch <= 0.0, "> 0 (toe down)"),
+            (ContactState.HEEL, pitch >= 0.0, "< 0 (toe up)"),
+            (ContactState.FLAT, pitch != 0.0, "0"),
+        ):
+            bad = np.flatnonzero((state == value) & wrong)
+            if bad.size:
+                raise ParameterError(
+                    f"contact {value.name} at sample {int(bad[0])} with pitch "
+                    f"{float(pitch[bad[0]]):.6g} rad; a {value.name} foot needs a pitch {needs}"
+                )
+    result: FloatArray = np.where(pitch > 0.0, sole.toe, np.where(pitch < 0.0, sole.heel, 0.0))
+    return result
 
 
 def foot_contact_states(
