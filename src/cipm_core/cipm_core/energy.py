@@ -38,7 +38,10 @@ Stamp anomalies (compared on a 1 ns grid, the resolution of a ROS stamp):
 Support phases: each sample may carry a ``SupportPhase`` value (0 double, 1 left, 2 right) or
 ``PHASE_UNKNOWN`` (-1); totals are also kept per bucket ``double``, ``single`` and
 ``unknown`` (``PHASE_BUCKETS``), using the phase of the sample (the phase that was active over
-the interval the sample closes).
+the interval the sample closes). The callers take the phases from the reference feet's
+contact states (:func:`cipm_core.robot.support.support_phase_of_contacts`): with heel-strike
+and toe-off, a foot rotating on its toe or heel edge still supports, so its time counts as
+double support, as the plan has it.
 
 Cost of transport: ``E / (m g d)`` for any measure in joules, with ``d`` the horizontal
 distance between the first and the last base position given (straight-line displacement,

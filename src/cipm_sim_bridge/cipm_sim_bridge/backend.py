@@ -15,7 +15,7 @@ from __future__ import annotations
 import abc
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import TracebackType
 
 import numpy as np
@@ -99,6 +99,14 @@ class SimulationConfig:
         trunk_com_offset: Displacement of the simulated trunk's COM, in the trunk link frame,
             from where the URDF (and so the planner) puts it [m]. Models a mass-model error.
         pushes: External forces applied during the run.
+        foot_spinning_friction: Torsional (spinning) friction coefficient of the feet's
+            ground contacts [m]: each contact resists a turn about its normal with up to this
+            times its normal force. 0 (the default, PyBullet's) leaves the box foot without
+            any: on a flat sole its corner contacts hold the yaw by their lever arms, but a
+            foot on one corner (a toe or heel edge, or a rocking sole) then spins freely.
+            The heel-toe gait sets :data:`HEEL_TOE_FOOT_SPINNING_FRICTION`
+            (:func:`heel_toe_simulation`; docs/design.md section 11); the flat-foot preset
+            keeps 0 and its results.
     """
 
     dt: float = PHYSICS_DT  # [s]
@@ -114,6 +122,7 @@ class SimulationConfig:
     trunk_link_name: str = "torso"
     trunk_com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m]
     pushes: tuple[ExternalPush, ...] = field(default_factory=tuple)
+    foot_spinning_friction: float = 0.0  # [m]
 
     def __post_init__(self) -> None:
         for name in (
@@ -123,6 +132,7 @@ class SimulationConfig:
             "velocity_gain",
             "effort_scale",
             "lateral_friction",
+            "foot_spinning_friction",
         ):
             _check_finite(name, float(getattr(self, name)))
         if not 1e-4 <= self.dt <= 0.02:
@@ -164,6 +174,35 @@ class SimulationConfig:
         for push in self.pushes:
             if not isinstance(push, ExternalPush):
                 raise ParameterError(f"pushes must hold ExternalPush values, got {push!r}")
+        if not 0.0 <= self.foot_spinning_friction <= 0.1:
+            raise ParameterError(
+                f"foot_spinning_friction {self.foot_spinning_friction} m is outside the allowed"
+                " 0 .. 0.1 m"
+            )
+
+
+HEEL_TOE_FOOT_SPINNING_FRICTION = 0.01  # [m]
+"""Spinning friction of the feet for the heel-toe gait [m].
+
+A 40 mm stretch of a toe or heel edge pressed evenly with friction coefficient 1 resists a turn
+about the vertical with mu * N * L / 4 = 0.01 m times its load N; measured in docs/design.md
+section 11: without it the box foot, which PyBullet lets rest on a single corner, spins
+(7-8 degrees per step in the fast heel-toe walk) and the walk loses up to 19 % of its
+distance; with it every model walks within 0.4 %.
+"""
+
+
+def heel_toe_simulation(config: SimulationConfig | None = None) -> SimulationConfig:
+    """The simulator settings for a heel-toe walk: ``config`` with the feet's spinning friction.
+
+    Args:
+        config: Base settings; the defaults if None.
+
+    Returns:
+        ``config`` with ``foot_spinning_friction`` = :data:`HEEL_TOE_FOOT_SPINNING_FRICTION`.
+    """
+    base = config if config is not None else SimulationConfig()
+    return replace(base, foot_spinning_friction=HEEL_TOE_FOOT_SPINNING_FRICTION)
 
 
 @dataclass(frozen=True)

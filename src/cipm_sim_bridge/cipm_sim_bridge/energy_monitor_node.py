@@ -17,9 +17,11 @@ The integration itself is :mod:`cipm_core.energy` (see there for the rule and ho
 duplicates and out-of-order stamps are handled); the robot mass of the cost of transport is
 the total mass of the URDF at ``urdf_path`` (empty: the project's own). The support phase of
 a sample is looked up by its stamp in the planned feet of the /gait/reference chunks
-(published ahead of time; a foot off the ground or moving swings: the same rule and code as
-the simulator's stabiliser, :class:`cipm_core.gait.trajectory.SupportPhaseTimeline`), so the
-split is exact and the same in every run. A sample no chunk covers takes the last
+(published ahead of time; ``ReferenceChunk.support_phase``: the contact states of the pitched
+feet, a foot on its toe or heel edge supports, a foot off the ground or moving swings, with
+flat feet the flat-foot rule; the same rule and code as the simulator's stabiliser,
+:class:`cipm_core.gait.trajectory.SupportPhaseTimeline`), so the split is exact and the same
+in every run, for the heel-toe gait too. A sample no chunk covers takes the last
 /gait/support_phase message received before it (the planner's phase, on change, so exact
 only up to the delivery latency), and is ``unknown`` before any.
 

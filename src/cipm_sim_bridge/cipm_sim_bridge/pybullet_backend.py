@@ -322,6 +322,16 @@ class PyBulletBackend(Backend):
                 angularDamping=0.0,
                 physicsClientId=cid,
             )
+        if cfg.foot_spinning_friction > 0.0:
+            # Only when asked: an explicit 0 would still be a changeDynamics call, and the
+            # flat-foot preset keeps exactly the calls it had.
+            for link in sorted(self._left_foot_links | self._right_foot_links):
+                pybullet.changeDynamics(
+                    robot,
+                    link,
+                    spinningFriction=cfg.foot_spinning_friction,
+                    physicsClientId=cid,
+                )
         if cfg.joint_damping is not None:
             for link in self._link_indices:
                 pybullet.changeDynamics(

@@ -19,8 +19,13 @@ Subscribes:
     ``t_{k+1}``) servos to the command at ``t_{k+1}``, linearly interpolated between points
     (before the first point, the first point);
     ``/gait/reference`` (trajectory_msgs/MultiDOFJointTrajectory): the planned feet, for the
-    support phase the stabiliser needs (a foot whose reference is above the ground or moving
-    swings; this is the plan's phase except for the first sample of each single support);
+    support phase and the per-foot contact states the stabiliser needs, by the one rule of
+    :func:`cipm_core.robot.support.foot_contact_states` on the feet's poses (their pitch
+    travels as the orientation): a flat foot on the ground and at rest is FLAT, a pitched
+    foot whose toe or heel edge is on the ground and at rest is TOE or HEEL, any other foot
+    swings (this is the plan's phase except for the first sample of each single support);
+    the stabiliser gives ankle feedback to FLAT stance feet only and keeps a pitched swing
+    foot's planned orientation (:mod:`cipm_sim_bridge.stabilizer`);
     ``/energy/totals`` (diagnostic_msgs/DiagnosticArray): only its stamp, the time of the last
     joint state the energy monitor integrated, for pacing (below).
 
@@ -100,6 +105,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from cipm_core.errors import CipmError, MessageError, ParameterError, SimulationError
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.robot.support import support_phase_of_contacts
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import (
     JointTrajectoryArrays,
@@ -230,6 +236,7 @@ SIM_RANGES = {
     "velocity_gain": (0.0, 10.0),
     "effort_scale": (0.01, 10.0),
     "lateral_friction": (0.0, 10.0),
+    "foot_spinning_friction": (0.0, 0.1),
 }
 STABILIZER_RANGES = {"tilt_gain": (0.0, 5.0), "tilt_rate_gain": (0.0, 1.0)}
 #: The /odom fields written per publication, in the order of :func:`odometry_values`.
@@ -470,7 +477,13 @@ class SimBridgeNode(Node):
         except MessageError as error:
             self._reject(names.GAIT_REFERENCE_TOPIC, error)
             return
-        self._policy.add_phases(chunk.times, chunk.support_phase)
+        left, right = chunk.left_contact, chunk.right_contact
+        self._policy.add_phases(
+            chunk.times,
+            support_phase_of_contacts(left, right),  # = chunk.support_phase
+            np.stack([left, right], axis=1),
+            chunk.foot_pitch,
+        )
         # The latest chunk wins: it replaces the plan from its start on (a replanned step).
         self._plan_end = chunk.end_time
         self._plan_at_rest = chunk.ends_at_rest
@@ -672,7 +685,13 @@ class SimBridgeNode(Node):
                 f" holding the last one ({self._policy.held_steps} steps so far)",
                 throttle_duration_sec=1.0,
             )
-        targets = self._stabilizer.correct(observation, command.positions, command.support_phase)
+        targets = self._stabilizer.correct(
+            observation,
+            command.positions,
+            command.support_phase,
+            command.contacts,
+            command.foot_pitch,
+        )
         self._observation = self._backend.step(JointCommand(targets, command.velocities))
         self._publish(self._observation)
 

@@ -45,6 +45,28 @@ nominally, with the trunk COM 4 cm forward, and after a 10 N, 0.1 s push at mid-
 (test/sim). Gains of 1.5 and more made nominal walking fall in the prototype. The correction is
 not limited: a tilt large enough to make it large is a fall anyway, and clipping would hide it.
 
+3. Contact states (heel-strike and toe-off, issue 10). ``correct`` may be given both feet's
+   planned ``ContactState`` (FLAT / TOE / HEEL / SWING, by the one rule of
+   :func:`cipm_core.robot.support.foot_contact_states`) and their planned sole pitches:
+
+   * ankle feedback goes only to a stance foot that is FLAT. A foot on its toe or heel edge
+     follows its inverse-kinematics reference without ankle feedback: raising its ankle
+     target would not lean the body back about a flat sole, it would turn the foot about its
+     edge against the planned rotation (the prototype of docs/design.md section 8: pitch
+     errors of 4.5-7 degrees and torques at the 6 N·m limit with the feedback on edge feet;
+     it walked best with the feedback off there). In a double support with both feet on an
+     edge no ankle gets feedback;
+   * the swing compensation's anchor, the sole the measured pelvis is referred to, is the
+     stance foot of the phase (in single support of a heel-toe walk the stance foot is always
+     flat: the edge rotations lie in the double supports and in the swing);
+   * a swing foot with a planned pitch keeps that planned orientation in the world (the sole
+     orientation of its inverse-kinematics targets, hip-yaw compensation included) instead
+     of being held flat, so that it lands on its heel edge as planned. A swing foot with
+     zero planned pitch takes the flat-foot code unchanged.
+
+   Without contact states (None, the default) every stance foot counts as FLAT: the
+   flat-foot behaviour, bit for bit.
+
 Why no ZMP term: with position-controlled ankles a change of the ankle target does not push
 the centre of pressure where a torque-controlled ankle would; it rotates the body, and in the
 static limit the centre of pressure follows the COM the wrong way (leaning back to move the
@@ -66,13 +88,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from cipm_core.errors import ParameterError, SimulationError, UnreachableError
-from cipm_core.gait.trajectory import SupportPhase
+from cipm_core.gait.trajectory import ContactState, SupportPhase
 from cipm_core.robot.description import JOINT_NAMES, load_robot_description
 from cipm_core.robot.kinematics import LEG_JOINTS, LEG_SIDES, LegGeometry, RobotKinematics
 from cipm_sim_bridge.backend import FloatArray, Observation, roll_pitch_yaw
 
 SWING_YAW_TOLERANCE = 0.1  # [rad] leftover swing-sole yaw the compensation accepts
 _PHASES = {int(p): p for p in SupportPhase}  # a dict lookup costs less than SupportPhase(k)
+_CONTACTS = frozenset(int(c) for c in ContactState)
+_FLAT = int(ContactState.FLAT)
 
 
 @dataclass(frozen=True)
@@ -262,8 +286,13 @@ class AnkleStabilizer:
         swing: str,
         roll: float,
         pitch: float,
+        pitched: bool = False,
     ) -> None:
-        """Re-solve the swing leg for the measured tilt, in place (see the module docstring)."""
+        """Re-solve the swing leg for the measured tilt, in place (see the module docstring).
+
+        ``pitched``: the swing foot's planned sole is pitched; it keeps its planned world
+        orientation instead of being held flat.
+        """
         assert self._kinematics is not None
         legs = self._kinematics.legs
         anchor_columns = self._columns[anchor]
@@ -281,6 +310,14 @@ class AnkleStabilizer:
         sole_rotation = np.array(
             [[cp, 0.0, -sp], [sp * sr, cr, cp * sr], [sp * cr, -sr, cp * cr]]
         )
+        if pitched:
+            # The planned sole orientation seen from the upright planned pelvis (the FK of
+            # the swing targets: Rx(hip roll) Ry(hip pitch + knee + ankle pitch) Rx(ankle roll)),
+            # kept in the world under the tilted pelvis.
+            hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll = targets[swing_columns].tolist()
+            sole_rotation = sole_rotation @ (
+                _rx(hip_roll) @ _ry(hip_pitch + knee + ankle_pitch) @ _rx(ankle_roll)
+            )
         ox, oy, oz = sx - px, sy - py, sz - pz
         sole_position = (
             ax + cp * ox - sp * oz,
@@ -303,21 +340,29 @@ class AnkleStabilizer:
         observation: Observation,
         joint_positions: FloatArray,
         support_phase: SupportPhase | int,
+        contacts: tuple[int, int] | None = None,
+        foot_pitch: tuple[float, float] | None = None,
     ) -> FloatArray:
         """Corrected joint targets for the current step.
 
         Args:
             observation: Current simulated state.
             joint_positions: Joint targets from inverse kinematics, shape (n_joints,) [rad].
-            support_phase: Planned support phase now (which ankles are stance ankles).
+            support_phase: Planned support phase now (which ankles are stance ankles, which
+                leg swings).
+            contacts: Planned ``ContactState`` of the (left, right) foot now; ankle feedback
+                goes only to a FLAT stance foot. None: every stance foot is FLAT (the
+                flat-foot gait).
+            foot_pitch: Planned sole pitch of the (left, right) foot now [rad]; a swing foot
+                with a nonzero pitch keeps its planned orientation in the world. None: zero.
 
         Returns:
             A new array of joint targets, shape (n_joints,) [rad]; a copy of
             ``joint_positions`` when the stabiliser is disabled.
 
         Raises:
-            SimulationError: ``joint_positions`` has the wrong shape, or the support phase is
-                not a ``SupportPhase`` value.
+            SimulationError: ``joint_positions`` has the wrong shape, the support phase is
+                not a ``SupportPhase`` value, or a contact state not a ``ContactState``.
         """
         targets = np.array(joint_positions, dtype=np.float64)
         if targets.shape != (self._n_joints,):
@@ -330,6 +375,14 @@ class AnkleStabilizer:
             raise SimulationError(
                 f"support phase {support_phase!r} is not one of {[int(p) for p in SupportPhase]}"
             ) from error
+        if contacts is not None:
+            left_contact, right_contact = (int(c) for c in contacts)
+            if left_contact not in _CONTACTS or right_contact not in _CONTACTS:
+                raise SimulationError(
+                    f"contact states {tuple(contacts)!r} are not"
+                    f" {[int(c) for c in ContactState]} values"
+                )
+            flat = {"l": left_contact == _FLAT, "r": right_contact == _FLAT}
         if not self._config.enabled:
             return targets
         swing: str | None
@@ -342,9 +395,12 @@ class AnkleStabilizer:
             swing = None
         roll, pitch, yaw = roll_pitch_yaw(observation.base_orientation_in_world)
         if self._kinematics is not None and swing is not None:
-            self._compensate_swing(observation, targets, stance[0], swing, roll, pitch)
+            pitched = foot_pitch is not None and foot_pitch[0 if swing == "l" else 1] != 0.0
+            self._compensate_swing(observation, targets, stance[0], swing, roll, pitch, pitched)
         if phase != SupportPhase.DOUBLE:
             self._landed_side = swing
+        if contacts is not None:
+            stance = [side for side in stance if flat[side]]
         for side in stance:
             pitch_correction, roll_correction = self._ankle_correction(
                 observation, side, roll, pitch, yaw

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError, SimulationError
-from cipm_core.gait.trajectory import SupportPhaseTimeline
+from cipm_core.gait.trajectory import ContactState, SupportPhase, SupportPhaseTimeline
 from cipm_msgs_py.arrays import JointTrajectoryArrays
 
 FloatArray = NDArray[np.float64]
@@ -269,6 +269,9 @@ class StepCommand:
         velocities: Joint velocity targets at ``end_time``, shape (n_joints,) [rad/s].
         support_phase: Planned support phase at ``end_time`` (a ``SupportPhase`` value).
         held: The commands end before ``end_time`` (real time): the last one is held.
+        contacts: Planned ``ContactState`` of the (left, right) foot at ``end_time``, from the
+            same reference sample as ``support_phase`` (FLAT, FLAT before any).
+        foot_pitch: Planned sole pitch of the (left, right) foot then [rad].
     """
 
     end_time: float
@@ -276,6 +279,71 @@ class StepCommand:
     velocities: FloatArray
     support_phase: int
     held: bool
+    contacts: tuple[int, int] = (int(ContactState.FLAT), int(ContactState.FLAT))
+    foot_pitch: tuple[float, float] = (0.0, 0.0)
+
+
+class FootReferenceTimeline:
+    """Both feet's planned contact state and sole pitch by absolute time.
+
+    Filled from the reference chunks alongside the support phase
+    (:class:`~cipm_core.gait.trajectory.SupportPhaseTimeline`, the same times and the same
+    rule: a chunk replaces the samples from its first time on, a query returns the latest
+    sample at or before the time); read by the stabiliser, which gives ankle feedback only to
+    a FLAT stance foot and keeps a pitched swing foot's orientation.
+    """
+
+    _TIME_EPSILON = 1e-9  # [s] as SupportPhaseTimeline
+
+    def __init__(self) -> None:
+        self._times = np.empty(0)
+        self._contacts: NDArray[np.int8] = np.empty((0, 2), dtype=np.int8)
+        self._pitch = np.empty((0, 2))
+
+    def add(self, times: FloatArray, contacts: NDArray[np.int8], pitch: FloatArray) -> None:
+        """Buffer a chunk's feet; they replace the samples from its first time on.
+
+        Args:
+            times: Absolute sample times, increasing, shape (N,) [s].
+            contacts: ``ContactState`` of the left and right foot, shape (N, 2).
+            pitch: Sole pitch of the left and right foot, shape (N, 2) [rad].
+
+        Raises:
+            ParameterError: Shapes that do not match, or no sample.
+        """
+        times = np.asarray(times, dtype=float)
+        contacts = np.asarray(contacts, dtype=np.int8)
+        pitch = np.asarray(pitch, dtype=float)
+        n = times.shape[0] if times.ndim == 1 else -1
+        if n < 1 or contacts.shape != (n, 2) or pitch.shape != (n, 2):
+            raise ParameterError(
+                f"foot references need non-empty times (N,) with contacts and pitch (N, 2);"
+                f" got shapes {times.shape}, {contacts.shape} and {pitch.shape}"
+            )
+        keep = self._times < times[0] - self._TIME_EPSILON
+        self._times = np.concatenate([self._times[keep], times])
+        self._contacts = np.concatenate([self._contacts[keep], contacts])
+        self._pitch = np.concatenate([self._pitch[keep], pitch])
+
+    def at(self, time: float) -> tuple[tuple[int, int], tuple[float, float]]:
+        """(left, right) contact states and pitches of the latest sample at or before ``time``.
+
+        Before any sample: both feet FLAT with zero pitch (the robot stands).
+        """
+        k = int(self._times.searchsorted(time + self._TIME_EPSILON)) - 1
+        if k < 0:
+            return (int(ContactState.FLAT), int(ContactState.FLAT)), (0.0, 0.0)
+        left, right = self._contacts[k].tolist()
+        left_pitch, right_pitch = self._pitch[k].tolist()
+        return (left, right), (left_pitch, right_pitch)
+
+    def discard_before(self, time: float) -> None:
+        """Drop samples no longer needed for times >= ``time``."""
+        k = int(self._times.searchsorted(time + self._TIME_EPSILON)) - 2
+        if k > 0:
+            self._times = self._times[k:]
+            self._contacts = self._contacts[k:]
+            self._pitch = self._pitch[k:]
 
 
 class SteppingPolicy:
@@ -300,6 +368,7 @@ class SteppingPolicy:
         self._dt = dt
         self.commands = CommandBuffer(n_joints)
         self.phases = SupportPhaseTimeline()
+        self.feet = FootReferenceTimeline()
         self._clock_before_start = 0.0  # [s]
         self._offset: float | None = None  # [s] sim time of the robot's creation
         self._wall_start = math.nan  # [s] wall time of the start (real time)
@@ -414,14 +483,31 @@ class SteppingPolicy:
         """Buffer a validated command chunk (see :meth:`CommandBuffer.add`)."""
         self.commands.add(chunk)
 
-    def add_phases(self, times: FloatArray, phases: NDArray[np.int8]) -> None:
-        """Buffer the planned support phase of a reference chunk.
+    def add_phases(
+        self,
+        times: FloatArray,
+        phases: NDArray[np.int8],
+        contacts: NDArray[np.int8] | None = None,
+        foot_pitch: FloatArray | None = None,
+    ) -> None:
+        """Buffer the planned support phase (and the feet) of a reference chunk.
 
         Args:
             times: Sample times (M,) [s].
             phases: ``SupportPhase`` per sample (M,).
+            contacts: ``ContactState`` of the left and right foot per sample (M, 2); None:
+                FLAT for a supporting foot, SWING for the swing foot (the flat-foot gait).
+            foot_pitch: Sole pitch of the left and right foot (M, 2) [rad]; None: zero.
         """
         self.phases.add(times, phases)
+        if contacts is None:
+            phases = np.asarray(phases)
+            contacts = np.full((phases.shape[0], 2), int(ContactState.FLAT), dtype=np.int8)
+            contacts[phases == SupportPhase.RIGHT, 0] = int(ContactState.SWING)
+            contacts[phases == SupportPhase.LEFT, 1] = int(ContactState.SWING)
+        if foot_pitch is None:
+            foot_pitch = np.zeros((np.asarray(times).shape[0], 2))
+        self.feet.add(times, contacts, foot_pitch)
 
     def monitor_reported(self, stamp_time: float, sim_time: float) -> bool:
         """The energy monitor integrated samples up to ``stamp_time`` [s].
@@ -501,10 +587,15 @@ class SteppingPolicy:
         if held:
             self._held_steps += 1
         positions, velocities = self.commands.at(next_time)
-        return StepCommand(next_time, positions, velocities, self.phases.at(next_time), held)
+        contacts, foot_pitch = self.feet.at(next_time)
+        return StepCommand(
+            next_time, positions, velocities, self.phases.at(next_time), held, contacts,
+            foot_pitch,
+        )
 
     def discard_done(self, steps: int) -> None:
         """Drop the buffered commands and phases that steps from ``steps`` on no longer need."""
         now = self.sim_time(steps)
         self.commands.discard_before(now)
         self.phases.discard_before(now)
+        self.feet.discard_before(now)

@@ -14,6 +14,15 @@ k + 1 of the plan. After the last sample the final posture is held for ``settle_
 fall right after the robot stops counts. Every array of a :class:`WalkResult` has one row per
 observation: row 0 is the state after the reset, row k the state after k physics steps.
 
+Heel-strike and toe-off: a plan with pitched feet (``plan_walk(..., foot_rotation=...)``) runs
+the same way. The IK solves the pitched soles (:func:`~cipm_core.robot.walk_ik.solve_walk_ik`
+with the plan's pitches and pivots), the stabiliser gets both feet's planned contact states
+and pitches per sample (ankle feedback only on FLAT stance feet; a pitched swing foot keeps
+its planned orientation), and, unless the caller gives its own simulator settings, the
+heel-toe walk runs with the feet's spinning friction of
+:func:`cipm_sim_bridge.backend.heel_toe_simulation` (docs/design.md section 11). A flat-foot
+plan runs exactly as it always has.
+
 Fall criteria (:class:`WalkCriteria`, the project's definition of walking): trunk roll and pitch
 within 15 degrees, pelvis height above 70 % of its standing height, and, for the walk as a
 whole, the distance walked within 15 % of the planned one. The simulation stops at the first
@@ -30,10 +39,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError
+from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
 from cipm_core.gait.pendulum import PendulumModel
-from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
+from cipm_core.gait.trajectory import ContactState, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
@@ -43,6 +53,7 @@ from cipm_sim_bridge.backend import (
     JointCommand,
     Observation,
     SimulationConfig,
+    heel_toe_simulation,
     quaternion_to_roll_pitch_yaw,
 )
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
@@ -134,6 +145,8 @@ class WalkResult:
         left_foot_force: Ground reaction on the left foot, shape (M, 3) [N].
         right_foot_force: Ground reaction on the right foot, shape (M, 3) [N].
         support_phase: Planned ``SupportPhase`` per sample, shape (M,) int8.
+        foot_contact: Planned ``ContactState`` of the left and right foot per sample (what the
+            stabiliser was given), shape (M, 2) int8.
         com_reference: Planned COM, shape (M, 3) [m].
         zmp_reference: Planned ZMP, shape (M, 3) [m].
         pelvis_reference: Pelvis position from the inverse kinematics, shape (M, 3) [m].
@@ -158,6 +171,7 @@ class WalkResult:
     left_foot_force: FloatArray
     right_foot_force: FloatArray
     support_phase: NDArray[np.int8]
+    foot_contact: NDArray[np.int8]
     com_reference: FloatArray
     zmp_reference: FloatArray
     pelvis_reference: FloatArray
@@ -279,6 +293,13 @@ def simulate_walk(
     velocities[n_plan:] = 0.0
     phases = _extend(plan.support_phase.reshape(-1, 1), total).reshape(-1)
     phases[n_plan:] = int(SupportPhase.DOUBLE)
+    # Both feet's planned contact states and pitches (flat and on the ground while settling).
+    contacts = _extend(np.stack([plan.left_contact, plan.right_contact], axis=1), total)
+    contacts[n_plan:] = int(ContactState.FLAT)
+    pitches = _extend(np.stack([plan.left_foot_pitch, plan.right_foot_pitch], axis=1), total)
+    pitches[n_plan:] = 0.0
+    contact_rows = [(int(left), int(right)) for left, right in contacts.tolist()]
+    pitch_rows = [(float(left), float(right)) for left, right in pitches.tolist()]
 
     pelvis0 = joint_plan.pelvis_position[0]
     observation = backend.reset(positions[0], base_xy_in_world=(pelvis0[0], pelvis0[1]))
@@ -289,7 +310,9 @@ def simulate_walk(
     fell = False
     min_ratio = 1.0
     for k in range(1, total):
-        targets = ankle.correct(observation, positions[k], int(phases[k]))
+        targets = ankle.correct(
+            observation, positions[k], int(phases[k]), contact_rows[k], pitch_rows[k]
+        )
         observation = backend.step(JointCommand(targets, velocities[k]))
         roll, pitch, _ = recorder.add(observation, targets)
         ratio = float(observation.base_position_in_world[2]) / standing_height
@@ -360,6 +383,7 @@ def simulate_walk(
         left_foot_force=recorder.left[:m].copy(),
         right_foot_force=recorder.right[:m].copy(),
         support_phase=phases[:m].astype(np.int8),
+        foot_contact=contacts[:m].astype(np.int8),
         com_reference=_extend(plan.com_position, total)[:m],
         zmp_reference=_extend(plan.zmp_reference, total)[:m],
         pelvis_reference=pelvis_reference,
@@ -383,7 +407,8 @@ def run_planned_walk(
 
     Args:
         plan: The planned walk (``plan.dt`` = ``sim_config.dt``).
-        sim_config: Simulator settings, disturbances included; None for the defaults.
+        sim_config: Simulator settings, disturbances included; None for the defaults, and
+            for a plan with pitched feet the defaults of :func:`heel_toe_simulation`.
         stabilizer: Stabiliser gains; None for the defaults (on).
         criteria: Fall and distance criteria; None for the defaults.
         settle_time: Time the final posture is held after the last sample [s].
@@ -393,6 +418,8 @@ def run_planned_walk(
     Returns:
         The recorded walk and its summary.
     """
+    if sim_config is None and not plan.flat_feet:
+        sim_config = heel_toe_simulation()
     with PyBulletBackend(sim_config) as backend:
         return simulate_walk(
             plan,
@@ -413,18 +440,24 @@ def run_walk(
     stabilizer: StabilizerConfig | None = None,
     criteria: WalkCriteria | None = None,
     settle_time: float = 0.5,
+    foot_rotation: FootRotationParameters | None = None,
 ) -> WalkResult:
     """Plan a walk with ``model`` and walk it in PyBullet: the whole pipeline, no ROS.
 
     Args:
         model: Pendulum model (or its parameters: LIPM, CIPM, IPM), or an already planned
-            walk (then ``gait`` must be None).
+            walk (then ``gait`` and ``foot_rotation`` must be None).
         gait: Walk parameters; None for the defaults (the paper's slow walk). Its ``dt`` must
             equal the physics step.
-        sim_config: Simulator settings, disturbances included; None for the defaults.
+        sim_config: Simulator settings, disturbances included; None for the defaults (for a
+            heel-toe walk those of :func:`heel_toe_simulation`). Its ``dt`` is the physics
+            step.
         stabilizer: Stabiliser gains; None for the defaults (on).
         criteria: Fall and distance criteria; None for the defaults.
         settle_time: Time the final posture is held after the last sample [s].
+        foot_rotation: Heel-strike and toe-off of the plan
+            (:data:`cipm_core.gait.foot_motion.HEEL_TOE` for the preset); None or zero
+            angles: the flat-foot gait.
 
     Returns:
         The recorded walk and its summary.
@@ -434,20 +467,22 @@ def run_walk(
         InfeasibleStepError: The model cannot realise the steps.
         UnreachableError: The plan asks a leg for more than its reach.
     """
-    sim_config = sim_config if sim_config is not None else SimulationConfig()
     if isinstance(model, WalkTrajectory):
-        if gait is not None:
-            raise ParameterError("run_walk got a planned walk and gait parameters; give one")
+        if gait is not None or foot_rotation is not None:
+            raise ParameterError(
+                "run_walk got a planned walk and gait parameters or a foot rotation; give one"
+            )
         return run_planned_walk(
             model, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time
         )
     gait = gait if gait is not None else GaitParameters()
-    if abs(gait.dt - sim_config.dt) > _DT_TOLERANCE:
+    physics_dt = sim_config.dt if sim_config is not None else SimulationConfig().dt
+    if abs(gait.dt - physics_dt) > _DT_TOLERANCE:
         raise ParameterError(
-            f"gait dt {gait.dt} s differs from the physics step {sim_config.dt} s; the"
+            f"gait dt {gait.dt} s differs from the physics step {physics_dt} s; the"
             " pattern must be sampled at the physics step"
         )
-    plan = plan_walk(gait, model)
+    plan = plan_walk(gait, model, foot_rotation=foot_rotation)
     return run_planned_walk(
         plan, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time
     )

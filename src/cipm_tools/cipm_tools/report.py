@@ -26,12 +26,14 @@ Rules (stated once, used everywhere):
       exactly to the total. Duplicated or out-of-order stamps are skipped, gaps counted.
     * Support phase (:func:`support_phase_from_reference`): from the reference feet in
       ``/gait/reference`` by the one rule of cipm,
-      :func:`cipm_core.gait.trajectory.support_phase_of_feet` (a foot supports when its
-      reference sole is on the ground and at rest), the rule the simulator's stabiliser and the
-      energy monitor use too. This uses only stamped data, so a bag recorded without sim time
-      works too. Bags without ``/gait/reference`` fall back to
-      ``/gait/support_phase`` at its bag timestamps (a sample before the first message is
-      double support).
+      :func:`cipm_core.robot.support.foot_contact_states` and
+      :func:`~cipm_core.robot.support.support_phase_of_contacts` (a foot supports when its
+      reference sole, or for a pitched foot its toe or heel edge, is on the ground and at
+      rest; with flat feet this is :func:`cipm_core.gait.trajectory.support_phase_of_feet`),
+      the rule the simulator's stabiliser and the energy monitor use too. This uses only
+      stamped data, so a bag recorded without sim time works too. Bags without
+      ``/gait/reference`` fall back to ``/gait/support_phase`` at its bag timestamps (a
+      sample before the first message is double support).
     * Fall: the pelvis (``/odom``) drops below :attr:`ReportConfig.fall_height_fraction` of its
       initial height or tilts more than :attr:`ReportConfig.fall_tilt` at any time.
     * Complete walk (:func:`walk_end`): the reference ends at rest (the planner planned the
@@ -72,7 +74,8 @@ from cipm_core.energy import (
     MotorModel,
 )
 from cipm_core.errors import CipmError, MessageError, ParameterError
-from cipm_core.gait.trajectory import SupportPhase, foot_supports, support_phase_of_feet
+from cipm_core.gait.trajectory import ContactState, SupportPhase
+from cipm_core.robot.support import foot_contact_states, support_phase_of_contacts
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import COM, LEFT_FOOT, RIGHT_FOOT, ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_from_cdr
@@ -168,6 +171,9 @@ class RunData:
         phase_message_value: ``/gait/support_phase`` values, shape (P,).
         robot_mass: Total mass from ``/robot_description``, None if the bag has no URDF [kg].
         energy_totals: Key/values of the last ``/energy/totals`` message (numbers only).
+        reference_foot_pitch: Reference sole pitch of the (left, right) foot about the world
+            y axis, shape (R, 2) [rad] (+ toe down); zeros (flat feet) if None.
+        reference_foot_pitch_rate: Its rate, shape (R, 2) [rad/s]; zeros if None.
     """
 
     path: Path
@@ -189,6 +195,17 @@ class RunData:
     phase_message_value: NDArray[np.int64]
     robot_mass: float | None
     energy_totals: Mapping[str, float] = field(default_factory=dict)
+    reference_foot_pitch: FloatArray = None  # type: ignore[assignment]
+    reference_foot_pitch_rate: FloatArray = None  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        rows = self.reference_time.shape[0]
+        for name in ("reference_foot_pitch", "reference_foot_pitch_rate"):
+            value = getattr(self, name)
+            array = np.zeros((rows, 2)) if value is None else np.asarray(value, dtype=float)
+            if array.shape != (rows, 2):
+                raise MessageError(f"{name} has shape {array.shape}; expected ({rows}, 2)")
+            object.__setattr__(self, name, array)
 
     @property
     def name(self) -> str:
@@ -206,24 +223,27 @@ def _empty(*shape: int) -> FloatArray:
 
 def _merge_reference(
     chunks: list[ReferenceChunk],
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Concatenate reference chunks; where chunks overlap, the one received last wins.
 
     Returns:
-        Times, shape (R,) [s], positions and velocities, shape (R, 4, 3) [m], [m/s].
+        Times, shape (R,) [s], positions and velocities, shape (R, 4, 3) [m], [m/s], and
+        the feet's pitches and pitch rates, shape (R, 2) [rad], [rad/s].
     """
     if not chunks:
-        return _empty(), _empty(4, 3), _empty(4, 3)
+        return _empty(), _empty(4, 3), _empty(4, 3), _empty(2), _empty(2)
     times = np.concatenate([c.times for c in chunks])
     points = np.concatenate([c.position for c in chunks])
     velocities = np.concatenate([c.velocity for c in chunks])
+    pitch = np.concatenate([c.foot_pitch for c in chunks])
+    pitch_rate = np.concatenate([c.foot_pitch_rate for c in chunks])
     received = np.concatenate([np.full(len(c), i) for i, c in enumerate(chunks)])
     keys = np.round(times * 1e9).astype(np.int64)
     order = np.lexsort((received, keys))
     keys_sorted = keys[order]
     last_of_group = np.append(keys_sorted[1:] != keys_sorted[:-1], True)
     keep = order[last_of_group]
-    return times[keep], points[keep], velocities[keep]
+    return times[keep], points[keep], velocities[keep], pitch[keep], pitch_rate[keep]
 
 
 def _joint_arrays(
@@ -347,7 +367,7 @@ def load_run(path: str | Path) -> RunData:
     if not joint_msgs:
         raise MessageError(f"bag {path} holds no {names.JOINT_STATES_TOPIC} messages")
     jt, jp, jv, je = _joint_arrays(joint_msgs, joint_bag_times, joint_names)
-    ref_time, ref_position, ref_velocity = _merge_reference(chunks)
+    ref_time, ref_position, ref_velocity, ref_pitch, ref_pitch_rate = _merge_reference(chunks)
     odom.sort(key=lambda item: item[0])
     com.sort(key=lambda item: item[0])
     return RunData(
@@ -370,6 +390,30 @@ def load_run(path: str | Path) -> RunData:
         phase_message_value=np.array([p[1] for p in phases], dtype=np.int64),
         robot_mass=_robot_mass(urdf_text) if urdf_text else None,
         energy_totals=energy,
+        reference_foot_pitch=ref_pitch,
+        reference_foot_pitch_rate=ref_pitch_rate,
+    )
+
+
+def reference_contacts(run: RunData) -> tuple[NDArray[np.int8], NDArray[np.int8]]:
+    """``ContactState`` of the left and right reference foot per sample, by the one rule.
+
+    Args:
+        run: The run (its merged ``/gait/reference``).
+
+    Returns:
+        Left and right contact states, shape (R,) each
+        (:func:`cipm_core.robot.support.foot_contact_states`).
+    """
+    position, velocity = run.reference_position, run.reference_velocity
+    pitch, rate = run.reference_foot_pitch, run.reference_foot_pitch_rate
+    return (
+        foot_contact_states(
+            position[:, LEFT_FOOT], velocity[:, LEFT_FOOT], pitch[:, 0], rate[:, 0]
+        ),
+        foot_contact_states(
+            position[:, RIGHT_FOOT], velocity[:, RIGHT_FOOT], pitch[:, 1], rate[:, 1]
+        ),
     )
 
 
@@ -380,14 +424,12 @@ def support_phase_from_reference(run: RunData) -> NDArray[np.int8]:
         run: The run (its merged ``/gait/reference``).
 
     Returns:
-        ``SupportPhase`` values, shape (R,)
-        (:func:`cipm_core.gait.trajectory.support_phase_of_feet`).
+        ``SupportPhase`` values, shape (R,), from both feet's contact states
+        (:func:`cipm_core.robot.support.support_phase_of_contacts`: a foot on its toe or
+        heel edge supports); with flat feet the phases of
+        :func:`cipm_core.gait.trajectory.support_phase_of_feet`.
     """
-    position, velocity = run.reference_position, run.reference_velocity
-    return support_phase_of_feet(
-        position[:, LEFT_FOOT], velocity[:, LEFT_FOOT], position[:, RIGHT_FOOT],
-        velocity[:, RIGHT_FOOT],
-    )
+    return support_phase_of_contacts(*reference_contacts(run))
 
 
 def phase_at(run: RunData, times: FloatArray) -> NDArray[np.int8]:
@@ -1007,13 +1049,17 @@ def _speed_groups(
 
 
 def _still_feet(data: RunData) -> FloatArray:
-    """Distinct positions where a reference foot supports (the footsteps), shape (K, 3) [m]."""
+    """Distinct positions where a reference foot stands flat (the footsteps), shape (K, 3) [m].
+
+    A foot rotating on its toe or heel edge moves its sole origin; only the FLAT samples
+    (with flat feet: every supporting sample) mark a footstep.
+    """
     if not data.reference_time.size:
         return _empty(3)
     feet = []
-    for index in (LEFT_FOOT, RIGHT_FOOT):
+    for index, contact in zip((LEFT_FOOT, RIGHT_FOOT), reference_contacts(data), strict=True):
         foot = data.reference_position[:, index]
-        still = foot[foot_supports(foot, data.reference_velocity[:, index])]
+        still = foot[contact == ContactState.FLAT]
         keys = np.unique(np.round(still / 1e-4).astype(np.int64), axis=0)
         feet.append(keys * 1e-4)
     return np.concatenate(feet)
