@@ -217,6 +217,11 @@ def analyze_single_supports(
 ) -> SingleSupportAnalysis:
     """Leg length, leg force and work of every single support of a walk.
 
+    A single support runs from its lift-off sample to its touchdown sample inclusive: the
+    touchdown sample is the first of the next double support in the walk's phases, but the
+    COM there is the arc's end state (the double support joins it C2), and |F dL/dt| is
+    largest there; leaving it out made W 1.3-1.5 % low.
+
     Args:
         trajectory: A walk.
         mass: Point mass m [kg].
@@ -234,8 +239,9 @@ def analyze_single_supports(
     for seg in phase_segments(trajectory):
         if trajectory.support_phase[seg.start] == SupportPhase.DOUBLE:
             continue
+        seg = slice(seg.start, min(seg.stop + 1, len(trajectory)))  # with the touchdown
         c = trajectory.com_position[seg]
-        p = pivot[seg]
+        p = np.broadcast_to(pivot[seg.start], c.shape)
         force = leg_force(c, trajectory.com_acceleration[seg], p, mass, gravity)
         rate = leg_length_rate(c, trajectory.com_velocity[seg], p)
         length = leg_length(c, p)
