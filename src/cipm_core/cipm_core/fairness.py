@@ -18,6 +18,14 @@ straighter-knee LIPM (a higher h with a smaller margin) recovers part of CIPM's 
 :func:`highest_feasible` with another margin, and the sweep figure of
 :mod:`cipm_tools.figures`, show how much.
 
+**With heel-strike and toe-off** the rule is the same, and the feet are part of it:
+:attr:`FairnessRule.foot_rotation` gives every model the same foot rotation (angles and
+windows), and every leg the same knee budget at every instant (stance leg, swing leg, both
+legs in double support); each model then stands at its highest COM under them. The rotation
+lets the trailing leg lengthen over its toe and the leading leg reach over its heel, so the
+binding instant can move from the swing leg near touchdown to the stance leg, where CIPM's
+premise acts.
+
 The search is a bisection on h (or r): the smallest knee bend over the walk decreases as
 the COM rises. The walk evaluated is the requested one shortened to
 :attr:`FairnessRule.steps` steps (setting off, steady steps, stopping: the steady steps repeat
@@ -27,7 +35,7 @@ exactly, so a longer walk adds no new posture).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -41,6 +49,7 @@ from cipm_core.gait import (
     model_spec,
     plan_walk,
 )
+from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.robot import RobotKinematics, load_robot_description, solve_walk_trajectory_ik
 
 
@@ -53,14 +62,21 @@ class FairnessRule:
         steps: Steps of the walk evaluated (the requested walk shortened), >= 3.
         lower: Lowest h or r searched [m].
         tolerance: Bisection stops when the bracket is narrower than this [m].
+        foot_rotation: Heel-strike and toe-off every model walks with; flat feet (zero
+            angles, the paper's gait) by default.
     """
 
     knee_margin: float = math.radians(15.0)  # [rad]
     steps: int = 5  # [-]
     lower: float = 0.15  # [m]
     tolerance: float = 2e-4  # [m]
+    foot_rotation: FootRotationParameters = field(default_factory=FootRotationParameters)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.foot_rotation, FootRotationParameters):
+            raise ParameterError(
+                f"foot_rotation {self.foot_rotation!r} must be FootRotationParameters"
+            )
         for name in ("knee_margin", "lower", "tolerance"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -154,7 +170,12 @@ class FairHeights:
         lines = [
             f"rule: highest COM with every knee bent >= "
             f"{math.degrees(self.rule.knee_margin):.1f} deg over the whole walk "
-            f"(S = {self.gait.step_length:.3f} m, T = {self.gait.step_period:.2f} s)"
+            f"(S = {self.gait.step_length:.3f} m, T = {self.gait.step_period:.2f} s, "
+            + (
+                "flat feet)" if self.rule.foot_rotation.flat else
+                f"toe-off {math.degrees(self.rule.foot_rotation.toe_off_angle):.0f} deg, "
+                f"heel-strike {math.degrees(self.rule.foot_rotation.heel_strike_angle):.0f} deg)"
+            )
         ]
         for choice in self.choices.values():
             k = choice.knees
@@ -168,7 +189,10 @@ class FairHeights:
 
 
 def knee_statistics(
-    gait: GaitParameters, model: ModelParameters, kinematics: RobotKinematics
+    gait: GaitParameters,
+    model: ModelParameters,
+    kinematics: RobotKinematics,
+    foot_rotation: FootRotationParameters | None = None,
 ) -> KneeStatistics:
     """Plan the walk, solve the whole-body inverse kinematics, measure the knee angles.
 
@@ -176,13 +200,14 @@ def knee_statistics(
         gait: The walk.
         model: The model and its size.
         kinematics: The robot.
+        foot_rotation: Heel-strike and toe-off; flat feet if None.
 
     Returns:
         The knee statistics; ``min_knee = -inf`` with the reason if the walk cannot be planned
         or the legs cannot reach it.
     """
     try:
-        walk = plan_walk(gait, model)
+        walk = plan_walk(gait, model, foot_rotation=foot_rotation)
         joints = solve_walk_trajectory_ik(kinematics, walk, check_limits=False)
     except CipmError as err:
         return KneeStatistics(-math.inf, math.nan, math.nan, reason=f"{type(err).__name__}: {err}")
@@ -235,7 +260,7 @@ def highest_feasible(
     kinematics = kinematics or RobotKinematics(load_robot_description())
     short = replace(gait, num_steps=min(gait.num_steps, rule.steps))
     def evaluate(value: float) -> KneeStatistics:
-        return knee_statistics(short, spec.parameters(value), kinematics)
+        return knee_statistics(short, spec.parameters(value), kinematics, rule.foot_rotation)
 
     low, high = rule.lower, gait.max_leg_length - 1e-6
     low_stats = evaluate(low)
