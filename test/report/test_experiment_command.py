@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,19 @@ def test_paper_config_is_the_issue_experiment() -> None:
     assert PAPER_CONFIG.walks == (Walk(0.10, 0.8), Walk(0.12, 0.6))
     assert PAPER_CONFIG.steps == 20
     assert PAPER_CONFIG.pipeline == "ros"
+    assert PAPER_CONFIG.feet == ("flat", "heeltoe")  # the paper's gait and the heel-toe one
+
+
+def test_heel_toe_section_reads_degrees_and_seconds() -> None:
+    """heel_toe angles are given in degrees, windows in seconds; feet may be one string."""
+    config = config_from_mapping(
+        {"feet": "heeltoe", "heel_toe": {"toe_off_angle_deg": 8, "heel_strike_after": 0.04}}
+    )
+    assert config.feet == ("heeltoe",)
+    assert config.heel_toe.toe_off_angle == pytest.approx(math.radians(8.0))
+    assert config.heel_toe.heel_strike_after == 0.04
+    assert config.rule_for("heeltoe").foot_rotation == config.heel_toe
+    assert config.rule_for("flat").foot_rotation.flat
 
 
 def test_config_walks_grid_and_speeds(tmp_path: Path) -> None:
@@ -74,6 +88,11 @@ def test_config_walks_grid_and_speeds(tmp_path: Path) -> None:
         ({"walks": [{"step_period": 0.8}]}, "step_length or speed"),
         ({"colour": "red"}, "unknown config keys"),
         ({"walks": [{"step_length": -0.1, "step_period": 0.8}]}, "step_length"),
+        ({"feet": ["flat", "tiptoe"]}, "feet"),
+        ({"heel_toe": {"toe_off_angle_deg": 95}}, "toe_off_angle"),
+        ({"heel_toe": {"toe_off_before": 0.0}}, "toe_off_before"),
+        ({"heel_toe": {"toe_angle": 10}}, "unknown heel_toe keys"),
+        ({"heel_toe": {"toe_off_angle_deg": 0, "heel_strike_angle_deg": 0}}, "heel_toe"),
     ],
 )
 def test_bad_config_rejected(data: dict[str, object], match: str) -> None:

@@ -36,6 +36,11 @@ Config keys (all optional; JSON, or YAML with the same structure)::
     steps: 20
     sizes: {lipm: 0.205, cipm: 0.207}       # fixed h / r instead of the fairness rule
     knee_margin_deg: 15.0        # the fairness rule's margin
+    feet: [flat, heeltoe]        # gaits: flat feet (the paper's) and/or heel-strike + toe-off
+    heel_toe:                    # the heel-toe gait (every model the same), default:
+      {toe_off_angle_deg: 10, heel_strike_angle_deg: 10, toe_off_before: 0.05,
+       toe_off_after: 0.1, heel_strike_before: 0.1, heel_strike_after: 0.05,
+       min_support_margin: 0.005}
     sweep: true                  # fairness sweep figure (library + simulation)
     sweep_points: 4              # simulated h and r values per walk (plus the rule's)
     fig4: true
@@ -52,7 +57,7 @@ import shutil
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +73,7 @@ from cipm_core.fairness import (
     highest_feasible,
 )
 from cipm_core.gait import MODEL_NAMES, MODELS, GaitParameters, model_parameters, plan_walk
+from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters
 from cipm_core.robot import RobotKinematics, default_urdf_path, load_robot_description
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
@@ -131,6 +137,8 @@ class ExperimentConfig:
         steps: Foot placements per walk, including setting off and closing.
         sizes: Fixed h / r per model [m]; models not listed use the fairness rule.
         knee_margin_deg: The fairness rule's knee margin [deg].
+        feet: Gaits to run: ``flat`` (the paper's flat feet) and / or ``heeltoe``.
+        heel_toe: The heel-toe gait's foot rotation, the same for every model.
         sweep: Make the fairness sweep figure (library + offline simulations).
         sweep_points: Simulated h and r values per walk in the sweep (plus the rule's).
         fig4: Make Fig. 4.
@@ -145,6 +153,8 @@ class ExperimentConfig:
     steps: int = 20
     sizes: Mapping[str, float] = field(default_factory=dict)
     knee_margin_deg: float = 15.0  # [deg]
+    feet: tuple[str, ...] = ("flat",)
+    heel_toe: FootRotationParameters = HEEL_TOE
     sweep: bool = True
     sweep_points: int = 4
     fig4: bool = True
@@ -168,6 +178,18 @@ class ExperimentConfig:
                 raise ParameterError(f"sizes[{model!r}] = {size} must name a model and be > 0")
         if not (0.0 < self.knee_margin_deg < 90.0):
             raise ParameterError(f"knee_margin_deg {self.knee_margin_deg} must lie in (0, 90)")
+        if not self.feet or any(f not in FEET for f in self.feet) or len(set(self.feet)) < len(
+            self.feet
+        ):
+            raise ParameterError(
+                f"feet {list(self.feet)} must be a non-empty list of distinct gaits from "
+                f"{list(FEET)}"
+            )
+        if not isinstance(self.heel_toe, FootRotationParameters) or self.heel_toe.flat:
+            raise ParameterError(
+                f"heel_toe {self.heel_toe!r} must be FootRotationParameters with a toe-off or "
+                "heel-strike angle > 0 (the flat gait is feet: [flat])"
+            )
         if self.sweep_points < 2:
             raise ParameterError(f"sweep_points {self.sweep_points} must be >= 2")
         if not (self.timeout > 0.0 and math.isfinite(self.timeout)):
@@ -175,12 +197,52 @@ class ExperimentConfig:
 
     @property
     def rule(self) -> FairnessRule:
-        """The fairness rule with this config's margin."""
+        """The fairness rule with this config's margin (flat feet)."""
         return FairnessRule(knee_margin=math.radians(self.knee_margin_deg))
 
+    def foot_rotation(self, feet: str) -> FootRotationParameters:
+        """The foot rotation of gait ``feet`` (zero angles for ``flat``)."""
+        return FootRotationParameters() if feet == "flat" else self.heel_toe
 
-#: The paper's experiment (issue 5's ``make demo``): three models, two walks, 20 steps.
-PAPER_CONFIG = ExperimentConfig(output_dir="results/demo", pipeline="ros")
+    def rule_for(self, feet: str) -> FairnessRule:
+        """The fairness rule for gait ``feet``: the same margin, that gait's feet."""
+        return replace(self.rule, foot_rotation=self.foot_rotation(feet))
+
+
+#: Gaits of an experiment: flat feet (the paper's) and heel-strike + toe-off.
+FEET = ("flat", "heeltoe")
+
+#: The paper's experiment (``make demo``): three models, two walks, 20 steps, both gaits.
+PAPER_CONFIG = ExperimentConfig(output_dir="results/demo", pipeline="ros", feet=FEET)
+
+
+def _case_label(walk: Walk, feet: str) -> str:
+    """``slow`` / ``fast`` style label of a walk, with ``_heeltoe`` for that gait."""
+    return walk.label if feet == "flat" else f"{walk.label}_{feet}"
+
+
+def heel_toe_from_mapping(data: Mapping[str, Any]) -> FootRotationParameters:
+    """The ``heel_toe`` config section: angles in degrees, windows in seconds.
+
+    Raises:
+        ParameterError: Unknown keys or values out of range (the parameter, value, range).
+    """
+    allowed = {
+        "toe_off_angle_deg", "heel_strike_angle_deg", "toe_off_before", "toe_off_after",
+        "heel_strike_before", "heel_strike_after", "min_support_margin",
+    }
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ParameterError(f"unknown heel_toe keys {unknown}; allowed: {sorted(allowed)}")
+    values: dict[str, float] = {}
+    for key, value in data.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"heel_toe.{key} {value!r} must be a number")
+        if key.endswith("_deg"):
+            values[key[: -len("_deg")]] = math.radians(float(value))
+        else:
+            values[key] = float(value)
+    return replace(HEEL_TOE, **values)
 
 
 def config_from_mapping(data: Mapping[str, Any]) -> ExperimentConfig:
@@ -216,6 +278,14 @@ def config_from_mapping(data: Mapping[str, Any]) -> ExperimentConfig:
     kwargs: dict[str, Any] = dict(data)
     if walks:
         kwargs["walks"] = tuple(walks)
+    if "feet" in kwargs:
+        feet = kwargs["feet"]
+        kwargs["feet"] = (feet,) if isinstance(feet, str) else tuple(feet or ())
+    if "heel_toe" in kwargs:
+        section = kwargs["heel_toe"]
+        if not isinstance(section, Mapping):
+            raise ParameterError(f"heel_toe {section!r} must be a mapping of its keys")
+        kwargs["heel_toe"] = heel_toe_from_mapping(section)
     if "models" in kwargs:
         kwargs["models"] = tuple(kwargs["models"])
     if "sizes" in kwargs:
@@ -461,6 +531,7 @@ class CaseResult:
         ok: The run completed (it may still have fallen; the report says).
         message: What happened.
         wall_time: Wall-clock time of the run [s].
+        feet: The gait: ``flat`` or ``heeltoe``.
     """
 
     name: str
@@ -471,10 +542,14 @@ class CaseResult:
     ok: bool
     message: str
     wall_time: float
+    feet: str = "flat"
 
 
-def _meta(model: str, walk: Walk, size: float, name: str, pipeline: str) -> dict[str, str]:
+def _meta(
+    model: str, walk: Walk, size: float, name: str, pipeline: str, feet: str = "flat"
+) -> dict[str, str]:
     return {
+        "cipm.feet": feet,
         "cipm.model": model,
         "cipm.step_length": repr(walk.step_length),
         "cipm.step_period": repr(walk.step_period),
@@ -485,7 +560,13 @@ def _meta(model: str, walk: Walk, size: float, name: str, pipeline: str) -> dict
 
 
 def run_offline_case(
-    model: str, walk: Walk, size: float, steps: int, bag: Path, meta: Mapping[str, str]
+    model: str,
+    walk: Walk,
+    size: float,
+    steps: int,
+    bag: Path,
+    meta: Mapping[str, str],
+    foot_rotation: FootRotationParameters | None = None,
 ) -> tuple[bool, str]:
     """Plan, simulate (no ROS) and write the bag of one case.
 
@@ -497,7 +578,9 @@ def run_offline_case(
     gait = GaitParameters(
         step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
     )
-    result = run_planned_walk(plan_walk(gait, model_parameters(model, size)))
+    result = run_planned_walk(
+        plan_walk(gait, model_parameters(model, size), foot_rotation=foot_rotation)
+    )
     write_walk_bag(result, bag, meta)
     s = result.summary
     return True, (
@@ -517,6 +600,7 @@ def run_ros_case(
     domain_id: int,
     timeout: float,
     progress: Callable[[str], None] | None = None,
+    foot_rotation: FootRotationParameters | None = None,
 ) -> tuple[bool, str]:
     """Run one case through the four-node pipeline with the recorder.
 
@@ -560,11 +644,16 @@ def run_ros_case(
             if recorder.poll() is not None or time.monotonic() > deadline:
                 raise SimulationError(f"recorder did not start: {recorder.log_text()[-2000:]}")
             time.sleep(0.05)
-        planner = {
+        planner: dict[str, Any] = {
             "gait.step_length": walk.step_length,
             "gait.step_period": walk.step_period,
             f"{model}.{MODELS[model].size_field}": size,
         }
+        if foot_rotation is not None and not foot_rotation.flat:
+            planner.update(
+                {f"foot_rotation.{f.name}": getattr(foot_rotation, f.name)
+                 for f in fields(foot_rotation)}
+            )
         specs = runner.walk_specs(
             model,
             "slow",
@@ -584,7 +673,9 @@ def run_ros_case(
         gait = GaitParameters(
             step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
         )
-        expected = plan_walk(gait, model_parameters(model, size)).duration
+        expected = plan_walk(
+            gait, model_parameters(model, size), foot_rotation=foot_rotation
+        ).duration
         with ClockProgress(env, expected, progress or (lambda line: None)):
             result = runner.run_walk(specs, env, log_dir, timeout=timeout)
     finally:
@@ -693,15 +784,16 @@ def _sizes_for(
     config: ExperimentConfig,
     walk: Walk,
     kinematics: RobotKinematics,
-    cache: dict[tuple[float, float, tuple[str, ...]], FairHeights],
+    cache: dict[tuple[float, float, tuple[str, ...], str], FairHeights],
     models: tuple[str, ...],
+    feet: str = "flat",
 ) -> FairHeights:
-    key = (walk.step_length, walk.step_period, models)
+    key = (walk.step_length, walk.step_period, models, feet)
     if key not in cache:
         gait = GaitParameters(
             step_length=walk.step_length, step_period=walk.step_period, num_steps=config.steps
         )
-        cache[key] = fair_heights(gait, kinematics, config.rule, models)
+        cache[key] = fair_heights(gait, kinematics, config.rule_for(feet), models)
     return cache[key]
 
 
@@ -778,19 +870,21 @@ def run_experiment(
     out = Path(config.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     kinematics = RobotKinematics(load_robot_description())
-    cache: dict[tuple[float, float, tuple[str, ...]], FairHeights] = {}
+    cache: dict[tuple[float, float, tuple[str, ...], str], FairHeights] = {}
     # LIPM and CIPM always (the ratio and the sweep need them), IPM when it is run.
     rule_models = ("lipm", "cipm") + (("ipm",) if "ipm" in config.models else ())
     say(
-        f"experiment: {len(config.models)} models x {len(config.walks)} walks, "
-        f"{config.steps} steps, pipeline {config.pipeline}, output {out}"
+        f"experiment: {len(config.models)} models x {len(config.walks)} walks x "
+        f"{len(config.feet)} gaits ({', '.join(config.feet)}), {config.steps} steps, pipeline "
+        f"{config.pipeline}, output {out}"
     )
     heights: dict[str, FairHeights] = {}
-    for walk in config.walks:
-        fair = _sizes_for(config, walk, kinematics, cache, rule_models)
-        heights[walk.label] = fair
-        say(fair.describe())
-    cases = [(m, w) for w in config.walks for m in config.models]
+    for feet in config.feet:
+        for walk in config.walks:
+            fair = _sizes_for(config, walk, kinematics, cache, rule_models, feet)
+            heights[_case_label(walk, feet)] = fair
+            say(fair.describe())
+    cases = [(m, w, f) for f in config.feet for w in config.walks for m in config.models]
     domain_lock = None
     if config.domain_id is not None or config.pipeline == "offline":
         domain = config.domain_id if config.domain_id is not None else 0
@@ -799,10 +893,11 @@ def run_experiment(
 
         domain, domain_lock = claim_domain_id()
     results: list[CaseResult] = []
-    for index, (model, walk) in enumerate(cases):
-        fair = heights[walk.label]
+    for index, (model, walk, feet) in enumerate(cases):
+        fair = heights[_case_label(walk, feet)]
         size = config.sizes.get(model, fair.choices[model].value)
-        name = f"{model}_{walk.label}"
+        rotation = config.foot_rotation(feet)
+        name = f"{model}_{_case_label(walk, feet)}"
         bag = out / "bags" / name
         say(
             f"{_progress_bar(index, len(cases))} {name}:"
@@ -813,10 +908,12 @@ def run_experiment(
         if bag.exists():
             shutil.rmtree(bag)
         bag.parent.mkdir(parents=True, exist_ok=True)
-        meta = _meta(model, walk, size, name, config.pipeline)
+        meta = _meta(model, walk, size, name, config.pipeline, feet)
         try:
             if config.pipeline == "offline":
-                ok, message = run_offline_case(model, walk, size, config.steps, bag, meta)
+                ok, message = run_offline_case(
+                    model, walk, size, config.steps, bag, meta, rotation
+                )
             else:
                 for attempt in range(1, _ROS_ATTEMPTS + 1):
                     if bag.exists():
@@ -832,6 +929,7 @@ def run_experiment(
                         domain,
                         config.timeout,
                         say,
+                        rotation,
                     )
                     if ok or attempt == _ROS_ATTEMPTS:
                         break
@@ -840,7 +938,9 @@ def run_experiment(
             ok, message = False, f"{type(err).__name__}: {err}"
         wall = time.monotonic() - started
         recorded = bag if (bag / "metadata.yaml").is_file() else None
-        results.append(CaseResult(name, model, walk, size, recorded, ok, message, wall))
+        results.append(
+            CaseResult(name, model, walk, size, recorded, ok, message, wall, feet)
+        )
         say(
             f"{_progress_bar(index + 1, len(cases))} {name}: {'done' if ok else 'FAILED'} in "
             f"{wall:.1f} s: {message}"
@@ -870,7 +970,7 @@ def run_experiment(
     sweeps: list[SizeSweep] = []
     if config.sweep:
         say("figures: fairness sweep (library W on a 15 x 15 grid, simulated |torque| integral)")
-        for walk in config.walks:
+        for walk in config.walks if "flat" in config.feet else ():
             fair = heights[walk.label]
             gait = GaitParameters(step_length=walk.step_length, step_period=walk.step_period)
             sweeps.append(
@@ -961,6 +1061,14 @@ def _experiment_record(
             ],
             "sizes": dict(config.sizes),
             "knee_margin_deg": config.knee_margin_deg,
+            "feet": list(config.feet),
+            "heel_toe": {
+                f.name + ("_deg" if f.name.endswith("angle") else ""): (
+                    math.degrees(getattr(config.heel_toe, f.name))
+                    if f.name.endswith("angle") else getattr(config.heel_toe, f.name)
+                )
+                for f in fields(config.heel_toe)
+            },
         },
         "fairness_rule": {
             label: {
@@ -984,6 +1092,7 @@ def _experiment_record(
             {
                 "name": c.name,
                 "model": c.model,
+                "feet": c.feet,
                 "step_length_m": c.walk.step_length,
                 "step_period_s": c.walk.step_period,
                 "size_m": c.size,
@@ -1010,6 +1119,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--pipeline", choices=PIPELINES, help="overrides the config")
     parser.add_argument("--steps", type=int, help="steps per walk (overrides the config)")
     parser.add_argument("--models", nargs="+", choices=MODEL_NAMES, help="overrides the config")
+    parser.add_argument(
+        "--feet", nargs="+", choices=FEET, help="gaits to run (overrides the config)"
+    )
     parser.add_argument("--no-sweep", action="store_true", help="skip the fairness sweep")
     parser.add_argument("--no-fig4", action="store_true", help="skip Fig. 4")
     return parser
@@ -1030,6 +1142,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             overrides["steps"] = args.steps
         if args.models:
             overrides["models"] = tuple(args.models)
+        if args.feet:
+            overrides["feet"] = tuple(args.feet)
         if args.no_sweep:
             overrides["sweep"] = False
         if args.no_fig4:
