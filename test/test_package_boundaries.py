@@ -181,3 +181,30 @@ def test_simulator_modules_load_without_rclpy(module: str) -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 0, result.stderr
+
+
+def test_every_module_imports_first_in_a_fresh_interpreter() -> None:
+    """Each library module can be the first one imported (no circular import by entry point)."""
+    import subprocess
+    import sys
+
+    modules = sorted(
+        ".".join(path.relative_to(SRC / package).with_suffix("").parts)
+        for package in ("cipm_core", "cipm_msgs_py", "cipm_planner", "cipm_sim_bridge")
+        for path in (SRC / package / package).rglob("*.py")
+        if path.name != "__init__.py"
+    )
+    script = (
+        "import importlib, subprocess, sys\n"
+        "bad = []\n"
+        "for m in sys.argv[1:]:\n"
+        "    r = subprocess.run([sys.executable, '-c', f'import {m}'], capture_output=True,"
+        " text=True)\n"
+        "    if r.returncode: bad.append((m, r.stderr.strip().splitlines()[-1]))\n"
+        "print(bad)\n"
+        "sys.exit(1 if bad else 0)\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script, *modules], capture_output=True, text=True, timeout=600
+    )
+    assert result.returncode == 0, result.stdout + result.stderr

@@ -7,7 +7,6 @@ frame whose origin lies on the ground midway between the feet at the start of th
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -16,35 +15,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError
+from cipm_core.phases import FOOT_AT_REST, ContactState, SupportPhase
 from cipm_core.validation import float_array, real
 
 FloatArray = NDArray[np.float64]
-
-
-class SupportPhase(enum.IntEnum):
-    """Which feet carry the robot. Values are stable: they go on the wire as integers."""
-
-    DOUBLE = 0
-    LEFT = 1  # single support on the left foot, right foot swinging
-    RIGHT = 2  # single support on the right foot, left foot swinging
-
-
-class ContactState(enum.IntEnum):
-    """How a foot touches the ground. Values are stable: they go on the wire as integers.
-
-    FLAT: the whole sole is on the ground; the foot supports over its sole rectangle.
-    TOE: the foot is on its toe edge, heel raised (toe-off); it supports along that edge.
-    HEEL: the foot is on its heel edge, toe raised (heel-strike); it supports along that edge.
-    SWING: the foot is off the ground; it supports nothing.
-    """
-
-    FLAT = 0
-    TOE = 1
-    HEEL = 2
-    SWING = 3
-
-
-FOOT_AT_REST = 1e-9  # [m], [m/s] a reference foot lower and slower than this supports
 
 
 def support_phase_of_feet(

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError, UnreachableError
-from cipm_core.gait.trajectory import FOOT_AT_REST, ContactState, SupportPhase
+from cipm_core.phases import FOOT_AT_REST, ContactState, SupportPhase
 from cipm_core.robot.description import RobotDescription, load_robot_description
 from cipm_core.robot.kinematics import LEG_SIDES, RobotKinematics, rotation_y
 from cipm_core.validation import choice, float_array, integer, real
