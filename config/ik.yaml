@@ -9,3 +9,4 @@ ik_node:
     check_velocity_limits: true
     trunk_pitch: 0.0           # [rad] waist pitch command
     trunk_roll: 0.0            # [rad] waist roll command
+    multibody_zmp_tracking: false  # correct the COM so the multibody ZMP follows the plan

@@ -15,7 +15,12 @@ import pytest
 from cipm_core.errors import MessageError, ParameterError
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
-from cipm_planner.ik_node import IkNodeParameters, chunk_period, solve_reference_chunk
+from cipm_planner.ik_node import (
+    IkNodeParameters,
+    chunk_period,
+    solve_reference_chunk,
+    track_reference_chunk,
+)
 
 DT = 0.002  # [s]
 
@@ -61,6 +66,50 @@ def test_uneven_sampling_is_malformed():
     )
     with pytest.raises(MessageError, match="evenly spaced"):
         chunk_period(uneven)
+
+
+def planner_chunks(num_steps: int = 3) -> list[ReferenceChunk]:
+    """The /gait/reference chunks of a short fast LIPM walk, as the planner sends them."""
+    from cipm_core.gait import GaitParameters, GaitPlanner, LipmParameters
+
+    planner = GaitPlanner(
+        GaitParameters(step_length=0.12, step_period=0.6, num_steps=num_steps),
+        LipmParameters(com_height=0.205),
+        start_time=1.0,
+    )
+    chunks = []
+    while not planner.finished:
+        chunks.append(ReferenceChunk.from_walk_trajectory(planner.plan_next_chunk()))
+    return chunks
+
+
+def test_tracked_chunks_keep_the_multibody_zmp_on_the_plan(model):
+    """Tracked chunk by chunk, the joined IK motion's multibody ZMP stays on the plan.
+
+    Within 0.5 mm of the planned ZMP in single support, each chunk handing over to the next.
+    """
+    from cipm_core.robot import multibody_zmp, solve_walk_ik
+
+    chunks = planner_chunks()
+    parameters = IkNodeParameters(multibody_zmp_tracking=True)
+    handover = None
+    corrected = []
+    for chunk in chunks:
+        tracked, result = track_reference_chunk(model, chunk, parameters, handover)
+        handover = result.handover
+        corrected.append(tracked)
+        np.testing.assert_array_equal(tracked.times, chunk.times)
+        np.testing.assert_array_equal(tracked.position[:, 1:], chunk.position[:, 1:])
+        solve_reference_chunk(model, tracked, parameters)  # within the URDF limits
+    com = np.concatenate([c.com_position for c in corrected])
+    left = np.concatenate([c.left_foot_position for c in chunks])
+    right = np.concatenate([c.right_foot_position for c in chunks])
+    joints = solve_walk_ik(model, com, left, right, DT)
+    zmp = multibody_zmp(model, joints.pelvis_position, joints.positions, DT)
+    planned = np.concatenate([c.zmp_position for c in chunks])
+    single = np.concatenate([c.support_phase for c in chunks]) != 0
+    error = np.linalg.norm((zmp - planned)[:, :2], axis=1)[single]
+    assert error.max() <= 0.5e-3
 
 
 def test_node_parameters_reject_bad_values():
@@ -183,6 +232,29 @@ def test_parameters_are_declared_with_descriptions_and_ranges(ik_node: Any) -> N
     assert descriptor.floating_point_range[0].from_value > 0.0
     assert ik_node.describe_parameter("max_iterations").integer_range[0].from_value == 1
     assert ik_node.describe_parameter("urdf_path").read_only
+    assert ik_node.get_parameter("multibody_zmp_tracking").value is False
+    assert "ZMP" in ik_node.describe_parameter("multibody_zmp_tracking").description
+    assert ik_node.describe_parameter("zmp_tracking.iterations").integer_range[0].from_value == 1
+
+
+@pytest.mark.ros
+def test_node_with_zmp_tracking_solves_a_walk_chunk_by_chunk(ik_node: Any) -> None:
+    """With multibody_zmp_tracking set at run time the node solves every chunk of a walk.
+
+    Each correction is handed over to the next chunk, and no chunk is rejected.
+    """
+    from rclpy.parameter import Parameter
+
+    from cipm_msgs_py import convert
+
+    ik_node.set_parameters([Parameter("multibody_zmp_tracking", value=True)])
+    assert ik_node.parameters.multibody_zmp_tracking
+    chunks = planner_chunks()
+    for chunk in chunks:
+        ik_node.on_reference(convert.reference_chunk_to_msg(chunk))
+    assert ik_node.solved == len(chunks)
+    assert not ik_node.rejected
+    assert ik_node._zmp_handover_before(chunks[-1]) is not None
 
 
 @pytest.mark.ros

@@ -13,6 +13,10 @@ Publishes:
 Each chunk is solved in one library call (:func:`solve_reference_chunk`, which wraps
 :func:`cipm_core.robot.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
 follows the reference, analytic leg IK, velocities by differentiation, URDF limits checked).
+With ``multibody_zmp_tracking`` on (default off), the chunk's COM reference is corrected
+first (:func:`track_reference_chunk`, :mod:`cipm_core.robot.zmp_tracking`) so that the
+multibody ZMP of the IK motion follows the planned ZMP; the correction of one chunk hands over
+to the next one that starts one dt after it (docs/design.md section 11).
 A malformed chunk (NaN, wrong names or counts, uneven sampling, start in the past) or one
 the robot cannot follow (unreachable, joint limit) is rejected, logged and counted per
 reason; the node keeps running. A well-formed chunk the robot cannot follow is reported
@@ -27,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from time import monotonic as now_wall
 
 import numpy as np
@@ -48,9 +52,14 @@ from cipm_core.errors import (
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.walk_ik import solve_walk_ik
+from cipm_core.robot.zmp_tracking import (
+    ZmpTrackingParameters,
+    ZmpTrackingResult,
+    track_multibody_zmp,
+)
 from cipm_msgs_py import convert, fastcdr, names
+from cipm_msgs_py.arrays import COM, ReferenceChunk, check_not_in_past
 from cipm_msgs_py.arrays import JointTrajectoryArrays as JointCommandChunk
-from cipm_msgs_py.arrays import ReferenceChunk, check_not_in_past
 from cipm_msgs_py.fastcdr import chunk_key
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
@@ -72,6 +81,9 @@ class IkNodeParameters:
         trunk_pitch: Commanded trunk pitch, applied at the waist pitch joint [rad].
         trunk_roll: Commanded trunk roll, applied at the waist roll joint [rad].
         urdf_path: URDF of the robot; empty for the project's own (read at start-up).
+        multibody_zmp_tracking: Correct each chunk's COM reference so that the multibody ZMP
+            of the IK motion follows the planned ZMP (off: the paper's flat-foot results).
+        zmp_tracking: Settings of that correction.
     """
 
     com_tolerance: float = field(default=1e-9, metadata={"range": (1e-12, 1e-3)})  # [m]
@@ -81,6 +93,8 @@ class IkNodeParameters:
     trunk_pitch: float = field(default=0.0, metadata={"range": (-1.5, 1.5)})  # [rad]
     trunk_roll: float = field(default=0.0, metadata={"range": (-1.5, 1.5)})  # [rad]
     urdf_path: str = ""
+    multibody_zmp_tracking: bool = False
+    zmp_tracking: ZmpTrackingParameters = field(default_factory=ZmpTrackingParameters)
 
     def __post_init__(self) -> None:
         for name in ("com_tolerance", "past_tolerance", "trunk_pitch", "trunk_roll"):
@@ -161,6 +175,60 @@ def solve_reference_chunk(
     )
 
 
+def track_reference_chunk(
+    model: RobotKinematics,
+    chunk: ReferenceChunk,
+    parameters: IkNodeParameters,
+    handover: np.ndarray | None = None,
+) -> tuple[ReferenceChunk, ZmpTrackingResult]:
+    """The chunk with its COM reference corrected for multibody ZMP tracking.
+
+    Args:
+        model: Robot kinematics.
+        chunk: COM, foot and ZMP references.
+        parameters: The tracking settings and trunk attitude.
+        handover: ``handover`` of the tracking of the chunk that ends one dt before this
+            one starts; None if there is none (the correction starts from zero).
+
+    Returns:
+        The chunk with the corrected COM position, velocity and acceleration, and the
+        tracking record (its ``handover`` goes to the next chunk).
+
+    Raises:
+        MessageError: Uneven sampling or too few points.
+        ParameterError: Fewer points than the tracking needs.
+        UnreachableError: A corrected COM the legs cannot reach.
+    """
+    dt = chunk_period(chunk)
+    n = len(chunk)
+    result = track_multibody_zmp(
+        model,
+        chunk.com_position,
+        chunk.com_velocity,
+        chunk.com_acceleration,
+        chunk.zmp_position,
+        chunk.left_foot_position,
+        chunk.right_foot_position,
+        chunk.support_phase,
+        dt,
+        params=parameters.zmp_tracking,
+        handover=handover,
+        ends_at_rest=chunk.ends_at_rest,
+        trunk_pitch=np.full(n, parameters.trunk_pitch) if parameters.trunk_pitch else None,
+        trunk_roll=np.full(n, parameters.trunk_roll) if parameters.trunk_roll else None,
+    )
+    arrays = {}
+    for name, com in (
+        ("position", result.com_position),
+        ("velocity", result.com_velocity),
+        ("acceleration", result.com_acceleration),
+    ):
+        values = getattr(chunk, name).copy()
+        values[:, COM] = com
+        arrays[name] = values
+    return replace(chunk, **arrays), result
+
+
 def _rejection_reason(error: CipmError) -> str:
     if isinstance(error, UnreachableError):
         return "unreachable"
@@ -194,6 +262,7 @@ class IkNode(Node):
         self.solved = 0
         self.rejected: Counter[str] = Counter()
         self._last_malformed_report = -math.inf  # [s] wall clock (monotonic)
+        self._zmp_handovers: dict[float, np.ndarray] = {}  # chunk end time [s] -> handover
         self._publisher = self.create_publisher(
             JointTrajectory,
             names.JOINT_COMMANDS_TOPIC,
@@ -249,6 +318,11 @@ class IkNode(Node):
             check_not_in_past(
                 "reference chunk", float(chunk.times[0]), now, self.parameters.past_tolerance
             )
+            tracking = None
+            if self.parameters.multibody_zmp_tracking:
+                chunk, tracking = track_reference_chunk(
+                    self.model, chunk, self.parameters, self._zmp_handover_before(chunk)
+                )
             commands = solve_reference_chunk(self.model, chunk, self.parameters)
         except CipmError as error:
             reason = _rejection_reason(error)
@@ -266,9 +340,27 @@ class IkNode(Node):
             return
         self._publisher.publish(convert.joint_trajectory_to_msg(commands))
         self.solved += 1
+        if tracking is not None:
+            self._zmp_handovers[chunk.end_time] = tracking.handover
+            while len(self._zmp_handovers) > 8:
+                del self._zmp_handovers[next(iter(self._zmp_handovers))]
+            self.get_logger().debug(
+                f"multibody ZMP tracking: largest single-support error "
+                f"{tracking.errors[0] * 1e3:.2f} -> {tracking.errors[-1] * 1e3:.3f} mm in "
+                f"{tracking.iterations} passes"
+            )
         self.get_logger().debug(
             f"chunk {commands.times[0]:.3f}..{commands.end_time:.3f} s: {len(commands)} points"
         )
+
+    def _zmp_handover_before(self, chunk: ReferenceChunk) -> np.ndarray | None:
+        """Handover of the solved chunk that ends one dt before ``chunk`` starts, if any."""
+        dt = float(chunk.time_from_start[1] - chunk.time_from_start[0])
+        start = float(chunk.times[0])
+        for end, handover in self._zmp_handovers.items():
+            if abs(end + dt - start) < 0.25 * dt:
+                return handover
+        return None
 
     def _report_rejection(
         self,

@@ -37,6 +37,7 @@ from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.robot.zmp_tracking import ZmpTrackingParameters, track_walk_zmp
 from cipm_sim_bridge.backend import (
     Backend,
     FloatArray,
@@ -231,6 +232,7 @@ def simulate_walk(
     settle_time: float = 0.5,
     kinematics: RobotKinematics | None = None,
     joint_plan: WalkJointPlan | None = None,
+    zmp_tracking: ZmpTrackingParameters | None = None,
 ) -> WalkResult:
     """Walk a planned trajectory in the simulator (inverse kinematics included).
 
@@ -243,6 +245,9 @@ def simulate_walk(
         kinematics: Robot kinematics for the inverse kinematics and the stabiliser; None
             reads the project's URDF.
         joint_plan: A precomputed inverse-kinematics solution of ``plan`` (skips the IK).
+        zmp_tracking: Correct the COM reference for multibody ZMP tracking before the IK,
+            chunk by chunk as the IK node does (:func:`cipm_core.robot.track_walk_zmp`);
+            None (the default) for the plan as it is. Ignored with ``joint_plan``.
 
     Returns:
         The recorded walk and its summary.
@@ -263,7 +268,10 @@ def simulate_walk(
     criteria = criteria if criteria is not None else WalkCriteria()
     model = kinematics if kinematics is not None else RobotKinematics(load_robot_description())
     if joint_plan is None:
-        joint_plan = solve_walk_trajectory_ik(model, plan)
+        reference = plan
+        if zmp_tracking is not None:
+            reference = track_walk_zmp(model, plan, zmp_tracking).walk
+        joint_plan = solve_walk_trajectory_ik(model, reference)
     if tuple(joint_plan.joint_names) != tuple(backend.joint_names):
         raise ParameterError(
             f"IK joint order {joint_plan.joint_names} differs from the backend's"
@@ -378,6 +386,7 @@ def run_planned_walk(
     settle_time: float = 0.5,
     kinematics: RobotKinematics | None = None,
     joint_plan: WalkJointPlan | None = None,
+    zmp_tracking: ZmpTrackingParameters | None = None,
 ) -> WalkResult:
     """Walk a planned trajectory in a fresh PyBullet backend, closed afterwards.
 
@@ -389,6 +398,7 @@ def run_planned_walk(
         settle_time: Time the final posture is held after the last sample [s].
         kinematics: Robot kinematics; None reads the project's URDF.
         joint_plan: A precomputed inverse-kinematics solution of ``plan``.
+        zmp_tracking: Multibody ZMP tracking settings (:func:`simulate_walk`); None for off.
 
     Returns:
         The recorded walk and its summary.
@@ -402,6 +412,7 @@ def run_planned_walk(
             settle_time=settle_time,
             kinematics=kinematics,
             joint_plan=joint_plan,
+            zmp_tracking=zmp_tracking,
         )
 
 
@@ -413,6 +424,7 @@ def run_walk(
     stabilizer: StabilizerConfig | None = None,
     criteria: WalkCriteria | None = None,
     settle_time: float = 0.5,
+    zmp_tracking: ZmpTrackingParameters | None = None,
 ) -> WalkResult:
     """Plan a walk with ``model`` and walk it in PyBullet: the whole pipeline, no ROS.
 
@@ -425,6 +437,7 @@ def run_walk(
         stabilizer: Stabiliser gains; None for the defaults (on).
         criteria: Fall and distance criteria; None for the defaults.
         settle_time: Time the final posture is held after the last sample [s].
+        zmp_tracking: Multibody ZMP tracking settings (:func:`simulate_walk`); None for off.
 
     Returns:
         The recorded walk and its summary.
@@ -439,7 +452,8 @@ def run_walk(
         if gait is not None:
             raise ParameterError("run_walk got a planned walk and gait parameters; give one")
         return run_planned_walk(
-            model, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time
+            model, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
+            zmp_tracking=zmp_tracking,
         )
     gait = gait if gait is not None else GaitParameters()
     if abs(gait.dt - sim_config.dt) > _DT_TOLERANCE:
@@ -449,5 +463,6 @@ def run_walk(
         )
     plan = plan_walk(gait, model)
     return run_planned_walk(
-        plan, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time
+        plan, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
+        zmp_tracking=zmp_tracking,
     )

@@ -21,12 +21,20 @@ from cipm_core.robot.walk_ik import (
     stance_knee_angle,
 )
 from cipm_core.robot.zmp import multibody_zmp, support_polygon_margin
+from cipm_core.robot.zmp_tracking import (
+    WalkZmpTracking,
+    ZmpTrackingParameters,
+    ZmpTrackingResult,
+    track_multibody_zmp,
+    track_walk_zmp,
+)
 
 __all__ = [
     "JOINT_NAMES",
     "FrameTransform",
     "JointDescription",
     "WalkJointPlan",
+    "WalkZmpTracking",
     "LegGeometry",
     "LinkDescription",
     "LinkFrames",
@@ -34,6 +42,8 @@ __all__ = [
     "RobotKinematics",
     "RobotTransforms",
     "StampDecimator",
+    "ZmpTrackingParameters",
+    "ZmpTrackingResult",
     "default_urdf_path",
     "leg_reach_margin",
     "load_robot_description",
@@ -45,4 +55,6 @@ __all__ = [
     "solve_walk_trajectory_ik",
     "stance_knee_angle",
     "support_polygon_margin",
+    "track_multibody_zmp",
+    "track_walk_zmp",
 ]
