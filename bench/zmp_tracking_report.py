@@ -14,13 +14,15 @@ whole-walk variant in one column). Printed, per row:
 * ``mbZMP off / on / whole``: largest |multibody ZMP - planned ZMP| in single support [mm]
   (eq. 20/21 over all links, of the IK motion of the whole walk), without tracking, with it
   chunk by chunk, and with it over the whole walk in one problem;
-* ``passes``: correction passes of the chunks (largest);
+* ``passes``: correction passes, largest over the stepping chunks / of the closing double
+  support (which cannot reach the tolerance with both ends fixed and runs every pass);
 * ``|d|``: largest horizontal correction of the COM [mm];
 * ``surf``: largest departure of the corrected COM from the model's surface in single
   support [mm]: LIPM the plane z = h (0, z is not changed); CIPM the change of the sagittal
   distance sqrt((x - x_p)^2 + z^2) to the cylinder axis through the pivot; IPM the change of
   |COM - p|, the distance to the pivot;
-* ``margin off / on``: smallest distance of the multibody ZMP to the support polygon [mm];
+* ``margin off / on / whole``: smallest distance of the multibody ZMP to the support polygon
+  over the whole walk [mm];
 * through the offline PyBullet pipeline (:mod:`cipm_tools.offline_walk`, stabiliser on),
   without / with tracking: ``ok`` (walked by the project's criteria), largest |pelvis roll|
   and |pitch| [deg], and the stabiliser effort: the stance-ankle corrections that the ankle
@@ -126,7 +128,7 @@ def main() -> None:
     print(f"tracking settings: {params}")
     header = (
         "case model  size    mbZMP off/on/whole [mm] passes |d|[mm] surf[mm] "
-        "margin off/on [mm]"
+        "margin off/on/whole [mm]"
     )
     if not args.no_sim:
         header += (
@@ -152,16 +154,17 @@ def main() -> None:
             whole = track_walk_zmp(kinematics, plan, params, by_chunk=False)
             off, margin_off = zmp_numbers(kinematics, plan, plain)
             on, margin_on = zmp_numbers(kinematics, plan, tracked)
-            one, _ = zmp_numbers(
+            one, margin_one = zmp_numbers(
                 kinematics, plan, solve_walk_trajectory_ik(kinematics, whole.walk)
             )
-            passes = max(c.iterations for c in tracking.chunks)
+            passes = max(c.iterations for c in tracking.chunks[:-1])
+            last = tracking.chunks[-1].iterations
             line = (
                 f"{case:4} {model:5} {fair.choices[model].value:.4f} "
-                f"{off * 1e3:6.2f} /{on * 1e3:5.2f} /{one * 1e3:5.2f}     {passes:4d} "
+                f"{off * 1e3:6.2f} /{on * 1e3:5.2f} /{one * 1e3:5.2f}   {passes:2d}/{last:2d} "
                 f"{np.abs(tracking.correction).max() * 1e3:6.2f} "
                 f"{surface_departure(model, plan, tracking.walk) * 1e3:7.2f} "
-                f"{margin_off * 1e3:7.1f} /{margin_on * 1e3:5.1f}"
+                f"{margin_off * 1e3:7.1f} /{margin_on * 1e3:5.1f} /{margin_one * 1e3:5.1f}"
             )
             if not args.no_sim:
                 sim_off = run_planned_walk(plan, kinematics=kinematics, joint_plan=plain)

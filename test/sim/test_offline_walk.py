@@ -24,6 +24,7 @@ from cipm_core.gait import (
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.robot.zmp_tracking import ZmpTrackingParameters
 from cipm_sim_bridge.backend import ExternalPush, SimulationConfig
 from cipm_sim_bridge.stabilizer import StabilizerConfig
 from cipm_tools.offline_walk import WalkResult, run_planned_walk, run_walk
@@ -120,6 +121,21 @@ def test_two_runs_give_identical_torques() -> None:
         first.summary.abs_torque_integral, rel=1e-9
     )
     assert np.array_equal(first.joint_torques, second.joint_torques)
+
+
+@pytest.mark.slow
+def test_walks_with_multibody_zmp_tracking_and_less_stabiliser_effort() -> None:
+    """With zmp_tracking the fast CIPM walk follows the corrected COM and still walks.
+
+    The IK then follows the corrected COM, not the plan's, and the trunk tilts less than
+    without tracking (docs/design.md section 11).
+    """
+    plan, _ = planned("cipm", "fast")
+    tracked = run_planned_walk(plan, kinematics=kinematics(), zmp_tracking=ZmpTrackingParameters())
+    assert_walked(tracked)
+    shift = np.abs(tracked.joint_plan.com_reference - plan.com_position)
+    assert 0.002 < shift.max() < 0.01
+    assert tracked.summary.max_abs_pitch < walk("cipm", "fast").summary.max_abs_pitch
 
 
 def test_result_arrays_line_up_with_the_plan() -> None:

@@ -18,7 +18,8 @@ does not, with the same code for every pendulum model:
 
    with ``w = 1`` in single support and ``double_support_weight`` in double support (the
    double support only has to keep its ZMP in the support polygon, so it takes up what the
-   boundary conditions leave over);
+   boundary conditions leave over); a chunk without single support (the closing double
+   support) weighs and scores all its samples alike;
 3. repeat from 1 until the largest single-support error is below ``tolerance``.
 
 The height ``z`` is not changed, so the COM stays on LIPM's plane; for CIPM and IPM the
@@ -43,8 +44,8 @@ first and last sample need one sample on either side of the chunk:
   (``handover``). Forcing the correction to zero (with zero velocity) at the end of every
   single support instead is not possible: the error there is 10-20 mm, and the unstable
   mode of the ZMP dynamics grows like ``exp(t / sqrt(c))`` backwards from a fixed end state,
-  some 15-40 times over a single support; measured, chunks corrected that way kept
-  12-22 mm of error.
+  some 13-40 times over a single support; measured, chunks corrected that way kept
+  11-22 mm of error.
 
 The multibody ZMP is evaluated on the chunk padded by one sample at each end: the reference
 extrapolated by a cubic through its last four samples (the planned reference is C2 across
@@ -91,7 +92,8 @@ class ZmpTrackingParameters:
     Attributes:
         iterations: Most correction passes (each one whole-body IK plus multibody ZMP) [-].
         tolerance: Stop once the largest single-support |multibody ZMP - planned ZMP| is at
-            most this [m]; 0 runs every pass.
+            most this [m] (over every sample in a chunk without single support); 0 runs
+            every pass.
         acceleration_weight: Weight of the squared correction acceleration against the
             squared ZMP error in the least-squares step [s^4].
         double_support_weight: Weight of the double-support ZMP error relative to the
@@ -143,10 +145,10 @@ class ZmpTrackingResult:
         multibody_zmp: Multibody ZMP of the IK motion of the corrected reference, shape
             (N, 3) [m].
         errors: Largest single-support |multibody ZMP - planned ZMP| before each pass and
-            after the last one, shape (passes + 1,) [m] (0 for a chunk without single
-            support). ``errors[0]`` is that of the reference with only the handover's
-            smoothest continuation added: the uncorrected reference's when the handover is
-            zero.
+            after the last one, shape (passes + 1,) [m] (over every sample of a chunk
+            without single support). ``errors[0]`` is that of the reference with only the
+            handover's smoothest continuation added: the uncorrected reference's when the
+            handover is zero.
         converged: Whether ``errors[-1]`` is within the tolerance.
         handover: The correction at the last sample and the two samples after it, shape
             (3, 2) [m]: the ``handover`` of the next chunk (zero after a rest end).
@@ -359,7 +361,9 @@ def track_multibody_zmp(
             "be positive (COM above the ground, vertical acceleration above -g)"
         )
     single = phase != 0
-    weights = np.where(single, 1.0, params.double_support_weight)
+    # A chunk without single support (the closing double support) tracks its double support.
+    scored = single if np.any(single) else np.ones(n, dtype=bool)
+    weights = np.where(scored, 1.0, params.double_support_weight)
     system = _CorrectionSystem(
         ratio, weights, start, ends_at_rest, float(dt), params.acceleration_weight
     )
@@ -385,7 +389,7 @@ def track_multibody_zmp(
         )[1:-1]
         error = zmp[:, :2] - zmp_ref[:, :2]
         size = np.linalg.norm(error, axis=1)
-        largest = float(np.max(size[single])) if np.any(single) else 0.0
+        largest = float(np.max(size[scored]))
         return zmp, error, largest
 
     zmp, error, largest = evaluate(system.padded())
