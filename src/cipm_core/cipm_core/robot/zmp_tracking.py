@@ -3,7 +3,7 @@
 The planned COM makes the point-mass ZMP ``p = x - z x'' / (z'' + g)`` follow the planned ZMP,
 and the walk IK puts the whole-body COM exactly on it. The multibody ZMP of the IK motion
 (paper eq. 20/21 over all links, :func:`~cipm_core.robot.zmp.multibody_zmp`) still leaves the
-plan by 18-35 mm in single support, mostly through the swinging legs (docs/design.md
+plan by 18-36 mm in single support, mostly through the swinging legs (docs/design.md
 section 11). :func:`track_multibody_zmp` corrects the horizontal COM reference so that it
 does not, with the same code for every pendulum model:
 
