@@ -20,6 +20,7 @@ from cipm_core.gait import (
     IpmParameters,
     LipmParameters,
     WalkTrajectory,
+    plan_walk,
     point_mass_zmp,
 )
 from cipm_core.robot import (
@@ -90,6 +91,24 @@ def test_tracked_walk_keeps_the_multibody_zmp_on_the_plan(key):
     plan = walk(*key)
     assert single_support_error(plan, plan) > 0.015
     assert single_support_error(plan, tracked(*key).walk) <= GOAL
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_heel_toe_walk_tracking_keeps_the_multibody_zmp_on_the_plan(case):
+    """With heel-strike and toe-off the tracking solves the pitched feet: within 0.5 mm.
+
+    30-46 mm without (the pitched feet swing the legs further than flat ones).
+    """
+    from cipm_core.gait.foot_motion import HEEL_TOE
+
+    step_length, step_period = CASES[case]
+    plan = plan_walk(
+        GaitParameters(step_length=step_length, step_period=step_period, num_steps=4),
+        HEIGHTS["cipm"], foot_rotation=HEEL_TOE,
+    )
+    assert not plan.flat_feet
+    assert single_support_error(plan, plan) > 0.015
+    assert single_support_error(plan, track_walk_zmp(kinematics(), plan).walk) <= GOAL
 
 
 def test_whole_walk_tracking_keeps_the_multibody_zmp_on_the_plan():

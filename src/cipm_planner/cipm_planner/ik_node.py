@@ -222,6 +222,8 @@ def track_reference_chunk(
         ends_at_rest=chunk.ends_at_rest,
         trunk_pitch=np.full(n, parameters.trunk_pitch) if parameters.trunk_pitch else None,
         trunk_roll=np.full(n, parameters.trunk_roll) if parameters.trunk_roll else None,
+        left_foot_pitch=None if chunk.flat_feet else chunk.foot_pitch[:, 0],
+        right_foot_pitch=None if chunk.flat_feet else chunk.foot_pitch[:, 1],
     )
     arrays = {}
     for name, com in (

@@ -72,7 +72,7 @@ from cipm_core.constants import GRAVITY
 from cipm_core.errors import ParameterError
 from cipm_core.gait.trajectory import WalkTrajectory, plan_ends_at_rest
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import place_pelvis
+from cipm_core.robot.walk_ik import place_pelvis, solve_walk_ik
 from cipm_core.robot.zmp import multibody_zmp
 from cipm_core.validation import check_dataclass_fields, flag, float_array, real
 
@@ -293,6 +293,8 @@ def track_multibody_zmp(
     trunk_pitch: FloatArray | None = None,
     trunk_roll: FloatArray | None = None,
     gravity: float = GRAVITY,
+    left_foot_pitch: FloatArray | None = None,
+    right_foot_pitch: FloatArray | None = None,
 ) -> ZmpTrackingResult:
     """Correct a chunk's COM reference so that the multibody ZMP follows the planned ZMP.
 
@@ -315,6 +317,10 @@ def track_multibody_zmp(
         trunk_pitch: Commanded waist pitch for the IK, shape (N,) [rad]; zero if None.
         trunk_roll: Commanded waist roll for the IK, shape (N,) [rad]; zero if None.
         gravity: g [m/s^2].
+        left_foot_pitch: Left sole pitch (heel-strike, toe-off), shape (N,) [rad], + toe
+            down; flat if None. The IK solves a pitched sole as the walk IK does
+            (:func:`~cipm_core.robot.walk_ik.solve_walk_ik`).
+        right_foot_pitch: Right sole pitch, shape (N,) [rad]; flat if None.
 
     Returns:
         The corrected reference and the tracking record.
@@ -372,17 +378,35 @@ def track_multibody_zmp(
     padded_right = _extrapolated(right)
     padded_pitch = None if pitch is None else _extrapolated(pitch)
     padded_roll = None if roll is None else _extrapolated(roll)
+    # The pitched feet, padded by holding the end samples (a pitch is never extrapolated
+    # beyond a rotation window: it would change which edge the sole turns about).
+    feet_pitch = [
+        None if value is None or not np.any(value)
+        else np.pad(float_array(name, value, (n,)), 1, mode="edge")
+        for name, value in (("left_foot_pitch", left_foot_pitch),
+                            ("right_foot_pitch", right_foot_pitch))
+    ]
 
     def evaluate(correction: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         target = padded_com.copy()
         target[:, :2] += correction
-        pelvis, _ = place_pelvis(
-            kinematics, target, padded_left, padded_right,
-            trunk_pitch=padded_pitch, trunk_roll=padded_roll,
-        )
-        joints = kinematics.solve_ik(
-            pelvis, padded_left, padded_right, trunk_pitch=padded_pitch, trunk_roll=padded_roll
-        )
+        if feet_pitch[0] is None and feet_pitch[1] is None:
+            pelvis, _ = place_pelvis(
+                kinematics, target, padded_left, padded_right,
+                trunk_pitch=padded_pitch, trunk_roll=padded_roll,
+            )
+            joints = kinematics.solve_ik(
+                pelvis, padded_left, padded_right, trunk_pitch=padded_pitch,
+                trunk_roll=padded_roll,
+            )
+        else:
+            plan = solve_walk_ik(
+                kinematics, target, padded_left, padded_right, dt,
+                trunk_pitch=padded_pitch, trunk_roll=padded_roll,
+                left_foot_pitch=feet_pitch[0], right_foot_pitch=feet_pitch[1],
+                check_limits=False,
+            )
+            pelvis, joints = plan.pelvis_position, plan.positions
         zmp = multibody_zmp(
             kinematics, pelvis, joints, dt,
             include_angular_momentum=params.include_angular_momentum, gravity=gravity,
@@ -474,6 +498,8 @@ def track_walk_zmp(
             handover=handover,
             ends_at_rest=rest and b == n,
             gravity=gravity,
+            left_foot_pitch=None if walk.flat_feet else walk.left_foot_pitch[part],
+            right_foot_pitch=None if walk.flat_feet else walk.right_foot_pitch[part],
         )
         results.append(result)
         handover = result.handover
