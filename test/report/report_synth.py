@@ -168,6 +168,7 @@ def write_run_bag(
     drop_sample: bool = True,
     stop: int = SAMPLES,
     reference_stop: int = SAMPLES,
+    feet: str | None = None,
 ) -> Path:
     """Write the synthetic run to a new bag at ``path`` and return the path.
 
@@ -184,6 +185,8 @@ def write_run_bag(
         if with_meta
         else {}
     )
+    if feet is not None:
+        meta["cipm.feet"] = feet
     order = list(reversed(names.JOINT_NAMES)) if shuffled_joints else list(names.JOINT_NAMES)
     with BagWriter(path, custom_data=meta) as bag:
         for topic in (

@@ -6,6 +6,7 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import report_synth as synth
 
@@ -115,3 +116,42 @@ def test_model_inferred_without_metadata(tmp_path: Path) -> None:
     """Without custom_data, the constant reference COM height makes the run a LIPM run."""
     bag = synth.write_run_bag(tmp_path / "plain", with_meta=False)
     assert summarize(load_run(bag)).model == "lipm"
+
+
+def test_each_gait_gets_its_own_block_and_ratio(tmp_path: Path) -> None:
+    """Heel-toe runs of the same step form their own labelled block with their own ratio."""
+    flat = [synth.write_run_bag(tmp_path / f"{m}_slow", model=m) for m in ("cipm", "lipm")]
+    heel = [
+        synth.write_run_bag(tmp_path / f"{m}_slow_heeltoe", model=m, feet="heeltoe",
+                            effort_scale=2.0 if m == "lipm" else 1.0)
+        for m in ("cipm", "lipm")
+    ]
+    result = run_report([*flat, *heel], tmp_path / "report", figures=False)
+    assert [(c.feet, c.numerator) for c in result.comparisons] == [
+        ("flat", "cipm_slow"), ("heeltoe", "cipm_slow_heeltoe")
+    ]
+    assert result.comparisons[1].ratios["tau_int_total_all_Nms"] == pytest.approx(0.5)
+    assert result.comparisons[0].ratios["tau_int_total_all_Nms"] == pytest.approx(1.0)
+    heads = [line for line in result.table.splitlines() if line.startswith("v = ")]
+    assert heads == [
+        "v = 0.125 m/s  (S = 0.100 m, T = 0.80 s)",
+        "v = 0.125 m/s  (S = 0.100 m, T = 0.80 s, heel-strike and toe-off)",
+    ]
+    data = json.loads(result.files["json"].read_text())
+    assert [r["feet"] for r in data["runs"]] == ["flat", "flat", "heeltoe", "heeltoe"]
+
+
+def test_stance_knee_bend_is_measured_per_single_support(pair: tuple[Path, Path]) -> None:
+    """Mid-stance and SSP-end knee bends come from the joint states of the stance leg."""
+    from cipm_tools.report import phase_at, stance_knee_bend
+
+    run = load_run(pair[0])
+    bend = stance_knee_bend(run)
+    phase = phase_at(run, run.joint_time)
+    single = phase != 0
+    assert single.any() and set(bend) == {"mid", "ends"}
+    knee = {1: run.joint_names.index("l_knee"), 2: run.joint_names.index("r_knee")}
+    values = [run.joint_position[k, knee[int(phase[k])]] for k in range(phase.size) if single[k]]
+    assert min(values) - 1e-12 <= bend["mid"] <= max(values) + 1e-12
+    metrics = summarize(run).metrics()
+    assert metrics["stance_knee_mid_deg"] == pytest.approx(np.degrees(bend["mid"]))

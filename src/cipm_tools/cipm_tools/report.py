@@ -95,6 +95,7 @@ META_KEYS: Mapping[str, str] = {
     "step_length": "cipm.step_length",
     "step_period": "cipm.step_period",
     "label": "cipm.label",
+    "feet": "cipm.feet",
 }
 
 #: Joint groups of the table: group name -> joints (both legs together).
@@ -109,6 +110,9 @@ JOINT_GROUPS: Mapping[str, tuple[str, ...]] = {
 
 #: Phases of the table: name -> label.
 PHASES: Mapping[str, str] = {"ssp": "single support", "dsp": "double support", "all": "whole run"}
+
+#: How the table names each gait's blocks (the flat-foot blocks carry no label, as before).
+FEET_LABELS: Mapping[str, str] = {"flat": "flat feet", "heeltoe": "heel-strike and toe-off"}
 
 _MONITOR_TAU_KEY = "energy/total/abs_torque_integral [N·m·s]"  # in /energy/totals
 _TIME_MATCH = 1e-6  # [s] stamps closer than this are the same instant (physics dt is ms)
@@ -512,6 +516,11 @@ class RunSummary:
         monitor_totals: The energy monitor's last ``/energy/totals`` key/values.
         finished: Whether the walk reached its planned end (:func:`walk_end`).
         end_reason: Why it did not, empty when it did.
+        feet: The gait: ``flat`` (the paper's) or ``heeltoe`` (bag metadata; ``flat`` if
+            absent).
+        stance_knee: ``"mid"`` / ``"ends"`` -> mean stance-knee bend over the single
+            supports, at mid-stance and at their first and last samples [rad] (measured
+            ``/joint_states``); empty without single supports.
     """
 
     name: str
@@ -537,6 +546,8 @@ class RunSummary:
     monitor_totals: Mapping[str, float] = field(default_factory=dict)
     finished: bool = True
     end_reason: str = ""
+    feet: str = "flat"
+    stance_knee: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def incomplete(self) -> str:
@@ -569,6 +580,9 @@ class RunSummary:
         out["max_tilt_deg"] = None if self.max_tilt is None else math.degrees(self.max_tilt)
         out["min_base_height_m"] = self.min_base_height
         out["monitor_tau_int_total_Nms"] = self.monitor_totals.get(_MONITOR_TAU_KEY)
+        for where in ("mid", "ends"):
+            bend = self.stance_knee.get(where)
+            out[f"stance_knee_{where}_deg"] = None if bend is None else math.degrees(bend)
         return out
 
 
@@ -692,6 +706,7 @@ def summarize(run: RunData, config: ReportConfig | None = None) -> RunSummary:
     if META_KEYS["step_period"] in run.meta:
         period = float(run.meta[META_KEYS["step_period"]])
     finished, end_reason = walk_end(run)
+    stance_knee = stance_knee_bend(run)
     energy_j = totals.total("electrical_energy") if has_velocity else None
     cot = totals.cost_of_transport() if has_velocity and distance else None
     return RunSummary(
@@ -718,7 +733,41 @@ def summarize(run: RunData, config: ReportConfig | None = None) -> RunSummary:
         monitor_totals=dict(run.energy_totals),
         finished=finished,
         end_reason=end_reason,
+        feet=run.meta.get(META_KEYS["feet"], "flat"),
+        stance_knee=stance_knee,
     )
+
+
+def stance_knee_bend(run: RunData) -> dict[str, float]:
+    """Mean measured stance-knee bend over the single supports of a run [rad].
+
+    A single support is a maximal run of ``/joint_states`` samples in the same single-support
+    phase (:func:`phase_at`); its stance knee is the knee of that leg. ``"mid"`` is the bend
+    at the run's middle sample (mid-stance), ``"ends"`` the mean of its first and last
+    samples, each averaged over the runs.
+
+    Returns:
+        ``{"mid": ..., "ends": ...}``, empty if the run has no single support.
+    """
+    if run.joint_time.size == 0 or "l_knee" not in run.joint_names:
+        return {}
+    phase = phase_at(run, run.joint_time)
+    knees = {
+        SupportPhase.LEFT: run.joint_position[:, run.joint_names.index("l_knee")],
+        SupportPhase.RIGHT: run.joint_position[:, run.joint_names.index("r_knee")],
+    }
+    cuts = np.flatnonzero(np.diff(phase) != 0) + 1
+    mids, ends = [], []
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, phase.size], strict=True):
+        side = int(phase[a])
+        if side == SupportPhase.DOUBLE or b - a < 3:
+            continue
+        knee = knees[SupportPhase(side)]
+        mids.append(float(knee[(a + b - 1) // 2]))
+        ends.append(0.5 * float(knee[a] + knee[b - 1]))
+    if not mids:
+        return {}
+    return {"mid": float(np.mean(mids)), "ends": float(np.mean(ends))}
 
 
 @dataclass(frozen=True)
@@ -741,30 +790,37 @@ class Comparison:
     denominator: str
     label: str
     ratios: Mapping[str, float | None]
+    feet: str = "flat"
 
 
-def _step_key(summary: RunSummary) -> tuple[float, float]:
-    return round(summary.step_length, 4), round(summary.step_period, 4)
+def _step_key(summary: RunSummary) -> tuple[float, float, str]:
+    return round(summary.step_length, 4), round(summary.step_period, 4), summary.feet
+
+
+def _speed_order(item: tuple[tuple[float, float, str], Any]) -> tuple[int, float]:
+    """Blocks in order of gait (flat first), then speed."""
+    (length, period, feet), _ = item
+    return (0 if feet == "flat" else 1), length / period
 
 
 def compare(
     summaries: Sequence[RunSummary], numerator: str = "cipm", denominator: str = "lipm"
 ) -> list[Comparison]:
-    """Pair the runs of each (step length, period) and divide their quantities.
+    """Pair the runs of each (step length, period, gait) and divide their quantities.
 
     Args:
-        summaries: Runs; for each (S, T) the first run of each model is used.
+        summaries: Runs; for each (S, T, feet) the first run of each model is used.
         numerator: Model of the numerator run.
         denominator: Model of the denominator run.
 
     Returns:
         One comparison per (S, T) that has both models, in order of speed.
     """
-    by_step: dict[tuple[float, float], dict[str, RunSummary]] = {}
+    by_step: dict[tuple[float, float, str], dict[str, RunSummary]] = {}
     for summary in summaries:
         by_step.setdefault(_step_key(summary), {}).setdefault(summary.model, summary)
     out = []
-    for (length, period), runs in sorted(by_step.items(), key=lambda kv: kv[0][0] / kv[0][1]):
+    for (length, period, feet), runs in sorted(by_step.items(), key=_speed_order):
         if numerator not in runs or denominator not in runs:
             continue
         num, den = runs[numerator].metrics(), runs[denominator].metrics()
@@ -784,6 +840,7 @@ def compare(
                 runs[denominator].name,
                 f"{numerator}/{denominator}",
                 ratios,
+                feet,
             )
         )
     return out
@@ -815,6 +872,8 @@ def _table_rows() -> list[tuple[str, str]]:
         ("fell", "fell"),
         ("complete", "walk complete"),
         ("monitor_tau_int_total_Nms", "energy monitor: int |tau| [N·m·s]"),
+        ("stance_knee_mid_deg", "stance knee bend, mid-stance [deg]"),
+        ("stance_knee_ends_deg", "stance knee bend, SSP ends [deg]"),
     ]
     return rows
 
@@ -837,25 +896,29 @@ def format_table(summaries: Sequence[RunSummary], comparisons: Sequence[Comparis
     Returns:
         The table, lines separated by newlines.
     """
-    by_step: dict[tuple[float, float], list[RunSummary]] = {}
+    by_step: dict[tuple[float, float, str], list[RunSummary]] = {}
     for summary in summaries:
         by_step.setdefault(_step_key(summary), []).append(summary)
     order = {"cipm": 0, "lipm": 1, "ipm": 2}
     lines: list[str] = []
     rows = _table_rows()
     width = max(len(label) for _, label in rows) + 2
-    for (length, period), runs in sorted(by_step.items(), key=lambda kv: kv[0][0] / kv[0][1]):
+    for (length, period, feet), runs in sorted(by_step.items(), key=_speed_order):
         runs = sorted(runs, key=lambda r: (order.get(r.model, 9), r.name))
         ratios = [
             c
             for c in comparisons
-            if (round(c.step_length, 4), round(c.step_period, 4)) == (length, period)
+            if (round(c.step_length, 4), round(c.step_period, 4), c.feet)
+            == (length, period, feet)
         ]
         models = [r.model for r in runs]
         heads = [r.model if models.count(r.model) == 1 else f"{r.model}:{r.name}" for r in runs]
         heads += [c.label for c in ratios]
         colw = max(12, *(len(h) + 2 for h in heads))
-        lines.append(f"v = {length / period:.3f} m/s  (S = {length:.3f} m, T = {period:.2f} s)")
+        gait = "" if feet == "flat" else f", {FEET_LABELS.get(feet, feet)}"
+        lines.append(
+            f"v = {length / period:.3f} m/s  (S = {length:.3f} m, T = {period:.2f} s{gait})"
+        )
         lines.append("quantity".ljust(width) + "".join(h.rjust(colw) for h in heads))
         lines.append("-" * (width + colw * len(heads)))
         metrics = [r.metrics() for r in runs]
@@ -891,6 +954,7 @@ def summary_dict(
                 "name": s.name,
                 "bag": s.bag,
                 "model": s.model,
+                "feet": s.feet,
                 "step_length_m": _json_value(s.step_length),
                 "step_period_s": _json_value(s.step_period),
                 "speed_mps": _json_value(s.speed),
@@ -909,6 +973,7 @@ def summary_dict(
     ratios = [
         {
             "label": c.label,
+            "feet": c.feet,
             "step_length_m": c.step_length,
             "step_period_s": c.step_period,
             "numerator": c.numerator,
@@ -956,13 +1021,16 @@ def write_summary(
     keys = [k for k, _ in _table_rows()]
     with csv_path.open("w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["name", "model", "step_length_m", "step_period_s", "speed_mps", *keys])
+        writer.writerow(
+            ["name", "model", "feet", "step_length_m", "step_period_s", "speed_mps", *keys]
+        )
         for s in summaries:
             m = s.metrics()
             writer.writerow(
                 [
                     s.name,
                     s.model,
+                    s.feet,
                     s.step_length,
                     s.step_period,
                     s.speed,
@@ -974,6 +1042,7 @@ def write_summary(
                 [
                     f"{c.numerator}/{c.denominator}",
                     c.label,
+                    c.feet,
                     c.step_length,
                     c.step_period,
                     c.step_length / c.step_period,
@@ -995,15 +1064,19 @@ _FIG6_JOINTS: tuple[tuple[str, str], ...] = (
 
 def _speed_groups(
     runs: Sequence[tuple[RunSummary, RunData]],
-) -> list[tuple[tuple[float, float], list[tuple[RunSummary, RunData]]]]:
-    groups: dict[tuple[float, float], list[tuple[RunSummary, RunData]]] = {}
+) -> list[tuple[tuple[float, float, str], list[tuple[RunSummary, RunData]]]]:
+    groups: dict[tuple[float, float, str], list[tuple[RunSummary, RunData]]] = {}
     for summary, data in runs:
         groups.setdefault(_step_key(summary), []).append((summary, data))
     order = {"cipm": 0, "lipm": 1, "ipm": 2}
     return [
         (key, sorted(group, key=lambda r: order.get(r[0].model, 9)))
-        for key, group in sorted(groups.items(), key=lambda kv: kv[0][0] / kv[0][1])
+        for key, group in sorted(groups.items(), key=_speed_order)
     ]
+
+
+def _gait_suffix(feet: str) -> str:
+    return "" if feet == "flat" else f", {FEET_LABELS.get(feet, feet)}"
 
 
 def _still_feet(data: RunData) -> FloatArray:
@@ -1046,7 +1119,7 @@ def com_paths_figure(runs: Sequence[tuple[RunSummary, RunData]]) -> Figure:
     groups = _speed_groups(runs)
     fig = Figure(figsize=(6.0 * len(groups), 8.0), layout="constrained")
     axes = fig.subplots(2, len(groups), squeeze=False)
-    for col, ((length, period), group) in enumerate(groups):
+    for col, ((length, period, gait), group) in enumerate(groups):
         top, side = axes[0, col], axes[1, col]
         feet = _still_feet(group[0][1])
         if feet.size:
@@ -1072,7 +1145,10 @@ def com_paths_figure(runs: Sequence[tuple[RunSummary, RunData]]) -> Figure:
                         lw=width,
                         label=f"{summary.model.upper()} {kind}",
                     )
-        title = f"v = {length / period:.3f} m/s (S = {length:.2f} m, T = {period:.2f} s)"
+        title = (
+            f"v = {length / period:.3f} m/s (S = {length:.2f} m, T = {period:.2f} s"
+            f"{_gait_suffix(gait)})"
+        )
         top.set_title(f"top view, {title}")
         top.set_xlabel("x (forward) [m]")
         top.set_ylabel("y (left) [m]")
@@ -1126,7 +1202,7 @@ def joint_torques_figure(runs: Sequence[tuple[RunSummary, RunData]], steps: int 
     groups = _speed_groups(runs)
     fig = Figure(figsize=(6.0 * len(groups), 8.0), layout="constrained")
     axes = fig.subplots(len(_FIG6_JOINTS), len(groups), squeeze=False, sharex="col")
-    for col, ((length, period), group) in enumerate(groups):
+    for col, ((length, period, gait), group) in enumerate(groups):
         first_summary, first = group[0]
         t0, t1 = _window(first, first_summary, steps)
         time = first.joint_time
@@ -1155,7 +1231,7 @@ def joint_torques_figure(runs: Sequence[tuple[RunSummary, RunData]], steps: int 
             if row == 0:
                 ax.set_title(
                     f"v = {length / period:.3f} m/s (S = {length:.2f} m, "
-                    f"T = {period:.2f} s), left leg"
+                    f"T = {period:.2f} s{_gait_suffix(gait)}), left leg"
                 )
                 ax.legend(
                     fontsize=8, loc="upper right", title="grey: double support", title_fontsize=7
