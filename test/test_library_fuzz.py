@@ -43,6 +43,7 @@ from cipm_core.gait import (
 )
 from cipm_core.gait.trajectory import support_phase_of_feet
 from cipm_core.robot.description import load_robot_description
+from cipm_core.robot.feasibility import check_walk_feasibility
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.walk_ik import solve_walk_ik
 from cipm_core.robot.zmp import multibody_zmp
@@ -64,6 +65,7 @@ def fuzz(examples: int) -> settings:
 COUNTS: Counter[str] = Counter()
 KINEMATICS = RobotKinematics(load_robot_description())
 SHORT_GAIT = {"num_steps": 2, "dt": 0.01}  # a short walk that the analysis calls reuse
+FEASIBILITY_WALK = plan_walk(GaitParameters(**SHORT_GAIT), LipmParameters(com_height=0.2))
 
 # ---------------------------------------------------------------------------- strategies
 floats_any = st.floats(allow_nan=True, allow_infinity=True)
@@ -295,6 +297,44 @@ def test_solve_walk_ik_accepts_or_refuses(
     com, left, right = references
     check_call("solve_walk_ik", solve_walk_ik, KINEMATICS, com, left, right, dt,
                max_iterations=iterations)
+
+
+@fuzz(30)
+@given(
+    st.integers(3, 5).flatmap(
+        lambda n: st.tuples(
+            st.floats(0.15, 0.25).map(lambda h, n=n: _walk_references(n, h)),
+            st.none() | shaped((n,), 0.5) | st.just(np.full(n, 0.2)),
+            st.none() | shaped((n,), 0.5),
+            st.none() | shaped((n,), 0.05),
+        )
+    ),
+)
+def test_solve_walk_ik_with_pitched_soles_accepts_or_refuses(
+    case: tuple[tuple[Any, Any, Any], Any, Any, Any]
+) -> None:
+    """solve_walk_ik with sole pitches and pivots returns a finite plan or a CipmError."""
+    (com, left, right), left_pitch, right_pitch, pivot = case
+    check_call("solve_walk_ik pitched", solve_walk_ik, KINEMATICS, com, left, right, 0.002,
+               left_foot_pitch=left_pitch, right_foot_pitch=right_pitch,
+               right_pivot_x=None if right_pitch is None else pivot)
+
+
+@fuzz(30)
+@given(
+    st.floats(0.0, 0.6) | anything,
+    st.booleans() | anything,
+    st.floats(1e-12, 1e-3) | anything,
+    st.integers(1, 40) | anything,
+    st.floats(-0.3, 0.3) | anything,
+)
+def test_the_feasibility_check_accepts_or_refuses(
+    margin: Any, velocities: Any, tolerance: Any, iterations: Any, trunk: Any
+) -> None:
+    """check_walk_feasibility returns a finite verdict or a CipmError, whatever its settings."""
+    check_call("check_walk_feasibility", check_walk_feasibility, KINEMATICS, FEASIBILITY_WALK,
+               margin, check_velocity_limits=velocities, com_tolerance=tolerance,
+               max_iterations=iterations, trunk_pitch=trunk)
 
 
 @fuzz(30)

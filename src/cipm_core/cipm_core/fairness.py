@@ -42,6 +42,7 @@ from cipm_core.gait import (
     plan_walk,
 )
 from cipm_core.robot import RobotKinematics, load_robot_description, solve_walk_trajectory_ik
+from cipm_core.robot.feasibility import KNEE_MARGIN, smallest_knee_bend
 
 
 @dataclass(frozen=True)
@@ -55,7 +56,7 @@ class FairnessRule:
         tolerance: Bisection stops when the bracket is narrower than this [m].
     """
 
-    knee_margin: float = math.radians(15.0)  # [rad]
+    knee_margin: float = KNEE_MARGIN  # [rad] 15 degrees, the planner's feasibility check's
     steps: int = 5  # [-]
     lower: float = 0.15  # [m]
     tolerance: float = 2e-4  # [m]
@@ -191,21 +192,12 @@ def knee_statistics(
     right = joints.positions[:, names.index("r_knee")]
     phase = walk.support_phase
     stance = np.concatenate([left[phase == SupportPhase.LEFT], right[phase == SupportPhase.RIGHT]])
-    both = np.minimum(left, right)
-    k = int(np.argmin(both))
-    side = SupportPhase.LEFT if left[k] <= right[k] else SupportPhase.RIGHT
-    if phase[k] == SupportPhase.DOUBLE:
-        role = "in double support"
-    elif phase[k] == side:
-        role = "stance leg in single support"
-    else:
-        role = "swing leg in single support"
-    which = "left" if side == SupportPhase.LEFT else "right"
+    bend = smallest_knee_bend(kinematics, joints.positions, walk)  # the knee margin's measure
     return KneeStatistics(
-        min_knee=float(both[k]),
+        min_knee=bend.angle,
         stance_knee_min=float(stance.min()) if stance.size else math.nan,
         stance_knee_max=float(stance.max()) if stance.size else math.nan,
-        binding=f"{which} knee, {role}, at t = {walk.time[k]:.3f} s (step {walk.step_index[k]})",
+        binding=bend.describe(),
     )
 
 

@@ -442,8 +442,13 @@ class SoleTurn:
         tolerance: float,
         iterations: int,
         pelvis_rotation: FloatArray | None = None,
+        slope: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Iterate the yaw from ``yaw`` until the leg needs no hip yaw (or give up).
+
+        Each step takes the leftover hip yaw off the yaw (``slope`` None: the fixed-point
+        iteration), or the leftover divided by ``slope``, d leftover / d yaw per sample (a
+        chord iteration, which converges in one or two steps from a good start).
 
         Returns:
             Sole positions (N, 3) [m], world-from-sole rotations ``Rz(yaw) Ry(pitch)``
@@ -454,7 +459,7 @@ class SoleTurn:
         target, rotation, leftover = self.contact, self.pitched, np.full(n, math.inf)
         for iteration in range(iterations):
             if iteration:
-                yaw = yaw - leftover
+                yaw = yaw - (leftover if slope is None else leftover / slope)
             c, s = np.cos(yaw), np.sin(yaw)
             turn = np.zeros((n, 3, 3))
             turn[:, 0, 0], turn[:, 0, 1], turn[:, 1, 0], turn[:, 1, 1] = c, -s, s, c

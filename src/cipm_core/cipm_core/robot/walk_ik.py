@@ -27,19 +27,24 @@ from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError, UnreachableError
 from cipm_core.robot.kinematics import LEG_SIDES, RobotKinematics
-from cipm_core.robot.support import SoleGeometry, SoleTurn, sole_pivot_x, sole_turn_failure
 from cipm_core.validation import flag, float_array, integer, real
 
 if TYPE_CHECKING:
     from cipm_core.gait.trajectory import WalkTrajectory
+    from cipm_core.robot.support import SoleTurn
+
+# cipm_core.robot.support (and through it cipm_core.gait) is imported where a pitched sole
+# needs it, not here: importing cipm_core.robot must not import the gait package, whose
+# modules import cipm_core.robot.support themselves.
 
 FloatArray = NDArray[np.float64]
 
 _JACOBIAN_STEP = 1e-6  # [m] pelvis displacement for the finite-difference COM Jacobian
 _SLOW_CONVERGENCE = 0.1  # retake the Jacobian when an iteration shrinks the error less
 MAX_ITERATIONS = 1000  # [-] most COM placement iterations a caller may ask for
-YAW_TOLERANCE = 1e-12  # [rad] hip yaw a turned (pitched) sole target may leave over
+YAW_TOLERANCE = 1e-10  # [rad] hip yaw a turned (pitched) sole target may leave over
 _YAW_ITERATIONS = 50  # [-] foot yaw iterations per pelvis position before giving up
+_YAW_STEP = 1e-4  # [rad] foot yaw step of the finite-difference slope of the leftover hip yaw
 _EYE = np.eye(3)
 
 
@@ -185,11 +190,14 @@ class _SoleTargets:
         self.rows: NDArray[np.intp] = np.empty(0, dtype=np.intp)
         self.yaw = np.empty(0)
         self.leftover = np.empty(0)
+        self.slope: FloatArray | None = None
         if pitch is None:
             return
         rows = np.flatnonzero(pitch != 0.0)
         if not rows.size:
             return
+        from cipm_core.robot.support import SoleGeometry, SoleTurn, sole_pivot_x
+
         if pivot_x is None:
             pivot_x = sole_pivot_x(pitch, SoleGeometry.from_description(model.description, side))
         self.rows = rows
@@ -208,11 +216,23 @@ class _SoleTargets:
         """Sole targets for a pelvis position: positions (N, 3) [m], rotations or None."""
         if self.turn is None:
             return self.position, None
+        pelvis = pelvis[self.rows]
+        if self.slope is None:
+            # d leftover / d yaw, nearly constant (about 0.97): the chord iteration's slope.
+            at = [
+                self.turn.solve(model, self.side, pelvis, np.full(self.rows.size, yaw), 0.0, 1)[3]
+                for yaw in (0.0, _YAW_STEP)
+            ]
+            slope = (at[1] - at[0]) / _YAW_STEP
+            self.slope = np.where(np.isfinite(slope) & (slope > 0.5) & (slope < 2.0), slope, 1.0)
+            self.yaw = np.where(np.isfinite(at[0]), -at[0] / self.slope, 0.0)
         target, rotation, yaw, leftover = self.turn.solve(
-            model, self.side, pelvis[self.rows], self.yaw, YAW_TOLERANCE, _YAW_ITERATIONS
+            model, self.side, pelvis, self.yaw, YAW_TOLERANCE, _YAW_ITERATIONS,
+            slope=self.slope,
         )
         finite = np.isfinite(leftover)
-        self.yaw = np.where(finite, yaw - np.where(finite, leftover, 0.0), 0.0)
+        # Warm start of the next pelvis position: one more chord step.
+        self.yaw = np.where(finite, yaw - np.where(finite, leftover, 0.0) / self.slope, 0.0)
         self.leftover = leftover
         position = self.position.copy()
         position[self.rows] = target
@@ -223,6 +243,8 @@ class _SoleTargets:
 
     def failure(self) -> str:
         """Why the last turn did not converge (for an UnreachableError)."""
+        from cipm_core.robot.support import sole_turn_failure
+
         return sole_turn_failure(self.side, self.leftover, YAW_TOLERANCE, _YAW_ITERATIONS)
 
 
@@ -324,8 +346,11 @@ class _Placement:
     error: FloatArray  # (N, 3) [m] whole-body COM minus reference
     converged: bool
     feet: tuple[_SoleTargets, _SoleTargets]  # their poses are those of ``pelvis``
+    reason: str = ""  # why the iteration stopped early (a COM Jacobian it cannot use)
 
     def failure(self, max_iterations: int, com_tolerance: float) -> str:
+        if self.reason:
+            return self.reason
         worst = float(np.max(np.abs(self.error)))
         return (
             f"whole-body COM placement did not converge in {max_iterations} iterations: "
@@ -343,32 +368,38 @@ def _place(
     com_tolerance: float,
     max_iterations: int,
 ) -> _Placement:
-    """The chord iteration of :func:`place_pelvis` on validated arguments.
+    """The chord iteration of :func:`place_pelvis` on validated arguments (no raising).
 
-    Raises only for a COM Jacobian that is not finite or singular (UnreachableError); a
-    placement that does not converge is returned with ``converged`` False.
+    A placement that does not converge, or stops at a COM Jacobian that is not finite or
+    singular, is returned with ``converged`` False; the feet then hold the poses of its
+    last finite pelvis, for a diagnosis.
     """
     placement = _ComPlacement(model, feet, trunk_pitch, trunk_roll)
     zero = np.zeros((1, 3))
     offset = zero - model.center_of_mass(model.forward_kinematics(zero, np.zeros((1, 12))))
     pelvis = com_position + offset
     error = placement.com(pelvis) - com_position
-    inverse = _inverse_jacobian(placement, pelvis, com_position, error)
-    worst = float(np.max(np.abs(error)))
     iteration = 0
-    for iteration in range(1, max_iterations + 1):
-        pelvis = pelvis - np.einsum("nij,nj->ni", inverse, error)
-        error = placement.com(pelvis) - com_position
-        previous, worst = worst, float(np.max(np.abs(error)))
-        if worst <= com_tolerance:
-            # The last COM evaluation was at this pelvis: the feet hold its poses.
-            return _Placement(pelvis, iteration, error, True, feet)
-        if not np.isfinite(worst):
-            break
-        if worst > _SLOW_CONVERGENCE * previous:
-            # The Jacobian changed too much since it was taken (deep crouch): retake it.
-            inverse = _inverse_jacobian(placement, pelvis, com_position, error)
-    placement.com(pelvis)  # the feet's poses at the last pelvis, for a diagnosis
+    try:
+        inverse = _inverse_jacobian(placement, pelvis, com_position, error)
+        worst = float(np.max(np.abs(error)))
+        for iteration in range(1, max_iterations + 1):
+            pelvis = pelvis - np.einsum("nij,nj->ni", inverse, error)
+            error = placement.com(pelvis) - com_position
+            previous, worst = worst, float(np.max(np.abs(error)))
+            if worst <= com_tolerance:
+                # The last COM evaluation was at this pelvis: the feet hold its poses.
+                return _Placement(pelvis, iteration, error, True, feet)
+            if not np.isfinite(worst):
+                break
+            if worst > _SLOW_CONVERGENCE * previous:
+                # The Jacobian changed too much since it was taken (deep crouch): retake it.
+                inverse = _inverse_jacobian(placement, pelvis, com_position, error)
+    except UnreachableError as stop:
+        placement.com(pelvis)  # the feet's poses at this pelvis, not at a Jacobian step
+        return _Placement(pelvis, iteration, error, False, feet, str(stop))
+    if np.all(np.isfinite(error)):
+        placement.com(pelvis)  # the feet's poses at the last pelvis, for a diagnosis
     return _Placement(pelvis, iteration, error, False, feet)
 
 
@@ -689,6 +720,7 @@ def solve_walk_trajectory_ik(
 def _walk_feet(model: object, walk: WalkTrajectory) -> dict[str, FloatArray]:
     """Pitch and pivot arguments of a walk's feet; none for a flat-foot walk."""
     from cipm_core.gait.trajectory import WalkTrajectory
+    from cipm_core.robot.support import SoleGeometry, sole_pivot_x
 
     if not isinstance(model, RobotKinematics):
         raise ParameterError(f"model {model!r} ({type(model).__name__}) must be RobotKinematics")
