@@ -150,8 +150,12 @@ def test_robot_facts_come_from_the_urdf_at_urdf_path(ros_context: Any, tmp_path:
 
     urdf = modified_urdf(tmp_path)
     for path, expected in (("", default_robot_dimensions()), (str(urdf), None)):
+        # With the wider hips the default radius takes the closing step's swing ankle 0.3 deg
+        # past its limit (the robot check refuses it): a radius both robots can walk.
         node = make_node(
-            context=ros_context, parameter_overrides=[Parameter("urdf_path", value=path)]
+            context=ros_context,
+            parameter_overrides=[Parameter("urdf_path", value=path),
+                                 Parameter("cipm.radius", value=0.21)],
         )
         try:
             dims = expected or load_robot_dimensions(urdf)
@@ -230,3 +234,18 @@ def test_foot_rotation_that_does_not_fit_is_refused(harness: Harness) -> None:
     assert harness.node.parameters.foot_rotation.heel_strike_angle == 0.0
     bad = harness.node.set_parameters([Parameter("foot_rotation.heel_strike_angle", value=-0.1)])
     assert not bad[0].successful and "heel_strike_angle" in bad[0].reason
+
+
+def test_a_gait_the_robot_cannot_walk_is_refused_at_param_set(harness: Harness) -> None:
+    """The robot check refuses a radius the IK cannot realise, naming leg and instant."""
+    from rclpy.parameter import Parameter
+
+    harness.run_until(0.3)
+    result = harness.node.set_parameters([Parameter("cipm.radius", value=0.2115)])[0]
+    assert not result.successful
+    assert "the robot cannot walk this gait" in result.reason and " leg (" in result.reason
+    assert " at t = " in result.reason
+    assert harness.node.parameters.cipm.radius == CipmParameters().radius
+    off = harness.node.set_parameters([Parameter("robot_check", value=False)])[0]
+    assert off.successful
+    assert harness.node.set_parameters([Parameter("cipm.radius", value=0.2115)])[0].successful

@@ -116,3 +116,17 @@ def test_presets_are_the_papers_two_speeds() -> None:
         gait = _sections(CONFIG / f"planner_{name}.yaml")["planner_node"]
         assert (gait["gait.step_length"], gait["gait.step_period"]) == (length, period)
         assert (gait["gait.num_steps"], gait["gait.double_support_ratio"]) == (20, 0.2)
+
+
+def test_heel_toe_file_is_the_library_preset() -> None:
+    """config/planner_heeltoe.yaml holds exactly cipm_core's HEEL_TOE foot rotation."""
+    import dataclasses
+    from pathlib import Path
+
+    import yaml
+
+    from cipm_core.gait.foot_motion import HEEL_TOE
+
+    path = Path(__file__).resolve().parents[2] / "config" / "planner_heeltoe.yaml"
+    values = yaml.safe_load(path.read_text())["planner_node"]["ros__parameters"]
+    assert values["foot_rotation"] == dataclasses.asdict(HEEL_TOE)

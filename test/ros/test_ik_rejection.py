@@ -38,11 +38,18 @@ def _collect(clock: ClockFollower, topic: str) -> list[Any]:
 def test_a_rejected_step_is_replanned_and_the_walk_ends(
     ros_env: dict[str, str], tmp_path: Path
 ) -> None:
-    """cmd_vel 0.15 m/s on the slow walk: IK rejection, replan (WARN), planned end reached."""
+    """cmd_vel 0.15 m/s on the slow walk: IK rejection, replan (WARN), planned end reached.
+
+    The planner's robot check would refuse the command up front (next test); with it off,
+    only the point-mass reach check is left, and the IK node's rejection must save the walk.
+    """
     from geometry_msgs.msg import Twist
     from rclpy.qos import QoSProfile
 
-    specs = walk_specs("cipm", "slow", CONFIG_DIR, steps=8)
+    specs = walk_specs(
+        "cipm", "slow", CONFIG_DIR, steps=8,
+        extra_parameters={names.PLANNER_NODE: {"robot_check": False}},
+    )
     group = ProcessGroup(ros_env, tmp_path / "logs")
     clock = ClockFollower(ros_env, "ik_rejection_test")
     walk = WalkWatch(clock.node)
@@ -76,6 +83,41 @@ def test_a_rejected_step_is_replanned_and_the_walk_ends(
     assert "replanned with the previous step's parameters" in replans[0].message
     planner_log = (tmp_path / "logs" / f"{names.PLANNER_NODE}.log").read_text()
     assert "is infeasible" in planner_log and "step_length 0.1000 m" in planner_log
+    assert walk.plan_at_rest
+
+
+def test_a_command_the_robot_cannot_walk_is_refused_by_the_planner(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    """cmd_vel 0.15 m/s on the slow walk: refused up front, naming the leg; nothing rejected."""
+    from geometry_msgs.msg import Twist
+    from rclpy.qos import QoSProfile
+
+    specs = walk_specs("cipm", "slow", CONFIG_DIR, steps=6)
+    group = ProcessGroup(ros_env, tmp_path / "logs")
+    clock = ClockFollower(ros_env, "ik_refusal_test")
+    walk = WalkWatch(clock.node)
+    rejections = _collect(clock, names.REFERENCE_REJECTIONS_TOPIC)
+    cmd_vel = clock.node.create_publisher(Twist, names.CMD_VEL_TOPIC, QoSProfile(depth=10))
+    deadline = time.monotonic() + 180.0
+    try:
+        for spec in specs:
+            group.start(spec)
+        while not clock.latest_time >= 1.2:
+            assert time.monotonic() < deadline, "the walk never reached 1.2 s"
+            clock.spin(0.05)
+        command = Twist()
+        command.linear.x = 0.15
+        cmd_vel.publish(command)
+        while not walk.reached_end(clock.latest_time):
+            assert time.monotonic() < deadline, f"the walk froze at {clock.latest_time:.3f} s"
+            clock.spin(0.05)
+    finally:
+        group.stop()
+        clock.close()
+    assert not rejections, [r.message for r in rejections]
+    planner_log = (tmp_path / "logs" / f"{names.PLANNER_NODE}.log").read_text()
+    assert "cmd_vel refused" in planner_log and " leg (" in planner_log, planner_log[-3000:]
     assert walk.plan_at_rest
 
 

@@ -166,7 +166,7 @@ def launch_module(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> object:
 def _context(**arguments: str) -> dict[str, str]:
     context = {
         "model": "cipm", "speed": "slow", "use_robot_state_publisher": "false",
-        "publish_tf": "true",
+        "publish_tf": "true", "feet": "flat",
     }
     context.update({"steps": "", "step_length": "", "step_period": ""})
     context.update(arguments)
@@ -179,6 +179,14 @@ def test_planner_gets_the_preset_and_only_the_given_gait_arguments(launch_module
     *files, overrides = node.kwargs["parameters"]
     assert [Path(f).name for f in files] == ["robot.yaml", "planner_fast.yaml"]
     assert overrides == {"use_sim_time": True, "model": "lipm", "gait.num_steps": 8}
+
+
+def test_feet_heeltoe_adds_the_foot_rotation_file_after_the_preset(launch_module: Any) -> None:
+    """feet:=heeltoe loads planner_heeltoe.yaml after the speed preset, before overrides."""
+    [node] = launch_module._planner(_context(feet="heeltoe"))
+    *files, _ = node.kwargs["parameters"]
+    assert [Path(f).name for f in files] == ["robot.yaml", "planner_slow.yaml",
+                                             "planner_heeltoe.yaml"]
 
 
 def test_missing_robot_state_publisher_is_refused_before_any_node(launch_module: Any) -> None:

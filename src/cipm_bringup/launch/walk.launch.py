@@ -49,10 +49,14 @@ PLANNER_ARGUMENTS = {
 }
 
 
+def _config_path(name: str) -> str:
+    """An installed parameter file of cipm_bringup."""
+    return str(Path(get_package_share_directory("cipm_bringup")) / "config" / name)
+
+
 def _config_files(node: str, speed: str = "") -> list[str]:
     """The installed parameter files of a node, in order (names.CONFIG_FILES)."""
-    config_dir = Path(get_package_share_directory("cipm_bringup")) / "config"
-    return [str(config_dir / f.format(speed=speed)) for f in names.CONFIG_FILES[node]]
+    return [_config_path(f.format(speed=speed)) for f in names.CONFIG_FILES[node]]
 
 
 def _check_before_start(context: LaunchContext) -> list[Node]:
@@ -87,13 +91,15 @@ def _planner(context: LaunchContext) -> list[Node]:
         text = LaunchConfiguration(argument).perform(context)
         if text:
             overrides[parameter] = kind(text)
+    feet = LaunchConfiguration("feet").perform(context)
+    rotation = [] if feet == "flat" else [_config_path(f"planner_{feet}.yaml")]
     return [
         Node(
             package="cipm_planner",
             executable="planner_node",
             name="planner_node",
             output="screen",
-            parameters=[*_config_files("planner_node", speed), overrides],
+            parameters=[*_config_files("planner_node", speed), *rotation, overrides],
         )
     ]
 
@@ -156,6 +162,13 @@ def generate_launch_description() -> LaunchDescription:
                 choices=list(SPEEDS),
                 description="Gait preset: slow (S = 0.10 m, T = 0.8 s) or fast"
                 " (S = 0.12 m, T = 0.6 s).",
+            ),
+            DeclareLaunchArgument(
+                "feet",
+                default_value="flat",
+                choices=["flat", "heeltoe"],
+                description="flat feet (the paper's gait) or heeltoe: heel-strike and toe-off"
+                " (config/planner_heeltoe.yaml, the same for every model).",
             ),
             DeclareLaunchArgument(
                 "gui",

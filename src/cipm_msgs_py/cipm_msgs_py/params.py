@@ -291,6 +291,8 @@ class DataclassParameters(Generic[T]):
         on_change: Called with the new instance after a successful run-time change.
         exclude: Fields that are not parameters (they keep their default), same keys; for
             field types a ROS parameter cannot hold (None, empty tuples, nested objects).
+        validator: Called with every candidate instance, the start-up one included; raises
+            ParameterError to refuse it (a check that needs what the node knows).
 
     Raises:
         ParameterError: If the start-up values (defaults plus overrides) are invalid.
@@ -306,10 +308,12 @@ class DataclassParameters(Generic[T]):
         read_only: Iterable[str] = (),
         on_change: Callable[[T], None] | None = None,
         exclude: Iterable[str] = (),
+        validator: Callable[[T], None] | None = None,
     ) -> None:
         self._node = node
         self._prefix = prefix
         self._on_change = on_change
+        self._validator = validator
         flat = flatten_dataclass(instance, prefix, {_join(prefix, key) for key in exclude})
         docs = _flat_descriptions(instance, prefix)
         field_ranges = {k: v for k, v in _flat_ranges(instance, prefix).items() if k in flat}
@@ -331,6 +335,8 @@ class DataclassParameters(Generic[T]):
             parameter = node.declare_parameter(name, _ros_value(default), descriptor)
             declared[name] = parameter.value
         self._value: T = replace_from_flat(instance, declared, prefix)
+        if validator is not None:
+            validator(self._value)  # start-up values the node cannot use: refuse to start
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._commit)
 
@@ -355,7 +361,9 @@ class DataclassParameters(Generic[T]):
         if not mine:
             return SetParametersResult(successful=True)
         try:
-            replace_from_flat(self._value, mine, self._prefix)
+            new = replace_from_flat(self._value, mine, self._prefix)
+            if self._validator is not None:
+                self._validator(new)
         except ParameterError as error:
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
@@ -382,6 +390,7 @@ def declare_parameters_from_dataclass(
     read_only: Iterable[str] = (),
     on_change: Callable[[T], None] | None = None,
     exclude: Iterable[str] = (),
+    validator: Callable[[T], None] | None = None,
 ) -> DataclassParameters[T]:
     """Declare one ROS parameter per dataclass field and validate run-time changes.
 
@@ -396,6 +405,9 @@ def declare_parameters_from_dataclass(
         read_only: Fields fixed after start-up.
         on_change: Called with the new instance after a successful change.
         exclude: Fields that are not parameters.
+        validator: A check beyond the dataclass's own (one that needs what the node knows,
+            e.g. the robot); it raises ParameterError to refuse a start-up value or a change
+            (the old value is kept).
 
     Returns:
         The binding; ``binding.value`` is the current instance.
@@ -404,5 +416,5 @@ def declare_parameters_from_dataclass(
         ParameterError: If the start-up values are invalid.
     """
     return DataclassParameters(
-        node, prefix, instance, descriptions, ranges, read_only, on_change, exclude
+        node, prefix, instance, descriptions, ranges, read_only, on_change, exclude, validator
     )

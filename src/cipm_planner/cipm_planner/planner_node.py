@@ -64,7 +64,9 @@ from cipm_core.gait.parameters import (
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.registry import MODEL_NAMES, make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase
-from cipm_core.robot.description import load_robot_dimensions
+from cipm_core.robot.description import load_robot_description, load_robot_dimensions
+from cipm_core.robot.feasibility import KNEE_MARGIN, RobotFeasibility
+from cipm_core.robot.kinematics import RobotKinematics
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import chunk_key
@@ -105,6 +107,12 @@ class PlannerNodeParameters:
         ipm: IPM parameters.
         foot_rotation: Heel-strike and toe-off (angles [rad], windows [s]); zero angles, the
             default, are the flat-foot gait of the paper.
+        knee_margin: Smallest knee bend the robot-true check allows, any leg, any instant
+            [rad] (the fairness rule's 15 degrees by default).
+        robot_check: Check every gait (at start-up, ``ros2 param set`` and ``/cmd_vel``) and
+            every planned step on the robot's whole-body IK within its joint limits and the
+            knee margin (about 60-180 ms per gait, 10-20 ms per step). Off: only the
+            point-mass reach check; the IK node's rejections then catch what it cannot do.
     """
 
     model: str = "cipm"
@@ -116,12 +124,20 @@ class PlannerNodeParameters:
     cipm: CipmParameters = field(default_factory=CipmParameters)
     ipm: IpmParameters = field(default_factory=IpmParameters)
     foot_rotation: FootRotationParameters = field(default_factory=FootRotationParameters)
+    knee_margin: float = field(  # [rad]
+        default=KNEE_MARGIN, metadata={"range": (0.0, math.pi / 2)}
+    )
+    robot_check: bool = True
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_NAMES:
             raise ParameterError(f"model {self.model!r} is not one of {', '.join(MODEL_NAMES)}")
         if self.steps_ahead < 1:
             raise ParameterError(f"steps_ahead {self.steps_ahead} must be >= 1")
+        if not 0.0 < self.knee_margin < math.pi / 2:
+            raise ParameterError(
+                f"knee_margin {self.knee_margin} rad is not allowed; it must lie in (0, pi/2)"
+            )
         for name in ("start_delay", "update_period"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0 or (name == "update_period"
@@ -181,7 +197,9 @@ class PlannerNode(Node):
         self._robot_source = declare_parameters_from_dataclass(
             self, "", PlannerRobotSource(), read_only=("urdf_path",)
         )
-        self.robot = load_robot_dimensions(self._robot_source.value.urdf_path)
+        urdf_path = self._robot_source.value.urdf_path
+        self.robot = load_robot_dimensions(urdf_path)
+        self._kinematics = RobotKinematics(load_robot_description(urdf_path or None))
         self._settings = declare_parameters_from_dataclass(
             self,
             "",
@@ -189,6 +207,7 @@ class PlannerNode(Node):
             read_only=("gait.dt", "gait.gravity", "update_period"),
             on_change=self._on_parameters,
             exclude=ROBOT_FACT_PARAMETERS,
+            validator=self._check_on_robot,
         )
         self.walk: OnlineWalk | None = None
         self.chunks_published = 0
@@ -236,11 +255,29 @@ class PlannerNode(Node):
     def _now(self) -> float:
         return float(self.get_clock().now().nanoseconds) * 1e-9
 
+    def feasibility(self, p: PlannerNodeParameters | None = None) -> RobotFeasibility | None:
+        """The robot-true check with the parameters' knee margin (the URDF's robot), if on."""
+        p = p or self.parameters
+        if not p.robot_check:
+            return None
+        return RobotFeasibility(self._kinematics, knee_margin=p.knee_margin)
+
+    def _check_on_robot(self, p: PlannerNodeParameters) -> None:
+        """Refuse parameters whose gait the robot cannot walk (start-up or a change)."""
+        check = self.feasibility(p)
+        if check is None:
+            return
+        try:
+            check.require_gait(p.gait, p.model_parameters, p.foot_rotation)
+        except InfeasibleStepError as error:
+            raise ParameterError(f"the robot cannot walk this gait: {error}") from error
+
     def _on_parameters(self, new: PlannerNodeParameters) -> None:
         """Accepted parameter change: hand it to the planner for the next step."""
         if self.walk is None:
             return
         try:
+            self.walk.planner.feasibility = self.feasibility(new)
             self.walk.planner.set_model(new.model_parameters)
             self.walk.planner.set_gait(new.gait)
             self.walk.planner.set_foot_rotation(new.foot_rotation)
@@ -282,7 +319,8 @@ class PlannerNode(Node):
                 return  # sim time not received yet
             p = self.parameters
             self.walk = OnlineWalk(p.gait, p.model_parameters, now + p.start_delay,
-                                   p.steps_ahead, foot_rotation=p.foot_rotation)
+                                   p.steps_ahead, foot_rotation=p.foot_rotation,
+                                   feasibility=self.feasibility(p))
             self.get_logger().info(f"walk starts at t = {self.walk.planner.start_time:.3f} s")
         self._plan_and_publish(now)
         sample = self.walk.sample_at(now)

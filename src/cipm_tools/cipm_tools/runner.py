@@ -51,6 +51,7 @@ from cipm_tools.clock import ClockFollower
 from cipm_tools.walk_check import fell, tilt_from_quaternion, walk_end_reason
 
 SPEEDS = ("slow", "fast")
+FEET = ("flat", "heeltoe")  # flat feet (the paper's), heel-strike and toe-off
 PACKAGE_OF = {
     names.SIM_BRIDGE_NODE: "cipm_sim_bridge",
     names.PLANNER_NODE: "cipm_planner",
@@ -424,6 +425,7 @@ def walk_specs(
     summary_path: Path | None = None,
     extra_parameters: Mapping[str, Mapping[str, Any]] | None = None,
     tf: bool = False,
+    feet: str = "flat",
 ) -> list[NodeSpec]:
     """The four walk nodes with the launch file's configuration (and /tf's, on request).
 
@@ -436,6 +438,8 @@ def walk_specs(
         summary_path: Energy summary JSON file; None for none.
         extra_parameters: More ``-p`` parameters per node name.
         tf: Also start ``state_publisher_node`` (:data:`TF_NODE`: /tf and /tf_static), last.
+        feet: ``flat`` (the paper's) or ``heeltoe``: the planner also reads
+            ``planner_heeltoe.yaml`` (heel-strike and toe-off), after its speed preset.
 
     Returns:
         The specs in start order (``WALK_NODES``, then ``TF_NODE`` if ``tf``).
@@ -450,10 +454,15 @@ def walk_specs(
         raise ParameterError(f"speed preset {speed!r} unknown; allowed: {SPEEDS}")
     if steps is not None and steps < 2:
         raise ParameterError(f"steps {steps} is not allowed; a walk needs >= 2 steps")
+    if feet not in FEET:
+        raise ParameterError(f"feet {feet!r} unknown; allowed: {FEET}")
     specs = []
     for node in (*WALK_NODES, *((TF_NODE,) if tf else ())):
         files = []
-        for template in names.CONFIG_FILES[node]:
+        templates = names.CONFIG_FILES[node]
+        if node == names.PLANNER_NODE and feet != "flat":
+            templates = (*templates, f"planner_{feet}.yaml")
+        for template in templates:
             path = config_dir / template.format(speed=speed)
             if not path.is_file():
                 raise RunnerError(f"config file {path} for {node} is missing")
@@ -757,6 +766,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--model", choices=MODEL_NAMES, default="cipm", help="pendulum model")
     parser.add_argument("--speed", choices=SPEEDS, default="slow", help="gait preset")
     parser.add_argument("--steps", type=int, default=None, help="steps (default: preset's)")
+    parser.add_argument(
+        "--feet", choices=FEET, default="flat",
+        help="flat feet (the paper's) or heel-strike and toe-off (config/planner_heeltoe.yaml)",
+    )
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (0..101)")
     parser.add_argument(
         "--output-dir", type=Path, default=Path("results/walk"),
@@ -812,7 +825,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             summary.unlink()
         specs = walk_specs(
             args.model, args.speed, config_dir, args.steps, args.gui, summary,
-            _parse_extra(args.param), tf=args.tf,
+            _parse_extra(args.param), tf=args.tf, feet=args.feet,
         )
         env = ros_environment(args.domain_id)
         result = run_walk(

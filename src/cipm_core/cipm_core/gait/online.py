@@ -33,6 +33,7 @@ from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.pendulum import FloatArray, PendulumModel
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
+from cipm_core.robot.feasibility import RobotFeasibility
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,7 @@ class OnlineWalk:
         steps_ahead: Keep planned at least this many step periods beyond the clock.
         keep_chunks: How many past chunks to keep for :meth:`sample_at`.
         foot_rotation: Heel-strike and toe-off; flat feet if None.
+        feasibility: The robot-true check of every gait and chunk (:class:`GaitPlanner`).
 
     Raises:
         ParameterError: Invalid parameters (including ``steps_ahead < 1``).
@@ -105,11 +107,13 @@ class OnlineWalk:
         steps_ahead: int = 2,
         keep_chunks: int = 4,
         foot_rotation: FootRotationParameters | None = None,
+        feasibility: RobotFeasibility | None = None,
     ) -> None:
         if steps_ahead < 1:
             raise ParameterError(f"steps_ahead {steps_ahead} must be >= 1")
         self.planner = GaitPlanner(
-            gait, model, start_time, phase_history=16, foot_rotation=foot_rotation
+            gait, model, start_time, phase_history=16, foot_rotation=foot_rotation,
+            feasibility=feasibility,
         )
         self.steps_ahead = steps_ahead
         self._chunks: deque[WalkTrajectory] = deque(maxlen=max(keep_chunks, steps_ahead + 2))

@@ -54,6 +54,7 @@ from cipm_core.gait.parameters import (
 from cipm_core.gait.pendulum import FloatArray, PendulumModel, SingleSupportArc, State
 from cipm_core.gait.registry import make_model
 from cipm_core.gait.trajectory import ContactState, Footstep, SupportPhase, WalkTrajectory
+from cipm_core.robot.feasibility import RobotFeasibility
 from cipm_core.robot.support import SoleGeometry, default_sole_geometry, support_region_margin
 from cipm_core.validation import MAX_SAMPLES, integer, real
 
@@ -354,6 +355,12 @@ class GaitPlanner:
         foot_rotation: Heel-strike and toe-off (:mod:`cipm_core.gait.foot_motion`); the
             flat-foot gait if None (zero angles).
         sole: The sole rectangle the rotations pivot on; the project's URDF's if None.
+        feasibility: The robot-true check (:class:`~cipm_core.robot.feasibility.
+            RobotFeasibility`: the robot's whole-body IK within every joint limit and the knee
+            margin). With it the planner refuses a gait, at construction and at every change,
+            whose template walk the robot cannot do, and every chunk the robot cannot do (the
+            planner state unchanged). Without it only the point-mass reach check
+            (``max_leg_length``) applies.
 
     Raises:
         ParameterError: Invalid parameters, a height the leg cannot reach, or rotation
@@ -369,6 +376,7 @@ class GaitPlanner:
         phase_history: int = 512,
         foot_rotation: FootRotationParameters | None = None,
         sole: SoleGeometry | None = None,
+        feasibility: RobotFeasibility | None = None,
         *,
         _check_template: bool = True,
     ) -> None:
@@ -386,6 +394,12 @@ class GaitPlanner:
         if not isinstance(self._sole, SoleGeometry):
             raise ParameterError(f"sole {sole!r} ({type(sole).__name__}) must be SoleGeometry")
         self._rotation = _check_rotation(foot_rotation, gait)
+        if feasibility is not None and not isinstance(feasibility, RobotFeasibility):
+            raise ParameterError(
+                f"feasibility {feasibility!r} ({type(feasibility).__name__}) must be "
+                "RobotFeasibility or None"
+            )
+        self.feasibility = feasibility
         if _check_template:
             self._check_template(gait, self._model, self._rotation)
         self._gait = gait
@@ -442,12 +456,19 @@ class GaitPlanner:
     def _check_template(
         self, gait: GaitParameters, model: PendulumModel, rotation: FootRotationParameters
     ) -> None:
-        """Refuse, before walking, a heel-toe gait whose steps the planner would refuse.
+        """Refuse, before walking, a gait whose steps the planner would refuse.
 
         A four-step walk has every kind of chunk (setting off, the first transition, the
         steady step, the closing step and the stop), so planning it finds a support margin
-        or reach the gait cannot keep. The flat-foot gait needs no template.
+        or reach the gait cannot keep; with a robot-true check every template chunk is also
+        checked on the robot. A flat-foot gait without that check needs no template.
         """
+        if self.feasibility is not None:
+            try:
+                self.feasibility.require_gait(gait, model, rotation)
+            except InfeasibleStepError as error:
+                raise InfeasibleStepError(f"gait refused: {error}") from None
+            return
         if rotation.flat:
             return
         template = GaitPlanner(
@@ -469,7 +490,7 @@ class GaitPlanner:
         twin = copy.copy(self)
         # Arrays in _feet and _com_end are replaced, never written in place: sharing is safe.
         twin._feet = dict(self._feet)
-        twin._landing_windows = list(self._landing_windows)
+        twin._landing_windows = list(self._landing_windows)  # feasibility is shared: frozen
         twin.phases = deque(self.phases, maxlen=self.phases.maxlen)
         return twin
 
@@ -672,6 +693,7 @@ class GaitPlanner:
             ]
         footsteps.append(Footstep(i, swing, landing.copy(), self.start_time + t_land))
         chunk = self._make_chunk(gait, model, k_all, com, zmp, feet, phase, i, footsteps)
+        self._require_feasible(chunk, i)
         # Commit only after everything succeeded.
         self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, t_dsp, None, dsp_eval))
         self.phases.append(Phase(stance, i, t_lift, t_ssp, pivot.copy(), ssp_eval))
@@ -706,6 +728,7 @@ class GaitPlanner:
         chunk = self._make_chunk(gait, self._model, k, com,
                                  point_mass_zmp(com[0], com[2], gait.gravity),
                                  feet, phase, i, [])
+        self._require_feasible(chunk, i)
         self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, duration, None, evaluate))
         self._t_next = t0 + duration
         self._k_next = int(k[-1]) + 1
@@ -731,6 +754,14 @@ class GaitPlanner:
                 f"step {self._next}: a leg of {longest:.4f} m is needed (model {model.name}, "
                 f"size {model.size} m), beyond max_leg_length {gait.max_leg_length} m"
             )
+
+    def _require_feasible(self, chunk: WalkTrajectory, step: int) -> None:
+        """Refuse a chunk the robot cannot do (with a robot-true check; else no-op)."""
+        if self.feasibility is None:
+            return
+        result = self.feasibility.check_walk(chunk)
+        if not result.feasible:
+            raise InfeasibleStepError(f"step {step}: {result.message}")
 
     def _check_support_margin(
         self,
@@ -814,6 +845,7 @@ def plan_walk(
     model: PendulumModel | ModelParameters,
     start_time: float = 0.0,
     foot_rotation: FootRotationParameters | None = None,
+    feasibility: RobotFeasibility | None = None,
 ) -> WalkTrajectory:
     """Plan a whole walk: the chunks of a :class:`GaitPlanner`, concatenated.
 
@@ -822,6 +854,8 @@ def plan_walk(
         model: Pendulum model or its parameters.
         start_time: Time of the first sample [s].
         foot_rotation: Heel-strike and toe-off; flat feet if None.
+        feasibility: The robot-true check of every chunk (:class:`GaitPlanner`); none if
+            None.
 
     Returns:
         The walk from rest to rest.
@@ -840,7 +874,9 @@ def plan_walk(
                 f"dt >= {gait.dt * samples / MAX_SAMPLES:.3g} s or fewer num_steps "
                 "(or plan it step by step with GaitPlanner)"
             )
-    planner = GaitPlanner(gait, model, start_time, foot_rotation=foot_rotation)
+    planner = GaitPlanner(
+        gait, model, start_time, foot_rotation=foot_rotation, feasibility=feasibility
+    )
     chunks = []
     while not planner.finished:
         chunks.append(planner.plan_next_chunk())
