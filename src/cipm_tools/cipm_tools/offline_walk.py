@@ -47,6 +47,7 @@ from cipm_core.gait.trajectory import ContactState, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.robot.zmp_tracking import ZmpTrackingParameters, track_walk_zmp
 from cipm_sim_bridge.backend import (
     Backend,
     FloatArray,
@@ -245,6 +246,7 @@ def simulate_walk(
     settle_time: float = 0.5,
     kinematics: RobotKinematics | None = None,
     joint_plan: WalkJointPlan | None = None,
+    zmp_tracking: ZmpTrackingParameters | None = None,
 ) -> WalkResult:
     """Walk a planned trajectory in the simulator (inverse kinematics included).
 
@@ -257,6 +259,9 @@ def simulate_walk(
         kinematics: Robot kinematics for the inverse kinematics and the stabiliser; None
             reads the project's URDF.
         joint_plan: A precomputed inverse-kinematics solution of ``plan`` (skips the IK).
+        zmp_tracking: Correct the COM reference for multibody ZMP tracking before the IK,
+            chunk by chunk as the IK node does (:func:`cipm_core.robot.track_walk_zmp`);
+            None (the default) for the plan as it is. Ignored with ``joint_plan``.
 
     Returns:
         The recorded walk and its summary.
@@ -277,7 +282,10 @@ def simulate_walk(
     criteria = criteria if criteria is not None else WalkCriteria()
     model = kinematics if kinematics is not None else RobotKinematics(load_robot_description())
     if joint_plan is None:
-        joint_plan = solve_walk_trajectory_ik(model, plan)
+        reference = plan
+        if zmp_tracking is not None:
+            reference = track_walk_zmp(model, plan, zmp_tracking).walk
+        joint_plan = solve_walk_trajectory_ik(model, reference)
     if tuple(joint_plan.joint_names) != tuple(backend.joint_names):
         raise ParameterError(
             f"IK joint order {joint_plan.joint_names} differs from the backend's"
@@ -402,6 +410,7 @@ def run_planned_walk(
     settle_time: float = 0.5,
     kinematics: RobotKinematics | None = None,
     joint_plan: WalkJointPlan | None = None,
+    zmp_tracking: ZmpTrackingParameters | None = None,
 ) -> WalkResult:
     """Walk a planned trajectory in a fresh PyBullet backend, closed afterwards.
 
@@ -414,6 +423,7 @@ def run_planned_walk(
         settle_time: Time the final posture is held after the last sample [s].
         kinematics: Robot kinematics; None reads the project's URDF.
         joint_plan: A precomputed inverse-kinematics solution of ``plan``.
+        zmp_tracking: Multibody ZMP tracking settings (:func:`simulate_walk`); None for off.
 
     Returns:
         The recorded walk and its summary.
@@ -429,6 +439,7 @@ def run_planned_walk(
             settle_time=settle_time,
             kinematics=kinematics,
             joint_plan=joint_plan,
+            zmp_tracking=zmp_tracking,
         )
 
 
@@ -440,6 +451,7 @@ def run_walk(
     stabilizer: StabilizerConfig | None = None,
     criteria: WalkCriteria | None = None,
     settle_time: float = 0.5,
+    zmp_tracking: ZmpTrackingParameters | None = None,
     foot_rotation: FootRotationParameters | None = None,
 ) -> WalkResult:
     """Plan a walk with ``model`` and walk it in PyBullet: the whole pipeline, no ROS.
@@ -455,6 +467,7 @@ def run_walk(
         stabilizer: Stabiliser gains; None for the defaults (on).
         criteria: Fall and distance criteria; None for the defaults.
         settle_time: Time the final posture is held after the last sample [s].
+        zmp_tracking: Multibody ZMP tracking settings (:func:`simulate_walk`); None for off.
         foot_rotation: Heel-strike and toe-off of the plan
             (:data:`cipm_core.gait.foot_motion.HEEL_TOE` for the preset); None or zero
             angles: the flat-foot gait.
@@ -473,7 +486,8 @@ def run_walk(
                 "run_walk got a planned walk and gait parameters or a foot rotation; give one"
             )
         return run_planned_walk(
-            model, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time
+            model, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
+            zmp_tracking=zmp_tracking,
         )
     gait = gait if gait is not None else GaitParameters()
     physics_dt = sim_config.dt if sim_config is not None else SimulationConfig().dt
@@ -484,5 +498,6 @@ def run_walk(
         )
     plan = plan_walk(gait, model, foot_rotation=foot_rotation)
     return run_planned_walk(
-        plan, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time
+        plan, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
+        zmp_tracking=zmp_tracking,
     )
