@@ -13,7 +13,7 @@ sim_bridge_node:
     urdf_path: ""              # empty: the installed cipm_biped.urdf
     trunk_com_offset: [0.0, 0.0, 0.0]  # [m] simulated trunk COM error (the robustness tests use 0.04 in x)
     foot_spinning_friction: 0.0  # [m] torsional friction of the feet's contacts; 0.01 for heel-toe
-                                 # walks (docs/design.md section 11), 0 keeps the flat-foot results
+                                 # walks (docs/design.md section 12), 0 keeps the flat-foot results
     # bridge (BridgeSettings)
     lockstep: true             # step only when commands cover the step (deterministic)
     real_time_factor: 1.0      # [-] when lockstep is false

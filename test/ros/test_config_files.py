@@ -130,3 +130,21 @@ def test_heel_toe_file_is_the_library_preset() -> None:
     path = Path(__file__).resolve().parents[2] / "config" / "planner_heeltoe.yaml"
     values = yaml.safe_load(path.read_text())["planner_node"]["ros__parameters"]
     assert values["foot_rotation"] == dataclasses.asdict(HEEL_TOE)
+
+
+def test_heel_toe_simulator_file_is_the_library_setting() -> None:
+    """sim_bridge_heeltoe.yaml holds the library's heel-toe spinning friction; flat keeps 0."""
+    from pathlib import Path
+
+    import yaml
+
+    from cipm_sim_bridge.backend import HEEL_TOE_FOOT_SPINNING_FRICTION, SimulationConfig
+
+    config = Path(__file__).resolve().parents[2] / "config"
+    values = yaml.safe_load((config / "sim_bridge_heeltoe.yaml").read_text())
+    assert values["sim_bridge_node"]["ros__parameters"] == {
+        "foot_spinning_friction": HEEL_TOE_FOOT_SPINNING_FRICTION
+    }
+    base = yaml.safe_load((config / "sim_bridge.yaml").read_text())
+    assert base["sim_bridge_node"]["ros__parameters"]["foot_spinning_friction"] == 0.0
+    assert SimulationConfig().foot_spinning_friction == 0.0

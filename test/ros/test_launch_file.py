@@ -189,6 +189,15 @@ def test_feet_heeltoe_adds_the_foot_rotation_file_after_the_preset(launch_module
                                              "planner_heeltoe.yaml"]
 
 
+def test_feet_heeltoe_adds_the_foot_contact_file_to_the_simulator(launch_module: Any) -> None:
+    """feet:=heeltoe also loads sim_bridge_heeltoe.yaml (after sim_bridge.yaml); flat does not."""
+    for feet, extra in (("flat", []), ("heeltoe", ["sim_bridge_heeltoe.yaml"])):
+        [node] = launch_module._sim_bridge(_context(feet=feet, gui="false"))
+        *files, overrides = node.kwargs["parameters"]
+        assert [Path(f).name for f in files] == ["robot.yaml", "sim_bridge.yaml", *extra]
+        assert overrides == {"gui": False}
+
+
 def test_missing_robot_state_publisher_is_refused_before_any_node(launch_module: Any) -> None:
     """use_robot_state_publisher:=true without the package stops the launch with the reason."""
     with pytest.raises(RuntimeError, match="robot_state_publisher is not installed"):

@@ -239,6 +239,9 @@ def test_reset_refuses_tilted_feet(sim: PyBulletBackend) -> None:
         {"position_gain": 1.5},
         {"joint_damping": -0.1},
         {"trunk_com_offset": (0.0, math.inf, 0.0)},
+        {"foot_spinning_friction": -0.001},
+        {"foot_spinning_friction": 0.5},
+        {"foot_spinning_friction": math.nan},
     ],
 )
 def test_invalid_config_raises(settings: dict[str, object]) -> None:
@@ -252,3 +255,32 @@ def test_unknown_push_link_raises() -> None:
     push = ExternalPush(0.0, 0.1, force_in_world=(1.0, 0.0, 0.0), link_name="no_such_link")
     with pytest.raises(SimulationError, match="push link"):
         PyBulletBackend(SimulationConfig(pushes=(push,)))
+
+
+def test_foot_spinning_friction_is_set_on_the_feet_only_and_is_off_by_default() -> None:
+    """The heel-toe contact setting gives the foot links (and only them) spinning friction.
+
+    The default leaves every link at PyBullet's 0: the flat-foot preset's world, unchanged.
+    """
+    import pybullet
+
+    from cipm_sim_bridge.backend import HEEL_TOE_FOOT_SPINNING_FRICTION, heel_toe_simulation
+
+    def spinning(backend: PyBulletBackend) -> dict[int, float]:
+        cid, robot = backend.physics_client_id, backend._robot
+        links = range(-1, pybullet.getNumJoints(robot, physicsClientId=cid))
+        return {
+            link: pybullet.getDynamicsInfo(robot, link, physicsClientId=cid)[7] for link in links
+        }
+
+    with PyBulletBackend(SimulationConfig()) as flat:
+        assert set(spinning(flat).values()) == {0.0}
+    config = heel_toe_simulation(SimulationConfig(solver_iterations=40))
+    assert config.solver_iterations == 40  # the rest of the settings kept
+    with PyBulletBackend(config) as heel_toe:
+        for _ in range(2):  # also after a reset, which rebuilds the world
+            values = spinning(heel_toe)
+            feet = heel_toe._left_foot_links | heel_toe._right_foot_links
+            assert {values[k] for k in feet} == {HEEL_TOE_FOOT_SPINNING_FRICTION}
+            assert {v for k, v in values.items() if k not in feet} == {0.0}
+            heel_toe.reset(crouch())

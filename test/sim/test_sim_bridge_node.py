@@ -453,3 +453,55 @@ def test_node_with_the_mock_backend_steps_and_publishes_every_command(ros_contex
         assert np.array_equal(np.array(torques), np.array(mock_torques))
     finally:
         h.close()
+
+
+@functools.cache
+def heel_toe_walk() -> tuple[WalkTrajectory, JointPlan]:
+    from cipm_core.gait.foot_motion import HEEL_TOE
+
+    plan = plan_walk(
+        GaitParameters(num_steps=4), CipmParameters(), start_time=START, foot_rotation=HEEL_TOE
+    )
+    return plan, solve_walk_trajectory_ik(RobotKinematics(load_robot_description()), plan)
+
+
+@pytest.mark.ros
+def test_the_stabiliser_gets_the_feet_of_the_heel_toe_reference(harness: Harness) -> None:
+    """Each step's stabiliser call has both feet's contact states and pitches, by the rule."""
+    from cipm_msgs_py import convert
+
+    plan, joints = heel_toe_walk()
+    seen: list[tuple[Any, Any, Any]] = []
+    stabilizer = harness.node._stabilizer
+    correct = stabilizer.correct
+
+    def recording(observation: Any, positions: Any, phase: Any, contacts: Any, pitch: Any) -> Any:
+        seen.append((int(phase), contacts, pitch))
+        return correct(observation, positions, phase, contacts, pitch)
+
+    stabilizer.correct = recording  # type: ignore[method-assign]
+    # Past the first toe-off and heel-strike, within the 2 s the bridge runs ahead of the
+    # harness's (silent) energy-totals publisher.
+    edges = np.concatenate([plan.left_contact, plan.right_contact])
+    first = [int(np.flatnonzero(edges == state)[0]) % len(plan) for state in (1, 2)]
+    stop = max(first) + 30
+    assert stop < 1000
+    chunk = ReferenceChunk.from_walk_trajectory(plan, 0, stop)
+    harness.references.publish(convert.reference_chunk_to_msg(chunk))
+    harness.commands.publish(
+        convert.joint_trajectory_to_msg(
+            JointTrajectoryArrays(
+                float(plan.time[0]), plan.time[:stop] - plan.time[0],
+                joints.positions[:stop], joints.velocities[:stop],
+            )
+        )
+    )
+    assert harness.spin_until(lambda: harness.node.step_count == stop - 1)
+    # Step k ends at sample k + 1.
+    contacts = np.stack([chunk.left_contact, chunk.right_contact], axis=1)
+    assert [c for _, c, _ in seen] == [tuple(row) for row in contacts[1:stop].tolist()]
+    # The pitch went over the wire as a quaternion about y.
+    pitches = np.array([p for _, _, p in seen])
+    assert pitches == pytest.approx(chunk.foot_pitch[1:stop], abs=1e-12)
+    assert [phase for phase, _, _ in seen] == chunk.support_phase[1:stop].tolist()
+    assert {state for _, c, _ in seen for state in c} == {0, 1, 2, 3}  # flat, toe, heel, swing

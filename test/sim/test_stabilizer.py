@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from cipm_core.errors import ParameterError, SimulationError
-from cipm_core.gait.trajectory import SupportPhase
+from cipm_core.gait.trajectory import ContactState, SupportPhase
 from cipm_core.robot import JOINT_NAMES, load_robot_description
 from cipm_core.robot.kinematics import LEG_JOINTS, RobotKinematics
 from cipm_sim_bridge.backend import JointCommand, Observation, SimulationConfig
@@ -219,3 +219,99 @@ def test_swing_foot_stays_flat_and_on_its_offset_under_a_tilted_pelvis() -> None
     assert offset_in_world == pytest.approx(planned_swing - stance, abs=5e-4)
     flat = tilt @ swing_rotation
     assert flat[2, 2] == pytest.approx(1.0, abs=1e-5)  # sole z axis vertical
+
+
+# ------------------------------------------------------------------ heel-strike and toe-off
+
+FLAT, TOE, HEEL, SWING = (int(c) for c in ContactState)
+
+
+def test_ankle_feedback_goes_only_to_flat_stance_feet() -> None:
+    """In double support a foot on its toe or heel edge follows its reference, unchanged."""
+    stabilizer = AnkleStabilizer(StabilizerConfig(swing_compensation=False))
+    q = np.linspace(-0.5, 0.5, 12)
+    observation = tilted(0.02, 0.05, rates=(0.1, -0.2, 0.0))
+    both = stabilizer.correct(observation, q, SupportPhase.DOUBLE)
+    for contacts, corrected_sides in (
+        ((FLAT, FLAT), "lr"),
+        ((HEEL, FLAT), "r"),
+        ((FLAT, TOE), "l"),
+        ((TOE, HEEL), ""),
+    ):
+        corrected = stabilizer.correct(observation, q, SupportPhase.DOUBLE, contacts)
+        for side in "lr":
+            columns = list(ANKLES[side])
+            expected = both[columns] if side in corrected_sides else q[columns]
+            assert np.array_equal(corrected[columns], expected), (contacts, side)
+        others = [k for k in range(12) if k not in (*ANKLES["l"], *ANKLES["r"])]
+        assert np.array_equal(corrected[others], q[others])
+
+
+def test_flat_contact_states_are_the_flat_foot_behaviour_bit_for_bit() -> None:
+    """FLAT stance feet and a SWING foot with zero pitch change nothing, in every phase."""
+    q = walking_posture()
+    stabilizer = AnkleStabilizer()
+    observation = tilted(0.03, -0.04, rates=(0.2, 0.1, 0.0), joints=q)
+    for phase, contacts in (
+        (SupportPhase.LEFT, (FLAT, SWING)),
+        (SupportPhase.RIGHT, (SWING, FLAT)),
+        (SupportPhase.DOUBLE, (FLAT, FLAT)),
+    ):
+        plain = stabilizer.correct(observation, q, phase)
+        given = stabilizer.correct(observation, q, phase, contacts, (0.0, 0.0))
+        assert np.array_equal(plain, given)
+
+
+def pitched_walking_posture(pitch: float) -> np.ndarray:
+    """Left support, the right foot ahead and lifted, its sole pitched toe up by ``-pitch``."""
+    kinematics = RobotKinematics(load_robot_description())
+    q = walking_posture()
+    right = [JOINT_NAMES.index(f"r_{j}") for j in LEG_JOINTS]
+    sole = Rotation.from_euler("y", pitch).as_matrix()
+    q[right] = kinematics.leg_ik(
+        "r", np.array([[0.0, 0.0, 0.225]]), np.array([[0.06, -0.03, 0.02]]),
+        None, sole[None], yaw_tolerance=1e-6,
+    )[0]
+    return q
+
+
+def test_a_pitched_swing_foot_keeps_its_planned_orientation_under_a_tilted_pelvis() -> None:
+    """Re-solved for a tilted pelvis, a swing sole planned toe up stays toe up in the world.
+
+    Held flat instead (no pitch given), the heel-strike would be undone before touchdown.
+    """
+    heel_strike = -0.17
+    q = pitched_walking_posture(heel_strike)
+    roll, pitch = 0.03, -0.08
+    stabilizer = AnkleStabilizer(StabilizerConfig(tilt_gain=0.0, tilt_rate_gain=0.0))
+    right = [JOINT_NAMES.index(f"r_{j}") for j in LEG_JOINTS]
+    left = [JOINT_NAMES.index(f"l_{j}") for j in LEG_JOINTS]
+    tilt = Rotation.from_euler("xyz", [roll, pitch, 0.0]).as_matrix()
+    observation = tilted(roll, pitch, joints=q)
+    # Upright and on target: the plan is kept.
+    upright = stabilizer.correct(
+        tilted(0.0, 0.0, joints=q), q, SupportPhase.LEFT, (FLAT, SWING), (0.0, heel_strike)
+    )
+    assert upright == pytest.approx(q, abs=1e-9)
+    corrected = stabilizer.correct(
+        observation, q, SupportPhase.LEFT, (FLAT, SWING), (0.0, heel_strike)
+    )
+    assert np.array_equal(corrected[left], q[left])
+    stance, _ = stabilizer.sole_in_pelvis("l", q[left])
+    planned, planned_rotation = stabilizer.sole_in_pelvis("r", q[right])
+    swing, swing_rotation = stabilizer.sole_in_pelvis("r", corrected[right])
+    assert tilt @ (swing - stance) == pytest.approx(planned - stance, abs=5e-4)
+    world = tilt @ swing_rotation
+    # Same sole orientation as planned (the pelvis was upright in the plan), up to the small
+    # yaw the 5-DOF leg leaves out.
+    assert world[:, 0] == pytest.approx(planned_rotation[:, 0], abs=5e-3)
+    assert math.atan2(world[0, 2], world[2, 2]) == pytest.approx(heel_strike, abs=1e-3)
+    flattened = stabilizer.correct(observation, q, SupportPhase.LEFT, (FLAT, SWING))
+    _, flat_rotation = stabilizer.sole_in_pelvis("r", flattened[right])
+    assert (tilt @ flat_rotation)[2, 2] == pytest.approx(1.0, abs=1e-5)  # held flat
+
+
+def test_bad_contact_states_raise() -> None:
+    """A contact state that is not a ContactState value is refused."""
+    with pytest.raises(SimulationError, match="contact states"):
+        AnkleStabilizer().correct(tilted(0.0, 0.0), np.zeros(12), SupportPhase.DOUBLE, (0, 7))

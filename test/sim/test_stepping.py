@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import ParameterError, SimulationError
-from cipm_core.gait.trajectory import SupportPhase
+from cipm_core.gait.trajectory import ContactState, SupportPhase
+from cipm_core.robot.support import support_phase_of_contacts
 from cipm_msgs_py.arrays import JointTrajectoryArrays
 from cipm_sim_bridge.backend import JointCommand
 from cipm_sim_bridge.mock_backend import MockBackend
@@ -22,6 +23,7 @@ from cipm_sim_bridge.stepping import (
 
 DT = 0.002  # [s]
 N = 12
+FLAT, TOE, HEEL, SWING = (int(c) for c in ContactState)
 
 
 def chunk(start_time: float, points: int, value: float = 0.0) -> JointTrajectoryArrays:
@@ -242,3 +244,46 @@ def test_mock_backend_refuses_use_out_of_order() -> None:
         backend.reset(np.zeros(N))
     with pytest.raises(ParameterError, match="position_gain"):
         MockBackend(DT, position_gain=0.0)
+
+
+# ------------------------------------------------------------------ the feet for the stabiliser
+
+
+def test_each_step_carries_both_feet_contact_states_and_pitches() -> None:
+    """The step's command has the contact states and pitches of the same reference sample."""
+    policy = started()
+    policy.add_commands(chunk(1.0, 11))
+    times = 1.0 + np.arange(11) * DT
+    contacts = np.array([(FLAT, TOE)] * 5 + [(FLAT, SWING)] * 6, dtype=np.int8)
+    pitch = np.column_stack([np.zeros(11), np.linspace(0.0, 0.2, 11)])
+    policy.add_phases(
+        times, support_phase_of_contacts(contacts[:, 0], contacts[:, 1]), contacts, pitch
+    )
+    toe = policy.command(2)  # ends at 1.006 s, sample 3
+    assert toe.support_phase == int(SupportPhase.DOUBLE)
+    assert toe.contacts == (FLAT, TOE) and toe.foot_pitch == (0.0, pytest.approx(0.06))
+    swing = policy.command(7)  # sample 8
+    assert swing.support_phase == int(SupportPhase.LEFT)
+    assert swing.contacts == (FLAT, SWING) and swing.foot_pitch[1] == pytest.approx(0.16)
+    # A later chunk replaces the feet from its first sample on, as it does the phase.
+    policy.add_phases(times[6:], np.zeros(5, dtype=np.int8), np.full((5, 2), HEEL), pitch[6:])
+    assert policy.command(7).contacts == (HEEL, HEEL)
+    policy.discard_done(7)
+    assert policy.command(7).contacts == (HEEL, HEEL)
+    with pytest.raises(ParameterError, match="foot references"):
+        policy.add_phases(times, np.zeros(11, dtype=np.int8), contacts[:3], pitch)
+
+
+def test_phases_without_feet_are_the_flat_foot_gait() -> None:
+    """Phases alone (a flat-foot reference): FLAT stance feet, the swing foot SWING, no pitch."""
+    policy = started()
+    policy.add_commands(chunk(1.0, 4))
+    policy.add_phases(
+        1.0 + np.arange(4) * DT, np.array([0, 1, 2, 0], dtype=np.int8)
+    )
+    assert [policy.command(k).contacts for k in range(3)] == [
+        (FLAT, SWING), (SWING, FLAT), (FLAT, FLAT)
+    ]
+    assert policy.command(0).foot_pitch == (0.0, 0.0)
+    fresh = SteppingPolicy(BridgeSettings(), DT, N)
+    assert fresh.feet.at(0.5) == ((FLAT, FLAT), (0.0, 0.0))  # standing before any reference

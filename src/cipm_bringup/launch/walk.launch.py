@@ -80,6 +80,26 @@ def _check_before_start(context: LaunchContext) -> list[Node]:
     return []
 
 
+def _sim_bridge(context: LaunchContext) -> list[Node]:
+    """The simulator with its files; feet:=heeltoe adds sim_bridge_heeltoe.yaml after them."""
+    feet = LaunchConfiguration("feet").perform(context)
+    contact = [] if feet == "flat" else [_config_path(f"sim_bridge_{feet}.yaml")]
+    gui = LaunchConfiguration("gui").perform(context) == "true"
+    return [
+        Node(
+            package="cipm_sim_bridge",
+            executable="sim_bridge_node",
+            name="sim_bridge_node",
+            output="screen",
+            parameters=[
+                *_config_files("sim_bridge_node"),  # the clock master: use_sim_time there
+                *contact,
+                {"gui": gui},
+            ],
+        )
+    ]
+
+
 def _planner(context: LaunchContext) -> list[Node]:
     """The planner with its preset, the model and the gait arguments that were given."""
     speed = LaunchConfiguration("speed").perform(context)
@@ -144,7 +164,6 @@ def _robot_state_publisher(context: LaunchContext) -> list[Node]:
 
 
 def generate_launch_description() -> LaunchDescription:
-    gui = LaunchConfiguration("gui")
     summary_path = LaunchConfiguration("energy_summary_path")
     sim_time = {"use_sim_time": True}
 
@@ -200,16 +219,7 @@ def generate_launch_description() -> LaunchDescription:
                 for name, (_, _, description) in PLANNER_ARGUMENTS.items()
             ),
             OpaqueFunction(function=_check_before_start),
-            Node(
-                package="cipm_sim_bridge",
-                executable="sim_bridge_node",
-                name="sim_bridge_node",
-                output="screen",
-                parameters=[
-                    *_config_files("sim_bridge_node"),  # the clock master: use_sim_time there
-                    {"gui": ParameterValue(gui, value_type=bool)},
-                ],
-            ),
+            OpaqueFunction(function=_sim_bridge),
             OpaqueFunction(function=_planner),
             Node(
                 package="cipm_planner",

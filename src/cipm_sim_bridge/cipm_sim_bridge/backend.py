@@ -105,7 +105,7 @@ class SimulationConfig:
             any: on a flat sole its corner contacts hold the yaw by their lever arms, but a
             foot on one corner (a toe or heel edge, or a rocking sole) then spins freely.
             The heel-toe gait sets :data:`HEEL_TOE_FOOT_SPINNING_FRICTION`
-            (:func:`heel_toe_simulation`; docs/design.md section 11); the flat-foot preset
+            (:func:`heel_toe_simulation`; docs/design.md section 12); the flat-foot preset
             keeps 0 and its results.
     """
 
@@ -186,7 +186,7 @@ HEEL_TOE_FOOT_SPINNING_FRICTION = 0.01  # [m]
 
 A 40 mm stretch of a toe or heel edge pressed evenly with friction coefficient 1 resists a turn
 about the vertical with mu * N * L / 4 = 0.01 m times its load N; measured in docs/design.md
-section 11: without it the box foot, which PyBullet lets rest on a single corner, spins
+section 12: without it the box foot, which PyBullet lets rest on a single corner, spins
 (7-8 degrees per step in the fast heel-toe walk) and the walk loses up to 19 % of its
 distance; with it every model walks within 0.4 %.
 """

@@ -16,6 +16,13 @@ about ``dt / position_gain`` = 20 ms while the torque stays within the limit: a 
 servo. The torque the motor applied is read back with ``getJointStates`` (under
 POSITION_CONTROL PyBullet reports it; under TORQUE_CONTROL it would report zero).
 
+Foot contact: the foot is a box; PyBullet reports up to four contact points per foot on the
+ground. A flat sole gets its corners; a sole on its toe or heel edge gets the two corners of
+that edge, but the solver often loads only one of them (a sole rolled by a few tenths of a
+degree rests on a corner), and a corner contact has no torsional friction unless
+``foot_spinning_friction`` gives it some (the heel-toe setting; docs/design.md section 12).
+:meth:`PyBulletBackend.foot_contact_points` returns what a step produced.
+
 Reported state: PyBullet's base pose and velocity are those of the base's inertial frame; they
 are converted to the URDF ``base_link`` frame. The whole-body COM is the mass-weighted mean of
 the link COMs. The measured ZMP is the centre of pressure of the ground contacts
@@ -608,6 +615,30 @@ class PyBulletBackend(Backend):
         else:
             zmp = np.full(3, np.nan)
         return zmp, np.array(left), np.array(right)
+
+    def foot_contact_points(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The ground contacts of each foot after the last step (for measuring edge contact).
+
+        Returns:
+            Left foot contact points on the ground (K, 3) [m] and their normal forces (K,)
+            [N], then the same for the right foot; PyBullet's contact manifold as it is,
+            unloaded points (normal force 0) included.
+
+        Raises:
+            SimulationError: Called before :meth:`reset` or after :meth:`close`.
+        """
+        self._require_open()
+        if not self._is_reset:
+            raise SimulationError("foot_contact_points() called before reset()")
+        contacts = pybullet.getContactPoints(
+            bodyA=self._robot, bodyB=self._plane, physicsClientId=self._client
+        )
+        result = []
+        for links in (self._left_foot_links, self._right_foot_links):
+            mine = [c for c in contacts if c[3] in links]
+            result.append(np.array([c[6] for c in mine]).reshape(-1, 3))
+            result.append(np.array([c[9] for c in mine], dtype=float))
+        return result[0], result[1], result[2], result[3]
 
     def sole_poses_in_world(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Current sole-frame poses (forward kinematics of the simulated robot).

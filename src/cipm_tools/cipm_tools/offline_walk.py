@@ -20,7 +20,7 @@ with the plan's pitches and pivots), the stabiliser gets both feet's planned con
 and pitches per sample (ankle feedback only on FLAT stance feet; a pitched swing foot keeps
 its planned orientation), and, unless the caller gives its own simulator settings, the
 heel-toe walk runs with the feet's spinning friction of
-:func:`cipm_sim_bridge.backend.heel_toe_simulation` (docs/design.md section 11). A flat-foot
+:func:`cipm_sim_bridge.backend.heel_toe_simulation` (docs/design.md section 12). A flat-foot
 plan runs exactly as it always has.
 
 Fall criteria (:class:`WalkCriteria`, the project's definition of walking): trunk roll and pitch

@@ -439,7 +439,8 @@ def walk_specs(
         extra_parameters: More ``-p`` parameters per node name.
         tf: Also start ``state_publisher_node`` (:data:`TF_NODE`: /tf and /tf_static), last.
         feet: ``flat`` (the paper's) or ``heeltoe``: the planner also reads
-            ``planner_heeltoe.yaml`` (heel-strike and toe-off), after its speed preset.
+            ``planner_heeltoe.yaml`` (heel-strike and toe-off), after its speed preset, and
+            the simulator ``sim_bridge_heeltoe.yaml`` (the feet's contact for that gait).
 
     Returns:
         The specs in start order (``WALK_NODES``, then ``TF_NODE`` if ``tf``).
@@ -462,6 +463,8 @@ def walk_specs(
         templates = names.CONFIG_FILES[node]
         if node == names.PLANNER_NODE and feet != "flat":
             templates = (*templates, f"planner_{feet}.yaml")
+        if node == names.SIM_BRIDGE_NODE and feet != "flat":
+            templates = (*templates, f"sim_bridge_{feet}.yaml")
         for template in templates:
             path = config_dir / template.format(speed=speed)
             if not path.is_file():
