@@ -23,10 +23,15 @@ Variants (docs/design.md section 12):
   corners) or by two rounded edges (cylinders r = 5 mm along y, their lowest lines on the
   toe and heel edges), so the sole rectangle is the same.
 
-Run from the repository root (about 20 s per model and speed and variant)::
+``--push-sweep`` instead walks the flat and the heel-toe gait (heel-toe contact setting) with
+a 10 N, 0.1 s forward push on the trunk starting at mid-walk plus -0.3 .. +0.3 s and prints
+the largest pelvis tilt of each run, or F for a fall (tilt beyond 15 degrees).
+
+Run from the repository root (about 3 s per walk)::
 
     python bench/edge_contact_report.py                 # CIPM, both speeds
     python bench/edge_contact_report.py --models lipm,cipm,ipm --shapes
+    python bench/edge_contact_report.py --models lipm,cipm,ipm --push-sweep
 """
 
 from __future__ import annotations
@@ -196,13 +201,46 @@ def run(
     return summary, stats
 
 
+def push_sweep(models: list[str], speeds: list[str], kinematics: RobotKinematics) -> None:
+    """Largest tilt (or F) per push start, flat and heel-toe, every model and speed."""
+    from cipm_sim_bridge.backend import ExternalPush, heel_toe_simulation
+    from cipm_tools.offline_walk import run_planned_walk
+
+    offsets = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)
+    print("push start - mid-walk [s]: " + " ".join(f"{o:+.1f}" for o in offsets))
+    for speed in speeds:
+        step_length, step_period = SPEEDS[speed]
+        gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
+        for model in models:
+            for feet, rotation in (("flat", None), ("heel-toe", HEEL_TOE)):
+                walk = plan_walk(gait, model_parameters(model), foot_rotation=rotation)
+                plan = solve_walk_trajectory_ik(kinematics, walk)
+                middle = walk.time[0] + walk.duration / 2
+                cells = []
+                for offset in offsets:
+                    push = ExternalPush(middle + offset, 0.1, force_in_world=(10.0, 0.0, 0.0))
+                    config = SimulationConfig(pushes=(push,))
+                    if rotation is not None:
+                        config = heel_toe_simulation(config)
+                    summary = run_planned_walk(
+                        walk, config, kinematics=kinematics, joint_plan=plan
+                    ).summary
+                    tilt = math.degrees(max(summary.max_abs_roll, summary.max_abs_pitch))
+                    cells.append("   F" if summary.fell else f"{tilt:4.0f}")
+                print(f"{model} {speed} {feet:8s} " + " ".join(cells), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--models", default="cipm", help="comma-separated: lipm,cipm,ipm")
     parser.add_argument("--speeds", default="slow,fast", help="comma-separated: slow,fast")
     parser.add_argument("--shapes", action="store_true", help="also the rounded-foot URDFs")
+    parser.add_argument("--push-sweep", action="store_true", help="push timing sweep only")
     args = parser.parse_args()
     kinematics = RobotKinematics(load_robot_description())
+    if args.push_sweep:
+        push_sweep(args.models.split(","), args.speeds.split(","), kinematics)
+        return
     spin = replace(SimulationConfig(), foot_spinning_friction=HEEL_TOE_FOOT_SPINNING_FRICTION)
     with tempfile.TemporaryDirectory(prefix="cipm_feet_") as directory:
         variants = [
