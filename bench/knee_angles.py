@@ -13,18 +13,26 @@ of the robot in the project's URDF. Printed:
    the steady steps (first and last single support excluded), in degrees (0 = straight).
 4. Multibody ZMP (paper eq. 20/21 over all links, with and without the links' angular
    momentum): smallest margin to the support polygon, and the phase where it occurs.
+5. Both gaits, flat feet and heel-strike + toe-off (``HEEL_TOE``), at the fairness rule's
+   heights for that gait (every knee bent >= 15 degrees, the same feet for every model): the
+   height, the stance knee at the start, middle and end of single support (steady steps) and
+   the binding instant (leg, role, time) the rule found.
+
+Run: .venv/bin/python bench/knee_angles.py
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from cipm_core.fairness import FairnessRule, fair_heights
 from cipm_core.gait import (
     MODELS,
     GaitParameters,
     model_parameters,
     plan_walk,
 )
+from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.robot import (
     RobotKinematics,
     leg_reach_margin,
@@ -120,6 +128,25 @@ def main() -> None:
                 f"   {spare * 1e3:8.1f}     {margins[0].min() * 1e3:8.1f} |"
                 f" {margins[1].min() * 1e3:6.1f}          {phase:7s}  {reference * 1e3:8.1f}"
             )
+
+
+    print("5. both gaits at the fairness rule's heights (every knee bent >= 15 deg)")
+    print("   gait     case  model  height   knee start  mid-stance  end   binding instant")
+    for feet, rotation in (("flat", None), ("heel-toe", HEEL_TOE)):
+        rule = FairnessRule() if rotation is None else FairnessRule(foot_rotation=rotation)
+        for case in CASES:
+            label = "slow" if case[1] == 0.8 else "fast"
+            gait = GaitParameters(step_length=case[0], step_period=case[1])
+            fair = fair_heights(gait, robot, rule, tuple(MODELS))
+            for model, choice in fair.choices.items():
+                plan = plan_walk(gait, choice.parameters(), foot_rotation=rotation)
+                joints = solve_walk_trajectory_ik(robot, plan)
+                knees = np.degrees(single_support_knee_angles(joints, plan.support_phase)[1:-1])
+                start, middle, end = knees.mean(axis=0)
+                print(
+                    f"   {feet:8s} {label:5s} {model:5s} {choice.value:.4f}  {start:8.1f}"
+                    f"  {middle:10.1f}  {end:5.1f}   {choice.knees.binding}"
+                )
 
 
 if __name__ == "__main__":

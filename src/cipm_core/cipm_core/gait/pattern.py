@@ -155,6 +155,7 @@ def _check_rotation(
 
 
 _CONTACT_NAMES = {int(c): c.name.lower() for c in ContactState}
+_EDGE_CONTACTS = (int(ContactState.TOE), int(ContactState.HEEL))
 
 
 def walk_samples(gait: GaitParameters) -> float:
@@ -781,19 +782,27 @@ class GaitPlanner:
         if rotation.flat or not time.size:
             return
         left, right = feet[SupportPhase.LEFT], feet[SupportPhase.RIGHT]
+        # Only samples with a foot on an edge: elsewhere the support is the flat-foot gait's.
+        edges = np.flatnonzero(
+            np.isin(left.contact, _EDGE_CONTACTS) | np.isin(right.contact, _EDGE_CONTACTS)
+        )
+        if not edges.size:
+            return
         margin = support_region_margin(
-            zmp, left.position, right.position, left.contact, right.contact, self._sole,
-            left_rotation=left.rotation, right_rotation=right.rotation,
+            zmp[edges], left.position[edges], right.position[edges], left.contact[edges],
+            right.contact[edges], self._sole, left_rotation=left.rotation[edges],
+            right_rotation=right.rotation[edges],
         )
         k = int(np.argmin(margin))
         if not margin[k] >= rotation.min_support_margin:
+            at = edges[k]
             contacts = (
-                f"left foot {_CONTACT_NAMES[int(left.contact[k])]}, right foot "
-                f"{_CONTACT_NAMES[int(right.contact[k])]}"
+                f"left foot {_CONTACT_NAMES[int(left.contact[at])]}, right foot "
+                f"{_CONTACT_NAMES[int(right.contact[at])]}"
             )
             raise InfeasibleStepError(
                 f"step {step}: the planned ZMP comes within {margin[k] * 1e3:.2f} mm of the "
-                f"support region's edge at t = {time[k]:.4f} s ({contacts}); "
+                f"support region's edge at t = {time[at]:.4f} s ({contacts}); "
                 f"min_support_margin is {rotation.min_support_margin * 1e3:.1f} mm. A foot "
                 "on its toe or heel edge supports along that edge only: shorten "
                 f"toe_off_before ({rotation.toe_off_before} s) or heel_strike_after "
