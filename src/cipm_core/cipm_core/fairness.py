@@ -18,6 +18,10 @@ straighter-knee LIPM (a higher h with a smaller margin) recovers part of CIPM's 
 :func:`highest_feasible` with another margin, and the sweep figure of
 :mod:`cipm_tools.figures`, show how much.
 
+Every candidate must also keep every joint within its URDF angle and speed limits (what the
+planner's robot-true check asks): where the knee margin allows a height that a limit does
+not (a fast foot rotation), the rule takes the highest height below it within both.
+
 **With heel-strike and toe-off** the rule is the same, and the feet are part of it:
 :attr:`FairnessRule.foot_rotation` gives every model the same foot rotation (angles and
 windows), and every leg the same knee budget at every instant (stance leg, swing leg, both
@@ -39,7 +43,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.errors import CipmError, InfeasibleStepError, JointLimitError, ParameterError
 from cipm_core.gait import (
     MODELS,
     GaitParameters,
@@ -52,6 +56,8 @@ from cipm_core.gait import (
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.robot import RobotKinematics, load_robot_description, solve_walk_trajectory_ik
 from cipm_core.robot.feasibility import KNEE_MARGIN, smallest_knee_bend
+
+_LIMIT_SEARCH = 0.03  # [m] how far below the knee-margin height the joint-limit search goes
 
 
 @dataclass(frozen=True)
@@ -101,6 +107,7 @@ class KneeStatistics:
         binding: Where the smallest bend occurs, e.g. "swing leg in single support at
             t = 0.968 s" ("" if unreachable).
         reason: Why the walk could not be evaluated ("" if it could).
+        limit_violation: The first joint angle or speed beyond its URDF limit ("" if none).
     """
 
     min_knee: float
@@ -108,6 +115,7 @@ class KneeStatistics:
     stance_knee_max: float
     binding: str = ""
     reason: str = ""
+    limit_violation: str = ""
 
     @property
     def feasible(self) -> bool:
@@ -205,7 +213,8 @@ def knee_statistics(
 
     Returns:
         The knee statistics; ``min_knee = -inf`` with the reason if the walk cannot be planned
-        or the legs cannot reach it.
+        or the legs cannot reach it; ``limit_violation`` names a joint angle or speed beyond
+        its URDF limit (the walk is evaluated all the same).
     """
     try:
         walk = plan_walk(gait, model, foot_rotation=foot_rotation)
@@ -218,11 +227,17 @@ def knee_statistics(
     phase = walk.support_phase
     stance = np.concatenate([left[phase == SupportPhase.LEFT], right[phase == SupportPhase.RIGHT]])
     bend = smallest_knee_bend(kinematics, joints.positions, walk)  # the knee margin's measure
+    try:
+        kinematics.check_joint_limits(joints.positions, joints.velocities, time=walk.time)
+        violation = ""
+    except JointLimitError as err:
+        violation = str(err)
     return KneeStatistics(
         min_knee=bend.angle,
         stance_knee_min=float(stance.min()) if stance.size else math.nan,
         stance_knee_max=float(stance.max()) if stance.size else math.nan,
         binding=bend.describe(),
+        limit_violation=violation,
     )
 
 
@@ -269,6 +284,25 @@ def highest_feasible(
         mid = 0.5 * (low + high)
         stats = evaluate(mid)
         if stats.feasible and stats.min_knee >= rule.knee_margin:
+            low, low_stats = mid, stats
+        else:
+            high = mid
+    if not low_stats.limit_violation:
+        return FairChoice(model, low, low_stats)
+    # The knee margin allows this height but a joint angle or speed limit does not (a fast
+    # foot rotation, say): the highest height below it within both, by a second bisection.
+    high, low = low, max(rule.lower, low - _LIMIT_SEARCH)
+    low_stats = evaluate(low)
+    if not (low_stats.feasible and low_stats.min_knee >= rule.knee_margin
+            and not low_stats.limit_violation):
+        raise InfeasibleStepError(
+            f"{model}: no {spec.size_field} in [{low:.4f}, {high:.4f}] m keeps the knee margin "
+            f"within the joint limits ({low_stats.limit_violation or low_stats.reason})"
+        )
+    while high - low > rule.tolerance:
+        mid = 0.5 * (low + high)
+        stats = evaluate(mid)
+        if stats.feasible and stats.min_knee >= rule.knee_margin and not stats.limit_violation:
             low, low_stats = mid, stats
         else:
             high = mid
