@@ -38,8 +38,8 @@ Config keys (all optional; JSON, or YAML with the same structure)::
     knee_margin_deg: 15.0        # the fairness rule's margin
     feet: [flat, heeltoe]        # gaits: flat feet (the paper's) and/or heel-strike + toe-off
     heel_toe:                    # the heel-toe gait (every model the same), default:
-      {toe_off_angle_deg: 10, heel_strike_angle_deg: 10, toe_off_before: 0.05,
-       toe_off_after: 0.1, heel_strike_before: 0.1, heel_strike_after: 0.05,
+      {toe_off_angle_deg: 8, heel_strike_angle_deg: 12, toe_off_before: 0.05,
+       toe_off_after: 0.2, heel_strike_before: 0.2, heel_strike_after: 0.06,
        min_support_margin: 0.005}
     sweep: true                  # fairness sweep figure (library + simulation)
     sweep_points: 4              # simulated h and r values per walk (plus the rule's)

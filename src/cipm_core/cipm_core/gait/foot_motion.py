@@ -164,20 +164,23 @@ class FootRotationParameters:
 
 
 HEEL_TOE = FootRotationParameters(
-    toe_off_angle=math.radians(10.0),
-    heel_strike_angle=math.radians(10.0),
+    toe_off_angle=math.radians(8.0),
+    heel_strike_angle=math.radians(12.0),
     toe_off_before=0.05,
-    toe_off_after=0.1,
-    heel_strike_before=0.1,
-    heel_strike_after=0.05,
+    toe_off_after=0.2,
+    heel_strike_before=0.2,
+    heel_strike_after=0.06,
 )
-"""The heel-toe preset: 10 degrees of toe-off and heel-strike for both paper speeds.
+"""The heel-toe preset: 8 degrees of toe-off and 12 of heel-strike, for both paper speeds.
 
-On the ground, each rotation takes 0.05 s, so the toe-off before lift-off and the heel-strike
-after touchdown never overlap in the 0.12 s double support of the fast walk (0.16 s slow):
-a foot on its edge supports along that edge only, and with both feet on their edges the
-support region is too thin for the ZMP to cross it. In the air each takes 0.1 s. The
-fastest pitch rate is 1.875 x 10 degrees / 0.05 s = 6.5 rad/s, below the joints' 10 rad/s.
+Chosen without looking at torque or energy: among the settings within every joint's speed
+limit whose ground windows fit the fast walk's 0.12 s double support without overlapping (a
+foot on its edge supports along that edge only, and with both feet on their edges the
+support region is too thin for the ZMP), the one with the highest fairness-rule COM averaged
+over LIPM and CIPM and both speeds (README, "The heel-toe gait"). On the ground the
+toe-off takes 0.05 s before lift-off and the heel-strike 0.06 s after touchdown; in the air
+each takes 0.2 s. Larger angles need longer ground windows than the double support has
+(20 degrees of heel-strike in 0.07 s drives the ankle past 10 rad/s).
 """
 
 
