@@ -64,7 +64,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from cipm_core.energy import MEASURE_UNITS, MEASURES, EnergyConfig, integrate_offline
+from cipm_core.energy import (
+    MEASURE_UNITS,
+    MEASURES,
+    PHASE_BUCKETS,
+    EnergyConfig,
+    integrate_offline,
+)
 from cipm_core.errors import CipmError, ParameterError, SimulationError
 from cipm_core.fairness import (
     FairHeights,
@@ -74,17 +80,21 @@ from cipm_core.fairness import (
 )
 from cipm_core.gait import MODEL_NAMES, MODELS, GaitParameters, model_parameters, plan_walk
 from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters
+from cipm_core.phases import SupportPhase
 from cipm_core.robot import RobotKinematics, default_urdf_path, load_robot_description
+from cipm_core.robot.support import support_phase_of_contacts
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
 from cipm_tools.bagio import BagWriter, jazzy_typestore
 from cipm_tools.clock import ClockFollower
 from cipm_tools.figures import (
+    RotationSweep,
     SizeSweep,
     fig4_curves,
     fig4_figure,
     library_sweep,
+    rotation_sweep_figure,
     save_figure,
     sweep_figure,
     sweep_grid,
@@ -769,6 +779,7 @@ class ExperimentResult:
         table: The report table.
         incomplete: ``"<case>: <why>"`` for every recorded walk the report finds incomplete
             (froze, fell, lost samples).
+        rotation_sweeps: The foot-rotation sweep, one per walk (heel-toe runs only).
     """
 
     config: ExperimentConfig
@@ -778,6 +789,7 @@ class ExperimentResult:
     sweeps: tuple[SizeSweep, ...]
     table: str
     incomplete: tuple[str, ...] = ()
+    rotation_sweeps: tuple[RotationSweep, ...] = ()
 
 
 def _sizes_for(
@@ -849,6 +861,131 @@ def simulated_sweep(
         cipm=np.array(values["cipm"]),
         fair_height=fair.lipm_height,
         fair_radius=fair.cipm_radius,
+    )
+
+
+#: Scales of the heel-toe angles in the foot-rotation sweep (0 = flat feet, 1 = the preset).
+ROTATION_SCALES = (0.0, 0.5, 1.0)
+ROTATION_SWEEP_STEPS = 10  # [-] steps of each simulated walk of the sweep
+
+
+def rotation_sweep_record(sweep: RotationSweep) -> dict[str, Any]:
+    """A foot-rotation sweep as JSON-ready values (NaN as null)."""
+    def values(array: np.ndarray) -> list[float | None]:
+        return [_finite(float(v)) for v in array]
+
+    return {
+        "step_length_m": sweep.step_length,
+        "step_period_s": sweep.step_period,
+        "toe_off_deg": values(sweep.toe_off_deg),
+        "heel_strike_deg": values(sweep.heel_strike_deg),
+        "lipm_height_m": values(sweep.lipm_height),
+        "cipm_radius_m": values(sweep.cipm_radius),
+        "lipm_stance_knee_min_deg": values(sweep.lipm_stance_knee),
+        "cipm_stance_knee_min_deg": values(sweep.cipm_stance_knee),
+        "knee_ssp_abs_torque_ratio": values(sweep.knee_ssp_ratio),
+        "total_abs_torque_ratio": values(sweep.total_ratio),
+    }
+
+
+def rotation_sweep_summary(sweep: RotationSweep) -> str:
+    """One line per sweep point, for printing."""
+    lines = [
+        f"foot-rotation sweep, v = {sweep.step_length / sweep.step_period:.3f} m/s "
+        "(toe-off/heel-strike: LIPM h, CIPM r, CIPM/LIPM knee SSP and whole-walk |tau| integral)"
+    ]
+    for k in range(sweep.toe_off_deg.size):
+        lines.append(
+            f"  {sweep.toe_off_deg[k]:4.1f}/{sweep.heel_strike_deg[k]:4.1f} deg: "
+            f"h = {sweep.lipm_height[k]:.4f} m, r = {sweep.cipm_radius[k]:.4f} m, "
+            f"knee SSP {sweep.knee_ssp_ratio[k]:.3f}, total {sweep.total_ratio[k]:.3f}"
+        )
+    return "\n".join(lines)
+
+
+def _walk_torques(result: Any) -> tuple[float, float]:
+    """(knee SSP, all-joint whole-walk) time integrals of |torque| of an offline walk."""
+    plan = result.plan
+    n = len(result.time)
+    phases = np.full(n, int(SupportPhase.DOUBLE), dtype=np.int64)
+    planned = support_phase_of_contacts(plan.left_contact, plan.right_contact)
+    phases[: min(n, planned.size)] = planned[:n]
+    totals = integrate_offline(
+        result.time, result.joint_velocities, result.joint_torques,
+        EnergyConfig(joint_count=len(result.joint_names), expected_dt=float(result.dt)),
+        phases,
+    )
+    measure = MEASURES.index("abs_torque_integral")
+    single = totals.by_phase[PHASE_BUCKETS.index("single")][:, measure]
+    knees = [result.joint_names.index(j) for j in ("l_knee", "r_knee")]
+    return float(single[knees].sum()), float(totals.total("abs_torque_integral"))
+
+
+def rotation_sweep(
+    walk: Walk,
+    config: ExperimentConfig,
+    kinematics: RobotKinematics,
+    steps: int,
+    progress: Callable[[str], None],
+    scales: Sequence[float] = ROTATION_SCALES,
+) -> RotationSweep:
+    """The fairness rule and simulated torques of LIPM and CIPM over foot-rotation angles.
+
+    Each point scales ``config.heel_toe``'s angles by one of ``scales`` (windows kept; 0 is
+    flat feet). LIPM and CIPM get the rule's height for that rotation (the same feet for
+    both), then walk ``steps`` steps offline. A point the rule cannot place, or a walk that
+    falls, is NaN.
+    """
+    from cipm_tools.offline_walk import run_planned_walk
+
+    gait = GaitParameters(
+        step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
+    )
+    columns: dict[str, list[float]] = {
+        k: [] for k in ("toe", "heel", "h", "r", "knee_h", "knee_r", "knee", "total")
+    }
+    for scale in scales:
+        rotation = replace(
+            config.heel_toe,
+            toe_off_angle=scale * config.heel_toe.toe_off_angle,
+            heel_strike_angle=scale * config.heel_toe.heel_strike_angle,
+        )
+        columns["toe"].append(math.degrees(rotation.toe_off_angle))
+        columns["heel"].append(math.degrees(rotation.heel_strike_angle))
+        torques: dict[str, tuple[float, float]] = {}
+        for model, size_key, knee_key in (("lipm", "h", "knee_h"), ("cipm", "r", "knee_r")):
+            try:
+                rule = replace(config.rule, foot_rotation=rotation)
+                choice = highest_feasible(gait, model, kinematics, rule)
+                columns[size_key].append(choice.value)
+                columns[knee_key].append(math.degrees(choice.knees.stance_knee_min))
+                plan = plan_walk(gait, choice.parameters(), foot_rotation=rotation)
+                result = run_planned_walk(plan)
+                if not result.summary.fell:
+                    torques[model] = _walk_torques(result)
+            except CipmError as err:
+                progress(f"    rotation sweep {walk.label} x{scale:g} {model}: {err}")
+                if len(columns[size_key]) < len(columns["toe"]):  # the rule found no height
+                    columns[size_key].append(math.nan)
+                    columns[knee_key].append(math.nan)
+            progress(
+                f"    rotation sweep {walk.label} toe-off {columns['toe'][-1]:.0f} deg {model}"
+            )
+        both = "lipm" in torques and "cipm" in torques
+        columns["knee"].append(torques["cipm"][0] / torques["lipm"][0] if both else math.nan)
+        columns["total"].append(torques["cipm"][1] / torques["lipm"][1] if both else math.nan)
+    arrays = {k: np.array(v, dtype=float) for k, v in columns.items()}
+    return RotationSweep(
+        step_length=walk.step_length,
+        step_period=walk.step_period,
+        toe_off_deg=arrays["toe"],
+        heel_strike_deg=arrays["heel"],
+        lipm_height=arrays["h"],
+        cipm_radius=arrays["r"],
+        lipm_stance_knee=arrays["knee_h"],
+        cipm_stance_knee=arrays["knee_r"],
+        knee_ssp_ratio=arrays["knee"],
+        total_ratio=arrays["total"],
     )
 
 
@@ -992,14 +1129,27 @@ def run_experiment(
         files["sweep"] = save_figure(
             sweep_figure(sweeps, config.knee_margin_deg), figures_dir / "fairness_sweep.png"
         )
+    rotation_sweeps: list[RotationSweep] = []
+    if config.sweep and "heeltoe" in config.feet:
+        steps = min(config.steps, ROTATION_SWEEP_STEPS)
+        say(
+            f"figures: foot-rotation sweep (toe-off/heel-strike x {list(ROTATION_SCALES)}, "
+            f"the rule's h and r, simulated {steps}-step walks)"
+        )
+        for walk in config.walks:
+            rotation_sweeps.append(rotation_sweep(walk, config, kinematics, steps, say))
+        files["rotation_sweep"] = save_figure(
+            rotation_sweep_figure(rotation_sweeps), figures_dir / "heel_toe_sweep.png"
+        )
     files["experiment"] = out / "experiment.json"
-    files["experiment"].write_text(
-        json.dumps(_experiment_record(config, heights, results, sweeps, files), indent=2) + "\n"
-    )
+    record = _experiment_record(config, heights, results, sweeps, files)
+    record["rotation_sweeps"] = [rotation_sweep_record(r) for r in rotation_sweeps]
+    files["experiment"].write_text(json.dumps(record, indent=2) + "\n")
     if domain_lock is not None:
         domain_lock.close()  # release the ROS domain
     return ExperimentResult(
-        config, heights, tuple(results), files, tuple(sweeps), table, incomplete
+        config, heights, tuple(results), files, tuple(sweeps), table, incomplete,
+        tuple(rotation_sweeps),
     )
 
 
@@ -1161,6 +1311,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(fair.describe())
     for sweep in result.sweeps:
         print(sweep_summary(sweep))
+    for rotation in result.rotation_sweeps:
+        print(rotation_sweep_summary(rotation))
     print(f"\nwrote (in {time.monotonic() - started:.0f} s):")
     for key, path in result.files.items():
         print(f"  {key}: {path}")

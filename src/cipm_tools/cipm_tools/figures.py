@@ -441,6 +441,80 @@ def sweep_figure(sweeps: Sequence[SizeSweep], knee_margin_deg: float | None = No
     return fig
 
 
+@dataclass(frozen=True)
+class RotationSweep:
+    """The fairness rule and simulated torques over the foot-rotation angles, one walk (S, T).
+
+    Each point scales the heel-toe preset's angles (0 = flat feet, 1 = the preset; windows
+    kept); LIPM and CIPM stand at the rule's height for that rotation.
+
+    Attributes:
+        step_length: S [m].
+        step_period: T [s].
+        toe_off_deg: Toe-off angle of each point, shape (P,) [deg].
+        heel_strike_deg: Heel-strike angle of each point, shape (P,) [deg].
+        lipm_height: The rule's h, shape (P,) [m] (NaN where no height keeps the rule).
+        cipm_radius: The rule's r, shape (P,) [m].
+        lipm_stance_knee: LIPM's smallest stance-knee bend in single support, (P,) [deg].
+        cipm_stance_knee: CIPM's, (P,) [deg].
+        knee_ssp_ratio: CIPM/LIPM of the knees' time integral of |torque| in single support,
+            simulated, shape (P,) [1] (NaN where a walk fell or could not be run).
+        total_ratio: CIPM/LIPM of the whole-walk integral of |torque| over every joint, (P,).
+    """
+
+    step_length: float
+    step_period: float
+    toe_off_deg: FloatArray
+    heel_strike_deg: FloatArray
+    lipm_height: FloatArray
+    cipm_radius: FloatArray
+    lipm_stance_knee: FloatArray
+    cipm_stance_knee: FloatArray
+    knee_ssp_ratio: FloatArray
+    total_ratio: FloatArray
+
+
+def rotation_sweep_figure(sweeps: Sequence[RotationSweep]) -> Figure:
+    """Heights (top) and CIPM/LIPM torque ratios (bottom) over the toe-off angle, per walk.
+
+    Args:
+        sweeps: One per walk.
+
+    Returns:
+        The figure (matplotlib, no pyplot state).
+    """
+    fig = Figure(figsize=(5.5 * len(sweeps), 7.0), layout="constrained")
+    axes = fig.subplots(2, len(sweeps), squeeze=False)
+    for col, sweep in enumerate(sweeps):
+        top, bottom = axes[0, col], axes[1, col]
+        x = sweep.toe_off_deg
+        top.plot(x, 1e3 * sweep.lipm_height, "o-", color="tab:blue", label="LIPM h")
+        top.plot(x, 1e3 * sweep.cipm_radius, "s-", color="tab:red", label="CIPM r")
+        top.set_ylabel("fairness-rule height [mm]")
+        twin = top.twinx()
+        twin.plot(x, sweep.lipm_stance_knee, "o:", color="tab:blue", alpha=0.6)
+        twin.plot(x, sweep.cipm_stance_knee, "s:", color="tab:red", alpha=0.6)
+        twin.set_ylabel("smallest stance-knee bend in SSP [deg] (dotted)")
+        top.set_title(
+            f"v = {sweep.step_length / sweep.step_period:.3f} m/s (S = {sweep.step_length:.2f}"
+            f" m, T = {sweep.step_period:.2f} s)"
+        )
+        top.legend(fontsize=8, loc="upper left")
+        top.grid(True, alpha=0.3)
+        bottom.axhline(1.0, color="0.5", lw=0.8)
+        bottom.plot(x, sweep.knee_ssp_ratio, "o-", color="tab:purple",
+                    label="knees, single support")
+        bottom.plot(x, sweep.total_ratio, "s-", color="tab:green", label="all joints, whole walk")
+        bottom.set_ylabel("CIPM / LIPM, time integral of |torque|")
+        labels = [f"{t:.0f}/{h:.0f}" for t, h in zip(sweep.toe_off_deg, sweep.heel_strike_deg,
+                                                       strict=True)]
+        bottom.set_xticks(x, labels)
+        bottom.set_xlabel("toe-off / heel-strike angle [deg] (0/0 = flat feet)")
+        bottom.legend(fontsize=8)
+        bottom.grid(True, alpha=0.3)
+    return fig
+
+
 def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
     """Write a figure as PNG (parent directories created) and return the path."""
     out = Path(path)
