@@ -1,7 +1,8 @@
 """Simulated 20-step heel-toe walks: every model at both paper speeds, disturbances, contact.
 
 Acceptance 4 of issue 10 for the offline pipeline: plan with heel-strike and toe-off (the
-planner's ``HEEL_TOE`` preset: 10 degrees, 0.05 s on the ground, 0.1 s in the air), the walk IK
+planner's ``HEEL_TOE`` preset: 8 degrees of toe-off, 12 of heel-strike, 0.05 / 0.06 s on the
+ground, 0.2 s in the air), the walk IK
 with the pitched soles, PyBullet with the contact-aware stabiliser and the heel-toe contact
 setting (:func:`cipm_sim_bridge.backend.heel_toe_simulation`), then the fall criteria of the
 flat-foot tests (test_offline_walk.py). Plans and IK are cached per model and speed.
@@ -23,7 +24,7 @@ from cipm_core.gait import (
     WalkTrajectory,
     plan_walk,
 )
-from cipm_core.gait.foot_motion import HEEL_TOE
+from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters
 from cipm_core.gait.trajectory import ContactState
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
@@ -111,12 +112,15 @@ def test_heel_toe_walks_twenty_steps(model: str, speed: str) -> None:
     measured = measured_sole_pitch(result)
     planned_pitch = np.stack([result.plan.left_foot_pitch, result.plan.right_foot_pitch], 1)
     n = len(result.plan)
-    for state in (ContactState.TOE, ContactState.HEEL):
+    for state, angle in (
+        (ContactState.TOE, HEEL_TOE.toe_off_angle),
+        (ContactState.HEEL, HEEL_TOE.heel_strike_angle),
+    ):
         on_edge = result.foot_contact[:n] == state
-        assert on_edge.sum() > 20 * 5  # about 25 samples per rotation, 20-odd rotations
+        assert on_edge.sum() > 20 * 5  # 25-30 samples per rotation, 19 rotations
         error = np.abs(measured[:n][on_edge] - planned_pitch[on_edge])
         assert np.mean(error) < math.radians(1.0), state.name
-        assert np.max(np.abs(measured[:n][on_edge])) > math.radians(8.0)  # it did rotate
+        assert np.max(np.abs(measured[:n][on_edge])) > 0.9 * angle  # it did rotate
 
 
 @pytest.mark.slow
@@ -137,19 +141,30 @@ def test_heel_toe_walks_after_a_mid_walk_push(model: str, speed: str) -> None:
 
 
 @pytest.mark.slow
-def test_without_spinning_friction_the_fast_heel_toe_walk_turns() -> None:
+def test_without_spinning_friction_a_heel_toe_walk_can_turn() -> None:
     """The measurement behind the heel-toe contact setting (docs/design.md section 12).
 
     PyBullet lets the box foot rest on one corner; without torsional friction such a contact
-    holds no yaw, and the fast heel-toe CIPM walk turns by tens of degrees (about 60 when
-    measured) and falls short; with the setting it walks straight.
+    holds no yaw. With swing rotations of 0.1 s (the first heel-toe preset: 10 degrees, 0.05 s
+    on the ground), the fast CIPM walk rocks its stance foot onto a corner after every
+    lift-off and turns by tens of degrees (about 60 when measured), falling short; with the
+    setting it walks straight.
     """
-    bare = walk("cipm", "fast", SimulationConfig())
-    assert abs(bare.summary.final_yaw) > math.radians(20.0)
-    assert bare.summary.distance_error_ratio < -0.1
-    held = walk("cipm", "fast")
-    assert abs(held.summary.final_yaw) < math.radians(3.0)
-    assert abs(held.summary.distance_error_ratio) < 0.02
+    rotation = FootRotationParameters(
+        toe_off_angle=math.radians(10.0), heel_strike_angle=math.radians(10.0),
+        toe_off_before=0.05, toe_off_after=0.1, heel_strike_before=0.1, heel_strike_after=0.05,
+    )
+    step_length, step_period = SPEEDS["fast"]
+    gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
+    plan = plan_walk(gait, CipmParameters(), foot_rotation=rotation)
+    joint_plan = solve_walk_trajectory_ik(kinematics(), plan)
+    common = {"kinematics": kinematics(), "joint_plan": joint_plan}
+    bare = run_planned_walk(plan, SimulationConfig(), **common).summary
+    assert abs(bare.final_yaw) > math.radians(20.0)
+    assert bare.distance_error_ratio < -0.1
+    held = run_planned_walk(plan, **common).summary  # the heel-toe setting
+    assert abs(held.final_yaw) < math.radians(3.0)
+    assert abs(held.distance_error_ratio) < 0.02
 
 
 def test_a_heel_toe_plan_runs_with_the_heel_toe_contact_and_its_contact_states(
