@@ -916,7 +916,7 @@ def _walk_torques(result: Any) -> tuple[float, float]:
         phases,
     )
     measure = MEASURES.index("abs_torque_integral")
-    single = totals.by_phase[PHASE_BUCKETS.index("single")][:, measure]
+    single = totals.by_phase[PHASE_BUCKETS.index("single"), measure]  # per joint
     knees = [result.joint_names.index(j) for j in ("l_knee", "r_knee")]
     return float(single[knees].sum()), float(totals.total("abs_torque_integral"))
 
