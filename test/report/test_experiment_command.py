@@ -209,3 +209,22 @@ def test_clock_progress_says_a_line_at_every_tenth(
     sims = [line.split(" sim ")[1].split(" s of")[0].strip() for line in lines]
     assert sims == ["0.0", "0.1", "0.3", "0.6", "0.9", "1.0"]
     assert all(line.endswith("of 1.0 s") for line in lines)
+
+
+@pytest.mark.slow
+def test_rotation_sweep_starts_at_the_flat_gait() -> None:
+    """Scale 0 is the flat gait: the rule's flat heights; the preset's are higher for both."""
+    from cipm_core.fairness import FairnessRule, highest_feasible
+    from cipm_core.robot import RobotKinematics, load_robot_description
+    from cipm_tools.experiment import rotation_sweep
+
+    kinematics = RobotKinematics(load_robot_description())
+    walk = Walk(0.12, 0.6)
+    sweep = rotation_sweep(walk, PAPER_CONFIG, kinematics, 3, lambda line: None, (0.0, 1.0))
+    gait = GaitParameters(step_length=0.12, step_period=0.6, num_steps=3)
+    flat = highest_feasible(gait, "cipm", kinematics, FairnessRule()).value
+    assert sweep.toe_off_deg.tolist() == [0.0, pytest.approx(8.0)]
+    assert sweep.cipm_radius[0] == pytest.approx(flat, abs=1e-12)
+    assert sweep.cipm_radius[1] > sweep.cipm_radius[0]
+    assert sweep.lipm_height[1] > sweep.lipm_height[0]
+    assert np.all(np.isfinite(sweep.knee_ssp_ratio)) and np.all(np.isfinite(sweep.total_ratio))

@@ -60,6 +60,7 @@ from cipm_core.validation import MAX_SAMPLES, integer, real
 
 _EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the dt grid
 _AHEAD = 1e-9  # [m] a foot this far ahead of the other one (in x) is ahead of it
+_TRANSITION_CHUNKS = 2  # [-] chunks after a change that the template walk does not hold
 _SIDE_SIGN = {SupportPhase.LEFT: 1.0, SupportPhase.RIGHT: -1.0}
 _OTHER = {SupportPhase.LEFT: SupportPhase.RIGHT, SupportPhase.RIGHT: SupportPhase.LEFT}
 
@@ -407,6 +408,7 @@ class GaitPlanner:
         self._pending_gait: GaitParameters | None = None
         self._pending_model: PendulumModel | None = None
         self._pending_rotation: FootRotationParameters | None = None
+        self._transition = 0  # chunks left to check on the robot (a change's transition)
         # The heel-strike of the last landing, finished in the next chunk's double support.
         self._landing_windows: list[PitchWindow] = []
         self.start_time = float(start_time)
@@ -524,6 +526,7 @@ class GaitPlanner:
         _check_rotation(self.foot_rotation, gait)
         self._check_template(gait, self.model, self.foot_rotation)
         self._pending_gait = gait
+        self._transition = _TRANSITION_CHUNKS
         if not self._stop_requested:
             self._last = max(gait.num_steps - 1, self._next, 1)
 
@@ -541,6 +544,7 @@ class GaitPlanner:
         validate_reach(built, self.gait)
         self._check_template(self.gait, built, self.foot_rotation)
         self._pending_model = built
+        self._transition = _TRANSITION_CHUNKS
 
     def set_foot_rotation(self, foot_rotation: FootRotationParameters) -> None:
         """Use other heel-strike and toe-off parameters from the next unplanned step on.
@@ -557,10 +561,12 @@ class GaitPlanner:
         rotation = _check_rotation(foot_rotation, self.gait)
         self._check_template(self.gait, self.model, rotation)
         self._pending_rotation = rotation
+        self._transition = _TRANSITION_CHUNKS
 
     def request_stop(self) -> None:
         """Make the next unplanned step the closing one (the walk then comes to rest)."""
         self._stop_requested = True
+        self._transition = _TRANSITION_CHUNKS
         self._last = max(min(self._last, self._next), 1)
 
     def plan_next_chunk(self) -> WalkTrajectory:
@@ -757,12 +763,21 @@ class GaitPlanner:
             )
 
     def _require_feasible(self, chunk: WalkTrajectory, step: int) -> None:
-        """Refuse a chunk the robot cannot do (with a robot-true check; else no-op)."""
-        if self.feasibility is None:
+        """Refuse a chunk the robot cannot do (with a robot-true check; else no-op).
+
+        The gait's template walk (checked when the gait was set) holds every chunk a walk of
+        that gait plans, up to a translation along the ground (and the mirror image, the
+        robot being left-right symmetric): setting off, the first transition, the steady
+        step, the closing step, the stop. So a chunk is checked again only where it can
+        differ from them: the two chunks after a change of gait, model, foot rotation or
+        the closing step (a double support that starts from the old gait's arc).
+        """
+        if self.feasibility is None or self._transition <= 0:
             return
         result = self.feasibility.check_walk(chunk)
         if not result.feasible:
             raise InfeasibleStepError(f"step {step}: {result.message}")
+        self._transition -= 1
 
     def _check_support_margin(
         self,
