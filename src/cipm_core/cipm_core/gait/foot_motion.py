@@ -365,6 +365,24 @@ class PitchWindow:
     rising: bool
 
 
+def toe_off_applies(rotation: FootRotationParameters, foot_x: float, other_x: float) -> bool:
+    """Whether a foot lifting off at x ``foot_x`` [m] takes off from its toe.
+
+    Toe-off is on and the foot is behind the other foot (at x ``other_x`` [m]).
+    """
+    return rotation.toe_off_angle > 0.0 and foot_x < other_x - _AHEAD
+
+
+def heel_strike_applies(
+    rotation: FootRotationParameters, foot_x: float, other_x: float
+) -> bool:
+    """Whether a foot landing at x ``foot_x`` [m] lands on its heel.
+
+    Heel-strike is on and the foot lands ahead of the other foot (at x ``other_x`` [m]).
+    """
+    return rotation.heel_strike_angle > 0.0 and foot_x > other_x + _AHEAD
+
+
 def toe_off_windows(
     rotation: FootRotationParameters, sole: SoleGeometry, lift_off_time: float
 ) -> list[PitchWindow]:
@@ -452,12 +470,8 @@ def _foot_motion(
         double_runs = _runs(both)
         for first, last in _runs(~supports):
             lift, land = first - 1, last + 1  # last sample at rest, first at rest again
-            toe = rotation.toe_off_angle > 0.0 and (
-                position[lift, 0] < other_position[lift, 0] - _AHEAD
-            )
-            heel = rotation.heel_strike_angle > 0.0 and (
-                position[land, 0] > other_position[land, 0] + _AHEAD
-            )
+            toe = toe_off_applies(rotation, position[lift, 0], other_position[lift, 0])
+            heel = heel_strike_applies(rotation, position[land, 0], other_position[land, 0])
             t_lift, t_land = float(time[lift]), float(time[land])
             swing = (rotation.toe_off_after if toe else 0.0) + (
                 rotation.heel_strike_before if heel else 0.0

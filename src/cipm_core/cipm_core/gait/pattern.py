@@ -42,8 +42,10 @@ from cipm_core.gait.foot_motion import (
     FootMotion,
     FootRotationParameters,
     PitchWindow,
+    heel_strike_applies,
     heel_strike_windows,
     pitched_foot_motion,
+    toe_off_applies,
     toe_off_windows,
 )
 from cipm_core.gait.hermite import quintic_hermite
@@ -59,7 +61,6 @@ from cipm_core.robot.support import SoleGeometry, default_sole_geometry, support
 from cipm_core.validation import MAX_SAMPLES, integer, real
 
 _EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the dt grid
-_AHEAD = 1e-9  # [m] a foot this far ahead of the other one (in x) is ahead of it
 _TRANSITION_CHUNKS = 2  # [-] chunks after a change that the template walk does not hold
 _SIDE_SIGN = {SupportPhase.LEFT: 1.0, SupportPhase.RIGHT: -1.0}
 _OTHER = {SupportPhase.LEFT: SupportPhase.RIGHT, SupportPhase.RIGHT: SupportPhase.LEFT}
@@ -662,9 +663,9 @@ class GaitPlanner:
         land_time = self.start_time + (k_all[-1] + 1 if n else t_land / dt) * dt
         windows = {stance: self._landing_windows, swing: []}
         landing_windows: list[PitchWindow] = []
-        if rotation.toe_off_angle > 0.0 and self._feet[swing][0] < pivot[0] - _AHEAD:
+        if toe_off_applies(rotation, self._feet[swing][0], pivot[0]):
             windows[swing] += toe_off_windows(rotation, self._sole, lift_time)
-        if rotation.heel_strike_angle > 0.0 and landing[0] > pivot[0] + _AHEAD:
+        if heel_strike_applies(rotation, landing[0], pivot[0]):
             landing_windows = heel_strike_windows(rotation, self._sole, land_time)
             windows[swing] += landing_windows
         feet = {
