@@ -80,3 +80,27 @@ def test_chunks_after_a_change_are_checked_on_the_robot() -> None:
     for _ in range(3):
         planner.plan_next_chunk()
     assert calls[after_template:] == [3, 4]
+
+
+def test_a_joint_change_is_checked_as_one_combination() -> None:
+    """change() checks the new gait with the new model: no refusal of a mixed intermediate.
+
+    A higher radius with a shorter step is walkable, while the higher radius alone with the
+    old step is not; applied as one change it is accepted with a single template check.
+    """
+    calls: list[int] = []
+
+    class Counting(RobotFeasibility):
+        def check_gait(self, gait, model, rotation=None):  # type: ignore[no-untyped-def]
+            calls.append(1)
+            return super().check_gait(gait, model, rotation)
+
+    check = Counting(feasibility().kinematics)
+    planner = GaitPlanner(SLOW, CipmParameters(radius=0.2095), feasibility=check)
+    with pytest.raises(InfeasibleStepError):
+        planner.set_model(CipmParameters(radius=0.2120))
+    calls.clear()
+    planner.change(gait=dataclasses.replace(SLOW, step_length=0.07),
+                   model=CipmParameters(radius=0.2120))
+    assert len(calls) == 1
+    assert planner.model.size == pytest.approx(0.2120) and planner.gait.step_length == 0.07

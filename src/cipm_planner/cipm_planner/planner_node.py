@@ -278,9 +278,11 @@ class PlannerNode(Node):
             return
         try:
             self.walk.planner.feasibility = self.feasibility(new)
-            self.walk.planner.set_model(new.model_parameters)
-            self.walk.planner.set_gait(new.gait)
-            self.walk.planner.set_foot_rotation(new.foot_rotation)
+            # One check of the whole new combination (set_model then set_gait would check
+            # an intermediate mixing the new model with the old gait, three templates).
+            self.walk.planner.change(
+                gait=new.gait, model=new.model_parameters, foot_rotation=new.foot_rotation
+            )
             self.walk.steps_ahead = new.steps_ahead
         except CipmError as error:  # validated already; kept for safety
             self.get_logger().error(f"parameter change not applied: {error}")

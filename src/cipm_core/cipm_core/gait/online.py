@@ -248,8 +248,7 @@ class OnlineWalk:
         """Make ``planner`` (the state before ``step``) the walk's, with a recovery."""
         try:
             if parameters is not None:
-                planner.set_model(parameters[1])
-                planner.set_gait(parameters[0])
+                planner.change(gait=parameters[0], model=parameters[1])
             if stop:
                 planner.request_stop()
         except CipmError:

@@ -498,11 +498,65 @@ class GaitPlanner:
         twin.phases = deque(self.phases, maxlen=self.phases.maxlen)
         return twin
 
-    def set_gait(self, gait: GaitParameters) -> None:
-        """Use new walk parameters from the next unplanned step on.
+    def change(
+        self,
+        *,
+        gait: GaitParameters | None = None,
+        model: PendulumModel | ModelParameters | None = None,
+        foot_rotation: FootRotationParameters | None = None,
+    ) -> None:
+        """Use new walk parameters, model and / or foot rotation from the next unplanned step.
 
-        ``dt``, ``gravity`` and ``foot_separation`` cannot change during a walk. A new
-        ``num_steps`` moves the closing step, but never before the next unplanned one.
+        What is given is checked together, with what is kept for the rest: one template walk
+        of the combination (so a joint change is never refused for an intermediate that
+        mixes old and new). ``dt``, ``gravity`` and ``foot_separation`` cannot change during
+        a walk. A new ``num_steps`` moves the closing step, but never before the next
+        unplanned one. A landing already planned keeps the heel-strike it was planned with.
+        Nothing changes if a check fails.
+
+        Args:
+            gait: The new walk parameters; the current ones if None.
+            model: The new model or its parameters; the current one if None.
+            foot_rotation: The new heel-strike and toe-off (zero angles: flat feet); the
+                current ones if None.
+
+        Raises:
+            ParameterError: A wrong type, dt, gravity or foot_separation changed, a height
+                the leg cannot reach, or rotation windows that do not fit the phases.
+            InfeasibleStepError: The combination cannot be realised (the model's steady
+                step, the support margin of the rotations, or the robot-true check).
+        """
+        current = self.gait
+        new_gait = current if gait is None else gait
+        if not isinstance(new_gait, GaitParameters):
+            raise ParameterError(
+                f"gait {gait!r} ({type(gait).__name__}) is not allowed; it must be "
+                "GaitParameters"
+            )
+        for name in ("dt", "gravity", "foot_separation"):
+            if getattr(new_gait, name) != getattr(current, name):
+                raise ParameterError(
+                    f"{name} cannot change during a walk ({getattr(current, name)} -> "
+                    f"{getattr(new_gait, name)})"
+                )
+        built = self.model if model is None else make_model(model, new_gait.gravity)
+        validate_reach(built, new_gait)
+        rotation = _check_rotation(
+            self.foot_rotation if foot_rotation is None else foot_rotation, new_gait
+        )
+        self._check_template(new_gait, built, rotation)
+        if gait is not None:
+            self._pending_gait = new_gait
+            if not self._stop_requested:
+                self._last = max(new_gait.num_steps - 1, self._next, 1)
+        if model is not None:
+            self._pending_model = built
+        if foot_rotation is not None:
+            self._pending_rotation = rotation
+        self._transition = _TRANSITION_CHUNKS
+
+    def set_gait(self, gait: GaitParameters) -> None:
+        """Use new walk parameters from the next unplanned step on (:meth:`change`).
 
         Args:
             gait: The new parameters.
@@ -511,28 +565,10 @@ class GaitPlanner:
             ParameterError: dt, gravity or foot_separation changed, or a height is unreachable.
             InfeasibleStepError: The current model cannot realise the new step.
         """
-        if not isinstance(gait, GaitParameters):
-            raise ParameterError(
-                f"gait {gait!r} ({type(gait).__name__}) is not allowed; it must be "
-                "GaitParameters"
-            )
-        current = self.gait
-        for name in ("dt", "gravity", "foot_separation"):
-            if getattr(gait, name) != getattr(current, name):
-                raise ParameterError(
-                    f"{name} cannot change during a walk ({getattr(current, name)} -> "
-                    f"{getattr(gait, name)})"
-                )
-        validate_reach(self.model, gait)
-        _check_rotation(self.foot_rotation, gait)
-        self._check_template(gait, self.model, self.foot_rotation)
-        self._pending_gait = gait
-        self._transition = _TRANSITION_CHUNKS
-        if not self._stop_requested:
-            self._last = max(gait.num_steps - 1, self._next, 1)
+        self.change(gait=gait)
 
     def set_model(self, model: PendulumModel | ModelParameters) -> None:
-        """Use another pendulum model from the next unplanned step on.
+        """Use another pendulum model from the next unplanned step on (:meth:`change`).
 
         Args:
             model: The model or its parameters.
@@ -541,14 +577,10 @@ class GaitPlanner:
             ParameterError: Unreachable height or radius.
             InfeasibleStepError: The model cannot realise the current step.
         """
-        built = make_model(model, self.gait.gravity)
-        validate_reach(built, self.gait)
-        self._check_template(self.gait, built, self.foot_rotation)
-        self._pending_model = built
-        self._transition = _TRANSITION_CHUNKS
+        self.change(model=model)
 
     def set_foot_rotation(self, foot_rotation: FootRotationParameters) -> None:
-        """Use other heel-strike and toe-off parameters from the next unplanned step on.
+        """Use other heel-strike and toe-off from the next unplanned step on (:meth:`change`).
 
         A landing already planned keeps the heel-strike it was planned with.
 
@@ -559,10 +591,7 @@ class GaitPlanner:
             ParameterError: Not FootRotationParameters, or windows that do not fit the phases.
             InfeasibleStepError: The rotations leave the ZMP too little support margin.
         """
-        rotation = _check_rotation(foot_rotation, self.gait)
-        self._check_template(self.gait, self.model, rotation)
-        self._pending_rotation = rotation
-        self._transition = _TRANSITION_CHUNKS
+        self.change(foot_rotation=foot_rotation)
 
     def request_stop(self) -> None:
         """Make the next unplanned step the closing one (the walk then comes to rest)."""
