@@ -21,7 +21,7 @@ from cipm_core.gait import (
 from cipm_core.gait.foot_motion import FootRotationParameters, plan_foot_motion
 
 CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # (S [m], T [s])
-# The heights of test_paper_walks.py (every leg keeps 2 mm of reach with flat feet).
+# The heights every leg reaches with 2 mm to spare with flat feet (test_paper_walks.py too).
 ROBOT_HEIGHTS = {
     "lipm": LipmParameters(com_height=0.205),
     "cipm": CipmParameters(radius=0.2075),

@@ -12,12 +12,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+# The paper's two walks and the heights every leg reaches with 2 mm to spare (flat feet),
+# shared with the heel-toe tests.
+from heel_toe_walks import CASES, KEYS, ROBOT_HEIGHTS
+
 from cipm_core.errors import UnreachableError
 from cipm_core.gait import (
     CipmParameters,
     GaitParameters,
-    IpmParameters,
-    LipmParameters,
     plan_walk,
 )
 from cipm_core.robot import (
@@ -27,14 +29,6 @@ from cipm_core.robot import (
     solve_walk_trajectory_ik,
     support_polygon_margin,
 )
-
-CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # (S [m], T [s])
-ROBOT_HEIGHTS = {
-    "lipm": LipmParameters(com_height=0.205),
-    "cipm": CipmParameters(radius=0.2075),
-    "ipm": IpmParameters(radius=0.2075),
-}
-KEYS = [(model, case) for case in CASES for model in ROBOT_HEIGHTS]
 
 
 @pytest.fixture(scope="module")
