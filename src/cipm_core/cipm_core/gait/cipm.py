@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 from scipy.special import ellipj, ellipkinc, ellipkm1
 
@@ -33,16 +34,37 @@ from cipm_core.gait.chebyshev import HillSolution
 from cipm_core.gait.parameters import CipmParameters
 from cipm_core.gait.pendulum import (
     FloatArray,
+    OrbitStart,
     PendulumModel,
     SingleSupportArc,
     State,
     SteadyStep,
     check_boundary,
+    check_prediction,
     check_steady_arguments,
     sinh_bvp,
 )
+from cipm_core.validation import float_array
 
 _HALF_PI = 0.5 * math.pi
+#: Intervals of the piecewise-constant lateral coefficient in :meth:`Cipm.predict` [-]
+#: (second order: 48 pieces keep the slow steady step within 30 um of the exact arc).
+LATERAL_PIECES = 48
+#: Largest |phi| a capture places the COM at, behind the new pivot [rad] (~53 deg).
+MAX_CAPTURE_ANGLE = 0.92
+
+
+def _hill_piece(coefficient: float, duration: float, y: float, vy: float) -> tuple[float, float]:
+    """Y'' = k y over ``duration`` from (y, vy), k constant (either sign) [m, m/s]."""
+    if coefficient > 1e-12:
+        mu = math.sqrt(coefficient)
+        c, s = math.cosh(mu * duration), math.sinh(mu * duration)
+        return y * c + vy / mu * s, y * mu * s + vy * c
+    if coefficient < -1e-12:
+        nu = math.sqrt(-coefficient)
+        c, s = math.cos(nu * duration), math.sin(nu * duration)
+        return y * c + vy / nu * s, -y * nu * s + vy * c
+    return y + vy * duration, vy
 
 
 def _elliptic(excess: float) -> tuple[float, float]:
@@ -449,6 +471,128 @@ class Cipm(PendulumModel):
         a = r * math.sin(phi0)
         arc = LinearizedCipmArc(r, g, -phi0, phi0, -offset, -offset, t_ssp)
         return SteadyStep(arc, a, offset, arc.end_state[1])
+
+    def _first_integral(self, phi: float, rate: float) -> float:
+        """C of the model: exact ``r phi'^2 / 2 + g cos(phi)``, or its small-angle form."""
+        r, g = self.radius, self.gravity
+        if self.parameters.linearized:
+            return g + 0.5 * r * rate * rate - 0.5 * g * phi * phi
+        return 0.5 * r * rate * rate + g * math.cos(phi)
+
+    def _lateral_coefficient(self, phi: FloatArray | float, c_value: float) -> FloatArray:
+        """(3 g cos(phi) - 2C) / r, or (3 g - 2C) / r linearised [1/s^2]."""
+        cos_phi = 1.0 if self.parameters.linearized else np.cos(phi)
+        return np.asarray((3.0 * self.gravity * cos_phi - 2.0 * c_value) / self.radius)
+
+    def _sagittal_angles(
+        self, phi0: float, rate0: float, c_value: float, times: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Phi and phi' at ``times`` from (phi0, phi0'), on the model's sagittal equation."""
+        r, g = self.radius, self.gravity
+        if self.parameters.linearized:
+            w = self.omega
+            c, s = np.cosh(w * times), np.sinh(w * times)
+            return phi0 * c + rate0 / w * s, phi0 * w * s + rate0 * c
+        excess = c_value / g - 1.0
+        if excess > 1e-12 and rate0 > 0.0:  # passes the top: the elliptic closed form
+            t_mid = -_time_from_top(phi0, excess, r, g)
+            arc = CipmArc(r, g, excess, t_mid, float(times[-1]), _DUMMY_LATERAL)
+            phi, dphi, _ = arc.angle(times)
+            return phi, dphi
+        # Falls back (or starts moving backwards): integrate r phi'' = g sin(phi).
+        solution = solve_ivp(
+            lambda _t, u: [u[1], g / r * math.sin(u[0])], (0.0, float(times[-1])),
+            [phi0, rate0], t_eval=times, rtol=1e-10, atol=1e-12,
+        )
+        return solution.y[0], solution.y[1]
+
+    def predict(
+        self, position_in_pivot: FloatArray, velocity: FloatArray, duration: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """The CIPM from a measured state (see :meth:`PendulumModel.predict`).
+
+        Sagittal: ``phi0 = asin(x / r)``, ``phi0' = vx / (r cos(phi0))`` fix C, and the exact
+        arc (elliptic functions) gives phi(t). Lateral: the Hill equation
+        ``r y'' = (3 g cos(phi) - 2C) y`` with the coefficient held at its value in the middle
+        of each of :data:`LATERAL_PIECES` equal intervals (exact cosh/sinh per piece).
+
+        Args:
+            position_in_pivot: (x, y) relative to the pivot [m].
+            velocity: (vx, vy) [m/s].
+            duration: Time ahead [s].
+
+        Returns:
+            Position (x, y) [m] and velocity (vx, vy) [m/s] after ``duration``.
+
+        Raises:
+            InfeasibleStepError: |x| >= r.
+        """
+        (x0, y0), (vx0, vy0), t = check_prediction(position_in_pivot, velocity, duration)
+        r = self.radius
+        phi0 = self._angle(float(x0), "the COM's x")
+        rate0 = float(vx0) / (r * math.cos(phi0))
+        c_value = self._first_integral(phi0, rate0)
+        if t == 0.0:
+            return np.array([x0, y0]), np.array([vx0, vy0])
+        piece = t / LATERAL_PIECES
+        times = np.concatenate([(np.arange(LATERAL_PIECES) + 0.5) * piece, [t]])
+        phi, dphi = self._sagittal_angles(phi0, rate0, c_value, times)
+        y, vy = float(y0), float(vy0)
+        for k in self._lateral_coefficient(phi[:-1], c_value).tolist():
+            y, vy = _hill_piece(k, piece, y, vy)
+        phi_t, rate_t = float(phi[-1]), float(dphi[-1])
+        return (
+            np.array([r * math.sin(phi_t), y]),
+            np.array([r * math.cos(phi_t) * rate_t, vy]),
+        )
+
+    def capture(self, velocity: FloatArray, orbit: OrbitStart) -> FloatArray:
+        """Match the orbit's first integral C, and the lateral divergent component.
+
+        Sagittal (the CIPM's own rule): the start angle phi with ``r phi'^2 / 2 + g cos(phi)
+        = C_orbit`` for ``phi' = vx / (r cos(phi))``, on the side behind the pivot
+        (phi <= 0); the exact arc from it is the orbit's. A COM too slow to reach C
+        starts on the top (phi = 0: nothing placed behind it); one too fast for any angle
+        up to :data:`MAX_CAPTURE_ANGLE` starts at that angle. Lateral: the Hill equation's
+        divergent component at the chosen angle, ``y = y_orbit + (vy_orbit - vy) / mu``,
+        ``mu^2 = (3 g cos(phi) - 2C) / r``.
+
+        Args:
+            velocity: (vx, vy) at the start of the support [m/s].
+            orbit: The nominal start.
+
+        Returns:
+            COM position (x, y) relative to the new pivot [m].
+
+        Raises:
+            InfeasibleStepError: The orbit's lateral coefficient is not positive.
+        """
+        v = float_array("velocity", velocity, (2,), InfeasibleStepError)
+        r = self.radius
+        phi_orbit = self._angle(float(orbit.position_in_pivot[0]), "the orbit's x")
+        c_orbit = self._first_integral(
+            phi_orbit, float(orbit.velocity[0]) / (r * math.cos(phi_orbit))
+        )
+        vx = float(v[0])
+
+        def excess(phi: float) -> float:
+            return self._first_integral(phi, vx / (r * math.cos(phi))) - c_orbit
+
+        if not excess(0.0) > 0.0:
+            phi = 0.0
+        elif excess(-MAX_CAPTURE_ANGLE) >= 0.0:
+            phi = -MAX_CAPTURE_ANGLE
+        else:
+            phi = float(brentq(excess, -MAX_CAPTURE_ANGLE, 0.0, xtol=1e-14, rtol=1e-14))
+        mu2 = float(self._lateral_coefficient(phi, c_orbit))
+        if not mu2 > 0.0:
+            raise InfeasibleStepError(
+                f"CIPM capture: the lateral coefficient {mu2:.6g} 1/s^2 at phi = {phi:.4g} rad "
+                f"(C = {c_orbit:.6g} m/s^2) is not positive; no lateral capture exists"
+            )
+        mu = math.sqrt(mu2)
+        y = float(orbit.position_in_pivot[1]) + (float(orbit.velocity[1]) - float(v[1])) / mu
+        return np.array([r * math.sin(phi), y])
 
     def constraint_residual(self, position_in_pivot: FloatArray) -> FloatArray:
         """(x - xp)^2 + z^2 - r^2 [m^2].

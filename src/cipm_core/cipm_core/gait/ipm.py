@@ -25,13 +25,16 @@ from cipm_core.errors import InfeasibleStepError
 from cipm_core.gait.parameters import IpmParameters
 from cipm_core.gait.pendulum import (
     FloatArray,
+    OrbitStart,
     PendulumModel,
     SingleSupportArc,
     State,
     SteadyStep,
     check_boundary,
+    check_prediction,
     check_steady_arguments,
 )
+from cipm_core.validation import float_array
 
 _RTOL = 1e-12
 _ATOL = 1e-14
@@ -266,6 +269,79 @@ class Ipm(PendulumModel):
         arc = IpmArc(self.radius, self.gravity, sol.sol, single_support_duration, True)  # type: ignore[attr-defined]
         end_pos, end_vel, _ = arc.end_state
         return SteadyStep(arc, float(end_pos[0]), float(-end_pos[1]), end_vel)
+
+    def predict(
+        self, position_in_pivot: FloatArray, velocity: FloatArray, duration: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """Integrate the spherical pendulum from a measured state (:meth:`PendulumModel.predict`).
+
+        Args:
+            position_in_pivot: (x, y) relative to the pivot [m].
+            velocity: (vx, vy) [m/s].
+            duration: Time ahead [s].
+
+        Returns:
+            Position (x, y) [m] and velocity (vx, vy) [m/s] after ``duration``.
+
+        Raises:
+            InfeasibleStepError: The COM is beyond the leg length, or the integration leaves
+                the sphere or exceeds the evaluation budget.
+        """
+        position, speed, t = check_prediction(position_in_pivot, velocity, duration)
+        self._evaluations = 0
+        self._check_start(float(position[0]), float(position[1]))
+        if t == 0.0:
+            return position, speed
+        sol = self._integrate(np.concatenate([position, speed]), t, False)
+        final = sol.y[:, -1]  # type: ignore[attr-defined]
+        self._check_start(float(final[0]), float(final[1]))
+        return np.array(final[:2]), np.array(final[2:])
+
+    def capture(self, velocity: FloatArray, orbit: OrbitStart) -> FloatArray:
+        """The IPM's shooting solution: the start from which the sphere ends on the orbit.
+
+        Two unknowns, the COM position (x, y) relative to the new pivot; two conditions: with
+        the given velocity, the spherical pendulum reaches the orbit's end position
+        ``orbit.end_position_in_pivot`` after ``orbit.single_support_duration``. Newton-type
+        root find (MINPACK hybrd), started from the sphere's small-angle divergent component.
+
+        Args:
+            velocity: (vx, vy) at the start of the support [m/s].
+            orbit: The nominal start.
+
+        Returns:
+            COM position (x, y) relative to the new pivot [m].
+
+        Raises:
+            InfeasibleStepError: The shooting does not converge (no start on the sphere ends
+                on the orbit).
+        """
+        v = float_array("velocity", velocity, (2,), InfeasibleStepError)
+        self._evaluations = 0
+        target = np.asarray(orbit.end_position_in_pivot, dtype=float)
+        duration = float(orbit.single_support_duration)
+        start = np.asarray(orbit.position_in_pivot, dtype=float)
+        z0 = math.sqrt(max(self.radius**2 - float(start @ start), 1e-12))
+        guess = start + (np.asarray(orbit.velocity, dtype=float) - v) / math.sqrt(
+            self.gravity / z0
+        )
+
+        def residual(position: FloatArray) -> FloatArray:
+            if not float(position @ position) < self.radius**2:
+                return np.asarray(position - guess) * 1e3  # off the sphere: push back
+            sol = self._integrate(np.concatenate([position, v]), duration, False)
+            return np.asarray(sol.y[:2, -1] - target)  # type: ignore[attr-defined]
+
+        try:
+            result = root(residual, guess, method="hybr", tol=1e-10)
+        except InfeasibleStepError as exc:
+            raise InfeasibleStepError(f"IPM capture shooting: {exc}") from exc
+        if not result.success or np.max(np.abs(result.fun)) > 1e-7:
+            raise InfeasibleStepError(
+                f"IPM capture shooting with velocity {v} m/s did not reach the orbit's end "
+                f"{target} m in {duration} s: {result.message}"
+            )
+        return np.asarray(result.x, dtype=float)
 
     def constraint_residual(self, position_in_pivot: FloatArray) -> FloatArray:
         """|c - p|^2 - r^2 [m^2].

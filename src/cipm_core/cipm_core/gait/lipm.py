@@ -8,17 +8,21 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cipm_core.constants import GRAVITY
+from cipm_core.errors import InfeasibleStepError
 from cipm_core.gait.parameters import LipmParameters
 from cipm_core.gait.pendulum import (
     FloatArray,
+    OrbitStart,
     PendulumModel,
     SingleSupportArc,
     State,
     SteadyStep,
     check_boundary,
+    check_prediction,
     check_steady_arguments,
     sinh_bvp,
 )
+from cipm_core.validation import float_array
 
 
 class LipmArc(SingleSupportArc):
@@ -131,6 +135,40 @@ class Lipm(PendulumModel):
             w,
         )
         return SteadyStep(arc, a, d, arc.end_state[1])
+
+    def predict(
+        self, position_in_pivot: FloatArray, velocity: FloatArray, duration: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """Closed form: x(t) = x0 cosh(w t) + v0 / w sinh(w t) (see :meth:`PendulumModel.predict`).
+
+        Args:
+            position_in_pivot: (x, y) relative to the pivot [m].
+            velocity: (vx, vy) [m/s].
+            duration: Time ahead [s].
+
+        Returns:
+            Position (x, y) [m] and velocity (vx, vy) [m/s] after ``duration``.
+        """
+        x0, v0, t = check_prediction(position_in_pivot, velocity, duration)
+        w = self.omega
+        c, s = math.cosh(w * t), math.sinh(w * t)
+        return x0 * c + v0 * (s / w), x0 * (w * s) + v0 * c
+
+    def capture(self, velocity: FloatArray, orbit: OrbitStart) -> FloatArray:
+        """Match the divergent component of motion ``xi = x + v / w`` to the orbit's.
+
+        The capture-point rule: the pivot goes where the COM's divergent component lies
+        relative to the orbit's, ``x = x_orbit + (v_orbit - v) / w`` per axis.
+
+        Args:
+            velocity: (vx, vy) at the start of the support [m/s].
+            orbit: The nominal start.
+
+        Returns:
+            COM position (x, y) relative to the new pivot [m].
+        """
+        v = float_array("velocity", velocity, (2,), InfeasibleStepError)
+        return np.asarray(orbit.position_in_pivot + (orbit.velocity - v) / self.omega)
 
     def constraint_residual(self, position_in_pivot: FloatArray) -> FloatArray:
         """Height residual z - h [m].

@@ -32,6 +32,7 @@ from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.pendulum import FloatArray, PendulumModel
+from cipm_core.gait.step_adjustment import move_landing
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.feasibility import RobotFeasibility
 
@@ -126,6 +127,13 @@ class OnlineWalk:
         self.events: list[RecoveryEvent] = []
         self.aborted = False
         self.footstep_revision = 0  # changes whenever :attr:`footsteps` does
+        # step -> its landing as the planner first chose it (before any step adjustment),
+        # and where the commanded path puts that landing (odom = the plan frame at start)
+        self.nominal_landings: dict[int, FloatArray] = {}
+        self.path_landings: dict[int, FloatArray] = {}
+        self._start_feet = {s: self.planner.standing_foot(s)
+                            for s in (SupportPhase.LEFT, SupportPhase.RIGHT)}
+        self.adjustments = 0  # landings moved by :meth:`adjust_landing`
 
     @property
     def finished(self) -> bool:
@@ -161,12 +169,122 @@ class OnlineWalk:
                 self.reject(i, now, str(error))
                 new = [c for c in new if int(c.step_index[0]) < i]
                 continue
-            self._chunks.append(chunk)
-            if chunk.footsteps:
-                self.footsteps.extend(chunk.footsteps)
-                self.footstep_revision += 1
+            self._commit(chunk)
             new.append(chunk)
         return new
+
+    def _commit(self, chunk: WalkTrajectory) -> None:
+        """Keep a newly planned chunk, its footsteps and its nominal and path landings."""
+        self._chunks.append(chunk)
+        step = int(chunk.step_index[0])
+        for footstep in chunk.footsteps:
+            if footstep.index != step:
+                continue
+            left = footstep.side == SupportPhase.LEFT
+            stance = SupportPhase.RIGHT if left else SupportPhase.LEFT
+            before = self._before.get(step)
+            path_stance = self.path_stance(step)
+            self.nominal_landings[step] = footstep.position_in_world.copy()
+            if before is not None and path_stance is not None:
+                pivot = before.standing_foot(stance)
+                self.path_landings[step] = path_stance + (footstep.position_in_world - pivot)
+            for old in [k for k in self.nominal_landings if k < step - self._keep_states]:
+                self.nominal_landings.pop(old, None)
+                self.path_landings.pop(old, None)
+        if chunk.footsteps:
+            self.footsteps.extend(chunk.footsteps)
+            self.footstep_revision += 1
+
+    def path_stance(self, step_index: int) -> FloatArray | None:
+        """Where the commanded path puts the stance sole of a step (odom) [m], if known."""
+        if step_index == 0:
+            return self._path_start(SupportPhase.LEFT)
+        return self.path_landings.get(step_index - 1)
+
+    def _path_start(self, side: SupportPhase) -> FloatArray:
+        return self._start_feet[side].copy()
+
+    def chunk_at(self, now: float) -> WalkTrajectory | None:
+        """The kept chunk whose samples span ``now``, or None."""
+        return next(
+            (c for c in self._chunks if c.time[0] - 1e-9 <= now <= c.time[-1] + 1e-9), None
+        )
+
+    def stance_pivot(self, step_index: int) -> FloatArray | None:
+        """The stance sole of a kept step, plan frame (3,) [m], or None if not kept."""
+        before = self._before.get(step_index)
+        if before is None:
+            return None
+        stance = SupportPhase.LEFT if step_index % 2 == 0 else SupportPhase.RIGHT
+        return before.standing_foot(stance)
+
+    def gait_after(self, step_index: int) -> GaitParameters:
+        """The walk parameters of the step after ``step_index`` (as planned now)."""
+        after = self._before.get(step_index + 1)
+        return after.gait if after is not None else self.planner.gait
+
+    def chunk_of(self, step_index: int) -> WalkTrajectory | None:
+        """The kept chunk of a step, or None."""
+        return next((c for c in self._chunks if int(c.step_index[0]) == step_index), None)
+
+    def adjust_landing(
+        self, step_index: int, now: float, landing: FloatArray, *, dry_run: bool = False
+    ) -> list[WalkTrajectory]:
+        """Move a step's landing from ``now`` on, and plan the next step from it.
+
+        The step's chunk is replaced by :func:`~cipm_core.gait.step_adjustment.move_landing`
+        (unchanged before ``now``); every later chunk is dropped and the next one planned
+        from the moved foot at once (so that an adjustment it cannot follow is refused with
+        nothing changed); :meth:`advance` plans the rest as usual.
+
+        Args:
+            step_index: The step (its chunk must be kept, the swing not landed yet).
+            now: Current time [s]; the swing foot's path changes after it.
+            landing: New landing position, plan frame (3,) [m].
+            dry_run: Only return the chunks (nothing changes): to check them downstream
+                (the IK) before committing.
+
+        Returns:
+            The replacement chunk, then the next step's chunk (to be published).
+
+        Raises:
+            ParameterError: The step is not kept, or it is the closing chunk.
+            InfeasibleStepError: The next step cannot be planned from the new landing
+                (nothing changed).
+        """
+        chunk = self.chunk_of(step_index)
+        if chunk is None:
+            raise ParameterError(f"step {step_index} is not one of the kept chunks")
+        moved = move_landing(chunk, landing, now)
+        own = next(f for f in moved.footsteps if f.index == step_index)
+        after = self._before.get(step_index + 1)
+        base = after.copy() if after is not None else self.planner.copy()
+        if base.next_step_index != step_index + 1:
+            raise ParameterError(f"step {step_index} is not the last one planned before")
+        base.move_foot(own.side, own.position_in_world)
+        trial = base.copy()
+        following = None if trial.finished else trial.plan_next_chunk()  # raises: unchanged
+        if dry_run:
+            return [moved] if following is None else [moved, following]
+        nominal = self.nominal_landings.get(step_index)
+        path = self.path_landings.get(step_index)
+        self._drop_from(step_index)
+        self._chunks.append(moved)
+        self.footsteps.extend(f for f in moved.footsteps if f.index >= step_index)
+        if nominal is not None:
+            self.nominal_landings[step_index] = nominal
+        if path is not None:
+            self.path_landings[step_index] = path
+        out = [moved]
+        if following is not None:
+            self._before[step_index + 1] = base
+            self._used[step_index + 1] = (base.gait, base.model)
+            self._commit(following)
+            out.append(following)
+        self.planner = trial
+        self.adjustments += 1
+        self.footstep_revision += 1
+        return out
 
     def reject(self, step_index: int, now: float, reason: str) -> RecoveryEvent:
         """Plan an infeasible step again with the next recovery (see the module docstring).

@@ -58,7 +58,7 @@ from cipm_core.gait.registry import make_model
 from cipm_core.gait.trajectory import ContactState, Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.feasibility import RobotFeasibility
 from cipm_core.robot.support import SoleGeometry, default_sole_geometry, support_region_margin
-from cipm_core.validation import MAX_SAMPLES, integer, real
+from cipm_core.validation import MAX_SAMPLES, float_array, integer, real
 
 _EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the dt grid
 _TRANSITION_CHUNKS = 2  # [-] chunks after a change that the template walk does not hold
@@ -592,6 +592,28 @@ class GaitPlanner:
             InfeasibleStepError: The rotations leave the ZMP too little support margin.
         """
         self.change(foot_rotation=foot_rotation)
+
+    def standing_foot(self, side: SupportPhase) -> FloatArray:
+        """Where a foot stands before the next chunk, plan frame (3,) [m] (a copy)."""
+        return self._feet[side].copy()
+
+    def move_foot(self, side: SupportPhase, position: FloatArray) -> None:
+        """Put a standing foot elsewhere before the next chunk (a step adjustment).
+
+        The last chunk planned landed ``side``'s foot where this planner placed it; a step
+        adjustment moved that landing (:func:`cipm_core.gait.step_adjustment.move_landing`),
+        so the next chunk must start from the foot where it now lands.
+
+        Args:
+            side: ``LEFT`` or ``RIGHT``.
+            position: Sole position in the plan frame (3,) [m].
+
+        Raises:
+            ParameterError: Not a foot, or a bad position.
+        """
+        if side not in self._feet:
+            raise ParameterError(f"side {side!r} must be SupportPhase.LEFT or RIGHT")
+        self._feet[side] = float_array("position", position, (3,)).copy()
 
     def request_stop(self) -> None:
         """Make the next unplanned step the closing one (the walk then comes to rest)."""

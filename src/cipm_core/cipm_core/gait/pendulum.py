@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.validation import float_array
 
 FloatArray = NDArray[np.float64]
 State = tuple[FloatArray, FloatArray, FloatArray]
@@ -132,6 +133,44 @@ class SteadyStep:
     end_velocity: FloatArray
 
 
+@dataclass(frozen=True)
+class OrbitStart:
+    """Where a single support of the nominal walk starts: the target of a step adjustment.
+
+    The steady step's start relative to its pivot (for the stance foot it is meant for:
+    mirror it for a right stance foot), with the data each model's capture rule needs.
+
+    Attributes:
+        position_in_pivot: Horizontal COM position (x, y) relative to the pivot [m].
+        velocity: Horizontal COM velocity (vx, vy) [m/s].
+        end_position_in_pivot: Where the nominal single support ends (x, y) [m].
+        single_support_duration: T_ssp [s].
+    """
+
+    position_in_pivot: FloatArray
+    velocity: FloatArray
+    end_position_in_pivot: FloatArray
+    single_support_duration: float
+
+    @classmethod
+    def of_steady(cls, steady: SteadyStep, mirrored: bool = False) -> OrbitStart:
+        """The start of a steady step (left stance; ``mirrored`` for a right stance foot).
+
+        Args:
+            steady: The steady step.
+            mirrored: Reflect y for a right stance foot.
+
+        Returns:
+            The orbit start.
+        """
+        arc = steady.arc.mirrored() if mirrored else steady.arc
+        start, velocity, _ = arc.start_state
+        end = arc.end_state[0]
+        return cls(
+            np.array(start[:2]), np.array(velocity[:2]), np.array(end[:2]), arc.duration
+        )
+
+
 class PendulumModel(ABC):
     """A point-mass inverted pendulum with zero moment about its pivot.
 
@@ -200,6 +239,46 @@ class PendulumModel(ABC):
     def size(self) -> float:
         """The model's length parameter, h or r [m]."""
 
+    @abstractmethod
+    def predict(
+        self, position_in_pivot: FloatArray, velocity: FloatArray, duration: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """The COM state after ``duration`` of single support, by the model's own dynamics.
+
+        The initial-value problem (the boundary-value one is :meth:`solve`): from a measured
+        horizontal state, on the model's constraint surface, with zero moment about the pivot.
+
+        Args:
+            position_in_pivot: Horizontal COM position (x, y) relative to the pivot [m].
+            velocity: Horizontal COM velocity (vx, vy) [m/s].
+            duration: Time ahead, >= 0 [s].
+
+        Returns:
+            Position (x, y) relative to the pivot [m] and velocity (vx, vy) [m/s].
+
+        Raises:
+            InfeasibleStepError: The state is off the model (beyond its reach).
+        """
+
+    @abstractmethod
+    def capture(self, velocity: FloatArray, orbit: OrbitStart) -> FloatArray:
+        """Where the COM must be relative to a new pivot so that its motion is on the orbit.
+
+        The step-adjustment rule of the model, by its own dynamics: given the COM velocity
+        at the start of the next single support, the COM position relative to the pivot of
+        that support (so the pivot is the COM minus the result) that puts the motion on the
+        nominal orbit ``orbit``. LIPM matches the divergent component of motion (capture
+        point), CIPM the first integral ``r phi'^2 / 2 + g cos(phi) = C`` of the exact arc,
+        IPM the end of the shooting solution.
+
+        Args:
+            velocity: Horizontal COM velocity (vx, vy) at the start of the support [m/s].
+            orbit: The nominal start of that support (for its stance foot).
+
+        Returns:
+            COM position (x, y) relative to the new pivot [m].
+        """
+
 
 def check_boundary(
     start_in_pivot: ArrayLike, end_in_pivot: ArrayLike, duration: float
@@ -235,6 +314,30 @@ def check_boundary(
             f"end x {end[0]:.6g} m"
         )
     return start, end, float(duration)
+
+
+def check_prediction(
+    position_in_pivot: ArrayLike, velocity: ArrayLike, duration: float
+) -> tuple[FloatArray, FloatArray, float]:
+    """Validate the arguments of :meth:`PendulumModel.predict`.
+
+    Args:
+        position_in_pivot: (x, y) [m].
+        velocity: (vx, vy) [m/s].
+        duration: [s].
+
+    Returns:
+        Position and velocity as float arrays of shape (2,), and the duration.
+
+    Raises:
+        InfeasibleStepError: Wrong shape or a non-finite value (a state no step can start
+            from), or a negative duration.
+    """
+    position = float_array("position_in_pivot", position_in_pivot, (2,), InfeasibleStepError)
+    speed = float_array("velocity", velocity, (2,), InfeasibleStepError)
+    if not (math.isfinite(duration) and duration >= 0.0):
+        raise InfeasibleStepError(f"prediction duration {duration} s must be finite and >= 0")
+    return position, speed, float(duration)
 
 
 def check_steady_arguments(

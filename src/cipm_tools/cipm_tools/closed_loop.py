@@ -1,0 +1,341 @@
+"""Closed-loop walking without ROS: plan online, IK per chunk, simulate, estimate, adjust.
+
+The same library calls as the four-node pipeline with feedback on, in one process and in
+lockstep (deterministic): an :class:`~cipm_core.gait.online.OnlineWalk` plans two steps
+ahead; every chunk goes through the whole-body IK (as the IK node does it, chunk by chunk);
+the simulator steps once per pattern sample through the ankle stabiliser; the
+:class:`~cipm_core.robot.estimation.StateEstimator` turns joint angles and the pelvis IMU
+orientation into the COM relative to the stance sole; the
+:class:`~cipm_core.gait.feedback.FeedbackLoop` (the planner node's library call) takes every
+sample and, every control period in single support, moves the landing when the state asks
+for it: the walk replans (the current chunk from now on, the next step from the new
+footstep), the IK checks the new chunks, and they replace the old commands.
+
+With ``feedback=False`` the same loop runs open loop (the chunks as planned): the baseline
+of the push benchmark and the drift measurement.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from cipm_core.errors import CipmError, ParameterError
+from cipm_core.gait.feedback import AdjustmentRecord, FeedbackLoop, FeedbackSettings
+from cipm_core.gait.foot_motion import FootRotationParameters
+from cipm_core.gait.online import OnlineWalk
+from cipm_core.gait.parameters import GaitParameters, ModelParameters
+from cipm_core.gait.pendulum import PendulumModel
+from cipm_core.gait.trajectory import ContactState, SupportPhase, WalkTrajectory
+from cipm_core.robot.description import load_robot_description
+from cipm_core.robot.estimation import StateEstimate, StateEstimator
+from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_sim_bridge.backend import (
+    Backend,
+    FloatArray,
+    JointCommand,
+    Observation,
+    SimulationConfig,
+    heel_toe_simulation,
+    quaternion_to_roll_pitch_yaw,
+)
+from cipm_sim_bridge.pybullet_backend import PyBulletBackend
+from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
+from cipm_tools.offline_walk import WalkCriteria
+
+StateSource = Literal["estimator", "ground_truth"]
+
+
+@dataclass(frozen=True)
+class ClosedLoopSettings:
+    """How the closed loop runs.
+
+    Attributes:
+        feedback: Adjust footsteps from the measured state; False runs the plan open loop.
+        loop: The feedback loop's settings (control period, bad-input bounds, adjustment).
+        state_source: ``estimator`` (joint encoders + pelvis IMU, what a robot has) or
+            ``ground_truth`` (the simulator's COM and soles: the opt-in source).
+    """
+
+    feedback: bool = True
+    loop: FeedbackSettings = field(default_factory=FeedbackSettings)
+    state_source: StateSource = "estimator"
+
+    def __post_init__(self) -> None:
+        if self.state_source not in ("estimator", "ground_truth"):
+            raise ParameterError(
+                f"state_source {self.state_source!r} must be 'estimator' or 'ground_truth'"
+            )
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """A closed-loop walk: ground truth, estimates and what the planner did.
+
+    Attributes:
+        model: Model name.
+        feedback: Whether the step adjustment was on.
+        dt: Physics step [s].
+        time: Observation times (M,) [s].
+        com_position: Simulated whole-body COM (M, 3) [m].
+        com_estimate: Estimated COM in odom (M, 3) [m] (NaN where the estimator refused).
+        base_roll_pitch_yaw: Pelvis attitude (M, 3) [rad].
+        joint_torques: (M, 12) [N·m].
+        com_reference: The reference COM executed, plan frame (M, 3) [m].
+        fell: A fall criterion broke.
+        failure: What failed, with the time; empty if nothing did.
+        finished: The walk was planned to its end (stop included) and simulated.
+        adjustments: The landings moved.
+        events: Planner messages (refused adjustments, recoveries).
+        steps: Steps planned (chunks of single support).
+    """
+
+    model: str
+    feedback: bool
+    dt: float
+    time: FloatArray
+    com_position: FloatArray
+    com_estimate: FloatArray
+    base_roll_pitch_yaw: FloatArray
+    joint_torques: FloatArray
+    com_reference: FloatArray
+    fell: bool
+    failure: str
+    finished: bool
+    adjustments: tuple[AdjustmentRecord, ...]
+    events: tuple[str, ...]
+    steps: int
+
+    @property
+    def survived(self) -> bool:
+        """Walked to the end without falling."""
+        return self.finished and not self.fell
+
+
+@dataclass
+class _Commands:
+    """Joint targets and stabiliser inputs per global sample index."""
+
+    positions: dict[int, FloatArray] = field(default_factory=dict)
+    velocities: dict[int, FloatArray] = field(default_factory=dict)
+    phase: dict[int, int] = field(default_factory=dict)
+    contacts: dict[int, tuple[int, int]] = field(default_factory=dict)
+    pitches: dict[int, tuple[float, float]] = field(default_factory=dict)
+    com: dict[int, FloatArray] = field(default_factory=dict)
+
+    def put(self, chunk: WalkTrajectory, kinematics: RobotKinematics, after: int,
+            solution: WalkJointPlan | None = None) -> None:
+        """IK of a chunk; its samples after global index ``after`` replace the old ones."""
+        if solution is None:
+            solution = solve_walk_trajectory_ik(kinematics, chunk)
+        first = int(round(float(chunk.time[0]) / chunk.dt))
+        for j in range(len(chunk)):
+            k = first + j
+            if k <= after:
+                continue
+            self.positions[k] = solution.positions[j]
+            self.velocities[k] = solution.velocities[j]
+            self.phase[k] = int(chunk.support_phase[j])
+            self.contacts[k] = (int(chunk.left_contact[j]), int(chunk.right_contact[j]))
+            self.pitches[k] = (float(chunk.left_foot_pitch[j]), float(chunk.right_foot_pitch[j]))
+            self.com[k] = chunk.com_position[j]
+
+    def forget_before(self, k: int) -> None:
+        for table in (self.positions, self.velocities, self.phase, self.contacts,
+                      self.pitches, self.com):
+            for old in [i for i in table if i < k]:
+                del table[old]
+
+
+def run_closed_loop_walk(
+    gait: GaitParameters,
+    model: PendulumModel | ModelParameters,
+    sim_config: SimulationConfig | None = None,
+    *,
+    settings: ClosedLoopSettings | None = None,
+    foot_rotation: FootRotationParameters | None = None,
+    stabilizer: StabilizerConfig | None = None,
+    criteria: WalkCriteria | None = None,
+    settle_time: float = 0.5,
+    kinematics: RobotKinematics | None = None,
+    backend: Backend | None = None,
+) -> ClosedLoopResult:
+    """Walk ``gait`` with ``model`` in PyBullet, with or without step adjustment.
+
+    Args:
+        gait: Walk parameters (``dt`` = the physics step).
+        model: Pendulum model or its parameters.
+        sim_config: Simulator settings and pushes; None for the defaults (heel-toe: those of
+            :func:`heel_toe_simulation`).
+        settings: Closed-loop settings; None for the defaults (feedback on, estimator).
+        foot_rotation: Heel-strike and toe-off; None for flat feet.
+        stabilizer: Ankle stabiliser gains; None for the defaults.
+        criteria: Fall criteria; None for the defaults.
+        settle_time: Time held after the walk ends [s].
+        kinematics: Robot kinematics; None reads the URDF.
+        backend: A backend to use (reset here, not closed); None opens PyBullet.
+
+    Returns:
+        The walk.
+
+    Raises:
+        ParameterError: Bad settings or ``gait.dt`` not the physics step.
+        InfeasibleStepError: The walk cannot start.
+    """
+    settings = settings or ClosedLoopSettings()
+    criteria = criteria or WalkCriteria()
+    kin = kinematics if kinematics is not None else RobotKinematics(load_robot_description())
+    rotation = foot_rotation
+    if sim_config is None and rotation is not None and not rotation.flat:
+        sim_config = heel_toe_simulation()
+    if backend is None:
+        with PyBulletBackend(sim_config) as own:
+            return run_closed_loop_walk(
+                gait, model, sim_config, settings=settings, foot_rotation=foot_rotation,
+                stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
+                kinematics=kin, backend=own,
+            )
+    if abs(gait.dt - backend.dt) > 1e-12:
+        raise ParameterError(f"gait dt {gait.dt} s differs from the physics step {backend.dt} s")
+    walk = OnlineWalk(gait, model, 0.0, steps_ahead=2, keep_chunks=6, foot_rotation=rotation)
+    loop = FeedbackLoop(settings.loop)
+    commands = _Commands()
+    for chunk in walk.advance(0.0):
+        commands.put(chunk, kin, -1)
+    ankle = AnkleStabilizer(stabilizer, backend.joint_names, kinematics=kin)
+    dt = backend.dt
+    first = walk.chunk_of(0)
+    assert first is not None
+    pelvis0 = solve_walk_trajectory_ik(kin, first).pelvis_position[0]
+    observation = backend.reset(commands.positions[0], base_xy_in_world=(pelvis0[0], pelvis0[1]))
+    standing = float(observation.base_position_in_world[2])
+    estimator = StateEstimator(
+        kin, left_sole_in_odom=np.asarray(observation.left_sole_position_in_world, dtype=float)
+    )
+    period = max(int(round(settings.loop.control_period / dt)), 1)
+    rows: dict[str, list[FloatArray]] = {"t": [], "com": [], "est": [], "rpy": [], "tau": [],
+                                         "ref": []}
+    events: list[str] = []
+    fell, failure = False, ""
+    settle = int(round(settle_time / dt))
+    last_k = 0
+    end_k: int | None = None
+
+    def check(chunks: list[WalkTrajectory]) -> None:
+        for replanned in chunks:
+            solve_walk_trajectory_ik(kin, replanned)  # raises when the robot cannot
+
+    def record(obs: Observation, estimate: StateEstimate | None, ref: FloatArray) -> None:
+        rows["t"].append(np.array([obs.time]))
+        rows["com"].append(np.asarray(obs.com_position_in_world))
+        rows["est"].append(estimate.com_position_in_odom if estimate is not None
+                           else np.full(3, math.nan))
+        rows["rpy"].append(quaternion_to_roll_pitch_yaw(obs.base_orientation_in_world))
+        rows["tau"].append(np.asarray(obs.joint_torques))
+        rows["ref"].append(ref)
+
+    record(observation, estimator.update(
+        0.0, observation.joint_positions, observation.base_orientation_in_world
+    ), commands.com[0])
+    k = 0
+    while True:
+        k += 1
+        if k in commands.positions:
+            last_k = k
+        elif end_k is None:
+            if not walk.finished:
+                raise CipmError(f"no command planned for sample {k}: the planner fell behind")
+            end_k = k
+        if end_k is not None and k >= end_k + settle:
+            break
+        walking = end_k is None
+        phase = commands.phase[last_k] if walking else int(SupportPhase.DOUBLE)
+        flat = (int(ContactState.FLAT), int(ContactState.FLAT))
+        targets = ankle.correct(
+            observation, commands.positions[last_k], phase,
+            commands.contacts[last_k] if walking else flat,
+            commands.pitches[last_k] if walking else (0.0, 0.0),
+        )
+        observation = backend.step(JointCommand(
+            targets, commands.velocities[last_k] if walking else np.zeros(len(targets))
+        ))
+        now = float(observation.time)
+        estimate: StateEstimate | None
+        try:
+            estimate = estimator.update(
+                now, observation.joint_positions, observation.base_orientation_in_world
+            )
+        except CipmError as error:
+            estimate = None
+            events.append(f"t = {now:.3f} s: estimate refused ({error})")
+        record(observation, estimate, commands.com[last_k])
+        roll, pitch, _ = rows["rpy"][-1]
+        if abs(roll) > criteria.max_tilt or abs(pitch) > criteria.max_tilt:
+            fell = True
+            failure = (f"pelvis tilt roll {math.degrees(roll):.1f} deg, pitch "
+                       f"{math.degrees(pitch):.1f} deg at t = {now:.3f} s")
+        elif float(observation.base_position_in_world[2]) < criteria.min_height_ratio * standing:
+            fell = True
+            failure = (f"pelvis below {criteria.min_height_ratio:.0%} of standing at t = "
+                       f"{now:.3f} s")
+        if fell or not walking:
+            if fell:
+                break
+            continue
+        if settings.feedback:
+            _observe(loop, settings.state_source, observation, estimate)
+            if k % period == 0:
+                for chunk in loop.control(walk, now, check):
+                    commands.put(chunk, kin, k)
+        for chunk in walk.advance(now):
+            commands.put(chunk, kin, k)
+        commands.forget_before(k - 2)
+    data = {name: np.array(values) for name, values in rows.items()}
+    return ClosedLoopResult(
+        model=walk.planner.model.name,
+        feedback=settings.feedback,
+        dt=dt,
+        time=data["t"].reshape(-1),
+        com_position=data["com"],
+        com_estimate=data["est"],
+        base_roll_pitch_yaw=data["rpy"],
+        joint_torques=data["tau"],
+        com_reference=data["ref"],
+        fell=fell,
+        failure=failure,
+        finished=walk.finished and end_k is not None and not fell,
+        adjustments=tuple(loop.adjustments),
+        events=tuple(events + loop.events + [e.message for e in walk.events]),
+        steps=walk.planner.next_step_index,
+    )
+
+
+
+def _observe(
+    loop: FeedbackLoop, source: StateSource, observation: Observation,
+    estimate: StateEstimate | None,
+) -> None:
+    """Hand one state sample to the loop: the estimate (with the IMU yaw) or ground truth."""
+    if source == "ground_truth":
+        left = observation.left_foot_force_in_world[2] >= observation.right_foot_force_in_world[2]
+        stance = SupportPhase.LEFT if left else SupportPhase.RIGHT
+        sole = (observation.left_sole_position_in_world if left
+                else observation.right_sole_position_in_world)
+        orientation = (observation.left_sole_orientation_in_world if left
+                       else observation.right_sole_orientation_in_world)
+        loop.observe(observation.time, stance,
+                     np.asarray(observation.com_position_in_world) - np.asarray(sole),
+                     np.asarray(sole, dtype=float),
+                     float(quaternion_to_roll_pitch_yaw(orientation)[2]))
+        return
+    if estimate is None:
+        loop.observe(observation.time, SupportPhase.LEFT, np.full(3, math.nan),
+                     np.full(3, math.nan), math.nan)  # the loop falls back and says why
+        return
+    yaw = float(quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)[2])
+    loop.observe(estimate.time, estimate.stance, estimate.com_position_in_stance_sole,
+                 estimate.stance_sole_in_odom, yaw)
