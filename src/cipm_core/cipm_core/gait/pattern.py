@@ -53,7 +53,13 @@ from cipm_core.gait.parameters import (
     GaitParameters,
     ModelParameters,
 )
-from cipm_core.gait.pendulum import FloatArray, PendulumModel, SingleSupportArc, State
+from cipm_core.gait.pendulum import (
+    FloatArray,
+    PendulumModel,
+    SingleSupportArc,
+    State,
+    SteadyStep,
+)
 from cipm_core.gait.registry import make_model
 from cipm_core.gait.trajectory import ContactState, Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.feasibility import RobotFeasibility
@@ -115,6 +121,40 @@ def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
             f"{what} {model.size} m needs a leg of {longest:.4f} m, beyond max_leg_length "
             f"{gait.max_leg_length} m"
         )
+
+
+_STEADY_CACHE: dict[tuple[object, ...], SteadyStep] = {}
+_STEADY_CACHE_SIZE = 64
+
+
+def steady_step_of(model: PendulumModel, gait: GaitParameters) -> SteadyStep:
+    """``model.steady_step`` for the walk ``gait``, kept for the next call with the same pair.
+
+    A walk plans the same steady step every chunk (a root find for CIPM and IPM); the models'
+    parameters are frozen dataclasses, so (model class, parameters, g, S, w, T_ssp, T_dsp) is
+    the whole input.
+
+    Args:
+        model: The model.
+        gait: The walk.
+
+    Returns:
+        The steady step (shared: arcs are never modified).
+    """
+    key = (
+        type(model), getattr(model, "parameters", None), model.gravity, gait.step_length,
+        gait.foot_separation, gait.single_support_duration, gait.double_support_duration,
+    )
+    steady = _STEADY_CACHE.get(key)
+    if steady is None:
+        steady = model.steady_step(
+            gait.step_length, gait.foot_separation, gait.single_support_duration,
+            gait.double_support_duration,
+        )
+        if len(_STEADY_CACHE) >= _STEADY_CACHE_SIZE:
+            _STEADY_CACHE.clear()
+        _STEADY_CACHE[key] = steady
+    return steady
 
 
 @contextmanager
@@ -661,9 +701,7 @@ class GaitPlanner:
         swing = _OTHER[stance]
         sign = _SIDE_SIGN[stance]
         t_ssp = gait.single_support_duration
-        steady = model.steady_step(
-            gait.step_length, gait.foot_separation, t_ssp, gait.double_support_duration
-        )
+        steady = steady_step_of(model, gait)
         a, d = steady.half_excursion, steady.lateral_offset
         arc: SingleSupportArc
         if i == 0:

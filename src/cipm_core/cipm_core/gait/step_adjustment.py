@@ -226,6 +226,8 @@ class StepAdjuster:
         self._path_step: int | None = None
         self._path: FloatArray = np.zeros(2)
         self._orbits: dict[tuple[int, str, float, GaitParameters], OrbitStart] = {}
+        self._reference_key: tuple[int, str, float, GaitParameters] | None = None
+        self._reference_landing: FloatArray = np.zeros(2)
 
     def orbit(
         self, model: PendulumModel, gait: GaitParameters, stance: SupportPhase
@@ -372,9 +374,17 @@ class StepAdjuster:
             scale = self.beyond_ankle(model, c_meas - c_ref, v_meas - v_ref, stance)
             c_meas = c_ref + scale * (c_meas - c_ref)
             v_meas = v_ref + scale * (v_meas - v_ref)
+            # The reference follows the model's arc, so its predicted landing is the same
+            # from every sample of the step: computed once per step (IPM: a shooting).
+            key = (int(chunk.step_index[k]), model.name, model.size, gait)
+            if self._reference_key != key:
+                self._reference_landing = landing_from_state(
+                    model, orbit, c_ref, v_ref, remaining, t_dsp
+                )
+                self._reference_key = key
             change_capture = landing_from_state(
                 model, orbit, c_meas, v_meas, remaining, t_dsp
-            ) - landing_from_state(model, orbit, c_ref, v_ref, remaining, t_dsp)
+            ) - self._reference_landing
         wanted = nominal_landing[:2] + change_capture + path
         relative = wanted - pivot[:2]
         side = 1.0 if swing == SupportPhase.LEFT else -1.0
