@@ -29,6 +29,7 @@ ROSDEP_KEYS = {
     "yaml": "python3-yaml",
     "pybullet": "python3-pybullet-pip",
     "rosbags": "python3-rosbags-pip",
+    "dask": "python3-dask-distributed-pip",
 }
 # ROS 2 packages a module may import under their own name.
 ROS_PACKAGES = {

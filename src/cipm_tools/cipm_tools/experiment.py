@@ -4,6 +4,7 @@ Usage::
 
     python -m cipm_tools.experiment [CONFIG.yaml|CONFIG.json] [--out DIR]
         [--pipeline ros|offline] [--steps N] [--no-sweep] [--no-fig4]
+        [--workers N | --scheduler ADDRESS]
 
 Without a config file it runs the paper's experiment (:data:`PAPER_CONFIG`): CIPM, LIPM and
 IPM at 0.125 m/s (S = 0.10 m, T = 0.8 s) and 0.2 m/s (S = 0.12 m, T = 0.6 s), 20 steps,
@@ -22,6 +23,12 @@ walk) is run by one of two pipelines and recorded as a rosbag2 bag (mcap):
 Then :func:`cipm_tools.report.run_report` reads the bags (table, JSON/CSV summary, Fig. 5,
 Fig. 6); Fig. 4 and the fairness sweep come from :mod:`cipm_tools.figures` (the sweep's
 simulated torque integrals from offline walks over h and r).
+
+The sweeps' simulated walks are independent; they run through a
+:class:`cipm_tools.distributed.WalkExecutor`: by default on a local Dask cluster of one worker
+process per core (at most 8; serially on a one-core machine), ``workers: 0`` serially in this
+process, ``scheduler: tcp://host:8786`` on a running Dask cluster. The numbers are the same
+either way (each walk is a deterministic lockstep simulation of its own).
 
 Config keys (all optional; JSON, or YAML with the same structure)::
 
@@ -46,6 +53,8 @@ Config keys (all optional; JSON, or YAML with the same structure)::
     fig4: true
     domain_id: null              # ROS domain of the ros pipeline (default from the pid)
     timeout: 600                 # [s] wall-clock limit of one ros run
+    workers: null                # sweep walks: local Dask workers (0 serial; null one per core)
+    scheduler: null              # or a Dask scheduler's address, e.g. tcp://host:8786
 """
 
 from __future__ import annotations
@@ -58,6 +67,7 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -81,13 +91,19 @@ from cipm_core.fairness import (
 from cipm_core.gait import MODEL_NAMES, MODELS, GaitParameters, model_parameters, plan_walk
 from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters
 from cipm_core.phases import SupportPhase
-from cipm_core.robot import RobotKinematics, default_urdf_path, load_robot_description
+from cipm_core.robot import (
+    RobotKinematics,
+    default_urdf_path,
+    load_robot_description,
+    parse_urdf,
+)
 from cipm_core.robot.support import support_phase_of_contacts
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
 from cipm_tools.bagio import BagWriter, jazzy_typestore
 from cipm_tools.clock import ClockFollower
+from cipm_tools.distributed import WalkExecutor
 from cipm_tools.figures import (
     RotationSweep,
     SizeSweep,
@@ -154,6 +170,10 @@ class ExperimentConfig:
         fig4: Make Fig. 4.
         domain_id: ROS domain of the ros pipeline; None for one derived from the pid.
         timeout: Wall-clock limit of one ros run [s].
+        workers: Local Dask worker processes for the sweeps' walks; 0 serial in this
+            process; None one per core (:func:`cipm_tools.distributed.default_workers`).
+        scheduler: Address of a Dask scheduler for the sweeps' walks instead (``workers``
+            must then be None).
     """
 
     output_dir: str = "results/experiment"
@@ -170,6 +190,8 @@ class ExperimentConfig:
     fig4: bool = True
     domain_id: int | None = None
     timeout: float = 600.0  # [s]
+    workers: int | None = None
+    scheduler: str | None = None
 
     def __post_init__(self) -> None:
         if self.pipeline not in PIPELINES:
@@ -204,6 +226,11 @@ class ExperimentConfig:
             raise ParameterError(f"sweep_points {self.sweep_points} must be >= 2")
         if not (self.timeout > 0.0 and math.isfinite(self.timeout)):
             raise ParameterError(f"timeout {self.timeout} s must be finite and > 0")
+        WalkExecutor(self.workers, self.scheduler)  # checks both (starts nothing)
+
+    def executor(self) -> WalkExecutor:
+        """The executor of the sweeps' walks (nothing started until it maps)."""
+        return WalkExecutor(self.workers, self.scheduler)
 
     @property
     def rule(self) -> FairnessRule:
@@ -809,6 +836,40 @@ def _sizes_for(
     return cache[key]
 
 
+@dataclass(frozen=True)
+class SizeSweepWalk:
+    """One simulated walk of :func:`simulated_sweep` (a task of its executor).
+
+    Attributes:
+        gait: The walk.
+        model: ``lipm`` or ``cipm``.
+        size: h or r [m].
+    """
+
+    gait: GaitParameters
+    model: str
+    size: float  # [m]
+
+
+def size_sweep_walk(task: SizeSweepWalk) -> tuple[float, str]:
+    """Walk one point of the size sweep offline (a top-level task for a WalkExecutor).
+
+    Returns:
+        (time integral of |torque| [N·m·s], NaN if the walk fell or could not be planned;
+        the error message of a walk that could not be planned, else "").
+    """
+    from cipm_tools.offline_walk import run_planned_walk
+
+    try:
+        result = run_planned_walk(
+            plan_walk(task.gait, model_parameters(task.model, task.size))
+        )
+    except CipmError as err:
+        return math.nan, str(err)
+    s = result.summary
+    return (math.nan if s.fell else float(s.abs_torque_integral)), ""
+
+
 def simulated_sweep(
     walk: Walk,
     fair: FairHeights,
@@ -816,15 +877,16 @@ def simulated_sweep(
     steps: int,
     kinematics: RobotKinematics,
     progress: Callable[[str], None],
+    executor: WalkExecutor | None = None,
 ) -> SizeSweep:
     """Time integral of |torque| of offline walks over h (LIPM) and r (CIPM).
 
     The grids run from 2 cm below the rule's value to the highest value that keeps a 3-degree
     knee bend (the straighter-knee region beyond the rule), ``points`` values plus the
     rule's. A walk that falls counts as missing (NaN): its integral is not comparable.
+    The walks run through ``executor`` (None: serially in this process); the values do not
+    depend on how.
     """
-    from cipm_tools.offline_walk import run_planned_walk
-
     gait = GaitParameters(
         step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
     )
@@ -833,23 +895,26 @@ def simulated_sweep(
     for model, value in (("lipm", fair.lipm_height), ("cipm", fair.cipm_radius)):
         top = highest_feasible(gait, model, kinematics, loose).value
         grids[model] = sweep_grid(value, value - 0.02, max(top, value), points)
-    values: dict[str, list[float]] = {"lipm": [], "cipm": []}
-    total = sum(g.size for g in grids.values())
+    tasks = [
+        SizeSweepWalk(gait, model, float(size)) for model, grid in grids.items() for size in grid
+    ]
     done = 0
-    for model, grid in grids.items():
-        for size in grid:
-            try:
-                result = run_planned_walk(plan_walk(gait, model_parameters(model, float(size))))
-                s = result.summary
-                values[model].append(math.nan if s.fell else float(s.abs_torque_integral))
-            except CipmError as err:
-                progress(f"    sweep {model} {size:.4f} m: {err}")
-                values[model].append(math.nan)
-            done += 1
-            progress(
-                f"    sweep {walk.label} {_progress_bar(done, total)} {model} "
-                f"{MODELS[model].size_field} = {size:.4f} m"
-            )
+
+    def report(index: int, outcome: tuple[float, str]) -> None:
+        nonlocal done
+        task = tasks[index]
+        if outcome[1]:
+            progress(f"    sweep {task.model} {task.size:.4f} m: {outcome[1]}")
+        done += 1
+        progress(
+            f"    sweep {walk.label} {_progress_bar(done, len(tasks))} {task.model} "
+            f"{MODELS[task.model].size_field} = {task.size:.4f} m"
+        )
+
+    outcomes = (executor or WalkExecutor(0)).map(size_sweep_walk, tasks, report)
+    values: dict[str, list[float]] = {"lipm": [], "cipm": []}
+    for task, (value, _) in zip(tasks, outcomes, strict=True):
+        values[task.model].append(value)
     return SizeSweep(
         step_length=walk.step_length,
         step_period=walk.step_period,
@@ -921,6 +986,71 @@ def _walk_torques(result: Any) -> tuple[float, float]:
     return float(single[knees].sum()), float(totals.total("abs_torque_integral"))
 
 
+@dataclass(frozen=True)
+class RotationSweepWalk:
+    """One point and model of :func:`rotation_sweep` (a task of its executor).
+
+    Attributes:
+        gait: The walk.
+        model: ``lipm`` or ``cipm``.
+        rotation: The foot rotation of the point.
+        rule: The fairness rule, with that foot rotation.
+        urdf_text: The robot (its URDF; kinematics objects do not pickle).
+    """
+
+    gait: GaitParameters
+    model: str
+    rotation: FootRotationParameters
+    rule: FairnessRule
+    urdf_text: str
+
+
+@dataclass(frozen=True)
+class RotationSweepOutcome:
+    """What one :class:`RotationSweepWalk` gave.
+
+    Attributes:
+        size: The rule's h or r [m]; NaN if the rule found none.
+        stance_knee_deg: The rule's minimum stance knee bend [deg]; NaN likewise.
+        torques: (knee SSP, whole-walk) time integrals of |torque| [N·m·s]; None if the walk
+            fell or failed.
+        error: The error message of a failed rule or walk, else "".
+    """
+
+    size: float  # [m]
+    stance_knee_deg: float  # [deg]
+    torques: tuple[float, float] | None  # [N·m·s]
+    error: str = ""
+
+
+@lru_cache(maxsize=4)
+def _kinematics_of(urdf_text: str) -> RobotKinematics:
+    """The kinematics of a URDF, built once per process (worker)."""
+    return RobotKinematics(parse_urdf(urdf_text))
+
+
+def rotation_sweep_walk(task: RotationSweepWalk) -> RotationSweepOutcome:
+    """The rule's size and the simulated torques of one rotation-sweep walk (a top-level task).
+
+    Returns:
+        The outcome; a rule or walk failure (:class:`CipmError`) is in its ``error``.
+    """
+    from cipm_tools.offline_walk import run_planned_walk
+
+    size = knee = math.nan
+    try:
+        choice = highest_feasible(
+            task.gait, task.model, _kinematics_of(task.urdf_text), task.rule
+        )
+        size, knee = choice.value, math.degrees(choice.knees.stance_knee_min)
+        plan = plan_walk(task.gait, choice.parameters(), foot_rotation=task.rotation)
+        result = run_planned_walk(plan)
+    except CipmError as err:
+        return RotationSweepOutcome(size, knee, None, str(err))
+    torques = None if result.summary.fell else _walk_torques(result)
+    return RotationSweepOutcome(size, knee, torques)
+
+
 def rotation_sweep(
     walk: Walk,
     config: ExperimentConfig,
@@ -928,49 +1058,62 @@ def rotation_sweep(
     steps: int,
     progress: Callable[[str], None],
     scales: Sequence[float] = ROTATION_SCALES,
+    executor: WalkExecutor | None = None,
 ) -> RotationSweep:
     """The fairness rule and simulated torques of LIPM and CIPM over foot-rotation angles.
 
     Each point scales ``config.heel_toe``'s angles by one of ``scales`` (windows kept; 0 is
     flat feet). LIPM and CIPM get the rule's height for that rotation (the same feet for
     both), then walk ``steps`` steps offline. A point the rule cannot place, or a walk that
-    falls, is NaN.
+    falls, is NaN. The rule and the walk of each point and model run through ``executor``
+    (None: serially in this process); the values do not depend on how.
     """
-    from cipm_tools.offline_walk import run_planned_walk
-
     gait = GaitParameters(
         step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
     )
     columns: dict[str, list[float]] = {
         k: [] for k in ("toe", "heel", "h", "r", "knee_h", "knee_r", "knee", "total")
     }
-    for scale in scales:
-        rotation = replace(
+    rotations = [
+        replace(
             config.heel_toe,
             toe_off_angle=scale * config.heel_toe.toe_off_angle,
             heel_strike_angle=scale * config.heel_toe.heel_strike_angle,
         )
+        for scale in scales
+    ]
+    urdf = kinematics.description.urdf_text
+    models = ("lipm", "cipm")
+    tasks = [
+        RotationSweepWalk(
+            gait, model, rotation, replace(config.rule, foot_rotation=rotation), urdf
+        )
+        for rotation in rotations
+        for model in models
+    ]
+
+    def report(index: int, outcome: RotationSweepOutcome) -> None:
+        scale, task = scales[index // len(models)], tasks[index]
+        if outcome.error:
+            progress(f"    rotation sweep {walk.label} x{scale:g} {task.model}: {outcome.error}")
+        progress(
+            f"    rotation sweep {walk.label} toe-off "
+            f"{math.degrees(task.rotation.toe_off_angle):.0f} deg {task.model}"
+        )
+
+    outcomes = (executor or WalkExecutor(0)).map(rotation_sweep_walk, tasks, report)
+    for point, rotation in enumerate(rotations):
         columns["toe"].append(math.degrees(rotation.toe_off_angle))
         columns["heel"].append(math.degrees(rotation.heel_strike_angle))
         torques: dict[str, tuple[float, float]] = {}
-        for model, size_key, knee_key in (("lipm", "h", "knee_h"), ("cipm", "r", "knee_r")):
-            try:
-                rule = replace(config.rule, foot_rotation=rotation)
-                choice = highest_feasible(gait, model, kinematics, rule)
-                columns[size_key].append(choice.value)
-                columns[knee_key].append(math.degrees(choice.knees.stance_knee_min))
-                plan = plan_walk(gait, choice.parameters(), foot_rotation=rotation)
-                result = run_planned_walk(plan)
-                if not result.summary.fell:
-                    torques[model] = _walk_torques(result)
-            except CipmError as err:
-                progress(f"    rotation sweep {walk.label} x{scale:g} {model}: {err}")
-                if len(columns[size_key]) < len(columns["toe"]):  # the rule found no height
-                    columns[size_key].append(math.nan)
-                    columns[knee_key].append(math.nan)
-            progress(
-                f"    rotation sweep {walk.label} toe-off {columns['toe'][-1]:.0f} deg {model}"
-            )
+        for offset, (model, size_key, knee_key) in enumerate(
+            (("lipm", "h", "knee_h"), ("cipm", "r", "knee_r"))
+        ):
+            outcome = outcomes[point * len(models) + offset]
+            columns[size_key].append(outcome.size)
+            columns[knee_key].append(outcome.stance_knee_deg)
+            if outcome.torques is not None:
+                torques[model] = outcome.torques
         both = "lipm" in torques and "cipm" in torques
         columns["knee"].append(torques["cipm"][0] / torques["lipm"][0] if both else math.nan)
         columns["total"].append(torques["cipm"][1] / torques["lipm"][1] if both else math.nan)
@@ -987,6 +1130,50 @@ def rotation_sweep(
         knee_ssp_ratio=arrays["knee"],
         total_ratio=arrays["total"],
     )
+
+
+def _run_sweeps(
+    config: ExperimentConfig,
+    heights: Mapping[str, FairHeights],
+    kinematics: RobotKinematics,
+    executor: WalkExecutor,
+    say: Callable[[str], None],
+    sweeps: list[SizeSweep],
+    rotation_sweeps: list[RotationSweep],
+) -> None:
+    """The fairness sweeps (flat feet) and the foot-rotation sweeps (heel-toe), appended."""
+    say("figures: fairness sweep (library W on a 15 x 15 grid, simulated |torque| integral)")
+    for walk in config.walks if "flat" in config.feet else ():
+        fair = heights[walk.label]
+        gait = GaitParameters(step_length=walk.step_length, step_period=walk.step_period)
+        sweeps.append(
+            library_sweep(
+                gait,
+                sweep_grid(
+                    fair.lipm_height, fair.lipm_height - 0.03, gait.max_leg_length - 0.02, 15
+                ),
+                sweep_grid(
+                    fair.cipm_radius, fair.cipm_radius - 0.03, gait.max_leg_length - 0.02, 15
+                ),
+                fair.lipm_height,
+                fair.cipm_radius,
+            )
+        )
+        sweeps.append(
+            simulated_sweep(
+                walk, fair, config.sweep_points, config.steps, kinematics, say, executor
+            )
+        )
+    if "heeltoe" in config.feet:
+        steps = min(config.steps, ROTATION_SWEEP_STEPS)
+        say(
+            f"figures: foot-rotation sweep (toe-off/heel-strike x {list(ROTATION_SCALES)}, "
+            f"the rule's h and r, simulated {steps}-step walks)"
+        )
+        for walk in config.walks:
+            rotation_sweeps.append(
+                rotation_sweep(walk, config, kinematics, steps, say, executor=executor)
+            )
 
 
 def run_experiment(
@@ -1105,42 +1292,19 @@ def run_experiment(
             fig4_figure(fig4_curves(rule_sizes)), figures_dir / "fig4_leg_length_force.png"
         )
     sweeps: list[SizeSweep] = []
+    rotation_sweeps: list[RotationSweep] = []
     if config.sweep:
-        say("figures: fairness sweep (library W on a 15 x 15 grid, simulated |torque| integral)")
-        for walk in config.walks if "flat" in config.feet else ():
-            fair = heights[walk.label]
-            gait = GaitParameters(step_length=walk.step_length, step_period=walk.step_period)
-            sweeps.append(
-                library_sweep(
-                    gait,
-                    sweep_grid(
-                        fair.lipm_height, fair.lipm_height - 0.03, gait.max_leg_length - 0.02, 15
-                    ),
-                    sweep_grid(
-                        fair.cipm_radius, fair.cipm_radius - 0.03, gait.max_leg_length - 0.02, 15
-                    ),
-                    fair.lipm_height,
-                    fair.cipm_radius,
-                )
-            )
-            sweeps.append(
-                simulated_sweep(walk, fair, config.sweep_points, config.steps, kinematics, say)
-            )
+        executor = config.executor()
+        say(f"figures: the sweeps' simulated walks run {executor.describe()}")
+        with executor:
+            _run_sweeps(config, heights, kinematics, executor, say, sweeps, rotation_sweeps)
         files["sweep"] = save_figure(
             sweep_figure(sweeps, config.knee_margin_deg), figures_dir / "fairness_sweep.png"
         )
-    rotation_sweeps: list[RotationSweep] = []
-    if config.sweep and "heeltoe" in config.feet:
-        steps = min(config.steps, ROTATION_SWEEP_STEPS)
-        say(
-            f"figures: foot-rotation sweep (toe-off/heel-strike x {list(ROTATION_SCALES)}, "
-            f"the rule's h and r, simulated {steps}-step walks)"
-        )
-        for walk in config.walks:
-            rotation_sweeps.append(rotation_sweep(walk, config, kinematics, steps, say))
-        files["rotation_sweep"] = save_figure(
-            rotation_sweep_figure(rotation_sweeps), figures_dir / "heel_toe_sweep.png"
-        )
+        if "heeltoe" in config.feet:
+            files["rotation_sweep"] = save_figure(
+                rotation_sweep_figure(rotation_sweeps), figures_dir / "heel_toe_sweep.png"
+            )
     files["experiment"] = out / "experiment.json"
     record = _experiment_record(config, heights, results, sweeps, files)
     record["rotation_sweeps"] = [rotation_sweep_record(r) for r in rotation_sweeps]
@@ -1274,6 +1438,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--no-sweep", action="store_true", help="skip the fairness sweep")
     parser.add_argument("--no-fig4", action="store_true", help="skip Fig. 4")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="local Dask worker processes for the sweeps' walks, 0 serial (default: the"
+        " config's, else one per core, at most 8)",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the sweeps' walks on this Dask scheduler, e.g. tcp://host:8786",
+    )
     return parser
 
 
@@ -1298,6 +1475,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             overrides["sweep"] = False
         if args.no_fig4:
             overrides["fig4"] = False
+        if args.workers is not None:
+            overrides.update(workers=args.workers, scheduler=None)
+        if args.scheduler is not None:
+            overrides.update(workers=None, scheduler=args.scheduler)
         config = replace(config, **overrides)
         result = run_experiment(config)
     except CipmError as err:
