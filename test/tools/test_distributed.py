@@ -196,3 +196,14 @@ def test_experiment_cli_and_config_take_the_executor() -> None:
         config_from_mapping({"workers": -2})
     with pytest.raises(ParameterError, match="both given"):
         config_from_mapping({"workers": 2, "scheduler": "tcp://h:8786"})
+
+
+def test_scheduler_address_runs_on_that_cluster(two_workers: WalkExecutor) -> None:
+    two_workers.map(slow_square, [0])  # make sure its cluster is up
+    address = two_workers._cluster.scheduler_address  # a scheduler on the loopback interface
+    assert address.startswith("tcp://127.0.0.1:")
+    with WalkExecutor(scheduler_address=address) as remote:
+        assert remote.map(short_walk, SHORT_WALKS[:2]) == WalkExecutor(0).map(
+            short_walk, SHORT_WALKS[:2]
+        )
+        assert remote.mode == "remote"

@@ -33,10 +33,11 @@ value) and items of plain data (numbers, strings, frozen dataclasses of numbers)
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import logging
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from types import TracebackType
 from typing import Any, TypeVar
@@ -103,6 +104,25 @@ def _worker_pythonpath() -> str:
             roots.append(root)
     inherited = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
     return os.pathsep.join(roots + [p for p in inherited if p not in roots])
+
+
+@contextlib.contextmanager
+def _quiet_dask_logs() -> Iterator[None]:
+    """Dask's console log handlers at CRITICAL for the block.
+
+    A LocalCluster silences them while it runs and restores them when it closes, so the
+    shut-down of a second cluster (or of a client) would log at INFO.
+    """
+    logger = logging.getLogger("distributed")
+    handlers = [h for h in logger.handlers if isinstance(h, logging.StreamHandler)]
+    levels = [h.level for h in handlers]
+    for handler in handlers:
+        handler.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for handler, level in zip(handlers, levels, strict=True):
+            handler.setLevel(level)
 
 
 class WalkExecutor:
@@ -189,10 +209,11 @@ class WalkExecutor:
         """Close the client and the local cluster, if started (idempotent)."""
         client, cluster = self._client, self._cluster
         self._client = self._cluster = None
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        with _quiet_dask_logs():
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
 
     def _connect(self) -> Any:
         """The Dask client, started on first use."""
