@@ -207,3 +207,9 @@ def test_scheduler_address_runs_on_that_cluster(two_workers: WalkExecutor) -> No
             short_walk, SHORT_WALKS[:2]
         )
         assert remote.mode == "remote"
+
+
+def test_a_long_item_is_cut_in_the_message() -> None:
+    error = WalkTaskError(7, "x" * 1000, ValueError("bad"))
+    assert len(str(error)) < 400 and str(error).endswith("...) failed: ValueError: bad")
+    assert error.item == "x" * 1000

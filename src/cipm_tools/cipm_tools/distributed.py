@@ -27,8 +27,10 @@ tasks not yet run are cancelled. A task whose failure is an expected result (a w
 model cannot plan, say) should catch it and return it as a value instead.
 
 Tasks and items are pickled (cloudpickle) to the workers: use a function defined at the top
-level of an importable module (or of the ``__main__`` script, which cloudpickle sends by
-value) and items of plain data (numbers, strings, frozen dataclasses of numbers).
+level of an importable module and items of plain data (numbers, strings, frozen dataclasses
+of numbers). A function of the ``__main__`` script is sent by value, which works as long as
+the globals it uses are modules or importable names (a module run with ``python -m`` should
+call its importable twin's ``main``, as :mod:`cipm_tools.experiment` does).
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ MAX_DEFAULT_WORKERS = 8
 #: Packages that worker processes must import; their directories go on the workers' path.
 PROJECT_PACKAGES = ("cipm_core", "cipm_msgs_py", "cipm_planner", "cipm_sim_bridge", "cipm_tools")
 _CONNECT_TIMEOUT = 30.0  # [s] wall: starting a local cluster or reaching a scheduler
+_ITEM_REPR_CHARS = 300  # an item's repr in a WalkTaskError message, at most
 
 
 class WalkTaskError(CipmError):
@@ -67,7 +70,10 @@ class WalkTaskError(CipmError):
         self.index = index
         self.item = item
         self.error = error
-        super().__init__(f"task {index} ({item!r}) failed: {type(error).__name__}: {error}")
+        text = repr(item)
+        if len(text) > _ITEM_REPR_CHARS:
+            text = text[: _ITEM_REPR_CHARS - 3] + "..."
+        super().__init__(f"task {index} ({text}) failed: {type(error).__name__}: {error}")
 
     def __reduce__(self) -> tuple[Any, ...]:
         return (type(self), (self.index, self.item, self.error))

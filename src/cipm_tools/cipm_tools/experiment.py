@@ -1002,7 +1002,7 @@ class RotationSweepWalk:
     model: str
     rotation: FootRotationParameters
     rule: FairnessRule
-    urdf_text: str
+    urdf_text: str = field(repr=False)
 
 
 @dataclass(frozen=True)
@@ -1507,4 +1507,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # Run the importable module's main, not this __main__ copy's: the sweeps' task functions
+    # must pickle by reference (cipm_tools.experiment.*), which workers started elsewhere
+    # (dask worker) can import; __main__ names exist only in this process.
+    from cipm_tools.experiment import main as _main
+
+    raise SystemExit(_main())
