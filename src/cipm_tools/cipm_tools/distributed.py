@@ -197,7 +197,8 @@ class WalkExecutor:
         if self.mode == "serial":
             return "serial (in this process)"
         if self.mode == "local":
-            return f"local Dask cluster of {self.workers} worker processes x 1 thread"
+            plural = "es" if self.workers != 1 else ""
+            return f"local Dask cluster of {self.workers} worker process{plural}, 1 thread each"
         return f"Dask scheduler {self.scheduler_address}"
 
     def __enter__(self) -> WalkExecutor:
