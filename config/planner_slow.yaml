@@ -16,3 +16,9 @@ planner_node:
       num_steps: 20            # foot placements, including setting off and closing
       swing_height: 0.025      # [m]
       dt: 0.002                # [s] = the physics step
+    # closed loop (docs/design.md section 13): off for the paper's experiment (open loop);
+    # cipm_walk --feedback / the launch argument feedback:=true turn it on
+    feedback:
+      enabled: false
+      state_source: estimator  # estimator (/joint_states + /imu/data) or ground_truth (/odom)
+      replan_delay: 0.012      # [s] >= the bridge's feedback_max_lag

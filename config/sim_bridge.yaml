@@ -18,6 +18,7 @@ sim_bridge_node:
     lockstep: true             # step only when commands cover the step (deterministic)
     real_time_factor: 1.0      # [-] when lockstep is false
     monitor_max_lag: 2.0       # [s] lockstep: lead over the energy monitor's last sample
+    feedback_max_lag: 0.01     # [s] lockstep: lead over the planner's closed loop (when on)
     state_publish_every: 10    # [steps] /odom, /com/measured, /zmp/measured
     clock_publish_every: 25    # [steps] /clock every 50 ms (every node on sim time handles each one)
     startup_time: 0.1          # [s] the clock's reading until the first command

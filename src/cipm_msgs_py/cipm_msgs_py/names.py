@@ -32,6 +32,7 @@ JOINT_STATES_TOPIC: Final[str] = "/joint_states"
 ODOM_TOPIC: Final[str] = "/odom"
 COM_MEASURED_TOPIC: Final[str] = "/com/measured"
 ZMP_MEASURED_TOPIC: Final[str] = "/zmp/measured"
+IMU_TOPIC: Final[str] = "/imu/data"  # the pelvis IMU, frame base_link (REP-145)
 GAIT_REFERENCE_TOPIC: Final[str] = "/gait/reference"
 COM_REFERENCE_TOPIC: Final[str] = "/gait/com_reference"
 ZMP_REFERENCE_TOPIC: Final[str] = "/gait/zmp_reference"
@@ -45,6 +46,9 @@ TF_TOPIC: Final[str] = "/tf"  # state_publisher_node (opt-in): OPTIONAL_TOPIC_TY
 TF_STATIC_TOPIC: Final[str] = "/tf_static"
 # The IK node's answer to a /gait/reference chunk it cannot follow (the planner replans).
 REFERENCE_REJECTIONS_TOPIC: Final[str] = "/gait/reference_rejections"
+# The planner with feedback on: the last state sample it has acted on (the bridge's lockstep
+# waits for it, so the simulator cannot run ahead of the closed loop).
+FEEDBACK_STAMP_TOPIC: Final[str] = "/gait/feedback_stamp"
 
 # Services.
 ENERGY_RESET_SERVICE: Final[str] = "/energy/reset"
@@ -58,6 +62,7 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     ODOM_TOPIC: "nav_msgs/msg/Odometry",
     COM_MEASURED_TOPIC: "geometry_msgs/msg/PointStamped",
     ZMP_MEASURED_TOPIC: "geometry_msgs/msg/PointStamped",
+    IMU_TOPIC: "sensor_msgs/msg/Imu",
     GAIT_REFERENCE_TOPIC: "trajectory_msgs/msg/MultiDOFJointTrajectory",
     COM_REFERENCE_TOPIC: "geometry_msgs/msg/PointStamped",
     ZMP_REFERENCE_TOPIC: "geometry_msgs/msg/PointStamped",
@@ -76,6 +81,7 @@ TOPIC_TYPES: Final[dict[str, str]] = {
 OPTIONAL_TOPIC_TYPES: Final[dict[str, str]] = {
     TF_TOPIC: "tf2_msgs/msg/TFMessage",
     TF_STATIC_TOPIC: "tf2_msgs/msg/TFMessage",
+    FEEDBACK_STAMP_TOPIC: "std_msgs/msg/Header",  # planner with feedback.enabled only
 }
 
 # Service -> fully qualified ROS type name.

@@ -23,6 +23,21 @@ Subscribes:
     silent. A rejection of a chunk that is not one of its current ones (replaced already, or
     someone else's) is ignored.
 
+Closed loop (``feedback.enabled``, off by default: the paper's experiment is open loop):
+    subscribes ``/joint_states`` and ``/imu/data`` (paired by stamp) and runs the library's
+    :class:`~cipm_core.robot.estimation.StateEstimator` (``feedback.state_source``
+    ``estimator``; ``ground_truth`` takes the pelvis pose from ``/odom`` instead of the IMU)
+    and :class:`~cipm_core.gait.feedback.FeedbackLoop`: every ``feedback.loop.control_period``
+    in single support the landing of the swing foot may move (step adjustment, path
+    following); the replanned chunks go out on ``/gait/reference`` (the current step's from
+    ``feedback.replan_delay`` after the state sample on, the next step's whole) and the new
+    footholds on ``/gait/footsteps`` and ``/gait/footstep_plan``. ``/gait/feedback_stamp``
+    says which state sample the loop has acted on, once every replanned chunk is back from
+    the IK node (``/joint_commands``): the bridge's lockstep waits for it. Bad input (no
+    IMU, NaN, samples out of order, a COM beyond physical bounds, a stale state) never moves a
+    footstep: the nominal plan goes on, a throttled warning and a ``/diagnostics`` WARN say
+    why, and the loop resumes when the input is sane again.
+
 Parameters: ``urdf_path`` (read-only; empty: the project's URDF), ``model`` (lipm, cipm,
 ipm), ``steps_ahead``, ``start_delay``, ``update_period``, ``gait.*`` (GaitParameters but its
 robot facts), ``lipm.com_height``, ``cipm.radius``, ``cipm.linearized``, ``ipm.radius``. The
@@ -37,20 +52,24 @@ node keeps the old one. The library does the work
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PoseStamped, Twist
-from nav_msgs.msg import Path
+from nav_msgs.msg import Odometry, Path
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from std_msgs.msg import UInt8
-from trajectory_msgs.msg import MultiDOFJointTrajectory
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Header, UInt8
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.gait.feedback import FeedbackLoop, FeedbackSettings
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.online import OnlineWalk, Recovery, RecoveryEvent
 from cipm_core.gait.parameters import (
@@ -65,6 +84,7 @@ from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.registry import MODEL_NAMES, make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase
 from cipm_core.robot.description import load_robot_description, load_robot_dimensions
+from cipm_core.robot.estimation import StateEstimator
 from cipm_core.robot.feasibility import KNEE_MARGIN, RobotFeasibility
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_msgs_py import convert, fastcdr, names
@@ -76,6 +96,12 @@ from cipm_msgs_py.qos import qos_for
 
 # gait.* fields that are robot facts: read from the URDF (urdf_path), never parameters.
 ROBOT_FACT_PARAMETERS = tuple(f"gait.{name}" for name in ROBOT_FACT_FIELDS)
+STATE_SOURCES = ("estimator", "ground_truth")
+_PAIRING = 64  # unpaired /joint_states or /imu/data samples kept while waiting for the other
+# A joint state whose attitude has not come when a joint state this much newer arrives is
+# given up (no IMU: fallback, and the feedback stamp goes on; below feedback_max_lag) [s].
+_PAIRING_WAIT = 0.005
+_STAMP = struct.Struct("<iI")  # header.stamp at the start of a serialized message's CDR body
 
 
 @dataclass(frozen=True)
@@ -90,6 +116,34 @@ class PlannerRobotSource:
     """
 
     urdf_path: str = ""
+
+
+@dataclass(frozen=True)
+class PlannerFeedbackParameters:
+    """The planner's closed loop (module docstring).
+
+    Attributes:
+        enabled: Replan from the measured state (step adjustment, path following).
+        state_source: ``estimator`` (joint encoders + pelvis IMU) or ``ground_truth`` (joint
+            encoders + the simulator's pelvis pose on /odom).
+        replan_delay: A replanned current step changes from this long after the state
+            sample on (the bridge may be that far ahead: keep it >= the bridge's
+            ``feedback_max_lag``) [s].
+        loop: The feedback loop (control period, bad-input bounds, step adjustment).
+    """
+
+    enabled: bool = False
+    state_source: str = "estimator"
+    replan_delay: float = field(default=0.012, metadata={"range": (0.0, 1.0)})  # [s]
+    loop: FeedbackSettings = field(default_factory=FeedbackSettings)
+
+    def __post_init__(self) -> None:
+        if self.state_source not in STATE_SOURCES:
+            raise ParameterError(
+                f"feedback.state_source {self.state_source!r} must be one of {STATE_SOURCES}"
+            )
+        if not (math.isfinite(self.replan_delay) and self.replan_delay >= 0.0):
+            raise ParameterError(f"feedback.replan_delay {self.replan_delay} s must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -113,6 +167,7 @@ class PlannerNodeParameters:
             every planned step on the robot's whole-body IK within its joint limits and the
             knee margin (about 60-180 ms per gait, 10-20 ms per step). Off: only the
             point-mass reach check; the IK node's rejections then catch what it cannot do.
+        feedback: The closed loop (off by default).
     """
 
     model: str = "cipm"
@@ -128,6 +183,7 @@ class PlannerNodeParameters:
         default=KNEE_MARGIN, metadata={"range": (0.0, math.pi / 2)}
     )
     robot_check: bool = True
+    feedback: PlannerFeedbackParameters = field(default_factory=PlannerFeedbackParameters)
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_NAMES:
@@ -234,6 +290,7 @@ class PlannerNode(Node):
         # (length, CRC-32) of each current chunk's bytes -> its step index
         self._chunk_steps: dict[tuple[int, int], int] = {}
         self.recoveries: list[RecoveryEvent] = []
+        self._setup_feedback()
         self._timer = self.create_timer(self.parameters.update_period, self.on_timer)
         p = self.parameters
         r = self.robot
@@ -243,6 +300,227 @@ class PlannerNode(Node):
             f"(URDF) m = {r.mass} kg, leg {r.leg_length} m, hip width {r.hip_width} m, "
             f"sole {r.foot_length} x {r.foot_width} m"
         )
+
+    # ------------------------------------------------------------------ closed loop
+
+    def _setup_feedback(self) -> None:
+        """The closed loop's state, subscriptions and stamp publisher (feedback.enabled)."""
+        p = self.parameters.feedback
+        self.feedback_loop: FeedbackLoop | None = None
+        self.replans_published = 0
+        self.state_samples = 0
+        self.feedback_fallback = False  # the loop is falling back to the nominal plan
+        if not p.enabled:
+            return
+        self.feedback_loop = FeedbackLoop(p.loop)
+        half = 0.5 * self.parameters.gait.foot_separation
+        self._estimator = StateEstimator(
+            self._kinematics, left_sole_in_odom=np.array([0.0, half, 0.0])
+        )
+        self._joint_samples: dict[int, np.ndarray] = {}  # stamp [ns] -> joint positions
+        self._attitudes: dict[int, np.ndarray] = {}  # stamp [ns] -> pelvis quaternion
+        self._last_sample_ns = -1
+        self._last_tick = -math.inf
+        self._pending_replans: set[int] = set()  # chunk starts [ns] not back from the IK
+        self._acted_until = math.nan  # [s] the last state sample the loop has acted on
+        self._stamp_pub = self._publisher(Header, names.FEEDBACK_STAMP_TOPIC)
+        self.create_subscription(
+            JointState, names.JOINT_STATES_TOPIC, self._on_joint_state,
+            qos_for(names.JOINT_STATES_TOPIC),
+        )
+        if p.state_source == "estimator":
+            self.create_subscription(Imu, names.IMU_TOPIC, self._on_imu, qos_for(names.IMU_TOPIC))
+        else:
+            self.create_subscription(
+                Odometry, names.ODOM_TOPIC, self._on_odom, qos_for(names.ODOM_TOPIC)
+            )
+        self.create_subscription(
+            JointTrajectory, names.JOINT_COMMANDS_TOPIC, self._on_joint_commands,
+            qos_for(names.JOINT_COMMANDS_TOPIC), raw=True,
+        )
+
+    @staticmethod
+    def _stamp_ns(stamp: object) -> int:
+        return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)  # type: ignore[attr-defined]
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        """A joint-encoder sample: paired with the attitude of the same stamp."""
+        try:
+            sample = convert.joint_state_from_msg(msg)
+            sample.require("position")
+            positions = sample.position
+        except (CipmError, AttributeError) as error:
+            self._bad_input(f"{names.JOINT_STATES_TOPIC}: {error}")
+            return
+        key = self._stamp_ns(msg.header.stamp)
+        attitude = self._attitudes.pop(key, None)
+        if attitude is None:
+            self._joint_samples[key] = positions
+            self._unpaired(key)
+            return
+        self._process_state(key, positions, attitude)
+
+    def _on_imu(self, msg: Imu) -> None:
+        """A pelvis IMU sample: its orientation, paired with the joint state of that stamp."""
+        q = msg.orientation
+        self._attitude_in(self._stamp_ns(msg.header.stamp), (q.x, q.y, q.z, q.w))
+
+    def _on_odom(self, msg: Odometry) -> None:
+        """Ground truth (opt-in): the pelvis orientation from the simulator's /odom."""
+        q = msg.pose.pose.orientation
+        self._attitude_in(self._stamp_ns(msg.header.stamp), (q.x, q.y, q.z, q.w))
+
+    def _attitude_in(self, key: int, quaternion: tuple[float, float, float, float]) -> None:
+        attitude = np.array(quaternion, dtype=float)
+        positions = self._joint_samples.pop(key, None)
+        if positions is None:
+            if key > self._last_sample_ns:
+                self._attitudes[key] = attitude
+                while len(self._attitudes) > _PAIRING:
+                    self._attitudes.pop(min(self._attitudes))
+            return
+        self._process_state(key, positions, attitude)
+
+    def _unpaired(self, newest: int) -> None:
+        """Joint states waiting too long for their attitude: the IMU is missing or late."""
+        # Paired within _PAIRING_WAIT or given up: the bridge's pacing waits for the stamp.
+        age = int(_PAIRING_WAIT * 1e9)
+        stale = [k for k in self._joint_samples if newest - k > age]
+        for key in stale:
+            del self._joint_samples[key]
+        if stale:
+            estimator = self.parameters.feedback.state_source == "estimator"
+            topic = names.IMU_TOPIC if estimator else names.ODOM_TOPIC
+            self._bad_input(
+                f"no {topic} sample for /joint_states at {max(stale) * 1e-9:.3f} s (missing or "
+                "late)", time=max(stale) * 1e-9,
+            )
+        while len(self._joint_samples) > _PAIRING:
+            self._joint_samples.pop(min(self._joint_samples))
+
+    def _bad_input(self, why: str, time: float | None = None) -> None:
+        """Fall back to the nominal plan, say why (throttled log + diagnostic), go on."""
+        loop = self.feedback_loop
+        assert loop is not None
+        before = loop.fallback
+        t = self._now() if time is None else time
+        loop.observe(t, SupportPhase.LEFT, np.full(3, math.nan), np.full(3, math.nan), math.nan)
+        loop.fallback = why
+        self._report_feedback_events(before)
+        if time is not None:
+            self._acted(time)  # the stamp goes on: the nominal plan needs no state
+
+    def _process_state(self, key: int, positions: np.ndarray, attitude: np.ndarray) -> None:
+        """One paired sample: estimate, observe, and at a control tick, maybe replan."""
+        loop = self.feedback_loop
+        assert loop is not None
+        if key <= self._last_sample_ns:
+            self._bad_input(f"state sample at {key * 1e-9:.4f} s out of order")
+            return
+        self._last_sample_ns = key
+        for old in [k for k in self._joint_samples if k < key]:
+            del self._joint_samples[old]
+        t = key * 1e-9
+        before = loop.fallback
+        try:
+            estimate = self._estimator.update(t, positions, attitude)
+        except CipmError as error:
+            self._bad_input(f"estimate refused: {error}", time=t)
+            return
+        self.state_samples += 1
+        x, y, z, w = attitude
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        loop.observe(t, estimate.stance, estimate.com_position_in_stance_sole,
+                     estimate.stance_sole_in_odom, yaw)
+        if self.walk is not None and not self.walk.finished \
+                and t >= self._last_tick + loop.settings.control_period - 1e-9:
+            self._last_tick = t
+            delay = self.parameters.feedback.replan_delay
+            try:
+                chunks = loop.control(self.walk, t, change_from=t + delay)
+            except CipmError as error:  # never let a replan kill the node
+                loop.events.append(f"t = {t:.3f} s: replan failed: {error}")
+                chunks = []
+            if chunks:
+                self._publish_replan(chunks, t + delay)
+        self._report_feedback_events(before)
+        self._acted(t)
+
+    def _publish_replan(self, chunks: list, change_from: float) -> None:
+        """The replanned chunks: the current step's from ``change_from`` on, the next whole."""
+        assert self.walk is not None
+        first = int(chunks[0].step_index[0])
+        self._chunk_steps = {k: i for k, i in self._chunk_steps.items() if i < first}
+        for index, chunk in enumerate(chunks):
+            part = chunk.after(change_from) if index == 0 else chunk
+            data = self._publish_chunk(part)
+            self._pending_replans.add(int(round(float(part.time[0]) * 1e9)))
+            del data
+        self.replans_published += 1
+        record = self.feedback_loop.adjustments[-1] if self.feedback_loop else None
+        if record is not None:
+            self.get_logger().info(
+                f"t = {record.time:.3f} s: step {record.step_index} landing moved by "
+                f"({record.change[0] * 1e3:+.1f}, {record.change[1] * 1e3:+.1f}) mm"
+                + (" (clamped to the step limits)" if record.clamped else ""),
+                throttle_duration_sec=0.5,
+            )
+        self._publish_footsteps()
+
+    def _on_joint_commands(self, data: bytes) -> None:
+        """A joint command chunk from the IK node: a replanned chunk is through."""
+        if not self._pending_replans or len(data) < 4 + _STAMP.size:
+            return
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        start = sec * 1_000_000_000 + nanosec
+        self._pending_replans = {k for k in self._pending_replans if abs(k - start) > 1000}
+        if not self._pending_replans and math.isfinite(self._acted_until):
+            self._acted(self._acted_until)
+
+    def _acted(self, time: float) -> None:
+        """Publish the feedback stamp unless a replanned chunk is still on its way."""
+        self._acted_until = max(time, self._acted_until) if math.isfinite(
+            self._acted_until) else time
+        if self._pending_replans:
+            return
+        header = Header()
+        header.stamp = convert.seconds_to_time_msg(self._acted_until)
+        self._stamp_pub.publish(header)
+
+    def _report_feedback_events(self, fallback_before: str) -> None:
+        """Log the loop's events and a fallback change (warning + diagnostic)."""
+        loop = self.feedback_loop
+        assert loop is not None
+        events, loop.events = loop.events, []
+        for event in events[:5]:
+            self.get_logger().warning(event, throttle_duration_sec=1.0)
+        if loop.fallback and loop.fallback != fallback_before:
+            self.get_logger().warning(
+                f"closed loop: {loop.fallback}; the nominal plan goes on",
+                throttle_duration_sec=1.0,
+            )
+        # The diagnostic on each change between fallback and feedback (not per sample).
+        falling_back = bool(loop.fallback) and loop.fallback != "no state yet"
+        if falling_back != self.feedback_fallback:
+            self.feedback_fallback = falling_back
+            if not falling_back:
+                self.get_logger().info("closed loop: state sane again, feedback on")
+            self._diagnostics_pub.publish(convert.diagnostic_report(
+                self.get_clock().now().to_msg(),
+                DiagnosticStatus.WARN if falling_back else DiagnosticStatus.OK,
+                f"{names.PLANNER_NODE}: feedback",
+                loop.fallback if falling_back else "state sane, feedback on",
+                {"state": "fallback" if falling_back else "on"},
+            ))
+
+    def _publish_chunk(self, chunk: object) -> bytes:
+        """Publish one reference chunk (pre-serialized) and remember its key."""
+        reference = ReferenceChunk.from_walk_trajectory(chunk)  # type: ignore[arg-type]
+        data = fastcdr.reference_chunk_to_cdr(reference)
+        self._reference_pub.publish(data)
+        self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])  # type: ignore[attr-defined]
+        self.chunks_published += 1
+        return data
 
     def _publisher(self, msg_type: type, topic: str) -> Publisher:
         return self.create_publisher(msg_type, topic, qos_for(topic))
@@ -338,12 +616,8 @@ class PlannerNode(Node):
         """Plan up to the horizon, publish the new chunks, report recoveries, footsteps."""
         assert self.walk is not None
         for chunk in self.walk.advance(now):
-            reference = ReferenceChunk.from_walk_trajectory(chunk)
             # Pre-serialized: the same message, without building 4 800 message objects.
-            data = fastcdr.reference_chunk_to_cdr(reference)
-            self._reference_pub.publish(data)
-            self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])
-            self.chunks_published += 1
+            self._publish_chunk(chunk)
         self._report_recoveries()
         if self.walk.footstep_revision != self._footsteps_published:
             self._publish_footsteps()

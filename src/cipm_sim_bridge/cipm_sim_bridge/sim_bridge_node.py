@@ -53,6 +53,9 @@ The simulator itself can outrun a Python subscriber, and the commands arrive chu
 nothing else bounds the lead. While an energy monitor publishes ``/energy/totals`` (whose stamp
 is the last sample it integrated), the simulator does not step more than ``monitor_max_lag``
 sim seconds (default 2 s = 1000 samples) ahead of it. Without a monitor there is no pacing.
+While a planner with its closed loop on publishes ``/gait/feedback_stamp`` (the last state
+sample it acted on), the simulator does not step more than ``feedback_max_lag`` (default
+10 ms) past it either: a push the robot feels is answered before the robot has moved on.
 
 Bad messages (NaN, wrong joint count or names, non-increasing point times, a chunk starting
 before the current sim time minus ``past_tolerance``) are rejected, counted per topic and
@@ -99,7 +102,7 @@ from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from cipm_core.errors import CipmError, MessageError, ParameterError, SimulationError
@@ -363,6 +366,11 @@ class SimBridgeNode(Node):
             raw=True,  # only the stamp is read
             on_take=self._count_input,
         )
+        self.create_subscription(
+            Header, names.FEEDBACK_STAMP_TOPIC, self._on_feedback_stamp,
+            qos_for(names.FEEDBACK_STAMP_TOPIC),
+        )
+        self._feedback_present = False
         self._diagnostics_pub = publisher(DiagnosticArray, names.DIAGNOSTICS_TOPIC)
         self._plan_end = math.nan  # [s] last reference sample
         self._plan_at_rest = False  # whether that sample is the planned walk's standing end
@@ -507,6 +515,10 @@ class SimBridgeNode(Node):
                 throttle_duration_sec=5.0,
             )
 
+    def _on_feedback_stamp(self, msg: Header) -> None:
+        """The planner's closed loop acted on the state up to the stamp (lockstep pacing)."""
+        self._policy.feedback_reported(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
+
     def _start(self, chunk: JointTrajectoryArrays) -> None:
         """Stand the robot in the chunk's first posture at the chunk's first point time.
 
@@ -599,6 +611,7 @@ class SimBridgeNode(Node):
             ),
             StepBlock.SUPPORT_PHASE: f" (reference ends at {self._policy.phases.last_time:.3f} s)",
             StepBlock.MONITOR: f" (its last report: {self._policy.monitor_time:.3f} s)",
+            StepBlock.FEEDBACK: f" (its last stamp: {self._policy.feedback_time:.3f} s)",
         }.get(block, "")
         return DiagnosticStatus.WARN, (
             f"stalled at sim time {t:.3f} s for {stalled:.1f} s: {block.value}{detail}"
@@ -637,6 +650,7 @@ class SimBridgeNode(Node):
             time.monotonic(),
             stabilizer_enabled=self._stabilizer.config.enabled,
             monitor_present=self._monitor_present,
+            feedback_present=self._feedback_present,
         )
 
     def ready_to_step(self) -> bool:
@@ -658,6 +672,7 @@ class SimBridgeNode(Node):
         # Whether an energy monitor paces the run, looked up once per batch (a graph
         # query per step would cost as much as the step's own bookkeeping).
         self._monitor_present = self.count_publishers(names.ENERGY_TOTALS_TOPIC) > 0
+        self._feedback_present = self.count_publishers(names.FEEDBACK_STAMP_TOPIC) > 0
         limit = self.settings.max_steps_per_spin
         taken = 0
         try:

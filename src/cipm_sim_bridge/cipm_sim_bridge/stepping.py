@@ -17,6 +17,10 @@ The rules (the node's docstring gives them from the outside):
   commands cover ``t_{k+1}``, with the stabiliser on the support phase covers it too, and,
   while an energy monitor reports, ``t_{k+1}`` is at most ``monitor_max_lag`` past the last
   sample it integrated (before its first report: past the start).
+* Closed loop. While a planner with feedback publishes ``/gait/feedback_stamp`` (the last
+  state sample it acted on), lockstep takes step k only when ``t_{k+1}`` is at most
+  ``feedback_max_lag`` past that stamp (before its first stamp: past the start), so the
+  simulator never runs ahead of the loop that corrects it.
 * Real time. Step k is due when ``t_{k+1} <= (wall - wall_start) * real_time_factor``; when the
   commands run out the last one is held (the step is flagged ``held``).
 """
@@ -55,6 +59,9 @@ class BridgeSettings:
         idle_clock_period: Wall-clock period of the /clock republication while the
             simulator waits [s].
         past_tolerance: How far before the current sim time a command chunk may start [s].
+        feedback_max_lag: Lockstep: most sim time the simulator runs ahead of the last state
+            sample the planner's closed loop acted on (``/gait/feedback_stamp``) [s]; 0
+            disables the pacing. Keep it <= the planner's ``feedback.replan_delay``.
         max_steps_per_spin: Physics steps between two checks for new messages [-].
         initial_base_x: Pelvis x at the start [m].
         initial_base_y: Pelvis y at the start [m].
@@ -78,6 +85,7 @@ class BridgeSettings:
     monitor_max_lag: float = field(default=2.0, metadata={"range": (0.0, 10.0)})  # [s]
     idle_clock_period: float = field(default=0.1, metadata={"range": (0.001, 10.0)})  # [s]
     past_tolerance: float = field(default=0.0, metadata={"range": (0.0, 10.0)})  # [s]
+    feedback_max_lag: float = field(default=0.01, metadata={"range": (0.0, 1.0)})  # [s]
     max_steps_per_spin: int = field(default=50, metadata={"range": (1, 10000)})  # [-]
     initial_base_x: float = 0.0  # [m]
     initial_base_y: float = 0.0  # [m]
@@ -94,6 +102,7 @@ class BridgeSettings:
             "monitor_max_lag",
             "idle_clock_period",
             "past_tolerance",
+            "feedback_max_lag",
             "initial_base_x",
             "initial_base_y",
             "startup_time",
@@ -118,6 +127,8 @@ class BridgeSettings:
             raise ParameterError(f"clock_publish_every {self.clock_publish_every} must be >= 1")
         if self.monitor_max_lag < 0.0:
             raise ParameterError(f"monitor_max_lag {self.monitor_max_lag} s must be >= 0")
+        if self.feedback_max_lag < 0.0:
+            raise ParameterError(f"feedback_max_lag {self.feedback_max_lag} s must be >= 0")
         if self.idle_clock_period <= 0.0:
             raise ParameterError(f"idle_clock_period {self.idle_clock_period} s must be > 0")
         if self.past_tolerance < 0.0:
@@ -247,6 +258,7 @@ class StepBlock(enum.Enum):
     COMMANDS = "the commands do not cover the step"
     SUPPORT_PHASE = "the support phase does not cover the step"
     MONITOR = "the energy monitor is more than monitor_max_lag behind"
+    FEEDBACK = "the planner's closed loop is more than feedback_max_lag behind"
     WALL_CLOCK = "real time: the step is not due yet"
 
 
@@ -374,6 +386,7 @@ class SteppingPolicy:
         self._wall_start = math.nan  # [s] wall time of the start (real time)
         self._monitor_time = -math.inf  # [s] the pacing counts from here
         self._monitor_stamp = -math.inf  # [s] the stamp of the monitor's latest report
+        self._feedback_time = -math.inf  # [s] the closed loop acted on states up to here
         self._held_steps = 0
 
     # ------------------------------------------------------------------ state
@@ -535,6 +548,19 @@ class SteppingPolicy:
             self._monitor_time = max(stamp_time, self._monitor_time)
         return False
 
+    def feedback_reported(self, stamp_time: float) -> None:
+        """The planner's closed loop acted on the state sampled at ``stamp_time`` [s].
+
+        The pacing takes the latest stamp (a planner that restarted counts from its own
+        stamps, which come from the current /joint_states).
+        """
+        self._feedback_time = float(stamp_time)
+
+    @property
+    def feedback_time(self) -> float:
+        """The last state sample the planner's closed loop acted on [s] (-inf: none yet)."""
+        return self._feedback_time
+
     # ------------------------------------------------------------------ stepping
 
     def block(
@@ -544,6 +570,7 @@ class SteppingPolicy:
         *,
         stabilizer_enabled: bool,
         monitor_present: bool,
+        feedback_present: bool = False,
     ) -> StepBlock:
         """Whether physics step ``steps`` (to ``t_{steps+1}``) may be taken now, or why not.
 
@@ -552,6 +579,7 @@ class SteppingPolicy:
             wall_time: Wall time now [s] (used in real-time mode only).
             stabilizer_enabled: The stabiliser is on (lockstep then waits for the phase).
             monitor_present: An energy monitor publishes /energy/totals (lockstep pacing).
+            feedback_present: A planner publishes /gait/feedback_stamp (lockstep pacing).
         """
         if self._offset is None:
             return StepBlock.NO_ROBOT
@@ -569,6 +597,10 @@ class SteppingPolicy:
             # Before the monitor's first report, count from the start of the run.
             if next_time - max(self._monitor_time, self._offset) > lag + TIME_EPSILON:
                 return StepBlock.MONITOR
+        feedback_lag = s.feedback_max_lag
+        if feedback_lag > 0.0 and feedback_present:
+            if next_time - max(self._feedback_time, self._offset) > feedback_lag + TIME_EPSILON:
+                return StepBlock.FEEDBACK
         return StepBlock.READY
 
     def command(self, steps: int) -> StepCommand:

@@ -790,6 +790,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--install-base", type=Path, default=None, help="colcon install dir")
     parser.add_argument("--config-dir", type=Path, default=None, help="YAML directory")
     parser.add_argument(
+        "--feedback", action="store_true",
+        help="closed loop: the planner replans from the estimated state (feedback.enabled)",
+    )
+    parser.add_argument(
         "-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
         help="extra parameter, e.g. sim_bridge_node:real_time_factor:=1.0",
     )
@@ -826,9 +830,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         summary = (out / "energy_summary.json").resolve()
         if summary.exists():
             summary.unlink()
+        extra = _parse_extra(args.param)
+        if args.feedback:
+            extra.setdefault(names.PLANNER_NODE, {}).setdefault("feedback.enabled", "true")
         specs = walk_specs(
             args.model, args.speed, config_dir, args.steps, args.gui, summary,
-            _parse_extra(args.param), tf=args.tf, feet=args.feet,
+            extra, tf=args.tf, feet=args.feet,
         )
         env = ros_environment(args.domain_id)
         result = run_walk(

@@ -213,15 +213,18 @@ class FeedbackLoop:
         return MeasuredState(last.time, stance, last.com, velocity, last.sole, last.yaw)
 
     def control(
-        self, walk: OnlineWalk, now: float, check: ChunkCheck | None = None
+        self, walk: OnlineWalk, now: float, check: ChunkCheck | None = None,
+        change_from: float | None = None,
     ) -> list[WalkTrajectory]:
         """One control tick: move the current step's landing if the state asks for it.
 
         Args:
             walk: The walk (replanned in place).
-            now: Current time [s].
+            now: Current time [s] (the reference is compared with the state at it).
             check: Downstream check of the replanned chunks (the IK); a refused change is
                 halved up to three times, then dropped (said in :attr:`events`).
+            change_from: The swing foot's path changes only after this time [s] (a robot
+                that runs ahead of the loop by up to that much); ``now`` if None.
 
         Returns:
             The replanned chunks to publish (none if nothing moved).
@@ -258,17 +261,18 @@ class FeedbackLoop:
             return []
         current = own[0].position_in_world
         landing = adjustment.landing
+        start = now if change_from is None else max(now, change_from)
         why = ""
         for _ in range(4):
             try:
-                preview = walk.adjust_landing(step, now, landing, dry_run=True)
+                preview = walk.adjust_landing(step, start, landing, dry_run=True)
                 if check is not None:
                     check(preview)
             except CipmError as error:  # beyond the model or the robot: a smaller change
                 why = str(error)
                 landing = current + 0.5 * (landing - current)
                 continue
-            new = walk.adjust_landing(step, now, landing)
+            new = walk.adjust_landing(step, start, landing)
             self.adjustments.append(AdjustmentRecord(
                 now, step, landing.copy(), (landing - current)[:2], adjustment.capture,
                 adjustment.path, adjustment.clamped))

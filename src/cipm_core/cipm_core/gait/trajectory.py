@@ -7,6 +7,7 @@ frame whose origin lies on the ground midway between the feet at the start of th
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -295,6 +296,25 @@ class WalkTrajectory:
     def single_support_mask(self) -> NDArray[np.bool_]:
         """Boolean mask of the samples in single support, shape (N,)."""
         return self.support_phase != SupportPhase.DOUBLE
+
+    def after(self, time: float) -> WalkTrajectory:
+        """The samples later than ``time`` (a replanned chunk's part still to come).
+
+        Args:
+            time: Samples at or before it are left out [s].
+
+        Returns:
+            The tail, with the same footsteps.
+
+        Raises:
+            ParameterError: No sample is later than ``time``.
+        """
+        first = int(np.searchsorted(self.time, time + 1e-9, side="left"))
+        if first >= len(self):
+            raise ParameterError(f"no sample after {time} s (the chunk ends {self.time[-1]} s)")
+        names = [f.name for f in dataclasses.fields(self)
+                 if isinstance(getattr(self, f.name), np.ndarray)]
+        return dataclasses.replace(self, **{n: getattr(self, n)[first:] for n in names})
 
     @classmethod
     def concatenate(cls, chunks: Sequence[WalkTrajectory]) -> WalkTrajectory:
