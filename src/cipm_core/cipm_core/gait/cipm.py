@@ -480,8 +480,9 @@ class Cipm(PendulumModel):
         return 0.5 * r * rate * rate + g * math.cos(phi)
 
     def _lateral_coefficient(self, phi: FloatArray | float, c_value: float) -> FloatArray:
-        """(3 g cos(phi) - 2C) / r, or (3 g - 2C) / r linearised [1/s^2]."""
-        cos_phi = 1.0 if self.parameters.linearized else np.cos(phi)
+        """(3 g cos(phi) - 2C) / r, or (3 g - 2C) / r linearised [1/s^2], shaped as ``phi``."""
+        angle = np.asarray(phi, dtype=float)
+        cos_phi = np.ones_like(angle) if self.parameters.linearized else np.cos(angle)
         return np.asarray((3.0 * self.gravity * cos_phi - 2.0 * c_value) / self.radius)
 
     def _sagittal_angles(
