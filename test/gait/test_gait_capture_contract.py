@@ -74,7 +74,7 @@ def test_predict_over_the_single_support_reproduces_the_arc(
 
 
 def test_predict_returns_two_pairs(model: PendulumModel) -> None:
-    """predict returns a position (2,) and a velocity (2,)."""
+    """The prediction is a position (2,) and a velocity (2,)."""
     arc = _steady(model).arc
     p0, v0, _ = arc.start_state
     position, velocity = model.predict(p0[:2], v0[:2], 0.2)
@@ -133,8 +133,11 @@ def test_capture_of_a_lateral_velocity_error_shifts_y_against_it(model: Pendulum
 
 @pytest.mark.parametrize("cipm_name", ["cipm", "cipm_linearized"])
 def test_cipm_capture_matches_the_orbits_first_integral(cipm_name: str) -> None:
-    """The captured CIPM state has the orbit's C (exact: r phi'^2/2 + g cos phi; else its
-    small-angle form g + r phi'^2/2 - g phi^2/2), and the lateral divergent component."""
+    """The captured CIPM state has the orbit's first integral C and lateral divergent part.
+
+    Exact CIPM: C = r phi'^2/2 + g cos phi; linearised: its small-angle form
+    g + r phi'^2/2 - g phi^2/2. Lateral: y + vy / mu equals the orbit's.
+    """
     model = MODELS[cipm_name]()
     assert isinstance(model, Cipm)
     steady, orbit = _orbit(model)
@@ -154,7 +157,8 @@ def test_cipm_capture_matches_the_orbits_first_integral(cipm_name: str) -> None:
     assert abs(first_integral(float(x), float(velocity[0])) - c_orbit) < 1e-9
     phi = math.asin(x / r)
     mu = math.sqrt((3 * g * (1.0 if linearized else math.cos(phi)) - 2 * c_orbit) / r)
-    assert abs(y + velocity[1] / mu - (orbit.position_in_pivot[1] + orbit.velocity[1] / mu)) < 1e-12
+    divergent_orbit = orbit.position_in_pivot[1] + orbit.velocity[1] / mu
+    assert abs(y + velocity[1] / mu - divergent_orbit) < 1e-12
 
 
 def test_lipm_capture_matches_the_divergent_component() -> None:
@@ -170,8 +174,11 @@ def test_lipm_capture_matches_the_divergent_component() -> None:
 
 
 def test_ipm_capture_reaches_the_orbits_end_on_the_sphere() -> None:
-    """IPM: the sphere (integrated here, independently) from the captured position with the
-    measured velocity ends at orbit.end_position_in_pivot after T_ssp (1e-7 m)."""
+    """IPM: from the captured position the sphere ends on the orbit's end after T_ssp.
+
+    The spherical pendulum is integrated here, independently of Ipm, from the captured
+    position with the measured velocity; it ends at orbit.end_position_in_pivot (1e-7 m).
+    """
     model = Ipm()
     steady, orbit = _orbit(model)
     velocity = steady.end_velocity[:2] + VELOCITY_ERROR
