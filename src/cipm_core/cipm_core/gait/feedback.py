@@ -125,15 +125,19 @@ class FeedbackLoop:
         self.fallback: str = "no state yet"
         self.adjustments: list[AdjustmentRecord] = []
         self.events: list[str] = []  # refused adjustments, fallbacks: for the log
+        self._fallback_kind = ""  # the kind of bad input the fallback is for (logged once)
 
     def reset(self) -> None:
         """Forget the samples (a new walk)."""
         self._samples.clear()
         self.fallback = "no state yet"
+        self._fallback_kind = ""
 
-    def _refuse(self, why: str) -> None:
-        if why != self.fallback:
+    def _refuse(self, why: str, kind: str) -> None:
+        # one event per stretch of the same bad input (``why`` has the time in it)
+        if kind != self._fallback_kind:
             self.events.append(f"state refused: {why}; the nominal plan goes on")
+        self._fallback_kind = kind
         self.fallback = why
         self._samples.clear()
 
@@ -161,22 +165,23 @@ class FeedbackLoop:
             np.all(np.isfinite(com)) and np.all(np.isfinite(sole))
             and math.isfinite(stance_sole_yaw) and math.isfinite(time)
         ):
-            self._refuse(f"a state sample at t = {time} s is not finite")
+            self._refuse(f"a state sample at t = {time} s is not finite", "not finite")
             return
         if float(np.linalg.norm(com)) > s.max_com_distance:
             self._refuse(f"COM {np.linalg.norm(com):.3f} m from the stance sole at t = "
-                         f"{time:.3f} s, beyond {s.max_com_distance} m")
+                         f"{time:.3f} s, beyond {s.max_com_distance} m", "too far")
             return
         if self._samples:
             last = self._samples[-1]
             if not time > last.time:
-                self._refuse(f"state sample at {time} s is not after the last ({last.time} s)")
+                self._refuse(f"state sample at {time} s is not after the last ({last.time} s)",
+                             "not after")
                 return
             if last.stance == stance:
                 speed = float(np.linalg.norm(com - last.com)) / (time - last.time)
                 if speed > s.max_com_speed:
                     self._refuse(f"COM speed {speed:.2f} m/s at t = {time:.3f} s beyond "
-                                 f"{s.max_com_speed} m/s")
+                                 f"{s.max_com_speed} m/s", "too fast")
                     return
             else:
                 self._samples.clear()  # a new stance foot: a new window
@@ -201,13 +206,14 @@ class FeedbackLoop:
         last, first = self._samples[-1], self._samples[0]
         if now - last.time > s.max_state_age:
             self._refuse(f"the last state sample ({last.time:.3f} s) is "
-                         f"{now - last.time:.3f} s old at {now:.3f} s (stale)")
+                         f"{now - last.time:.3f} s old at {now:.3f} s (stale)", "stale")
             return None
         if last.stance != stance:
             return None  # the estimator sees the other foot: not this step's state
         if last.time - first.time < 0.5 * s.velocity_window:
             return None  # the window is filling
         self.fallback = ""
+        self._fallback_kind = ""
         velocity = (last.com - first.com) / (last.time - first.time)
         velocity[2] = 0.0
         return MeasuredState(last.time, stance, last.com, velocity, last.sole, last.yaw)
