@@ -218,6 +218,8 @@ def grid(
 def summarize(results: Sequence[CellResult]) -> dict[str, Any]:
     """Per model and mode: the grid of largest survived impulses, the worst case, the share.
 
+    Models are keyed ``lipm``, ``cipm``, ``cipm_linearized``, ``ipm``.
+
     The share of the grid survived counts each cell as the share of the search range
     ``[0, max_force]`` it survived (monotonic survival).
 
@@ -231,6 +233,8 @@ def summarize(results: Sequence[CellResult]) -> dict[str, Any]:
     for result in results:
         cell = result.cell
         name = type(cell.model).__name__.removesuffix("Parameters").lower()
+        if getattr(cell.model, "linearized", False):
+            name += "_linearized"  # not merged with the exact CIPM's cells
         entry = out.setdefault(name, {}).setdefault(cell.mode, {
             "impulse_ns": {}, "worst_ns": math.inf, "share_survived": 0.0, "cells": 0,
         })
