@@ -125,7 +125,9 @@ class PlannerFeedbackParameters:
     Attributes:
         enabled: Replan from the measured state (step adjustment, path following).
         state_source: ``estimator`` (joint encoders + pelvis IMU) or ``ground_truth`` (joint
-            encoders + the simulator's pelvis pose on /odom).
+            encoders + the simulator's pelvis orientation on /odom, paired by stamp: run the
+            bridge with ``state_publish_every: 1``, else 9 of 10 joint states have no pose
+            and the loop keeps falling back).
         replan_delay: A replanned current step changes from this long after the state
             sample on (the bridge may be that far ahead: keep it >= the bridge's
             ``feedback_max_lag``) [s].
@@ -442,11 +444,11 @@ class PlannerNode(Node):
                 loop.events.append(f"t = {t:.3f} s: replan failed: {error}")
                 chunks = []
             if chunks:
-                self._publish_replan(chunks, t + delay)
+                self._publish_replan(chunks, t + delay, t)
         self._report_feedback_events(before)
         self._acted(t)
 
-    def _publish_replan(self, chunks: list, change_from: float) -> None:
+    def _publish_replan(self, chunks: list, change_from: float, state_time: float) -> None:
         """The replanned chunks: the current step's from ``change_from`` on, the next whole."""
         assert self.walk is not None
         first = int(chunks[0].step_index[0])
@@ -465,7 +467,7 @@ class PlannerNode(Node):
                 + (" (clamped to the step limits)" if record.clamped else ""),
                 throttle_duration_sec=0.5,
             )
-        self._publish_footsteps()
+        self._publish_footsteps(state_time)
 
     def _on_joint_commands(self, data: bytes) -> None:
         """A joint command chunk from the IK node: a replanned chunk is through."""
@@ -669,12 +671,17 @@ class PlannerNode(Node):
                 },
             ))
 
-    def _publish_footsteps(self) -> None:
+    def _publish_footsteps(self, stamp: float | None = None) -> None:
+        """The footholds on /gait/footstep_plan and /gait/footsteps.
+
+        Args:
+            stamp: Header stamp [s]: the state sample a replan came from; now if None.
+        """
         assert self.walk is not None
         gait = self.walk.planner.gait
         path = Path()
         path.header.frame_id = names.ODOM_FRAME
-        path.header.stamp = convert.seconds_to_time_msg(self._now())
+        path.header.stamp = convert.seconds_to_time_msg(self._now() if stamp is None else stamp)
         markers = MarkerArray()
         for index, side, time, position in footstep_times_and_positions(self.walk.footsteps):
             pose = PoseStamped()
