@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from cipm_core.constants import GRAVITY, PHYSICS_DT
 from cipm_core.errors import ParameterError
+from cipm_sim_bridge.imu import ImuSample
 
 FloatArray = NDArray[np.float64]
 
@@ -244,6 +245,13 @@ class Observation:
         left_sole_orientation_in_world: ``l_sole`` quaternion (x, y, z, w), shape (4,).
         right_sole_position_in_world: Origin of the ``r_sole`` frame, shape (3,) [m].
         right_sole_orientation_in_world: ``r_sole`` quaternion (x, y, z, w), shape (4,).
+        imu_angular_velocity_in_base: What a pelvis IMU's gyroscope measures: the angular
+            velocity of ``base_link`` in the ``base_link`` frame, shape (3,) [rad/s] (default
+            zero).
+        imu_linear_acceleration_in_base: What a pelvis IMU's accelerometer measures: the
+            specific force (acceleration of the ``base_link`` origin minus gravity) in the
+            ``base_link`` frame, shape (3,) [m/s^2] (default (0, 0, +g): an upright pelvis at
+            rest).
     """
 
     time: float
@@ -263,6 +271,19 @@ class Observation:
     left_sole_orientation_in_world: FloatArray
     right_sole_position_in_world: FloatArray
     right_sole_orientation_in_world: FloatArray
+    imu_angular_velocity_in_base: FloatArray = field(default_factory=lambda: np.zeros(3))
+    imu_linear_acceleration_in_base: FloatArray = field(
+        default_factory=lambda: np.array([0.0, 0.0, GRAVITY])
+    )
+
+    @property
+    def imu(self) -> ImuSample:
+        """The true reading of an IMU at the ``base_link`` origin (:mod:`cipm_sim_bridge.imu`)."""
+        return ImuSample(
+            self.base_orientation_in_world,
+            self.imu_angular_velocity_in_base,
+            self.imu_linear_acceleration_in_base,
+        )
 
     @property
     def base_roll_pitch_yaw(self) -> FloatArray:

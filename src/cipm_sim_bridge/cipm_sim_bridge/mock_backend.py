@@ -6,7 +6,8 @@ in each step every joint closes ``position_gain`` of its error to the target, it
 that change over ``dt``, its torque ``stiffness`` times the error before the step. The pelvis
 stays upright at a constant height and moves forward at ``base_speed``; the soles lie flat on
 the ground either side of it; the COM sits ``com_height`` above the pelvis' ground point and
-the ZMP under it. Every command it received is kept in :attr:`MockBackend.commands`.
+the ZMP under it; its IMU reads an upright pelvis at constant velocity (no rotation, specific
+force +g up). Every command it received is kept in :attr:`MockBackend.commands`.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from cipm_core.constants import PHYSICS_DT
+from cipm_core.constants import GRAVITY, PHYSICS_DT
 from cipm_core.errors import ParameterError, SimulationError
 from cipm_core.robot.description import JOINT_NAMES, default_urdf_path
 from cipm_sim_bridge.backend import Backend, FloatArray, JointCommand, Observation
@@ -183,6 +184,8 @@ class MockBackend(Backend):
             left_sole_orientation_in_world=_UPRIGHT.copy(),
             right_sole_position_in_world=right,
             right_sole_orientation_in_world=_UPRIGHT.copy(),
+            imu_angular_velocity_in_base=np.zeros(3),
+            imu_linear_acceleration_in_base=np.array([0.0, 0.0, GRAVITY]),
         )
 
     def close(self) -> None:

@@ -25,10 +25,18 @@ degree rests on a corner), and a corner contact has no torsional friction unless
 
 Reported state: PyBullet's base pose and velocity are those of the base's inertial frame; they
 are converted to the URDF ``base_link`` frame. The whole-body COM is the mass-weighted mean of
-the link COMs. The measured ZMP is the centre of pressure of the ground contacts
-(normal-force-weighted mean of the contact points on the plane); per-foot forces sum the normal
-and friction forces of the contacts of each foot's links (the links from the ankle-roll joint's
-child down, which include the sole frame).
+the link COMs. The pelvis IMU (``Observation.imu``, an IMU at the ``base_link`` origin, axes
+along ``base_link``) reads the base orientation; the angular velocity of ``getBaseVelocity``
+rotated into the base frame; and the specific force: the acceleration of the ``base_link``
+origin by a backward difference of its velocity over the physics step, ``(v_k - v_{k-1}) /
+dt`` (PyBullet integrates semi-implicitly, so this is the acceleration the step applied), plus
+``gravity`` upwards (acceleration minus the gravity vector (0, 0, -g)), rotated into the base
+frame; at the reset (the robot placed at rest) the acceleration is zero, so the reading is +g
+up. A touchdown impact shows as a spike of one step (a velocity jump over 2 ms). The measured
+ZMP is the centre of pressure of the ground contacts (normal-force-weighted mean of the contact
+points on the plane); per-foot forces sum the normal and friction forces of the contacts of
+each foot's links (the links from the ankle-roll joint's child down, which include the sole
+frame).
 """
 
 from __future__ import annotations
@@ -152,6 +160,7 @@ class PyBulletBackend(Backend):
         self._plane = -1
         self._step_count = 0
         self._is_reset = False
+        self._previous_base_velocity = (0.0, 0.0, 0.0)  # [m/s] for the IMU's acceleration
         try:
             self._build_world()
             self._read_model()
@@ -545,8 +554,21 @@ class PyBulletBackend(Backend):
         lx, ly, lz = bx - ix, by - iy, bz - iz
         wx, wy, wz = omega.tolist()
         vx, vy, vz = (float(v) for v in linear_velocity)
-        base_velocity = np.array(
-            [vx + (wy * lz - wz * ly), vy + (wz * lx - wx * lz), vz + (wx * ly - wy * lx)]
+        ux, uy, uz = (
+            vx + (wy * lz - wz * ly), vy + (wz * lx - wx * lz), vz + (wx * ly - wy * lx)
+        )
+        base_velocity = np.array([ux, uy, uz])
+        # The IMU: specific force = (v_k - v_{k-1}) / dt - (0, 0, -g); zero acceleration at
+        # the reset. Both vectors go into the base frame in one product.
+        if self._step_count:
+            px, py, pz = self._previous_base_velocity
+            rate = 1.0 / self._config.dt
+            ax, ay, az = (ux - px) * rate, (uy - py) * rate, (uz - pz) * rate
+        else:
+            ax = ay = az = 0.0
+        self._previous_base_velocity = (ux, uy, uz)
+        imu_in_base = base_rotation.T @ np.array(
+            [[wx, ax], [wy, ay], [wz, az + self._config.gravity]]
         )
 
         link_states = pybullet.getLinkStates(
@@ -576,6 +598,8 @@ class PyBulletBackend(Backend):
             left_sole_orientation_in_world=np.array(left_sole[5]),
             right_sole_position_in_world=np.array(right_sole[4]),
             right_sole_orientation_in_world=np.array(right_sole[5]),
+            imu_angular_velocity_in_base=imu_in_base[:, 0],
+            imu_linear_acceleration_in_base=imu_in_base[:, 1],
         )
 
     def _contact_summary(self) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -140,6 +140,10 @@ class WalkResult:
         base_position: ``base_link`` origin, shape (M, 3) [m].
         base_orientation: ``base_link`` quaternion (x, y, z, w), shape (M, 4).
         base_roll_pitch_yaw: ``base_link`` Z-Y-X Euler angles, shape (M, 3) [rad].
+        imu_angular_velocity: The true pelvis IMU's angular velocity, ``base_link`` frame,
+            shape (M, 3) [rad/s] (its orientation is ``base_orientation``).
+        imu_linear_acceleration: The true pelvis IMU's specific force, ``base_link`` frame,
+            shape (M, 3) [m/s^2].
         com_position: Simulated whole-body COM, shape (M, 3) [m].
         zmp_measured: Centre of pressure of the ground contacts, shape (M, 3) [m] (NaN rows
             without contact).
@@ -167,6 +171,8 @@ class WalkResult:
     base_position: FloatArray
     base_orientation: FloatArray
     base_roll_pitch_yaw: FloatArray
+    imu_angular_velocity: FloatArray
+    imu_linear_acceleration: FloatArray
     com_position: FloatArray
     zmp_measured: FloatArray
     left_foot_force: FloatArray
@@ -206,6 +212,8 @@ class _Recorder:
         self.base_position = np.empty((capacity, 3))
         self.base_orientation = np.empty((capacity, 4))
         self.rpy = np.empty((capacity, 3))
+        self.gyro = np.empty((capacity, 3))
+        self.accel = np.empty((capacity, 3))
         self.com = np.empty((capacity, 3))
         self.zmp = np.empty((capacity, 3))
         self.left = np.empty((capacity, 3))
@@ -221,6 +229,8 @@ class _Recorder:
         self.base_position[k] = observation.base_position_in_world
         self.base_orientation[k] = observation.base_orientation_in_world
         self.rpy[k] = quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)
+        self.gyro[k] = observation.imu_angular_velocity_in_base
+        self.accel[k] = observation.imu_linear_acceleration_in_base
         self.com[k] = observation.com_position_in_world
         self.zmp[k] = observation.zmp_in_world
         self.left[k] = observation.left_foot_force_in_world
@@ -386,6 +396,8 @@ def simulate_walk(
         base_position=recorder.base_position[:m].copy(),
         base_orientation=recorder.base_orientation[:m].copy(),
         base_roll_pitch_yaw=recorder.rpy[:m].copy(),
+        imu_angular_velocity=recorder.gyro[:m].copy(),
+        imu_linear_acceleration=recorder.accel[:m].copy(),
         com_position=recorder.com[:m].copy(),
         zmp_measured=recorder.zmp[:m].copy(),
         left_foot_force=recorder.left[:m].copy(),

@@ -28,6 +28,15 @@ those into an estimate, by kinematics alone:
    foot, that position becomes the new reference. In double support the COM in odom is
    measured from the lower (standing) sole, like the velocity.
 
+**Feeding it from an IMU.** The orientation argument is the IMU's orientation (``sensor_msgs/Imu``
+``orientation``, x, y, z, w). A perfect one can be passed as it comes. A noisy one cannot: the
+velocity is a difference over one 2 ms sample, and white orientation noise of standard deviation
+``s`` [rad] moves the COM relative to the sole by ``s`` times the ~0.3 m lever in every sample,
+so 0.002 rad of noise makes ~0.35 m/s of velocity error (docs/design.md section 10). A real
+robot fuses the gyroscope, and so does :class:`OrientationFilter`: a complementary filter that
+integrates the IMU's angular velocity and pulls towards its orientation with a time constant,
+which passes the orientation's slow (drift-free) part and the gyro's fast part.
+
 What it cannot see: a sole that slips or rotates on the ground (the estimate assumes the
 reference foot stands still), and IMU yaw drift (the IMU's orientation is taken as it comes;
 the simulated one has none). Pure library code: time and measurements are passed in.
@@ -101,6 +110,138 @@ class _Measured:
 
     com: FloatArray  # (3,) [m]
     soles: dict[SupportPhase, FloatArray]  # (3,) [m] each
+
+
+def _quaternion_product(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Hamilton product ``a * b`` of quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a.tolist()
+    bx, by, bz, bw = b.tolist()
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
+def _quaternion_exp(rotation_vector: FloatArray) -> FloatArray:
+    """The unit quaternion (x, y, z, w) of a rotation vector (axis times angle [rad])."""
+    angle = float(np.linalg.norm(rotation_vector))
+    scale = math.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5
+    return np.array([*(rotation_vector * scale).tolist(), math.cos(0.5 * angle)])
+
+
+def _quaternion_log(quaternion: FloatArray) -> FloatArray:
+    """The rotation vector [rad] of a unit quaternion (x, y, z, w), angle within [0, pi]."""
+    q = quaternion if quaternion[3] >= 0.0 else -quaternion
+    sine = float(np.linalg.norm(q[:3]))
+    if sine < 1e-12:
+        return 2.0 * q[:3]
+    return q[:3] * (2.0 * math.atan2(sine, float(q[3])) / sine)
+
+
+@dataclass(frozen=True)
+class OrientationFilterSettings:
+    """Settings of :class:`OrientationFilter`.
+
+    Attributes:
+        time_constant: Time constant of the pull towards the measured orientation [s], > 0:
+            orientation errors faster than this are smoothed out (replaced by the integrated
+            gyro), slower ones (and the measured orientation's mean) pass. A gyro bias ``b``
+            [rad/s] leaves an orientation error of about ``b * time_constant`` [rad].
+        max_time_step: Longest gap between two samples the gyro is integrated over [s], > 0;
+            after a longer gap the filter restarts from the measured orientation.
+    """
+
+    time_constant: float = field(default=0.1, metadata={"range": (1e-4, 100.0)})  # [s]
+    max_time_step: float = field(default=0.1, metadata={"range": (1e-4, 10.0)})  # [s]
+
+    def __post_init__(self) -> None:
+        for name in ("time_constant", "max_time_step"):
+            value = real(name, getattr(self, name), "s")
+            if not value > 0.0:
+                raise ParameterError(f"{name} {value} s must be finite and > 0")
+
+
+class OrientationFilter:
+    """IMU orientation + angular velocity -> a smoothed orientation (complementary filter).
+
+    Per sample ``k`` (time ``t_k``, ``dt = t_k - t_{k-1}``): predict by integrating the body-frame
+    angular velocity of the sample, ``q = q_{k-1} * exp(omega_k dt)`` (the simulator's
+    semi-implicit step turns the body with the velocity at the step's end), then rotate ``q``
+    towards the measured orientation by the share ``dt / (time_constant + dt)`` of the rotation
+    between them. The first sample (and the first after a gap longer than ``max_time_step``)
+    is taken as measured.
+
+    With white orientation noise of standard deviation ``sigma`` [rad] the output's error is
+    about ``sigma * sqrt(dt / (2 time_constant))`` and changes by about
+    ``sigma * dt / time_constant`` per sample (time constant 0.1 s, dt 2 ms: 0.1 and 0.02 times
+    ``sigma``), which is what the estimator's one-sample velocity differentiates.
+
+    Args:
+        settings: The time constant and the restart gap.
+    """
+
+    def __init__(self, settings: OrientationFilterSettings | None = None) -> None:
+        self.settings = settings or OrientationFilterSettings()
+        self._previous: tuple[float, FloatArray] | None = None
+
+    def reset(self) -> None:
+        """Forget the past: the next sample is taken as measured."""
+        self._previous = None
+
+    def update(
+        self, time: float, orientation: FloatArray, angular_velocity: FloatArray
+    ) -> FloatArray:
+        """The filtered orientation at one sample.
+
+        Args:
+            time: Sample time [s], after the previous sample's.
+            orientation: Measured orientation (x, y, z, w) of the pelvis in the world frame,
+                shape (4,).
+            angular_velocity: Measured angular velocity in the pelvis frame, shape (3,)
+                [rad/s].
+
+        Returns:
+            The filtered orientation, unit quaternion (x, y, z, w), shape (4,).
+
+        Raises:
+            MessageError: Non-finite values, wrong shapes, a quaternion far from unit norm, or
+                a time not after the previous one (the filter keeps its state).
+        """
+        t = real("time", time, "s", error=MessageError)
+        measured = float_array("orientation", orientation, (4,), MessageError)
+        omega = float_array("angular_velocity", angular_velocity, (3,), MessageError)
+        norm = float(np.linalg.norm(measured))
+        if not abs(norm - 1.0) <= 1e-3:
+            raise MessageError(f"orientation {measured.tolist()} has norm {norm:.6g}; need 1")
+        measured = measured / norm
+        if self._previous is None:
+            result = measured
+        else:
+            before_t, before = self._previous
+            dt = t - before_t
+            if not dt > 0.0:
+                raise MessageError(
+                    f"sample time {t} s is not after the previous one, {before_t} s"
+                )
+            if dt > self.settings.max_time_step:
+                result = measured
+            else:
+                predicted = _quaternion_product(before, _quaternion_exp(omega * dt))
+                gain = dt / (self.settings.time_constant + dt)
+                error = _quaternion_log(_quaternion_product(measured, _conjugate(predicted)))
+                result = _quaternion_product(_quaternion_exp(gain * error), predicted)
+                result = result / float(np.linalg.norm(result))
+        self._previous = (t, result)
+        return result.copy()
+
+
+def _conjugate(quaternion: FloatArray) -> FloatArray:
+    """The inverse of a unit quaternion (x, y, z, w)."""
+    return np.array([-quaternion[0], -quaternion[1], -quaternion[2], quaternion[3]])
 
 
 class StateEstimator:
