@@ -20,6 +20,7 @@ sim_bridge_node:
     monitor_max_lag: 2.0       # [s] lockstep: lead over the energy monitor's last sample
     state_publish_every: 10    # [steps] /odom, /com/measured, /zmp/measured
     clock_publish_every: 25    # [steps] /clock every 50 ms (every node on sim time handles each one)
+    imu_publish_every: 1       # [steps] /imu/data on every physics step, like /joint_states
     startup_time: 0.1          # [s] the clock's reading until the first command
     startup_wait: 2.0          # [s] wall: least time before the 0 -> startup_time jump
     min_state_subscribers: 1   # the jump also waits for this many /joint_states subscribers
@@ -28,6 +29,15 @@ sim_bridge_node:
     # stabiliser (StabilizerConfig)
     stabilizer:
       enabled: true
+    # pelvis IMU on /imu/data (ImuNoise, read-only; all zero: a perfect IMU, the truth).
+    # Standard deviations per sample (per physics step); covariance diagonals = std^2.
+    imu:
+      gyro_noise_std: 0.0          # [rad/s] white noise per axis
+      gyro_bias: [0.0, 0.0, 0.0]   # [rad/s] constant, base frame
+      accel_noise_std: 0.0         # [m/s^2] white noise per axis
+      accel_bias: [0.0, 0.0, 0.0]  # [m/s^2] constant, base frame
+      orientation_noise_std: 0.0   # [rad] white noise per world axis (e.g. 0.002)
+      seed: 0                      # same seed, same noise
     # push (off: duration 0)
     push:
       duration: 0.0            # [s] e.g. 0.1 with force [10.0, 0.0, 0.0] at mid-walk

@@ -162,3 +162,43 @@ def test_point_stamped_round_trip_and_nan() -> None:
     msg.point.y = float("nan")
     with pytest.raises(MessageError):
         convert.point_stamped_from_msg(msg)
+
+
+def test_imu_round_trip_with_covariance_diagonals() -> None:
+    """imu_to_msg / imu_from_msg: values, frame, diagonal covariances; normalised quaternion."""
+    q = np.array([0.1, -0.2, 0.05, 1.0])
+    q /= np.linalg.norm(q)
+    msg = convert.imu_to_msg(
+        1.25, q, [0.1, 0.2, -0.3], [0.4, -0.5, 9.8], variances=(4e-6, 1e-4, 0.01)
+    )
+    assert msg.header.frame_id == "base_link"
+    np.testing.assert_array_equal(
+        np.array(msg.angular_velocity_covariance).reshape(3, 3), np.diag([1e-4] * 3)
+    )
+    reading = convert.imu_from_msg(msg)
+    assert reading.time == pytest.approx(1.25) and reading.frame_id == "base_link"
+    np.testing.assert_allclose(reading.orientation, q, atol=1e-15)
+    np.testing.assert_array_equal(reading.angular_velocity, [0.1, 0.2, -0.3])
+    np.testing.assert_array_equal(reading.linear_acceleration, [0.4, -0.5, 9.8])
+    np.testing.assert_array_equal(reading.orientation_variance, [4e-6] * 3)
+    np.testing.assert_array_equal(reading.linear_acceleration_variance, [0.01] * 3)
+    assert convert.IMU_FIELDS[:4] == (
+        "orientation.x", "orientation.y", "orientation.z", "orientation.w"
+    )
+    assert convert.imu_values(q, np.zeros(3), np.ones(3)) == [*q.tolist(), 0, 0, 0, 1, 1, 1]
+
+
+def test_imu_from_msg_rejects_nan_and_no_orientation() -> None:
+    """NaN, and REP-145's "no orientation" (zero quaternion), are MessageErrors."""
+    msg = convert.imu_to_msg(0.0, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81])
+    msg.linear_acceleration.y = float("nan")
+    with pytest.raises(MessageError, match="linear_acceleration"):
+        convert.imu_from_msg(msg)
+    msg = convert.imu_to_msg(0.0, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81])
+    msg.orientation.w = 0.0
+    with pytest.raises(MessageError, match="norm"):
+        convert.imu_from_msg(msg)
+    with pytest.raises(MessageError, match="shape"):
+        convert.imu_to_msg(0.0, [0, 0, 1], [0, 0, 0], [0, 0, 9.81])
+    with pytest.raises(MessageError, match="variances"):
+        convert.imu_template((-1.0, 0.0, 0.0))

@@ -505,3 +505,62 @@ def test_the_stabiliser_gets_the_feet_of_the_heel_toe_reference(harness: Harness
     assert pitches == pytest.approx(chunk.foot_pitch[1:stop], abs=1e-12)
     assert [phase for phase, _, _ in seen] == chunk.support_phase[1:stop].tolist()
     assert {state for _, c, _ in seen for state in c} == {0, 1, 2, 3}  # flat, toe, heel, swing
+
+
+@pytest.mark.ros
+def test_imu_messages_are_the_backends_imu_through_the_noise(ros_context: Any) -> None:
+    """/imu/data: the mock's IMU exactly (perfect), every imu_publish_every steps, base_link."""
+    from sensor_msgs.msg import Imu
+
+    from cipm_msgs_py import convert
+    from cipm_msgs_py.qos import qos_for
+
+    h = Harness(ros_context, backend_factory=mock_backend, imu_publish_every=4)
+    imu: list[Any] = []
+    h.peer.create_subscription(Imu, names.IMU_TOPIC, imu.append, qos_for(names.IMU_TOPIC))
+    try:
+        assert h.spin_until(lambda: h.node._imu_pub.get_subscription_count() > 0)
+        h.send(0, 101)
+        assert h.spin_until(lambda: h.node.step_count == 100)
+        assert h.spin_until(lambda: len(imu) == 26)  # steps 0, 4, ..., 100
+        h.spin_for(0.2)
+        assert len(imu) == 26
+        stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in imu]
+        assert stamps == pytest.approx(START + 4 * DT * np.arange(26), abs=1e-9)
+        for msg in imu:
+            reading = convert.imu_from_msg(msg)
+            assert reading.frame_id == "base_link"
+            assert reading.orientation.tolist() == [0.0, 0.0, 0.0, 1.0]
+            assert reading.angular_velocity.tolist() == [0.0, 0.0, 0.0]
+            assert reading.linear_acceleration.tolist() == [0.0, 0.0, 9.81]
+            assert list(msg.orientation_covariance) == [0.0] * 9
+    finally:
+        h.close()
+
+
+@pytest.mark.ros
+def test_imu_noise_parameters_are_read_only_and_validated(ros_context: Any) -> None:
+    """imu.* are declared from ImuNoise (ranges, read-only); a bad start value is refused."""
+    from rclpy.exceptions import InvalidParameterValueException
+    from rclpy.parameter import Parameter
+
+    h = Harness(
+        ros_context, backend_factory=mock_backend,
+        **{"imu.gyro_noise_std": 0.01, "imu.seed": 3, "imu.gyro_bias": [0.0, 0.0, 0.02]},
+    )
+    try:
+        assert h.node.imu_noise.gyro_noise_std == 0.01 and h.node.imu_noise.seed == 3
+        assert h.node.imu_noise.gyro_bias == (0.0, 0.0, 0.02)
+        descriptor = h.node.describe_parameter("imu.gyro_noise_std")
+        assert descriptor.read_only and "rad/s" in descriptor.description
+        assert descriptor.floating_point_range[0].to_value == 1.0
+        [result] = h.node.set_parameters([Parameter("imu.gyro_noise_std", value=0.02)])
+        assert not result.successful
+        assert h.node.imu_noise.gyro_noise_std == 0.01
+    finally:
+        h.close()
+    # Out of the declared range: refused by rclpy (in range, ImuNoise checks the rest).
+    with pytest.raises(InvalidParameterValueException, match="orientation_noise_std"):
+        Harness(ros_context, backend_factory=mock_backend, **{"imu.orientation_noise_std": 0.9})
+    with pytest.raises(ParameterError, match="gyro_bias"):
+        Harness(ros_context, backend_factory=mock_backend, **{"imu.gyro_bias": [0.0, 2.0, 0.0]})

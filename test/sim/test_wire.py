@@ -55,9 +55,12 @@ def _set_field(msg: object, path: str, value: float) -> None:
 
 
 def test_stamped_doubles_bytes_decode_to_the_message_filled_field_by_field() -> None:
-    """/odom and the COM/ZMP points: the bytes are the message rclpy would send, bit for bit."""
+    """/odom, the COM/ZMP points, /imu/data: the bytes are the message rclpy would send."""
     from geometry_msgs.msg import PointStamped
     from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Imu
+
+    from cipm_msgs_py import convert
 
     def odometry() -> Odometry:
         msg = Odometry()
@@ -69,10 +72,14 @@ def test_stamped_doubles_bytes_decode_to_the_message_filled_field_by_field() -> 
         msg.header.frame_id = names.ODOM_FRAME
         return msg
 
+    def imu() -> Imu:  # the covariances are part of the template
+        return convert.imu_template((4e-6, 1e-4, 2.5e-3), names.BASE_FRAME)
+
     rng = np.random.default_rng(5)
     cases = (
         (odometry, ODOMETRY_FIELDS, Odometry),
         (point, ("point.x", "point.y", "point.z"), PointStamped),
+        (imu, convert.IMU_FIELDS, Imu),
     )
     for make, fields, msg_type in cases:
         wire = StampedDoublesWire(make(), fields)

@@ -146,6 +146,56 @@ def check_not_in_past(name: str, time: float, now: float, tolerance: float = 0.0
 
 
 @dataclass(frozen=True)
+class ImuReading:
+    """One sensor_msgs/Imu, validated (REP-145 conventions).
+
+    Attributes:
+        time: Header stamp [s].
+        frame_id: The IMU's frame (``base_link`` for the bridge's pelvis IMU).
+        orientation: Rotation of the IMU frame in the world frame, unit quaternion
+            (x, y, z, w), shape (4,) (normalised; within 1e-3 of unit norm on construction).
+        angular_velocity: In the IMU frame, shape (3,) [rad/s].
+        linear_acceleration: Specific force (acceleration minus gravity) in the IMU frame,
+            shape (3,) [m/s^2].
+        orientation_variance: Diagonal of the orientation covariance, shape (3,) [rad^2].
+        angular_velocity_variance: Diagonal of its covariance, shape (3,) [(rad/s)^2].
+        linear_acceleration_variance: Diagonal of its covariance, shape (3,) [(m/s^2)^2].
+    """
+
+    time: float
+    frame_id: str
+    orientation: FloatArray
+    angular_velocity: FloatArray  # [rad/s]
+    linear_acceleration: FloatArray  # [m/s^2]
+    orientation_variance: FloatArray  # [rad^2]
+    angular_velocity_variance: FloatArray  # [(rad/s)^2]
+    linear_acceleration_variance: FloatArray  # [(m/s^2)^2]
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.time):
+            raise MessageError(f"IMU stamp {self.time} is not finite")
+        for name, size in (
+            ("orientation", 4),
+            ("angular_velocity", 3),
+            ("linear_acceleration", 3),
+            ("orientation_variance", 3),
+            ("angular_velocity_variance", 3),
+            ("linear_acceleration_variance", 3),
+        ):
+            array = check_finite(f"IMU {name}", getattr(self, name))
+            if array.shape != (size,):
+                raise MessageError(f"IMU {name} has shape {array.shape}; expected ({size},)")
+            object.__setattr__(self, name, array)
+        norm = float(np.linalg.norm(self.orientation))
+        if not abs(norm - 1.0) <= 1e-3:
+            raise MessageError(
+                f"IMU orientation {self.orientation.tolist()} has norm {norm:.6g}; a rotation"
+                " needs a unit quaternion (within 1e-3)"
+            )
+        object.__setattr__(self, "orientation", self.orientation / norm)
+
+
+@dataclass(frozen=True)
 class JointStateSample:
     """One sensor_msgs/JointState in the project's joint order.
 

@@ -18,12 +18,13 @@ from geometry_msgs.msg import PointStamped
 from numpy.typing import ArrayLike, NDArray
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory
 
 from cipm_core.errors import MessageError
 from cipm_msgs_py import fastcdr
 from cipm_msgs_py.arrays import (
+    ImuReading,
     JointStateSample,
     JointTrajectoryArrays,
     ReferenceChunk,
@@ -32,7 +33,7 @@ from cipm_msgs_py.arrays import (
     sec_nanosec_to_seconds,
     seconds_to_sec_nanosec,
 )
-from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, ODOM_FRAME
+from cipm_msgs_py.names import BASE_FRAME, JOINT_NAMES, NUM_JOINTS, ODOM_FRAME
 
 FloatArray = NDArray[np.float64]
 
@@ -354,6 +355,119 @@ def point_stamped_from_msg(msg: PointStamped) -> tuple[float, FloatArray, str]:
     """
     xyz = check_finite("point", (msg.point.x, msg.point.y, msg.point.z))
     return time_msg_to_seconds(msg.header.stamp), xyz, msg.header.frame_id
+
+
+#: The sensor_msgs/Imu fields that change per sample, in the order of :func:`imu_values`.
+IMU_FIELDS: tuple[str, ...] = (
+    "orientation.x", "orientation.y", "orientation.z", "orientation.w",
+    "angular_velocity.x", "angular_velocity.y", "angular_velocity.z",
+    "linear_acceleration.x", "linear_acceleration.y", "linear_acceleration.z",
+)
+
+
+def imu_template(
+    variances: tuple[float, float, float] = (0.0, 0.0, 0.0), frame_id: str = BASE_FRAME
+) -> Imu:
+    """A sensor_msgs/Imu with its frame and diagonal covariances set, the values zero.
+
+    Args:
+        variances: Variance per axis of the orientation [rad^2], the angular velocity
+            [(rad/s)^2] and the linear acceleration [(m/s^2)^2], written on the diagonals
+            (REP-145; all zeros is what the message reads as "covariance unknown").
+        frame_id: The IMU's frame.
+
+    Returns:
+        The message (orientation zero: set every value before use).
+
+    Raises:
+        MessageError: A variance that is negative or not finite.
+    """
+    check = check_finite("IMU variances", variances)
+    if check.shape != (3,) or bool(np.any(check < 0.0)):
+        raise MessageError(f"IMU variances {variances} must be three finite values >= 0")
+    msg = Imu()
+    msg.header.frame_id = frame_id
+    for name, variance in zip(
+        ("orientation_covariance", "angular_velocity_covariance",
+         "linear_acceleration_covariance"),
+        check.tolist(),
+        strict=True,
+    ):
+        setattr(msg, name, [variance, 0.0, 0.0, 0.0, variance, 0.0, 0.0, 0.0, variance])
+    return msg
+
+
+def imu_values(
+    orientation: FloatArray, angular_velocity: FloatArray, linear_acceleration: FloatArray
+) -> list[float]:
+    """The per-sample Imu values as floats, in the order of :data:`IMU_FIELDS`."""
+    return [*orientation.tolist(), *angular_velocity.tolist(), *linear_acceleration.tolist()]
+
+
+def imu_to_msg(
+    time: float,
+    orientation: ArrayLike,
+    angular_velocity: ArrayLike,
+    linear_acceleration: ArrayLike,
+    variances: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    frame_id: str = BASE_FRAME,
+) -> Imu:
+    """Build a sensor_msgs/Imu.
+
+    Args:
+        time: Header stamp [s].
+        orientation: Unit quaternion (x, y, z, w) of the IMU frame in the world, shape (4,).
+        angular_velocity: In the IMU frame, shape (3,) [rad/s].
+        linear_acceleration: Specific force in the IMU frame, shape (3,) [m/s^2].
+        variances: See :func:`imu_template`.
+        frame_id: The IMU's frame.
+
+    Returns:
+        The message.
+
+    Raises:
+        MessageError: Wrong shapes, non-finite values or a quaternion far from unit norm.
+    """
+    reading = ImuReading(
+        time, frame_id, np.asarray(orientation, dtype=np.float64),
+        np.asarray(angular_velocity, dtype=np.float64),
+        np.asarray(linear_acceleration, dtype=np.float64),
+        *(np.full(3, v, dtype=np.float64) for v in variances),
+    )
+    msg = imu_template(variances, frame_id)
+    msg.header.stamp = seconds_to_time_msg(reading.time)
+    o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+    o.x, o.y, o.z, o.w = reading.orientation.tolist()
+    w.x, w.y, w.z = reading.angular_velocity.tolist()
+    a.x, a.y, a.z = reading.linear_acceleration.tolist()
+    return msg
+
+
+def imu_from_msg(msg: Imu) -> ImuReading:
+    """Read a sensor_msgs/Imu.
+
+    Args:
+        msg: The message.
+
+    Returns:
+        The reading (orientation normalised, covariance diagonals).
+
+    Raises:
+        MessageError: Non-finite values or an orientation far from a unit quaternion (also
+            an IMU without orientation: REP-145's zero quaternion with covariance -1).
+    """
+    o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+    diagonal = [0, 4, 8]
+    return ImuReading(
+        time=time_msg_to_seconds(msg.header.stamp),
+        frame_id=msg.header.frame_id,
+        orientation=np.array([o.x, o.y, o.z, o.w]),
+        angular_velocity=np.array([w.x, w.y, w.z]),
+        linear_acceleration=np.array([a.x, a.y, a.z]),
+        orientation_variance=_numpy(msg.orientation_covariance)[diagonal],
+        angular_velocity_variance=_numpy(msg.angular_velocity_covariance)[diagonal],
+        linear_acceleration_variance=_numpy(msg.linear_acceleration_covariance)[diagonal],
+    )
 
 
 def diagnostic_report(

@@ -32,6 +32,7 @@ JOINT_STATES_TOPIC: Final[str] = "/joint_states"
 ODOM_TOPIC: Final[str] = "/odom"
 COM_MEASURED_TOPIC: Final[str] = "/com/measured"
 ZMP_MEASURED_TOPIC: Final[str] = "/zmp/measured"
+IMU_TOPIC: Final[str] = "/imu/data"  # the pelvis IMU, frame base_link (REP-145)
 GAIT_REFERENCE_TOPIC: Final[str] = "/gait/reference"
 COM_REFERENCE_TOPIC: Final[str] = "/gait/com_reference"
 ZMP_REFERENCE_TOPIC: Final[str] = "/gait/zmp_reference"
@@ -58,6 +59,7 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     ODOM_TOPIC: "nav_msgs/msg/Odometry",
     COM_MEASURED_TOPIC: "geometry_msgs/msg/PointStamped",
     ZMP_MEASURED_TOPIC: "geometry_msgs/msg/PointStamped",
+    IMU_TOPIC: "sensor_msgs/msg/Imu",
     GAIT_REFERENCE_TOPIC: "trajectory_msgs/msg/MultiDOFJointTrajectory",
     COM_REFERENCE_TOPIC: "geometry_msgs/msg/PointStamped",
     ZMP_REFERENCE_TOPIC: "geometry_msgs/msg/PointStamped",

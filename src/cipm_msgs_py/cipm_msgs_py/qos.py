@@ -106,6 +106,7 @@ TOPIC_QOS: Final[dict[str, QoSProfile]] = {
     names.ODOM_TOPIC: STATE_QOS,
     names.COM_MEASURED_TOPIC: STATE_QOS,
     names.ZMP_MEASURED_TOPIC: STATE_QOS,
+    names.IMU_TOPIC: JOINT_STATES_QOS,  # every physics step, like /joint_states
     names.GAIT_REFERENCE_TOPIC: CHUNK_QOS,
     names.COM_REFERENCE_TOPIC: STATE_QOS,
     names.ZMP_REFERENCE_TOPIC: STATE_QOS,

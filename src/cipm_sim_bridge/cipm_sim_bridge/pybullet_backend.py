@@ -559,7 +559,7 @@ class PyBulletBackend(Backend):
         )
         base_velocity = np.array([ux, uy, uz])
         # The IMU: specific force = (v_k - v_{k-1}) / dt - (0, 0, -g); zero acceleration at
-        # the reset. Both vectors go into the base frame in one product.
+        # the reset. Both vectors into the base frame (R^T v), in floats.
         if self._step_count:
             px, py, pz = self._previous_base_velocity
             rate = 1.0 / self._config.dt
@@ -567,9 +567,18 @@ class PyBulletBackend(Backend):
         else:
             ax = ay = az = 0.0
         self._previous_base_velocity = (ux, uy, uz)
-        imu_in_base = base_rotation.T @ np.array(
-            [[wx, ax], [wy, ay], [wz, az + self._config.gravity]]
-        )
+        az += self._config.gravity
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = base_rotation.tolist()
+        imu_gyro = np.array([
+            r00 * wx + r10 * wy + r20 * wz,
+            r01 * wx + r11 * wy + r21 * wz,
+            r02 * wx + r12 * wy + r22 * wz,
+        ])
+        imu_accel = np.array([
+            r00 * ax + r10 * ay + r20 * az,
+            r01 * ax + r11 * ay + r21 * az,
+            r02 * ax + r12 * ay + r22 * az,
+        ])
 
         link_states = pybullet.getLinkStates(
             robot, self._link_indices, computeForwardKinematics=1, physicsClientId=cid
@@ -598,8 +607,8 @@ class PyBulletBackend(Backend):
             left_sole_orientation_in_world=np.array(left_sole[5]),
             right_sole_position_in_world=np.array(right_sole[4]),
             right_sole_orientation_in_world=np.array(right_sole[5]),
-            imu_angular_velocity_in_base=imu_in_base[:, 0],
-            imu_linear_acceleration_in_base=imu_in_base[:, 1],
+            imu_angular_velocity_in_base=imu_gyro,
+            imu_linear_acceleration_in_base=imu_accel,
         )
 
     def _contact_summary(self) -> tuple[FloatArray, FloatArray, FloatArray]:

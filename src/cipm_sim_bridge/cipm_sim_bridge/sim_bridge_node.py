@@ -11,7 +11,14 @@ Publishes:
     ``/odom`` (nav_msgs/Odometry, frame ``odom``, child ``base_link``: pose in ``odom``, twist
     in ``base_link``), ``/com/measured`` and ``/zmp/measured`` (geometry_msgs/PointStamped,
     frame ``odom``; the ZMP is the centre of pressure of the ground contacts, not published
-    while nothing touches the ground), every ``state_publish_every`` physics steps.
+    while nothing touches the ground), every ``state_publish_every`` physics steps;
+    ``/imu/data`` (sensor_msgs/Imu, frame ``base_link``, reliable, 5000 deep) every
+    ``imu_publish_every`` physics steps (default 1: every step, stamped like that step's
+    /joint_states): the pelvis IMU (:mod:`cipm_sim_bridge.imu`), orientation of ``base_link``
+    in ``odom``, angular velocity and specific force (+g up at rest) in ``base_link``, through
+    the noise of the ``imu.*`` parameters (read-only; all zero by default: the truth); the
+    covariance diagonals are the noise standard deviations squared (REP-145; all zero, which
+    the message reads as "unknown", for the perfect default).
 Subscribes:
     ``/joint_commands`` (trajectory_msgs/JointTrajectory: 12 named joints, header.stamp =
     chunk start, ``time_from_start`` per point): buffered by absolute time; a new chunk
@@ -98,7 +105,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
@@ -125,6 +132,7 @@ from cipm_sim_bridge.backend import (
     SimulationConfig,
     quaternion_to_matrix,
 )
+from cipm_sim_bridge.imu import ImuModel, ImuNoise
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
 from cipm_sim_bridge.stepping import (
@@ -302,6 +310,13 @@ class SimBridgeNode(Node):
         self._settings = declare_parameters_from_dataclass(
             self, "", BridgeSettings(), on_change=self._on_settings
         )
+        self._imu_params = declare_parameters_from_dataclass(
+            self,
+            "imu",
+            ImuNoise(),
+            read_only=tuple(ImuNoise.__dataclass_fields__),
+        )
+        self._imu = ImuModel(self._imu_params.value)
         push = self._push_params.value
         config = replace(
             self._sim_params.value,
@@ -337,6 +352,7 @@ class SimBridgeNode(Node):
         self._odom_pub = publisher(Odometry, names.ODOM_TOPIC)
         self._com_pub = publisher(PointStamped, names.COM_MEASURED_TOPIC)
         self._zmp_pub = publisher(PointStamped, names.ZMP_MEASURED_TOPIC)
+        self._imu_pub = publisher(Imu, names.IMU_TOPIC)
         self._description_pub.publish(
             String(data=Path(self._backend.urdf_path).read_text(encoding="utf-8"))
         )
@@ -386,6 +402,10 @@ class SimBridgeNode(Node):
         point = PointStamped()
         point.header.frame_id = names.ODOM_FRAME
         self._point_wire = StampedDoublesWire(point, ("point.x", "point.y", "point.z"))
+        self._imu_wire = StampedDoublesWire(
+            convert.imu_template(self._imu.noise.covariance_diagonals, names.BASE_FRAME),
+            convert.IMU_FIELDS,
+        )
         self._outbox: list[tuple[Publisher, bytes]] = []
         self._publish_clock(0.0)
         self.get_logger().info(
@@ -401,6 +421,11 @@ class SimBridgeNode(Node):
     def settings(self) -> BridgeSettings:
         """Current bridge settings."""
         return self._settings.value
+
+    @property
+    def imu_noise(self) -> ImuNoise:
+        """The simulated IMU's errors (the ``imu.*`` parameters)."""
+        return self._imu.noise
 
     @property
     def backend(self) -> Backend:
@@ -726,6 +751,12 @@ class SimBridgeNode(Node):
         settings = self.settings
         if observation.step_count % settings.state_publish_every == 0:
             self._publish_state(observation, sec, nanosec)
+        if observation.step_count % settings.imu_publish_every == 0:
+            imu = self._imu.measure(observation.imu)
+            values = convert.imu_values(
+                imu.orientation, imu.angular_velocity, imu.linear_acceleration
+            )
+            outbox.append((self._imu_pub, self._imu_wire.encode(sec, nanosec, values)))
         if observation.step_count % settings.clock_publish_every == 0:
             outbox.append((self._clock_pub, clock_wire(sec, nanosec)))
 

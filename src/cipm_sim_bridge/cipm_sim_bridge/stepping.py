@@ -70,6 +70,8 @@ class BridgeSettings:
             on /diagnostics and in its log what it waits for, and since when [s].
         clock_publish_every: Publish /clock every this many physics steps [-] (every node on
             sim time processes each /clock message; the joint states carry their own stamps).
+        imu_publish_every: Publish /imu/data every this many physics steps [-] (1: every
+            step, alongside /joint_states, as a real IMU sampled with the encoders).
     """
 
     lockstep: bool = True
@@ -87,6 +89,7 @@ class BridgeSettings:
     startup_timeout: float = field(default=30.0, metadata={"range": (0.0, 600.0)})  # [s]
     stall_report_after: float = field(default=2.0, metadata={"range": (0.1, 600.0)})  # [s]
     clock_publish_every: int = field(default=25, metadata={"range": (1, 1000)})  # [-] 50 ms
+    imu_publish_every: int = field(default=1, metadata={"range": (1, 1000)})  # [-]
 
     def __post_init__(self) -> None:
         for name in (
@@ -116,6 +119,8 @@ class BridgeSettings:
             )
         if self.clock_publish_every < 1:
             raise ParameterError(f"clock_publish_every {self.clock_publish_every} must be >= 1")
+        if self.imu_publish_every < 1:
+            raise ParameterError(f"imu_publish_every {self.imu_publish_every} must be >= 1")
         if self.monitor_max_lag < 0.0:
             raise ParameterError(f"monitor_max_lag {self.monitor_max_lag} s must be >= 0")
         if self.idle_clock_period <= 0.0:
