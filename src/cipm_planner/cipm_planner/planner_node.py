@@ -87,6 +87,7 @@ from cipm_core.robot.description import load_robot_description, load_robot_dimen
 from cipm_core.robot.estimation import StateEstimator
 from cipm_core.robot.feasibility import KNEE_MARGIN, RobotFeasibility
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import chunk_key
@@ -439,7 +440,7 @@ class PlannerNode(Node):
             self._last_tick = t
             delay = self.parameters.feedback.replan_delay
             try:
-                chunks = loop.control(self.walk, t, change_from=t + delay)
+                chunks = loop.control(self.walk, t, self._check_on_ik, change_from=t + delay)
             except CipmError as error:  # never let a replan kill the node
                 loop.events.append(f"t = {t:.3f} s: replan failed: {error}")
                 chunks = []
@@ -447,6 +448,15 @@ class PlannerNode(Node):
                 self._publish_replan(chunks, t + delay, t)
         self._report_feedback_events(before)
         self._acted(t)
+
+    def _check_on_ik(self, chunks: list) -> None:
+        """The IK node's library call on replanned chunks: raises if it would reject one.
+
+        A replan the IK node cannot follow must not go out (the planner would have to abort
+        the step it is in); the loop then tries a smaller change.
+        """
+        for chunk in chunks:
+            solve_walk_trajectory_ik(self._kinematics, chunk)
 
     def _publish_replan(self, chunks: list, change_from: float, state_time: float) -> None:
         """The replanned chunks: the current step's from ``change_from`` on, the next whole."""
@@ -642,11 +652,22 @@ class PlannerNode(Node):
             if step is None:
                 self.get_logger().debug("rejection of a chunk that is not a current one")
                 continue
+            if self.feedback_loop is not None:  # a rejected replan is not coming back
+                try:
+                    start = int(round(float(values.get("start_time", "nan")) * 1e9))
+                    self._pending_replans = {
+                        k for k in self._pending_replans if abs(k - start) > 1000
+                    }
+                except ValueError:  # not a number (or NaN): nothing to match
+                    pass
             self.walk.reject(step, self._now(), status.message)
             # That step's chunks and every later one are replaced: forget them.
             self._chunk_steps = {k: i for k, i in self._chunk_steps.items() if i < step}
         # At once, not at the next timer tick: in lockstep the clock waits for these chunks.
         self._plan_and_publish(self._now())
+        if self.feedback_loop is not None and not self._pending_replans \
+                and math.isfinite(self._acted_until):
+            self._acted(self._acted_until)
 
     def _report_recoveries(self) -> None:
         """Log and put on /diagnostics every recovery the walk made since the last call."""
