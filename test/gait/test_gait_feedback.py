@@ -18,6 +18,7 @@ from cipm_core.errors import ParameterError
 from cipm_core.gait import GaitParameters, LipmParameters, SupportPhase, WalkTrajectory
 from cipm_core.gait.feedback import FeedbackLoop, FeedbackSettings
 from cipm_core.gait.online import OnlineWalk
+from cipm_core.gait.step_adjustment import StepAdjustmentSettings
 
 DT = 0.002
 SSP3 = (2.80, 3.44)  # s, step 3's single support (right stance)
@@ -101,13 +102,17 @@ def test_the_loop_is_not_in_fallback_with_sane_samples() -> None:
     assert run.loop.fallback == ""
 
 
+NO_TIMING = FeedbackSettings(adjustment=StepAdjustmentSettings(step_timing=False))
+
+
 def test_a_lateral_push_moves_the_landing_in_its_direction() -> None:
     """A +0.15 m/s lateral push in single support moves the landing in the push direction.
 
     From 2.9 s (step 3, right stance, the left foot swings): the left foot's landing moves
     left by >= 5 mm, and the new chunks (step 3 from now, step 4) come back from control().
+    Without step timing (the step may be clamped, the touchdown stays).
     """
-    run = Run()
+    run = Run(NO_TIMING)
     run.run_until(2.9)
     nominal = run.walk.nominal_landings[3].copy()
     run.run_until(SSP3[1], _lateral_push(2.9, 0.15), stop_on_replan=True)
@@ -120,6 +125,27 @@ def test_a_lateral_push_moves_the_landing_in_its_direction() -> None:
     [landing] = [f for f in run.walk.footsteps if f.index == 3]
     np.testing.assert_array_equal(landing.position_in_world, record.landing)
     np.testing.assert_array_equal(run.walk.nominal_landings[3], nominal)
+    assert record.touchdown is None
+
+
+def test_a_push_beyond_the_step_box_lands_the_foot_earlier() -> None:
+    """The same push with step timing: the capture step does not fit the box at the planned
+    touchdown, so the foot lands sooner (at least min_time_to_touchdown after the decision)
+    and shorter, the chunk of step 3 ends one sample before the new touchdown, and step 4
+    starts right after it.
+    """
+    run = Run()
+    run.run_until(2.9)
+    nominal = run.walk.nominal_landings[3].copy()
+    planned_touchdown = float(run.walk.chunk_of(3).time[-1]) + DT  # type: ignore[union-attr]
+    run.run_until(SSP3[1], _lateral_push(2.9, 0.15), stop_on_replan=True)
+    record = run.loop.adjustments[0]
+    assert record.touchdown is not None
+    assert record.time + 0.1 - 1e-9 <= record.touchdown < planned_touchdown - 1e-9
+    assert record.landing[0] < nominal[0]
+    step3, step4 = run.replanned[0]
+    assert abs(float(step3.time[-1]) + DT - record.touchdown) < 1e-9
+    assert abs(float(step4.time[0]) - record.touchdown) < 1e-9
 
 
 def test_a_push_within_the_ankle_share_moves_nothing() -> None:

@@ -554,7 +554,8 @@ class Cipm(PendulumModel):
         = C_orbit`` for ``phi' = vx / (r cos(phi))``, on the side behind the pivot
         (phi <= 0); the exact arc from it is the orbit's. A COM too slow to reach C
         starts on the top (phi = 0: nothing placed behind it); one too fast for any angle
-        up to :data:`MAX_CAPTURE_ANGLE` starts at that angle. Lateral: the Hill equation's
+        up to :data:`MAX_CAPTURE_ANGLE` (and 95 % of the angle where the orbit's lateral
+        coefficient vanishes) starts at that angle. Lateral: the Hill equation's
         divergent component at the chosen angle, ``y = y_orbit + (vy_orbit - vy) / mu``,
         ``mu^2 = (3 g cos(phi) - 2C) / r``.
 
@@ -579,12 +580,19 @@ class Cipm(PendulumModel):
         def excess(phi: float) -> float:
             return self._first_integral(phi, vx / (r * math.cos(phi))) - c_orbit
 
+        # The deepest start angle: MAX_CAPTURE_ANGLE, and short of where the orbit's lateral
+        # coefficient 3 g cos(phi) - 2C would vanish (the foot would unload sideways).
+        deepest = MAX_CAPTURE_ANGLE
+        if not self.parameters.linearized:
+            ratio = 2.0 * c_orbit / (3.0 * self.gravity)
+            if ratio < 1.0:
+                deepest = min(deepest, 0.95 * math.acos(ratio))
         if not excess(0.0) > 0.0:
             phi = 0.0
-        elif excess(-MAX_CAPTURE_ANGLE) >= 0.0:
-            phi = -MAX_CAPTURE_ANGLE
+        elif excess(-deepest) >= 0.0:
+            phi = -deepest
         else:
-            phi = float(brentq(excess, -MAX_CAPTURE_ANGLE, 0.0, xtol=1e-14, rtol=1e-14))
+            phi = float(brentq(excess, -deepest, 0.0, xtol=1e-14, rtol=1e-14))
         mu2 = float(self._lateral_coefficient(phi, c_orbit))
         if not mu2 > 0.0:
             raise InfeasibleStepError(

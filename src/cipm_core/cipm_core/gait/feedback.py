@@ -82,6 +82,7 @@ class AdjustmentRecord:
         capture: The capture part of the wanted change (2,) [m].
         path: The path part of the wanted change (2,) [m].
         clamped: The step limits cut the wanted change.
+        touchdown: The earlier touchdown (step timing) [s]; None: as planned.
     """
 
     time: float
@@ -91,6 +92,7 @@ class AdjustmentRecord:
     capture: FloatArray
     path: FloatArray
     clamped: bool
+    touchdown: float | None = None
 
 
 @dataclass(frozen=True)
@@ -266,22 +268,29 @@ class FeedbackLoop:
         if adjustment is None:
             return []
         current = own[0].position_in_world
-        landing = adjustment.landing
         start = now if change_from is None else max(now, change_from)
+        touchdown = adjustment.touchdown
+        if touchdown is not None and (not walk.planner.foot_rotation.flat
+                                      or touchdown <= start + chunk.dt):
+            touchdown = None  # no step timing with foot rotation, or too soon to retime
+        # The wanted change, then halved, with the earlier touchdown; then without it.
+        timings = (touchdown, None) if touchdown is not None else (None,)
+        tries = [(current + f * (adjustment.landing - current), when)
+                 for when in timings for f in (1.0, 0.5, 0.25)]
         why = ""
-        for _ in range(4):
+        for landing, when in tries:
             try:
-                preview = walk.adjust_landing(step, start, landing, dry_run=True)
+                preview = walk.adjust_landing(step, start, landing, dry_run=True,
+                                              touchdown=when)
                 if check is not None:
                     check(preview)
             except CipmError as error:  # beyond the model or the robot: a smaller change
                 why = str(error)
-                landing = current + 0.5 * (landing - current)
                 continue
-            new = walk.adjust_landing(step, start, landing)
+            new = walk.adjust_landing(step, start, landing, touchdown=when)
             self.adjustments.append(AdjustmentRecord(
                 now, step, landing.copy(), (landing - current)[:2], adjustment.capture,
-                adjustment.path, adjustment.clamped))
+                adjustment.path, adjustment.clamped, when))
             return new
         self.events.append(f"t = {now:.3f} s: step {step} landing not moved: {why}")
         return []

@@ -228,7 +228,8 @@ class OnlineWalk:
         return next((c for c in self._chunks if int(c.step_index[0]) == step_index), None)
 
     def adjust_landing(
-        self, step_index: int, now: float, landing: FloatArray, *, dry_run: bool = False
+        self, step_index: int, now: float, landing: FloatArray, *, dry_run: bool = False,
+        touchdown: float | None = None,
     ) -> list[WalkTrajectory]:
         """Move a step's landing from ``now`` on, and plan the next step from it.
 
@@ -243,6 +244,9 @@ class OnlineWalk:
             landing: New landing position, plan frame (3,) [m].
             dry_run: Only return the chunks (nothing changes): to check them downstream
                 (the IK) before committing.
+            touchdown: An earlier touchdown (step timing, flat feet), on the sample grid [s];
+                None keeps the planned one. The step's chunk ends before it and every later
+                step comes earlier.
 
         Returns:
             The replacement chunk, then the next step's chunk (to be published).
@@ -255,13 +259,16 @@ class OnlineWalk:
         chunk = self.chunk_of(step_index)
         if chunk is None:
             raise ParameterError(f"step {step_index} is not one of the kept chunks")
-        moved = move_landing(chunk, landing, now)
+        moved = move_landing(chunk, landing, now, touchdown)
         own = next(f for f in moved.footsteps if f.index == step_index)
         after = self._before.get(step_index + 1)
         base = after.copy() if after is not None else self.planner.copy()
         if base.next_step_index != step_index + 1:
             raise ParameterError(f"step {step_index} is not the last one planned before")
-        base.move_foot(own.side, own.position_in_world)
+        if len(moved) < len(chunk):
+            base.land_early(moved, own.side, own.position_in_world)
+        else:
+            base.move_foot(own.side, own.position_in_world)
         trial = base.copy()
         following = None if trial.finished else trial.plan_next_chunk()  # raises: unchanged
         if dry_run:

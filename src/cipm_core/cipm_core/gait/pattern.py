@@ -655,6 +655,40 @@ class GaitPlanner:
             raise ParameterError(f"side {side!r} must be SupportPhase.LEFT or RIGHT")
         self._feet[side] = float_array("position", position, (3,)).copy()
 
+    def land_early(self, chunk: WalkTrajectory, side: SupportPhase, position: FloatArray) -> None:
+        """The last chunk planned was cut short (step timing): continue from its new end.
+
+        ``chunk`` is that chunk as it now is (:func:`cipm_core.gait.step_adjustment.
+        move_landing` with an earlier touchdown): the next chunk starts one sample after its
+        last, from the single support's state there (the COM's position, velocity and
+        acceleration at the new touchdown, on the arc), with ``side``'s foot at
+        ``position``. Flat feet only (a heel-strike window would be cut).
+
+        Args:
+            chunk: The shortened chunk.
+            side: The foot that landed.
+            position: Where it landed, plan frame (3,) [m].
+
+        Raises:
+            ParameterError: Foot rotation is on, or the chunk does not end where this
+                planner's last chunk's single support lies.
+        """
+        if not self._rotation.flat:
+            raise ParameterError("step timing needs flat feet (the heel-strike would be cut)")
+        phase = next((p for p in reversed(self.phases) if p.pivot_in_world is not None), None)
+        t_land = float(chunk.time[-1]) + chunk.dt
+        if phase is None or not (phase.start_time - 1e-9 <= t_land - self.start_time
+                                 <= phase.start_time + phase.duration + 1e-9):
+            raise ParameterError(f"the chunk's new touchdown {t_land:.4f} s is not in the last "
+                                 "single support this planner planned")
+        com = phase.evaluate(np.array([t_land - self.start_time - phase.start_time]))
+        self._com_end = (com[0][0], com[1][0], com[2][0])
+        self._t_next = t_land - self.start_time
+        self._k_next = int(round(t_land / chunk.dt - self.start_time / chunk.dt))
+        self._feet[side] = float_array("position", position, (3,)).copy()
+        self._landing_windows = []
+        self.phases[-1] = dataclasses.replace(phase, duration=self._t_next - phase.start_time)
+
     def request_stop(self) -> None:
         """Make the next unplanned step the closing one (the walk then comes to rest)."""
         self._stop_requested = True

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cipm_core.errors import ParameterError
+from cipm_core.gait.hermite import quintic_hermite
 from cipm_core.gait.parameters import GaitParameters
 from cipm_core.gait.pendulum import FloatArray, OrbitStart, PendulumModel
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
@@ -74,6 +75,10 @@ class StepAdjustmentSettings:
         min_swing_time: No landing change later than this before touchdown [s].
         ankle_share: Share of the sole's extent (toe, heel, inner and outer edge from the
             pivot) the stance ankle is trusted to hold a deviation with [-], in [0, 1].
+        step_timing: When the capture step does not fit the step limits, land earlier
+            (flat feet): the latest touchdown whose step fits, else the soonest.
+        min_time_to_touchdown: The soonest touchdown, from the decision [s].
+        timing_resolution: Touchdown times tried, this far apart [s].
     """
 
     enabled: bool = True
@@ -89,16 +94,22 @@ class StepAdjustmentSettings:
     max_foot_separation: float = field(default=0.13, metadata={"range": (0.0, 0.3)})  # [m]
     min_swing_time: float = field(default=0.06, metadata={"range": (0.0, 1.0)})  # [s]
     ankle_share: float = field(default=0.5, metadata={"range": (0.0, 1.0)})  # [-]
+    step_timing: bool = True
+    min_time_to_touchdown: float = field(default=0.1, metadata={"range": (0.02, 1.0)})  # [s]
+    timing_resolution: float = field(default=0.04, metadata={"range": (0.004, 0.5)})  # [s]
 
     def __post_init__(self) -> None:
         for name in (
             "position_threshold", "velocity_threshold", "min_landing_change", "path_gain",
             "max_path_correction", "max_forward_step", "max_backward_step",
             "min_foot_separation", "max_foot_separation", "min_swing_time", "ankle_share",
+            "min_time_to_touchdown", "timing_resolution",
         ):
             value = real(name, getattr(self, name))
             if not value >= 0.0:
                 raise ParameterError(f"{name} {value} must be finite and >= 0")
+        if not self.timing_resolution > 0.0:
+            raise ParameterError(f"timing_resolution {self.timing_resolution} s must be > 0")
         for name in ("path_gain", "ankle_share"):
             if getattr(self, name) > 1.0:
                 raise ParameterError(f"{name} {getattr(self, name)} must be in [0, 1]")
@@ -199,6 +210,7 @@ class Adjustment:
         capture: The capture part of the change, plan frame (2,) [m].
         path: The path-following part of the change, plan frame (2,) [m].
         clamped: The limits cut the change down.
+        touchdown: An earlier touchdown time (step timing) [s]; None keeps the planned one.
     """
 
     step_index: int
@@ -206,6 +218,7 @@ class Adjustment:
     capture: FloatArray
     path: FloatArray
     clamped: bool
+    touchdown: float | None = None
 
 
 class StepAdjuster:
@@ -385,21 +398,53 @@ class StepAdjuster:
             change_capture = landing_from_state(
                 model, orbit, c_meas, v_meas, remaining, t_dsp
             ) - self._reference_landing
-        wanted = nominal_landing[:2] + change_capture + path
-        relative = wanted - pivot[:2]
         side = 1.0 if swing == SupportPhase.LEFT else -1.0
-        limited = np.array([
-            np.clip(relative[0], -s.max_backward_step, s.max_forward_step),
-            side * np.clip(side * relative[1], s.min_foot_separation, s.max_foot_separation),
-        ])
-        clamped = bool(np.max(np.abs(limited - relative)) > 1e-12)
+
+        def limit(change: FloatArray) -> tuple[FloatArray, float]:
+            relative = nominal_landing[:2] + change + path - pivot[:2]
+            limited = np.array([
+                np.clip(relative[0], -s.max_backward_step, s.max_forward_step),
+                side * np.clip(side * relative[1], s.min_foot_separation,
+                               s.max_foot_separation),
+            ])
+            return limited, float(np.max(np.abs(limited - relative)))
+
+        limited, excess = limit(change_capture)
+        new_touchdown: float | None = None
+        if excess > 1e-12 and capture and s.enabled and s.step_timing:
+            # Step timing: the latest earlier touchdown whose capture step fits the box (the
+            # divergence grows with time: a sooner step needs a shorter one); else the
+            # soonest one (the least excess).
+            now = float(chunk.time[k])
+            dt = chunk.dt
+            earliest = max(s.min_time_to_touchdown, s.min_swing_time)
+            best: tuple[float, FloatArray, FloatArray, float | None] = (
+                excess, limited, change_capture, None)
+            for tau in np.arange(remaining - s.timing_resolution, earliest - 1e-9,
+                                 -s.timing_resolution):
+                tau = dt * round(float(tau) / dt)
+                change = landing_from_state(
+                    model, orbit, c_meas, v_meas, tau, t_dsp) - self._reference_landing
+                candidate, over = limit(change)
+                if over < best[0] - 1e-9:
+                    best = (over, candidate, change, now + tau)
+                if over <= 1e-12:
+                    break
+            excess, limited, change_capture, new_touchdown = best
+        clamped = excess > 1e-12
         landing = np.array([pivot[0] + limited[0], pivot[1] + limited[1], nominal_landing[2]])
-        if np.linalg.norm(landing[:2] - current_landing[:2]) < max(s.min_landing_change, 1e-12):
+        if new_touchdown is None and np.linalg.norm(landing[:2] - current_landing[:2]) < max(
+            s.min_landing_change, 1e-12
+        ):
             return None
-        return Adjustment(int(chunk.step_index[k]), landing, change_capture, path, clamped)
+        return Adjustment(int(chunk.step_index[k]), landing, change_capture, path, clamped,
+                          new_touchdown)
 
 
-def move_landing(chunk: WalkTrajectory, landing: FloatArray, from_time: float) -> WalkTrajectory:
+def move_landing(
+    chunk: WalkTrajectory, landing: FloatArray, from_time: float,
+    touchdown: float | None = None,
+) -> WalkTrajectory:
     """The chunk with its swing foot landing at ``landing``, unchanged before ``from_time``.
 
     The swing foot's path becomes the old one plus ``b(t) (landing - old landing)``, with
@@ -408,16 +453,23 @@ def move_landing(chunk: WalkTrajectory, landing: FloatArray, from_time: float) -
     has already done), the new foot arrives at rest. The COM and the stance foot are
     unchanged; the chunk's footstep moves.
 
+    With an earlier ``touchdown`` (step timing) the chunk ends one sample before it, and from
+    ``from_time`` the swing foot follows the quintic from its state then (position, velocity,
+    acceleration) to the landing at rest at the new touchdown; the footstep's time moves.
+
     Args:
         chunk: A step chunk (double support, then single support with the swing foot).
         landing: New landing position, plan frame (3,) [m].
         from_time: The first time the path may change [s].
+        touchdown: New touchdown time, on the chunk's sample grid, after ``from_time`` and
+            before the old one [s]; None keeps the old one.
 
     Returns:
         The new chunk.
 
     Raises:
-        ParameterError: The chunk has no single support or no footstep of its own.
+        ParameterError: The chunk has no single support or no footstep of its own, or the
+            touchdown is not between ``from_time`` and the old touchdown.
     """
     landing = float_array("landing", landing, (3,))
     ssp = np.flatnonzero(chunk.support_phase != SupportPhase.DOUBLE)
@@ -428,7 +480,10 @@ def move_landing(chunk: WalkTrajectory, landing: FloatArray, from_time: float) -
     old = own[0]
     stance = SupportPhase(int(chunk.support_phase[ssp[0]]))
     lift = float(chunk.time[ssp[0]])
-    touchdown = float(chunk.time[-1]) + chunk.dt
+    old_touchdown = float(chunk.time[-1]) + chunk.dt
+    if touchdown is not None and touchdown < old_touchdown - 0.5 * chunk.dt:
+        return _retimed(chunk, landing, from_time, touchdown, stance, old)
+    touchdown = old_touchdown
     start = max(from_time, lift)
     span = touchdown - start
     tau = np.clip((chunk.time - start) / span, 0.0, 1.0) if span > 0 else np.ones(len(chunk))
@@ -447,6 +502,47 @@ def move_landing(chunk: WalkTrajectory, landing: FloatArray, from_time: float) -
     )
     return dataclasses.replace(
         chunk, footsteps=footsteps, **{position_name: position, velocity_name: velocity}
+    )
+
+
+def _retimed(
+    chunk: WalkTrajectory, landing: FloatArray, from_time: float, touchdown: float,
+    stance: SupportPhase, old: Footstep,
+) -> WalkTrajectory:
+    """:func:`move_landing` with an earlier touchdown (see there)."""
+    start = max(from_time, float(chunk.time[np.flatnonzero(
+        chunk.support_phase != SupportPhase.DOUBLE)[0]]))
+    if not start < touchdown - 0.5 * chunk.dt:
+        raise ParameterError(
+            f"touchdown {touchdown:.4f} s is not after the change's start {start:.4f} s"
+        )
+    keep = chunk.time < touchdown - 0.5 * chunk.dt
+    names = [f.name for f in dataclasses.fields(chunk)
+             if isinstance(getattr(chunk, f.name), np.ndarray)]
+    cut = dataclasses.replace(chunk, **{n: getattr(chunk, n)[keep] for n in names})
+    position_name = "right_foot_position" if stance == SupportPhase.LEFT else "left_foot_position"
+    velocity_name = position_name.replace("position", "velocity")
+    position = getattr(cut, position_name).copy()
+    velocity = getattr(cut, velocity_name).copy()
+    k0 = int(np.searchsorted(cut.time, start - 1e-9))
+    dt = chunk.dt
+    if k0 >= 1:  # the state at the change: position, velocity, acceleration (differences)
+        p0, v0 = position[k0 - 1], velocity[k0 - 1]
+        a0 = (velocity[k0 - 1] - velocity[k0 - 2]) / dt if k0 >= 2 else np.zeros(3)
+        t0 = float(cut.time[k0 - 1])
+    else:
+        p0, v0, a0, t0 = position[0], velocity[0], np.zeros(3), float(cut.time[0])
+    zero = np.zeros(3)
+    tau = cut.time[k0:] - t0
+    p, v, _ = quintic_hermite((p0, v0, a0), (landing, zero, zero), touchdown - t0, tau)
+    position[k0:] = p
+    velocity[k0:] = v
+    footsteps = tuple(
+        Footstep(f.index, f.side, landing.copy(), touchdown) if f.index == old.index else f
+        for f in cut.footsteps
+    )
+    return dataclasses.replace(
+        cut, footsteps=footsteps, **{position_name: position, velocity_name: velocity}
     )
 
 
