@@ -129,10 +129,11 @@ def test_a_lateral_push_moves_the_landing_in_its_direction() -> None:
 
 
 def test_a_push_beyond_the_step_box_lands_the_foot_earlier() -> None:
-    """The same push with step timing: the capture step does not fit the box at the planned
-    touchdown, so the foot lands sooner (at least min_time_to_touchdown after the decision)
-    and shorter, the chunk of step 3 ends one sample before the new touchdown, and step 4
-    starts right after it.
+    """The same push with step timing: the foot lands sooner and shorter.
+
+    The capture step does not fit the box at the planned touchdown, so the foot lands sooner
+    (at least min_time_to_touchdown after the decision) and shorter; the chunk of step 3
+    ends one sample before the new touchdown, and step 4 starts right after it.
     """
     run = Run()
     run.run_until(2.9)
