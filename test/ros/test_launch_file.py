@@ -168,7 +168,7 @@ def _context(**arguments: str) -> dict[str, str]:
         "model": "cipm", "speed": "slow", "use_robot_state_publisher": "false",
         "publish_tf": "true", "feet": "flat",
     }
-    context.update({"steps": "", "step_length": "", "step_period": ""})
+    context.update({"steps": "", "step_length": "", "step_period": "", "feedback": ""})
     context.update(arguments)
     return context
 
@@ -179,6 +179,14 @@ def test_planner_gets_the_preset_and_only_the_given_gait_arguments(launch_module
     *files, overrides = node.kwargs["parameters"]
     assert [Path(f).name for f in files] == ["robot.yaml", "planner_fast.yaml"]
     assert overrides == {"use_sim_time": True, "model": "lipm", "gait.num_steps": 8}
+
+
+def test_feedback_true_turns_the_planners_closed_loop_on(launch_module: Any) -> None:
+    """feedback:=true sets feedback.enabled; empty leaves the preset's (off)."""
+    [node] = launch_module._planner(_context(feedback="true"))
+    assert node.kwargs["parameters"][-1]["feedback.enabled"] is True
+    [node] = launch_module._planner(_context())
+    assert "feedback.enabled" not in node.kwargs["parameters"][-1]
 
 
 def test_feet_heeltoe_adds_the_foot_rotation_file_after_the_preset(launch_module: Any) -> None:

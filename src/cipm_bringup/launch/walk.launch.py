@@ -46,6 +46,9 @@ PLANNER_ARGUMENTS = {
               " and stopping (empty: the preset's 20)."),
     "step_length": ("gait.step_length", float, "Step length S [m] (empty: the preset's)."),
     "step_period": ("gait.step_period", float, "Step period T [s] (empty: the preset's)."),
+    "feedback": ("feedback.enabled", lambda text: text.lower() == "true",
+                 "Closed loop: replan from the estimated state (true / false; empty: the"
+                 " preset's, off)."),
 }
 
 
