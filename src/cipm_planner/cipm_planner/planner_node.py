@@ -84,7 +84,7 @@ from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.registry import MODEL_NAMES, make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase
 from cipm_core.robot.description import load_robot_description, load_robot_dimensions
-from cipm_core.robot.estimation import StateEstimator
+from cipm_core.robot.estimation import OrientationFilter, StateEstimator
 from cipm_core.robot.feasibility import KNEE_MARGIN, RobotFeasibility
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
@@ -320,6 +320,7 @@ class PlannerNode(Node):
         self._estimator = StateEstimator(
             self._kinematics, left_sole_in_odom=np.array([0.0, half, 0.0])
         )
+        self._orientation_filter = OrientationFilter()
         self._joint_samples: dict[int, np.ndarray] = {}  # stamp [ns] -> joint positions
         self._attitudes: dict[int, np.ndarray] = {}  # stamp [ns] -> pelvis quaternion
         self._last_sample_ns = -1
@@ -364,9 +365,21 @@ class PlannerNode(Node):
         self._process_state(key, positions, attitude)
 
     def _on_imu(self, msg: Imu) -> None:
-        """A pelvis IMU sample: its orientation, paired with the joint state of that stamp."""
-        q = msg.orientation
-        self._attitude_in(self._stamp_ns(msg.header.stamp), (q.x, q.y, q.z, q.w))
+        """A pelvis IMU sample, paired with the joint state of that stamp.
+
+        The orientation goes through the complementary filter with the gyro (a perfect IMU
+        passes it unchanged; a noisy one would make the COM velocity noisy, section 10).
+        """
+        q, w = msg.orientation, msg.angular_velocity
+        key = self._stamp_ns(msg.header.stamp)
+        try:
+            attitude = self._orientation_filter.update(
+                key * 1e-9, np.array((q.x, q.y, q.z, q.w)), np.array((w.x, w.y, w.z))
+            )
+        except CipmError as error:
+            self._bad_input(f"{names.IMU_TOPIC}: {error}")
+            return
+        self._attitude_in(key, tuple(float(v) for v in attitude))  # type: ignore[arg-type]
 
     def _on_odom(self, msg: Odometry) -> None:
         """Ground truth (opt-in): the pelvis orientation from the simulator's /odom."""

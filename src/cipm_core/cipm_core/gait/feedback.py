@@ -191,6 +191,11 @@ class FeedbackLoop:
                                      float(stance_sole_yaw)))
         while self._samples and time - self._samples[0].time > s.velocity_window + 1e-9:
             self._samples.popleft()
+        # Sane again once the window has filled with good samples (in any support phase).
+        if self.fallback and self._fallback_kind and \
+                time - self._samples[0].time >= 0.5 * s.velocity_window - 1e-9:
+            self.fallback = ""
+            self._fallback_kind = ""
 
     def state(self, now: float, stance: SupportPhase) -> MeasuredState | None:
         """The measured state for the plan's stance foot, or None (fallback says why).
