@@ -34,16 +34,41 @@ def test_sample_at_matches_offline_walk() -> None:
 
 
 def test_command_velocity_rules() -> None:
-    """cmd_vel: v T becomes the step length; sideways, backward and unreachable are refused."""
+    """cmd_vel: v T becomes the step length; too wide sideways, backward, unreachable refused."""
     walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0)
     assert walk.command_velocity(0.1, 0.0).step_length == pytest.approx(0.08)
     with pytest.raises(ParameterError, match="linear.y"):
         walk.command_velocity(0.1, 0.05)
-    with pytest.raises(ParameterError, match="linear.x"):
+    with pytest.raises(ParameterError, match="backward"):
         walk.command_velocity(-0.1, 0.0)
     with pytest.raises(InfeasibleStepError, match="step_length"):
         walk.command_velocity(0.4, 0.0)
     assert walk.planner.gait.step_length == pytest.approx(0.08)
+
+
+def test_command_velocity_side_steps_within_the_limit() -> None:
+    """linear.y v_y: lateral_step v_y T up to MAX_LATERAL_STEP; the leading foot lands wider.
+
+    The left foot (leading for a step to the left) lands 2 v_y T wider than foot_separation,
+    the right one back at foot_separation; the feet never come closer (no crossing).
+    """
+    walk = OnlineWalk(GaitParameters(num_steps=8), LipmParameters(), start_time=0.0)
+    gait = walk.command_velocity(0.125, 0.005)
+    assert gait.lateral_step == pytest.approx(0.004)
+    walk.advance(100.0)
+    feet = {f.index: f.position_in_world for f in walk.footsteps}
+    separations = [abs(feet[i][1] - feet[i - 1][1]) for i in range(1, 7)]
+    assert min(separations) == pytest.approx(gait.foot_separation)
+    assert max(separations) == pytest.approx(gait.foot_separation + 0.008)
+    assert feet[6][1] - feet[-1][1] > 0.01  # the right foot (steps 0, 2, .., 6) moved left
+
+
+def test_command_velocity_refuses_wide_side_steps() -> None:
+    """A side step beyond MAX_LATERAL_STEP is refused, naming the limit; nothing changes."""
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0)
+    with pytest.raises(ParameterError, match="at most 5 mm per step"):
+        walk.command_velocity(0.1, 0.05)
+    assert walk.planner.gait.lateral_step == 0.0
 
 
 def test_zero_speed_stops_the_walk() -> None:

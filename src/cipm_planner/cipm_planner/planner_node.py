@@ -13,8 +13,9 @@ Publishes (docs/contract.md):
     infeasible (WARN replanned or stopping, ERROR aborted).
 Subscribes:
     ``/cmd_vel`` (geometry_msgs/Twist): linear.x sets the step length (v T) of the next
-    unplanned step; 0 stops the walk; out-of-range or sideways requests are refused with a
-    warning.
+    unplanned step, linear.y the side step (v_y T, at most 5 mm per step); 0 stops the walk;
+    out-of-range, backward or too fast sideways requests are refused with a warning that
+    names the limit.
     ``/gait/reference_rejections`` (diagnostic_msgs/DiagnosticArray): chunks the IK node
     cannot follow, named by the CRC-32 of their bytes. The planner plans that step again
     (:meth:`cipm_core.gait.online.OnlineWalk.reject`): with the previous step's parameters
@@ -602,17 +603,17 @@ class PlannerNode(Node):
                 "cmd_vel ignored: no walk in progress", throttle_duration_sec=1.0
             )
             return
-        before = self.walk.planner.gait.step_length
+        before = (self.walk.planner.gait.step_length, self.walk.planner.gait.lateral_step)
         try:
             gait = self.walk.command_velocity(float(msg.linear.x), float(msg.linear.y))
         except CipmError as error:
             self.get_logger().warning(f"cmd_vel refused: {error}", throttle_duration_sec=1.0)
             return
-        if gait.step_length == before and msg.linear.x != 0.0:
+        if (gait.step_length, gait.lateral_step) == before and msg.linear.x != 0.0:
             return  # a teleop stream repeats its command: said once, when it changed
         self.get_logger().info(
             f"cmd_vel: from step {self.walk.planner.next_step_index} step_length "
-            f"{gait.step_length:.4f} m"
+            f"{gait.step_length:.4f} m, lateral_step {gait.lateral_step:.4f} m"
             + (" (stopping)" if msg.linear.x == 0.0 else "")
         )
 

@@ -36,6 +36,9 @@ from cipm_core.gait.step_adjustment import move_landing
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.feasibility import RobotFeasibility
 
+#: Largest side step per step a velocity command may ask for [m] (see command_velocity).
+MAX_LATERAL_STEP = 0.005
+
 
 @dataclass(frozen=True)
 class ReferenceSample:
@@ -428,35 +431,46 @@ class OnlineWalk:
     def command_velocity(self, forward: float, lateral: float) -> GaitParameters:
         """Apply a velocity command from the next unplanned step on.
 
-        The step length becomes ``forward * step_period``; a zero forward speed stops the walk
-        (the next unplanned step closes it).
+        The step length becomes ``forward * step_period`` and the side step
+        ``lateral * step_period`` (:func:`cipm_core.gait.pattern.side_step_widening`); a zero
+        forward speed stops the walk (the next unplanned step closes it). Side steps are
+        limited to :data:`MAX_LATERAL_STEP` per step (measured: 5 mm per step walks every
+        model on the slow walk, 10 mm topples every one: the double support after a wide step
+        carries the extra sideways travel); a faster request is refused, naming the limit.
 
         Args:
-            forward: Forward speed [m/s], >= 0.
-            lateral: Sideways speed [m/s]; must be 0 (sideways steps are not implemented).
+            forward: Forward speed [m/s], >= 0 (backward walking is not implemented).
+            lateral: Sideways speed, + to the left [m/s].
 
         Returns:
             The walk parameters now in effect for the next unplanned step.
 
         Raises:
-            ParameterError: Negative, non-finite or sideways speed, or a step length the
-                parameters do not allow.
+            ParameterError: Negative, non-finite or too fast a sideways speed, or a step length
+                the parameters do not allow.
             InfeasibleStepError: The model cannot realise the step (out of reach).
         """
         if not (math.isfinite(forward) and math.isfinite(lateral)):
             raise ParameterError(f"cmd_vel ({forward}, {lateral}) m/s must be finite")
-        if lateral != 0.0:
-            raise ParameterError(
-                f"cmd_vel linear.y {lateral} m/s: sideways walking is not implemented; "
-                "only linear.y = 0 is allowed"
-            )
         if forward < 0.0:
-            raise ParameterError(f"cmd_vel linear.x {forward} m/s: only forward walking (>= 0)")
+            raise ParameterError(
+                f"cmd_vel linear.x {forward} m/s: backward walking is not implemented; "
+                "only linear.x >= 0 is allowed"
+            )
         gait = self.planner.gait
+        side = lateral * gait.step_period
+        if abs(side) > MAX_LATERAL_STEP + 1e-12:
+            raise ParameterError(
+                f"cmd_vel linear.y {lateral} m/s asks for {side * 1e3:.1f} mm per step; at most "
+                f"{MAX_LATERAL_STEP * 1e3:.0f} mm per step "
+                f"({MAX_LATERAL_STEP / gait.step_period:.4f} m/s at T = {gait.step_period} s)"
+                " is allowed: wider side steps toppled every model in simulation"
+            )
         if forward == 0.0:
             self.planner.request_stop()
             return gait
-        new = dataclasses.replace(gait, step_length=forward * gait.step_period)
+        new = dataclasses.replace(gait, step_length=forward * gait.step_period,
+                                  lateral_step=side)
         validate_reach(self.planner.model, new)  # raises before anything changes
         self.planner.set_gait(new)
         return new

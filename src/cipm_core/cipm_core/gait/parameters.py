@@ -100,7 +100,8 @@ class GaitParameters:
         start_duration: Double support that takes the COM from rest to the first SSP [s].
         stop_duration: Double support that brings the COM to rest after the last SSP [s].
         lateral_step: Sideways displacement of the body per step, + to the left [m];
-            |lateral_step| < foot_separation.
+            |lateral_step| < foot_separation (side-stepping: the leading foot lands
+            2 |lateral_step| wider, :func:`cipm_core.gait.pattern.side_step_widening`).
     """
 
     # ``range`` metadata: the static bounds a ROS parameter descriptor carries (rclpy refuses

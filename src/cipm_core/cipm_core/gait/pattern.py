@@ -123,6 +123,31 @@ def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
         )
 
 
+def side_step_widening(gait: GaitParameters, swing: SupportPhase, closing: bool) -> float:
+    """How much wider than ``foot_separation`` a landing is, for ``gait.lateral_step`` [m].
+
+    Side-stepping by delta per step: the foot on the side of the motion (the leading foot)
+    lands ``2 |delta|`` further out, the other one back at ``foot_separation`` from it, so
+    that every step moves the feet's midpoint by ``|delta|`` and the feet never come closer
+    than ``foot_separation`` (no crossing). The closing step lands at ``foot_separation``.
+    Each single support is the model's steady arc about its stance foot; the double support
+    that follows a wide step carries the COM the extra ``2 |delta|`` sideways.
+
+    Args:
+        gait: Walk parameters.
+        swing: The foot that lands.
+        closing: The closing step (feet side by side).
+
+    Returns:
+        The widening [m], >= 0.
+    """
+    delta = gait.lateral_step
+    if closing or delta == 0.0:
+        return 0.0
+    leading = (delta > 0.0) == (swing == SupportPhase.LEFT)
+    return 2.0 * abs(delta) if leading else 0.0
+
+
 _STEADY_CACHE: dict[tuple[object, ...], SteadyStep] = {}
 _STEADY_CACHE_SIZE = 64
 
@@ -760,7 +785,9 @@ class GaitPlanner:
             dsp_start = self._com_end
             t_dsp = gait.double_support_duration
         landing = pivot + np.array(
-            [0.0 if i == self._last else gait.step_length, -sign * gait.foot_separation, 0.0]
+            [0.0 if i == self._last else gait.step_length,
+             -sign * (gait.foot_separation + side_step_widening(gait, swing, i == self._last)),
+             0.0]
         )
         dt = gait.dt
         t0 = self._t_next
