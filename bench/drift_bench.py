@@ -28,8 +28,11 @@ import numpy as np
 from cipm_core.fairness import fair_heights
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
+from cipm_core.robot.description import JOINT_NAMES
 from cipm_tools.closed_loop import ClosedLoopSettings, run_closed_loop_walk
 from cipm_tools.distributed import WalkExecutor
+
+KNEES = [JOINT_NAMES.index("l_knee"), JOINT_NAMES.index("r_knee")]
 
 
 @dataclass(frozen=True)
@@ -68,6 +71,11 @@ def run_case(case: DriftCase) -> dict[str, object]:
         "distance_error": round((walked - commanded) / commanded, 5),
         "final_yaw_deg": round(float(np.degrees(result.base_roll_pitch_yaw[-1, 2])), 3),
         "adjustments": len(result.adjustments),
+        # backward rectangle over the walk, as the energy monitor: row 0 (the reset) weight 0
+        "knee_abs_torque_ns": round(float(np.sum(np.abs(result.joint_torques[1:, KNEES]))
+                                          * result.dt), 4),
+        "total_abs_torque_ns": round(float(np.sum(np.abs(result.joint_torques[1:])))
+                                     * result.dt, 4),
     }
 
 
@@ -91,7 +99,19 @@ def main(argv: list[str] | None = None) -> int:
               f"{1e3 * row['lateral_max_m']:5.1f} mm, distance "  # type: ignore[operator]
               f"{100 * row['distance_error']:+.2f} %, yaw {row['final_yaw_deg']} deg, "  # type: ignore[operator]
               f"{row['adjustments']} adjustments")
-    print(json.dumps({"drift_bench": rows, "steps": args.steps, "source": args.source}))
+    ratios = {}
+    by = {(r["model"], r["mode"]): r for r in rows}
+    for mode in ("open", "closed"):
+        if ("lipm", mode) in by and ("cipm", mode) in by:
+            lipm, cipm = by[("lipm", mode)], by[("cipm", mode)]
+            ratios[mode] = {
+                "knee": round(cipm["knee_abs_torque_ns"] / lipm["knee_abs_torque_ns"], 4),  # type: ignore[operator]
+                "total": round(cipm["total_abs_torque_ns"] / lipm["total_abs_torque_ns"], 4),  # type: ignore[operator]
+            }
+            print(f"CIPM / LIPM {mode:6s}: knee |tau| integral {ratios[mode]['knee']:.3f}, "
+                  f"all joints {ratios[mode]['total']:.3f}")
+    print(json.dumps({"drift_bench": rows, "cipm_over_lipm": ratios, "steps": args.steps,
+                      "source": args.source}))
     return 0
 
 
