@@ -125,6 +125,21 @@ def test_cmd_vel_changes_step_length_of_next_unplanned_step(harness: Harness) ->
     assert lengths[changed:] == pytest.approx([0.08] * (len(lengths) - changed))
 
 
+def test_a_cmd_vel_before_the_walk_starts_is_not_lost(harness: Harness) -> None:
+    """cmd_vel 0.1 m/s sent before the first /clock: the walk starts with S = 0.08 m."""
+    from geometry_msgs.msg import Twist
+
+    msg = Twist()
+    msg.linear.x = 0.1
+    harness.cmd_pub.publish(msg)
+    for _ in range(20):
+        harness.executor.spin_once(timeout_sec=0.01)
+    assert harness.node.walk is None
+    harness.run_until(0.3)
+    assert harness.node.walk is not None
+    assert harness.node.walk.planner.gait.step_length == pytest.approx(0.08)
+
+
 def test_invalid_parameter_rejected_with_reason(harness: Harness) -> None:
     """An unreachable radius or bad double-support share is refused; the old value stays."""
     from rclpy.parameter import Parameter

@@ -294,6 +294,7 @@ class PlannerNode(Node):
         # (length, CRC-32) of each current chunk's bytes -> its step index
         self._chunk_steps: dict[tuple[int, int], int] = {}
         self.recoveries: list[RecoveryEvent] = []
+        self._pending_cmd_vel: Twist | None = None  # a command before the walk started
         self._setup_feedback()
         self._timer = self.create_timer(self.parameters.update_period, self.on_timer)
         p = self.parameters
@@ -598,7 +599,11 @@ class PlannerNode(Node):
 
     def on_cmd_vel(self, msg: Twist) -> None:
         """Velocity command: step length of the next unplanned step, or stop."""
-        if self.walk is None or self.walk.finished:
+        if self.walk is None:  # before the first clock: kept, applied when the walk starts
+            self._pending_cmd_vel = msg
+            self.get_logger().info("cmd_vel before the walk starts: kept for its first step")
+            return
+        if self.walk.finished:
             self.get_logger().warning(
                 "cmd_vel ignored: no walk in progress", throttle_duration_sec=1.0
             )
@@ -628,6 +633,9 @@ class PlannerNode(Node):
                                    p.steps_ahead, foot_rotation=p.foot_rotation,
                                    feasibility=self.feasibility(p))
             self.get_logger().info(f"walk starts at t = {self.walk.planner.start_time:.3f} s")
+            if self._pending_cmd_vel is not None:
+                pending, self._pending_cmd_vel = self._pending_cmd_vel, None
+                self.on_cmd_vel(pending)
         self._plan_and_publish(now)
         sample = self.walk.sample_at(now)
         if sample is None:
