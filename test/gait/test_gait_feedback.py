@@ -103,6 +103,7 @@ def test_the_loop_is_not_in_fallback_with_sane_samples() -> None:
 
 
 NO_TIMING = FeedbackSettings(adjustment=StepAdjustmentSettings(step_timing=False))
+TIMING = FeedbackSettings(adjustment=StepAdjustmentSettings(step_timing=True))
 
 
 def test_a_lateral_push_moves_the_landing_in_its_direction() -> None:
@@ -135,7 +136,7 @@ def test_a_push_beyond_the_step_box_lands_the_foot_earlier() -> None:
     (at least min_time_to_touchdown after the decision) and shorter; the chunk of step 3
     ends one sample before the new touchdown, and step 4 starts right after it.
     """
-    run = Run()
+    run = Run(TIMING)
     run.run_until(2.9)
     nominal = run.walk.nominal_landings[3].copy()
     planned_touchdown = float(run.walk.chunk_of(3).time[-1]) + DT  # type: ignore[union-attr]

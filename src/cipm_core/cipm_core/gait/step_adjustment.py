@@ -76,7 +76,8 @@ class StepAdjustmentSettings:
         ankle_share: Share of the sole's extent (toe, heel, inner and outer edge from the
             pivot) the stance ankle is trusted to hold a deviation with [-], in [0, 1].
         step_timing: When the capture step does not fit the step limits, land earlier
-            (flat feet): the latest touchdown whose step fits, else the soonest.
+            (flat feet): the latest touchdown whose step fits, else the soonest. Off by
+            default: on the push grid it made more cells fall than it saved (README).
         min_time_to_touchdown: The soonest touchdown, from the decision [s].
         timing_resolution: Touchdown times tried, this far apart [s].
     """
@@ -94,7 +95,7 @@ class StepAdjustmentSettings:
     max_foot_separation: float = field(default=0.13, metadata={"range": (0.0, 0.3)})  # [m]
     min_swing_time: float = field(default=0.06, metadata={"range": (0.0, 1.0)})  # [s]
     ankle_share: float = field(default=0.5, metadata={"range": (0.0, 1.0)})  # [-]
-    step_timing: bool = True
+    step_timing: bool = False
     min_time_to_touchdown: float = field(default=0.1, metadata={"range": (0.02, 1.0)})  # [s]
     timing_resolution: float = field(default=0.04, metadata={"range": (0.004, 0.5)})  # [s]
 
