@@ -77,7 +77,7 @@ class StepAdjustmentSettings:
             pivot) the stance ankle is trusted to hold a deviation with [-], in [0, 1].
         step_timing: When the capture step does not fit the step limits, land earlier
             (flat feet): the latest touchdown whose step fits, else the soonest. Off by
-            default: on the push grid it made more cells fall than it saved (README).
+            default: on the push grid it made more cells fall than it saved (design.md §13).
         min_time_to_touchdown: The soonest touchdown, from the decision [s].
         timing_resolution: Touchdown times tried, this far apart [s].
     """
