@@ -99,6 +99,7 @@ from cipm_msgs_py.qos import qos_for
 # gait.* fields that are robot facts: read from the URDF (urdf_path), never parameters.
 ROBOT_FACT_PARAMETERS = tuple(f"gait.{name}" for name in ROBOT_FACT_FIELDS)
 STATE_SOURCES = ("estimator", "ground_truth")
+_KEPT_CHUNK_KEYS = 64  # chunk keys kept for rejections (the IK answers within a few chunks)
 _PAIRING = 64  # unpaired /joint_states or /imu/data samples kept while waiting for the other
 # A joint state whose attitude has not come when a joint state this much newer arrives is
 # given up (no IMU: fallback, and the feedback stamp goes on; below feedback_max_lag) [s].
@@ -546,6 +547,8 @@ class PlannerNode(Node):
         data = fastcdr.reference_chunk_to_cdr(reference)
         self._reference_pub.publish(data)
         self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])  # type: ignore[attr-defined]
+        while len(self._chunk_steps) > _KEPT_CHUNK_KEYS:  # a long walk: only recent ones
+            del self._chunk_steps[next(iter(self._chunk_steps))]
         self.chunks_published += 1
         return data
 
