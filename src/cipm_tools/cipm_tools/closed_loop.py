@@ -274,14 +274,10 @@ def run_closed_loop_walk(
             events.append(f"t = {now:.3f} s: estimate refused ({error})")
         record(observation, estimate, commands.com[last_k])
         roll, pitch, _ = rows["rpy"][-1]
-        if abs(roll) > criteria.max_tilt or abs(pitch) > criteria.max_tilt:
-            fell = True
-            failure = (f"pelvis tilt roll {math.degrees(roll):.1f} deg, pitch "
-                       f"{math.degrees(pitch):.1f} deg at t = {now:.3f} s")
-        elif float(observation.base_position_in_world[2]) < criteria.min_height_ratio * standing:
-            fell = True
-            failure = (f"pelvis below {criteria.min_height_ratio:.0%} of standing at t = "
-                       f"{now:.3f} s")
+        failure = criteria.fall(
+            roll, pitch, float(observation.base_position_in_world[2]) / standing, now
+        )
+        fell = bool(failure)
         if fell or not walking:
             if fell:
                 break

@@ -86,6 +86,31 @@ class WalkCriteria:
         if not (math.isfinite(self.distance_tolerance) and 0.0 < self.distance_tolerance < 1.0):
             raise ParameterError(f"distance_tolerance {self.distance_tolerance} is outside (0, 1)")
 
+    def fall(self, roll: float, pitch: float, height_ratio: float, time: float) -> str:
+        """Why one sample is a fall (tilt, then height), or "" if it is not.
+
+        Args:
+            roll: Pelvis roll [rad].
+            pitch: Pelvis pitch [rad].
+            height_ratio: Pelvis height over its standing height [-].
+            time: Sample time, for the message [s].
+
+        Returns:
+            The failure message, empty when the sample is upright.
+        """
+        if abs(roll) > self.max_tilt or abs(pitch) > self.max_tilt:
+            return (
+                f"pelvis tilt roll {math.degrees(roll):.1f} deg, pitch"
+                f" {math.degrees(pitch):.1f} deg beyond {math.degrees(self.max_tilt):.0f}"
+                f" deg at t = {time:.3f} s"
+            )
+        if height_ratio < self.min_height_ratio:
+            return (
+                f"pelvis at {height_ratio:.0%} of its standing height (< "
+                f"{self.min_height_ratio:.0%}) at t = {time:.3f} s"
+            )
+        return ""
+
 
 @dataclass(frozen=True)
 class WalkSummary:
@@ -335,20 +360,9 @@ def simulate_walk(
         roll, pitch, _ = recorder.add(observation, targets)
         ratio = float(observation.base_position_in_world[2]) / standing_height
         min_ratio = min(min_ratio, ratio)
-        if abs(roll) > criteria.max_tilt or abs(pitch) > criteria.max_tilt:
+        failure = criteria.fall(roll, pitch, ratio, observation.time)
+        if failure:
             fell = True
-            failure = (
-                f"pelvis tilt roll {math.degrees(roll):.1f} deg, pitch"
-                f" {math.degrees(pitch):.1f} deg beyond {math.degrees(criteria.max_tilt):.0f}"
-                f" deg at t = {observation.time:.3f} s"
-            )
-        elif ratio < criteria.min_height_ratio:
-            fell = True
-            failure = (
-                f"pelvis at {ratio:.0%} of its standing height (< "
-                f"{criteria.min_height_ratio:.0%}) at t = {observation.time:.3f} s"
-            )
-        if fell:
             break
 
     m = recorder.count
