@@ -70,6 +70,9 @@ def figure(summary: dict, path: Path) -> None:
                           for d in DIRECTIONS_DEG]
                 ax.plot(angles, values + values[:1], marker="o", label=phase)
             ax.set_ylim(0.0, top * 1.05)
+            ax.set_rlabel_position(112.5)
+            ax.set_yticks(np.arange(0.5, top + 0.01, 0.5))
+            ax.tick_params(axis="y", labelsize=7)
             ax.set_title(f"{model.upper()} {mode}: worst {entry['worst_ns']:.2f} N·s", fontsize=9)
             ax.set_xticks(np.radians(DIRECTIONS_DEG))
             ax.set_xticklabels(["fwd", "", "left", "", "back", "", "right", ""])
@@ -91,7 +94,13 @@ def main(argv: list[str] | None = None) -> int:
                         help="4 directions x 2 phases, 10 N resolution (a smoke run)")
     parser.add_argument("--json-out", type=Path, default=None)
     parser.add_argument("--figure", type=Path, default=None)
+    parser.add_argument("--figure-from", type=Path, default=None,
+                        help="only draw the figure from a --json-out file of an earlier run")
     args = parser.parse_args(argv)
+    if args.figure_from is not None:
+        figure(json.loads(args.figure_from.read_text())["summary"],
+               args.figure or Path("push_grid.png"))
+        return 0
     models = tuple(m.strip() for m in args.models.split(",") if m.strip())
     modes = tuple(m.strip() for m in args.modes.split(",") if m.strip())
     gait = GaitParameters(step_length=0.10, step_period=0.8)
