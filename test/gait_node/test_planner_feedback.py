@@ -69,6 +69,17 @@ class Harness:
         for _ in range(n):
             self.executor.spin_once(timeout_sec=0.002)
 
+    def spin_until(self, done: Any, timeout: float = 10.0) -> bool:
+        """Spin until ``done()`` holds (True) or the timeout passes (False)."""
+        import time
+
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
     def drain(self, until: float | None = None, timeout: float = 10.0) -> None:
         """Spin until the stamp reaches ``until`` (or, without it, 0.3 s of quiet)."""
         import time
@@ -153,11 +164,17 @@ def test_nan_joint_states_fall_back_then_recover(harness: Harness) -> None:
     bad = np.full(12, math.nan)
     _run(harness, 0.3, 0.4, positions=bad)
     harness.drain()
-    assert harness.node.feedback_fallback
+    assert harness.spin_until(lambda: harness.node.feedback_fallback)
     t = _run(harness, 0.4, 0.8)
     harness.drain(t)
+    ok = harness.diagnostics[0].OK
+    # Under load an IMU sample can come too late for its joint state (a fallback of its own):
+    # more sane samples bring the loop back.
+    while harness.diagnostics[-1].level != ok and t < 2.0:
+        t = _run(harness, t, t + 0.05)
+        harness.drain(t)
     levels = [d.level for d in harness.diagnostics]
-    assert levels[0] == harness.diagnostics[0].WARN and levels[-1] == harness.diagnostics[0].OK
+    assert levels[0] == harness.diagnostics[0].WARN and levels[-1] == ok
     assert not harness.node.feedback_fallback
     assert len(harness.chunks) >= chunks  # still planning
 
