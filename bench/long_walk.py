@@ -2,12 +2,13 @@
 
 Runs the fast preset (T = 0.6 s) for ``--steps`` steps per model through the four-node
 pipeline (lockstep, the closed loop on unless ``--open-loop``), publishing a /cmd_vel script
-on sim time (seconds after the walk starts): forward 0.125 m/s, 0.2 m/s, a side step to the
-left and one to the right (0.008 m/s: 4.8 mm per step), back to 0.125 m/s, a backward request
-(refused: backward walking is not implemented), 0.15 m/s to the end. Reports per model whether
-the walk reached its planned end without falling, the commands the planner accepted and
-refused (its log), the COM's lateral travel while side-stepping, and the resident memory
-(VmRSS) of every node at the start of the walk and at its end. Ends with one JSON line.
+on sim time (seconds after the walk starts): forward 0.125 m/s, 0.2 m/s, side steps to the
+left and to the right at 0.125 m/s (0.008 m/s: 4.8 mm per step), 0.125 m/s, a backward
+request (refused: backward walking is not implemented), 0.15 m/s to the end. Reports per model
+whether the walk reached its planned end without falling, the commands the planner accepted
+and refused (its log, kept in ``--log-dir``), the pelvis's lateral travel while side-stepping,
+and the resident memory (VmRSS) of every node 2 s, 30 s and 60 s into the walk and at its end.
+Ends with one JSON line.
 
 Usage: .venv/bin/python bench/long_walk.py [--steps 200] [--models lipm,cipm,ipm]
     [--open-loop] [--domain-id N]
@@ -40,8 +41,8 @@ from cipm_tools.runner import (
 SCRIPT = (
     (2.0, 0.125, 0.0),
     (20.0, 0.2, 0.0),
-    (40.0, 0.2, 0.008),
-    (55.0, 0.2, -0.008),
+    (40.0, 0.125, 0.008),  # side steps at 0.125 m/s: at 0.2 m/s the robot check refuses them
+    (55.0, 0.125, -0.008),  # (the swing knee would straighten beyond the 15 deg margin)
     (70.0, 0.125, 0.0),
     (80.0, -0.1, 0.0),
     (85.0, 0.15, 0.0),
@@ -78,8 +79,7 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
         lambda m: lateral.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                                   m.pose.pose.position.y)),
         qos_for(names.ODOM_TOPIC))
-    start_rss: dict[str, float] = {}
-    end_rss: dict[str, float] = {}
+    rss: dict[str, dict[str, float]] = {}
     wall = time.monotonic()
     deadline = wall + 60.0 + steps * 3.0
     sent = 0
@@ -94,15 +94,16 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
             if time.monotonic() > deadline or group.exited() or not math.isnan(walk.fall_time):
                 break
             now = clock.latest_time - t0
-            if not start_rss and now >= 2.0:
-                start_rss = {n: rss_mb(p.pid) for n, p in group.processes.items()}
+            for mark in (2.0, 30.0, 60.0):
+                if f"{mark:g}s" not in rss and now >= mark:
+                    rss[f"{mark:g}s"] = {n: rss_mb(p.pid) for n, p in group.processes.items()}
             while sent < len(SCRIPT) and now >= SCRIPT[sent][0]:
                 msg = Twist()
                 msg.linear.x, msg.linear.y = SCRIPT[sent][1], SCRIPT[sent][2]
                 cmd.publish(msg)
                 sent += 1
             clock.spin(0.05)
-        end_rss = {n: rss_mb(p.pid) for n, p in group.processes.items()}
+        rss["end"] = {n: rss_mb(p.pid) for n, p in group.processes.items()}
         sim_end = clock.latest_time
     finally:
         codes = group.stop()
@@ -127,8 +128,8 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
         "side_step_left_m": round(y_at(55.0) - y_at(40.0), 4),
         "side_step_right_m": round(y_at(70.0) - y_at(55.0), 4),
         "landings_moved": log.count("landing moved by"),
-        "rss_start_mb": {k: round(v, 1) for k, v in start_rss.items()},
-        "rss_end_mb": {k: round(v, 1) for k, v in end_rss.items()},
+        "rss_mb": {mark: {k: round(v, 1) for k, v in nodes.items()}
+                   for mark, nodes in rss.items()},
     }
 
 
@@ -139,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--models", default="lipm,cipm,ipm")
     parser.add_argument("--open-loop", action="store_true")
     parser.add_argument("--domain-id", type=int, default=None)
+    parser.add_argument("--log-dir", type=Path, default=None, help="keep the node logs here")
     args = parser.parse_args(argv)
     domain = args.domain_id
     lock = None
@@ -147,14 +149,15 @@ def main(argv: list[str] | None = None) -> int:
     env = ros_environment(domain)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
+        base = args.log_dir if args.log_dir is not None else Path(tmp)
         for model in (m for m in args.models.split(",") if m):
-            row = run_model(model, args.steps, not args.open_loop, env, Path(tmp) / model)
+            row = run_model(model, args.steps, not args.open_loop, env, base / model)
             rows.append(row)
             print(f"{model}: end {row['reached_end']} (fell {row['fell_at_s']}), sim "
                   f"{row['sim_time_s']} s in {row['wall_s']} s, commands "
                   f"{row['commands_accepted']} accepted / {row['commands_refused']} refused, "
                   f"side steps {row['side_step_left_m']:+.3f} / {row['side_step_right_m']:+.3f}"
-                  f" m, RSS MB start {row['rss_start_mb']} end {row['rss_end_mb']}",
+                  f" m, RSS MB {row['rss_mb']}",
                   flush=True)
     del lock
     print(json.dumps({"long_walk": rows}))
