@@ -3,7 +3,8 @@
 Runs the fast preset (T = 0.6 s) for ``--steps`` steps per model through the four-node
 pipeline (lockstep, the closed loop on unless ``--open-loop``), publishing a /cmd_vel script
 on sim time (seconds after the walk starts): forward 0.125 m/s, 0.2 m/s, side steps to the
-left and to the right at 0.125 m/s (0.008 m/s: 4.8 mm per step), 0.125 m/s, a backward
+left and to the right at 0.125 m/s (0.0045 m/s: 2.7 mm per step, within the 2.9 mm the
+fast walk's double support allows), 0.125 m/s, a backward
 request (refused: backward walking is not implemented), 0.15 m/s to the end. Reports per model
 whether the walk reached its planned end without falling, the commands the planner accepted
 and refused (its log, kept in ``--log-dir``), the pelvis's lateral travel while side-stepping,
@@ -41,8 +42,8 @@ from cipm_tools.runner import (
 SCRIPT = (
     (2.0, 0.125, 0.0),
     (20.0, 0.2, 0.0),
-    (40.0, 0.125, 0.008),  # side steps at 0.125 m/s: at 0.2 m/s the robot check refuses them
-    (55.0, 0.125, -0.008),  # (the swing knee would straighten beyond the 15 deg margin)
+    (40.0, 0.125, 0.0045),  # side steps at 0.125 m/s: at 0.2 m/s the robot check refuses them
+    (55.0, 0.125, -0.0045),  # (the swing knee would straighten beyond the 15 deg margin)
     (70.0, 0.125, 0.0),
     (80.0, -0.1, 0.0),
     (85.0, 0.15, 0.0),

@@ -47,7 +47,7 @@ def test_command_velocity_rules() -> None:
 
 
 def test_command_velocity_side_steps_within_the_limit() -> None:
-    """linear.y v_y: lateral_step v_y T up to MAX_LATERAL_STEP; the leading foot lands wider.
+    """linear.y v_y: lateral_step v_y T within the limit; the leading foot lands wider.
 
     The left foot (leading for a step to the left) lands 2 v_y T wider than foot_separation,
     the right one back at foot_separation; the feet never come closer (no crossing).
@@ -64,9 +64,10 @@ def test_command_velocity_side_steps_within_the_limit() -> None:
 
 
 def test_command_velocity_refuses_wide_side_steps() -> None:
-    """A side step beyond MAX_LATERAL_STEP is refused, naming the limit; nothing changes."""
+    """A side step beyond 0.2 T_dsp^2 is refused, naming the limit; nothing changes."""
     walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0)
-    with pytest.raises(ParameterError, match="at most 5 mm per step"):
+    limit = 0.2 * GAIT.double_support_duration**2
+    with pytest.raises(ParameterError, match=f"at most {limit * 1e3:.1f} mm per step"):
         walk.command_velocity(0.1, 0.05)
     assert walk.planner.gait.lateral_step == 0.0
 

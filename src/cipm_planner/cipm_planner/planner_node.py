@@ -13,7 +13,8 @@ Publishes (docs/contract.md):
     infeasible (WARN replanned or stopping, ERROR aborted).
 Subscribes:
     ``/cmd_vel`` (geometry_msgs/Twist): linear.x sets the step length (v T) of the next
-    unplanned step, linear.y the side step (v_y T, at most 5 mm per step); 0 stops the walk;
+    unplanned step, linear.y the side step (v_y T, at most 0.2 T_dsp^2: 5.1 mm slow, 2.9 mm
+    fast); 0 stops the walk;
     out-of-range, backward or too fast sideways requests are refused with a warning that
     names the limit.
     ``/gait/reference_rejections`` (diagnostic_msgs/DiagnosticArray): chunks the IK node

@@ -36,8 +36,9 @@ from cipm_core.gait.step_adjustment import move_landing
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.feasibility import RobotFeasibility
 
-#: Largest side step per step a velocity command may ask for [m] (see command_velocity).
-MAX_LATERAL_STEP = 0.005
+#: Largest extra sideways acceleration a side step may ask of the double support that follows
+#: a wide step, ``2 |delta| / T_dsp^2`` [m/s^2] (see command_velocity; measured).
+MAX_SIDE_STEP_ACCELERATION = 0.4
 
 
 @dataclass(frozen=True)
@@ -433,10 +434,12 @@ class OnlineWalk:
 
         The step length becomes ``forward * step_period`` and the side step
         ``lateral * step_period`` (:func:`cipm_core.gait.pattern.side_step_widening`); a zero
-        forward speed stops the walk (the next unplanned step closes it). Side steps are
-        limited to :data:`MAX_LATERAL_STEP` per step (measured: 5 mm per step walks every
-        model on the slow walk, 10 mm topples every one: the double support after a wide step
-        carries the extra sideways travel); a faster request is refused, naming the limit.
+        forward speed stops the walk (the next unplanned step closes it). The double support
+        after a wide step carries the extra ``2 |delta|`` sideways, so a side step is limited
+        to ``|delta| <= MAX_SIDE_STEP_ACCELERATION * T_dsp^2 / 2`` (measured, open loop, every
+        model: 5 mm per step walks and 10 mm topples at T_dsp = 0.16 s; 2.8 mm walks and
+        4.8 mm topples at 0.12 s: 5.1 and 2.9 mm allowed); a faster request is refused,
+        naming the limit.
 
         Args:
             forward: Forward speed [m/s], >= 0 (backward walking is not implemented).
@@ -459,12 +462,13 @@ class OnlineWalk:
             )
         gait = self.planner.gait
         side = lateral * gait.step_period
-        if abs(side) > MAX_LATERAL_STEP + 1e-12:
+        limit = 0.5 * MAX_SIDE_STEP_ACCELERATION * gait.double_support_duration**2
+        if abs(side) > limit + 1e-12:
             raise ParameterError(
                 f"cmd_vel linear.y {lateral} m/s asks for {side * 1e3:.1f} mm per step; at most "
-                f"{MAX_LATERAL_STEP * 1e3:.0f} mm per step "
-                f"({MAX_LATERAL_STEP / gait.step_period:.4f} m/s at T = {gait.step_period} s)"
-                " is allowed: wider side steps toppled every model in simulation"
+                f"{limit * 1e3:.1f} mm per step ({limit / gait.step_period:.4f} m/s at T = "
+                f"{gait.step_period} s, double support {gait.double_support_duration:.3f} s) is "
+                "allowed: wider side steps toppled every model in simulation"
             )
         if forward == 0.0:
             self.planner.request_stop()
