@@ -10,7 +10,8 @@ and step adjustment from the estimated state). The commanded path is the straigh
 Measured (ground truth, the simulator's COM): ``lateral_end_m``, the COM's distance from the
 line at rest after the stop; ``lateral_max_m``, the largest distance from the line of the
 COM averaged over each step period (the sway, +-2 cm by design, averages out);
-``distance_error``, (walked - commanded) / commanded. Ends with one JSON line.
+``distance_error``, (walked - commanded) / commanded. Ends with one JSON line; exits 1 if a
+walk fell.
 
 Usage: .venv/bin/python bench/drift_bench.py [--steps 20] [--models lipm,cipm,ipm]
     [--source estimator|ground_truth] [--workers N]
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"all joints {ratios[mode]['total']:.3f}")
     print(json.dumps({"drift_bench": rows, "cipm_over_lipm": ratios, "steps": args.steps,
                       "source": args.source}))
-    return 0
+    return 0 if all(r["survived"] for r in rows) else 1  # a fallen walk is not a drift
 
 
 if __name__ == "__main__":
