@@ -204,13 +204,15 @@ def run_closed_loop_walk(
     walk = OnlineWalk(gait, model, 0.0, steps_ahead=2, keep_chunks=6, foot_rotation=rotation)
     loop = FeedbackLoop(settings.loop)
     commands = _Commands()
+    pelvis0 = None
     for chunk in walk.advance(0.0):
-        commands.put(chunk, kin, -1)
+        solution = solve_walk_trajectory_ik(kin, chunk)
+        if pelvis0 is None:
+            pelvis0 = solution.pelvis_position[0]
+        commands.put(chunk, kin, -1, solution)
+    assert pelvis0 is not None
     ankle = AnkleStabilizer(stabilizer, backend.joint_names, kinematics=kin)
     dt = backend.dt
-    first = walk.chunk_of(0)
-    assert first is not None
-    pelvis0 = solve_walk_trajectory_ik(kin, first).pelvis_position[0]
     observation = backend.reset(commands.positions[0], base_xy_in_world=(pelvis0[0], pelvis0[1]))
     standing = float(observation.base_position_in_world[2])
     estimator = StateEstimator(
@@ -225,9 +227,23 @@ def run_closed_loop_walk(
     last_k = 0
     end_k: int | None = None
 
+    checked: list[tuple[WalkTrajectory, WalkJointPlan]] = []  # the last replan's IK
+
     def check(chunks: list[WalkTrajectory]) -> None:
-        for replanned in chunks:
-            solve_walk_trajectory_ik(kin, replanned)  # raises when the robot cannot
+        checked.clear()
+        for replanned in chunks:  # raises when the robot cannot
+            checked.append((replanned, solve_walk_trajectory_ik(kin, replanned)))
+
+    def checked_solution(chunk: WalkTrajectory) -> WalkJointPlan | None:
+        """The IK the check already did for this chunk (the commit plans it again, equal)."""
+        for previewed, solution in checked:
+            if len(previewed) == len(chunk) and all(
+                np.array_equal(getattr(previewed, name), getattr(chunk, name))
+                for name in ("time", "com_position", "left_foot_position",
+                             "right_foot_position", "left_foot_pitch", "right_foot_pitch")
+            ):
+                return solution
+        return None
 
     def record(obs: Observation, estimate: StateEstimate | None, ref: FloatArray) -> None:
         rows["t"].append(np.array([obs.time]))
@@ -286,7 +302,7 @@ def run_closed_loop_walk(
             _observe(loop, settings.state_source, observation, estimate)
             if k % period == 0:
                 for chunk in loop.control(walk, now, check):
-                    commands.put(chunk, kin, k)
+                    commands.put(chunk, kin, k, checked_solution(chunk))
         for chunk in walk.advance(now):
             commands.put(chunk, kin, k)
         commands.forget_before(k - 2)
