@@ -84,7 +84,7 @@ from cipm_core.gait.parameters import (
 )
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.registry import MODEL_NAMES, make_model
-from cipm_core.gait.trajectory import Footstep, SupportPhase
+from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description, load_robot_dimensions
 from cipm_core.robot.estimation import OrientationFilter, StateEstimator
 from cipm_core.robot.feasibility import KNEE_MARGIN, RobotFeasibility
@@ -475,16 +475,17 @@ class PlannerNode(Node):
         for chunk in chunks:
             solve_walk_trajectory_ik(self._kinematics, chunk)
 
-    def _publish_replan(self, chunks: list, change_from: float, state_time: float) -> None:
+    def _publish_replan(
+        self, chunks: list[WalkTrajectory], change_from: float, state_time: float
+    ) -> None:
         """The replanned chunks: the current step's from ``change_from`` on, the next whole."""
         assert self.walk is not None
         first = int(chunks[0].step_index[0])
         self._chunk_steps = {k: i for k, i in self._chunk_steps.items() if i < first}
         for index, chunk in enumerate(chunks):
             part = chunk.after(change_from) if index == 0 else chunk
-            data = self._publish_chunk(part)
+            self._publish_chunk(part)
             self._pending_replans.add(int(round(float(part.time[0]) * 1e9)))
-            del data
         self.replans_published += 1
         record = self.feedback_loop.adjustments[-1] if self.feedback_loop else None
         if record is not None:
@@ -542,16 +543,15 @@ class PlannerNode(Node):
                 {"state": "fallback" if falling_back else "on"},
             ))
 
-    def _publish_chunk(self, chunk: object) -> bytes:
+    def _publish_chunk(self, chunk: WalkTrajectory) -> None:
         """Publish one reference chunk (pre-serialized) and remember its key."""
-        reference = ReferenceChunk.from_walk_trajectory(chunk)  # type: ignore[arg-type]
+        reference = ReferenceChunk.from_walk_trajectory(chunk)
         data = fastcdr.reference_chunk_to_cdr(reference)
         self._reference_pub.publish(data)
-        self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])  # type: ignore[attr-defined]
+        self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])
         while len(self._chunk_steps) > _KEPT_CHUNK_KEYS:  # a long walk: only recent ones
             del self._chunk_steps[next(iter(self._chunk_steps))]
         self.chunks_published += 1
-        return data
 
     def _publisher(self, msg_type: type, topic: str) -> Publisher:
         return self.create_publisher(msg_type, topic, qos_for(topic))
