@@ -16,6 +16,13 @@ from cipm_core.gait import (
     stance_pivot,
 )
 from cipm_core.gait.analysis import phase_segments
+from cipm_core.gait.parameters import (
+    CipmParameters,
+    IpmParameters,
+    LipmParameters,
+    ModelParameters,
+)
+from cipm_core.gait.registry import make_model
 
 G = 9.81
 
@@ -130,3 +137,21 @@ def test_linearized_cipm_position_error_is_bounded(case: str) -> None:
           f"ZMP off pivot max {zmp_error.max() * 1e3:.3f} mm")
     assert 1e-6 < error.max() < 2e-4
     assert zmp_error.max() < 2e-3
+
+
+@pytest.mark.parametrize(
+    "parameters", [LipmParameters(), CipmParameters(), IpmParameters()],
+    ids=lambda p: type(p).__name__,
+)
+def test_steady_step_solves_every_velocity_command_step(parameters: ModelParameters) -> None:
+    """Every step length a /cmd_vel sweep asks for (1-12 cm at T = 0.8 s) has a steady step.
+
+    (IPM's shooting once refused 6 cm: hybr said "not making good progress" at a residual of
+    1e-17; the residual, not the solver's flag, decides.)
+    """
+    gait = GaitParameters()
+    model = make_model(parameters, gait.gravity)
+    for step_length in np.arange(0.01, 0.125, 0.005):
+        steady = model.steady_step(float(step_length), gait.foot_separation,
+                                   gait.single_support_duration, gait.double_support_duration)
+        assert 0.0 < steady.half_excursion < step_length

@@ -34,12 +34,13 @@ def test_sample_at_matches_offline_walk() -> None:
 
 
 def test_command_velocity_rules() -> None:
-    """cmd_vel: v T becomes the step length; too wide sideways, backward, unreachable refused."""
+    """cmd_vel: v T is the step length; too wide, reversing a fixed walk, unreachable: refused."""
     walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0)
     assert walk.command_velocity(0.1, 0.0).step_length == pytest.approx(0.08)
     with pytest.raises(ParameterError, match="linear.y"):
         walk.command_velocity(0.1, 0.05)
-    with pytest.raises(ParameterError, match="backward"):
+    walk.advance(0.0)
+    with pytest.raises(ParameterError, match="reverses the walk"):
         walk.command_velocity(-0.1, 0.0)
     with pytest.raises(InfeasibleStepError, match="step_length"):
         walk.command_velocity(0.4, 0.0)

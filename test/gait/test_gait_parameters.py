@@ -21,7 +21,6 @@ from cipm_core.gait import (
     ("field", "value"),
     [
         ("step_length", 0.0),
-        ("step_length", -0.1),
         ("step_period", 0.0),
         ("step_period", -1.0),
         ("double_support_ratio", 0.0),

@@ -49,6 +49,9 @@ PLANNER_ARGUMENTS = {
     "feedback": ("feedback.enabled", lambda text: text.lower() == "true",
                  "Closed loop: replan from the estimated state (true / false; empty: the"
                  " preset's, off)."),
+    "walk_mode": ("walk_mode", str,
+                  "steps (the fixed walk of the experiment) or velocity (stand until /cmd_vel"
+                  " asks to walk; empty: the preset's, steps)."),
 }
 
 

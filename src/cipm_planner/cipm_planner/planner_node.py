@@ -12,11 +12,18 @@ Publishes (docs/contract.md):
     ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): what it did about a step found
     infeasible (WARN replanned or stopping, ERROR aborted).
 Subscribes:
-    ``/cmd_vel`` (geometry_msgs/Twist): linear.x sets the step length (v T) of the next
-    unplanned step, linear.y the side step (v_y T, at most 0.2 T_dsp^2: 5.1 mm slow, 2.9 mm
-    fast); 0 stops the walk;
-    out-of-range, backward or too fast sideways requests are refused with a warning that
-    names the limit.
+    ``/cmd_vel`` (geometry_msgs/Twist): linear.x sets the step length (v T, < 0 backward) of
+    the next unplanned step, linear.y the side step (v_y T, at most 0.2 T_dsp^2: 5.1 mm slow,
+    2.9 mm fast; side steps need linear.x != 0). ``walk_mode: steps`` (the experiment's fixed
+    ``gait.num_steps`` walk, default): the walk starts after ``start_delay``, linear.x 0 stops
+    it for good, a reversal is refused. ``walk_mode: velocity`` (a walking engine): the robot
+    stands (standing chunks on /gait/reference) until a nonzero command, walks, closes the
+    walk with the feet side by side when linear.x and linear.y are 0 (within ``steps_ahead``
+    + 1 steps: run it with steps_ahead 1 for "within two"), stands, and sets off again on the
+    next command; a command in the other direction closes the walk and sets off the other
+    way. Requests the model or the robot cannot do are refused with a warning that names the
+    limit (the walk goes on with the last accepted command); a command sent before the walk
+    starts is kept and applied.
     ``/gait/reference_rejections`` (diagnostic_msgs/DiagnosticArray): chunks the IK node
     cannot follow, named by the CRC-32 of their bytes. The planner plans that step again
     (:meth:`cipm_core.gait.online.OnlineWalk.reject`): with the previous step's parameters
@@ -152,11 +159,17 @@ class PlannerFeedbackParameters:
             raise ParameterError(f"feedback.replan_delay {self.replan_delay} s must be >= 0")
 
 
+WALK_MODES = ("steps", "velocity")
+
+
 @dataclass(frozen=True)
 class PlannerNodeParameters:
     """Parameters of the planner node.
 
     Attributes:
+        walk_mode: ``steps`` (a walk of ``gait.num_steps`` steps after ``start_delay``, the
+            experiment's) or ``velocity`` (stand until /cmd_vel asks to walk, stop when it
+            is zero, walk again; ``gait.num_steps`` unused).
         model: Single-support pendulum model: lipm, cipm or ipm.
         steps_ahead: Step periods planned beyond the current time (>= 1).
         start_delay: Time from the first valid clock reading to the walk start [s].
@@ -176,6 +189,7 @@ class PlannerNodeParameters:
         feedback: The closed loop (off by default).
     """
 
+    walk_mode: str = "steps"
     model: str = "cipm"
     steps_ahead: int = field(default=2, metadata={"range": (1, 20)})
     start_delay: float = field(default=0.5, metadata={"range": (0.0, 60.0)})  # [s]
@@ -192,6 +206,10 @@ class PlannerNodeParameters:
     feedback: PlannerFeedbackParameters = field(default_factory=PlannerFeedbackParameters)
 
     def __post_init__(self) -> None:
+        if self.walk_mode not in WALK_MODES:
+            raise ParameterError(
+                f"walk_mode {self.walk_mode!r} is not one of {', '.join(WALK_MODES)}"
+            )
         if self.model not in MODEL_NAMES:
             raise ParameterError(f"model {self.model!r} is not one of {', '.join(MODEL_NAMES)}")
         if self.steps_ahead < 1:
@@ -266,7 +284,7 @@ class PlannerNode(Node):
             self,
             "",
             PlannerNodeParameters(gait=GaitParameters.for_robot(self.robot)),
-            read_only=("gait.dt", "gait.gravity", "update_period"),
+            read_only=("gait.dt", "gait.gravity", "update_period", "walk_mode"),
             on_change=self._on_parameters,
             exclude=ROBOT_FACT_PARAMETERS,
             validator=self._check_on_robot,
@@ -301,9 +319,11 @@ class PlannerNode(Node):
         self._timer = self.create_timer(self.parameters.update_period, self.on_timer)
         p = self.parameters
         r = self.robot
+        walk = (f"{p.gait.num_steps} steps" if p.walk_mode == "steps"
+                else "velocity mode (stands until /cmd_vel)")
         self.get_logger().info(
             f"planner: model {p.model}, S = {p.gait.step_length} m, T = "
-            f"{p.gait.step_period} s, {p.gait.num_steps} steps, {p.steps_ahead} ahead; robot "
+            f"{p.gait.step_period} s, {walk}, {p.steps_ahead} ahead; robot "
             f"(URDF) m = {r.mass} kg, leg {r.leg_length} m, hip width {r.hip_width} m, "
             f"sole {r.foot_length} x {r.foot_width} m"
         )
@@ -602,7 +622,7 @@ class PlannerNode(Node):
         )
 
     def on_cmd_vel(self, msg: Twist) -> None:
-        """Velocity command: step length of the next unplanned step, or stop."""
+        """Velocity command: the step of the next unplanned step, a stop, or a start."""
         if self.walk is None:  # before the first clock: kept, applied when the walk starts
             self._pending_cmd_vel = msg
             self.get_logger().info("cmd_vel before the walk starts: kept for its first step")
@@ -612,18 +632,17 @@ class PlannerNode(Node):
                 "cmd_vel ignored: no walk in progress", throttle_duration_sec=1.0
             )
             return
-        before = (self.walk.planner.gait.step_length, self.walk.planner.gait.lateral_step)
         try:
             gait = self.walk.command_velocity(float(msg.linear.x), float(msg.linear.y))
         except CipmError as error:
             self.get_logger().warning(f"cmd_vel refused: {error}", throttle_duration_sec=1.0)
             return
-        if (gait.step_length, gait.lateral_step) == before and msg.linear.x != 0.0:
+        outcome = self.walk.command_outcome
+        if outcome in ("unchanged", "standing"):
             return  # a teleop stream repeats its command: said once, when it changed
         self.get_logger().info(
             f"cmd_vel: from step {self.walk.planner.next_step_index} step_length "
-            f"{gait.step_length:.4f} m, lateral_step {gait.lateral_step:.4f} m"
-            + (" (stopping)" if msg.linear.x == 0.0 else "")
+            f"{gait.step_length:.4f} m, lateral_step {gait.lateral_step:.4f} m ({outcome})"
         )
 
     def on_timer(self) -> None:
@@ -633,10 +652,14 @@ class PlannerNode(Node):
             if now <= 0.0:
                 return  # sim time not received yet
             p = self.parameters
+            velocity = p.walk_mode == "velocity"
             self.walk = OnlineWalk(p.gait, p.model_parameters, now + p.start_delay,
                                    p.steps_ahead, foot_rotation=p.foot_rotation,
-                                   feasibility=self.feasibility(p))
-            self.get_logger().info(f"walk starts at t = {self.walk.planner.start_time:.3f} s")
+                                   feasibility=self.feasibility(p), continuous=velocity)
+            self.get_logger().info(
+                f"{'standing (velocity mode)' if velocity else 'walk starts'} at t = "
+                f"{self.walk.planner.start_time:.3f} s"
+            )
             if self._pending_cmd_vel is not None:
                 pending, self._pending_cmd_vel = self._pending_cmd_vel, None
                 self.on_cmd_vel(pending)

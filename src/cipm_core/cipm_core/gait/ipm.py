@@ -202,7 +202,9 @@ class Ipm(PendulumModel):
             return np.asarray(final - end)
 
         result = root(residual, guess, method="hybr", tol=1e-13)
-        if not result.success or np.max(np.abs(result.fun)) > 1e-10:
+        # The residual decides: hybr reports "not making good progress" when it has
+        # already converged to round-off (step_length 0.06 m at T = 0.8 s: 1e-17).
+        if not np.max(np.abs(result.fun)) <= 1e-10:
             raise InfeasibleStepError(
                 f"IPM shooting from {start} to {end} m in {duration} s did not converge: "
                 f"{result.message}"
@@ -259,7 +261,9 @@ class Ipm(PendulumModel):
             result = root(residual, guess, method="hybr", tol=1e-13)
         except InfeasibleStepError as exc:
             raise InfeasibleStepError(f"step_length {step_length} m: {exc}") from exc
-        if not result.success or np.max(np.abs(result.fun)) > 1e-10:
+        # The residual decides: hybr reports "not making good progress" when it has
+        # already converged to round-off (step_length 0.06 m at T = 0.8 s: 1e-17).
+        if not np.max(np.abs(result.fun)) <= 1e-10:
             raise InfeasibleStepError(
                 f"IPM steady step (step_length {step_length} m, T_ssp "
                 f"{single_support_duration} s) did not converge: {result.message}"
@@ -336,7 +340,9 @@ class Ipm(PendulumModel):
             result = root(residual, guess, method="hybr", tol=1e-10)
         except InfeasibleStepError as exc:
             raise InfeasibleStepError(f"IPM capture shooting: {exc}") from exc
-        if not result.success or np.max(np.abs(result.fun)) > 1e-7:
+        # The residual decides: hybr reports "not making good progress" when it has
+        # already converged to round-off (step_length 0.06 m at T = 0.8 s: 1e-17).
+        if not np.max(np.abs(result.fun)) <= 1e-7:
             raise InfeasibleStepError(
                 f"IPM capture shooting with velocity {v} m/s did not reach the orbit's end "
                 f"{target} m in {duration} s: {result.message}"

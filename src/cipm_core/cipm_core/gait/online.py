@@ -17,6 +17,12 @@ step (:class:`Recovery`):
 3. ``ABORTED``: nothing feasible is left (the first step, the closing step or the stop itself
    is infeasible, or the step already started): nothing more is planned; the walk ends where
    the last feasible chunk ends, and whoever runs it must be told.
+
+Velocity mode (``OnlineWalk(..., continuous=True)``): the walk stands (standing chunks) until a
+command asks it to walk, stops when the command goes to zero and sets off again on the next
+one (:meth:`GaitPlanner.command <cipm_core.gait.pattern.GaitPlanner.command>`); it never
+finishes on its own. A set-off found infeasible is cancelled: the robot goes on standing
+(``STOPPING``).
 """
 
 from __future__ import annotations
@@ -98,6 +104,8 @@ class OnlineWalk:
         keep_chunks: How many past chunks to keep for :meth:`sample_at`.
         foot_rotation: Heel-strike and toe-off; flat feet if None.
         feasibility: The robot-true check of every gait and chunk (:class:`GaitPlanner`).
+        continuous: Velocity mode (module docstring): stand until a command, walk, stop,
+            stand, walk again.
 
     Raises:
         ParameterError: Invalid parameters (including ``steps_ahead < 1``).
@@ -113,13 +121,17 @@ class OnlineWalk:
         keep_chunks: int = 4,
         foot_rotation: FootRotationParameters | None = None,
         feasibility: RobotFeasibility | None = None,
+        continuous: bool = False,
     ) -> None:
         if steps_ahead < 1:
             raise ParameterError(f"steps_ahead {steps_ahead} must be >= 1")
         self.planner = GaitPlanner(
             gait, model, start_time, phase_history=16, foot_rotation=foot_rotation,
-            feasibility=feasibility,
+            feasibility=feasibility, continuous=continuous,
         )
+        self.continuous = bool(continuous)
+        self.command_outcome = ""  # what the last command_velocity did (for the log)
+        self._last_command: tuple[float, float] | None = None
         self.steps_ahead = steps_ahead
         self._chunks: deque[WalkTrajectory] = deque(maxlen=max(keep_chunks, steps_ahead + 2))
         self.footsteps: list[Footstep] = []
@@ -135,6 +147,7 @@ class OnlineWalk:
         # and where the commanded path puts that landing (odom = the plan frame at start)
         self.nominal_landings: dict[int, FloatArray] = {}
         self.path_landings: dict[int, FloatArray] = {}
+        self._landing_sides: dict[int, SupportPhase] = {}
         self._start_feet = {s: self.planner.standing_foot(s)
                             for s in (SupportPhase.LEFT, SupportPhase.RIGHT)}
         self.adjustments = 0  # landings moved by :meth:`adjust_landing`
@@ -189,12 +202,14 @@ class OnlineWalk:
             before = self._before.get(step)
             path_stance = self.path_stance(step)
             self.nominal_landings[step] = footstep.position_in_world.copy()
+            self._landing_sides[step] = footstep.side
             if before is not None and path_stance is not None:
                 pivot = before.standing_foot(stance)
                 self.path_landings[step] = path_stance + (footstep.position_in_world - pivot)
             for old in [k for k in self.nominal_landings if k < step - self._keep_states]:
                 self.nominal_landings.pop(old, None)
                 self.path_landings.pop(old, None)
+                self._landing_sides.pop(old, None)
         if chunk.footsteps:
             self.footsteps.extend(chunk.footsteps)
             self.footstep_revision += 1
@@ -203,7 +218,16 @@ class OnlineWalk:
         """Where the commanded path puts the stance sole of a step (odom) [m], if known."""
         if step_index == 0:
             return self._path_start(SupportPhase.LEFT)
-        return self.path_landings.get(step_index - 1)
+        if step_index - 1 in self.path_landings:
+            return self.path_landings[step_index - 1]
+        before = self._before.get(step_index)
+        stance = before.next_stance if before is not None else None
+        if stance is None:
+            return None
+        # Setting off after standing: the stance foot's last landing on the path.
+        landed = [k for k in self.path_landings
+                  if k < step_index and self._landing_sides.get(k) == stance]
+        return self.path_landings[max(landed)] if landed else self._path_start(stance)
 
     def _path_start(self, side: SupportPhase) -> FloatArray:
         return self._start_feet[side].copy()
@@ -217,9 +241,9 @@ class OnlineWalk:
     def stance_pivot(self, step_index: int) -> FloatArray | None:
         """The stance sole of a kept step, plan frame (3,) [m], or None if not kept."""
         before = self._before.get(step_index)
-        if before is None:
+        stance = before.next_stance if before is not None else None
+        if before is None or stance is None:
             return None
-        stance = SupportPhase.LEFT if step_index % 2 == 0 else SupportPhase.RIGHT
         return before.standing_foot(stance)
 
     def gait_after(self, step_index: int) -> GaitParameters:
@@ -323,6 +347,10 @@ class OnlineWalk:
             why_not = f"step {step_index} is not one of the steps kept for replanning"
         elif start < now - 1e-9:
             why_not = f"it started at {start:.3f} s, before the current time {now:.3f} s"
+        elif before.standing and Recovery.STOPPING not in tried:
+            planner = before.copy()
+            recovery = self._install(planner, None, stop=True, step=step_index)
+            why_not = "it sets off from standing: the robot goes on standing"
         elif step_index == 0:
             why_not = "it is the first step: the walk cannot start"
         else:
@@ -343,6 +371,8 @@ class OnlineWalk:
             if recovery is Recovery.ABORTED and not why_not:
                 why_not = "no recovery is left for it"
         tried.add(recovery)
+        if recovery is not Recovery.ABORTED:
+            self._last_command = None  # the command was undone: sent again, it is retried
         if recovery is Recovery.ABORTED:
             self.aborted = True
             self._drop_from(step_index)
@@ -432,35 +462,55 @@ class OnlineWalk:
     def command_velocity(self, forward: float, lateral: float) -> GaitParameters:
         """Apply a velocity command from the next unplanned step on.
 
-        The step length becomes ``forward * step_period`` and the side step
-        ``lateral * step_period`` (:func:`cipm_core.gait.pattern.side_step_widening`); a zero
-        forward speed stops the walk (the next unplanned step closes it). The double support
-        after a wide step carries the extra ``2 |delta|`` sideways, so a side step is limited
-        to ``|delta| <= MAX_SIDE_STEP_ACCELERATION * T_dsp^2 / 2`` (measured, open loop, every
-        model: 5 mm per step walks and 10 mm topples at T_dsp = 0.16 s; 2.8 mm walks and
-        4.8 mm topples at 0.12 s: 5.1 and 2.9 mm allowed); a faster request is refused,
-        naming the limit.
+        The step length becomes ``forward * step_period`` (< 0: backward) and the side step
+        ``lateral * step_period`` (:func:`cipm_core.gait.pattern.side_step_widening`). The
+        double support after a wide step carries the extra ``2 |delta|`` sideways, so a side
+        step is limited to ``|delta| <= MAX_SIDE_STEP_ACCELERATION * T_dsp^2 / 2`` (measured,
+        open loop, every model: 5 mm per step walks and 10 mm topples at T_dsp = 0.16 s;
+        2.8 mm walks and 4.8 mm topples at 0.12 s: 5.1 and 2.9 mm allowed); a faster request
+        is refused, naming the limit. Side steps need a forward or backward speed (stepping
+        in place is not implemented).
+
+        A fixed walk (the experiment's) stops when ``forward`` is 0 (the next unplanned step
+        closes it) and cannot reverse. In velocity mode (``continuous``) a nonzero command
+        sets off from standing, a zero one (both speeds 0) closes the walk and stands, and
+        one in the other direction closes the walk and sets off the other way
+        (:meth:`GaitPlanner.command <cipm_core.gait.pattern.GaitPlanner.command>`);
+        :attr:`command_outcome` says which.
 
         Args:
-            forward: Forward speed [m/s], >= 0 (backward walking is not implemented).
+            forward: Forward speed [m/s] (< 0 backward).
             lateral: Sideways speed, + to the left [m/s].
 
         Returns:
-            The walk parameters now in effect for the next unplanned step.
+            The walk parameters now in effect for the next unplanned step (or to set off
+            with).
 
         Raises:
-            ParameterError: Negative, non-finite or too fast a sideways speed, or a step length
-                the parameters do not allow.
-            InfeasibleStepError: The model cannot realise the step (out of reach).
+            ParameterError: Non-finite or too fast a sideways speed, a side step without a
+                forward speed, a reversal of a fixed walk, or a step length the parameters
+                do not allow.
+            InfeasibleStepError: The model or the robot cannot realise the step.
         """
         if not (math.isfinite(forward) and math.isfinite(lateral)):
             raise ParameterError(f"cmd_vel ({forward}, {lateral}) m/s must be finite")
-        if forward < 0.0:
-            raise ParameterError(
-                f"cmd_vel linear.x {forward} m/s: backward walking is not implemented; "
-                "only linear.x >= 0 is allowed"
-            )
         gait = self.planner.gait
+        if (forward, lateral) == self._last_command:
+            self.command_outcome = "unchanged"  # a teleop stream repeats its command
+            return gait
+        if forward == 0.0 and (lateral == 0.0 or not self.continuous):
+            if self.continuous:
+                self.command_outcome = self.planner.command(None)
+            else:
+                self.planner.request_stop()
+                self.command_outcome = "stopping"
+            self._last_command = (forward, lateral)
+            return gait
+        if forward == 0.0:
+            raise ParameterError(
+                f"cmd_vel linear.y {lateral} m/s with linear.x 0: side steps need a forward or "
+                "backward speed (stepping in place is not implemented); send linear.x != 0"
+            )
         side = lateral * gait.step_period
         limit = 0.5 * MAX_SIDE_STEP_ACCELERATION * gait.double_support_duration**2
         if abs(side) > limit + 1e-12:
@@ -470,11 +520,13 @@ class OnlineWalk:
                 f"{gait.step_period} s, double support {gait.double_support_duration:.3f} s) is "
                 "allowed: wider side steps toppled every model in simulation"
             )
-        if forward == 0.0:
-            self.planner.request_stop()
-            return gait
         new = dataclasses.replace(gait, step_length=forward * gait.step_period,
                                   lateral_step=side)
         validate_reach(self.planner.model, new)  # raises before anything changes
-        self.planner.set_gait(new)
+        if self.continuous:
+            self.command_outcome = self.planner.command(new)
+        else:
+            self.planner.set_gait(new)
+            self.command_outcome = "changed"
+        self._last_command = (forward, lateral)
         return new

@@ -77,7 +77,8 @@ class GaitParameters:
     foot) and ends at rest again.
 
     Attributes:
-        step_length: S, forward distance between consecutive footholds [m]; > 0, and the
+        step_length: S, forward distance between consecutive footholds [m]; nonzero (< 0:
+            backward walking, each single support the forward one reflected), and the
             steady step must stay within the leg's reach (max_leg_length) for the model's
             height.
         step_period: T, duration of one SSP plus one DSP [s].
@@ -106,7 +107,7 @@ class GaitParameters:
 
     # ``range`` metadata: the static bounds a ROS parameter descriptor carries (rclpy refuses
     # a value outside them); the limits that depend on other fields are checked below.
-    step_length: float = field(default=0.10, metadata={"range": (0.0, 0.5)})  # [m]
+    step_length: float = field(default=0.10, metadata={"range": (-0.5, 0.5)})  # [m]
     step_period: float = field(default=0.8, metadata={"range": (0.0, 10.0)})  # [s]
     double_support_ratio: float = field(default=0.2, metadata={"range": (0.0, 1.0)})  # [-]
     foot_separation: float = field(  # [m]
@@ -132,7 +133,11 @@ class GaitParameters:
 
     def __post_init__(self) -> None:
         require_finite(self)
-        require_positive("step_length", self.step_length, "m")
+        if self.step_length == 0.0:
+            raise ParameterError(
+                "step_length 0.0 m is not allowed; it must be nonzero (> 0 forward, < 0 "
+                "backward): stepping in place is not implemented"
+            )
         require_positive("step_period", self.step_period, "s")
         if not 0.0 < self.double_support_ratio < 1.0:
             raise ParameterError(

@@ -21,6 +21,18 @@ Online use: :class:`GaitPlanner` plans one chunk at a time; :meth:`GaitPlanner.s
 :meth:`GaitPlanner.set_model` and :meth:`GaitPlanner.request_stop` take effect from the next
 unplanned chunk, i.e. at the next step boundary (a landing). :func:`plan_walk` concatenates the
 chunks, so the offline and online paths are the same code.
+
+Backward walking: a negative ``step_length``. Every model is symmetric under x -> -x about its
+pivot, so each single support is the forward step's arc reflected
+(:meth:`~cipm_core.gait.pendulum.SingleSupportArc.backward`) and the landings go behind.
+
+Velocity mode (``GaitPlanner(..., continuous=True)``, the way ROS walking engines take
+/cmd_vel): the planner starts standing and plans standing chunks (one step period each, both
+feet down, the COM at rest) until :meth:`GaitPlanner.command` asks it to walk; a walk then sets
+off as chunk 0 does, runs until a stop command, closes (feet side by side) and stands again,
+until the next command. ``num_steps`` is not used. A command in the other direction closes the
+walk first and sets off again in the new direction (a reversal within one double support
+would ask the COM to turn round between two single supports).
 """
 
 from __future__ import annotations
@@ -70,6 +82,19 @@ _EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the d
 _TRANSITION_CHUNKS = 2  # [-] chunks after a change that the template walk does not hold
 _SIDE_SIGN = {SupportPhase.LEFT: 1.0, SupportPhase.RIGHT: -1.0}
 _OTHER = {SupportPhase.LEFT: SupportPhase.RIGHT, SupportPhase.RIGHT: SupportPhase.LEFT}
+_FOREVER = 2**62  # [-] the closing step of a velocity-mode walk before a stop is asked for
+
+
+def _forward(gait: GaitParameters) -> GaitParameters:
+    """The same walk taken forward (``|step_length|``): the models solve forward steps."""
+    if gait.step_length >= 0.0:
+        return gait
+    return dataclasses.replace(gait, step_length=-gait.step_length)
+
+
+def _oriented(arc: SingleSupportArc, gait: GaitParameters) -> SingleSupportArc:
+    """A forward step's arc, reflected for a backward walk."""
+    return arc.backward() if gait.step_length < 0.0 else arc
 
 
 def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
@@ -87,6 +112,7 @@ def validate_reach(model: PendulumModel, gait: GaitParameters) -> None:
             or its leg length is not finite.
     """
     _check_types(model, gait)
+    gait = _forward(gait)  # x -> -x symmetric: a backward step needs the same reach
     what = "com_height" if model.name == "lipm" else "radius"
     if not model.size < gait.max_leg_length:
         raise ParameterError(
@@ -150,6 +176,7 @@ def side_step_widening(gait: GaitParameters, swing: SupportPhase, closing: bool)
 
 _STEADY_CACHE: dict[tuple[object, ...], SteadyStep] = {}
 _STEADY_CACHE_SIZE = 64
+_BACK = np.array([-1.0, 1.0, 1.0])
 
 
 def steady_step_of(model: PendulumModel, gait: GaitParameters) -> SteadyStep:
@@ -157,7 +184,8 @@ def steady_step_of(model: PendulumModel, gait: GaitParameters) -> SteadyStep:
 
     A walk plans the same steady step every chunk (a root find for CIPM and IPM); the models'
     parameters are frozen dataclasses, so (model class, parameters, g, S, w, T_ssp, T_dsp) is
-    the whole input.
+    the whole input. A backward walk (``step_length < 0``) gets the forward step's arc
+    reflected (x -> -x); ``half_excursion`` stays the positive a.
 
     Args:
         model: The model.
@@ -173,9 +201,13 @@ def steady_step_of(model: PendulumModel, gait: GaitParameters) -> SteadyStep:
     steady = _STEADY_CACHE.get(key)
     if steady is None:
         steady = model.steady_step(
-            gait.step_length, gait.foot_separation, gait.single_support_duration,
+            abs(gait.step_length), gait.foot_separation, gait.single_support_duration,
             gait.double_support_duration,
         )
+        if gait.step_length < 0.0:
+            steady = dataclasses.replace(
+                steady, arc=steady.arc.backward(), end_velocity=steady.end_velocity * _BACK
+            )
         if len(_STEADY_CACHE) >= _STEADY_CACHE_SIZE:
             _STEADY_CACHE.clear()
         _STEADY_CACHE[key] = steady
@@ -429,6 +461,8 @@ class GaitPlanner:
             whose template walk the robot cannot do, and every chunk the robot cannot do (the
             planner state unchanged). Without it only the point-mass reach check
             (``max_leg_length``) applies.
+        continuous: Velocity mode (module docstring): start standing, walk when
+            :meth:`command` asks, stand again after a stop; never finished.
 
     Raises:
         ParameterError: Invalid parameters, a height the leg cannot reach, or rotation
@@ -446,6 +480,7 @@ class GaitPlanner:
         sole: SoleGeometry | None = None,
         feasibility: RobotFeasibility | None = None,
         *,
+        continuous: bool = False,
         _check_template: bool = True,
     ) -> None:
         if not isinstance(gait, GaitParameters):
@@ -491,6 +526,14 @@ class GaitPlanner:
         self._stop_requested = False
         self.phases: deque[Phase] = deque(maxlen=phase_history)
         self.finished = False
+        # Velocity mode: standing between walks; the set-off chunk of the current walk.
+        self.continuous = bool(continuous)
+        self.standing = self.continuous
+        self._set_off = 0
+        self._start_gait: GaitParameters | None = None  # set off with it when standing
+        self._sent_start_feet = False
+        if self.continuous:
+            self._last = _FOREVER
 
     @property
     def gait(self) -> GaitParameters:
@@ -521,6 +564,26 @@ class GaitPlanner:
     def last_step_index(self) -> int:
         """Index of the closing single support (the stop chunk follows it)."""
         return self._last
+
+    @property
+    def set_off_index(self) -> int:
+        """Index of the chunk the current (or last) walk set off with."""
+        return self._set_off
+
+    @property
+    def next_stance(self) -> SupportPhase | None:
+        """The stance foot of the next chunk's single support; None for a stop or standing."""
+        if self.finished or self._next > self._last or (
+            self.standing and self._start_gait is None
+        ):
+            return None
+        offset = 0 if self.standing else self._next - self._set_off
+        return SupportPhase.LEFT if offset % 2 == 0 else SupportPhase.RIGHT
+
+    @property
+    def walking(self) -> bool:
+        """Whether the next chunk is part of a walk (not standing, not finished)."""
+        return not self.finished and not (self.standing and self._start_gait is None)
 
     def _check_template(
         self, gait: GaitParameters, model: PendulumModel, rotation: FootRotationParameters
@@ -609,10 +672,17 @@ class GaitPlanner:
         rotation = _check_rotation(
             self.foot_rotation if foot_rotation is None else foot_rotation, new_gait
         )
+        if (gait is not None and self._in_walk() and (new_gait.step_length < 0.0)
+                != (current.step_length < 0.0)):
+            raise ParameterError(
+                f"step_length {current.step_length} -> {new_gait.step_length} m reverses the "
+                "walk: a walk cannot turn round within one double support; stop first (in "
+                "velocity mode command() closes the walk and sets off the other way)"
+            )
         self._check_template(new_gait, built, rotation)
         if gait is not None:
             self._pending_gait = new_gait
-            if not self._stop_requested:
+            if not self._stop_requested and not self.continuous:
                 self._last = max(new_gait.num_steps - 1, self._next, 1)
         if model is not None:
             self._pending_model = built
@@ -714,11 +784,85 @@ class GaitPlanner:
         self._landing_windows = []
         self.phases[-1] = dataclasses.replace(phase, duration=self._t_next - phase.start_time)
 
+    def _in_walk(self) -> bool:
+        """Whether a walk is under way: a chunk of it planned, its stop not yet."""
+        if self.standing:
+            return False
+        return self._next > self._set_off and self._next <= self._last + 1
+
     def request_stop(self) -> None:
-        """Make the next unplanned step the closing one (the walk then comes to rest)."""
+        """Make the next unplanned step the closing one (the walk then comes to rest).
+
+        In velocity mode a start not planned yet is cancelled instead (the robot keeps
+        standing).
+        """
+        if self.continuous and self.standing:
+            self._start_gait = None
+            return
         self._stop_requested = True
         self._transition = _TRANSITION_CHUNKS
-        self._last = max(min(self._last, self._next), 1)
+        self._last = max(min(self._last, self._next), self._set_off + 1)
+
+    def command(self, gait: GaitParameters | None) -> str:
+        """Velocity mode: walk with ``gait`` from the next unplanned chunk, or stop (None).
+
+        Standing, a gait sets off (after the standing chunk in progress); walking, it
+        changes the step (:meth:`change`), or, in the other direction, closes the walk and
+        sets off again the other way; a stop closes the walk (the next unplanned step lands
+        beside the stance foot), then the planner stands. A new gait is checked
+        (:meth:`change`) before anything changes.
+
+        Args:
+            gait: The walk parameters to walk with; None stops.
+
+        Returns:
+            What happens, for the log: ``"setting off"``, ``"changed"``, ``"reversing"``,
+            ``"stopping"``, ``"standing"``.
+
+        Raises:
+            ParameterError: Not in velocity mode, or the change is refused (:meth:`change`).
+            InfeasibleStepError: The model or the robot cannot realise ``gait``.
+        """
+        if not self.continuous:
+            raise ParameterError("command() needs a velocity-mode planner (continuous=True)")
+        if gait is None:
+            if self.standing:
+                self._start_gait = None
+                return "standing"
+            if self._next > self._last:  # the closing step is planned: only the start goes
+                self._start_gait = None
+                return "stopping"
+            self.request_stop()
+            self._start_gait = None
+            return "stopping"
+        walking = not self.standing and not self._next > self._last
+        reverse = walking and (gait.step_length < 0.0) != (self.gait.step_length < 0.0)
+        if walking and not reverse and not self._stop_requested:
+            self.change(gait=gait)
+            return "changed"
+        # Set off with it once standing: checked now, on its own template walk.
+        self._check_gait_alone(gait)
+        if walking and not reverse:  # a stop asked for but not planned yet: walk on
+            self.change(gait=gait)
+            self._stop_requested = False
+            self._last = _FOREVER
+            return "changed"
+        if walking:
+            self.request_stop()
+        self._start_gait = gait
+        return "reversing" if walking else "setting off"
+
+    def _check_gait_alone(self, gait: GaitParameters) -> None:
+        """Refuse a gait to set off with (as :meth:`change` would, without changing it)."""
+        current = self.gait
+        for name in ("dt", "gravity", "foot_separation"):
+            if getattr(gait, name) != getattr(current, name):
+                raise ParameterError(
+                    f"{name} cannot change during a walk ({getattr(current, name)} -> "
+                    f"{getattr(gait, name)})"
+                )
+        validate_reach(self.model, gait)
+        self._check_template(gait, self.model, self.foot_rotation)
 
     def plan_next_chunk(self) -> WalkTrajectory:
         """Plan the next step (see the module docstring for what a chunk covers).
@@ -735,9 +879,20 @@ class GaitPlanner:
         gait = self._pending_gait if self._pending_gait is not None else self._gait
         model = self._pending_model if self._pending_model is not None else self._model
         rotation = self.foot_rotation
-        if self._next > self._last:
+        if self.standing:
+            if self._start_gait is None:
+                chunk = self._plan_stand(gait, model)
+            else:
+                gait = self._start_gait
+                with _overflow_is_infeasible(model):
+                    chunk = self._plan_step(gait, model, rotation, set_off=True)
+                self._start_gait = None
+        elif self._next > self._last:
             chunk = self._plan_stop(gait)
-            self.finished = True
+            if self.continuous:
+                self.standing = True
+            else:
+                self.finished = True
         else:
             with _overflow_is_infeasible(model):
                 chunk = self._plan_step(gait, model, rotation)
@@ -753,20 +908,23 @@ class GaitPlanner:
         return np.arange(self._k_next, max(k_end, self._k_next), dtype=np.int64)
 
     def _plan_step(
-        self, gait: GaitParameters, model: PendulumModel, rotation: FootRotationParameters
+        self, gait: GaitParameters, model: PendulumModel, rotation: FootRotationParameters,
+        set_off: bool = False,
     ) -> WalkTrajectory:
         i = self._next
-        stance = SupportPhase.LEFT if i % 2 == 0 else SupportPhase.RIGHT
+        first = set_off or i == 0
+        set_off_index = i if first else self._set_off
+        stance = SupportPhase.LEFT if (i - set_off_index) % 2 == 0 else SupportPhase.RIGHT
         swing = _OTHER[stance]
         sign = _SIDE_SIGN[stance]
         t_ssp = gait.single_support_duration
         steady = steady_step_of(model, gait)
         a, d = steady.half_excursion, steady.lateral_offset
         arc: SingleSupportArc
-        if i == 0:
-            arc = model.solve((0.0, -d), (a, -d), t_ssp)
+        if first:
+            arc = _oriented(model.solve((0.0, -d), (a, -d), t_ssp), gait)
         elif i == self._last:
-            arc = model.solve((-a, -d), (0.0, -d), t_ssp)
+            arc = _oriented(model.solve((-a, -d), (0.0, -d), t_ssp), gait)
         else:
             arc = steady.arc
         if stance == SupportPhase.RIGHT:
@@ -775,10 +933,13 @@ class GaitPlanner:
         ssp_start = arc.start_state
         ssp_start = (ssp_start[0] + pivot, ssp_start[1], ssp_start[2])
         zero = np.zeros(3)
-        if i == 0:
+        if first and self._com_end is not None:  # setting off after standing: from rest
+            dsp_start: State = self._com_end
+            t_dsp = gait.start_duration
+        elif first:
             mid = 0.5 * (self._feet[SupportPhase.LEFT] + self._feet[SupportPhase.RIGHT])
             rest = np.array([mid[0], mid[1], ssp_start[0][2]])
-            dsp_start: State = (rest, zero, zero)
+            dsp_start = (rest, zero, zero)
             t_dsp = gait.start_duration
         else:
             assert self._com_end is not None
@@ -842,7 +1003,7 @@ class GaitPlanner:
         self._check_support_margin(gait, rotation, feet, zmp, time, i)
         end = arc.end_state
         footsteps: list[Footstep] = []
-        if i == 0:
+        if not self._sent_start_feet:
             footsteps += [
                 Footstep(-2, SupportPhase.LEFT, self._feet[SupportPhase.LEFT].copy(),
                          self.start_time),
@@ -853,6 +1014,13 @@ class GaitPlanner:
         chunk = self._make_chunk(gait, model, k_all, com, zmp, feet, phase, i, footsteps)
         self._require_feasible(chunk, i)
         # Commit only after everything succeeded.
+        self._sent_start_feet = True
+        if first:
+            self._set_off = i
+            self.standing = False
+            self._stop_requested = False
+            if self.continuous:
+                self._last = _FOREVER
         self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, t_dsp, None, dsp_eval))
         self.phases.append(Phase(stance, i, t_lift, t_ssp, pivot.copy(), ssp_eval))
         self._com_end = (end[0] + pivot, end[1], end[2])
@@ -888,8 +1056,61 @@ class GaitPlanner:
                                  feet, phase, i, [])
         self._require_feasible(chunk, i)
         self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, duration, None, evaluate))
+        self._com_end = (rest, zero, zero)  # where a velocity-mode planner stands
         self._t_next = t0 + duration
         self._k_next = int(k[-1]) + 1
+        self._next = i + 1
+        return chunk
+
+    def _rest_state(self, gait: GaitParameters, model: PendulumModel) -> State:
+        """Where the COM stands: at rest after a walk, else mid-feet at the set-off height."""
+        if self._com_end is not None:
+            return self._com_end
+        steady = steady_step_of(model, gait)
+        d = steady.lateral_offset
+        height = float(model.solve((0.0, -d), (steady.half_excursion, -d),
+                                   gait.single_support_duration).start_state[0][2])
+        mid = 0.5 * (self._feet[SupportPhase.LEFT] + self._feet[SupportPhase.RIGHT])
+        zero = np.zeros(3)
+        return (np.array([mid[0], mid[1], height]), zero, zero)
+
+    def _plan_stand(self, gait: GaitParameters, model: PendulumModel) -> WalkTrajectory:
+        """A standing chunk (velocity mode): one step period on both feet, the COM at rest."""
+        i = self._next
+        rest = self._rest_state(gait, model)
+        rest = (rest[0].copy(), np.zeros(3), np.zeros(3))
+
+        def evaluate(t: FloatArray) -> State:
+            n = np.shape(t)[0]
+            return np.tile(rest[0], (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
+
+        t0 = self._t_next
+        duration = gait.step_period
+        k = self._indices(t0 + duration, False, gait.dt)
+        com = evaluate(np.asarray(k * gait.dt - t0, dtype=np.float64))
+        _check_com(com, i, model)
+        n = k.size
+        time = np.asarray(self.start_time + k * gait.dt, dtype=np.float64)
+        feet = {
+            s: pitched_foot_motion(time, np.tile(self._feet[s], (n, 1)), np.zeros((n, 3)), [])
+            for s in self._feet
+        }
+        footsteps: list[Footstep] = []
+        if not self._sent_start_feet:
+            footsteps = [
+                Footstep(-2, SupportPhase.LEFT, self._feet[SupportPhase.LEFT].copy(),
+                         self.start_time),
+                Footstep(-1, SupportPhase.RIGHT, self._feet[SupportPhase.RIGHT].copy(),
+                         self.start_time),
+            ]
+        phase = np.full(n, SupportPhase.DOUBLE, dtype=np.int8)
+        chunk = self._make_chunk(gait, model, k, com, point_mass_zmp(com[0], com[2],
+                                 gait.gravity), feet, phase, i, footsteps)
+        self._sent_start_feet = True
+        self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, duration, None, evaluate))
+        self._com_end = rest
+        self._t_next = t0 + duration
+        self._k_next = int(k[-1]) + 1 if n else self._k_next
         self._next = i + 1
         return chunk
 

@@ -27,6 +27,7 @@ FloatArray = NDArray[np.float64]
 State = tuple[FloatArray, FloatArray, FloatArray]
 
 _MIRROR = np.array([1.0, -1.0, 1.0])
+_BACKWARD = np.array([-1.0, 1.0, 1.0])
 
 
 class SingleSupportArc(ABC):
@@ -78,6 +79,44 @@ class SingleSupportArc(ABC):
             An arc for the other stance foot.
         """
         return MirroredArc(self)
+
+    def backward(self) -> SingleSupportArc:
+        """The same motion reflected in the frontal plane (x -> -x): walking backward.
+
+        Every model is symmetric under x -> -x about its pivot (LIPM's plane, CIPM's
+        cylinder and IPM's sphere all are), so the reflection of a solution is a solution.
+
+        Returns:
+            The arc of the same step taken backward.
+        """
+        return ReflectedArc(self, _BACKWARD)
+
+
+class ReflectedArc(SingleSupportArc):
+    """An arc with its coordinates scaled by +-1 per axis (a reflection of the motion).
+
+    Args:
+        inner: The arc to reflect.
+        factors: Shape (3,), each +1 or -1.
+    """
+
+    def __init__(self, inner: SingleSupportArc, factors: FloatArray) -> None:
+        self.inner = inner
+        self.factors = np.asarray(factors, dtype=float)
+        self.duration = inner.duration
+
+    def sample(self, t: FloatArray) -> State:
+        """Samples of the inner arc, reflected (see :meth:`SingleSupportArc.sample`).
+
+        Args:
+            t: Times from the start of the single support, shape (N,) [s].
+
+        Returns:
+            Position, velocity and acceleration, each shape (N, 3).
+        """
+        pos, vel, acc = self.inner.sample(t)
+        f = self.factors
+        return pos * f, vel * f, acc * f
 
 
 class MirroredArc(SingleSupportArc):

@@ -155,7 +155,11 @@ def _rotate(vector: FloatArray, angle: float) -> FloatArray:
 
 
 def orbit_for(model: PendulumModel, gait: GaitParameters, stance: SupportPhase) -> OrbitStart:
-    """The nominal start of a single support on ``stance`` for the walk ``gait``.
+    """The nominal start of a single support on ``stance`` for the walk ``gait``, forward.
+
+    A backward walk (``step_length < 0``) gets the forward walk's orbit: its capture is
+    computed reflected (x -> -x, :func:`landing_from_state` ``backward``), where every
+    model's rule applies as written.
 
     Args:
         model: The pendulum model.
@@ -166,7 +170,7 @@ def orbit_for(model: PendulumModel, gait: GaitParameters, stance: SupportPhase) 
         The orbit start (mirrored for a right stance foot).
     """
     steady = model.steady_step(
-        gait.step_length, gait.foot_separation, gait.single_support_duration,
+        abs(gait.step_length), gait.foot_separation, gait.single_support_duration,
         gait.double_support_duration,
     )
     return OrbitStart.of_steady(steady, mirrored=stance == SupportPhase.RIGHT)
@@ -179,8 +183,13 @@ def landing_from_state(
     com_velocity: FloatArray,
     time_to_touchdown: float,
     double_support_duration: float,
+    backward: bool = False,
 ) -> FloatArray:
     """The landing (relative to the stance pivot) that puts the next support on the orbit.
+
+    Walking backward, the state is reflected (x -> -x) onto the forward walk the orbit
+    belongs to, and the landing reflected back: every model is symmetric under x -> -x
+    about its pivot, and the CIPM's capture rule is written for a COM moving forward.
 
     Args:
         model: The pendulum model (its own prediction and capture rule).
@@ -189,6 +198,7 @@ def landing_from_state(
         com_velocity: COM (vx, vy) now [m/s].
         time_to_touchdown: Single support left [s].
         double_support_duration: The double support between touchdown and lift-off [s].
+        backward: The walk goes backward (``orbit`` is its forward walk's).
 
     Returns:
         Landing (x, y) relative to the stance pivot [m].
@@ -196,9 +206,13 @@ def landing_from_state(
     Raises:
         InfeasibleStepError: The state is beyond the model (prediction or capture fails).
     """
-    position, velocity = model.predict(com_position_in_pivot, com_velocity, time_to_touchdown)
+    flip = np.array([-1.0, 1.0]) if backward else np.ones(2)
+    position, velocity = model.predict(
+        np.asarray(com_position_in_pivot)[:2] * flip, np.asarray(com_velocity)[:2] * flip,
+        time_to_touchdown,
+    )
     at_lift_off = position + velocity * double_support_duration
-    return np.asarray(at_lift_off - model.capture(velocity, orbit))
+    return np.asarray((at_lift_off - model.capture(velocity, orbit)) * flip)
 
 
 @dataclass(frozen=True)
@@ -379,6 +393,7 @@ class StepAdjuster:
         change_capture = np.zeros(2)
         if capture and s.enabled:
             orbit = self.orbit(model, gait, swing)
+            backward = gait.step_length < 0.0
             t_dsp = gait.double_support_duration
             yaw = measured.stance_sole_yaw
             c_meas = _rotate(measured.com_position_in_stance_sole[:2], -yaw)
@@ -393,11 +408,11 @@ class StepAdjuster:
             key = (int(chunk.step_index[k]), model.name, model.size, gait)
             if self._reference_key != key:
                 self._reference_landing = landing_from_state(
-                    model, orbit, c_ref, v_ref, remaining, t_dsp
+                    model, orbit, c_ref, v_ref, remaining, t_dsp, backward
                 )
                 self._reference_key = key
             change_capture = landing_from_state(
-                model, orbit, c_meas, v_meas, remaining, t_dsp
+                model, orbit, c_meas, v_meas, remaining, t_dsp, backward
             ) - self._reference_landing
         side = 1.0 if swing == SupportPhase.LEFT else -1.0
 
@@ -425,7 +440,8 @@ class StepAdjuster:
                                  -s.timing_resolution):
                 tau = dt * round(float(tau) / dt)
                 change = landing_from_state(
-                    model, orbit, c_meas, v_meas, tau, t_dsp) - self._reference_landing
+                    model, orbit, c_meas, v_meas, tau, t_dsp, backward
+                ) - self._reference_landing
                 candidate, over = limit(change)
                 if over < best[0] - 1e-9:
                     best = (over, candidate, change, now + tau)

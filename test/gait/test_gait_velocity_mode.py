@@ -1,0 +1,177 @@
+"""Backward walking and the velocity mode (stand, walk, stop, stand, walk again)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cipm_core.errors import ParameterError
+from cipm_core.gait import (
+    CipmParameters,
+    GaitParameters,
+    IpmParameters,
+    LipmParameters,
+    SupportPhase,
+    plan_walk,
+)
+from cipm_core.gait.online import OnlineWalk
+from cipm_core.gait.parameters import ModelParameters
+from cipm_core.gait.pattern import GaitPlanner
+from cipm_core.gait.registry import make_model
+from cipm_core.gait.step_adjustment import landing_from_state, orbit_for
+from cipm_core.gait.trajectory import WalkTrajectory
+
+GAIT = GaitParameters(num_steps=6)
+MODELS: list[ModelParameters] = [LipmParameters(), CipmParameters(), IpmParameters()]
+FLIP = np.array([-1.0, 1.0, 1.0])
+
+
+def _chunks(planner: GaitPlanner, n: int) -> list[WalkTrajectory]:
+    return [planner.plan_next_chunk() for _ in range(n)]
+
+
+def _stack(chunks: list[WalkTrajectory], name: str) -> np.ndarray:
+    return np.vstack([getattr(c, name) for c in chunks])
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: type(m).__name__)
+def test_backward_walk_is_the_forward_walk_reflected(model: ModelParameters) -> None:
+    """A walk with -S is the walk with +S under x -> -x: COM, ZMP, feet, footsteps."""
+    forward = plan_walk(GAIT, model)
+    backward = plan_walk(dataclasses.replace(GAIT, step_length=-GAIT.step_length), model)
+    for name, scale in (("com_position", FLIP), ("com_velocity", FLIP),
+                        ("com_acceleration", FLIP), ("zmp_reference", FLIP),
+                        ("left_foot_position", FLIP), ("right_foot_position", FLIP)):
+        np.testing.assert_allclose(getattr(backward, name), getattr(forward, name) * scale,
+                                   atol=1e-12, err_msg=name)
+    np.testing.assert_array_equal(backward.support_phase, forward.support_phase)
+    for b, f in zip(backward.footsteps, forward.footsteps, strict=True):
+        np.testing.assert_allclose(b.position_in_world, f.position_in_world * FLIP, atol=1e-15)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: type(m).__name__)
+def test_backward_capture_is_the_forward_capture_reflected(model: ModelParameters) -> None:
+    """landing_from_state(backward) of a reflected state is the forward landing reflected."""
+    pendulum = make_model(model, GAIT.gravity)
+    orbit = orbit_for(pendulum, GAIT, SupportPhase.RIGHT)
+    arc = pendulum.steady_step(GAIT.step_length, GAIT.foot_separation,
+                               GAIT.single_support_duration, GAIT.double_support_duration).arc
+    position, velocity, _ = arc.state_at(0.3)  # left stance, pushed a little
+    c, v = position[:2] + np.array([0.002, 0.001]), velocity[:2] + np.array([0.02, 0.01])
+    remaining = GAIT.single_support_duration - 0.3
+    ahead = landing_from_state(pendulum, orbit, c, v, remaining, GAIT.double_support_duration)
+    behind = landing_from_state(pendulum, orbit, c * FLIP[:2], v * FLIP[:2], remaining,
+                                GAIT.double_support_duration, backward=True)
+    np.testing.assert_allclose(behind, ahead * FLIP[:2], atol=1e-12)
+    back = orbit_for(pendulum, dataclasses.replace(GAIT, step_length=-0.1), SupportPhase.RIGHT)
+    np.testing.assert_array_equal(back.position_in_pivot, orbit.position_in_pivot)
+    np.testing.assert_array_equal(back.velocity, orbit.velocity)
+
+
+def test_velocity_mode_stands_until_commanded() -> None:
+    """Before a command: standing chunks, both feet down, the COM at rest over their middle."""
+    planner = GaitPlanner(GAIT, CipmParameters(), continuous=True)
+    chunks = _chunks(planner, 3)
+    assert planner.standing and not planner.finished
+    for chunk in chunks:
+        assert np.all(chunk.support_phase == SupportPhase.DOUBLE)
+        assert np.all(chunk.com_velocity == 0.0)
+        np.testing.assert_allclose(chunk.com_position[:, :2], 0.0, atol=1e-15)
+        assert chunk.time[-1] - chunk.time[0] == pytest.approx(GAIT.step_period - GAIT.dt)
+    assert [f.index for f in chunks[0].footsteps] == [-2, -1]
+    assert not chunks[1].footsteps and not chunks[2].footsteps
+
+
+def test_set_off_from_standing_is_the_first_step_later() -> None:
+    """The set-off after standing equals a fresh walk's first chunk, shifted in time."""
+    planner = GaitPlanner(GAIT, LipmParameters(), continuous=True)
+    _chunks(planner, 2)
+    assert planner.command(GAIT) == "setting off"
+    late = planner.plan_next_chunk()
+    first = GaitPlanner(GAIT, LipmParameters()).plan_next_chunk()
+    np.testing.assert_allclose(late.time - late.time[0], first.time - first.time[0],
+                               atol=1e-12)
+    for name in ("com_position", "com_velocity", "right_foot_position", "zmp_reference"):
+        np.testing.assert_allclose(getattr(late, name), getattr(first, name), atol=1e-12)
+    assert late.footsteps[-1].index == 2 and late.footsteps[-1].side == SupportPhase.RIGHT
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: type(m).__name__)
+def test_walk_stop_reverse_and_restart_is_continuous(model: ModelParameters) -> None:
+    """Stand, forward, reverse (through a stop), stop, restart: C1 across every chunk.
+
+    Every sample joins the next with a COM position step below v dt and a velocity step
+    below a dt, and each stop leaves the feet side by side with the COM at rest.
+    """
+    planner = GaitPlanner(GAIT, model, continuous=True)
+    chunks = _chunks(planner, 1)
+    planner.command(GAIT)
+    chunks += _chunks(planner, 4)
+    assert planner.command(dataclasses.replace(GAIT, step_length=-0.06)) == "reversing"
+    chunks += _chunks(planner, 6)
+    assert planner.command(None) == "stopping"
+    chunks += _chunks(planner, 4)
+    assert planner.standing
+    left, right = planner.standing_foot(SupportPhase.LEFT), planner.standing_foot(
+        SupportPhase.RIGHT)
+    assert left[0] == pytest.approx(right[0]) and left[1] - right[1] == pytest.approx(
+        GAIT.foot_separation)
+    assert np.all(chunks[-1].com_velocity == 0.0)
+    planner.command(GAIT)
+    chunks += _chunks(planner, 3)
+    time = np.concatenate([c.time for c in chunks])
+    np.testing.assert_allclose(np.diff(time), GAIT.dt, atol=1e-9)
+    pos, vel = _stack(chunks, "com_position"), _stack(chunks, "com_velocity")
+    assert np.max(np.abs(np.diff(pos, axis=0))) < 0.5 * GAIT.dt
+    assert np.max(np.abs(np.diff(vel, axis=0))) < 3.0 * GAIT.dt
+    stops = [c for c in chunks if not c.footsteps and np.any(c.com_velocity != 0.0)]
+    assert len(stops) == 2  # the reversal's stop and the stop
+    backward = [f for c in chunks for f in c.footsteps if 5 <= f.index <= 11]
+    assert all(b.position_in_world[0] <= a.position_in_world[0] + 1e-12
+               for a, b in zip(backward, backward[1:], strict=False))
+
+
+def test_stop_lands_within_two_steps_with_one_step_ahead() -> None:
+    """Velocity mode, steps_ahead 1: a stop closes the walk within two steps, feet together."""
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, steps_ahead=1, continuous=True)
+    walk.advance(0.0)
+    walk.command_velocity(0.1, 0.0)
+    now = 0.0
+    while not walk.footsteps or walk.footsteps[-1].index < 6:
+        now += 0.01
+        walk.advance(now)
+    walk.command_velocity(0.0, 0.0)
+    assert walk.command_outcome == "stopping"
+    walk.advance(now + 20.0)
+    assert walk.planner.standing
+    after = [f for f in walk.footsteps if f.time > now]
+    assert 1 <= len(after) <= 3  # the landing of the step in progress, then at most two
+    left = walk.planner.standing_foot(SupportPhase.LEFT)
+    right = walk.planner.standing_foot(SupportPhase.RIGHT)
+    assert left[0] == pytest.approx(right[0], abs=1e-12)
+    np.testing.assert_allclose(after[-1].position_in_world,
+                               left if after[-1].side == SupportPhase.LEFT else right)
+
+
+def test_velocity_commands_refused_with_reason() -> None:
+    """Side steps without linear.x, fixed-walk command(), reversal of a fixed walk: refused."""
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True)
+    with pytest.raises(ParameterError, match="stepping in place"):
+        walk.command_velocity(0.0, 0.003)
+    with pytest.raises(ParameterError, match="velocity-mode"):
+        GaitPlanner(GAIT, LipmParameters()).command(GAIT)
+    fixed = GaitPlanner(GAIT, LipmParameters())
+    fixed.plan_next_chunk()
+    with pytest.raises(ParameterError, match="reverses the walk"):
+        fixed.set_gait(dataclasses.replace(GAIT, step_length=-0.05))
+
+
+def test_repeated_command_changes_nothing() -> None:
+    """A teleop stream repeating its command is applied once."""
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True)
+    walk.command_velocity(0.1, 0.0)
+    assert walk.command_outcome == "setting off"
+    walk.command_velocity(0.1, 0.0)
+    assert walk.command_outcome == "unchanged"
