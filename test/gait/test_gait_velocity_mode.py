@@ -175,3 +175,25 @@ def test_repeated_command_changes_nothing() -> None:
     assert walk.command_outcome == "setting off"
     walk.command_velocity(0.1, 0.0)
     assert walk.command_outcome == "unchanged"
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_speed_change_is_ramped(continuous: bool) -> None:
+    """A /cmd_vel speed change moves the step length by at most MAX_SPEED_CHANGE_PER_STEP T."""
+    from cipm_core.gait.online import MAX_SPEED_CHANGE_PER_STEP
+
+    gait = GaitParameters(step_length=0.075, step_period=0.6, num_steps=40)
+    walk = OnlineWalk(gait, LipmParameters(), start_time=0.0, steps_ahead=1,
+                      continuous=continuous)
+    now = 0.0
+    for when, speed in ((0.5, 0.125), (6.0, 0.2), (12.0, 0.125)):
+        while now < when:
+            walk.advance(now)
+            now += 0.01
+        walk.command_velocity(speed, 0.0)
+    walk.advance(now + 6.0)
+    x = [f.position_in_world[0] for f in walk.footsteps if f.index >= 0]
+    steps = np.diff(x)
+    walking = steps[steps > 1e-9]
+    assert np.max(np.abs(np.diff(walking))) <= MAX_SPEED_CHANGE_PER_STEP * 0.6 + 1e-12
+    assert np.any(np.isclose(walking, 0.12)) and walking[-1] == pytest.approx(0.075)

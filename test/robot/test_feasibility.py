@@ -308,3 +308,13 @@ def test_the_trunk_attitude_of_the_ik_is_checked_too(model):
     leaning = RobotFeasibility(model, trunk_pitch=0.2).check_walk(chunk)
     assert upright.feasible and leaning.feasible
     assert leaning.min_knee != upright.min_knee  # the COM placement saw the leaning trunk
+
+
+def test_check_gait_keeps_its_verdict_per_gait(check):
+    """The same (gait, model, rotation) is judged once; another gait is judged anew."""
+    gait, parameters = gait_of("fast"), model_parameters("cipm", 0.2075)
+    first = check.check_gait(gait, parameters)
+    assert check.check_gait(gait, parameters) is first
+    backward = dataclasses.replace(gait, step_length=-0.06)
+    assert check.check_gait(backward, parameters) is not first
+    assert check.check_gait(backward, parameters).feasible

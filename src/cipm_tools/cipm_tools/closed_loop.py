@@ -13,11 +13,16 @@ footstep), the IK checks the new chunks, and they replace the old commands.
 
 With ``feedback=False`` the same loop runs open loop (the chunks as planned): the baseline
 of the push benchmark and the drift measurement.
+
+A /cmd_vel script (:class:`VelocityCommand`, sent at sim times, as the planner node takes
+them) can drive the walk; with ``continuous`` the walk is the planner node's velocity mode
+(stand until a command, stop, set off again) and runs for ``duration``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -48,6 +53,21 @@ from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
 from cipm_tools.offline_walk import WalkCriteria
 
 StateSource = Literal["estimator", "ground_truth"]
+
+
+@dataclass(frozen=True)
+class VelocityCommand:
+    """One /cmd_vel of a script.
+
+    Attributes:
+        time: Sim time it is sent at [s].
+        forward: linear.x [m/s] (< 0 backward).
+        lateral: linear.y [m/s] (+ to the left).
+    """
+
+    time: float  # [s]
+    forward: float  # [m/s]
+    lateral: float = 0.0  # [m/s]
 
 
 @dataclass(frozen=True)
@@ -163,6 +183,10 @@ def run_closed_loop_walk(
     settle_time: float = 0.5,
     kinematics: RobotKinematics | None = None,
     backend: Backend | None = None,
+    cmd_vel: Sequence[VelocityCommand] = (),
+    continuous: bool = False,
+    duration: float | None = None,
+    steps_ahead: int = 2,
 ) -> ClosedLoopResult:
     """Walk ``gait`` with ``model`` in PyBullet, with or without step adjustment.
 
@@ -178,12 +202,19 @@ def run_closed_loop_walk(
         settle_time: Time held after the walk ends [s].
         kinematics: Robot kinematics; None reads the URDF.
         backend: A backend to use (reset here, not closed); None opens PyBullet.
+        cmd_vel: /cmd_vel commands in time order (:meth:`OnlineWalk.command_velocity`); a
+            refused one is recorded in ``events``.
+        continuous: Velocity mode (stand until commanded, stop, set off again).
+        duration: Sim time to run for [s]: required with ``continuous`` (such a walk never
+            ends), else the walk ends after its stop and ``settle_time``.
+        steps_ahead: Step periods planned ahead (the planner node's ``steps_ahead``).
 
     Returns:
         The walk.
 
     Raises:
-        ParameterError: Bad settings or ``gait.dt`` not the physics step.
+        ParameterError: Bad settings, ``gait.dt`` not the physics step, or ``continuous``
+            without ``duration``.
         InfeasibleStepError: The walk cannot start.
     """
     settings = settings or ClosedLoopSettings()
@@ -197,11 +228,17 @@ def run_closed_loop_walk(
             return run_closed_loop_walk(
                 gait, model, sim_config, settings=settings, foot_rotation=foot_rotation,
                 stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
-                kinematics=kin, backend=own,
+                kinematics=kin, backend=own, cmd_vel=cmd_vel, continuous=continuous,
+                duration=duration, steps_ahead=steps_ahead,
             )
     if abs(gait.dt - backend.dt) > 1e-12:
         raise ParameterError(f"gait dt {gait.dt} s differs from the physics step {backend.dt} s")
-    walk = OnlineWalk(gait, model, 0.0, steps_ahead=2, keep_chunks=6, foot_rotation=rotation)
+    if continuous and (duration is None or not duration > 0.0):
+        raise ParameterError(f"a velocity-mode walk needs a duration > 0 s, not {duration}")
+    walk = OnlineWalk(gait, model, 0.0, steps_ahead=steps_ahead, keep_chunks=6,
+                      foot_rotation=rotation, continuous=continuous)
+    script = sorted(cmd_vel, key=lambda c: c.time)
+    sent = 0
     loop = FeedbackLoop(settings.loop)
     commands = _Commands()
     pelvis0 = None
@@ -268,6 +305,9 @@ def run_closed_loop_walk(
             end_k = k
         if end_k is not None and k >= end_k + settle:
             break
+        if duration is not None and k * dt >= duration - 1e-9:
+            end_k = end_k if end_k is not None else k
+            break
         walking = end_k is None
         phase = commands.phase[last_k] if walking else int(SupportPhase.DOUBLE)
         flat = (int(ContactState.FLAT), int(ContactState.FLAT))
@@ -298,6 +338,15 @@ def run_closed_loop_walk(
             if fell:
                 break
             continue
+        while sent < len(script) and script[sent].time <= now + 1e-9:
+            command = script[sent]
+            sent += 1
+            try:
+                walk.command_velocity(command.forward, command.lateral)
+                events.append(f"t = {now:.3f} s: cmd_vel ({command.forward}, "
+                              f"{command.lateral}) m/s: {walk.command_outcome}")
+            except CipmError as error:
+                events.append(f"t = {now:.3f} s: cmd_vel refused: {error}")
         if settings.feedback:
             _observe(loop, settings.state_source, observation, estimate)
             if k % period == 0:
@@ -319,7 +368,7 @@ def run_closed_loop_walk(
         com_reference=data["ref"],
         fell=fell,
         failure=failure,
-        finished=walk.finished and end_k is not None and not fell,
+        finished=(walk.finished or continuous) and end_k is not None and not fell,
         adjustments=tuple(loop.adjustments),
         events=tuple(events + loop.events + [e.message for e in walk.events]),
         steps=walk.planner.next_step_index,

@@ -46,6 +46,11 @@ from cipm_core.robot.feasibility import RobotFeasibility
 #: a wide step, ``2 |delta| / T_dsp^2`` [m/s^2] (see command_velocity; measured).
 MAX_SIDE_STEP_ACCELERATION = 0.4
 
+#: Largest change of the forward speed from one step to the next [m/s]: a /cmd_vel change is
+#: ramped over as many steps as it needs (measured, open loop, T = 0.6 s: steps of 0.025 and
+#: 0.04 m/s walk, a 0.075 m/s step topples LIPM forward or backward).
+MAX_SPEED_CHANGE_PER_STEP = 0.04
+
 
 @dataclass(frozen=True)
 class ReferenceSample:
@@ -132,6 +137,8 @@ class OnlineWalk:
         self.continuous = bool(continuous)
         self.command_outcome = ""  # what the last command_velocity did (for the log)
         self._last_command: tuple[float, float] | None = None
+        self._target: GaitParameters | None = None  # a commanded speed not reached yet
+        self.messages: list[str] = []  # what the speed ramp could not do (for the log)
         self.steps_ahead = steps_ahead
         self._chunks: deque[WalkTrajectory] = deque(maxlen=max(keep_chunks, steps_ahead + 2))
         self.footsteps: list[Footstep] = []
@@ -175,6 +182,7 @@ class OnlineWalk:
         while not self.finished and (
             self.planned_until <= now + self.steps_ahead * self.planner.gait.step_period
         ):
+            self._ramp()
             i = self.planner.next_step_index
             self._before[i] = self.planner.copy()
             self._used[i] = (self.planner.gait, self.planner.model)
@@ -320,6 +328,41 @@ class OnlineWalk:
         self.adjustments += 1
         self.footstep_revision += 1
         return out
+
+    def _ramp(self) -> None:
+        """Move the next step's speed towards the commanded one, by one ramp step at most."""
+        target = self._target
+        planner = self.planner
+        if target is None:
+            return
+        if not planner.walking or planner.next_step_index > planner.last_step_index or (
+            (target.step_length < 0.0) != (planner.gait.step_length < 0.0)
+        ):
+            self._target = None  # stopping, standing or reversing: command() has it
+            return
+        last = self._used.get(planner.next_step_index - 1)  # the last step planned
+        current = last[0].step_length if last is not None else planner.gait.step_length
+        most = MAX_SPEED_CHANGE_PER_STEP * target.step_period
+        step = current + max(-most, min(most, target.step_length - current))
+        reached = abs(step - target.step_length) < 1e-12
+        gait = target if reached else dataclasses.replace(target, step_length=step)
+        if gait == planner.gait:  # this ramp step is in place already
+            if reached:
+                self._target = None
+            return
+        try:
+            planner.change(gait=gait)
+        except CipmError as error:
+            self._target = None
+            self._last_command = None
+            self.messages.append(
+                f"cmd_vel speed {target.speed:.4f} m/s not reached: the ramp step to "
+                f"{gait.speed:.4f} m/s was refused ({error}); walking on at "
+                f"{planner.gait.speed:.4f} m/s"
+            )
+            return
+        if reached:
+            self._target = None
 
     def reject(self, step_index: int, now: float, reason: str) -> RecoveryEvent:
         """Plan an infeasible step again with the next recovery (see the module docstring).
@@ -526,7 +569,13 @@ class OnlineWalk:
         if self.continuous:
             self.command_outcome = self.planner.command(new)
         else:
-            self.planner.set_gait(new)
+            self.planner.set_gait(new)  # checked whole first: refused with nothing changed
             self.command_outcome = "changed"
+        self._target = None
+        if self.command_outcome == "changed":
+            # A speed change is ramped, MAX_SPEED_CHANGE_PER_STEP per step, from the last
+            # step planned (the new gait was checked whole; each ramp step is checked too).
+            self._target = new
+            self._ramp()
         self._last_command = (forward, lateral)
         return new

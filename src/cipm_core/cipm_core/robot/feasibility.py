@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -665,6 +665,11 @@ class RobotFeasibility:
     max_iterations: int = 30
     trunk_pitch: float = 0.0
     trunk_roll: float = 0.0
+    # (gait, model, rotation) -> verdict: a velocity command ramps through the same gaits
+    # again and again (about 60-180 ms per template walk).
+    _gait_results: dict[tuple[object, ...], FeasibilityResult] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
     def __post_init__(self) -> None:
         _check_settings(self.kinematics, self.knee_margin, self.check_velocity_limits,
@@ -698,11 +703,25 @@ class RobotFeasibility:
         model: PendulumModel | ModelParameters,
         rotation: FootRotationParameters | None = None,
     ) -> FeasibilityResult:
-        """:func:`check_gait_feasibility` with these settings."""
-        return check_gait_feasibility(
-            self.kinematics, gait, model, rotation, self.knee_margin,
-            **self._settings(),  # type: ignore[arg-type]
-        )
+        """:func:`check_gait_feasibility` with these settings (kept per input)."""
+        from cipm_core.gait.pendulum import PendulumModel  # gait imports this module
+
+        if isinstance(model, PendulumModel):
+            model_key: object = (type(model).__name__, getattr(model, "parameters", None),
+                                 model.gravity)
+        else:
+            model_key = model
+        key = (gait, model_key, rotation)
+        result = self._gait_results.get(key)
+        if result is None:
+            result = check_gait_feasibility(
+                self.kinematics, gait, model, rotation, self.knee_margin,
+                **self._settings(),  # type: ignore[arg-type]
+            )
+            if len(self._gait_results) >= 128:
+                self._gait_results.clear()
+            self._gait_results[key] = result
+        return result
 
     def require_gait(
         self,
