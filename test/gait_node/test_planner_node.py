@@ -264,3 +264,67 @@ def test_a_gait_the_robot_cannot_walk_is_refused_at_param_set(harness: Harness) 
     off = harness.node.set_parameters([Parameter("robot_check", value=False)])[0]
     assert off.successful
     assert harness.node.set_parameters([Parameter("cipm.radius", value=0.2115)])[0].successful
+
+
+@pytest.fixture
+def velocity(ros_context: Any) -> Iterator[Harness]:
+    """The planner in velocity mode, one step ahead (config/planner_velocity.yaml)."""
+    h = Harness(ros_context, {"model": "lipm", "walk_mode": "velocity", "steps_ahead": 1,
+                              "start_delay": 0.2})
+    yield h
+    h.close()
+
+
+def _twist(x: float, y: float = 0.0) -> Any:
+    from geometry_msgs.msg import Twist
+
+    msg = Twist()
+    msg.linear.x, msg.linear.y = x, y
+    return msg
+
+
+def test_velocity_mode_stands_until_cmd_vel(velocity: Harness) -> None:
+    """walk_mode velocity: standing chunks (double support, COM still) until a command."""
+    from cipm_msgs_py.convert import reference_chunk_from_msg
+
+    velocity.run_until(3.0)
+    chunks = [reference_chunk_from_msg(m) for m in velocity.chunks]
+    assert len(chunks) >= 3 and chunks[-1].end_time > velocity.time
+    assert all(c.ends_at_rest for c in chunks)
+    assert set(velocity.phases) == {0}
+    assert not [f for f in velocity.node.walk.footsteps if f.index >= 0]
+
+
+def test_velocity_mode_walks_stops_and_walks_again(velocity: Harness) -> None:
+    """Set off on a command, close the walk on zero, walk backward on the next one.
+
+    After the stop the robot stands with at most two more landings after the step in
+    progress; the backward walk's footholds go behind the stop's.
+    """
+    velocity.run_until(1.0)
+    velocity.cmd_pub.publish(_twist(0.1))
+    velocity.run_until(6.0)
+    walk = velocity.node.walk
+    assert 1 in velocity.phases and 2 in velocity.phases
+    velocity.cmd_pub.publish(_twist(0.0))
+    stop_time = velocity.time
+    velocity.run_until(10.0)
+    assert walk.planner.standing
+    after = [f for f in walk.footsteps if f.time > stop_time]
+    assert 1 <= len(after) <= 3  # the step in progress, then at most two
+    x_stop = after[-1].position_in_world[0]
+    velocity.cmd_pub.publish(_twist(-0.1))
+    velocity.run_until(15.0)
+    back = [f for f in walk.footsteps if f.time > 10.0]
+    assert len(back) >= 3 and back[-1].position_in_world[0] < x_stop - 0.1
+    assert velocity.paths[-1].poses[-1].pose.position.x == pytest.approx(
+        back[-1].position_in_world[0])
+
+
+def test_velocity_mode_refuses_side_steps_in_place(velocity: Harness) -> None:
+    """linear.y alone is refused with the reason; the robot goes on standing."""
+    velocity.run_until(1.0)
+    velocity.cmd_pub.publish(_twist(0.0, 0.003))
+    velocity.run_until(3.0)
+    assert velocity.node.walk.planner.standing
+    assert set(velocity.phases) == {0}

@@ -166,7 +166,7 @@ def launch_module(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> object:
 def _context(**arguments: str) -> dict[str, str]:
     context = {
         "model": "cipm", "speed": "slow", "use_robot_state_publisher": "false",
-        "publish_tf": "true", "feet": "flat",
+        "publish_tf": "true", "feet": "flat", "walk_mode": "steps",
     }
     context.update({"steps": "", "step_length": "", "step_period": "", "feedback": ""})
     context.update(arguments)
@@ -195,6 +195,16 @@ def test_feet_heeltoe_adds_the_foot_rotation_file_after_the_preset(launch_module
     *files, _ = node.kwargs["parameters"]
     assert [Path(f).name for f in files] == ["robot.yaml", "planner_slow.yaml",
                                              "planner_heeltoe.yaml"]
+
+
+def test_walk_mode_velocity_adds_the_velocity_file_last(launch_module: Any) -> None:
+    """walk_mode:=velocity loads planner_velocity.yaml after the preset (and the feet file)."""
+    [node] = launch_module._planner(_context(feet="heeltoe", walk_mode="velocity"))
+    *files, _ = node.kwargs["parameters"]
+    assert [Path(f).name for f in files] == ["robot.yaml", "planner_slow.yaml",
+                                             "planner_heeltoe.yaml", "planner_velocity.yaml"]
+    with pytest.raises(ValueError, match="walk_mode"):
+        launch_module._planner(_context(walk_mode="teleport"))
 
 
 def test_feet_heeltoe_adds_the_foot_contact_file_to_the_simulator(launch_module: Any) -> None:

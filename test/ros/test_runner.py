@@ -145,6 +145,23 @@ def test_walk_specs_pass_the_launch_files_and_arguments(tmp_path: Path) -> None:
         walk_specs("cipm", "slow", CONFIG_DIR, steps=1)
 
 
+def test_walk_specs_velocity_mode_adds_the_velocity_file(tmp_path: Path) -> None:
+    """walk_mode velocity: the planner also reads planner_velocity.yaml.
+
+    ``cipm_walk --velocity`` needs ``--duration`` (such a walk never ends by itself).
+    """
+    from cipm_tools.runner import walk_specs
+
+    planner = next(s for s in walk_specs("cipm", "fast", CONFIG_DIR, walk_mode="velocity")
+                   if s.name == names.PLANNER_NODE)
+    assert [p.name for p in planner.params_files] == [
+        "robot.yaml", "planner_fast.yaml", "planner_velocity.yaml"]
+    with pytest.raises(ParameterError, match="walk_mode"):
+        walk_specs("cipm", "fast", CONFIG_DIR, walk_mode="teleport")
+    assert main(["--velocity", "--config-dir", str(CONFIG_DIR),
+                 "--output-dir", str(tmp_path / "out")]) == 2
+
+
 def test_walk_specs_add_the_state_publisher_only_with_tf() -> None:
     """--tf (tf=True) adds state_publisher_node last with its files; off by default."""
     from cipm_tools.runner import WALK_NODES, build_parser, walk_specs

@@ -38,6 +38,7 @@ from cipm_msgs_py import names
 from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resolved_time_step
 
 SPEEDS = ("slow", "fast")
+WALK_MODES = ("steps", "velocity")
 
 
 #: Launch arguments that override a planner parameter when given (empty: the preset's).
@@ -49,9 +50,6 @@ PLANNER_ARGUMENTS = {
     "feedback": ("feedback.enabled", lambda text: text.lower() == "true",
                  "Closed loop: replan from the estimated state (true / false; empty: the"
                  " preset's, off)."),
-    "walk_mode": ("walk_mode", str,
-                  "steps (the fixed walk of the experiment) or velocity (stand until /cmd_vel"
-                  " asks to walk; empty: the preset's, steps)."),
 }
 
 
@@ -119,6 +117,11 @@ def _planner(context: LaunchContext) -> list[Node]:
             overrides[parameter] = kind(text)
     feet = LaunchConfiguration("feet").perform(context)
     rotation = [] if feet == "flat" else [_config_path(f"planner_{feet}.yaml")]
+    walk_mode = LaunchConfiguration("walk_mode").perform(context)
+    if walk_mode not in WALK_MODES:
+        raise ValueError(f"walk_mode:={walk_mode} is not one of {', '.join(WALK_MODES)}")
+    if walk_mode != "steps":
+        rotation.append(_config_path(f"planner_{walk_mode}.yaml"))
     return [
         Node(
             package="cipm_planner",
@@ -194,6 +197,14 @@ def generate_launch_description() -> LaunchDescription:
                 choices=["flat", "heeltoe"],
                 description="flat feet (the paper's gait) or heeltoe: heel-strike and toe-off"
                 " (config/planner_heeltoe.yaml, the same for every model).",
+            ),
+            DeclareLaunchArgument(
+                "walk_mode",
+                default_value="steps",
+                choices=list(WALK_MODES),
+                description="steps: the fixed walk of gait.num_steps (the experiment's);"
+                " velocity: stand until /cmd_vel asks to walk, stop when it is zero, walk"
+                " again (config/planner_velocity.yaml).",
             ),
             DeclareLaunchArgument(
                 "gui",

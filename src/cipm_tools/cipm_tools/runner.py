@@ -52,6 +52,7 @@ from cipm_tools.walk_check import fell, tilt_from_quaternion, walk_end_reason
 
 SPEEDS = ("slow", "fast")
 FEET = ("flat", "heeltoe")  # flat feet (the paper's), heel-strike and toe-off
+WALK_MODES = ("steps", "velocity")  # the fixed walk (the experiment's), /cmd_vel driven
 PACKAGE_OF = {
     names.SIM_BRIDGE_NODE: "cipm_sim_bridge",
     names.PLANNER_NODE: "cipm_planner",
@@ -426,6 +427,7 @@ def walk_specs(
     extra_parameters: Mapping[str, Mapping[str, Any]] | None = None,
     tf: bool = False,
     feet: str = "flat",
+    walk_mode: str = "steps",
 ) -> list[NodeSpec]:
     """The four walk nodes with the launch file's configuration (and /tf's, on request).
 
@@ -441,6 +443,8 @@ def walk_specs(
         feet: ``flat`` (the paper's) or ``heeltoe``: the planner also reads
             ``planner_heeltoe.yaml`` (heel-strike and toe-off), after its speed preset, and
             the simulator ``sim_bridge_heeltoe.yaml`` (the feet's contact for that gait).
+        walk_mode: ``steps`` (the fixed walk) or ``velocity``: the planner also reads
+            ``planner_velocity.yaml`` (stand until /cmd_vel, one step ahead).
 
     Returns:
         The specs in start order (``WALK_NODES``, then ``TF_NODE`` if ``tf``).
@@ -457,12 +461,16 @@ def walk_specs(
         raise ParameterError(f"steps {steps} is not allowed; a walk needs >= 2 steps")
     if feet not in FEET:
         raise ParameterError(f"feet {feet!r} unknown; allowed: {FEET}")
+    if walk_mode not in WALK_MODES:
+        raise ParameterError(f"walk_mode {walk_mode!r} unknown; allowed: {WALK_MODES}")
     specs = []
     for node in (*WALK_NODES, *((TF_NODE,) if tf else ())):
         files = []
         templates = names.CONFIG_FILES[node]
         if node == names.PLANNER_NODE and feet != "flat":
             templates = (*templates, f"planner_{feet}.yaml")
+        if node == names.PLANNER_NODE and walk_mode != "steps":
+            templates = (*templates, f"planner_{walk_mode}.yaml")
         if node == names.SIM_BRIDGE_NODE and feet != "flat":
             templates = (*templates, f"sim_bridge_{feet}.yaml")
         for template in templates:
@@ -794,6 +802,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="closed loop: the planner replans from the estimated state (feedback.enabled)",
     )
     parser.add_argument(
+        "--velocity", action="store_true",
+        help="velocity mode (config/planner_velocity.yaml): the robot stands until /cmd_vel"
+        " asks it to walk; give --duration (the walk never ends by itself)",
+    )
+    parser.add_argument(
         "-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
         help="extra parameter, e.g. sim_bridge_node:real_time_factor:=1.0",
     )
@@ -833,9 +846,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         extra = _parse_extra(args.param)
         if args.feedback:
             extra.setdefault(names.PLANNER_NODE, {}).setdefault("feedback.enabled", "true")
+        if args.velocity and args.duration is None:
+            raise ParameterError("--velocity needs --duration: a velocity-mode walk stands "
+                                 "until told otherwise and never ends by itself")
         specs = walk_specs(
             args.model, args.speed, config_dir, args.steps, args.gui, summary,
             extra, tf=args.tf, feet=args.feet,
+            walk_mode="velocity" if args.velocity else "steps",
         )
         env = ros_environment(args.domain_id)
         result = run_walk(
