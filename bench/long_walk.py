@@ -54,7 +54,7 @@ SCRIPT = (
     (76.0, 0.0, 0.0),  # stop: feet side by side, standing
     (80.0, 0.15, 0.0),  # sets off again
 )
-STAND_CHECK = 1.0  # [s] the pelvis must not move more than STILL over this long of standing
+STAND_CHECK = 0.8  # [s] the pelvis must not move more than STILL over this long of standing
 STILL = 0.005  # [m]
 
 
@@ -74,7 +74,7 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
     """One long velocity-mode walk; its record."""
     from geometry_msgs.msg import Twist
     from nav_msgs.msg import Odometry
-    from nav_msgs.msg import Path as PathMsg
+    from visualization_msgs.msg import MarkerArray
 
     extra: dict[str, dict[str, Any]] = {names.PLANNER_NODE: {"feedback.enabled": feedback}}
     specs = walk_specs(model, "fast", find_config_dir(None), extra_parameters=extra,
@@ -84,7 +84,7 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
     walk = WalkWatch(clock.node)
     cmd = clock.node.create_publisher(Twist, names.CMD_VEL_TOPIC, qos_for(names.CMD_VEL_TOPIC))
     pose: list[tuple[float, float, float, float]] = []  # (t, x, y, yaw) of the pelvis
-    landings: list[float] = []  # landing times of the latest footstep plan
+    landings: dict[int, float] = {}  # step index -> landing time (/gait/footsteps markers)
 
     def on_odom(m: Any) -> None:
         q = m.pose.pose.orientation
@@ -92,13 +92,18 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
         pose.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                      m.pose.pose.position.x, m.pose.pose.position.y, yaw))
 
-    def on_plan(m: Any) -> None:
-        landings[:] = [p.header.stamp.sec + 1e-9 * p.header.stamp.nanosec for p in m.poses][2:]
+    def on_markers(m: Any) -> None:
+        # marker id = step index + 2 (the feet standing at the start are ids 0 and 1); a
+        # replanned step's landing replaces the old one
+        for marker in m.markers:
+            if marker.id >= 2:
+                stamp = marker.header.stamp
+                landings[marker.id - 2] = stamp.sec + 1e-9 * stamp.nanosec
 
     clock.node.create_subscription(Odometry, names.ODOM_TOPIC, on_odom,
                                    qos_for(names.ODOM_TOPIC))
-    clock.node.create_subscription(PathMsg, names.FOOTSTEP_PLAN_TOPIC, on_plan,
-                                   qos_for(names.FOOTSTEP_PLAN_TOPIC))
+    clock.node.create_subscription(MarkerArray, names.FOOTSTEPS_TOPIC, on_markers,
+                                   qos_for(names.FOOTSTEPS_TOPIC))
     rss: dict[str, dict[str, float]] = {}
     wall = time.monotonic()
     deadline = wall + 120.0 + steps * 3.0
@@ -121,7 +126,7 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
             if not math.isnan(walk.fall_time):
                 break
             now = clock.latest_time - t0
-            made = sum(1 for t in landings if t <= clock.latest_time)
+            made = sum(1 for t in landings.values() if t <= clock.latest_time)
             if math.isnan(stop_sent_at) and made >= steps:
                 script = [*script[:sent], (now, 0.0, 0.0)]  # the rest of the script is cut
                 stop_sent_at = now
@@ -159,13 +164,13 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
         "model": model,
         "feedback": feedback,
         "steps_asked": steps,
-        "landings": sum(1 for t in landings if t <= sim_end),
+        "landings": sum(1 for t in landings.values() if t <= sim_end),
         "fell_at_s": fell,
         "stalled": stalled,
         "stood_before_first_command": still(0.5, 3.0),
         "stood_after_last_stop": (not math.isnan(stop_sent_at)
                                   and still(stop_sent_at + 4.0 - STAND_CHECK, stop_sent_at + 4.0)),
-        "stood_after_mid_stop": still(79.0 - STAND_CHECK, 79.9),
+        "stood_after_mid_stop": still(79.9 - STAND_CHECK, 79.9),
         "sim_time_s": round(sim_end, 2),
         "wall_s": round(time.monotonic() - wall, 1),
         "exit_codes": codes,

@@ -197,3 +197,15 @@ def test_speed_change_is_ramped(continuous: bool) -> None:
     walking = steps[steps > 1e-9]
     assert np.max(np.abs(np.diff(walking))) <= MAX_SPEED_CHANGE_PER_STEP * 0.6 + 1e-12
     assert np.any(np.isclose(walking, 0.12)) and walking[-1] == pytest.approx(0.075)
+
+
+def test_footsteps_kept_do_not_grow_with_the_walk() -> None:
+    """A long walk keeps only the latest KEPT_FOOTSTEPS footsteps (the plan stays bounded)."""
+    from cipm_core.gait.online import KEPT_FOOTSTEPS
+
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True)
+    walk.command_velocity(0.1, 0.0)
+    walk.advance(0.8 * (KEPT_FOOTSTEPS + 40))
+    assert len(walk.footsteps) == KEPT_FOOTSTEPS
+    indices = [f.index for f in walk.footsteps]
+    assert indices == sorted(indices) and indices[-1] >= KEPT_FOOTSTEPS + 30

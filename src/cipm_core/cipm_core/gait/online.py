@@ -51,6 +51,10 @@ MAX_SIDE_STEP_ACCELERATION = 0.4
 #: 0.04 m/s walk, a 0.075 m/s step topples LIPM forward or backward).
 MAX_SPEED_CHANGE_PER_STEP = 0.04
 
+#: Footsteps kept in :attr:`OnlineWalk.footsteps` (the latest ones): a velocity-mode walk
+#: runs for hours, and its footstep plan must not grow with it.
+KEPT_FOOTSTEPS = 256
+
 
 @dataclass(frozen=True)
 class ReferenceSample:
@@ -141,7 +145,7 @@ class OnlineWalk:
         self.messages: list[str] = []  # what the speed ramp could not do (for the log)
         self.steps_ahead = steps_ahead
         self._chunks: deque[WalkTrajectory] = deque(maxlen=max(keep_chunks, steps_ahead + 2))
-        self.footsteps: list[Footstep] = []
+        self.footsteps: list[Footstep] = []  # the latest KEPT_FOOTSTEPS, in time order
         # step -> the planner before that step was planned, and the parameters it used
         self._before: dict[int, GaitPlanner] = {}
         self._used: dict[int, tuple[GaitParameters, PendulumModel]] = {}
@@ -220,6 +224,7 @@ class OnlineWalk:
                 self._landing_sides.pop(old, None)
         if chunk.footsteps:
             self.footsteps.extend(chunk.footsteps)
+            del self.footsteps[:-KEPT_FOOTSTEPS]
             self.footstep_revision += 1
 
     def path_stance(self, step_index: int) -> FloatArray | None:
