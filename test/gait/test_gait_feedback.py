@@ -95,6 +95,36 @@ def test_the_plans_own_state_never_moves_a_landing() -> None:
     assert not [e for e in run.loop.events if "refused" in e]
 
 
+def test_a_path_error_moves_the_landing_by_at_most_the_side_step() -> None:
+    """The stance sole 2 cm left of the path: the landing moves right by the side step.
+
+    The loop bounds the sideways path correction by the double support that follows the
+    landing (side_step_limit 0.1 m/s^2, T_dsp 0.16 s: 2.56 mm, below max_path_correction);
+    nothing else moves (the COM state is the plan's).
+    """
+    settings = FeedbackSettings(adjustment=StepAdjustmentSettings(side_step_limit=0.1))
+    run = Run(settings)
+    t_dsp = run.walk.planner.gait.double_support_duration
+    offset = np.array([0.0, 0.02, 0.0])
+
+    def observe_off_path() -> None:
+        t = run.now
+        chunk = run.walk.chunk_at(t)
+        assert chunk is not None
+        j = min(int(round((t - float(chunk.time[0])) / DT)), len(chunk) - 1)
+        stance = _stance_of(chunk)
+        sole = _sole(chunk, j, stance)
+        run.loop.observe(t, stance, chunk.com_position[j] - sole, sole + offset, 0.0)
+
+    while run.now < SSP3[1] and not run.loop.adjustments:
+        observe_off_path()
+        run.tick()
+    assert run.loop.adjustments
+    record = run.loop.adjustments[0]
+    np.testing.assert_allclose(record.path, [0.0, -0.1 * t_dsp**2], atol=1e-12)
+    np.testing.assert_allclose(record.change, record.path, atol=1e-12)
+
+
 def test_the_loop_is_not_in_fallback_with_sane_samples() -> None:
     """In single support with the reference fed in, fallback is empty at a control tick."""
     run = Run()

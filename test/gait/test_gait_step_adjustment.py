@@ -78,13 +78,14 @@ def test_the_chunk_is_the_documented_step() -> None:
         {"position_threshold": -0.001},
         {"velocity_threshold": math.nan},
         {"max_path_correction": math.inf},
+        {"side_step_limit": -0.1},
         {"path_gain": 1.5},
         {"ankle_share": 1.01},
         {"min_foot_separation": 0.13},  # not below max_foot_separation (0.13 m)
         {"min_foot_separation": 0.14, "max_foot_separation": 0.10},
     ],
-    ids=["negative", "nan", "inf", "gain-above-1", "share-above-1", "min-equals-max",
-         "min-above-max"],
+    ids=["negative", "nan", "inf", "negative-side-step", "gain-above-1", "share-above-1",
+         "min-equals-max", "min-above-max"],
 )
 def test_settings_refuse_bad_values(change: dict) -> None:
     """Negative or non-finite values, shares above 1, min >= max separation: ParameterError."""
@@ -344,3 +345,62 @@ def test_path_correction_off_is_zero() -> None:
     measured = _measured(STEP2, k, sole=PIVOT + [0.03, 0.02, 0.0])
     np.testing.assert_array_equal(
         adjuster.path_correction(measured, 2, PIVOT, NOMINAL_STEP), [0.0, 0.0])
+
+
+FAST_DSP = 0.12  # s, the fast walk's double support (T = 0.6 s, 20 %)
+SIDE_STEP = 0.2 * FAST_DSP**2  # the side-step limit 0.2 m/s^2 there: 2.88 mm
+BOUNDED = StepAdjustmentSettings(side_step_limit=0.2)
+
+
+def test_lateral_limit_is_the_smaller_bound() -> None:
+    """The sideways bound is min(max_path_correction, side_step_limit * T_dsp^2)."""
+    adjuster = StepAdjuster(BOUNDED, sole=SOLE)
+    assert adjuster.lateral_limit(FAST_DSP) == pytest.approx(SIDE_STEP)
+    assert adjuster.lateral_limit(0.16) == pytest.approx(0.004)  # 5.12 mm > 4 mm
+    assert adjuster.lateral_limit(None) == pytest.approx(0.004)
+    with pytest.raises(ParameterError):
+        adjuster.lateral_limit(math.nan)
+
+
+def test_path_correction_sideways_is_held_to_the_side_step_limit() -> None:
+    """The sole 20 mm left and 30 mm ahead, T_dsp 0.12 s: 2.88 mm right, 4 mm back.
+
+    The sideways part is a side step of the following double support, bounded by
+    0.2 T_dsp^2; the forward part keeps max_path_correction.
+    """
+    adjuster = StepAdjuster(BOUNDED, sole=SOLE)
+    k = _sample(STEP2, 2.2)
+    measured = _measured(STEP2, k, sole=PIVOT + [0.03, 0.02, 0.0])
+    correction = adjuster.path_correction(measured, 2, PIVOT, NOMINAL_STEP, FAST_DSP)
+    np.testing.assert_allclose(correction, [-0.004, -SIDE_STEP], atol=1e-15)
+
+
+@pytest.mark.parametrize("yaw_deg", [0.5, 2.0, 8.0, 30.0, -2.0, -30.0])
+def test_a_heading_error_never_asks_more_than_the_side_step(yaw_deg: float) -> None:
+    """A sole on the path but turned by yaw: the crab step is towards the path, bounded.
+
+    Turned left (yaw > 0) the path lies to the robot's right: the landing moves right
+    (and left for yaw < 0), by at most the side-step limit, however large the yaw: the
+    heading error, which grows as the yaw drifts, cannot ask for side steps the double
+    support does not carry (with 4 mm they turned the robot further: the runaway).
+    """
+    adjuster = StepAdjuster(BOUNDED, sole=SOLE)
+    k = _sample(STEP2, 2.2)
+    measured = dataclasses.replace(_measured(STEP2, k), stance_sole_yaw=math.radians(yaw_deg))
+    correction = adjuster.path_correction(measured, 2, PIVOT, NOMINAL_STEP, FAST_DSP)
+    assert abs(correction[1]) <= SIDE_STEP + 1e-15
+    assert math.copysign(1.0, correction[1]) == -math.copysign(1.0, yaw_deg)
+    assert abs(correction[0]) <= adjuster.settings.max_path_correction + 1e-15
+
+
+def test_the_side_step_bound_is_off_by_default() -> None:
+    """Default settings: the sideways path correction is bounded by max_path_correction only.
+
+    (Held to 0.2 T_dsp^2 the closed loop no longer met 1 cm after 20 steps: off by default.)
+    """
+    adjuster = StepAdjuster(sole=SOLE)
+    assert adjuster.lateral_limit(FAST_DSP) == pytest.approx(0.004)
+    k = _sample(STEP2, 2.2)
+    measured = _measured(STEP2, k, sole=PIVOT + [0.0, 0.02, 0.0])
+    correction = adjuster.path_correction(measured, 2, PIVOT, NOMINAL_STEP, FAST_DSP)
+    np.testing.assert_allclose(correction, [0.0, -0.004], atol=1e-15)

@@ -260,11 +260,13 @@ class FeedbackLoop:
         if not own or nominal is None or path_stance is None or pivot is None:
             return []
         adjuster = self.adjuster
-        path = adjuster.path_correction(measured, step, path_stance, nominal[:2] - pivot[:2])
+        gait_after = walk.gait_after(step)  # its double support carries the side step
+        path = adjuster.path_correction(measured, step, path_stance, nominal[:2] - pivot[:2],
+                                        gait_after.double_support_duration)
         deviates = adjuster.deviates(measured, chunk, j, pivot)
         try:
             adjustment = adjuster.adjust(
-                walk.planner.model, walk.gait_after(step), measured, chunk, j, pivot, nominal,
+                walk.planner.model, gait_after, measured, chunk, j, pivot, nominal,
                 own[0].position_in_world, path, capture=deviates,
             )
         except CipmError as error:

@@ -25,7 +25,14 @@ single support starts on the model's nominal orbit:
    the IMU, or ground truth) is compared with where the commanded path puts it; a share of
    the error (``path_gain``), at most ``max_path_correction`` per step, moves the landing
    back towards the path, in the stance foot's frame: the robot has no hip yaw, so a yaw
-   error cannot be steered away, and the feet walk crabwise along the path instead.
+   error cannot be steered away, and the feet walk crabwise along the path instead. The
+   sideways part is a side step the next double support must carry: with
+   ``side_step_limit`` > 0 it is held to that times the double support's duration squared
+   (the double support carries about ``0.2 T_dsp^2``, 2.9 mm at T = 0.6 s). Off by default:
+   held to 2.9 mm, the crab step no longer feeds LIPM's yaw runaway of a 60-step walk, but
+   it no longer keeps any model within 1 cm of the line over 20 steps either (12.9 to 35.5
+   mm), because nothing within that bound steers the heading back
+   (``bench/heading_bench.py``).
 5. **Limits.** The step relative to the stance sole stays inside a box the robot can walk
    (:class:`StepAdjustmentSettings`: forward / backward reach, and a lateral separation of
    the feet from ``min_foot_separation``, the no-leg-crossing bound, to
@@ -67,6 +74,11 @@ class StepAdjustmentSettings:
             (no replan for noise) [m].
         path_gain: Share of the path error corrected per step [-], in [0, 1].
         max_path_correction: Largest path correction per step, per axis [m].
+        side_step_limit: Largest sideways path correction per step, over the square of
+            the following double support's duration [m/s^2]; the smaller of this times
+            T_dsp^2 and ``max_path_correction`` holds. 0 (the default): no such bound,
+            ``max_path_correction`` alone. 0.2 is the side step a double support carries
+            (2.9 mm at T_dsp = 0.12 s).
         max_forward_step: Largest landing x ahead of the stance sole [m].
         max_backward_step: Largest landing x behind the stance sole [m].
         min_foot_separation: Smallest lateral distance of the landing from the stance sole,
@@ -89,6 +101,7 @@ class StepAdjustmentSettings:
     min_landing_change: float = field(default=0.002, metadata={"range": (0.0, 0.05)})  # [m]
     path_gain: float = field(default=0.5, metadata={"range": (0.0, 1.0)})  # [-]
     max_path_correction: float = field(default=0.004, metadata={"range": (0.0, 0.1)})  # [m]
+    side_step_limit: float = field(default=0.0, metadata={"range": (0.0, 10.0)})  # [m/s^2]
     max_forward_step: float = field(default=0.14, metadata={"range": (0.0, 0.3)})  # [m]
     max_backward_step: float = field(default=0.08, metadata={"range": (0.0, 0.3)})  # [m]
     min_foot_separation: float = field(default=0.055, metadata={"range": (0.0, 0.2)})  # [m]
@@ -102,7 +115,7 @@ class StepAdjustmentSettings:
     def __post_init__(self) -> None:
         for name in (
             "position_threshold", "velocity_threshold", "min_landing_change", "path_gain",
-            "max_path_correction", "max_forward_step", "max_backward_step",
+            "max_path_correction", "side_step_limit", "max_forward_step", "max_backward_step",
             "min_foot_separation", "max_foot_separation", "min_swing_time", "ankle_share",
             "min_time_to_touchdown", "timing_resolution",
         ):
@@ -317,20 +330,41 @@ class StepAdjuster:
             scale = np.where(np.abs(divergent) > 1e-12, excess / divergent, 0.0)
         return np.asarray(np.clip(scale, 0.0, 1.0))
 
+    def lateral_limit(self, double_support_duration: float | None) -> float:
+        """The largest sideways path correction of one step [m].
+
+        Args:
+            double_support_duration: The double support after the landing [s]; None:
+                ``max_path_correction`` alone.
+
+        Returns:
+            ``min(max_path_correction, side_step_limit * T_dsp^2)``; ``max_path_correction``
+            with ``side_step_limit`` 0.
+        """
+        s = self.settings
+        if double_support_duration is None or s.side_step_limit == 0.0:
+            return s.max_path_correction
+        t_dsp = real("double_support_duration", double_support_duration, "s")
+        return min(s.max_path_correction, s.side_step_limit * t_dsp * t_dsp)
+
     def path_correction(
         self, measured: MeasuredState, step_index: int, stance_on_path: FloatArray,
-        nominal_step: FloatArray,
+        nominal_step: FloatArray, double_support_duration: float | None = None,
     ) -> FloatArray:
         """The landing change (plan frame) that brings the feet back to the path.
 
         Computed once per step (the first call for a step; later calls return it), from the
-        stance sole's measured position and yaw in odom and where the path puts it.
+        stance sole's measured position and yaw in odom and where the path puts it. The
+        forward part is at most ``max_path_correction``, the sideways part at most
+        :meth:`lateral_limit` (the side step the double support after the landing carries).
 
         Args:
             measured: The measured state.
             step_index: The step whose landing is planned.
             stance_on_path: Where the path puts the stance sole, odom (3,) [m].
             nominal_step: The nominal landing minus the stance sole, plan frame (2,) [m].
+            double_support_duration: The double support after the landing [s]; None bounds
+                the sideways part by ``max_path_correction`` only.
 
         Returns:
             The change (2,) [m]: zero with path following off.
@@ -345,8 +379,8 @@ class StepAdjuster:
         target_in_odom = stance_on_path[:2] + nominal_step
         wanted = _rotate(target_in_odom - measured.stance_sole_in_odom[:2],
                          -measured.stance_sole_yaw)
-        self._path = np.clip(s.path_gain * (wanted - nominal_step), -s.max_path_correction,
-                             s.max_path_correction)
+        bound = np.array([s.max_path_correction, self.lateral_limit(double_support_duration)])
+        self._path = np.clip(s.path_gain * (wanted - nominal_step), -bound, bound)
         return self._path
 
     def adjust(
