@@ -20,7 +20,9 @@ actuator: every step's landing moved D sideways (+ left) by the feedback loop
 (:meth:`~cipm_core.gait.online.OnlineWalk.adjust_landing`, no capture), as path following
 moves it; ``--offset-axis x --alternate``: the right foot's landings D ahead, the left's D
 behind (alternately longer and shorter steps). ``--side-step-limit`` sets
-``StepAdjustmentSettings.side_step_limit`` of the closed loop.
+``StepAdjustmentSettings.side_step_limit`` of the closed loop. ``--solver-iterations N``
+runs PyBullet with N constraint-solver iterations per step instead of its default 50: the
+yaw drift is mostly the solver not settling (docs/design.md section 14).
 
 Measured (20 steps, open-loop yaw rate 0.22 / 0.26 / 0.28 deg/s for lipm / cipm / ipm; the
 yaw rate with the offset, deg/s): ``--landing-offset`` +2 mm 0.26 / 0.27 / 0.30, -2 mm
@@ -36,6 +38,7 @@ one JSON line.
 
 Usage: .venv/bin/python bench/heading_bench.py [--steps 60] [--models lipm,cipm,ipm]
     [--modes open,closed] [--lateral-step 0.0] [--source estimator|ground_truth]
+    [--solver-iterations 50]
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
 from cipm_core.gait.step_adjustment import MeasuredState, StepAdjuster, StepAdjustmentSettings
 from cipm_core.phases import SupportPhase
+from cipm_sim_bridge.backend import SimulationConfig
 from cipm_tools.closed_loop import ClosedLoopSettings, run_closed_loop_walk
 
 
@@ -78,7 +82,7 @@ class _ConstantOffset(StepAdjuster):
 def run_case(name: str, model: ModelParameters, feedback: bool, steps: int,
              lateral_step: float, source: str, landing_offset: float = 0.0,
              offset_axis: int = 1, alternate: bool = False, side_step_limit: float = 0.0,
-             ) -> dict[str, object]:
+             solver_iterations: int = 50) -> dict[str, object]:
     """Walk one case; its heading, path and distance."""
     gait = GaitParameters(step_length=0.12, step_period=0.6, num_steps=steps,
                           lateral_step=lateral_step)
@@ -94,7 +98,8 @@ def run_case(name: str, model: ModelParameters, feedback: bool, steps: int,
         feedback_module.StepAdjuster = _ConstantOffset  # type: ignore[misc]
     try:
         result = run_closed_loop_walk(
-            gait, model, settings=ClosedLoopSettings(
+            gait, model, SimulationConfig(solver_iterations=solver_iterations),
+            settings=ClosedLoopSettings(
                 feedback=feedback, loop=loop, state_source=source),  # type: ignore[arg-type]
         )
     finally:
@@ -144,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--offset-axis", default="y", choices=("x", "y"))
     parser.add_argument("--alternate", action="store_true")
     parser.add_argument("--side-step-limit", type=float, default=0.0)
+    parser.add_argument("--solver-iterations", type=int, default=50,
+                        help="PyBullet solver iterations per step (the simulator's default 50)")
     parser.add_argument("--source", default="estimator", choices=("estimator", "ground_truth"))
     args = parser.parse_args(argv)
     models = tuple(m for m in args.models.split(",") if m)
@@ -155,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
             row = run_case(name, heights.parameters(name), mode == "closed", args.steps,
                            args.lateral_step, args.source, args.landing_offset,
                            0 if args.offset_axis == "x" else 1, args.alternate,
-                           args.side_step_limit)
+                           args.side_step_limit, args.solver_iterations)
             rows.append(row)
             print(f"{name:5s} {mode:6s} survived {row['survived']!s:5s} yaw "
                   f"{row['yaw_end_deg']:+7.2f} deg, lateral "
@@ -165,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)
             print(f"      yaw every 3 s {row['yaw_deg_every_3s']}", flush=True)
             print(f"      y [mm] every 3 s {row['lateral_mm_every_3s']}", flush=True)
-    print(json.dumps({"heading_bench": rows, "steps": args.steps, "source": args.source}))
+    print(json.dumps({"heading_bench": rows, "steps": args.steps, "source": args.source,
+                      "solver_iterations": args.solver_iterations}))
     return 0 if all(r["survived"] for r in rows) else 1
 
 

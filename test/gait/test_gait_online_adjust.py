@@ -169,3 +169,28 @@ def test_an_infeasible_landing_is_refused_with_nothing_changed() -> None:
         walk.adjust_landing(1, NOW, NOMINAL + [1.0, 0.0, 0.0])
     assert _snapshot(walk) == before
     assert _steps(walk.advance(NOW)) == []  # nothing to plan again either
+
+
+def test_a_command_given_before_the_adjustment_is_kept() -> None:
+    """A stop and a speed change given after the next step was planned survive a replan.
+
+    adjust_landing replans from the state before step 2 was planned; the commands the walk's
+    planner holds for its unplanned steps (here: step 4 on) are carried over, so the walk
+    still closes where the stop put it, with the new step length before it.
+    """
+    for command in ("stop", "speed"):
+        walk = _walk()
+        if command == "stop":
+            walk.planner.request_stop()
+            closing = walk.planner.last_step_index
+        else:
+            walk.command_velocity(0.1, 0.0)  # S = 0.08 m from the next unplanned step
+        walk.adjust_landing(1, NOW, MOVED)
+        walk.advance(100.0)
+        landings = {f.index: f.position_in_world for f in walk.footsteps if f.index >= 0}
+        if command == "stop":
+            assert max(landings) == closing
+            assert walk.planner.finished
+        else:
+            last = max(landings)
+            assert landings[last - 1][0] - landings[last - 2][0] == pytest.approx(0.08)

@@ -316,6 +316,7 @@ class OnlineWalk:
             return [moved] if following is None else [moved, following]
         nominal = self.nominal_landings.get(step_index)
         path = self.path_landings.get(step_index)
+        trial.carry_commands_from(self.planner)  # the commands given since ``after`` was taken
         self._drop_from(step_index)
         self._chunks.append(moved)
         self.footsteps.extend(f for f in moved.footsteps if f.index >= step_index)

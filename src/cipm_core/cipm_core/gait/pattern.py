@@ -626,6 +626,27 @@ class GaitPlanner:
         twin.phases = deque(self.phases, maxlen=self.phases.maxlen)
         return twin
 
+    def carry_commands_from(self, other: GaitPlanner) -> None:
+        """Take the commands ``other`` holds for its unplanned steps (a replan's hand-over).
+
+        A step adjustment replans from a copy made before a later step was planned; the
+        commands given since (a /cmd_vel, a parameter change, a stop, a start) are held by
+        the walk's current planner and would be lost with it. This takes them over: the
+        pending gait, model and foot rotation, the stop (the closing step's index) and the
+        start, from this planner's next step on.
+
+        Args:
+            other: The planner whose commands to take (the walk's current one).
+        """
+        self._pending_gait = other._pending_gait
+        self._pending_model = other._pending_model
+        self._pending_rotation = other._pending_rotation
+        self._stop_requested = other._stop_requested
+        self._last = other._last
+        self._start_gait = other._start_gait
+        self._transition = max(self._transition, other._transition)
+        self.feasibility = other.feasibility
+
     def change(
         self,
         *,
