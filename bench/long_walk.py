@@ -16,7 +16,7 @@ resident memory (VmRSS) of every node 2 s, 30 s and 60 s into the walk and at it
 with one JSON line; exits 1 if any walk fell, stalled or did not stand at the end.
 
 Usage: .venv/bin/python bench/long_walk.py [--steps 200] [--models lipm,cipm,ipm]
-    [--feedback] [--domain-id N] [--log-dir DIR]
+    [--feedback] [--solver-iterations N] [--domain-id N] [--log-dir DIR]
 """
 
 from __future__ import annotations
@@ -70,13 +70,15 @@ def rss_mb(pid: int) -> float:
 
 
 def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
-              out: Path) -> dict[str, Any]:
+              out: Path, solver_iterations: int | None = None) -> dict[str, Any]:
     """One long velocity-mode walk; its record."""
     from geometry_msgs.msg import Twist
     from nav_msgs.msg import Odometry
     from visualization_msgs.msg import MarkerArray
 
     extra: dict[str, dict[str, Any]] = {names.PLANNER_NODE: {"feedback.enabled": feedback}}
+    if solver_iterations is not None:
+        extra[names.SIM_BRIDGE_NODE] = {"solver_iterations": solver_iterations}
     specs = walk_specs(model, "fast", find_config_dir(None), extra_parameters=extra,
                        walk_mode="velocity")
     group = ProcessGroup(env, out / "logs")
@@ -163,6 +165,7 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
     return {
         "model": model,
         "feedback": feedback,
+        "solver_iterations": solver_iterations,
         "steps_asked": steps,
         "landings": sum(1 for t in landings.values() if t <= sim_end),
         "fell_at_s": fell,
@@ -193,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--models", default="lipm,cipm,ipm")
     parser.add_argument("--feedback", action="store_true", help="the planner's closed loop")
+    parser.add_argument("--solver-iterations", type=int, default=None,
+                        help="the bridge's PyBullet solver iterations (its YAML's 50 if unset)")
     parser.add_argument("--domain-id", type=int, default=None)
     parser.add_argument("--log-dir", type=Path, default=None, help="keep the node logs here")
     args = parser.parse_args(argv)
@@ -205,7 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         base = args.log_dir if args.log_dir is not None else Path(tmp)
         for model in (m for m in args.models.split(",") if m):
-            row = run_model(model, args.steps, args.feedback, env, base / model)
+            row = run_model(model, args.steps, args.feedback, env, base / model,
+                            args.solver_iterations)
             rows.append(row)
             print(f"{model}: {row['landings']} landings, fell {row['fell_at_s']}, stalled "
                   f"{row['stalled']}, stood before / mid / after "
