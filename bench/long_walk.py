@@ -12,7 +12,8 @@ per model whether the robot fell, the landings made, how the planner took each c
 log, kept in ``--log-dir``), whether it stood still before the first command and after the
 last stop, the pelvis's travel (x while backward, y while side-stepping; the yaw at the end:
 this robot has no hip yaw, and side steps turn it, docs/design.md section 14), and the
-resident memory (VmRSS) of every node 2 s, 30 s and 60 s into the walk and at its end. Ends
+resident memory (VmRSS) of every node 2, 30, 60, 120, 240 and 480 s into the walk (as far as
+it goes) and at its end. Ends
 with one JSON line; exits 1 if any walk fell, stalled or did not stand at the end.
 
 Usage: .venv/bin/python bench/long_walk.py [--steps 200] [--models lipm,cipm,ipm]
@@ -54,6 +55,7 @@ SCRIPT = (
     (76.0, 0.0, 0.0),  # stop: feet side by side, standing
     (80.0, 0.15, 0.0),  # sets off again
 )
+RSS_MARKS = (2.0, 30.0, 60.0, 120.0, 240.0, 480.0)  # [s] after the start; and at the end
 STAND_CHECK = 0.8  # [s] the pelvis must not move more than STILL over this long of standing
 STILL = 0.005  # [m]
 
@@ -134,7 +136,7 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
                 stop_sent_at = now
             if not math.isnan(stop_sent_at) and now > stop_sent_at + 4.0:
                 break
-            for mark in (2.0, 30.0, 60.0):
+            for mark in RSS_MARKS:
                 if f"{mark:g}s" not in rss and now >= mark:
                     rss[f"{mark:g}s"] = {n: rss_mb(p.pid) for n, p in group.processes.items()}
             while sent < len(script) and now >= script[sent][0]:
