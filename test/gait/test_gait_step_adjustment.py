@@ -307,6 +307,18 @@ def test_path_correction_is_bounded() -> None:
     np.testing.assert_allclose(correction, [-0.004, -0.004], atol=1e-15)
 
 
+def test_path_correction_has_no_sideways_part_while_side_stepping() -> None:
+    """Side-stepping: no sideways correction, the forward one as without it.
+
+    The side step takes the double support's whole sideways budget.
+    """
+    k = _sample(STEP2, 2.2)
+    measured = _measured(STEP2, k, sole=PIVOT + [0.03, 0.02, 0.0])
+    side = StepAdjuster(sole=SOLE).path_correction(measured, 2, PIVOT, NOMINAL_STEP, 0.12,
+                                                   side_stepping=True)
+    np.testing.assert_allclose(side, [-0.004, 0.0], atol=1e-15)
+
+
 def test_path_correction_turns_into_the_stance_foot_frame() -> None:
     """A sole on the path but turned 90 deg left: the wanted step is in its own frame.
 

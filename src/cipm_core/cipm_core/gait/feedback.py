@@ -261,8 +261,11 @@ class FeedbackLoop:
             return []
         adjuster = self.adjuster
         gait_after = walk.gait_after(step)  # its double support carries the side step
+        own_gait = walk.gait_of(step)
+        side_stepping = gait_after.lateral_step != 0.0 or (
+            own_gait is not None and own_gait.lateral_step != 0.0)
         path = adjuster.path_correction(measured, step, path_stance, nominal[:2] - pivot[:2],
-                                        gait_after.double_support_duration)
+                                        gait_after.double_support_duration, side_stepping)
         deviates = adjuster.deviates(measured, chunk, j, pivot)
         try:
             adjustment = adjuster.adjust(

@@ -259,6 +259,11 @@ class OnlineWalk:
             return None
         return before.standing_foot(stance)
 
+    def gait_of(self, step_index: int) -> GaitParameters | None:
+        """The walk parameters a kept step was planned with, or None if not kept."""
+        used = self._used.get(step_index)
+        return used[0] if used is not None else None
+
     def gait_after(self, step_index: int) -> GaitParameters:
         """The walk parameters of the step after ``step_index`` (as planned now)."""
         after = self._before.get(step_index + 1)

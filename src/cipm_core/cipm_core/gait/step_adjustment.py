@@ -350,6 +350,7 @@ class StepAdjuster:
     def path_correction(
         self, measured: MeasuredState, step_index: int, stance_on_path: FloatArray,
         nominal_step: FloatArray, double_support_duration: float | None = None,
+        side_stepping: bool = False,
     ) -> FloatArray:
         """The landing change (plan frame) that brings the feet back to the path.
 
@@ -365,6 +366,12 @@ class StepAdjuster:
             nominal_step: The nominal landing minus the stance sole, plan frame (2,) [m].
             double_support_duration: The double support after the landing [s]; None bounds
                 the sideways part by ``max_path_correction`` only.
+            side_stepping: The walk side-steps at this landing or the next (a commanded
+                ``lateral_step``): no sideways part. A side step takes the double support's
+                whole sideways budget (``MAX_SIDE_STEP_ACCELERATION``, online.py); a path
+                correction on top of it toppled CIPM closed loop (the fast walk's 2.7 mm
+                side steps with 4 mm corrections), and the path's sideways error is taken
+                up again once the side steps end.
 
         Returns:
             The change (2,) [m]: zero with path following off.
@@ -379,7 +386,8 @@ class StepAdjuster:
         target_in_odom = stance_on_path[:2] + nominal_step
         wanted = _rotate(target_in_odom - measured.stance_sole_in_odom[:2],
                          -measured.stance_sole_yaw)
-        bound = np.array([s.max_path_correction, self.lateral_limit(double_support_duration)])
+        lateral = 0.0 if side_stepping else self.lateral_limit(double_support_duration)
+        bound = np.array([s.max_path_correction, lateral])
         self._path = np.clip(s.path_gain * (wanted - nominal_step), -bound, bound)
         return self._path
 
