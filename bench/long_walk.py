@@ -47,7 +47,7 @@ from cipm_tools.runner import (
 # sent once the landings reach --steps.
 SCRIPT = (
     (3.0, 0.125, 0.0),  # sets off from standing
-    (20.0, 0.2, 0.0),  # ramped, 0.04 m/s per step
+    (20.0, 0.2, 0.0),  # ramped, 0.02 m/s per step
     (38.0, 0.125, 0.0045),  # side steps at 0.125 m/s: at 0.2 m/s the robot check refuses them
     (46.0, 0.125, -0.0045),  # (the swing knee would straighten beyond the 15 deg margin)
     (54.0, 0.125, 0.0),

@@ -100,9 +100,15 @@ def test_reference_chunks_stay_ahead_of_sim_time(harness: Harness) -> None:
 
 
 def test_cmd_vel_changes_step_length_of_next_unplanned_step(harness: Harness) -> None:
-    """cmd_vel 0.1 m/s sets S = 0.08 m from the next unplanned step; bad speeds are refused."""
+    """cmd_vel 0.1 m/s ramps S to 0.08 m from the next unplanned step; bad speeds are refused.
+
+    The ramp moves S by at most MAX_SPEED_CHANGE_PER_STEP T (16 mm at T = 0.8 s) per step.
+    """
     from geometry_msgs.msg import Twist
 
+    from cipm_core.gait.online import MAX_SPEED_CHANGE_PER_STEP
+
+    most = MAX_SPEED_CHANGE_PER_STEP * 0.8
     harness.run_until(0.5)
     walk = harness.node.walk
     first_unplanned = walk.planner.next_step_index
@@ -110,19 +116,20 @@ def test_cmd_vel_changes_step_length_of_next_unplanned_step(harness: Harness) ->
     msg.linear.x = 0.1
     harness.cmd_pub.publish(msg)
     harness.run_until(0.6)
-    assert walk.planner.gait.step_length == pytest.approx(0.08)
+    assert walk.planner.gait.step_length == pytest.approx(0.10 - most)
     bad = Twist()
-    bad.linear.x = 5.0  # 4 m steps: refused, the walk goes on with 0.08 m
+    bad.linear.x = 5.0  # 4 m steps: refused, the walk goes on ramping to 0.08 m
     harness.cmd_pub.publish(bad)
     harness.run_until(0.7)
-    assert walk.planner.gait.step_length == pytest.approx(0.08)
+    assert walk.planner.gait.step_length == pytest.approx(0.10 - most)
     harness.run_until(3.0)
     # Landing j advances by the step length of chunk j (landing 0 from x = 0).
     x = [0.0] + [f.position_in_world[0] for f in walk.footsteps if f.index >= 0]
     lengths = [b - a for a, b in zip(x[:-2], x[1:-1], strict=True)]  # without the closing step
     changed = next(j for j, length in enumerate(lengths) if abs(length - 0.10) > 1e-9)
     assert changed >= first_unplanned  # nothing already planned was altered
-    assert lengths[changed:] == pytest.approx([0.08] * (len(lengths) - changed))
+    assert lengths[changed] == pytest.approx(0.10 - most)
+    assert lengths[changed + 1:] == pytest.approx([0.08] * (len(lengths) - changed - 1))
 
 
 def test_a_cmd_vel_before_the_walk_starts_is_not_lost(harness: Harness) -> None:

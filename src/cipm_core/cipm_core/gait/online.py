@@ -47,9 +47,11 @@ from cipm_core.robot.feasibility import RobotFeasibility
 MAX_SIDE_STEP_ACCELERATION = 0.4
 
 #: Largest change of the forward speed from one step to the next [m/s]: a /cmd_vel change is
-#: ramped over as many steps as it needs (measured, open loop, T = 0.6 s: steps of 0.025 and
-#: 0.04 m/s walk, a 0.075 m/s step topples LIPM forward or backward).
-MAX_SPEED_CHANGE_PER_STEP = 0.04
+#: ramped over as many steps as it needs. Measured open loop at T = 0.6 s, 0.125 <-> 0.2 m/s:
+#: one 0.075 m/s step topples LIPM; steps of 0.04 m/s walk but turn the robot (the feet slip:
+#: LIPM -13 deg at the speed-up, -4 deg at the slow-down, CIPM 1.5 deg, at 200 solver
+#: iterations); steps of 0.02 m/s turn no model (yaw within 0.3 deg of a constant-speed walk).
+MAX_SPEED_CHANGE_PER_STEP = 0.02
 
 #: Footsteps kept in :attr:`OnlineWalk.footsteps` (the latest ones): a velocity-mode walk
 #: runs for hours, and its footstep plan must not grow with it.
