@@ -209,3 +209,32 @@ def test_footsteps_kept_do_not_grow_with_the_walk() -> None:
     assert len(walk.footsteps) == KEPT_FOOTSTEPS
     indices = [f.index for f in walk.footsteps]
     assert indices == sorted(indices) and indices[-1] >= KEPT_FOOTSTEPS + 30
+
+
+def test_the_path_goes_on_from_where_the_last_walk_left_it() -> None:
+    """Setting off after standing a long while: the path resumes at the feet's last landings.
+
+    (Standing chunks take step indices; the path landings of the walk before must not be
+    forgotten, else the path would jump back to the start.)
+    """
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True)
+    walk.command_velocity(0.1, 0.0)
+    walk.advance(8.0)
+    walk.command_velocity(0.0, 0.0)
+    walk.advance(20.0)  # closes, then stands for many chunks
+    assert walk.planner.standing
+    first = walk.planner.set_off_index
+    walk.command_velocity(0.1, 0.0)
+    now = 20.0
+    while walk.planner.set_off_index == first:  # until the new walk's first step is planned
+        now += 0.01
+        walk.advance(now)
+    set_off = walk.planner.set_off_index
+    assert set_off > 10
+    stance = walk.path_stance(set_off)
+    assert stance is not None
+    last_left = max((f for f in walk.footsteps if f.side == SupportPhase.LEFT
+                     and 0 <= f.index < set_off), key=lambda f: f.index)
+    # no adjustment: the path is the plan, so the left foot's path landing is where it stands
+    np.testing.assert_allclose(stance, last_left.position_in_world)
+    assert stance[0] > 0.5  # not the start (x = 0)

@@ -160,7 +160,9 @@ class OnlineWalk:
         # and where the commanded path puts that landing (odom = the plan frame at start)
         self.nominal_landings: dict[int, FloatArray] = {}
         self.path_landings: dict[int, FloatArray] = {}
-        self._landing_sides: dict[int, SupportPhase] = {}
+        # side -> (step, path landing) of its latest landing: kept however long the robot
+        # stands (standing chunks take step indices; path_landings keeps only recent steps)
+        self._last_path_landing: dict[SupportPhase, tuple[int, FloatArray]] = {}
         self._start_feet = {s: self.planner.standing_foot(s)
                             for s in (SupportPhase.LEFT, SupportPhase.RIGHT)}
         self.adjustments = 0  # landings moved by :meth:`adjust_landing`
@@ -216,14 +218,13 @@ class OnlineWalk:
             before = self._before.get(step)
             path_stance = self.path_stance(step)
             self.nominal_landings[step] = footstep.position_in_world.copy()
-            self._landing_sides[step] = footstep.side
             if before is not None and path_stance is not None:
                 pivot = before.standing_foot(stance)
                 self.path_landings[step] = path_stance + (footstep.position_in_world - pivot)
+                self._last_path_landing[footstep.side] = (step, self.path_landings[step])
             for old in [k for k in self.nominal_landings if k < step - self._keep_states]:
                 self.nominal_landings.pop(old, None)
                 self.path_landings.pop(old, None)
-                self._landing_sides.pop(old, None)
         if chunk.footsteps:
             self.footsteps.extend(chunk.footsteps)
             del self.footsteps[:-KEPT_FOOTSTEPS]
@@ -240,9 +241,10 @@ class OnlineWalk:
         if stance is None:
             return None
         # Setting off after standing: the stance foot's last landing on the path.
-        landed = [k for k in self.path_landings
-                  if k < step_index and self._landing_sides.get(k) == stance]
-        return self.path_landings[max(landed)] if landed else self._path_start(stance)
+        last = self._last_path_landing.get(stance)
+        if last is not None and last[0] < step_index:
+            return last[1].copy()
+        return self._path_start(stance)
 
     def _path_start(self, side: SupportPhase) -> FloatArray:
         return self._start_feet[side].copy()

@@ -573,11 +573,11 @@ class GaitPlanner:
     @property
     def next_stance(self) -> SupportPhase | None:
         """The stance foot of the next chunk's single support; None for a stop or standing."""
-        if self.finished or self._next > self._last or (
-            self.standing and self._start_gait is None
-        ):
+        if self.standing:  # a walk sets off on the left foot
+            return SupportPhase.LEFT if self._start_gait is not None else None
+        if self.finished or self._next > self._last:
             return None
-        offset = 0 if self.standing else self._next - self._set_off
+        offset = self._next - self._set_off
         return SupportPhase.LEFT if offset % 2 == 0 else SupportPhase.RIGHT
 
     @property
