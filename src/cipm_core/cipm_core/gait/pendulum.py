@@ -119,7 +119,7 @@ class ReflectedArc(SingleSupportArc):
         return pos * f, vel * f, acc * f
 
 
-class MirroredArc(SingleSupportArc):
+class MirroredArc(ReflectedArc):
     """An arc reflected in the sagittal plane; every model is symmetric under y -> -y.
 
     Args:
@@ -127,20 +127,7 @@ class MirroredArc(SingleSupportArc):
     """
 
     def __init__(self, inner: SingleSupportArc) -> None:
-        self.inner = inner
-        self.duration = inner.duration
-
-    def sample(self, t: FloatArray) -> State:
-        """Samples of the inner arc with y reflected (see :meth:`SingleSupportArc.sample`).
-
-        Args:
-            t: Times from the start of the single support, shape (N,) [s].
-
-        Returns:
-            Position, velocity and acceleration, each shape (N, 3).
-        """
-        pos, vel, acc = self.inner.sample(t)
-        return pos * _MIRROR, vel * _MIRROR, acc * _MIRROR
+        super().__init__(inner, _MIRROR)
 
     def mirrored(self) -> SingleSupportArc:
         """The original arc.
