@@ -675,32 +675,9 @@ class GaitPlanner:
             InfeasibleStepError: The combination cannot be realised (the model's steady
                 step, the support margin of the rotations, or the robot-true check).
         """
-        current = self.gait
-        new_gait = current if gait is None else gait
-        if not isinstance(new_gait, GaitParameters):
-            raise ParameterError(
-                f"gait {gait!r} ({type(gait).__name__}) is not allowed; it must be "
-                "GaitParameters"
-            )
-        for name in ("dt", "gravity", "foot_separation"):
-            if getattr(new_gait, name) != getattr(current, name):
-                raise ParameterError(
-                    f"{name} cannot change during a walk ({getattr(current, name)} -> "
-                    f"{getattr(new_gait, name)})"
-                )
-        built = self.model if model is None else make_model(model, new_gait.gravity)
-        validate_reach(built, new_gait)
-        rotation = _check_rotation(
-            self.foot_rotation if foot_rotation is None else foot_rotation, new_gait
+        new_gait, built, rotation = self._checked(
+            gait, model, foot_rotation, may_reverse=gait is None or not self._in_walk()
         )
-        if (gait is not None and self._in_walk() and (new_gait.step_length < 0.0)
-                != (current.step_length < 0.0)):
-            raise ParameterError(
-                f"step_length {current.step_length} -> {new_gait.step_length} m reverses the "
-                "walk: a walk cannot turn round within one double support; stop first (in "
-                "velocity mode command() closes the walk and sets off the other way)"
-            )
-        self._check_template(new_gait, built, rotation)
         if gait is not None:
             self._pending_gait = new_gait
             if not self._stop_requested and not self.continuous:
@@ -862,7 +839,7 @@ class GaitPlanner:
             self.change(gait=gait)
             return "changed"
         # Set off with it once standing: checked now, on its own template walk.
-        self._check_gait_alone(gait)
+        self._checked(gait, None, None, may_reverse=True)
         if walking and not reverse:  # a stop asked for but not planned yet: walk on
             self.change(gait=gait)
             self._stop_requested = False
@@ -873,17 +850,46 @@ class GaitPlanner:
         self._start_gait = gait
         return "reversing" if walking else "setting off"
 
-    def _check_gait_alone(self, gait: GaitParameters) -> None:
-        """Refuse a gait to set off with (as :meth:`change` would, without changing it)."""
+    def _checked(
+        self,
+        gait: GaitParameters | None,
+        model: PendulumModel | ModelParameters | None,
+        foot_rotation: FootRotationParameters | None,
+        *,
+        may_reverse: bool,
+    ) -> tuple[GaitParameters, PendulumModel, FootRotationParameters]:
+        """The combination :meth:`change` would use (None: the current one), checked whole.
+
+        Raises:
+            ParameterError: As :meth:`change`; a reversal unless ``may_reverse``.
+            InfeasibleStepError: As :meth:`change`.
+        """
         current = self.gait
+        new_gait = current if gait is None else gait
+        if not isinstance(new_gait, GaitParameters):
+            raise ParameterError(
+                f"gait {gait!r} ({type(gait).__name__}) is not allowed; it must be "
+                "GaitParameters"
+            )
         for name in ("dt", "gravity", "foot_separation"):
-            if getattr(gait, name) != getattr(current, name):
+            if getattr(new_gait, name) != getattr(current, name):
                 raise ParameterError(
                     f"{name} cannot change during a walk ({getattr(current, name)} -> "
-                    f"{getattr(gait, name)})"
+                    f"{getattr(new_gait, name)})"
                 )
-        validate_reach(self.model, gait)
-        self._check_template(gait, self.model, self.foot_rotation)
+        built = self.model if model is None else make_model(model, new_gait.gravity)
+        validate_reach(built, new_gait)
+        rotation = _check_rotation(
+            self.foot_rotation if foot_rotation is None else foot_rotation, new_gait
+        )
+        if not may_reverse and (new_gait.step_length < 0.0) != (current.step_length < 0.0):
+            raise ParameterError(
+                f"step_length {current.step_length} -> {new_gait.step_length} m reverses the "
+                "walk: a walk cannot turn round within one double support; stop first (in "
+                "velocity mode command() closes the walk and sets off the other way)"
+            )
+        self._check_template(new_gait, built, rotation)
+        return new_gait, built, rotation
 
     def plan_next_chunk(self) -> WalkTrajectory:
         """Plan the next step (see the module docstring for what a chunk covers).
