@@ -238,3 +238,22 @@ def test_the_path_goes_on_from_where_the_last_walk_left_it() -> None:
     # no adjustment: the path is the plan, so the left foot's path landing is where it stands
     np.testing.assert_allclose(stance, last_left.position_in_world)
     assert stance[0] > 0.5  # not the start (x = 0)
+
+
+def test_a_refused_ramp_step_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A ramp step the checks refuse ends the ramp with a message (never silently)."""
+    from cipm_core.errors import InfeasibleStepError
+
+    walk = OnlineWalk(GaitParameters(step_length=0.075, step_period=0.6), LipmParameters(),
+                      start_time=0.0, steps_ahead=1, continuous=True)
+    walk.command_velocity(0.125, 0.0)
+    walk.advance(3.0)
+    walk.command_velocity(0.2, 0.0)  # ramped: the first step is taken at once
+
+    def refuse(**_: object) -> None:
+        raise InfeasibleStepError("knee margin")
+
+    monkeypatch.setattr(walk.planner, "change", refuse)
+    walk.advance(6.0)
+    assert len(walk.messages) == 1 and "not reached" in walk.messages[0]
+    assert "knee margin" in walk.messages[0]

@@ -721,6 +721,9 @@ class PlannerNode(Node):
     def _report_recoveries(self) -> None:
         """Log and put on /diagnostics every recovery the walk made since the last call."""
         assert self.walk is not None
+        messages, self.walk.messages = self.walk.messages, []
+        for message in messages:  # a speed ramp step refused: the command is not reached
+            self.get_logger().warning(message)
         events, self.walk.events = self.walk.events, []
         for event in events:
             self.recoveries.append(event)

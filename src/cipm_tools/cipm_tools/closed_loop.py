@@ -370,7 +370,7 @@ def run_closed_loop_walk(
         failure=failure,
         finished=(walk.finished or continuous) and end_k is not None and not fell,
         adjustments=tuple(loop.adjustments),
-        events=tuple(events + loop.events + [e.message for e in walk.events]),
+        events=tuple(events + loop.events + walk.messages + [e.message for e in walk.events]),
         steps=walk.planner.next_step_index,
     )
 
