@@ -49,9 +49,10 @@ def figure(summary: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     models = list(summary)
+    modes = [m for m in MODES if any(m in entry for entry in summary.values())]
     fig, axes = plt.subplots(
-        len(MODES), len(models), subplot_kw={"projection": "polar"},
-        figsize=(4.0 * len(models), 7.5), squeeze=False,
+        len(modes), len(models), subplot_kw={"projection": "polar"},
+        figsize=(4.0 * len(models), 3.75 * len(modes)), squeeze=False,
     )
     angles = np.radians(list(DIRECTIONS_DEG) + [DIRECTIONS_DEG[0]])
     top = max(
@@ -59,7 +60,7 @@ def figure(summary: dict, path: Path) -> None:
          for v in d.values()), default=1.0,
     )
     for col, model in enumerate(models):
-        for row, mode in enumerate(MODES):
+        for row, mode in enumerate(modes):
             ax = axes[row][col]
             entry = summary[model].get(mode)
             if entry is None:
@@ -130,8 +131,10 @@ def main(argv: list[str] | None = None) -> int:
     summary = summarize(results)
     for model, entry in summary.items():
         for mode, values in entry.items():
-            print(f"{model} {mode}: worst {values['worst_ns']:.2f} N·s, share survived "
-                  f"{values['share_survived']:.3f}")
+            print(f"{model} {mode}: worst {values['worst_ns']:.2f} N·s"
+                  f" ({values.get('worst_vs_fixed', math.nan):.2f}x fixed), share survived"
+                  f" {values['share_survived']:.3f}, cells better / worse than fixed"
+                  f" {values.get('cells_better', '-')} / {values.get('cells_worse', '-')}")
     if args.json_out is not None:
         args.json_out.write_text(json.dumps(
             {"summary": summary, "cells": [cell_record(r) for r in results]}, indent=1))

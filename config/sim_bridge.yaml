@@ -30,6 +30,12 @@ sim_bridge_node:
     # stabiliser (StabilizerConfig)
     stabilizer:
       enabled: true
+      # swing-leg counterweight against a tip towards the stance side (stabilizer.py item 4);
+      # 0 = off, as the paper's experiment was measured. 8.0 is the push grid's value.
+      swing_abduction_gain: 0.0        # [rad/rad]
+      swing_abduction_deadband: 0.02   # [rad] predicted pelvis roll left alone
+      swing_abduction_lead: 0.1        # [s] roll predicted with its rate this far ahead
+      swing_abduction_limit: 0.4       # [rad] largest swing hip roll offset
     # pelvis IMU on /imu/data (ImuNoise, read-only; all zero: a perfect IMU, the truth).
     # Standard deviations per sample (per physics step); covariance diagonals = std^2.
     imu:

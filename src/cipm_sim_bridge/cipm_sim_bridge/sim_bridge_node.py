@@ -137,7 +137,7 @@ from cipm_sim_bridge.backend import (
 )
 from cipm_sim_bridge.imu import ImuModel, ImuNoise
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
-from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
+from cipm_sim_bridge.stabilizer import STABILIZER_LIMITS, AnkleStabilizer, StabilizerConfig
 from cipm_sim_bridge.stepping import (
     BridgeSettings,
     CommandBuffer,
@@ -249,7 +249,7 @@ SIM_RANGES = {
     "lateral_friction": (0.0, 10.0),
     "foot_spinning_friction": (0.0, 0.1),
 }
-STABILIZER_RANGES = {"tilt_gain": (0.0, 5.0), "tilt_rate_gain": (0.0, 1.0)}
+STABILIZER_RANGES = {name: (0.0, upper) for name, upper in STABILIZER_LIMITS.items()}
 #: The /odom fields written per publication, in the order of :func:`odometry_values`.
 ODOMETRY_FIELDS = (
     "pose.pose.position.x", "pose.pose.position.y", "pose.pose.position.z",

@@ -67,6 +67,27 @@ not limited: a tilt large enough to make it large is a fall anyway, and clipping
    Without contact states (None, the default) every stance foot counts as FLAT: the
    flat-foot behaviour, bit for bit.
 
+4. Swing-leg counterweight (``swing_abduction_gain``, single support only, off by default):
+   when the robot tips over the outer edge of its stance foot, towards the stance side, no
+   step can catch it (the swing foot may not cross, design.md section 13) and the stance
+   ankle cannot hold the centre of pressure beyond the sole's edge. The swing hip then
+   abducts the swing leg, outward and away from the fall::
+
+       e = roll + abduction_lead * roll_rate       predicted pelvis roll [rad]
+       excess = max(0, -e - deadband)  (left stance; +e for right stance)
+       swing_hip_roll_target   += -/+ min(gain * excess, limit)   outward
+       swing_ankle_roll_target -= the same                         the sole stays as it was
+
+   Accelerating the leg (0.8 kg below the hip) outward gives the rest of the body an
+   angular impulse away from the fall, and the leg's mass moves the whole-body COM the same
+   way (0.3 rad shifts it by about 1 cm): a lateral hip strategy. It acts only towards the
+   stance side (a tip towards the swing side is what the swing foot's landing catches) and
+   only beyond the deadband (the nominal walks roll by less than 0.5 degrees and are not
+   changed). Measured (push grid, README): with gain 8, deadband 0.02 rad, lead 0.1 s,
+   every model survives the 5 N x 0.1 s push towards the stance foot at the start of single
+   support that topples it without; 7.5 N still falls. Off by default: the paper's
+   experiment was measured without it.
+
 Why no ZMP term: with position-controlled ankles a change of the ankle target does not push
 the centre of pressure where a torque-controlled ankle would; it rotates the body, and in the
 static limit the centre of pressure follows the COM the wrong way (leaning back to move the
@@ -99,6 +120,19 @@ _CONTACTS = frozenset(int(c) for c in ContactState)
 _FLAT = int(ContactState.FLAT)
 
 
+#: Upper bounds of the gains (each >= 0), the ROS parameters' ranges.
+STABILIZER_LIMITS = {
+    "tilt_gain": 5.0,  # [rad/rad]
+    "tilt_rate_gain": 1.0,  # [s]
+    "swing_abduction_gain": 20.0,  # [rad/rad]
+    "swing_abduction_deadband": 0.2,  # [rad]
+    "swing_abduction_lead": 0.5,  # [s]
+    "swing_abduction_limit": 0.6,  # [rad]
+}
+#: The swing-leg counterweight as measured on the push grid (module docstring, item 4).
+SWING_ABDUCTION_GAIN = 8.0  # [rad/rad]
+
+
 @dataclass(frozen=True)
 class StabilizerConfig:
     """Gains of the stance-ankle stabiliser.
@@ -109,15 +143,27 @@ class StabilizerConfig:
         tilt_rate_gain: Ankle correction per rad/s of pelvis tilt rate [s].
         swing_compensation: Re-solve the swing leg so the swing foot stays flat and on its
             planned path relative to the stance foot despite the measured pelvis tilt.
+        swing_abduction_gain: Swing-leg counterweight: swing hip roll outward per radian of
+            predicted pelvis roll towards the stance side beyond the deadband [rad/rad];
+            0 turns it off (the default). 8 is the measured value (module docstring).
+        swing_abduction_deadband: Predicted pelvis roll towards the stance side left alone
+            [rad].
+        swing_abduction_lead: The pelvis roll is predicted this far ahead with its rate [s].
+        swing_abduction_limit: Largest swing hip roll offset [rad] (the hip roll range is
+            +-0.6 rad).
     """
 
     enabled: bool = True
     tilt_gain: float = 0.6  # [rad/rad]
     tilt_rate_gain: float = 0.05  # [s]
     swing_compensation: bool = True
+    swing_abduction_gain: float = 0.0  # [rad/rad]
+    swing_abduction_deadband: float = 0.02  # [rad]
+    swing_abduction_lead: float = 0.1  # [s]
+    swing_abduction_limit: float = 0.4  # [rad]
 
     def __post_init__(self) -> None:
-        for name, upper in (("tilt_gain", 5.0), ("tilt_rate_gain", 1.0)):
+        for name, upper in STABILIZER_LIMITS.items():
             value = float(getattr(self, name))
             if not math.isfinite(value) or not 0.0 <= value <= upper:
                 raise ParameterError(f"{name} {value} is outside the allowed 0 .. {upper}")
@@ -203,6 +249,7 @@ class AnkleStabilizer:
             )
         self._landed_side: str | None = None
         self._unreachable = 0
+        self._abductions = 0
 
     @property
     def config(self) -> StabilizerConfig:
@@ -214,10 +261,16 @@ class AnkleStabilizer:
         """Steps whose swing compensation asked for more than the leg's reach (left out)."""
         return self._unreachable
 
+    @property
+    def abduction_count(self) -> int:
+        """Physics steps on which the swing-leg counterweight acted."""
+        return self._abductions
+
     def reset(self) -> None:
         """Forget the last swing foot and the counters (start of a new walk)."""
         self._landed_side = None
         self._unreachable = 0
+        self._abductions = 0
 
     def ankle_correction(self, observation: Observation, side: str) -> tuple[float, float]:
         """Correction added to the targets of one stance ankle.
@@ -408,4 +461,47 @@ class AnkleStabilizer:
             columns = self._columns[side]
             targets[columns[3]] += pitch_correction
             targets[columns[4]] += roll_correction
+        if swing is not None and self._config.swing_abduction_gain > 0.0:
+            self._abduct_swing(observation, targets, swing, roll, yaw)
         return targets
+
+    def swing_abduction(self, observation: Observation, swing: str) -> float:
+        """Swing hip roll offset of the counterweight (module docstring, item 4).
+
+        Args:
+            observation: Current simulated state (pelvis orientation and angular velocity).
+            swing: ``"l"`` or ``"r"``, the swing leg of the single support.
+
+        Returns:
+            The offset added to the swing hip roll target [rad] (subtracted from its ankle
+            roll): outward (positive for the left leg, negative for the right) or zero.
+        """
+        roll, _, yaw = roll_pitch_yaw(observation.base_orientation_in_world)
+        return self._swing_abduction(observation, swing, roll, yaw)
+
+    def _swing_abduction(
+        self, observation: Observation, swing: str, roll: float, yaw: float
+    ) -> float:
+        """:meth:`swing_abduction` for a pelvis roll and yaw already computed [rad]."""
+        cfg = self._config
+        omega_x, omega_y, _ = observation.base_angular_velocity_in_world.tolist()
+        roll_rate = math.cos(yaw) * omega_x + math.sin(yaw) * omega_y
+        predicted = roll + cfg.swing_abduction_lead * roll_rate
+        # Roll < 0 tips the robot towards +y: towards the stance side when the right leg
+        # swings; outward for the right leg is a negative hip roll.
+        outward = 1.0 if swing == "l" else -1.0
+        excess = outward * predicted - cfg.swing_abduction_deadband
+        if excess <= 0.0:
+            return 0.0
+        return outward * min(cfg.swing_abduction_gain * excess, cfg.swing_abduction_limit)
+
+    def _abduct_swing(
+        self, observation: Observation, targets: FloatArray, swing: str, roll: float, yaw: float
+    ) -> None:
+        """Add the counterweight's offset to the swing leg's targets, in place."""
+        offset = self._swing_abduction(observation, swing, roll, yaw)
+        if offset != 0.0:
+            columns = self._columns[swing]
+            targets[columns[0]] += offset
+            targets[columns[4]] -= offset
+            self._abductions += 1

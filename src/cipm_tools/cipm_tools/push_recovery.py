@@ -4,9 +4,12 @@ One *cell* is (model, mode, direction, phase): a 0.1 s push on the trunk of the 
 offline walk (:func:`cipm_tools.closed_loop.run_closed_loop_walk`, the same library calls as
 the four nodes) during step :data:`PUSH_STEP` (left stance: a push at 90 deg goes towards the
 stance side), with the step adjustment on (``adjusted``) or off (``fixed``: the footsteps as
-planned). The cell's result is the largest force survived, found by bisection on
-``[0, max_force]`` to ``resolution`` (survival assumed monotonic in the force: a cell
-survives every force below its largest); the walk survives when it reaches its end and the
+planned), each also with the stabiliser's swing-leg counterweight (``fixed+hip``,
+``adjusted+hip``: :data:`cipm_sim_bridge.stabilizer.SWING_ABDUCTION_GAIN`, a lateral hip
+strategy; the stabiliser's other gains are the defaults in every mode). The cell's result
+is the largest force survived, found by bisection on ``[0, max_force]`` to ``resolution``
+(survival assumed monotonic in the force: a cell survives every force below its largest);
+the walk survives when it reaches its end and the
 settle time without breaking a fall criterion. Cells are independent, so they run through
 :class:`cipm_tools.distributed.WalkExecutor` (one task per cell, results in grid order).
 
@@ -27,12 +30,13 @@ from cipm_core.gait.feedback import FeedbackSettings
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.step_adjustment import StepAdjustmentSettings
 from cipm_sim_bridge.backend import ExternalPush, SimulationConfig
+from cipm_sim_bridge.stabilizer import SWING_ABDUCTION_GAIN, StabilizerConfig
 from cipm_tools.closed_loop import ClosedLoopSettings, run_closed_loop_walk
 
 PUSH_STEP = 2  # the pushed step (left stance) [-]
 PUSH_DURATION = 0.1  # [s]
 PHASES = ("dsp", "early", "mid", "late")
-MODES = ("fixed", "adjusted")
+MODES = ("fixed", "adjusted", "fixed+hip", "adjusted+hip")
 DIRECTIONS_DEG = tuple(range(0, 360, 45))  # 0 forward, 90 left (towards the stance foot)
 
 
@@ -71,7 +75,7 @@ class PushCell:
 
     Attributes:
         model: Model parameters.
-        mode: ``fixed`` or ``adjusted``.
+        mode: One of :data:`MODES`.
         direction_deg: Push direction in the ground plane, 0 forward, 90 left [deg].
         phase: One of :data:`PHASES`.
         step_length: S [m].
@@ -150,10 +154,12 @@ def survives(cell: PushCell, force: float) -> tuple[bool, str]:
                                (force * math.cos(angle), force * math.sin(angle), 0.0)),)
     settings = ClosedLoopSettings(feedback=True, loop=FeedbackSettings(
         adjustment=StepAdjustmentSettings(path_following=False)))
-    if cell.mode == "fixed":
+    if cell.mode.startswith("fixed"):
         settings = ClosedLoopSettings(feedback=False)
+    stabilizer = StabilizerConfig(
+        swing_abduction_gain=SWING_ABDUCTION_GAIN if cell.mode.endswith("+hip") else 0.0)
     result = run_closed_loop_walk(gait, cell.model, SimulationConfig(pushes=pushes),
-                                  settings=settings)
+                                  settings=settings, stabilizer=stabilizer)
     return result.survived, result.failure
 
 
@@ -218,6 +224,10 @@ def grid(
 def summarize(results: Sequence[CellResult]) -> dict[str, Any]:
     """Per model and mode: the grid of largest survived impulses, the worst case, the share.
 
+    Each mode other than ``fixed`` is also compared with ``fixed`` (when the results hold
+    it): ``cells_better`` / ``cells_worse`` count the cells with a larger / smaller survived
+    impulse, ``worst_vs_fixed`` is the ratio of the worst cases.
+
     Models are keyed ``lipm``, ``cipm``, ``cipm_linearized``, ``ipm``.
 
     The share of the grid survived counts each cell as the share of the search range
@@ -246,6 +256,19 @@ def summarize(results: Sequence[CellResult]) -> dict[str, Any]:
     for modes in out.values():
         for entry in modes.values():
             entry["share_survived"] = round(entry["share_survived"] / max(entry["cells"], 1), 4)
+        fixed = modes.get("fixed")
+        if fixed is None:
+            continue
+        for mode, entry in modes.items():
+            if mode == "fixed":
+                continue
+            pairs = [(value, fixed["impulse_ns"].get(direction, {}).get(phase))
+                     for direction, phases in entry["impulse_ns"].items()
+                     for phase, value in phases.items()]
+            entry["cells_better"] = sum(1 for v, f in pairs if f is not None and v > f)
+            entry["cells_worse"] = sum(1 for v, f in pairs if f is not None and v < f)
+            if fixed["worst_ns"] > 0.0:
+                entry["worst_vs_fixed"] = round(entry["worst_ns"] / fixed["worst_ns"], 3)
     return out
 
 
