@@ -194,3 +194,36 @@ def test_a_command_given_before_the_adjustment_is_kept() -> None:
         else:
             last = max(landings)
             assert landings[last - 1][0] - landings[last - 2][0] == pytest.approx(0.08)
+
+
+def test_an_adjustment_during_a_reversal_keeps_the_reversal() -> None:
+    """Velocity mode, two steps ahead: a landing moved after the set-off backward was planned.
+
+    The reversal (given before the closing step was planned) lives in the planner copy the
+    replan starts from; the walk's planner has consumed it by planning the set-off. The
+    replanned walk still closes, stands and walks backward (before the command log it
+    walked on forward: the consumed start and the cancelled stop were taken over).
+    """
+    gait = GaitParameters(num_steps=6)
+    walk = OnlineWalk(gait, LipmParameters(), start_time=0.0, steps_ahead=2, continuous=True)
+    walk.advance(0.0)
+    walk.command_velocity(0.1, 0.0)
+    now = 0.0
+    while not walk.footsteps or walk.footsteps[-1].index < 4:
+        now += 0.01
+        walk.advance(now)
+    walk.command_velocity(-0.1, 0.0)
+    assert walk.command_outcome == "reversing"
+    closing = walk.planner.last_step_index
+    while walk.planner.standing or walk.planner.gait.step_length > 0.0:
+        now += 0.01
+        walk.advance(now)
+    before = walk.chunk_of(closing - 1)
+    assert before is not None
+    own = next(f for f in before.footsteps if f.index == closing - 1)
+    at = max(now, float(before.time[0]) + gait.double_support_duration + 0.05)
+    walk.adjust_landing(closing - 1, at, own.position_in_world + np.array([0.005, 0.0, 0.0]))
+    walk.advance(at + 10.0)
+    assert walk.planner.gait.step_length < 0.0
+    landings = [f.position_in_world[0] for f in walk.footsteps if f.index > closing + 2]
+    assert len(landings) > 4 and landings[-1] < landings[0] - 0.2

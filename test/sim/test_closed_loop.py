@@ -13,6 +13,7 @@ from cipm_core.errors import ParameterError
 from cipm_core.gait import CipmParameters, GaitParameters, LipmParameters, SupportPhase, plan_walk
 from cipm_tools.closed_loop import ClosedLoopResult, ClosedLoopSettings, run_closed_loop_walk
 from cipm_tools.push_recovery import (
+    MODES,
     PHASES,
     PUSH_DURATION,
     PUSH_STEP,
@@ -21,6 +22,7 @@ from cipm_tools.push_recovery import (
     push_start,
     run_cell,
     summarize,
+    survives,
 )
 
 GAIT = GaitParameters(num_steps=4)
@@ -172,3 +174,45 @@ def test_run_cell_with_a_small_force_range() -> None:
     assert len(result.failures) == sum(not ok for _, ok in result.tried)
     survived = [force for force, ok in result.tried if ok]
     assert result.max_survived_force == max(survived, default=0.0)
+
+
+def test_summarize_compares_every_mode_with_fixed() -> None:
+    """Cells better / worse than ``fixed`` and the ratio of the worst cases, per mode."""
+    results = [
+        _result(LipmParameters(), "fixed", 0.0, "mid", 5.0),
+        _result(LipmParameters(), "fixed", 90.0, "early", 2.5),
+        _result(LipmParameters(), "fixed", 180.0, "mid", 10.0),
+        _result(LipmParameters(), "adjusted+hip", 0.0, "mid", 7.5),
+        _result(LipmParameters(), "adjusted+hip", 90.0, "early", 5.0),
+        _result(LipmParameters(), "adjusted+hip", 180.0, "mid", 7.5),
+    ]
+    summary = summarize(results)["lipm"]
+    assert summary["adjusted+hip"]["cells_better"] == 2
+    assert summary["adjusted+hip"]["cells_worse"] == 1
+    assert summary["adjusted+hip"]["worst_vs_fixed"] == pytest.approx(2.0)
+    assert "worst_vs_fixed" not in summary["fixed"]
+
+
+def test_push_cell_refuses_an_unknown_mode() -> None:
+    """The modes are fixed, adjusted and each of them with the hip strategy."""
+    assert MODES == ("fixed", "adjusted", "fixed+hip", "adjusted+hip")
+    with pytest.raises(ParameterError, match="mode"):
+        PushCell(LipmParameters(), "hip", 0.0, "mid")
+
+
+@pytest.mark.slow
+def test_counterweight_survives_the_push_towards_the_stance_foot() -> None:
+    """5 N x 0.1 s towards the stance side early in single support: falls, survives with it.
+
+    The push grid's worst cell (the slow walk, fixed footsteps, CIPM at its fair height): the
+    stabiliser alone tips over the stance foot's outer edge; with the swing-leg
+    counterweight the same walk reaches its end.
+    """
+    from cipm_core.fairness import fair_heights
+
+    gait = GaitParameters(step_length=0.10, step_period=0.8)
+    model = fair_heights(gait, models=("cipm",)).parameters("cipm")
+    without = survives(PushCell(model, "fixed", 90.0, "early"), 5.0)
+    with_hip = survives(PushCell(model, "fixed+hip", 90.0, "early"), 5.0)
+    assert not without[0] and "roll" in without[1]
+    assert with_hip == (True, "")

@@ -336,6 +336,22 @@ def test_invalid_parameter_is_refused_and_the_node_keeps_its_value(harness: Harn
 
 
 @pytest.mark.ros
+def test_counterweight_is_a_run_time_parameter_with_its_range(harness: Harness) -> None:
+    """stabilizer.swing_abduction_gain: 0 at start, 0..20, a change reaches the stabiliser."""
+    from rclpy.parameter import Parameter
+
+    node = harness.node
+    assert node.get_parameter("stabilizer.swing_abduction_gain").value == 0.0
+    described = node.describe_parameter("stabilizer.swing_abduction_gain")
+    assert described.floating_point_range[0].to_value == 20.0
+    assert not node.set_parameters(
+        [Parameter("stabilizer.swing_abduction_gain", value=25.0)])[0].successful
+    assert node.set_parameters(
+        [Parameter("stabilizer.swing_abduction_gain", value=8.0)])[0].successful
+    assert node._stabilizer.config.swing_abduction_gain == 8.0
+
+
+@pytest.mark.ros
 def test_main_exits_zero_on_sigint(ros_env: dict[str, str]) -> None:
     """The sim_bridge_node executable exits with status 0 on SIGINT."""
     env = dict(ros_env)

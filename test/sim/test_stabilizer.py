@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -315,3 +316,87 @@ def test_bad_contact_states_raise() -> None:
     """A contact state that is not a ContactState value is refused."""
     with pytest.raises(SimulationError, match="contact states"):
         AnkleStabilizer().correct(tilted(0.0, 0.0), np.zeros(12), SupportPhase.DOUBLE, (0, 7))
+
+
+# --- the swing-leg counterweight (item 4) -------------------------------------------------
+
+HIP_ROLL = {side: JOINT_NAMES.index(f"{side}_hip_roll") for side in ("l", "r")}
+COUNTERWEIGHT = StabilizerConfig(swing_compensation=False, swing_abduction_gain=8.0)
+
+
+def _delta(config: StabilizerConfig, observation: Observation, phase: SupportPhase) -> np.ndarray:
+    """Targets with ``config`` minus the targets without the counterweight."""
+    q = np.linspace(-0.3, 0.3, 12)
+    base = replace(config, swing_abduction_gain=0.0)
+    return AnkleStabilizer(config).correct(observation, q, phase) - AnkleStabilizer(
+        base
+    ).correct(observation, q, phase)
+
+
+def test_counterweight_is_off_by_default() -> None:
+    """The default stabiliser never abducts the swing leg, however far the robot tips."""
+    assert StabilizerConfig().swing_abduction_gain == 0.0
+    stabilizer = AnkleStabilizer(StabilizerConfig(swing_compensation=False))
+    assert stabilizer.swing_abduction(tilted(-0.2, 0.0), "r") == 0.0
+
+
+def test_counterweight_abducts_the_swing_leg_away_from_a_tip_to_the_stance_side() -> None:
+    """Left support tipping left (roll < 0): the right hip rolls outward, its sole stays put.
+
+    The offset is gain x (|roll| - deadband) on the swing hip roll (negative: outward for
+    the right leg) and its opposite on the swing ankle roll; nothing else changes.
+    """
+    delta = _delta(COUNTERWEIGHT, tilted(-0.05, 0.0), SupportPhase.LEFT)
+    expected = 8.0 * (0.05 - 0.02)
+    assert delta[HIP_ROLL["r"]] == pytest.approx(-expected, rel=1e-9)
+    assert delta[ANKLES["r"][1]] == pytest.approx(expected, rel=1e-9)
+    delta[[HIP_ROLL["r"], ANKLES["r"][1]]] = 0.0
+    assert np.all(delta == 0.0)
+
+
+def test_counterweight_mirrors_in_right_support() -> None:
+    """Right support tipping right (roll > 0): the left hip rolls outward (positive)."""
+    delta = _delta(COUNTERWEIGHT, tilted(0.05, 0.0), SupportPhase.RIGHT)
+    assert delta[HIP_ROLL["l"]] == pytest.approx(8.0 * 0.03, rel=1e-9)
+    assert delta[ANKLES["l"][1]] == pytest.approx(-8.0 * 0.03, rel=1e-9)
+
+
+def test_counterweight_leaves_a_tip_to_the_swing_side_and_the_deadband_alone() -> None:
+    """No offset for a tip towards the swing foot, within the deadband or in double support."""
+    for observation, phase in (
+        (tilted(0.1, 0.0), SupportPhase.LEFT),
+        (tilted(-0.1, 0.0), SupportPhase.RIGHT),
+        (tilted(-0.019, 0.0), SupportPhase.LEFT),
+        (tilted(-0.1, 0.0), SupportPhase.DOUBLE),
+    ):
+        assert np.all(_delta(COUNTERWEIGHT, observation, phase) == 0.0)
+
+
+def test_counterweight_predicts_the_roll_with_its_rate_in_the_heading_frame() -> None:
+    """An upright pelvis rolling at -0.5 rad/s about its own x axis reads as -0.05 rad."""
+    yaw = 2.0
+    rates = (math.cos(yaw) * -0.5, math.sin(yaw) * -0.5, 0.0)
+    offset = AnkleStabilizer(COUNTERWEIGHT).swing_abduction(tilted(0.0, 0.0, yaw, rates), "r")
+    assert offset == pytest.approx(-8.0 * (0.1 * 0.5 - 0.02), rel=1e-9)
+
+
+def test_counterweight_is_limited_and_counted() -> None:
+    """The offset stops at ``swing_abduction_limit``; each acting step is counted."""
+    stabilizer = AnkleStabilizer(COUNTERWEIGHT)
+    assert stabilizer.swing_abduction(tilted(-0.3, 0.0), "r") == pytest.approx(-0.4)
+    stabilizer.correct(tilted(-0.3, 0.0), np.zeros(12), SupportPhase.LEFT)
+    stabilizer.correct(tilted(0.0, 0.0), np.zeros(12), SupportPhase.LEFT)
+    assert stabilizer.abduction_count == 1
+    stabilizer.reset()
+    assert stabilizer.abduction_count == 0
+
+
+@pytest.mark.parametrize(
+    "field", ["swing_abduction_gain", "swing_abduction_deadband", "swing_abduction_lead",
+              "swing_abduction_limit"],
+)
+def test_counterweight_settings_are_validated(field: str) -> None:
+    """Negative, non-finite and too-large counterweight settings are refused by name."""
+    for value in (-0.1, math.nan, 100.0):
+        with pytest.raises(ParameterError, match=field):
+            StabilizerConfig(**{field: value})

@@ -83,6 +83,12 @@ _TRANSITION_CHUNKS = 2  # [-] chunks after a change that the template walk does 
 _SIDE_SIGN = {SupportPhase.LEFT: 1.0, SupportPhase.RIGHT: -1.0}
 _OTHER = {SupportPhase.LEFT: SupportPhase.RIGHT, SupportPhase.RIGHT: SupportPhase.LEFT}
 _FOREVER = 2**62  # [-] the closing step of a velocity-mode walk before a stop is asked for
+#: The planner fields a command sets (change, request_stop, command), for the command log.
+_COMMAND_FIELDS = (
+    "_pending_gait", "_pending_model", "_pending_rotation", "_stop_requested", "_last",
+    "_start_gait", "_transition",
+)
+_COMMAND_LOG = 256  # [-] commands kept for carry_commands_from (a replan's hand-over)
 
 
 def _forward(gait: GaitParameters) -> GaitParameters:
@@ -534,6 +540,10 @@ class GaitPlanner:
         self._sent_start_feet = False
         if self.continuous:
             self._last = _FOREVER
+        # The command log: (sequence number, the fields the command set), the newest last.
+        self._commands: tuple[tuple[int, tuple[tuple[str, object], ...]], ...] = ()
+        self._command_seq = 0
+        self._logging = False
 
     @property
     def gait(self) -> GaitParameters:
@@ -627,25 +637,51 @@ class GaitPlanner:
         return twin
 
     def carry_commands_from(self, other: GaitPlanner) -> None:
-        """Take the commands ``other`` holds for its unplanned steps (a replan's hand-over).
+        """Take the commands given to ``other`` since this planner's state (a replan's hand-over).
 
         A step adjustment replans from a copy made before a later step was planned; the
-        commands given since (a /cmd_vel, a parameter change, a stop, a start) are held by
-        the walk's current planner and would be lost with it. This takes them over: the
-        pending gait, model and foot rotation, the stop (the closing step's index) and the
-        start, from this planner's next step on.
+        commands given since (a /cmd_vel, a parameter change, a stop, a start) went to the
+        walk's current planner and would be lost with it. Every command is logged with what
+        it set (the pending gait, model and foot rotation, the stop and its closing step's
+        index, the start); this sets the same on this planner, in order, for each command
+        ``other`` took after the last one this planner has. What ``other`` has consumed
+        since, by planning (a start planned as its set-off, a pending gait planned with), is
+        not a command: this planner, which has not planned those steps, keeps it. The stop's
+        closing step keeps its index.
 
         Args:
-            other: The planner whose commands to take (the walk's current one).
+            other: The walk's current planner, of which this planner is an earlier state's
+                copy (or a copy of one).
         """
-        self._pending_gait = other._pending_gait
-        self._pending_model = other._pending_model
-        self._pending_rotation = other._pending_rotation
-        self._stop_requested = other._stop_requested
-        self._last = other._last
-        self._start_gait = other._start_gait
-        self._transition = max(self._transition, other._transition)
+        for seq, fields in other._commands:
+            if seq <= self._command_seq:
+                continue
+            for name, value in fields:
+                setattr(self, name, value)
+            self._commands = (*self._commands[1 - _COMMAND_LOG:], (seq, fields))
+            self._command_seq = seq
         self.feasibility = other.feasibility
+
+    @contextmanager
+    def _logged(self) -> Iterator[None]:
+        """Log what the command in the block sets (the outermost one: command() -> change())."""
+        if self._logging:
+            yield
+            return
+        before = tuple(getattr(self, name) for name in _COMMAND_FIELDS)
+        self._logging = True
+        try:
+            yield
+        finally:
+            self._logging = False
+        fields = tuple(
+            (name, getattr(self, name))
+            for name, old in zip(_COMMAND_FIELDS, before, strict=True)
+            if getattr(self, name) is not old
+        )
+        if fields:
+            self._command_seq += 1
+            self._commands = (*self._commands[1 - _COMMAND_LOG:], (self._command_seq, fields))
 
     def change(
         self,
@@ -678,15 +714,16 @@ class GaitPlanner:
         new_gait, built, rotation = self._checked(
             gait, model, foot_rotation, may_reverse=gait is None or not self._in_walk()
         )
-        if gait is not None:
-            self._pending_gait = new_gait
-            if not self._stop_requested and not self.continuous:
-                self._last = max(new_gait.num_steps - 1, self._next, 1)
-        if model is not None:
-            self._pending_model = built
-        if foot_rotation is not None:
-            self._pending_rotation = rotation
-        self._transition = _TRANSITION_CHUNKS
+        with self._logged():
+            if gait is not None:
+                self._pending_gait = new_gait
+                if not self._stop_requested and not self.continuous:
+                    self._last = max(new_gait.num_steps - 1, self._next, 1)
+            if model is not None:
+                self._pending_model = built
+            if foot_rotation is not None:
+                self._pending_rotation = rotation
+            self._transition = _TRANSITION_CHUNKS
 
     def set_gait(self, gait: GaitParameters) -> None:
         """Use new walk parameters from the next unplanned step on (:meth:`change`).
@@ -794,12 +831,13 @@ class GaitPlanner:
         In velocity mode a start not planned yet is cancelled instead (the robot keeps
         standing).
         """
-        if self.continuous and self.standing:
-            self._start_gait = None
-            return
-        self._stop_requested = True
-        self._transition = _TRANSITION_CHUNKS
-        self._last = max(min(self._last, self._next), self._set_off + 1)
+        with self._logged():
+            if self.continuous and self.standing:
+                self._start_gait = None
+                return
+            self._stop_requested = True
+            self._transition = _TRANSITION_CHUNKS
+            self._last = max(min(self._last, self._next), self._set_off + 1)
 
     def command(self, gait: GaitParameters | None) -> str:
         """Velocity mode: walk with ``gait`` from the next unplanned chunk, or stop (None).
@@ -823,32 +861,33 @@ class GaitPlanner:
         """
         if not self.continuous:
             raise ParameterError("command() needs a velocity-mode planner (continuous=True)")
-        if gait is None:
-            if self.standing:
-                self._start_gait = None
-                return "standing"
-            if self._next > self._last:  # the closing step is planned: only the start goes
+        with self._logged():
+            if gait is None:
+                if self.standing:
+                    self._start_gait = None
+                    return "standing"
+                if self._next > self._last:  # the closing step is planned: only the start goes
+                    self._start_gait = None
+                    return "stopping"
+                self.request_stop()
                 self._start_gait = None
                 return "stopping"
-            self.request_stop()
-            self._start_gait = None
-            return "stopping"
-        walking = not self.standing and not self._next > self._last
-        reverse = walking and (gait.step_length < 0.0) != (self.gait.step_length < 0.0)
-        if walking and not reverse and not self._stop_requested:
-            self.change(gait=gait)
-            return "changed"
-        # Set off with it once standing: checked now, on its own template walk.
-        self._checked(gait, None, None, may_reverse=True)
-        if walking and not reverse:  # a stop asked for but not planned yet: walk on
-            self.change(gait=gait)
-            self._stop_requested = False
-            self._last = _FOREVER
-            return "changed"
-        if walking:
-            self.request_stop()
-        self._start_gait = gait
-        return "reversing" if walking else "setting off"
+            walking = not self.standing and not self._next > self._last
+            reverse = walking and (gait.step_length < 0.0) != (self.gait.step_length < 0.0)
+            if walking and not reverse and not self._stop_requested:
+                self.change(gait=gait)
+                return "changed"
+            # Set off with it once standing: checked now, on its own template walk.
+            self._checked(gait, None, None, may_reverse=True)
+            if walking and not reverse:  # a stop asked for but not planned yet: walk on
+                self.change(gait=gait)
+                self._stop_requested = False
+                self._last = _FOREVER
+                return "changed"
+            if walking:
+                self.request_stop()
+            self._start_gait = gait
+            return "reversing" if walking else "setting off"
 
     def _checked(
         self,
