@@ -2,17 +2,22 @@
 
 For each model (LIPM, CIPM, IPM at the fairness rule's heights for the slow walk) and mode
 (``fixed``: the footsteps as planned; ``adjusted``: step adjustment from the estimated
-state), a grid of 8 directions (every 45 deg, 0 forward, 90 left = towards the stance foot)
-x 4 phases (double support, early / mid / late single support) is searched by bisection up
-to 40 N (:mod:`cipm_tools.push_recovery`), through the closed-loop offline pipeline (the
-same library calls as the nodes). The cells run on :class:`cipm_tools.distributed.
-WalkExecutor` (a local Dask cluster by default). Ends with one JSON line; ``--figure``
-writes the polar plots.
+state; ``fixed+hip`` and ``adjusted+hip``: each with the stabiliser's swing-leg
+counterweight, a lateral hip strategy), a grid of 8 directions (every 45 deg, 0 forward, 90
+left = towards the stance foot) x 4 phases (double support, early / mid / late single
+support) is searched by bisection up to 40 N (:mod:`cipm_tools.push_recovery`), through the
+closed-loop offline pipeline (the same library calls as the nodes). The cells run on
+:class:`cipm_tools.distributed. WalkExecutor` (a local Dask cluster by default). Ends with
+one JSON line; ``--figure`` writes the polar plots.
 
 Usage::
 
     .venv/bin/python bench/push_bench.py [--workers N | --scheduler ADDRESS]
-        [--models lipm,cipm,ipm] [--quick] [--json-out FILE] [--figure FILE]
+        [--models lipm,cipm,ipm] [--modes fixed,adjusted,fixed+hip,adjusted+hip] [--quick]
+        [--json-out FILE] [--figure FILE]
+
+Each mode other than ``fixed`` is compared with ``fixed`` in the summary: the ratio of the
+worst cases (``worst_vs_fixed``) and the cells it survives more / less of.
 """
 
 from __future__ import annotations
@@ -131,10 +136,13 @@ def main(argv: list[str] | None = None) -> int:
     summary = summarize(results)
     for model, entry in summary.items():
         for mode, values in entry.items():
-            print(f"{model} {mode}: worst {values['worst_ns']:.2f} N·s"
-                  f" ({values.get('worst_vs_fixed', math.nan):.2f}x fixed), share survived"
-                  f" {values['share_survived']:.3f}, cells better / worse than fixed"
-                  f" {values.get('cells_better', '-')} / {values.get('cells_worse', '-')}")
+            compared = (
+                f" ({values['worst_vs_fixed']:.2f}x fixed; cells better / worse than fixed"
+                f" {values['cells_better']} / {values['cells_worse']})"
+                if "worst_vs_fixed" in values else ""
+            )
+            print(f"{model} {mode}: worst {values['worst_ns']:.2f} N·s{compared}, share"
+                  f" survived {values['share_survived']:.3f}")
     if args.json_out is not None:
         args.json_out.write_text(json.dumps(
             {"summary": summary, "cells": [cell_record(r) for r in results]}, indent=1))

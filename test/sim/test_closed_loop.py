@@ -216,3 +216,16 @@ def test_counterweight_survives_the_push_towards_the_stance_foot() -> None:
     with_hip = survives(PushCell(model, "fixed+hip", 90.0, "early"), 5.0)
     assert not without[0] and "roll" in without[1]
     assert with_hip == (True, "")
+
+
+@pytest.mark.slow
+def test_counterweight_leaves_a_nominal_walk_bit_for_bit() -> None:
+    """Without a push the predicted roll stays inside the deadband: the same walk exactly."""
+    from cipm_sim_bridge.stabilizer import SWING_ABDUCTION_GAIN, StabilizerConfig
+
+    with_hip = run_closed_loop_walk(
+        GAIT, CipmParameters(), settings=ClosedLoopSettings(feedback=False),
+        stabilizer=StabilizerConfig(swing_abduction_gain=SWING_ABDUCTION_GAIN),
+    )
+    assert with_hip.survived
+    np.testing.assert_array_equal(with_hip.com_position, _walk("open").com_position)
