@@ -7,7 +7,7 @@ counterweight, a lateral hip strategy), a grid of 8 directions (every 45 deg, 0 
 left = towards the stance foot) x 4 phases (double support, early / mid / late single
 support) is searched by bisection up to 40 N (:mod:`cipm_tools.push_recovery`), through the
 closed-loop offline pipeline (the same library calls as the nodes). The cells run on
-:class:`cipm_tools.distributed. WalkExecutor` (a local Dask cluster by default). Ends with
+:class:`cipm_tools.distributed.WalkExecutor` (a local Dask cluster by default). Ends with
 one JSON line; ``--figure`` writes the polar plots.
 
 Usage::
