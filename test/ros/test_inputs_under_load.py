@@ -257,7 +257,10 @@ def test_a_flood_of_bad_chunks_leaves_a_lockstep_walk_unchanged(
     quiet = _walk(ros_env, tmp_path / "quiet")
     with _Flood(ros_env, start=1.0, duration=3.0) as flood:
         flooded = _walk(ros_env, tmp_path / "flooded")
-    assert flood.started_at < 2.0  # mid-walk: the walk ends at about 4.9 s
+    # Mid-walk (the walk ends at about 4.9 s of sim time). The flood's node sees its first
+    # /clock only once DDS has matched it with the bridge: on a loaded machine (CI) that
+    # came at 2.85 s once; the flood then still covers the walk's last two seconds.
+    assert flood.started_at < 3.5
     assert flood.sent > 4000  # both topics, 3 s at (nearly) 1 kHz each
     for data in (quiet, flooded):
         assert (data["gaps"], data["duplicates"], data["out_of_order"]) == (0, 0, 0)
