@@ -182,6 +182,13 @@ def _ry(angle: float) -> FloatArray:
 _Vector = tuple[float, float, float]
 
 
+def _tilt_rates(observation: Observation, yaw: float) -> tuple[float, float]:
+    """Pelvis roll and pitch rates in its heading frame (yaw [rad]) [rad/s]."""
+    cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+    omega_x, omega_y, _ = observation.base_angular_velocity_in_world.tolist()
+    return cos_yaw * omega_x + sin_yaw * omega_y, -sin_yaw * omega_x + cos_yaw * omega_y
+
+
 def _sole_position_in_pelvis(leg: LegGeometry, angles: Sequence[float]) -> _Vector:
     """Sole origin in the pelvis frame [m], the :meth:`AnkleStabilizer.sole_in_pelvis` FK.
 
@@ -297,10 +304,7 @@ class AnkleStabilizer:
             else observation.right_sole_orientation_in_world
         )
         foot_roll, foot_pitch, _ = roll_pitch_yaw(sole)
-        cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
-        omega_x, omega_y, _ = observation.base_angular_velocity_in_world.tolist()
-        roll_rate = cos_yaw * omega_x + sin_yaw * omega_y
-        pitch_rate = -sin_yaw * omega_x + cos_yaw * omega_y
+        roll_rate, pitch_rate = _tilt_rates(observation, yaw)
         pitch_correction = cfg.tilt_gain * (pitch - foot_pitch) + cfg.tilt_rate_gain * pitch_rate
         roll_correction = cfg.tilt_gain * (roll - foot_roll) + cfg.tilt_rate_gain * roll_rate
         return pitch_correction, roll_correction
@@ -484,8 +488,7 @@ class AnkleStabilizer:
     ) -> float:
         """:meth:`swing_abduction` for a pelvis roll and yaw already computed [rad]."""
         cfg = self._config
-        omega_x, omega_y, _ = observation.base_angular_velocity_in_world.tolist()
-        roll_rate = math.cos(yaw) * omega_x + math.sin(yaw) * omega_y
+        roll_rate, _ = _tilt_rates(observation, yaw)
         predicted = roll + cfg.swing_abduction_lead * roll_rate
         # Roll < 0 tips the robot towards +y: towards the stance side when the right leg
         # swings; outward for the right leg is a negative hip roll.
