@@ -2,15 +2,15 @@
 
 One *cell* is (model, mode, direction, phase): a 0.1 s push on the trunk of the closed-loop
 offline walk (:func:`cipm_tools.closed_loop.run_closed_loop_walk`, the same library calls as
-the four nodes) during step :data:`PUSH_STEP` (left stance: a push at 90 deg goes towards the
-stance side), with the step adjustment on (``adjusted``) or off (``fixed``: the footsteps as
-planned), each also with the stabiliser's swing-leg counterweight (``fixed+hip``,
-``adjusted+hip``: :data:`cipm_sim_bridge.stabilizer.SWING_ABDUCTION_GAIN`, a lateral hip
-strategy; the stabiliser's other gains are the defaults in every mode). The cell's result
-is the largest force survived, found by bisection on ``[0, max_force]`` to ``resolution``
-(survival assumed monotonic in the force: a cell survives every force below its largest);
-the walk survives when it reaches its end and the
-settle time without breaking a fall criterion. Cells are independent, so they run through
+the four nodes) during step :data:`PUSH_STEP` (left stance: a push at 90 deg goes towards
+the stance side), with the step adjustment on (``adjusted``) or off (``fixed``: the
+footsteps as planned), each also with the stabiliser's swing-leg counterweight
+(``fixed+hip``, ``adjusted+hip``: :data:`cipm_sim_bridge.stabilizer.SWING_ABDUCTION_GAIN`, a
+lateral hip strategy; the stabiliser's other gains are the defaults in every mode). The
+cell's result is the largest force survived, found by bisection on ``[0, max_force]`` to
+``resolution`` (survival assumed monotonic in the force: a cell survives every force below
+its largest); the walk survives when it reaches its end and the settle time without breaking
+a fall criterion. Cells are independent, so they run through
 :class:`cipm_tools.distributed.WalkExecutor` (one task per cell, results in grid order).
 
 Phases (:data:`PHASES`), from the start of the step's chunk: ``dsp`` starts 0.02 s into

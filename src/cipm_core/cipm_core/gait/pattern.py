@@ -658,9 +658,13 @@ class GaitPlanner:
                 continue
             for name, value in fields:
                 setattr(self, name, value)
-            self._commands = (*self._commands[1 - _COMMAND_LOG:], (seq, fields))
-            self._command_seq = seq
+            self._log_command(seq, fields)
         self.feasibility = other.feasibility
+
+    def _log_command(self, seq: int, fields: tuple[tuple[str, object], ...]) -> None:
+        """Append a command to the log (the latest ``_COMMAND_LOG`` kept)."""
+        self._commands = (*self._commands[1 - _COMMAND_LOG:], (seq, fields))
+        self._command_seq = seq
 
     @contextmanager
     def _logged(self) -> Iterator[None]:
@@ -680,8 +684,7 @@ class GaitPlanner:
             if getattr(self, name) is not old
         )
         if fields:
-            self._command_seq += 1
-            self._commands = (*self._commands[1 - _COMMAND_LOG:], (self._command_seq, fields))
+            self._log_command(self._command_seq + 1, fields)
 
     def change(
         self,
