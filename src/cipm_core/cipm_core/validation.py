@@ -60,7 +60,8 @@ def real(
         error: Exception class to raise.
 
     Returns:
-        ``float(value)``.
+        ``float(value)``; a numpy float of less than double precision as its shortest
+        decimal (``numpy.float32(0.1)`` gives 0.1).
 
     Raises:
         CipmError: ``error``, for a bool, a non-number, NaN, inf or an int too large for a
@@ -73,7 +74,12 @@ def real(
             f"finite number{suffix}{_NOT_BOOL if isinstance(value, (bool, np.bool_)) else ''}"
         )
     try:
-        number = float(value)  # type: ignore[arg-type]
+        if isinstance(value, np.floating) and value.dtype.itemsize < 8:
+            # A single- or half-precision number means its shortest decimal: float32(0.1)
+            # is 0.1, not 0.10000000149011612 (which puts 0.1 s off the 2 ms sample grid).
+            number = float(np.format_float_positional(value, unique=True, trim="-"))
+        else:
+            number = float(value)  # type: ignore[arg-type]
     except (OverflowError, ValueError, TypeError):
         number = math.inf
     if not math.isfinite(number):
@@ -123,11 +129,13 @@ def flag(name: str, value: object, error: type[CipmError] = ParameterError) -> b
 
 
 def check_dataclass_fields(obj: object) -> None:
-    """Check every field of a dataclass against its annotation: float, int or bool.
+    """Check every field of a dataclass against its annotation and store it as that type.
 
     A ``float`` field takes a finite int or float (not a bool), an ``int`` field an
-    integer (not a bool), a ``bool`` field True or False. Other fields are not checked.
-    Values are kept as given.
+    integer (not a bool), a ``bool`` field True or False; numpy scalars are accepted and
+    stored as the Python ``float``, ``int`` or ``bool`` (a ``numpy.float32`` step period
+    would otherwise carry single precision into every sample time). Other fields are not
+    checked.
 
     Args:
         obj: A dataclass instance whose annotations are the strings ``"float"``, ``"int"``
@@ -140,11 +148,15 @@ def check_dataclass_fields(obj: object) -> None:
         value = getattr(obj, f.name)
         kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
         if kind == "float":
-            real(f.name, value)
+            converted: object = real(f.name, value)
         elif kind == "int":
-            integer(f.name, value)
+            converted = integer(f.name, value)
         elif kind == "bool":
-            flag(f.name, value)
+            converted = flag(f.name, value)
+        else:
+            continue
+        if type(value) is not type(converted):
+            object.__setattr__(obj, f.name, converted)  # frozen dataclasses too
 
 
 def float_array(

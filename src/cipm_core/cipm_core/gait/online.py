@@ -40,6 +40,21 @@ from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.pendulum import FloatArray, PendulumModel
 from cipm_core.gait.step_adjustment import move_landing
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
+from cipm_core.gait.walk_state import (
+    KEEP,
+    RULES,
+    Adjustment,
+    Change,
+    Command,
+    Decision,
+    Effect,
+    Rejection,
+    Stop,
+    Velocity,
+    WalkState,
+    refusal,
+    state_of,
+)
 from cipm_core.robot.feasibility import RobotFeasibility
 
 #: Largest extra sideways acceleration a side step may ask of the double support that follows
@@ -177,6 +192,118 @@ class OnlineWalk:
         """Time of the first sample not yet planned [s]."""
         return self.planner.next_chunk_start_time
 
+    @property
+    def state(self) -> WalkState:
+        """Where the walk is (:mod:`cipm_core.gait.walk_state`)."""
+        return state_of(self.planner, self.aborted)
+
+    def handle(self, command: Command, now: float = math.nan) -> Decision:
+        """The one transition function: every command a running walk takes passes here.
+
+        The rule of the pair (state, command) (:data:`~cipm_core.gait.walk_state.RULES`)
+        says when the command takes effect or why it is refused; an accepted command is then
+        checked whole, and refused with the check's reason if that fails. A refused command
+        changes nothing.
+
+        Args:
+            command: The command.
+            now: Current clock time [s] (rejections and adjustments need it).
+
+        Returns:
+            The decision: accepted or not, from which step, and a line for the log.
+        """
+        state = self.state
+        rule = RULES[(state, command.kind)]
+        if rule.effect is Effect.REFUSED:
+            return refusal(command.kind, state, rule.text, ParameterError(rule.text))
+        try:
+            if isinstance(command, Change):
+                step, message = self._change(command)
+                result: object = None
+            elif isinstance(command, Velocity):
+                step, message, result = self._velocity(command)
+            elif isinstance(command, Stop):
+                step, message = self._stop()
+                result = None
+            elif isinstance(command, Rejection):
+                event = self._reject(command.step, now, command.reason)
+                step, message, result = command.step, event.message, event
+            else:
+                result = self._adjust(command, now)
+                step, message = command.step, f"step {command.step}: landing moved"
+        except CipmError as error:
+            return refusal(command.kind, state, str(error), error)
+        if rule.effect is Effect.NOTHING:
+            step = None
+        effect = rule.effect if step is not None else Effect.NOTHING
+        return Decision(command.kind, state, True, effect, step,
+                        f"{command.kind.value} ({state.value}): {message}", None, result)
+
+    def _change(self, command: Change) -> tuple[int | None, str]:
+        """Apply a parameter change from the next unplanned step (checked whole first)."""
+        planner = self.planner
+        gait = command.gait
+        if gait is not None and self.continuous and self._walk_speed() is not None:
+            # Velocity mode: the speed and the side step are the velocity command's, kept
+            # through the change at the new step period.
+            forward, lateral = self._walk_speed()  # type: ignore[misc]
+            gait = dataclasses.replace(gait, step_length=forward * gait.step_period,
+                                       lateral_step=lateral * gait.step_period)
+        if command.steps_ahead is not None and not command.steps_ahead >= 1:
+            raise ParameterError(f"steps_ahead {command.steps_ahead} must be >= 1")
+        nothing = gait is None and command.model is None and command.foot_rotation is None
+        if nothing and command.feasibility is KEEP:
+            if command.steps_ahead is not None:
+                self.steps_ahead = command.steps_ahead
+                return planner.next_step_index, f"steps_ahead {self.steps_ahead}"
+            return None, "nothing to change"
+        before = planner.feasibility
+        if command.feasibility is not KEEP:
+            planner.feasibility = command.feasibility  # type: ignore[assignment]
+        try:  # change() is all or nothing; the robot check is put back if it refuses
+            if nothing:  # only the robot check: the current gait must pass it
+                planner.change(gait=planner.gait)
+            else:
+                planner.change(gait=gait, model=command.model,
+                               foot_rotation=command.foot_rotation)
+        except CipmError:
+            planner.feasibility = before
+            raise
+        if self._target is not None and gait is not None:
+            target = self._target
+            self._target = dataclasses.replace(
+                gait, step_length=target.speed * gait.step_period,
+                lateral_step=target.lateral_step / target.step_period * gait.step_period)
+        if command.steps_ahead is not None:
+            self.steps_ahead = command.steps_ahead
+        new = planner.gait
+        return planner.next_step_index, (
+            f"from step {planner.next_step_index}: model {planner.model.name}, step_length "
+            f"{new.step_length:.4f} m, step_period {new.step_period} s, feet "
+            f"{'flat' if planner.foot_rotation.flat else 'heel-toe'}"
+        )
+
+    def _walk_speed(self) -> tuple[float, float] | None:
+        """Velocity mode: the commanded (forward, lateral) speed [m/s], if walking to one."""
+        if self._target is not None:
+            return self._target.speed, self._target.lateral_step / self._target.step_period
+        if self._last_command is not None and self._last_command[0] != 0.0:
+            return self._last_command
+        return None
+
+    def _stop(self) -> tuple[int | None, str]:
+        planner = self.planner
+        if self.continuous:
+            outcome = planner.command(None)
+            self._target = None
+            self._last_command = (0.0, 0.0)
+            if outcome == "standing":
+                return None, "standing"
+            return planner.last_step_index, f"step {planner.last_step_index} closes the walk"
+        planner.request_stop()
+        self._target = None
+        return planner.last_step_index, f"step {planner.last_step_index} closes the walk"
+
     def advance(self, now: float) -> list[WalkTrajectory]:
         """Plan chunks until the plan reaches ``now + steps_ahead * step_period``.
 
@@ -301,11 +428,24 @@ class OnlineWalk:
         Returns:
             The replacement chunk, then the next step's chunk (to be published).
 
+        Through :meth:`handle` (:class:`~cipm_core.gait.walk_state.Adjustment`).
+
         Raises:
-            ParameterError: The step is not kept, or it is the closing chunk.
+            ParameterError: The state refuses adjustments, the step is not kept, or it is
+                the closing chunk.
             InfeasibleStepError: The next step cannot be planned from the new landing
                 (nothing changed).
         """
+        decision = self.handle(Adjustment(step_index, landing, touchdown, dry_run), now)
+        if not decision.accepted:
+            assert decision.error is not None
+            raise decision.error
+        return decision.result  # type: ignore[return-value]
+
+    def _adjust(self, command: Adjustment, now: float) -> list[WalkTrajectory]:
+        """What :meth:`adjust_landing` does, once the state allows it."""
+        step_index, landing, dry_run = command.step, command.landing, command.dry_run
+        touchdown = command.touchdown
         chunk = self.chunk_of(step_index)
         if chunk is None:
             raise ParameterError(f"step {step_index} is not one of the kept chunks")
@@ -380,6 +520,21 @@ class OnlineWalk:
             self._target = None
 
     def reject(self, step_index: int, now: float, reason: str) -> RecoveryEvent:
+        """Plan an infeasible step again with the next recovery (through :meth:`handle`).
+
+        Args:
+            step_index: The infeasible step.
+            now: Current clock time [s]; a step that started before it cannot be replanned.
+            reason: Why it is infeasible (for the event's message).
+
+        Returns:
+            What was done (also appended to :attr:`events`).
+        """
+        decision = self.handle(Rejection(step_index, reason), now)
+        assert isinstance(decision.result, RecoveryEvent), decision
+        return decision.result
+
+    def _reject(self, step_index: int, now: float, reason: str) -> RecoveryEvent:
         """Plan an infeasible step again with the next recovery (see the module docstring).
 
         The chunks of that step and of every later one are dropped; :meth:`advance` plans
@@ -518,6 +673,46 @@ class OnlineWalk:
         )
 
     def command_velocity(self, forward: float, lateral: float) -> GaitParameters:
+        """Apply a velocity command from the next unplanned step on (through :meth:`handle`).
+
+        See :meth:`_command_velocity`; a refused command raises its reason.
+
+        Args:
+            forward: Forward speed [m/s] (< 0 backward).
+            lateral: Sideways speed, + to the left [m/s].
+
+        Returns:
+            The walk parameters now in effect for the next unplanned step (or to set off
+            with).
+
+        Raises:
+            ParameterError: The state refuses it, or as :meth:`_command_velocity`.
+            InfeasibleStepError: The model or the robot cannot realise the step.
+        """
+        decision = self.handle(Velocity(forward, lateral))
+        if not decision.accepted:
+            assert decision.error is not None
+            raise decision.error
+        return decision.result  # type: ignore[return-value]
+
+    def _velocity(self, command: Velocity) -> tuple[int | None, str, GaitParameters]:
+        gait = self._command_velocity(command.forward, command.lateral)
+        outcome = self.command_outcome
+        planner = self.planner
+        if outcome in ("unchanged", "standing"):
+            return None, outcome, gait
+        if outcome in ("setting off", "reversing"):
+            step = planner.next_step_index if planner.standing else planner.last_step_index + 2
+        elif outcome == "stopping":
+            step = planner.last_step_index
+        else:
+            step = planner.next_step_index
+        return step, (
+            f"{outcome}: from step {step} step_length {gait.step_length:.4f} m, lateral_step "
+            f"{gait.lateral_step:.4f} m"
+        ), gait
+
+    def _command_velocity(self, forward: float, lateral: float) -> GaitParameters:
         """Apply a velocity command from the next unplanned step on.
 
         The step length becomes ``forward * step_period`` (< 0: backward) and the side step

@@ -52,6 +52,46 @@ def require_finite(obj: object) -> None:
             raise ParameterError(f"{f.name} is {value}; it must be a finite number")
 
 
+#: The shortest step [m]: a shorter one would put a foot down where it already stands
+#: (stepping in place is not implemented).
+MIN_STEP_LENGTH = 0.001
+
+#: How far a phase duration may lie off the dt grid and still count as whole samples [-]
+#: (products such as 0.8 x 0.2 = 0.16000000000000003 s are on the grid).
+GRID_TOLERANCE = 1e-6
+
+
+def whole_samples(name: str, duration: float, dt: float) -> int:
+    """The number of samples of a phase, which must be a whole number of ``dt``.
+
+    Every instant the planner decides (a step's start, a phase's end) is a sample index on
+    the dt grid, so each phase lasts a whole number of samples.
+
+    Args:
+        name: The phase, for the message.
+        duration: Its duration [s].
+        dt: Sample period [s].
+
+    Returns:
+        ``round(duration / dt)``.
+
+    Raises:
+        ParameterError: ``duration`` is not a whole number of samples (within
+            :data:`GRID_TOLERANCE` of a sample); the message names the nearest allowed
+            durations.
+    """
+    ratio = duration / dt
+    n = round(ratio)
+    if not abs(ratio - n) <= GRID_TOLERANCE:
+        low, high = math.floor(ratio) * dt, math.ceil(ratio) * dt
+        raise ParameterError(
+            f"{name} {duration:.9g} s is not a whole number of dt {dt} s samples "
+            f"({ratio:.6g}); every phase of a walk lasts whole samples: use "
+            f"{low:.9g} s or {high:.9g} s"
+        )
+    return n
+
+
 def require_positive(name: str, value: float, unit: str) -> None:
     """Raise ParameterError unless ``value > 0``.
 
@@ -77,10 +117,10 @@ class GaitParameters:
     foot) and ends at rest again.
 
     Attributes:
-        step_length: S, forward distance between consecutive footholds [m]; nonzero (< 0:
-            backward walking, each single support the forward one reflected), and the
-            steady step must stay within the leg's reach (max_leg_length) for the model's
-            height.
+        step_length: S, forward distance between consecutive footholds [m]; at least 1 mm
+            either way (< 0: backward walking, each single support the forward one
+            reflected), and the steady step must stay within the leg's reach
+            (max_leg_length) for the model's height.
         step_period: T, duration of one SSP plus one DSP [s].
         double_support_ratio: Share of T spent in double support, in (0, 1).
         foot_separation: Lateral distance between the left and right footholds [m] (default:
@@ -133,10 +173,11 @@ class GaitParameters:
 
     def __post_init__(self) -> None:
         require_finite(self)
-        if self.step_length == 0.0:
+        if not abs(self.step_length) >= MIN_STEP_LENGTH:
             raise ParameterError(
-                "step_length 0.0 m is not allowed; it must be nonzero (> 0 forward, < 0 "
-                "backward): stepping in place is not implemented"
+                f"step_length {self.step_length} m is not allowed; it must be at least "
+                f"{MIN_STEP_LENGTH} m forward (> 0) or backward (< 0): stepping in place is not "
+                "implemented"
             )
         require_positive("step_period", self.step_period, "s")
         if not 0.0 < self.double_support_ratio < 1.0:
@@ -181,6 +222,15 @@ class GaitParameters:
                 f"would have {longest / self.dt:.3g} samples, more than the {MAX_SAMPLES} "
                 f"samples a walk may have, so dt >= {longest / (MAX_SAMPLES - 1):.3g} s"
             )
+        for name, duration in (
+            ("start_duration", self.start_duration),
+            ("stop_duration", self.stop_duration),
+            ("double support (double_support_ratio x step_period)",
+             self.double_support_duration),
+            ("single support ((1 - double_support_ratio) x step_period)",
+             self.single_support_duration),
+        ):
+            whole_samples(name, duration, self.dt)
         if not self.swing_height < self.max_leg_length:
             raise ParameterError(
                 f"swing_height {self.swing_height} m must be below max_leg_length "
@@ -226,6 +276,31 @@ class GaitParameters:
     def double_support_duration(self) -> float:
         """Duration of one double support, ratio T [s]."""
         return self.step_period * self.double_support_ratio
+
+    @property
+    def start_samples(self) -> int:
+        """Samples of the start double support [-]."""
+        return whole_samples("start_duration", self.start_duration, self.dt)
+
+    @property
+    def stop_samples(self) -> int:
+        """Samples of the stop double support [-] (its end sample not counted)."""
+        return whole_samples("stop_duration", self.stop_duration, self.dt)
+
+    @property
+    def double_support_samples(self) -> int:
+        """Samples of one double support [-]."""
+        return whole_samples("double support", self.double_support_duration, self.dt)
+
+    @property
+    def single_support_samples(self) -> int:
+        """Samples of one single support [-]."""
+        return whole_samples("single support", self.single_support_duration, self.dt)
+
+    @property
+    def step_samples(self) -> int:
+        """Samples of one step period, double plus single support [-]."""
+        return self.double_support_samples + self.single_support_samples
 
     @property
     def speed(self) -> float:

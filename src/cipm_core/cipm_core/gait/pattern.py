@@ -78,7 +78,6 @@ from cipm_core.robot.feasibility import RobotFeasibility
 from cipm_core.robot.support import SoleGeometry, default_sole_geometry, support_region_margin
 from cipm_core.validation import MAX_SAMPLES, float_array, integer, real
 
-_EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the dt grid
 _TRANSITION_CHUNKS = 2  # [-] chunks after a change that the template walk does not hold
 _SIDE_SIGN = {SupportPhase.LEFT: 1.0, SupportPhase.RIGHT: -1.0}
 _OTHER = {SupportPhase.LEFT: SupportPhase.RIGHT, SupportPhase.RIGHT: SupportPhase.LEFT}
@@ -263,22 +262,50 @@ _CONTACT_NAMES = {int(c): c.name.lower() for c in ContactState}
 _EDGE_CONTACTS = (int(ContactState.TOE), int(ContactState.HEEL))
 
 
-def walk_samples(gait: GaitParameters) -> float:
-    """Number of samples of the whole walk that ``gait`` describes (about) [-].
+def walk_samples(gait: GaitParameters) -> int:
+    """Number of samples of the whole walk that ``gait`` describes [-].
 
     Args:
         gait: Walk parameters.
 
     Returns:
-        Duration of the walk divided by dt, plus one.
+        The samples of the start, of every step and of the stop, its last sample included.
     """
-    duration = (
-        gait.start_duration
-        + gait.single_support_duration
-        + (gait.num_steps - 1) * gait.step_period
-        + gait.stop_duration
+    return (
+        gait.start_samples
+        + gait.single_support_samples
+        + (gait.num_steps - 1) * gait.step_samples
+        + gait.stop_samples
+        + 1
     )
-    return duration / gait.dt + 1.0
+
+
+#: The finest time a sample instant must hold exactly [s]: a ROS stamp's nanosecond.
+TIME_RESOLUTION = 1e-9
+
+
+def check_time_resolution(name: str, time: float, dt: float) -> None:
+    """Refuse a time at which float seconds no longer hold the dt grid to a nanosecond.
+
+    Sample ``k`` of a walk is at ``start_time + k dt`` [s]; far from zero a float's spacing
+    (``math.ulp``) grows beyond a nanosecond (from about 4.2e6 s, 48 days), and the sample
+    instants drift off the grid (at 1e9 s by up to 6e-8 s).
+
+    Args:
+        name: What the time is, for the message.
+        time: The time [s].
+        dt: The sample period [s], for the message.
+
+    Raises:
+        ParameterError: ``time``'s float spacing exceeds :data:`TIME_RESOLUTION`.
+    """
+    if not math.ulp(abs(time)) <= TIME_RESOLUTION:
+        raise ParameterError(
+            f"{name} {time:.9g} s is too far from 0: float seconds there are "
+            f"{math.ulp(abs(time)):.2g} s apart, so the {dt} s sample grid is not exact to "
+            f"{TIME_RESOLUTION:g} s; walk times must stay within +-4.19e6 s (give times "
+            "relative to a start, such as a simulation clock)"
+        )
 
 
 def _check_com(com: State, step: int, model: PendulumModel) -> None:
@@ -494,7 +521,12 @@ class GaitPlanner:
                 f"gait {gait!r} ({type(gait).__name__}) is not allowed; it must be "
                 "GaitParameters"
             )
-        real("start_time", start_time, "s")
+        check_time_resolution("start_time", real("start_time", start_time, "s"), gait.dt)
+        if not continuous:
+            check_time_resolution(
+                "the walk's end (start_time + its duration)",
+                float(start_time) + (walk_samples(gait) - 1) * gait.dt, gait.dt,
+            )
         if not integer("phase_history", phase_history) >= 0:
             raise ParameterError(f"phase_history {phase_history} must be >= 0")
         self._model = make_model(model, gait.gravity)
@@ -589,6 +621,16 @@ class GaitPlanner:
             return None
         offset = self._next - self._set_off
         return SupportPhase.LEFT if offset % 2 == 0 else SupportPhase.RIGHT
+
+    @property
+    def start_pending(self) -> bool:
+        """Velocity mode: whether a set-off is pending (standing, or after a reversal's stop)."""
+        return self._start_gait is not None
+
+    @property
+    def stop_requested(self) -> bool:
+        """Whether a stop was asked for (the closing step moved to the next unplanned one)."""
+        return self._stop_requested
 
     @property
     def walking(self) -> bool:
@@ -700,7 +742,8 @@ class GaitPlanner:
         mixes old and new). ``dt``, ``gravity`` and ``foot_separation`` cannot change during
         a walk. A new ``num_steps`` moves the closing step, but never before the next
         unplanned one. A landing already planned keeps the heel-strike it was planned with.
-        Nothing changes if a check fails.
+        Nothing changes if a check fails. Once the closing step of a fixed walk is planned,
+        every change is refused: nothing it could change is left to plan.
 
         Args:
             gait: The new walk parameters; the current ones if None.
@@ -710,10 +753,17 @@ class GaitPlanner:
 
         Raises:
             ParameterError: A wrong type, dt, gravity or foot_separation changed, a height
-                the leg cannot reach, or rotation windows that do not fit the phases.
+                the leg cannot reach, rotation windows that do not fit the phases, or the
+                closing step of a fixed walk is planned already.
             InfeasibleStepError: The combination cannot be realised (the model's steady
                 step, the support margin of the rotations, or the robot-true check).
         """
+        if not self.continuous and (self.finished or self._next > self._last):
+            raise ParameterError(
+                f"the walk's closing step {self._last} is planned already (it ends at rest "
+                "with the stop that follows): a change of gait, model or feet would not take "
+                "effect"
+            )
         new_gait, built, rotation = self._checked(
             gait, model, foot_rotation, may_reverse=gait is None or not self._in_walk()
         )
@@ -816,8 +866,8 @@ class GaitPlanner:
                                  "single support this planner planned")
         com = phase.evaluate(np.array([t_land - self.start_time - phase.start_time]))
         self._com_end = (com[0][0], com[1][0], com[2][0])
-        self._t_next = t_land - self.start_time
         self._k_next = int(round(t_land / chunk.dt - self.start_time / chunk.dt))
+        self._t_next = self._k_next * chunk.dt
         self._feet[side] = float_array("position", position, (3,)).copy()
         self._landing_windows = []
         self.phases[-1] = dataclasses.replace(phase, duration=self._t_next - phase.start_time)
@@ -945,6 +995,8 @@ class GaitPlanner:
         """
         if self.finished:
             raise ParameterError("the walk is finished; create a new GaitPlanner")
+        check_time_resolution("the next chunk's start", self.next_chunk_start_time,
+                              self._gait.dt)
         gait = self._pending_gait if self._pending_gait is not None else self._gait
         model = self._pending_model if self._pending_model is not None else self._model
         rotation = self.foot_rotation
@@ -969,12 +1021,9 @@ class GaitPlanner:
         self._pending_gait = self._pending_model = self._pending_rotation = None
         return chunk
 
-    def _indices(self, t_end: float, inclusive: bool, dt: float) -> NDArray[np.int64]:
-        if inclusive:
-            k_end = math.floor(t_end / dt + _EPS) + 1
-        else:
-            k_end = math.ceil(t_end / dt - _EPS)
-        return np.arange(self._k_next, max(k_end, self._k_next), dtype=np.int64)
+    def _indices(self, samples: int) -> NDArray[np.int64]:
+        """The sample indices of the next ``samples`` samples of the walk."""
+        return np.arange(self._k_next, self._k_next + samples, dtype=np.int64)
 
     def _plan_step(
         self, gait: GaitParameters, model: PendulumModel, rotation: FootRotationParameters,
@@ -1020,15 +1069,20 @@ class GaitPlanner:
              0.0]
         )
         dt = gait.dt
-        t0 = self._t_next
-        t_lift = t0 + t_dsp
-        t_land = t_lift + t_ssp
-        k_dsp = self._indices(t_lift, False, dt)
-        k_all = self._indices(t_land, False, dt)
+        # Every boundary is a sample index, whole samples from the chunk's first one, and
+        # each phase is evaluated at its own time since its first sample, (k - k_start) dt:
+        # nothing accumulates in floats, however long the walk.
+        k0 = self._k_next
+        n_dsp = gait.start_samples if first else gait.double_support_samples
+        n_ssp = gait.single_support_samples
+        k_dsp = self._indices(n_dsp)
+        k_all = self._indices(n_dsp + n_ssp)
         k_ssp = k_all[k_dsp.size:]
         n = k_all.size
-        tau_dsp = np.maximum(k_dsp * dt - t0, 0.0)
-        tau_ssp = np.clip(k_ssp * dt - t_lift, 0.0, t_ssp)
+        t0 = k0 * dt  # walk time of the chunk's first sample [s]
+        t_lift = (k0 + n_dsp) * dt
+        tau_dsp = np.asarray((k_dsp - k0) * dt, dtype=np.float64)
+        tau_ssp = np.clip((k_ssp - (k0 + n_dsp)) * dt, 0.0, t_ssp)
         feet_pos = {s: np.tile(self._feet[s], (n, 1)) for s in self._feet}
         feet_vel = {s: np.zeros((n, 3)) for s in self._feet}
         sw_pos, sw_vel = _swing(self._feet[swing], landing, gait.swing_height, t_ssp, tau_ssp)
@@ -1039,8 +1093,8 @@ class GaitPlanner:
         # behind and lands on its heel if it lands ahead. Event times on the sample grid, so
         # that a walk planned chunk by chunk equals plan_foot_motion of the whole walk.
         time = np.asarray(self.start_time + k_all * dt, dtype=np.float64)
-        lift_time = self.start_time + (k_ssp[0] if k_ssp.size else t_lift / dt) * dt
-        land_time = self.start_time + (k_all[-1] + 1 if n else t_land / dt) * dt
+        lift_time = self.start_time + (k0 + n_dsp) * dt
+        land_time = self.start_time + (k0 + n) * dt
         windows = {stance: self._landing_windows, swing: []}
         landing_windows: list[PitchWindow] = []
         if toe_off_applies(rotation, self._feet[swing][0], pivot[0]):
@@ -1079,7 +1133,7 @@ class GaitPlanner:
                 Footstep(-1, SupportPhase.RIGHT, self._feet[SupportPhase.RIGHT].copy(),
                          self.start_time),
             ]
-        footsteps.append(Footstep(i, swing, landing.copy(), self.start_time + t_land))
+        footsteps.append(Footstep(i, swing, landing.copy(), land_time))
         chunk = self._make_chunk(gait, model, k_all, com, zmp, feet, phase, i, footsteps)
         self._require_feasible(chunk, i)
         # Commit only after everything succeeded.
@@ -1095,7 +1149,7 @@ class GaitPlanner:
         self._com_end = (end[0] + pivot, end[1], end[2])
         self._feet[swing] = landing
         self._landing_windows = landing_windows
-        self._t_next = t_land
+        self._t_next = (k0 + n) * dt
         self._k_next = int(k_all[-1]) + 1 if n else self._k_next
         self._next = i + 1
         return chunk
@@ -1108,9 +1162,10 @@ class GaitPlanner:
         zero = np.zeros(3)
         duration = gait.stop_duration
         evaluate = _quintic_phase(self._com_end, (rest, zero, zero), duration)
-        t0 = self._t_next
-        k = self._indices(t0 + duration, True, gait.dt)
-        tau = np.clip(k * gait.dt - t0, 0.0, duration)
+        k0 = self._k_next
+        t0 = k0 * gait.dt
+        k = self._indices(gait.stop_samples + 1)  # the walk's last sample, at rest
+        tau = np.clip((k - k0) * gait.dt, 0.0, duration)
         com = evaluate(tau)
         _check_com(com, i, self._model)
         n = k.size
@@ -1126,8 +1181,8 @@ class GaitPlanner:
         self._require_feasible(chunk, i)
         self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, duration, None, evaluate))
         self._com_end = (rest, zero, zero)  # where a velocity-mode planner stands
-        self._t_next = t0 + duration
         self._k_next = int(k[-1]) + 1
+        self._t_next = self._k_next * gait.dt
         self._next = i + 1
         return chunk
 
@@ -1153,10 +1208,11 @@ class GaitPlanner:
             n = np.shape(t)[0]
             return np.tile(rest[0], (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
 
-        t0 = self._t_next
+        k0 = self._k_next
+        t0 = k0 * gait.dt
         duration = gait.step_period
-        k = self._indices(t0 + duration, False, gait.dt)
-        com = evaluate(np.asarray(k * gait.dt - t0, dtype=np.float64))
+        k = self._indices(gait.step_samples)
+        com = evaluate(np.asarray((k - k0) * gait.dt, dtype=np.float64))
         _check_com(com, i, model)
         n = k.size
         time = np.asarray(self.start_time + k * gait.dt, dtype=np.float64)
@@ -1178,8 +1234,8 @@ class GaitPlanner:
         self._sent_start_feet = True
         self.phases.append(Phase(SupportPhase.DOUBLE, i, t0, duration, None, evaluate))
         self._com_end = rest
-        self._t_next = t0 + duration
-        self._k_next = int(k[-1]) + 1 if n else self._k_next
+        self._k_next = int(k[-1]) + 1
+        self._t_next = self._k_next * gait.dt
         self._next = i + 1
         return chunk
 
