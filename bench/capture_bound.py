@@ -5,7 +5,7 @@ starting 20 ms into single support ("early", :func:`cipm_tools.push_recovery.pus
 prints the planned COM relative to the stance sole at the push's end, and the capture point
 ``y + v / w`` (w = sqrt(g / z)) after an impulse of ``F x 0.1 s`` towards the stance side,
 against the sole's outer edge. A capture point beyond the edge needs a foothold on the outer
-side of the stance foot, which only a crossing step could give (the issue forbids it); inside
+side of the stance foot, which only a crossing step could give (the walk forbids it); inside
 it, the stance ankle alone must hold the ZMP there. docs/design.md section 13.
 
 Usage: .venv/bin/python bench/capture_bound.py [--forces 2.5,5,10]

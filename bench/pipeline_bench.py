@@ -1,4 +1,4 @@
-"""Real-time factor of the four-node pipeline against bare PyBullet stepping (issue 4, item 8).
+"""Real-time factor of the four-node pipeline against bare PyBullet stepping.
 
 Runs, in one process and one after the other (never concurrently, so they do not share the
 two cores):

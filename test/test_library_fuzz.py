@@ -450,7 +450,7 @@ def test_support_phase_of_feet_accepts_or_refuses(
 
 
 def test_known_hangs_now_refused_quickly() -> None:
-    """The issue's hangs (IPM radius 0.1 / 0.01) end in an InfeasibleStepError within 5 s."""
+    """IPM radii of 0.1 / 0.01 m (too short to plan) end in an InfeasibleStepError within 5 s."""
     for radius in (0.1, 0.01):
         assert check_call("plan_walk", plan_walk, GaitParameters(num_steps=3),
                           IpmParameters(radius=radius)) is None

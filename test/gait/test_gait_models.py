@@ -125,7 +125,7 @@ def test_leg_force_matches_paper_formulas(case: str) -> None:
 def test_linearized_cipm_position_error_is_bounded(case: str) -> None:
     """Linearised vs exact CIPM walk: COM position error < 0.2 mm, ZMP off the pivot < 2 mm.
 
-    Measured (recorded in the README): slow 0.082 mm / 0.68 mm, fast 0.124 mm / 1.33 mm.
+    Measured (recorded in docs/results.md): slow 0.082 mm / 0.68 mm, fast 0.124 mm / 1.33 mm.
     """
     _, _, exact = planned_walk(case, "cipm")
     _, _, linear = planned_walk(case, "cipm_linearized")

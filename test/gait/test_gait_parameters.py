@@ -1,4 +1,4 @@
-"""Bad input raises the project's exceptions, naming the parameter (issue 2, bad input)."""
+"""Bad input raises the project's exceptions, naming the parameter."""
 
 from __future__ import annotations
 

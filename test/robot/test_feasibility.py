@@ -1,6 +1,6 @@
-"""Robot-true feasibility (cipm_core.robot.feasibility, issue 10 item 2).
+"""Robot-true feasibility (cipm_core.robot.feasibility).
 
-The acceptance property: over a grid of h / r values around each model's limit, for flat
+The property: over a grid of h / r values around each model's limit, for flat
 and heel-toe feet and both paper speeds, the check accepts a walk if and only if the
 robot's whole-body IK realises it within the knee margin and every joint limit.
 """

@@ -1,4 +1,4 @@
-"""Acceptance over the paper's two walks from the gait library (issue 3, checks 3 to 6).
+"""The paper's two walks from the gait library: IK, COM tracking, limits and ZMP margins.
 
 Heights: the gait library's defaults (r = 0.22 m, h = 0.21 m) put this robot's trailing leg
 up to 10 mm beyond full stretch (its whole-body COM lies about 40 mm below the hip axis, and

@@ -42,7 +42,7 @@ HEIGHTS = {
 }
 KEYS = [(model, case) for case in CASES for model in HEIGHTS]
 IDS = [f"{m}-{c}" for m, c in KEYS]
-GOAL = 0.5e-3  # [m] asserted; measured 0.07-0.13 mm (issue goal 5 mm, stretch 2 mm)
+GOAL = 0.5e-3  # [m] asserted; measured 0.07-0.13 mm (goal 5 mm, stretch 2 mm)
 
 
 @functools.cache

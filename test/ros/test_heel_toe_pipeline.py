@@ -1,6 +1,6 @@
 """The four nodes walk the heel-toe gait: every model at both paper speeds, 20 steps.
 
-Acceptance 4 of issue 10 for the four-node pipeline: ``walk_specs(..., feet="heeltoe")`` (the
+The heel-toe gait through the four-node pipeline: ``walk_specs(..., feet="heeltoe")`` (the
 planner's ``planner_heeltoe.yaml``, the simulator's ``sim_bridge_heeltoe.yaml``), lockstep,
 from standing to standing. A probe records /odom and /gait/reference; the walk must complete
 (the runner's rule), stay within the offline fall criteria (pelvis tilt under 15 degrees,

@@ -1,6 +1,6 @@
 """Simulated 20-step heel-toe walks: every model at both paper speeds, disturbances, contact.
 
-Acceptance 4 of issue 10 for the offline pipeline: plan with heel-strike and toe-off (the
+The heel-toe gait through the offline pipeline: plan with heel-strike and toe-off (the
 planner's ``HEEL_TOE`` preset: 8 degrees of toe-off, 12 of heel-strike, 0.05 / 0.06 s on the
 ground, 0.2 s in the air), the walk IK
 with the pitched soles, PyBullet with the contact-aware stabiliser and the heel-toe contact
@@ -66,7 +66,7 @@ def walk(model: str, speed: str, config: SimulationConfig | None = None, **kw) -
 
 
 def assert_walked(result: WalkResult) -> None:
-    """The issue's criteria: no fall, tilt < 15 deg, pelvis > 70 %, distance within 15 %."""
+    """The walk criteria: no fall, tilt < 15 deg, pelvis > 70 %, distance within 15 %."""
     summary = result.summary
     assert summary.succeeded, summary.failure
     assert summary.max_abs_roll < MAX_TILT and summary.max_abs_pitch < MAX_TILT

@@ -1,7 +1,7 @@
 """Simulated 20-step walks: every model at both paper speeds, disturbances, determinism.
 
-Acceptance lines of issue 4 (items 2, 3 and the simulator half of 4). Each walk is about
-16 s (slow) or 12 s (fast) of simulated time; plans and IK are cached per model and speed.
+Each walk is about 16 s (slow) or 12 s (fast) of simulated time; plans and IK are cached per
+model and speed.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def walk(model: str, speed: str, config: SimulationConfig | None = None, **kw) -
 
 
 def assert_walked(result: WalkResult) -> None:
-    """The issue's criteria: no fall, tilt < 15 deg, pelvis > 70 %, distance within 15 %."""
+    """The walk criteria: no fall, tilt < 15 deg, pelvis > 70 %, distance within 15 %."""
     summary = result.summary
     assert summary.succeeded, summary.failure
     assert summary.max_abs_roll < MAX_TILT and summary.max_abs_pitch < MAX_TILT

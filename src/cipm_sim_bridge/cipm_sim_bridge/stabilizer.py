@@ -45,7 +45,7 @@ nominally, with the trunk COM 4 cm forward, and after a 10 N, 0.1 s push at mid-
 (test/sim). Gains of 1.5 and more made nominal walking fall in the prototype. The correction is
 not limited: a tilt large enough to make it large is a fall anyway, and clipping would hide it.
 
-3. Contact states (heel-strike and toe-off, issue 10). ``correct`` may be given both feet's
+3. Contact states (heel-strike and toe-off). ``correct`` may be given both feet's
    planned ``ContactState`` (FLAT / TOE / HEEL / SWING, by the one rule of
    :func:`cipm_core.robot.support.foot_contact_states`) and their planned sole pitches:
 
@@ -83,7 +83,7 @@ not limited: a tilt large enough to make it large is a fall anyway, and clipping
    way (0.3 rad shifts it by about 1 cm): a lateral hip strategy. It acts only towards the
    stance side (a tip towards the swing side is what the swing foot's landing catches) and
    only beyond the deadband (the nominal walks roll by less than 0.5 degrees and are not
-   changed). Measured (push grid, README): with gain 8, deadband 0.02 rad, lead 0.1 s,
+   changed). Measured (push grid, docs/results.md): with gain 8, deadband 0.02 rad, lead 0.1 s,
    every model survives the 5 N x 0.1 s push towards the stance foot at the start of single
    support that topples it without; 7.5 N still falls. Off by default: the paper's
    experiment was measured without it.

@@ -1,6 +1,6 @@
 """Heel-strike and toe-off: pitched foot poses on top of a planned flat-foot walk (no rclpy).
 
-Groundwork for issue 10 (docs/design.md section 9); the flat-foot gait is unchanged, and
+The heel-toe gait (docs/design.md section 9); the flat-foot gait is unchanged, and
 zero angles (the default) give its foot poses bit for bit. One code for every model: it
 works on the feet of a :class:`~cipm_core.gait.trajectory.WalkTrajectory` only.
 
@@ -177,7 +177,7 @@ Chosen without looking at torque or energy: among the settings within every join
 limit whose ground windows fit the fast walk's 0.12 s double support without overlapping (a
 foot on its edge supports along that edge only, and with both feet on their edges the
 support region is too thin for the ZMP), the one with the highest fairness-rule COM averaged
-over LIPM and CIPM and both speeds (README, "The heel-toe gait"). On the ground the
+over LIPM and CIPM and both speeds (docs/results.md, "The heel-toe gait"). On the ground the
 toe-off takes 0.05 s before lift-off and the heel-strike 0.06 s after touchdown; in the air
 each takes 0.2 s. Larger angles need longer ground windows than the double support has
 (20 degrees of heel-strike in 0.07 s drives the ankle past 10 rad/s).

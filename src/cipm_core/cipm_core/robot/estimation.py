@@ -1,7 +1,7 @@
 """State estimation from what a real robot measures: joint encoders and a pelvis IMU.
 
 The planner needs the centre of mass relative to the stance sole, and the support state,
-to replan from the robot's state (issue "Closed-loop online walking"). A real robot has no
+to replan from the robot's state (closed-loop walking). A real robot has no
 ground truth; it has its joint angles (``/joint_states``) and a pelvis IMU
 (``sensor_msgs/Imu``: orientation, angular velocity, linear acceleration). This module turns
 those into an estimate, by kinematics alone:

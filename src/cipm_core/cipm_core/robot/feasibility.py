@@ -1,6 +1,6 @@
 """Robot-true feasibility of a planned walk: does the robot's whole-body IK realise it?
 
-Issue 10 item 2. The planner's point-mass reach check (``|COM - pivot| <= max_leg_length``)
+The planner's point-mass reach check (``|COM - pivot| <= max_leg_length``)
 overstates the reach of this robot by 15-20 mm (docs/design.md section 8: the whole-body
 COM sits about 45 mm below the hip axis, the ankle 30 mm above the sole). Here a walk, or one
 chunk of it, is checked by running the walk IK the robot will run (:mod:`.walk_ik`: the

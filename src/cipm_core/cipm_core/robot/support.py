@@ -1,6 +1,6 @@
 """Feet on the ground: sole geometry, contact states and the support region (no rclpy).
 
-Groundwork for heel-strike and toe-off (issue 10; docs/design.md section 9). A foot touches
+The feet of heel-strike and toe-off (docs/design.md section 9). A foot touches
 the ground in one of three ways, or not at all (:class:`ContactState`): flat on its whole
 sole (it supports over the sole rectangle), on its toe edge or on its heel edge (it supports
 along that edge only, a segment). :func:`support_region_margin` gives the signed distance of
