@@ -1,4 +1,7 @@
-"""Random command sequences cannot break the online walk (hypothesis state machines)."""
+"""Random command sequences cannot break the online walk (hypothesis state machines).
+
+``CIPM_WALK_MACHINE_EXAMPLES`` scales the number of examples (default: the suite's).
+"""
 
 from __future__ import annotations
 
@@ -7,17 +10,41 @@ import os
 from hypothesis import HealthCheck, Phase, settings
 from walk_machine import OnlineWalkMachine
 
-_EXAMPLES = int(os.environ.get("CIPM_WALK_MACHINE_EXAMPLES", "300"))
-_SETTINGS = settings(
-    max_examples=_EXAMPLES, stateful_step_count=25, deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
-    phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.target, Phase.shrink),
-)
+from cipm_core.robot import RobotKinematics, load_robot_description
+from cipm_core.robot.feasibility import RobotFeasibility
+
+_SCALE = float(os.environ.get("CIPM_WALK_MACHINE_EXAMPLES", "1"))
+
+
+def _settings(examples: int, steps: int) -> settings:
+    return settings(
+        max_examples=max(1, int(examples * _SCALE)), stateful_step_count=steps,
+        deadline=None, derandomize=False,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+        phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.target, Phase.shrink),
+    )
 
 
 class PointMassWalk(OnlineWalkMachine):
-    """Every model, both gaits and both modes, the point-mass reach check only."""
+    """Every model, both gaits and both modes, dt 10 ms, the point-mass reach check only."""
+
+
+class PointMassWalkAtThePhysicsStep(OnlineWalkMachine):
+    """The same at the simulator's 2 ms sample period."""
+
+    dt = 0.002
+
+
+class RobotCheckedWalk(OnlineWalkMachine):
+    """With the robot check on: every chunk passes the whole-body IK within every limit."""
+
+    dt = 0.002
+    feasibility = RobotFeasibility(RobotKinematics(load_robot_description()))
 
 
 TestPointMassWalk = PointMassWalk.TestCase
-TestPointMassWalk.settings = _SETTINGS
+TestPointMassWalk.settings = _settings(1000, 25)
+TestPointMassWalkAtThePhysicsStep = PointMassWalkAtThePhysicsStep.TestCase
+TestPointMassWalkAtThePhysicsStep.settings = _settings(100, 20)
+TestRobotCheckedWalk = RobotCheckedWalk.TestCase
+TestRobotCheckedWalk.settings = _settings(20, 12)

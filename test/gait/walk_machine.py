@@ -69,6 +69,7 @@ class OnlineWalkMachine(RuleBasedStateMachine):
     """Random command sequences against one online walk (module docstring)."""
 
     feasibility: Any = None  # the robot check every chunk must pass (None: point mass only)
+    dt = 0.01  # [s] sample period: the rules do not depend on it, the cost does
 
     def __init__(self) -> None:
         super().__init__()
@@ -86,7 +87,8 @@ class OnlineWalkMachine(RuleBasedStateMachine):
     def start(self, model: str, preset: str, heel_toe: bool, continuous: bool,
               steps: int) -> None:
         length, period = PRESETS[preset]
-        gait = GaitParameters(step_length=length, step_period=period, num_steps=steps)
+        gait = GaitParameters(step_length=length, step_period=period, num_steps=steps,
+                              dt=self.dt)
         self.walk = OnlineWalk(
             gait, model_parameters(model), 0.0, steps_ahead=1,
             foot_rotation=HEEL_TOE if heel_toe else None, feasibility=self.feasibility,
