@@ -355,12 +355,23 @@ class OnlineWalk:
         ):
             self._target = None  # stopping, standing or reversing: command() has it
             return
+        # The walk parameters in effect (a change since the command keeps its own) with the
+        # commanded speeds, over the step period in effect.
+        in_effect = planner.gait
+        goal, side = target.step_length, target.lateral_step
+        if in_effect.step_period != target.step_period:
+            scale = in_effect.step_period / target.step_period
+            goal, side = goal * scale, side * scale
         last = self._used.get(planner.next_step_index - 1)  # the last step planned
-        current = last[0].step_length if last is not None else planner.gait.step_length
-        most = MAX_SPEED_CHANGE_PER_STEP * target.step_period
-        step = current + max(-most, min(most, target.step_length - current))
-        reached = abs(step - target.step_length) < 1e-12
-        gait = target if reached else dataclasses.replace(target, step_length=step)
+        current = last[0].step_length if last is not None else in_effect.step_length
+        if last is not None and last[0].step_period != in_effect.step_period:
+            current = last[0].step_length * in_effect.step_period / last[0].step_period
+        most = MAX_SPEED_CHANGE_PER_STEP * in_effect.step_period
+        step = current + max(-most, min(most, goal - current))
+        reached = abs(step - goal) < 1e-12
+        gait = dataclasses.replace(
+            in_effect, step_length=goal if reached else step, lateral_step=side
+        )
         if gait == planner.gait:  # this ramp step is in place already
             if reached:
                 self._target = None
