@@ -146,3 +146,29 @@ def test_a_period_change_during_a_speed_ramp_keeps_the_commanded_speed() -> None
     gaits = _planned_gaits(walk, 3.0, 12.0)
     assert all(g.step_period == 0.7 for g in gaits)
     assert gaits[-1].speed == pytest.approx(0.16)
+
+
+def test_no_change_while_a_set_off_is_pending() -> None:
+    """Standing with a commanded set-off not planned yet: refused (it would be dropped)."""
+    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, steps_ahead=1, continuous=True)
+    walk.advance(0.5)
+    walk.command_velocity(0.1, 0.0)
+    taller = WalkChange(gait=dataclasses.replace(GAIT, swing_height=0.03))
+    with pytest.raises(ParameterError, match="set-off is pending"):
+        check_change(walk, taller)
+    with pytest.raises(ParameterError, match="set-off is pending"):
+        apply_change(walk, WalkChange(model=LipmParameters()))
+    assert check_change(walk, WalkChange(steps_ahead=2)).standing  # the horizon is not planned
+    walk.advance(2.0)  # the set-off is planned
+    assert not walk.planner.standing
+    kept = gait_keeping_step(walk, dataclasses.replace(GAIT, swing_height=0.03))
+    assert check_change(walk, WalkChange(gait=kept)).gait.swing_height == 0.03
+
+
+def test_no_gait_change_while_the_walk_closes() -> None:
+    """A stop asked for, not planned yet: a gait change is refused, a model change is not."""
+    walk = _velocity_walk(0.1)
+    walk.command_velocity(-0.1, 0.0)  # a reversal: close, then set off backward
+    with pytest.raises(ParameterError, match="the walk is closing"):
+        check_change(walk, WalkChange(gait=gait_keeping_step(walk, GAIT)))
+    assert check_change(walk, WalkChange(model=LipmParameters())).model.name == "lipm"

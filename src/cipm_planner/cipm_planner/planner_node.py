@@ -51,15 +51,24 @@ Parameters: ``urdf_path`` (read-only; empty: the project's URDF), ``model`` (lip
 ipm), ``steps_ahead``, ``start_delay``, ``update_period``, ``gait.*`` (GaitParameters but its
 robot facts), ``lipm.com_height``, ``cipm.radius``, ``cipm.linearized``, ``ipm.radius``. The
 robot facts of the walk (point mass, leg reach, foot separation = hip width, sole size) come
-from the URDF at ``urdf_path``, not from parameters. Changes at run time take effect from
-the next unplanned step; an invalid or infeasible value is refused with the reason and the
-node keeps the old one. The library does the work
+from the URDF at ``urdf_path``, not from parameters. A change at run time is accepted only
+if it takes effect, and the log says from which step: the planner tries it first on a copy
+of its current state (:func:`cipm_core.gait.dry_run.check_change`: the check it runs when
+the change is made); otherwise it is refused with the reason and the node keeps the old
+value. The parameters of a model that is not the active one are checked as if it were (its
+reach, the robot) and kept for when it is selected. Only what changed is handed to the
+planner: a model or feet change keeps the walk's step, and in ``walk_mode: velocity`` a gait
+change keeps the commanded speed and side speed (/cmd_vel sets them: ``gait.step_length``,
+``gait.lateral_step`` and ``gait.num_steps`` are refused there once the walk exists);
+``start_delay`` is refused once the walk is scheduled, and every change once nothing more is
+planned (the walk over or aborted). The library does the work
 (:class:`cipm_core.gait.online.OnlineWalk`); this node only converts. Runs on sim time with
 ``use_sim_time:=true`` (/clock from the sim bridge).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import struct
 from dataclasses import dataclass, field
@@ -78,6 +87,14 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.gait.dry_run import (
+    KEEP,
+    ChangeOutcome,
+    WalkChange,
+    apply_change,
+    check_change,
+    gait_keeping_step,
+)
 from cipm_core.gait.feedback import FeedbackLoop, FeedbackSettings
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.online import OnlineWalk, Recovery, RecoveryEvent
@@ -101,7 +118,7 @@ from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import chunk_key
 from cipm_msgs_py.node_main import run_node
-from cipm_msgs_py.params import declare_parameters_from_dataclass
+from cipm_msgs_py.params import declare_parameters_from_dataclass, flatten_dataclass
 from cipm_msgs_py.qos import qos_for
 
 # gait.* fields that are robot facts: read from the URDF (urdf_path), never parameters.
@@ -240,6 +257,25 @@ class PlannerNodeParameters:
         return parameters
 
 
+def _changed_parameters(old: PlannerNodeParameters, new: PlannerNodeParameters) -> str:
+    """``name = value`` of every parameter that differs, for the log."""
+    before = flatten_dataclass(old, exclude=ROBOT_FACT_PARAMETERS)
+    after = flatten_dataclass(new, exclude=ROBOT_FACT_PARAMETERS)
+    return ", ".join(f"{k} = {v}" for k, v in after.items() if before.get(k) != v) or "nothing"
+
+
+def _from_step(outcome: ChangeOutcome) -> str:
+    """From which step a change takes effect, and what the walk plans with then."""
+    g = outcome.gait
+    where = f"from step {outcome.from_step}"
+    if outcome.standing:
+        where += " (standing: the next set-off is the first step walked with it)"
+    return (
+        f"{where}: model {outcome.model.name}, step_length {g.step_length:.4f} m, "
+        f"lateral_step {g.lateral_step:.4f} m, step_period {g.step_period} s"
+    )
+
+
 def footstep_times_and_positions(
     footsteps: list[Footstep],
 ) -> list[tuple[int, SupportPhase, float, tuple[float, float, float]]]:
@@ -280,6 +316,9 @@ class PlannerNode(Node):
         urdf_path = self._robot_source.value.urdf_path
         self.robot = load_robot_dimensions(urdf_path)
         self._kinematics = RobotKinematics(load_robot_description(urdf_path or None))
+        self._robot_checks: dict[float, RobotFeasibility] = {}  # knee margin -> its check
+        self.walk: OnlineWalk | None = None
+        self._applied: PlannerNodeParameters | None = None  # None while starting up
         self._settings = declare_parameters_from_dataclass(
             self,
             "",
@@ -287,9 +326,9 @@ class PlannerNode(Node):
             read_only=("gait.dt", "gait.gravity", "update_period", "walk_mode"),
             on_change=self._on_parameters,
             exclude=ROBOT_FACT_PARAMETERS,
-            validator=self._check_on_robot,
+            validator=self._validate,
         )
-        self.walk: OnlineWalk | None = None
+        self._applied = self._settings.value
         self.chunks_published = 0
         self._last_phase: int | None = None
         self._footsteps_published = 0  # footstep revision published
@@ -585,11 +624,21 @@ class PlannerNode(Node):
         return float(self.get_clock().now().nanoseconds) * 1e-9
 
     def feasibility(self, p: PlannerNodeParameters | None = None) -> RobotFeasibility | None:
-        """The robot-true check with the parameters' knee margin (the URDF's robot), if on."""
+        """The robot-true check with the parameters' knee margin (the URDF's robot), if on.
+
+        One check per knee margin: it keeps its verdict per gait, so the validation of a
+        change and the planner's own check of it run the template walk once.
+        """
         p = p or self.parameters
         if not p.robot_check:
             return None
-        return RobotFeasibility(self._kinematics, knee_margin=p.knee_margin)
+        check = self._robot_checks.get(p.knee_margin)
+        if check is None:
+            if len(self._robot_checks) >= 8:
+                self._robot_checks.clear()
+            check = RobotFeasibility(self._kinematics, knee_margin=p.knee_margin)
+            self._robot_checks[p.knee_margin] = check
+        return check
 
     def _check_on_robot(self, p: PlannerNodeParameters) -> None:
         """Refuse parameters whose gait the robot cannot walk (start-up or a change)."""
@@ -597,29 +646,116 @@ class PlannerNode(Node):
         if check is None:
             return
         try:
-            check.require_gait(p.gait, p.model_parameters, p.foot_rotation)
+            # The built model, as the planner passes it: one verdict for both.
+            check.require_gait(
+                p.gait, make_model(p.model_parameters, p.gait.gravity), p.foot_rotation
+            )
         except InfeasibleStepError as error:
             raise ParameterError(f"the robot cannot walk this gait: {error}") from error
 
-    def _on_parameters(self, new: PlannerNodeParameters) -> None:
-        """Accepted parameter change: hand it to the planner for the next step."""
+    def _validate(self, p: PlannerNodeParameters) -> None:
+        """Refuse parameters the node cannot use, and a change that would not take effect.
+
+        At start-up: the robot check. A change also: the parameters of a model that is not
+        the active one as if it were; a parameter the walk would never use (start_delay once
+        the walk is scheduled; in velocity mode the step /cmd_vel sets and num_steps); and
+        the change itself, tried on a copy of the planner (the planner's own check and
+        message).
+        """
+        old = self._applied
+        if old is not None:
+            self._check_used(old, p)
+        self._check_on_robot(p)
+        if old is None:
+            return
+        self._check_inactive_models(old, p)
         if self.walk is None:
-            return
+            return  # the walk starts with them
         try:
-            self.walk.planner.feasibility = self.feasibility(new)
-            # One check of the whole new combination (set_model then set_gait would check
-            # an intermediate mixing the new model with the old gait, three templates).
-            self.walk.planner.change(
-                gait=new.gait, model=new.model_parameters, foot_rotation=new.foot_rotation
+            check_change(self.walk, self._walk_change(old, p, self.walk))
+        except CipmError as error:
+            raise ParameterError(str(error)) from error
+
+    def _check_inactive_models(
+        self, old: PlannerNodeParameters, p: PlannerNodeParameters
+    ) -> None:
+        """The changed parameters of a model that is not the active one, as if it were."""
+        for name in MODEL_NAMES:
+            if name == p.model or getattr(p, name) == getattr(old, name):
+                continue
+            try:
+                self._check_on_robot(dataclasses.replace(p, model=name))  # reach: post-init
+            except ParameterError as error:
+                raise ParameterError(
+                    f"{name}.* checked as if {name} were the active model (it is {p.model}): "
+                    f"{error}"
+                ) from error
+
+    def _check_used(self, old: PlannerNodeParameters, p: PlannerNodeParameters) -> None:
+        """Refuse a change of a parameter the walk would never use."""
+        walk = self.walk
+        if walk is not None and p.start_delay != old.start_delay:
+            raise ParameterError(
+                f"start_delay {p.start_delay} s would not take effect: it sets when the walk "
+                f"starts, and this walk starts at t = {walk.planner.start_time:.3f} s; set it "
+                "at start-up"
             )
-            self.walk.steps_ahead = new.steps_ahead
-        except CipmError as error:  # validated already; kept for safety
-            self.get_logger().error(f"parameter change not applied: {error}")
+        if p.walk_mode != "velocity":
             return
-        self.get_logger().info(
-            f"from step {self.walk.planner.next_step_index}: model {new.model}, "
-            f"S = {new.gait.step_length} m, T = {new.gait.step_period} s"
+        unused = ["num_steps"] + (["step_length", "lateral_step"] if walk is not None else [])
+        for name in unused:
+            if getattr(p.gait, name) != getattr(old.gait, name):
+                raise ParameterError(
+                    f"gait.{name} {getattr(p.gait, name)} would not take effect: in walk_mode "
+                    "velocity /cmd_vel sets the step (step_length = linear.x x step_period, "
+                    "lateral_step = linear.y x step_period) and a walk goes on until a zero "
+                    "/cmd_vel stops it; send /cmd_vel instead"
+                )
+
+    def _walk_change(
+        self, old: PlannerNodeParameters, new: PlannerNodeParameters, walk: OnlineWalk
+    ) -> WalkChange:
+        """What changed for the walk: only that (the rest of the walk stays as it is)."""
+        model_changed = new.model != old.model or new.model_parameters != old.model_parameters
+        feasibility_changed = (new.robot_check, new.knee_margin) != (
+            old.robot_check, old.knee_margin)
+        return WalkChange(
+            gait=gait_keeping_step(walk, new.gait) if new.gait != old.gait else None,
+            model=new.model_parameters if model_changed else None,
+            foot_rotation=new.foot_rotation if new.foot_rotation != old.foot_rotation else None,
+            feasibility=self.feasibility(new) if feasibility_changed else KEEP,
+            steps_ahead=new.steps_ahead if new.steps_ahead != old.steps_ahead else None,
         )
+
+    def _on_parameters(self, new: PlannerNodeParameters) -> None:
+        """Accepted parameter change (validated on a copy): hand it to the walk."""
+        old, self._applied = self._applied, new
+        assert old is not None
+        changed = _changed_parameters(old, new)
+        kept = [name for name in MODEL_NAMES
+                if name != new.model and getattr(new, name) != getattr(old, name)]
+        note = "".join(
+            f"; {name}.* kept for model {name} (the active model is {new.model}): it takes "
+            f"effect when model is set to {name}" for name in kept
+        )
+        if self.walk is None:
+            self.get_logger().info(f"{changed}: the walk starts with it{note}")
+            return
+        change = self._walk_change(old, new, self.walk)
+        try:
+            outcome = apply_change(self.walk, change)
+        except CipmError as error:  # its dry run on a copy of this state was accepted
+            self.get_logger().error(
+                f"{changed} not applied, though the same change on a copy of the planner was "
+                f"accepted: {error}"
+            )
+            return
+        if change.plans or change.steps_ahead is not None:
+            self.get_logger().info(f"{changed}: {_from_step(outcome)}{note}")
+        elif kept:
+            self.get_logger().info(f"{changed}{note}")
+        else:
+            self.get_logger().info(f"{changed}: in effect now")
 
     def on_cmd_vel(self, msg: Twist) -> None:
         """Velocity command: the step of the next unplanned step, a stop, or a start."""

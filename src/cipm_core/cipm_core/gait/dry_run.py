@@ -13,6 +13,12 @@ velocity-mode walk: /cmd_vel sets its step (:meth:`OnlineWalk.command_velocity
 <cipm_core.gait.online.OnlineWalk.command_velocity>`), so the speed and side speed it walks
 at stay; only the other walk parameters change.
 
+A velocity-mode set-off that /cmd_vel commanded and the planner has not planned yet sets off
+with the command's walk parameters (a gait change made in between would be dropped, and a
+model change never checked with it): until it is planned, within one step period, no change
+is taken, and while a walk closes (a stop, or a reversal, which then sets off again) no gait
+change is; the refusal says so.
+
 Pure library code (no rclpy).
 """
 
@@ -38,6 +44,9 @@ class Keep(enum.Enum):
 
 
 KEEP = Keep.KEEP
+
+#: A velocity-mode walk's closing step index lies beyond this until a stop is asked for.
+_ENDLESS = 2**40
 
 
 @dataclass(frozen=True)
@@ -137,6 +146,33 @@ def _require_planning(walk: OnlineWalk) -> None:
         )
 
 
+def _require_no_set_off_pending(walk: OnlineWalk, change: WalkChange) -> None:
+    """Refuse what a velocity-mode set-off commanded but not yet planned would drop.
+
+    The planner sets off with the command's walk parameters, checked when the command came:
+    a gait change made in between is dropped when it sets off, and a model, feet or check
+    change is never checked together with that set-off. Standing, with a set-off coming,
+    no change reaches the planner; closing a walk (a stop, or a reversal, which sets off
+    again once it stands), no gait change does.
+    """
+    planner = walk.planner
+    if not planner.continuous:
+        return
+    if planner.standing and planner.next_stance is not None and change.plans:
+        raise ParameterError(
+            f"a /cmd_vel set-off is pending (step {planner.next_step_index} sets off with the "
+            "walk parameters of the command): the walk cannot change before it is planned, "
+            "within one step period; set it again then"
+        )
+    closing = not planner.standing and planner.last_step_index < _ENDLESS
+    if closing and change.gait is not None:
+        raise ParameterError(
+            f"the walk is closing (a /cmd_vel stop or reversal: step {planner.last_step_index}"
+            " is its closing step), and a reversal sets off again with the walk parameters of "
+            "its command: change the walk parameters once it stands or walks on"
+        )
+
+
 def _change(planner: GaitPlanner, change: WalkChange) -> None:
     """Make ``change`` on ``planner``; nothing changes if it is refused."""
     if not change.plans:
@@ -177,12 +213,14 @@ def check_change(walk: OnlineWalk, change: WalkChange) -> ChangeOutcome:
         What the walk would plan with, from which step.
 
     Raises:
-        ParameterError: The walk is over or aborted (nothing more is planned), ``steps_ahead``
-            < 1, or the planner refuses the change
-            (:meth:`~cipm_core.gait.pattern.GaitPlanner.change`).
+        ParameterError: The walk is over or aborted (nothing more is planned), a velocity-mode
+            set-off is pending (no change, until it is planned) or the walk is closing (no
+            gait change: a reversal sets off with its command's), ``steps_ahead`` < 1, or the
+            planner refuses the change (:meth:`~cipm_core.gait.pattern.GaitPlanner.change`).
         InfeasibleStepError: The model or the robot cannot realise the new combination.
     """
     _require_planning(walk)
+    _require_no_set_off_pending(walk, change)
     if change.steps_ahead is not None and change.steps_ahead < 1:
         raise ParameterError(f"steps_ahead {change.steps_ahead} must be >= 1")
     trial = walk.planner.copy()
@@ -205,6 +243,7 @@ def apply_change(walk: OnlineWalk, change: WalkChange) -> ChangeOutcome:
         InfeasibleStepError: As :func:`check_change`.
     """
     _require_planning(walk)
+    _require_no_set_off_pending(walk, change)
     if change.steps_ahead is not None and change.steps_ahead < 1:
         raise ParameterError(f"steps_ahead {change.steps_ahead} must be >= 1")
     _change(walk.planner, change)
