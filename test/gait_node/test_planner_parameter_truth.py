@@ -270,3 +270,12 @@ def test_a_change_while_a_set_off_is_pending_is_refused(velocity: Harness) -> No
     assert velocity.get("gait.swing_height") == 0.025
     velocity.run_until(2.0)  # the set-off is planned
     assert velocity.set("gait.swing_height", 0.03).successful
+
+
+def test_the_closed_loop_settings_are_read_only(steps: Harness) -> None:
+    """feedback.enabled and feedback.loop.* are read at start-up: a set is refused."""
+    for name, value in (("feedback.enabled", True), ("feedback.loop.control_period", 0.02)):
+        result = steps.set(name, value)
+        assert not result.successful and "read-only" in result.reason, name
+    assert steps.get("feedback.enabled") is False
+    assert steps.set("feedback.replan_delay", 0.02).successful  # read at every replan

@@ -61,7 +61,8 @@ planner: a model or feet change keeps the walk's step, and in ``walk_mode: veloc
 change keeps the commanded speed and side speed (/cmd_vel sets them: ``gait.step_length``,
 ``gait.lateral_step`` and ``gait.num_steps`` are refused there once the walk exists);
 ``start_delay`` is refused once the walk is scheduled, and every change once nothing more is
-planned (the walk over or aborted). The library does the work
+planned (the walk over or aborted). ``feedback.*`` but ``feedback.replan_delay`` is
+read-only (the closed loop is built at start-up). The library does the work
 (:class:`cipm_core.gait.online.OnlineWalk`); this node only converts. Runs on sim time with
 ``use_sim_time:=true`` (/clock from the sim bridge).
 """
@@ -123,6 +124,9 @@ from cipm_msgs_py.qos import qos_for
 
 # gait.* fields that are robot facts: read from the URDF (urdf_path), never parameters.
 ROBOT_FACT_PARAMETERS = tuple(f"gait.{name}" for name in ROBOT_FACT_FIELDS)
+# Read at start-up only (the closed loop is built once): read-only, so a set is refused.
+FEEDBACK_SETUP_PARAMETERS = ("feedback.enabled", "feedback.state_source",
+                             *flatten_dataclass(FeedbackSettings(), "feedback.loop"))
 STATE_SOURCES = ("estimator", "ground_truth")
 _KEPT_CHUNK_KEYS = 64  # chunk keys kept for rejections (the IK answers within a few chunks)
 _PAIRING = 64  # unpaired /joint_states or /imu/data samples kept while waiting for the other
@@ -323,7 +327,8 @@ class PlannerNode(Node):
             self,
             "",
             PlannerNodeParameters(gait=GaitParameters.for_robot(self.robot)),
-            read_only=("gait.dt", "gait.gravity", "update_period", "walk_mode"),
+            read_only=("gait.dt", "gait.gravity", "update_period", "walk_mode",
+                       *FEEDBACK_SETUP_PARAMETERS),
             on_change=self._on_parameters,
             exclude=ROBOT_FACT_PARAMETERS,
             validator=self._validate,
