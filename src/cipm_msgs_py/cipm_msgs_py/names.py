@@ -49,6 +49,9 @@ REFERENCE_REJECTIONS_TOPIC: Final[str] = "/gait/reference_rejections"
 # The planner with feedback on: the last state sample it has acted on (the bridge's lockstep
 # waits for it, so the simulator cannot run ahead of the closed loop).
 FEEDBACK_STAMP_TOPIC: Final[str] = "/gait/feedback_stamp"
+# The planner: its walk's last chunk is planned (stamp = its last sample); nothing else ends a
+# walk (a velocity-mode walk stands between commands and never publishes it).
+WALK_END_TOPIC: Final[str] = "/gait/walk_end"
 
 # Services.
 ENERGY_RESET_SERVICE: Final[str] = "/energy/reset"
@@ -73,6 +76,7 @@ TOPIC_TYPES: Final[dict[str, str]] = {
     JOINT_COMMANDS_TOPIC: "trajectory_msgs/msg/JointTrajectory",
     ENERGY_TOTALS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
     REFERENCE_REJECTIONS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+    WALK_END_TOPIC: "std_msgs/msg/Header",
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 

@@ -7,7 +7,8 @@
 | ``CLOCK_QOS`` | reliable | volatile | keep last 10 | ``/diagnostics`` |
 | ``LATCHED_QOS`` | reliable | transient local | keep last 1 | ``/robot_description``, |
 |  |  |  |  | ``/gait/support_phase``, ``/gait/footsteps``, ``/gait/footstep_plan``, |
-|  |  |  |  | ``/energy/totals`` (the final totals stay readable after the walk) |
+|  |  |  |  | ``/energy/totals`` (the final totals stay readable after the walk), |
+|  |  |  |  | ``/gait/walk_end`` |
 | ``CHUNK_QOS`` | reliable | transient local | keep last 64 | ``/gait/reference``, |
 |  |  |  |  | ``/joint_commands`` |
 | ``STATE_QOS`` | reliable | volatile | keep last 1000 | ``/odom``, COM/ZMP points, |
@@ -121,6 +122,7 @@ TOPIC_QOS: Final[dict[str, QoSProfile]] = {
     names.TF_TOPIC: TF_QOS,
     names.TF_STATIC_TOPIC: TF_STATIC_QOS,
     names.FEEDBACK_STAMP_TOPIC: STATE_QOS,
+    names.WALK_END_TOPIC: LATCHED_QOS,  # a bridge that joins late learns that the walk ended
 }
 
 

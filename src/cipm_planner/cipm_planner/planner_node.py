@@ -11,6 +11,11 @@ Publishes (docs/contract.md):
     (nav_msgs/Path, stamps = landing times): the footholds planned so far, on change.
     ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): what it did about a step found
     infeasible (WARN replanned or stopping, ERROR aborted).
+    ``/gait/walk_end`` (std_msgs/Header, latched): once the walk's last chunk is planned
+    (``walk_mode: steps``: the stop that brings it to rest), stamp = that chunk's last sample
+    (again if a rejection replans it). Nothing else ends a walk: a velocity-mode walk, which
+    stands between commands, and an aborted one never publish it, and a refused /cmd_vel
+    or parameter changes nothing.
 Subscribes:
     ``/cmd_vel`` (geometry_msgs/Twist): linear.x sets the step length (v T, < 0 backward) of
     the next unplanned step, linear.y the side step (v_y T, at most 0.2 T_dsp^2: 5.1 mm slow,
@@ -346,6 +351,9 @@ class PlannerNode(Node):
         self._markers_pub = self._publisher(MarkerArray, names.FOOTSTEPS_TOPIC)
         self._path_pub = self._publisher(Path, names.FOOTSTEP_PLAN_TOPIC)
         self._diagnostics_pub = self._publisher(DiagnosticArray, names.DIAGNOSTICS_TOPIC)
+        self._walk_end_pub = self._publisher(Header, names.WALK_END_TOPIC)
+        self._last_chunk_end = math.nan  # [s] last sample of the latest chunk published
+        self._announced_end = math.nan  # [s] the walk end last put on /gait/walk_end
         self._cmd_sub = self.create_subscription(
             Twist, names.CMD_VEL_TOPIC, self.on_cmd_vel, qos_for(names.CMD_VEL_TOPIC)
         )
@@ -613,6 +621,7 @@ class PlannerNode(Node):
         data = fastcdr.reference_chunk_to_cdr(reference)
         self._reference_pub.publish(data)
         self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])
+        self._last_chunk_end = float(chunk.time[-1])
         while len(self._chunk_steps) > _KEPT_CHUNK_KEYS:  # a long walk: only recent ones
             del self._chunk_steps[next(iter(self._chunk_steps))]
         self.chunks_published += 1
@@ -823,6 +832,19 @@ class PlannerNode(Node):
         self._report_recoveries()
         if self.walk.footstep_revision != self._footsteps_published:
             self._publish_footsteps()
+        if self.walk.finished and not self.walk.aborted \
+                and self._last_chunk_end != self._announced_end:
+            self._announce_end()
+
+    def _announce_end(self) -> None:
+        """The walk's last chunk is out: say where the walk ends (/gait/walk_end)."""
+        self._announced_end = self._last_chunk_end
+        header = Header()
+        header.stamp = convert.seconds_to_time_msg(self._announced_end)
+        self._walk_end_pub.publish(header)
+        self.get_logger().info(
+            f"walk planned to its end: standing at rest from t = {self._announced_end:.3f} s"
+        )
 
     def on_rejections(self, msg: DiagnosticArray) -> None:
         """The IK node cannot follow some chunks: plan those steps again (or stop, abort)."""

@@ -34,7 +34,10 @@ Subscribes:
     the stabiliser gives ankle feedback to FLAT stance feet only and keeps a pitched swing
     foot's planned orientation (:mod:`cipm_sim_bridge.stabilizer`);
     ``/energy/totals`` (diagnostic_msgs/DiagnosticArray): only its stamp, the time of the last
-    joint state the energy monitor integrated, for pacing (below).
+    joint state the energy monitor integrated, for pacing (below);
+    ``/gait/walk_end`` (std_msgs/Header): where the planner's walk ends. ``/diagnostics`` says
+    "walk over" once the simulation reached the end of a plan at rest there, never for a plan
+    that ends standing but goes on (a velocity-mode planner's standing chunks).
 
 Start: until the first command arrives there is no robot. The clock reads 0, then, after
 ``startup_wait`` wall seconds (time for the other nodes to connect), jumps once to
@@ -386,10 +389,14 @@ class SimBridgeNode(Node):
             Header, names.FEEDBACK_STAMP_TOPIC, self._on_feedback_stamp,
             qos_for(names.FEEDBACK_STAMP_TOPIC),
         )
+        subscribe_input(
+            self, Header, names.WALK_END_TOPIC, self._on_walk_end, on_take=self._count_input
+        )
         self._feedback_present = False
         self._diagnostics_pub = publisher(DiagnosticArray, names.DIAGNOSTICS_TOPIC)
         self._plan_end = math.nan  # [s] last reference sample
         self._plan_at_rest = False  # whether that sample is the planned walk's standing end
+        self._walk_end = math.nan  # [s] the walk's end as the planner announced it
         self._last_step_wall = time.monotonic()
         self._reported: tuple[bytes, str] | None = None  # (level, message) last on /diagnostics
         self._last_report_wall = -math.inf
@@ -540,6 +547,10 @@ class SimBridgeNode(Node):
                 throttle_duration_sec=5.0,
             )
 
+    def _on_walk_end(self, msg: Header) -> None:
+        """The planner planned its walk's last chunk, which ends at the stamp."""
+        self._walk_end = msg.stamp.sec + msg.stamp.nanosec * 1e-9
+
     def _on_feedback_stamp(self, msg: Header) -> None:
         """The planner's closed loop acted on the state up to the stamp (lockstep pacing)."""
         self._policy.feedback_reported(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
@@ -609,13 +620,16 @@ class SimBridgeNode(Node):
         """The bridge's state for /diagnostics: (DiagnosticStatus level, message).
 
         OK while it steps and once the simulation reached the end of a plan that ends at
-        rest (the walk is over); WARN when no physics step was taken for
-        ``stall_report_after`` wall seconds, saying what the next step waits for since when.
+        rest where the planner said its walk ends (/gait/walk_end: the walk is over; a plan
+        that ends standing but goes on, a velocity-mode planner's, is not the end); WARN when
+        no physics step was taken for ``stall_report_after`` wall seconds, saying what the
+        next step waits for since when.
         """
         t = self.sim_time
         if self._observation is None:
             return DiagnosticStatus.OK, f"waiting for the first {names.JOINT_COMMANDS_TOPIC} chunk"
-        if self._plan_at_rest and t >= self._plan_end - 1e-6:
+        walk_end = abs(self._plan_end - self._walk_end) <= 1e-6  # False while either is NaN
+        if walk_end and self._plan_at_rest and t >= self._plan_end - 1e-6:
             return DiagnosticStatus.OK, (
                 f"walk over: the simulation reached the end of the plan, standing at rest,"
                 f" at {self._plan_end:.3f} s"
