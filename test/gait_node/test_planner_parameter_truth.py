@@ -279,3 +279,14 @@ def test_the_closed_loop_settings_are_read_only(steps: Harness) -> None:
         assert not result.successful and "read-only" in result.reason, name
     assert steps.get("feedback.enabled") is False
     assert steps.set("feedback.replan_delay", 0.02).successful  # read at every replan
+
+
+def test_setting_the_value_a_parameter_has_is_accepted_after_the_walk(ros_context: Any) -> None:
+    """A set that changes nothing is answered successful, even once nothing is planned."""
+    h = Harness(ros_context, {"model": "cipm", "gait.num_steps": 2, "start_delay": 0.2})
+    try:
+        h.run_until(1.0)
+        assert h.node.walk.finished
+        assert h.set("steps_ahead", 2).successful
+    finally:
+        h.close()

@@ -677,6 +677,8 @@ class PlannerNode(Node):
         message).
         """
         old = self._applied
+        if p == old:
+            return  # the values it has: nothing changes
         if old is not None:
             self._check_used(old, p)
         self._check_on_robot(p)
@@ -745,6 +747,8 @@ class PlannerNode(Node):
         """Accepted parameter change (validated on a copy): hand it to the walk."""
         old, self._applied = self._applied, new
         assert old is not None
+        if new == old:
+            return
         changed = _changed_parameters(old, new)
         kept = [name for name in MODEL_NAMES
                 if name != new.model and getattr(new, name) != getattr(old, name)]
