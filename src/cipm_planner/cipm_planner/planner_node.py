@@ -66,10 +66,11 @@ planner: a model or feet change keeps the walk's step, and in ``walk_mode: veloc
 change keeps the commanded speed and side speed (/cmd_vel sets them: ``gait.step_length``,
 ``gait.lateral_step`` and ``gait.num_steps`` are refused there once the walk exists);
 ``start_delay`` is refused once the walk is scheduled, and every change once nothing more is
-planned (the walk over or aborted). ``feedback.*`` but ``feedback.replan_delay`` is
-read-only (the closed loop is built at start-up). The library does the work
-(:class:`cipm_core.gait.online.OnlineWalk`); this node only converts. Runs on sim time with
-``use_sim_time:=true`` (/clock from the sim bridge).
+planned (the walk over or aborted) or while a velocity-mode set-off is pending (a gait change
+while a walk closes: :mod:`cipm_core.gait.dry_run` says why). ``feedback.*`` but
+``feedback.replan_delay`` is read-only (the closed loop is built at start-up). The library
+does the work (:class:`cipm_core.gait.online.OnlineWalk`); this node only converts. Runs on
+sim time with ``use_sim_time:=true`` (/clock from the sim bridge).
 """
 
 from __future__ import annotations
