@@ -40,6 +40,7 @@ def table_in(text: str) -> str:
 
 
 def main() -> int:
+    """Print, write or check the table; the exit code (1: the doc differs)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--write", action="store_true", help="rewrite the table in the doc")

@@ -1,4 +1,4 @@
-"""The online walk's state machine: the documented table is the code's, and states are read right."""
+"""The online walk's state machine: the documented table is the code's; states read right."""
 
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def _walk(continuous: bool = False, steps: int = 6) -> OnlineWalk:
 
 
 def test_a_fixed_walk_goes_through_its_states_in_order() -> None:
-    """starting -> walking -> closing -> ending -> stopped, read off the planner."""
+    """Starting -> walking -> closing -> ending -> stopped, read off the planner."""
     walk = _walk(steps=3)
     seen = [walk.state]
     now = 0.0
@@ -62,7 +62,7 @@ def test_a_fixed_walk_goes_through_its_states_in_order() -> None:
 
 
 def test_a_velocity_walk_sets_off_walks_stops_and_stands() -> None:
-    """standing -> setting off -> walking -> closing -> stopping -> standing."""
+    """Standing -> setting off -> walking -> closing -> stopping -> standing."""
     walk = _walk(continuous=True)
     walk.advance(0.0)
     assert walk.state is WalkState.STANDING

@@ -45,6 +45,7 @@ from cipm_core.gait.walk_state import (
     RULES,
     Adjustment,
     Change,
+    ChangeOutcome,
     Command,
     Decision,
     Effect,
@@ -216,15 +217,14 @@ class OnlineWalk:
         rule = RULES[(state, command.kind)]
         if rule.effect is Effect.REFUSED:
             return refusal(command.kind, state, rule.text, ParameterError(rule.text))
+        result: object = None
         try:
             if isinstance(command, Change):
-                step, message = self._change(command)
-                result: object = None
+                step, message, result = self._change(command)
             elif isinstance(command, Velocity):
                 step, message, result = self._velocity(command)
             elif isinstance(command, Stop):
                 step, message = self._stop()
-                result = None
             elif isinstance(command, Rejection):
                 event = self._reject(command.step, now, command.reason)
                 step, message, result = command.step, event.message, event
@@ -239,57 +239,81 @@ class OnlineWalk:
         return Decision(command.kind, state, True, effect, step,
                         f"{command.kind.value} ({state.value}): {message}", None, result)
 
-    def _change(self, command: Change) -> tuple[int | None, str]:
-        """Apply a parameter change from the next unplanned step (checked whole first)."""
-        planner = self.planner
-        gait = command.gait
-        if gait is not None and self.continuous and self._walk_speed() is not None:
-            # Velocity mode: the speed and the side step are the velocity command's, kept
-            # through the change at the new step period.
-            forward, lateral = self._walk_speed()  # type: ignore[misc]
-            gait = dataclasses.replace(gait, step_length=forward * gait.step_period,
-                                       lateral_step=lateral * gait.step_period)
+    def _change(self, command: Change) -> tuple[int | None, str, ChangeOutcome | None]:
+        """Make a parameter change from the next unplanned step (checked whole first).
+
+        A dry run makes it on a copy of the planner: the same checks, nothing changes.
+        """
         if command.steps_ahead is not None and not command.steps_ahead >= 1:
             raise ParameterError(f"steps_ahead {command.steps_ahead} must be >= 1")
-        nothing = gait is None and command.model is None and command.foot_rotation is None
-        if nothing and command.feasibility is KEEP:
-            if command.steps_ahead is not None:
-                self.steps_ahead = command.steps_ahead
-                return planner.next_step_index, f"steps_ahead {self.steps_ahead}"
-            return None, "nothing to change"
-        before = planner.feasibility
-        if command.feasibility is not KEEP:
-            planner.feasibility = command.feasibility  # type: ignore[assignment]
-        try:  # change() is all or nothing; the robot check is put back if it refuses
-            if nothing:  # only the robot check: the current gait must pass it
-                planner.change(gait=planner.gait)
-            else:
+        gait = None if command.gait is None else self.gait_keeping_step(command.gait)
+        planner = self.planner.copy() if command.dry_run else self.planner
+        if command.plans:
+            before = planner.feasibility
+            if command.feasibility is not KEEP:
+                planner.feasibility = command.feasibility  # type: ignore[assignment]
+            try:  # change() is all or nothing; the robot check is put back if it refuses
                 planner.change(gait=gait, model=command.model,
                                foot_rotation=command.foot_rotation)
-        except CipmError:
-            planner.feasibility = before
-            raise
+            except CipmError:
+                planner.feasibility = before
+                raise
+        elif command.steps_ahead is None:
+            return None, "nothing to change", None
+        outcome = ChangeOutcome(planner.next_step_index, planner.gait, planner.model,
+                                planner.foot_rotation, planner.continuous and planner.standing)
+        if command.dry_run:
+            return outcome.from_step, "would take effect", outcome
         if self._target is not None and gait is not None:
-            target = self._target
+            target = self._target  # the commanded speeds, over the new step period
+            scale = gait.step_period / target.step_period
             self._target = dataclasses.replace(
-                gait, step_length=target.speed * gait.step_period,
-                lateral_step=target.lateral_step / target.step_period * gait.step_period)
+                gait, step_length=target.step_length * scale,
+                lateral_step=target.lateral_step * scale)
         if command.steps_ahead is not None:
             self.steps_ahead = command.steps_ahead
         new = planner.gait
-        return planner.next_step_index, (
-            f"from step {planner.next_step_index}: model {planner.model.name}, step_length "
+        return outcome.from_step, (
+            f"from step {outcome.from_step}: model {planner.model.name}, step_length "
             f"{new.step_length:.4f} m, step_period {new.step_period} s, feet "
             f"{'flat' if planner.foot_rotation.flat else 'heel-toe'}"
-        )
+        ), outcome
 
-    def _walk_speed(self) -> tuple[float, float] | None:
-        """Velocity mode: the commanded (forward, lateral) speed [m/s], if walking to one."""
-        if self._target is not None:
-            return self._target.speed, self._target.lateral_step / self._target.step_period
-        if self._last_command is not None and self._last_command[0] != 0.0:
-            return self._last_command
-        return None
+    def gait_keeping_step(self, gait: GaitParameters) -> GaitParameters:
+        """The walk parameters a change hands to the walk: in velocity mode, with its own step.
+
+        In velocity mode /cmd_vel sets the step: the result is ``gait`` with the speed and
+        side speed of the walk's next step (the commanded ones, or a ramp step towards them,
+        and the ramp goes on), at ``gait``'s step period. A fixed walk's parameters set its
+        step: ``gait`` is returned as it is.
+
+        Args:
+            gait: The new walk parameters.
+
+        Returns:
+            The walk parameters to change to.
+
+        Raises:
+            ParameterError: The walk's side step is too wide for the new double support (the
+                limit of :meth:`command_velocity`), or the step does not fit the new
+                parameters.
+        """
+        if not self.continuous:
+            return gait
+        current = self.planner.gait
+        length, side = current.step_length, current.lateral_step
+        if gait.step_period != current.step_period:  # the same speeds over the new period
+            scale = gait.step_period / current.step_period
+            length, side = length * scale, side * scale
+        limit = 0.5 * MAX_SIDE_STEP_ACCELERATION * gait.double_support_duration**2
+        if abs(side) > limit + 1e-12:
+            raise ParameterError(
+                f"the walk's side step {side * 1e3:.1f} mm (cmd_vel linear.y "
+                f"{side / gait.step_period:.4f} m/s) is wider than the {limit * 1e3:.1f} mm per "
+                f"step a double support of {gait.double_support_duration:.3f} s allows: send a "
+                "smaller linear.y first"
+            )
+        return dataclasses.replace(gait, step_length=length, lateral_step=side)
 
     def _stop(self) -> tuple[int | None, str]:
         planner = self.planner
@@ -495,12 +519,23 @@ class OnlineWalk:
         ):
             self._target = None  # stopping, standing or reversing: command() has it
             return
+        # The walk parameters in effect (a change since the command keeps its own) with the
+        # commanded speeds, over the step period in effect.
+        in_effect = planner.gait
+        goal, side = target.step_length, target.lateral_step
+        if in_effect.step_period != target.step_period:
+            scale = in_effect.step_period / target.step_period
+            goal, side = goal * scale, side * scale
         last = self._used.get(planner.next_step_index - 1)  # the last step planned
-        current = last[0].step_length if last is not None else planner.gait.step_length
-        most = MAX_SPEED_CHANGE_PER_STEP * target.step_period
-        step = current + max(-most, min(most, target.step_length - current))
-        reached = abs(step - target.step_length) < 1e-12
-        gait = target if reached else dataclasses.replace(target, step_length=step)
+        current = last[0].step_length if last is not None else in_effect.step_length
+        if last is not None and last[0].step_period != in_effect.step_period:
+            current = last[0].step_length * in_effect.step_period / last[0].step_period
+        most = MAX_SPEED_CHANGE_PER_STEP * in_effect.step_period
+        step = current + max(-most, min(most, goal - current))
+        reached = abs(step - goal) < 1e-12
+        gait = dataclasses.replace(
+            in_effect, step_length=goal if reached else step, lateral_step=side
+        )
         if gait == planner.gait:  # this ramp step is in place already
             if reached:
                 self._target = None

@@ -227,6 +227,7 @@ class Change:
         foot_rotation: The new heel-strike and toe-off (zero angles: flat feet).
         feasibility: The new robot-true check (None: point-mass reach only), or KEEP.
         steps_ahead: The new planning horizon [step periods], or None.
+        dry_run: Only check it (on a copy of the planner): nothing changes.
     """
 
     gait: GaitParameters | None = None
@@ -234,7 +235,34 @@ class Change:
     foot_rotation: FootRotationParameters | None = None
     feasibility: object = KEEP
     steps_ahead: int | None = None
+    dry_run: bool = False
     kind = CommandKind.CHANGE
+
+    @property
+    def plans(self) -> bool:
+        """Whether the change reaches the planner (anything but the horizon)."""
+        return (self.gait is not None or self.model is not None
+                or self.foot_rotation is not None or self.feasibility is not KEEP)
+
+
+@dataclass(frozen=True)
+class ChangeOutcome:
+    """What the walk plans with after a parameter change, and from which step.
+
+    Attributes:
+        from_step: The first step (chunk) planned with it.
+        gait: Walk parameters from that step on.
+        model: Pendulum model from that step on.
+        foot_rotation: Heel-strike and toe-off from that step on.
+        standing: A velocity-mode walk stands: ``from_step`` is a standing chunk, and the next
+            set-off is the first step walked with the change.
+    """
+
+    from_step: int
+    gait: GaitParameters
+    model: PendulumModel
+    foot_rotation: FootRotationParameters
+    standing: bool
 
 
 @dataclass(frozen=True)
