@@ -140,3 +140,12 @@ def test_a_refused_velocity_command_while_standing_does_not_end_the_walk() -> No
     decision = walk.handle(Velocity(0.1, 0.2))  # far too wide a side step
     assert not decision.accepted
     assert walk.state is WalkState.STANDING and not walk.finished
+
+
+def test_a_velocity_command_too_slow_to_tell_from_standing_is_refused() -> None:
+    """A /cmd_vel of 1e-220 m/s used to step in place (a foot landed where it stood)."""
+    walk = _walk(continuous=True)
+    walk.advance(0.0)
+    decision = walk.handle(Velocity(-1.9e-220))
+    assert not decision.accepted and "at least 0.001 m" in decision.message
+    assert walk.state is WalkState.STANDING

@@ -26,13 +26,20 @@ def _settings(examples: int, steps: int) -> settings:
 
 
 class PointMassWalk(OnlineWalkMachine):
-    """Every model, both gaits and both modes, dt 10 ms, the point-mass reach check only."""
+    """LIPM and CIPM, both gaits and both modes, dt 10 ms, the point-mass reach check only."""
+
+    models = ("lipm", "cipm")
+
+
+class PointMassWalkWithIpm(OnlineWalkMachine):
+    """Every model, IPM among them (its values on a grid: its steps are solved by shooting)."""
 
 
 class PointMassWalkAtThePhysicsStep(OnlineWalkMachine):
-    """The same at the simulator's 2 ms sample period."""
+    """LIPM and CIPM at the simulator's 2 ms sample period."""
 
     dt = 0.002
+    models = ("lipm", "cipm")
 
 
 class RobotCheckedWalk(OnlineWalkMachine):
@@ -43,7 +50,9 @@ class RobotCheckedWalk(OnlineWalkMachine):
 
 
 TestPointMassWalk = PointMassWalk.TestCase
-TestPointMassWalk.settings = _settings(1000, 25)
+TestPointMassWalk.settings = _settings(600, 25)
+TestPointMassWalkWithIpm = PointMassWalkWithIpm.TestCase
+TestPointMassWalkWithIpm.settings = _settings(100, 20)
 TestPointMassWalkAtThePhysicsStep = PointMassWalkAtThePhysicsStep.TestCase
 TestPointMassWalkAtThePhysicsStep.settings = _settings(100, 20)
 TestRobotCheckedWalk = RobotCheckedWalk.TestCase

@@ -70,6 +70,20 @@ class OnlineWalkMachine(RuleBasedStateMachine):
 
     feasibility: Any = None  # the robot check every chunk must pass (None: point mass only)
     dt = 0.01  # [s] sample period: the rules do not depend on it, the cost does
+    models: tuple[str, ...] = MODELS
+    #: IPM's steps are solved by shooting (tens of ms each): with IPM in the walk, step
+    #: lengths snap to 1 cm and sizes to 2.5 mm, so that its solutions are reused.
+    ipm_grid = True
+
+    def _model(self, drawn: str) -> str:
+        return self.models[MODELS.index(drawn) % len(self.models)]
+
+    def _snapped(self, value: float, grid: float, model: str | None = None) -> float:
+        walk = self.walk
+        ipm = model == "ipm" or (walk is not None and walk.planner.model.name == "ipm")
+        if not (self.ipm_grid and ipm) or value == 0.0:
+            return value
+        return round(value / grid) * grid or grid
 
     def __init__(self) -> None:
         super().__init__()
@@ -86,6 +100,7 @@ class OnlineWalkMachine(RuleBasedStateMachine):
     )
     def start(self, model: str, preset: str, heel_toe: bool, continuous: bool,
               steps: int) -> None:
+        model = self._model(model)
         length, period = PRESETS[preset]
         gait = GaitParameters(step_length=length, step_period=period, num_steps=steps,
                               dt=self.dt)
@@ -122,6 +137,7 @@ class OnlineWalkMachine(RuleBasedStateMachine):
     @rule(length=step_lengths, period=step_periods, steps=num_steps)
     def change_gait(self, length: float, period: float, steps: int) -> None:
         assert self.walk is not None
+        length = self._snapped(length, 0.01)
         try:
             gait = dataclasses.replace(self.walk.planner.gait, step_length=length,
                                        step_period=period, num_steps=steps)
@@ -130,11 +146,13 @@ class OnlineWalkMachine(RuleBasedStateMachine):
         decision = self._command(Change(gait=gait))
         if decision.accepted and decision.step is not None:
             self.expected = {k: v for k, v in self.expected.items() if k < decision.step}
-            if not self.walk.continuous:
-                self.expected[decision.step] = ("gait", self.walk.planner.gait)
+            kind = "period" if self.walk.continuous else "gait"  # velocity mode: its speed
+            self.expected[decision.step] = (kind, self.walk.planner.gait)
 
     @rule(model=st.sampled_from(MODELS), size=sizes)
     def change_model(self, model: str, size: float) -> None:
+        model = self._model(model)
+        size = self._snapped(size, 0.0025, model)
         try:
             parameters = model_parameters(model, size)
         except CipmError:
@@ -150,6 +168,7 @@ class OnlineWalkMachine(RuleBasedStateMachine):
 
     @rule(forward=speeds, lateral=lateral_speeds)
     def velocity(self, forward: float, lateral: float) -> None:
+        forward = self._snapped(forward, 0.0125)
         decision = self._command(Velocity(forward, lateral))
         if decision.accepted and decision.step is not None:
             self.expected = {k: v for k, v in self.expected.items() if k < decision.step}
@@ -248,10 +267,11 @@ class OnlineWalkMachine(RuleBasedStateMachine):
             what, value = expected
             used = walk._used.get(step)  # noqa: SLF001 (what the step was planned with)
             if used is not None:
-                if what == "gait":
+                if what in ("gait", "period"):
                     assert isinstance(value, GaitParameters)
-                    assert used[0].step_period == value.step_period
-                    assert used[0].step_length == value.step_length
+                    assert used[0].step_period == value.step_period, (used[0], value)
+                    if what == "gait":
+                        assert used[0].step_length == value.step_length
                 else:
                     name, size = value  # type: ignore[misc]
                     assert (used[1].name, used[1].size) == (name, size), (used, value)
