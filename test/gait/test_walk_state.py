@@ -7,17 +7,21 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cipm_core.gait import CipmParameters, GaitParameters
+from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.gait.online import OnlineWalk
 from cipm_core.gait.walk_state import (
     FIXED_WALK_STATES,
     RULES,
     VELOCITY_MODE_STATES,
+    Adjustment,
     Change,
     CommandKind,
     Effect,
+    Rejection,
     Stop,
     Velocity,
     WalkState,
@@ -149,3 +153,30 @@ def test_a_velocity_command_too_slow_to_tell_from_standing_is_refused() -> None:
     decision = walk.handle(Velocity(-1.9e-220))
     assert not decision.accepted and "at least 0.001 m" in decision.message
     assert walk.state is WalkState.STANDING
+
+
+def test_an_adjustment_after_a_rejections_stop_plans_the_closing_step() -> None:
+    """A rejection that closes the walk at step 1, then a step adjustment of step 0.
+
+    The adjustment replans step 1 from a copy taken before the stop was installed; the stop
+    used to be handed over after step 1 was planned, so step 1 was planned as an ordinary
+    step, a stop chunk followed with the feet apart and the foot jumped 9 mm (found by the
+    state machine's property test).
+    """
+    gait = GaitParameters(step_length=0.12, step_period=0.6, num_steps=3, dt=0.01)
+    walk = OnlineWalk(gait, CipmParameters(), 0.0, steps_ahead=1,
+                      foot_rotation=HEEL_TOE)
+    walk.advance(0.75)
+    assert walk.handle(Rejection(1, "beyond the knee limit"), 0.75).accepted
+    own = next(f for f in walk.chunk_of(0).footsteps if f.index == 0)  # type: ignore[union-attr]
+    decision = walk.handle(Adjustment(0, own.position_in_world.copy()), 0.75)
+    assert decision.accepted
+    replanned = decision.result[-1]  # type: ignore[index]
+    walk.advance(2.0)
+    stop = walk.chunk_of(2)
+    assert stop is not None and walk.finished
+    for side in ("left", "right"):
+        jump = getattr(stop, f"{side}_foot_position")[0] - getattr(
+            replanned, f"{side}_foot_position")[-1]
+        assert float(np.max(np.abs(jump))) < 1e-4, side
+    assert abs(stop.left_foot_position[-1][0] - stop.right_foot_position[-1][0]) < 1e-9

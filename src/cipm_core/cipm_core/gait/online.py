@@ -484,6 +484,9 @@ class OnlineWalk:
         else:
             base.move_foot(own.side, own.position_in_world)
         trial = base.copy()
+        # The commands given since ``after`` was taken that take effect at the next step (a
+        # stop installed by a rejection, say) are in place before it is planned.
+        trial.carry_commands_from(self.planner, up_to_step=trial.next_step_index)
         following = None if trial.finished else trial.plan_next_chunk()  # raises: unchanged
         if dry_run:
             return [moved] if following is None else [moved, following]

@@ -573,7 +573,8 @@ class GaitPlanner:
         if self.continuous:
             self._last = _FOREVER
         # The command log: (sequence number, the fields the command set), the newest last.
-        self._commands: tuple[tuple[int, tuple[tuple[str, object], ...]], ...] = ()
+        # (sequence number, the next unplanned step when it was given, the fields it set)
+        self._commands: tuple[tuple[int, int, tuple[tuple[str, object], ...]], ...] = ()
         self._command_seq = 0
         self._logging = False
 
@@ -678,7 +679,7 @@ class GaitPlanner:
         twin.phases = deque(self.phases, maxlen=self.phases.maxlen)
         return twin
 
-    def carry_commands_from(self, other: GaitPlanner) -> None:
+    def carry_commands_from(self, other: GaitPlanner, *, up_to_step: int | None = None) -> None:
         """Take the commands given to ``other`` since this planner's state (a replan's hand-over).
 
         A step adjustment replans from a copy made before a later step was planned; the
@@ -691,21 +692,33 @@ class GaitPlanner:
         not a command: this planner, which has not planned those steps, keeps it. The stop's
         closing step keeps its index.
 
+        A command takes effect from the step that was the next unplanned one when it was
+        given: with ``up_to_step``, only the commands (in order) given while the next
+        unplanned step was at most ``up_to_step`` are taken, so that the caller can plan that
+        step with them and then take the rest.
+
         Args:
             other: The walk's current planner, of which this planner is an earlier state's
                 copy (or a copy of one).
+            up_to_step: Take only the commands that take effect at this step or before
+                (None: all).
         """
-        for seq, fields in other._commands:
+        for seq, given_at, fields in other._commands:
             if seq <= self._command_seq:
                 continue
+            if up_to_step is not None and given_at > up_to_step:
+                break  # it takes effect after that step: the caller plans that step first
             for name, value in fields:
                 setattr(self, name, value)
-            self._log_command(seq, fields)
+            self._log_command(seq, fields, given_at)
         self.feasibility = other.feasibility
 
-    def _log_command(self, seq: int, fields: tuple[tuple[str, object], ...]) -> None:
+    def _log_command(
+        self, seq: int, fields: tuple[tuple[str, object], ...], given_at: int | None = None
+    ) -> None:
         """Append a command to the log (the latest ``_COMMAND_LOG`` kept)."""
-        self._commands = (*self._commands[1 - _COMMAND_LOG:], (seq, fields))
+        at = self._next if given_at is None else given_at
+        self._commands = (*self._commands[1 - _COMMAND_LOG:], (seq, at, fields))
         self._command_seq = seq
 
     @contextmanager
