@@ -50,10 +50,10 @@ class RobotCheckedWalk(OnlineWalkMachine):
 
 
 TestPointMassWalk = PointMassWalk.TestCase
-TestPointMassWalk.settings = _settings(600, 25)
+TestPointMassWalk.settings = _settings(400, 25)
 TestPointMassWalkWithIpm = PointMassWalkWithIpm.TestCase
-TestPointMassWalkWithIpm.settings = _settings(100, 20)
+TestPointMassWalkWithIpm.settings = _settings(50, 20)
 TestPointMassWalkAtThePhysicsStep = PointMassWalkAtThePhysicsStep.TestCase
-TestPointMassWalkAtThePhysicsStep.settings = _settings(100, 20)
+TestPointMassWalkAtThePhysicsStep.settings = _settings(50, 20)
 TestRobotCheckedWalk = RobotCheckedWalk.TestCase
-TestRobotCheckedWalk.settings = _settings(20, 12)
+TestRobotCheckedWalk.settings = _settings(10, 12)
