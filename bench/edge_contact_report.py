@@ -50,7 +50,7 @@ from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.gait.trajectory import ContactState, WalkTrajectory
 from cipm_core.robot import RobotKinematics, load_robot_description
 from cipm_core.robot.description import default_urdf_path
-from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
+from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 from cipm_sim_bridge.backend import (
     HEEL_TOE_FOOT_SPINNING_FRICTION,
     JointCommand,

@@ -3,7 +3,7 @@
 For each model (lipm, cipm, ipm), paper case (slow S = 0.10 m, T = 0.8 s; fast S = 0.12 m,
 T = 0.6 s) and gait (flat feet; heel-toe: 15 degrees toe-off and heel-strike in 0.12 s
 windows), a bisection on h (LIPM) or r (CIPM, IPM) finds the highest value that
-:func:`cipm_core.robot.feasibility.check_gait_feasibility` accepts under the 15 degree knee
+:func:`cipm_core.wholebody.feasibility.check_gait_feasibility` accepts under the 15 degree knee
 margin: the template walk (4 steps) planned and checked chunk by chunk with the whole-body
 IK, every knee of every leg at every sample bent >= 15 degrees, every joint within its URDF
 angle and velocity limits. Printed with it: the highest value the point-mass reach check
@@ -29,7 +29,7 @@ from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.pattern import validate_reach
 from cipm_core.gait.registry import make_model
 from cipm_core.robot import RobotKinematics, load_robot_description
-from cipm_core.robot.feasibility import RobotFeasibility, chunks_of, with_foot_rotation
+from cipm_core.wholebody.feasibility import RobotFeasibility, chunks_of, with_foot_rotation
 
 CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # (S [m], T [s])
 WINDOW = 0.12  # [s]

@@ -19,7 +19,8 @@ import time
 
 import numpy as np
 
-from cipm_core.robot import RobotKinematics, load_robot_description, solve_walk_ik
+from cipm_core.robot import RobotKinematics, load_robot_description
+from cipm_core.wholebody import solve_walk_ik
 
 SAMPLES = 320  # one step of T = 0.64 s at dt = 2 ms
 DT = 0.002  # [s]

@@ -35,12 +35,14 @@ from cipm_core.gait import (
 from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.robot import (
     RobotKinematics,
-    leg_reach_margin,
     load_robot_description,
     multibody_zmp,
+    support_polygon_margin,
+)
+from cipm_core.wholebody import (
+    leg_reach_margin,
     single_support_knee_angles,
     solve_walk_trajectory_ik,
-    support_polygon_margin,
 )
 
 CASES = ((0.10, 0.8), (0.12, 0.6))  # (step length [m], step period [s])

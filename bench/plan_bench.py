@@ -45,7 +45,7 @@ from cipm_core.gait.pattern import _STEADY_CACHE
 from cipm_core.gait.step_adjustment import MeasuredState, StepAdjuster, move_landing
 from cipm_core.gait.trajectory import SupportPhase
 from cipm_core.robot import RobotKinematics, load_robot_description
-from cipm_core.robot.feasibility import RobotFeasibility
+from cipm_core.wholebody.feasibility import RobotFeasibility
 
 
 def median_step_ms(

@@ -44,14 +44,12 @@ from cipm_core.fairness import fair_heights
 from cipm_core.gait import GaitParameters, SupportPhase, WalkTrajectory, plan_walk
 from cipm_core.robot import (
     RobotKinematics,
-    ZmpTrackingParameters,
     load_robot_description,
     multibody_zmp,
-    solve_walk_trajectory_ik,
     support_polygon_margin,
-    track_walk_zmp,
 )
-from cipm_core.robot.walk_ik import WalkJointPlan
+from cipm_core.wholebody import ZmpTrackingParameters, solve_walk_trajectory_ik, track_walk_zmp
+from cipm_core.wholebody.walk_ik import WalkJointPlan
 from cipm_tools.offline_walk import WalkResult, run_planned_walk
 
 CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # (S [m], T [s])

@@ -43,10 +43,10 @@ from cipm_core.gait import (
 )
 from cipm_core.gait.trajectory import support_phase_of_feet
 from cipm_core.robot.description import load_robot_description
-from cipm_core.robot.feasibility import check_walk_feasibility
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import solve_walk_ik
 from cipm_core.robot.zmp import multibody_zmp
+from cipm_core.wholebody.feasibility import check_walk_feasibility
+from cipm_core.wholebody.walk_ik import solve_walk_ik
 
 CALL_LIMIT = 5.0  # [s] the longest any one call may take (a bound on hangs, not a benchmark)
 

@@ -12,7 +12,7 @@ from cipm_core.errors import InfeasibleStepError
 from cipm_core.gait import CipmParameters, GaitParameters, GaitPlanner, LipmParameters, plan_walk
 from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.robot import RobotKinematics, load_robot_description
-from cipm_core.robot.feasibility import RobotFeasibility, check_walk_feasibility
+from cipm_core.wholebody.feasibility import RobotFeasibility, check_walk_feasibility
 
 SLOW = GaitParameters(step_length=0.10, step_period=0.8, num_steps=6)
 

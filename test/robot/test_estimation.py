@@ -10,10 +10,11 @@ import pytest
 
 from cipm_core.errors import MessageError, ParameterError
 from cipm_core.gait import CipmParameters, GaitParameters, SupportPhase, plan_walk
-from cipm_core.robot import RobotKinematics, load_robot_description, solve_walk_trajectory_ik
+from cipm_core.robot import RobotKinematics, load_robot_description
 from cipm_core.robot.description import default_robot_dimensions
 from cipm_core.robot.estimation import EstimatorSettings, StateEstimator
 from cipm_core.robot.kinematics import rotation_about_axis, rotations_from_quaternions
+from cipm_core.wholebody import solve_walk_trajectory_ik
 
 KINEMATICS = RobotKinematics(load_robot_description())
 UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])

@@ -1,4 +1,4 @@
-"""Robot-true feasibility (cipm_core.robot.feasibility, issue 10 item 2).
+"""Robot-true feasibility (cipm_core.wholebody.feasibility, issue 10 item 2).
 
 The acceptance property: over a grid of h / r values around each model's limit, for flat
 and heel-toe feet and both paper speeds, the check accepts a walk if and only if the
@@ -20,7 +20,7 @@ from cipm_core.gait import GaitParameters, GaitPlanner, model_parameters, plan_w
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.pattern import validate_reach
 from cipm_core.gait.registry import make_model
-from cipm_core.robot.feasibility import (
+from cipm_core.wholebody.feasibility import (
     KINDS,
     KNEE_MARGIN,
     TEMPLATE_STEPS,
@@ -32,7 +32,7 @@ from cipm_core.robot.feasibility import (
     require_feasible,
     template_gait,
 )
-from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
+from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 
 CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # (S [m], T [s])
 GAITS = {"flat": None, "heel-toe": HEEL_TOE}

@@ -45,7 +45,7 @@ def test_solve_reference_chunk_keeps_times_and_reaches_the_feet(model):
     commands = solve_reference_chunk(model, chunk, IkNodeParameters())
     assert commands.start_time == chunk.start_time
     np.testing.assert_array_equal(commands.time_from_start, chunk.time_from_start)
-    from cipm_core.robot.walk_ik import place_pelvis
+    from cipm_core.wholebody.walk_ik import place_pelvis
 
     pelvis, _ = place_pelvis(
         model, chunk.com_position, chunk.left_foot_position, chunk.right_foot_position
@@ -64,7 +64,7 @@ def test_a_pitched_reference_chunk_is_solved_with_its_foot_pitch(model):
     """
     from heel_toe_walks import paper_walk
 
-    from cipm_core.robot.walk_ik import solve_walk_ik
+    from cipm_core.wholebody.walk_ik import solve_walk_ik
 
     walk = paper_walk("cipm", "slow", heel_toe=True)
     rows = slice(400, 700)  # the first heel-strike and the toe-off after it
@@ -122,7 +122,8 @@ def test_tracked_chunks_keep_the_multibody_zmp_on_the_plan(model):
 
     Within 0.5 mm of the planned ZMP in single support, each chunk handing over to the next.
     """
-    from cipm_core.robot import multibody_zmp, solve_walk_ik
+    from cipm_core.robot import multibody_zmp
+    from cipm_core.wholebody import solve_walk_ik
 
     chunks = planner_chunks()
     parameters = IkNodeParameters(multibody_zmp_tracking=True)

@@ -22,12 +22,11 @@ from cipm_core.gait import (
     GaitParameters,
     plan_walk,
 )
-from cipm_core.robot import (
+from cipm_core.robot import multibody_zmp, support_polygon_margin
+from cipm_core.wholebody import (
     leg_reach_margin,
-    multibody_zmp,
     single_support_knee_angles,
     solve_walk_trajectory_ik,
-    support_polygon_margin,
 )
 
 

@@ -1,4 +1,4 @@
-"""Tests of cipm_core.robot.walk_ik on a synthetic step (COM placement, trajectory IK)."""
+"""Tests of cipm_core.wholebody.walk_ik on a synthetic step (COM placement, trajectory IK)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import JointLimitError, ParameterError, UnreachableError
-from cipm_core.robot.walk_ik import place_pelvis, solve_walk_ik, stance_knee_angle
+from cipm_core.wholebody.walk_ik import place_pelvis, solve_walk_ik, stance_knee_angle
 
 DT = 0.0025  # [s]
 

@@ -2,7 +2,7 @@
 
 Each pitched sole target is turned by the foot yaw its 5-DOF leg needs about the edge it
 stands on or turns about, inside the whole-body COM placement
-(cipm_core.robot.walk_ik, docs/design.md section 9).
+(cipm_core.wholebody.walk_ik, docs/design.md section 9).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.trajectory import ContactState
 from cipm_core.robot.kinematics import rotation_y
 from cipm_core.robot.support import default_sole_geometry, sole_pivot_x
-from cipm_core.robot.walk_ik import (
+from cipm_core.wholebody.walk_ik import (
     leg_reach_margin,
     place_pelvis,
     solve_walk_ik,

@@ -1,4 +1,4 @@
-"""Tests of cipm_core.robot.zmp_tracking: the COM reference corrected for the multibody ZMP.
+"""Tests of cipm_core.wholebody.zmp_tracking: the COM reference corrected for the multibody ZMP.
 
 The walks are the paper's two speeds with 4 steps (setting off, two steady steps, closing) at
 the heights of test_paper_walks; the steady steps repeat, so a longer walk adds nothing.
@@ -23,16 +23,15 @@ from cipm_core.gait import (
     plan_walk,
     point_mass_zmp,
 )
-from cipm_core.robot import (
+from cipm_core.robot import load_robot_description, multibody_zmp
+from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.wholebody import (
     WalkZmpTracking,
     ZmpTrackingParameters,
-    load_robot_description,
-    multibody_zmp,
     solve_walk_trajectory_ik,
     track_multibody_zmp,
     track_walk_zmp,
 )
-from cipm_core.robot.kinematics import RobotKinematics
 
 CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # the paper's (S [m], T [s])
 HEIGHTS = {

@@ -28,7 +28,7 @@ from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters
 from cipm_core.gait.trajectory import ContactState
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
 from cipm_sim_bridge import pybullet_backend
 from cipm_sim_bridge.backend import (
     HEEL_TOE_FOOT_SPINNING_FRICTION,

@@ -23,8 +23,8 @@ from cipm_core.gait import (
 )
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
-from cipm_core.robot.zmp_tracking import ZmpTrackingParameters
+from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.wholebody.zmp_tracking import ZmpTrackingParameters
 from cipm_sim_bridge.backend import ExternalPush, SimulationConfig
 from cipm_sim_bridge.stabilizer import StabilizerConfig
 from cipm_tools.offline_walk import WalkResult, run_planned_walk, run_walk

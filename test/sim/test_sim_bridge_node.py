@@ -19,8 +19,8 @@ from cipm_core.gait import CipmParameters, GaitParameters, WalkTrajectory, plan_
 from cipm_core.gait.trajectory import SupportPhase
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import WalkJointPlan as JointPlan
-from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
+from cipm_core.wholebody.walk_ik import WalkJointPlan as JointPlan
+from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import JointTrajectoryArrays, ReferenceChunk
 from cipm_sim_bridge.backend import SimulationConfig

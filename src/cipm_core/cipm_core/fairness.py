@@ -54,8 +54,9 @@ from cipm_core.gait import (
     plan_walk,
 )
 from cipm_core.gait.foot_motion import FootRotationParameters
-from cipm_core.robot import RobotKinematics, load_robot_description, solve_walk_trajectory_ik
-from cipm_core.robot.feasibility import KNEE_MARGIN, smallest_knee_bend
+from cipm_core.robot import RobotKinematics, load_robot_description
+from cipm_core.wholebody import solve_walk_trajectory_ik
+from cipm_core.wholebody.feasibility import KNEE_MARGIN, smallest_knee_bend
 
 _LIMIT_SEARCH = 0.03  # [m] how far below the knee-margin height the joint-limit search goes
 

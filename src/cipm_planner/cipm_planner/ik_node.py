@@ -11,13 +11,13 @@ Publishes:
     the planner replans that step (docs/contract.md); the same status on ``/diagnostics``.
 
 Each chunk is solved in one library call (:func:`solve_reference_chunk`, which wraps
-:func:`cipm_core.robot.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
+:func:`cipm_core.wholebody.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
 follows the reference, analytic leg IK, velocities by differentiation, URDF limits checked).
 A pitched foot (the chunk's foot pitch, heel-strike and toe-off) is solved with its pitch,
 turned by the foot yaw its leg needs about the edge it stands on or turns about.
 
 With ``multibody_zmp_tracking`` on (default off), the chunk's COM reference is corrected
-first (:func:`track_reference_chunk`, :mod:`cipm_core.robot.zmp_tracking`) so that the
+first (:func:`track_reference_chunk`, :mod:`cipm_core.wholebody.zmp_tracking`) so that the
 multibody ZMP of the IK motion follows the planned ZMP; the correction of one chunk hands over
 to the next one that starts one dt after it (docs/design.md section 11).
 A malformed chunk (NaN, wrong names or counts, uneven sampling, start in the past) or one
@@ -54,8 +54,8 @@ from cipm_core.errors import (
 )
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import solve_walk_ik
-from cipm_core.robot.zmp_tracking import (
+from cipm_core.wholebody.walk_ik import solve_walk_ik
+from cipm_core.wholebody.zmp_tracking import (
     ZmpTrackingParameters,
     ZmpTrackingResult,
     track_multibody_zmp,

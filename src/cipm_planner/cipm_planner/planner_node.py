@@ -94,9 +94,9 @@ from cipm_core.gait.registry import MODEL_NAMES, make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description, load_robot_dimensions
 from cipm_core.robot.estimation import OrientationFilter, StateEstimator
-from cipm_core.robot.feasibility import KNEE_MARGIN, RobotFeasibility
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
+from cipm_core.wholebody.feasibility import KNEE_MARGIN, RobotFeasibility
+from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import chunk_key

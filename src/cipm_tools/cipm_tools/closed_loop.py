@@ -38,7 +38,7 @@ from cipm_core.gait.trajectory import ContactState, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.estimation import StateEstimate, StateEstimator
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
 from cipm_sim_bridge.backend import (
     Backend,
     FloatArray,

@@ -2,7 +2,7 @@
 
 The pipeline the ROS nodes run, as plain function calls: a planned
 :class:`~cipm_core.gait.trajectory.WalkTrajectory` is turned into joint targets by the
-whole-body-COM inverse kinematics of :mod:`cipm_core.robot.walk_ik`, and the targets drive
+whole-body-COM inverse kinematics of :mod:`cipm_core.wholebody.walk_ik`, and the targets drive
 a :class:`~cipm_sim_bridge.backend.Backend` one physics step per pattern sample, through the
 :class:`~cipm_sim_bridge.stabilizer.AnkleStabilizer` (the same for every model). Used by the
 tests, the benchmarks and the ROS-free model comparison.
@@ -15,7 +15,7 @@ fall right after the robot stops counts. Every array of a :class:`WalkResult` ha
 observation: row 0 is the state after the reset, row k the state after k physics steps.
 
 Heel-strike and toe-off: a plan with pitched feet (``plan_walk(..., foot_rotation=...)``) runs
-the same way. The IK solves the pitched soles (:func:`~cipm_core.robot.walk_ik.solve_walk_ik`
+the same way. The IK solves the pitched soles (:func:`~cipm_core.wholebody.walk_ik.solve_walk_ik`
 with the plan's pitches and pivots), the stabiliser gets both feet's planned contact states
 and pitches per sample (ankle feedback only on FLAT stance feet; a pitched swing foot keeps
 its planned orientation), and, unless the caller gives its own simulator settings, the
@@ -46,8 +46,8 @@ from cipm_core.gait.pendulum import PendulumModel
 from cipm_core.gait.trajectory import ContactState, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
-from cipm_core.robot.zmp_tracking import ZmpTrackingParameters, track_walk_zmp
+from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.wholebody.zmp_tracking import ZmpTrackingParameters, track_walk_zmp
 from cipm_sim_bridge.backend import (
     Backend,
     FloatArray,

@@ -38,9 +38,9 @@ from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.pendulum import FloatArray, PendulumModel
+from cipm_core.gait.robot_check import GaitFeasibility
 from cipm_core.gait.step_adjustment import move_landing
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
-from cipm_core.robot.feasibility import RobotFeasibility
 
 #: Largest extra sideways acceleration a side step may ask of the double support that follows
 #: a wide step, ``2 |delta| / T_dsp^2`` [m/s^2] (see command_velocity; measured).
@@ -131,7 +131,7 @@ class OnlineWalk:
         steps_ahead: int = 2,
         keep_chunks: int = 4,
         foot_rotation: FootRotationParameters | None = None,
-        feasibility: RobotFeasibility | None = None,
+        feasibility: GaitFeasibility | None = None,
         continuous: bool = False,
     ) -> None:
         if steps_ahead < 1:

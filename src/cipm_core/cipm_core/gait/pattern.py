@@ -73,8 +73,8 @@ from cipm_core.gait.pendulum import (
     SteadyStep,
 )
 from cipm_core.gait.registry import make_model
+from cipm_core.gait.robot_check import GaitFeasibility
 from cipm_core.gait.trajectory import ContactState, Footstep, SupportPhase, WalkTrajectory
-from cipm_core.robot.feasibility import RobotFeasibility
 from cipm_core.robot.support import SoleGeometry, default_sole_geometry, support_region_margin
 from cipm_core.validation import MAX_SAMPLES, float_array, integer, real
 
@@ -461,8 +461,9 @@ class GaitPlanner:
         foot_rotation: Heel-strike and toe-off (:mod:`cipm_core.gait.foot_motion`); the
             flat-foot gait if None (zero angles).
         sole: The sole rectangle the rotations pivot on; the project's URDF's if None.
-        feasibility: The robot-true check (:class:`~cipm_core.robot.feasibility.
-            RobotFeasibility`: the robot's whole-body IK within every joint limit and the knee
+        feasibility: The robot-true check (a :class:`~cipm_core.gait.robot_check.
+            GaitFeasibility`, the robot's: :class:`~cipm_core.wholebody.feasibility.
+            RobotFeasibility`, its whole-body IK within every joint limit and the knee
             margin). With it the planner refuses a gait, at construction and at every change,
             whose template walk the robot cannot do, and every chunk the robot cannot do (the
             planner state unchanged). Without it only the point-mass reach check
@@ -484,7 +485,7 @@ class GaitPlanner:
         phase_history: int = 512,
         foot_rotation: FootRotationParameters | None = None,
         sole: SoleGeometry | None = None,
-        feasibility: RobotFeasibility | None = None,
+        feasibility: GaitFeasibility | None = None,
         *,
         continuous: bool = False,
         _check_template: bool = True,
@@ -503,10 +504,10 @@ class GaitPlanner:
         if not isinstance(self._sole, SoleGeometry):
             raise ParameterError(f"sole {sole!r} ({type(sole).__name__}) must be SoleGeometry")
         self._rotation = _check_rotation(foot_rotation, gait)
-        if feasibility is not None and not isinstance(feasibility, RobotFeasibility):
+        if feasibility is not None and not isinstance(feasibility, GaitFeasibility):
             raise ParameterError(
-                f"feasibility {feasibility!r} ({type(feasibility).__name__}) must be "
-                "RobotFeasibility or None"
+                f"feasibility {feasibility!r} ({type(feasibility).__name__}) must be a "
+                "GaitFeasibility (require_gait, check_walk: e.g. RobotFeasibility) or None"
             )
         self.feasibility = feasibility
         if _check_template:
@@ -1310,7 +1311,7 @@ def plan_walk(
     model: PendulumModel | ModelParameters,
     start_time: float = 0.0,
     foot_rotation: FootRotationParameters | None = None,
-    feasibility: RobotFeasibility | None = None,
+    feasibility: GaitFeasibility | None = None,
 ) -> WalkTrajectory:
     """Plan a whole walk: the chunks of a :class:`GaitPlanner`, concatenated.
 

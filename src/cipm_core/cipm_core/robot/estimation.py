@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cipm_core.errors import MessageError, ParameterError
-from cipm_core.gait.trajectory import SupportPhase
+from cipm_core.phases import SupportPhase
 from cipm_core.robot.kinematics import RobotKinematics, rotations_from_quaternions
 from cipm_core.validation import float_array, real
 

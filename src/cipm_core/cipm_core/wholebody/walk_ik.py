@@ -20,22 +20,16 @@ pitch given, or zero pitch throughout) take the flat-foot code path, bit for bit
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError, UnreachableError
+from cipm_core.gait.trajectory import WalkTrajectory
 from cipm_core.robot.kinematics import LEG_SIDES, RobotKinematics
+from cipm_core.robot.support import SoleGeometry, SoleTurn, sole_pivot_x, sole_turn_failure
 from cipm_core.validation import flag, float_array, integer, real
-
-if TYPE_CHECKING:
-    from cipm_core.gait.trajectory import WalkTrajectory
-    from cipm_core.robot.support import SoleTurn
-
-# cipm_core.robot.support (and through it cipm_core.gait) is imported where a pitched sole
-# needs it, not here: importing cipm_core.robot must not import the gait package, whose
-# modules import cipm_core.robot.support themselves.
 
 FloatArray = NDArray[np.float64]
 
@@ -196,8 +190,6 @@ class _SoleTargets:
         rows = np.flatnonzero(pitch != 0.0)
         if not rows.size:
             return
-        from cipm_core.robot.support import SoleGeometry, SoleTurn, sole_pivot_x
-
         if pivot_x is None:
             pivot_x = sole_pivot_x(pitch, SoleGeometry.from_description(model.description, side))
         self.rows = rows
@@ -243,8 +235,6 @@ class _SoleTargets:
 
     def failure(self) -> str:
         """Why the last turn did not converge (for an UnreachableError)."""
-        from cipm_core.robot.support import sole_turn_failure
-
         return sole_turn_failure(self.side, self.leftover, YAW_TOLERANCE, _YAW_ITERATIONS)
 
 
@@ -719,9 +709,6 @@ def solve_walk_trajectory_ik(
 
 def _walk_feet(model: object, walk: WalkTrajectory) -> dict[str, FloatArray]:
     """Pitch and pivot arguments of a walk's feet; none for a flat-foot walk."""
-    from cipm_core.gait.trajectory import WalkTrajectory
-    from cipm_core.robot.support import SoleGeometry, sole_pivot_x
-
     if not isinstance(model, RobotKinematics):
         raise ParameterError(f"model {model!r} ({type(model).__name__}) must be RobotKinematics")
     if not isinstance(walk, WalkTrajectory):

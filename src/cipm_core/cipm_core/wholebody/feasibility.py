@@ -1,6 +1,6 @@
 """Robot-true feasibility of a planned walk: does the robot's whole-body IK realise it?
 
-Issue 10 item 2. The planner's point-mass reach check (``|COM - pivot| <= max_leg_length``)
+The planner's point-mass reach check (``|COM - pivot| <= max_leg_length``)
 overstates the reach of this robot by 15-20 mm (docs/design.md section 8: the whole-body
 COM sits about 45 mm below the hip axis, the ankle 30 mm above the sole). Here a walk, or one
 chunk of it, is checked by running the walk IK the robot will run (:mod:`.walk_ik`: the
@@ -16,7 +16,7 @@ asking of its solution:
 * every joint angle and every finite-difference joint velocity is within its URDF limit.
 
 So a walk this module accepts is exactly one that
-:func:`~cipm_core.robot.walk_ik.solve_walk_trajectory_ik` solves within every joint limit
+:func:`~cipm_core.wholebody.walk_ik.solve_walk_trajectory_ik` solves within every joint limit
 with every knee bent by the margin, and a refused one gets a message naming the leg, its
 role, the instant and how far out of reach (or how close to the straight knee, or how far
 beyond a joint limit) it is. One exception at rounding level: the COM placement iterates
@@ -35,31 +35,26 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.gait.foot_motion import FootRotationParameters, plan_foot_motion
+from cipm_core.gait.parameters import GaitParameters, ModelParameters
+from cipm_core.gait.pattern import plan_walk
+from cipm_core.gait.pendulum import PendulumModel
+from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_core.robot.kinematics import _REACH_ROUNDING, LEG_SIDES, RobotKinematics
-from cipm_core.robot.walk_ik import (
+from cipm_core.validation import flag, integer, real
+from cipm_core.wholebody.walk_ik import (
     MAX_ITERATIONS,
     YAW_TOLERANCE,
     _Placement,
     _placement,
     _walk_feet,
 )
-from cipm_core.validation import flag, integer, real
-
-if TYPE_CHECKING:
-    from cipm_core.gait.foot_motion import FootRotationParameters
-    from cipm_core.gait.parameters import GaitParameters, ModelParameters
-    from cipm_core.gait.pendulum import PendulumModel
-    from cipm_core.gait.trajectory import WalkTrajectory
-
-# The gait package is imported where it is used, not here, so that cipm_core.gait.pattern
-# (the planner) may import this module at its top: importing this module imports no gait
-# module, whose package imports the planner.
 
 FloatArray = NDArray[np.float64]
 
@@ -106,8 +101,6 @@ class KneeBend:
 
 def leg_role(support_phase: int, side: str) -> str:
     """Role of leg ``side`` ("l" or "r") in a ``SupportPhase``: stance, swing, double support."""
-    from cipm_core.gait.trajectory import SupportPhase
-
     if support_phase == SupportPhase.DOUBLE:
         return "double support"
     stance = SupportPhase.LEFT if side == "l" else SupportPhase.RIGHT
@@ -291,7 +284,7 @@ def check_walk_feasibility(
         kinematics: The robot (``RobotKinematics(load_robot_description())``).
         walk: A planned walk or one chunk of it, >= 3 samples; pitched feet (heel-strike,
             toe-off) are solved with their pitch, turned about the edge of their contact
-            state (:func:`~cipm_core.robot.walk_ik.solve_walk_trajectory_ik`).
+            state (:func:`~cipm_core.wholebody.walk_ik.solve_walk_trajectory_ik`).
         knee_margin: Smallest knee bend allowed for every leg at every sample [rad], in
             (0, pi/2).
         check_velocity_limits: Also hold the finite-difference joint velocities to their
@@ -311,8 +304,6 @@ def check_walk_feasibility(
             iteration count out of range, a walk of fewer than 3 samples or whose contact
             states contradict its foot pitches.
     """
-    from cipm_core.gait.trajectory import WalkTrajectory
-
     margin = _check_settings(
         kinematics, knee_margin, check_velocity_limits, com_tolerance, max_iterations,
         trunk_pitch, trunk_roll,
@@ -522,8 +513,6 @@ def with_foot_rotation(
     Raises:
         ParameterError: As :func:`~cipm_core.gait.foot_motion.plan_foot_motion`.
     """
-    from cipm_core.gait.foot_motion import plan_foot_motion  # gait -> robot: imported late
-
     motion = plan_foot_motion(walk, rotation)
     fields: dict[str, Any] = {}
     for name, foot in (("left", motion.left), ("right", motion.right)):
@@ -599,8 +588,6 @@ def check_gait_feasibility(
         InfeasibleStepError: The template walk cannot be planned (the pendulum cannot
             realise a step, or the point-mass reach check refuses it).
     """
-    from cipm_core.gait.pattern import plan_walk  # gait.pattern may import this module
-
     _check_settings(kinematics, knee_margin, check_velocity_limits, com_tolerance,
                     max_iterations, trunk_pitch, trunk_roll)
     walk = plan_walk(template_gait(gait), model)
@@ -704,8 +691,6 @@ class RobotFeasibility:
         rotation: FootRotationParameters | None = None,
     ) -> FeasibilityResult:
         """:func:`check_gait_feasibility` with these settings (kept per input)."""
-        from cipm_core.gait.pendulum import PendulumModel  # gait imports this module
-
         if isinstance(model, PendulumModel):
             model_key: object = (type(model).__name__, getattr(model, "parameters", None),
                                  model.gravity)

@@ -7,7 +7,7 @@ plan by 18-36 mm in single support, mostly through the swinging legs (docs/desig
 section 11). :func:`track_multibody_zmp` corrects the horizontal COM reference so that it
 does not, with the same code for every pendulum model:
 
-1. whole-body IK of the corrected reference (:func:`~cipm_core.robot.walk_ik.place_pelvis`
+1. whole-body IK of the corrected reference (:func:`~cipm_core.wholebody.walk_ik.place_pelvis`
    and the leg IK), multibody ZMP, error ``e = zmp_mb - zmp_reference`` (x and y);
 2. a horizontal correction step ``delta(t)`` from the point-mass ZMP relation of the plan,
    linearised in the horizontal COM with the model's own height profile ``z(t)``:
@@ -72,9 +72,9 @@ from cipm_core.constants import GRAVITY
 from cipm_core.errors import ParameterError
 from cipm_core.gait.trajectory import WalkTrajectory, plan_ends_at_rest
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import place_pelvis, solve_walk_ik
 from cipm_core.robot.zmp import multibody_zmp
 from cipm_core.validation import check_dataclass_fields, flag, float_array, real
+from cipm_core.wholebody.walk_ik import place_pelvis, solve_walk_ik
 
 FloatArray = NDArray[np.float64]
 
@@ -319,7 +319,7 @@ def track_multibody_zmp(
         gravity: g [m/s^2].
         left_foot_pitch: Left sole pitch (heel-strike, toe-off), shape (N,) [rad], + toe
             down; flat if None. The IK solves a pitched sole as the walk IK does
-            (:func:`~cipm_core.robot.walk_ik.solve_walk_ik`).
+            (:func:`~cipm_core.wholebody.walk_ik.solve_walk_ik`).
         right_foot_pitch: Right sole pitch, shape (N,) [rad]; flat if None.
 
     Returns:
