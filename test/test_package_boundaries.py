@@ -3,6 +3,11 @@
 The imports are read from the source (``ast``), the dependencies from each ``package.xml``;
 every top-level module a package imports must map to one of its ``<exec_depend>`` keys (the
 project's packages by name, ROS packages by name, Python packages by their rosdep key).
+
+Inside the packages: no two modules import each other, directly or round a circle (the
+imports a module runs when it is loaded, ``if TYPE_CHECKING:`` blocks included); no import
+is put off into a function to hide one (:data:`LATE_IMPORTS` lists the few that wait for a
+reason); and cipm_core's wings are layered, robot <- gait <- wholebody (:data:`WINGS`).
 """
 
 from __future__ import annotations
@@ -36,6 +41,17 @@ ROS_PACKAGES = {
     "rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs", "sensor_msgs",
     "geometry_msgs", "nav_msgs", "trajectory_msgs", "visualization_msgs", "rosgraph_msgs",
     "diagnostic_msgs", "tf2_msgs", "launch", "launch_ros", "ament_index_python",
+}
+
+
+# cipm_core's wings, lowest first: a module of one imports no module of a wing after it.
+WINGS = ("robot", "gait", "wholebody")
+
+# (source file under src/, module) of the imports that are made in a function on purpose.
+LATE_IMPORTS = {
+    # About 1 s to import, and only a run on a Dask cluster needs it (the default executor
+    # runs the walks in this process).
+    ("cipm_tools/cipm_tools/distributed.py", "dask.distributed"),
 }
 
 
@@ -92,6 +108,104 @@ def project_dependencies(package: str) -> set[str]:
     return {m for m in imported_modules(package) if m in PACKAGES and m != package}
 
 
+def module_name(path: Path) -> str:
+    """The dotted name of a package's module (``cipm_core.gait.pattern``) or launch file."""
+    package = path.relative_to(SRC).parts[0]
+    parts = path.relative_to(SRC / package).with_suffix("").parts
+    return ".".join(parts).removesuffix(".__init__")
+
+
+@cache
+def project_modules() -> dict[str, Path]:
+    """Every module of every package's Python package, by dotted name."""
+    return {
+        module_name(path): path
+        for package in PACKAGES
+        for path in sorted((SRC / package / package).rglob("*.py"))
+    }
+
+
+def _imported_names(node: ast.Import | ast.ImportFrom, module: str) -> set[str]:
+    """The modules an import statement loads: ``from a import b`` names ``a.b`` if a module."""
+    if isinstance(node, ast.Import):
+        return {alias.name for alias in node.names}
+    base = node.module or ""
+    if node.level:  # relative: resolved against the importing module's package
+        package = module.split(".")[: len(module.split(".")) - node.level]
+        base = ".".join([*package, *([base] if base else [])])
+    modules = project_modules()
+    return {
+        f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base
+        for alias in node.names
+    }
+
+
+def _load_time_imports(tree: ast.Module) -> list[ast.Import | ast.ImportFrom]:
+    """The imports a module runs when it is loaded: outside every function and lambda."""
+    found: list[ast.Import | ast.ImportFrom] = []
+
+    def visit(node: ast.AST) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.Import, ast.ImportFrom)):
+                found.append(child)
+            elif not isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                visit(child)
+
+    visit(tree)
+    return found
+
+
+def _function_imports(tree: ast.Module) -> list[ast.Import | ast.ImportFrom]:
+    """The imports inside a function or lambda, at any depth."""
+    load_time = {id(node) for node in _load_time_imports(tree)}
+    return [
+        node for node in ast.walk(tree)
+        if isinstance(node, (ast.Import, ast.ImportFrom)) and id(node) not in load_time
+    ]
+
+
+@cache
+def module_graph() -> dict[str, frozenset[str]]:
+    """Module -> the project modules it imports when it is loaded."""
+    modules = project_modules()
+    graph = {}
+    for name, path in modules.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        imported: set[str] = set()
+        for node in _load_time_imports(tree):
+            imported |= _imported_names(node, name)
+        graph[name] = frozenset(m for m in imported if m in modules and m != name)
+    return graph
+
+
+def find_cycle(graph: dict[str, frozenset[str]]) -> list[str]:
+    """One circle of imports (its modules, the first repeated at the end), or [] if none."""
+    done: set[str] = set()
+    path: list[str] = []
+    on_path: set[str] = set()
+
+    def visit(node: str) -> list[str]:
+        path.append(node)
+        on_path.add(node)
+        for successor in sorted(graph[node]):
+            if successor in on_path:
+                return [*path[path.index(successor):], successor]
+            if successor not in done:
+                cycle = visit(successor)
+                if cycle:
+                    return cycle
+        on_path.discard(path.pop())
+        done.add(node)
+        return []
+
+    for start in sorted(graph):
+        if start not in done:
+            cycle = visit(start)
+            if cycle:
+                return cycle
+    return []
+
+
 def test_every_package_is_found() -> None:
     """The six packages of the layout are there (the tests below cover each)."""
     assert PACKAGES == (
@@ -137,6 +251,68 @@ def test_no_import_cycle_between_packages() -> None:
     for package in PACKAGES:
         visit(package, ())
     assert not graph[PURE_LIBRARY]
+
+
+def test_cycle_finder_finds_a_circle() -> None:
+    """The finder names the modules of a circle, and finds none in a layered graph."""
+    circle = {"a": frozenset({"b"}), "b": frozenset({"c"}), "c": frozenset({"a"}),
+              "d": frozenset({"a"})}
+    assert find_cycle(circle) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": frozenset({"b", "c"}), "b": frozenset({"c"}), "c": frozenset()}) == []
+
+
+def test_no_import_cycle_between_modules() -> None:
+    """No module imports itself round a circle of load-time imports (cipm_core's included)."""
+    graph = module_graph()
+    assert "cipm_core.gait.pattern" in graph and "cipm_core.wholebody.feasibility" in graph
+    cycle = find_cycle(graph)
+    assert not cycle, f"import circle: {' -> '.join(cycle)}"
+
+
+def test_no_import_in_a_function() -> None:
+    """Every package's modules and launch files import at load time, bar LATE_IMPORTS."""
+    found = set()
+    for package in PACKAGES:
+        for path in sources(package):
+            tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+            for node in _function_imports(tree):
+                for module in _imported_names(node, module_name(path)):
+                    found.add((str(path.relative_to(SRC)), module, node.lineno))
+    late = {(source, module) for source, module, _ in found}
+    unexplained = sorted(f for f in found if (f[0], f[1]) not in LATE_IMPORTS)
+    assert not unexplained, f"imports in a function (move them to the top): {unexplained}"
+    assert late == LATE_IMPORTS, f"LATE_IMPORTS lists what nothing imports: {LATE_IMPORTS - late}"
+
+
+def _wing(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if parts[0] == PURE_LIBRARY and len(parts) > 2 and parts[1] in WINGS else None
+
+
+def test_core_wings_are_layered() -> None:
+    """Robot imports no gait or wholebody module, gait no wholebody module.
+
+    And what the wings import from cipm_core's top level (errors, validation, phases, ...)
+    imports no wing: it lies below all three.
+    """
+    graph = module_graph()
+    rank = {None: -1, **{wing: k for k, wing in enumerate(WINGS)}}
+    upward = sorted(
+        (module, imported)
+        for module, imports in graph.items() if _wing(module)
+        for imported in imports
+        if rank[_wing(imported)] > rank[_wing(module)]
+    )
+    assert not upward, f"a wing imports one above it: {upward}"
+    below = {
+        imported
+        for module, imports in graph.items() if _wing(module)
+        for imported in imports
+        if imported.startswith(f"{PURE_LIBRARY}.") and _wing(imported) is None
+    }
+    assert {"cipm_core.errors", "cipm_core.validation", "cipm_core.phases"} <= below
+    into_wings = sorted((m, i) for m in below for i in graph[m] if _wing(i))
+    assert not into_wings, f"a module below the wings imports one of them: {into_wings}"
 
 
 def test_contract_package_imports_only_the_pure_library() -> None:

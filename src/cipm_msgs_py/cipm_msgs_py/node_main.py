@@ -16,6 +16,10 @@ from collections.abc import Callable, Sequence
 from types import FrameType
 from typing import Any
 
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
 #: ``spin(node, executor, stop)``: process callbacks until ``stop`` is set or rclpy stops.
 SpinLoop = Callable[[Any, Any, threading.Event], None]
 
@@ -28,8 +32,6 @@ def spin_until_stopped(node: Any, executor: Any, stop: threading.Event) -> None:
         executor: A rclpy executor with the node added.
         stop: Set by SIGINT / SIGTERM.
     """
-    import rclpy
-
     del node
     while not stop.is_set() and rclpy.ok():
         executor.spin_once(timeout_sec=0.1)
@@ -59,10 +61,6 @@ def run_node(
     Returns:
         0 on a clean shutdown.
     """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
     rclpy.init(
         args=list(args) if args is not None else None,
         signal_handler_options=SignalHandlerOptions.NO,

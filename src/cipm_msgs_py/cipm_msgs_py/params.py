@@ -23,6 +23,13 @@ import re
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any, Generic, TypeVar
 
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+
 from cipm_core.errors import ParameterError
 
 T = TypeVar("T")
@@ -244,8 +251,6 @@ def make_descriptor(
         TypeError: If a range is given for a parameter that is not int or float.
         ParameterError: If the default value lies outside its range.
     """
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-
     descriptor = ParameterDescriptor(description=description, read_only=read_only)
     if value_range is None:
         return descriptor
@@ -355,8 +360,6 @@ class DataclassParameters(Generic[T]):
 
     def _validate(self, parameters: list[Any]) -> Any:
         """on-set-parameters callback: accept only values that build a valid instance."""
-        from rcl_interfaces.msg import SetParametersResult
-
         mine = self._mine(parameters)
         if not mine:
             return SetParametersResult(successful=True)

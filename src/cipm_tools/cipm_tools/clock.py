@@ -28,7 +28,16 @@ from collections.abc import Callable, Iterable, Mapping
 from types import TracebackType
 from typing import Any
 
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
+from cipm_core.errors import ParameterError
 from cipm_msgs_py import names
+from cipm_msgs_py.convert import time_msg_to_seconds
 
 #: Environment keys copied into this process before the context starts (rmw reads them).
 ROS_ISOLATION_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION")
@@ -68,15 +77,6 @@ class ClockFollower:
         on_advance: Callable[[float], None] | None = None,
         wall_clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
-        from rosgraph_msgs.msg import Clock
-
-        from cipm_core.errors import ParameterError
-
         if depth < 1:
             raise ParameterError(f"/clock queue depth {depth} is not allowed; it must be >= 1")
         self.first_time = math.nan
@@ -120,8 +120,6 @@ class ClockFollower:
             raise
 
     def _on_clock(self, msg: Any) -> None:
-        from cipm_msgs_py.convert import time_msg_to_seconds
-
         wall = self._wall_clock()
         t = time_msg_to_seconds(msg.clock)
         self.messages += 1
@@ -189,8 +187,6 @@ class ClockFollower:
 
     def close(self) -> None:
         """Stop the background thread, destroy the node and shut its context down (idempotent)."""
-        import rclpy
-
         if self._closed:
             return
         self._closed = True

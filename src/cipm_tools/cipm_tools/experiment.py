@@ -101,6 +101,7 @@ from cipm_core.robot.support import support_phase_of_contacts
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
+from cipm_tools import runner
 from cipm_tools.bagio import BagWriter, jazzy_typestore
 from cipm_tools.clock import ClockFollower
 from cipm_tools.distributed import WalkExecutor
@@ -115,6 +116,8 @@ from cipm_tools.figures import (
     sweep_figure,
     sweep_grid,
 )
+from cipm_tools.offline_walk import run_planned_walk
+from cipm_tools.report import run_report
 
 DEFAULT_MODELS: tuple[str, ...] = ("cipm", "lipm", "ipm")  # the table's column order
 _STARTUP_WAIT = 3.0  # [s] wall: sim_bridge_node's wait before the clock starts (default 0.5)
@@ -610,8 +613,6 @@ def run_offline_case(
     Returns:
         (completed, message).
     """
-    from cipm_tools.offline_walk import run_planned_walk
-
     gait = GaitParameters(
         step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
     )
@@ -650,8 +651,6 @@ def run_ros_case(
     Returns:
         (completed, message).
     """
-    from cipm_tools import runner
-
     env = runner.ros_environment(domain_id)
     ready = log_dir / "recorder.ready"
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -858,8 +857,6 @@ def size_sweep_walk(task: SizeSweepWalk) -> tuple[float, str]:
         (time integral of |torque| [N·m·s], NaN if the walk fell or could not be planned;
         the error message of a walk that could not be planned, else "").
     """
-    from cipm_tools.offline_walk import run_planned_walk
-
     try:
         result = run_planned_walk(
             plan_walk(task.gait, model_parameters(task.model, task.size))
@@ -1035,8 +1032,6 @@ def rotation_sweep_walk(task: RotationSweepWalk) -> RotationSweepOutcome:
     Returns:
         The outcome; a rule or walk failure (:class:`CipmError`) is in its ``error``.
     """
-    from cipm_tools.offline_walk import run_planned_walk
-
     size = knee = math.nan
     try:
         choice = highest_feasible(
@@ -1188,8 +1183,6 @@ def run_experiment(
     Returns:
         The cases, the files written and the report table.
     """
-    from cipm_tools.report import run_report
-
     say = progress or (lambda line: print(line, flush=True))
     out = Path(config.output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1213,9 +1206,7 @@ def run_experiment(
     if config.domain_id is not None or config.pipeline == "offline":
         domain = config.domain_id if config.domain_id is not None else 0
     else:  # held until the process ends, so a concurrent test run cannot share it
-        from cipm_tools.runner import claim_domain_id
-
-        domain, domain_lock = claim_domain_id()
+        domain, domain_lock = runner.claim_domain_id()
     results: list[CaseResult] = []
     for index, (model, walk, feet) in enumerate(cases):
         fair = heights[_case_label(walk, feet)]

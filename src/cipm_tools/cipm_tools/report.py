@@ -75,6 +75,7 @@ from cipm_core.energy import (
 )
 from cipm_core.errors import CipmError, MessageError, ParameterError
 from cipm_core.gait.trajectory import ContactState, SupportPhase
+from cipm_core.robot import load_robot_description, parse_urdf
 from cipm_core.robot.support import foot_contact_states, support_phase_of_contacts
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import COM, LEFT_FOOT, RIGHT_FOOT, ReferenceChunk
@@ -296,8 +297,6 @@ def _diagnostic_numbers(msg: Any) -> dict[str, float]:
 
 
 def _robot_mass(urdf_text: str) -> float | None:
-    from cipm_core.robot import parse_urdf
-
     try:
         return float(parse_urdf(urdf_text).total_mass)
     except CipmError:
@@ -650,8 +649,6 @@ def integrate_run(run: RunData, config: ReportConfig | None = None) -> EnergyTot
     expected_dt = float(np.median(positive_dt)) if positive_dt.size else 0.002
     mass = run.robot_mass
     if mass is None:
-        from cipm_core.robot import load_robot_description
-
         mass = float(load_robot_description().total_mass)
     energy_config = EnergyConfig(
         joint_count=len(run.joint_names),

@@ -42,10 +42,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
 from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.registry import MODEL_NAMES, model_spec
 from cipm_msgs_py import names
 from cipm_msgs_py.fastcdr import reference_chunk_from_cdr
+from cipm_msgs_py.qos import qos_for
 from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resolved_time_step
 from cipm_tools.clock import ClockFollower
 from cipm_tools.walk_check import fell, tilt_from_quaternion, walk_end_reason
@@ -522,10 +527,6 @@ class EnergyTotalsWatch:
     """
 
     def __init__(self, node: Any) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        from cipm_msgs_py.qos import qos_for
-
         self.last_time = math.nan
         self.samples = 0
         self.gaps = 0
@@ -557,11 +558,6 @@ class WalkWatch:
     """
 
     def __init__(self, node: Any) -> None:
-        from nav_msgs.msg import Odometry
-        from trajectory_msgs.msg import MultiDOFJointTrajectory
-
-        from cipm_msgs_py.qos import qos_for
-
         self.plan_end = math.nan
         self.plan_at_rest = False
         self.fall_time = math.nan
