@@ -18,6 +18,7 @@ import math
 import sys
 
 from cipm_core.fairness import fair_heights
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait.parameters import GaitParameters
 from cipm_core.gait.pattern import plan_walk
 from cipm_tools.push_recovery import PUSH_DURATION, push_start
@@ -33,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     heights = fair_heights(gait, models=("lipm", "cipm", "ipm"))
     edge = 0.5 * gait.foot_width
     for name in ("lipm", "cipm", "ipm"):
-        walk = plan_walk(gait, heights.parameters(name))
+        walk = plan_walk(gait, heights.parameters(name), feasibility=POINT_MASS_ONLY)
         k = int(round((push_start(gait, "early") + PUSH_DURATION) / gait.dt))
         y = float(walk.com_position[k, 1] - walk.left_foot_position[k, 1])
         vy = float(walk.com_velocity[k, 1])

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cipm_core.fairness import fair_heights
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
 from cipm_core.robot.description import JOINT_NAMES
@@ -55,7 +56,8 @@ def run_case(case: DriftCase) -> dict[str, object]:
         settings=ClosedLoopSettings(feedback=case.feedback, state_source=case.source),  # type: ignore[arg-type]
     )
     com = result.com_position
-    nominal = plan_walk(gait, case.model).com_position  # the command: the walk as planned
+    # The command: the walk as planned.
+    nominal = plan_walk(gait, case.model, feasibility=POINT_MASS_ONLY).com_position
     commanded = float(nominal[-1, 0] - nominal[0, 0])
     walked = float(com[-1, 0] - com[0, 0])
     period = int(round(gait.step_period / result.dt))

@@ -45,7 +45,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cipm_core.gait import GaitParameters, model_parameters, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, model_parameters, plan_walk
 from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.gait.trajectory import ContactState, WalkTrajectory
 from cipm_core.robot import RobotKinematics, load_robot_description
@@ -213,7 +213,8 @@ def push_sweep(models: list[str], speeds: list[str], kinematics: RobotKinematics
         gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
         for model in models:
             for feet, rotation in (("flat", None), ("heel-toe", HEEL_TOE)):
-                walk = plan_walk(gait, model_parameters(model), foot_rotation=rotation)
+                walk = plan_walk(gait, model_parameters(model), foot_rotation=rotation,
+                                 feasibility=POINT_MASS_ONLY)
                 plan = solve_walk_trajectory_ik(kinematics, walk)
                 middle = walk.time[0] + walk.duration / 2
                 cells = []
@@ -260,8 +261,9 @@ def main() -> None:
             for model in args.models.split(","):
                 parameters = model_parameters(model)
                 walks = {
-                    False: plan_walk(gait, parameters),
-                    True: plan_walk(gait, parameters, foot_rotation=HEEL_TOE),
+                    False: plan_walk(gait, parameters, feasibility=POINT_MASS_ONLY),
+                    True: plan_walk(gait, parameters, foot_rotation=HEEL_TOE,
+                                    feasibility=POINT_MASS_ONLY),
                 }
                 for variant in variants:
                     summary, stats = run(walks[variant.heel_toe], variant, kinematics)

@@ -24,7 +24,7 @@ import statistics
 import time
 
 from cipm_core.errors import CipmError
-from cipm_core.gait import MODELS, GaitParameters, model_parameters, plan_walk
+from cipm_core.gait import MODELS, POINT_MASS_ONLY, GaitParameters, model_parameters, plan_walk
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.pattern import validate_reach
 from cipm_core.gait.registry import make_model
@@ -105,7 +105,8 @@ def main() -> None:
                     f"{binds:22s}  {math.degrees(result.min_knee):.2f} deg, {result.min_knee_at}"
                 )
     print("time of one chunk check (default CIPM walk, median of 20) [ms]")
-    walk = plan_walk(GaitParameters(num_steps=4), model_parameters("cipm", 0.2075))
+    walk = plan_walk(GaitParameters(num_steps=4), model_parameters("cipm", 0.2075),
+                     feasibility=POINT_MASS_ONLY)
     for name, rotation in GAITS.items():
         chunks = chunks_of(walk if rotation is None else with_foot_rotation(walk, rotation))
         cells = []

@@ -50,6 +50,7 @@ import sys
 import numpy as np
 
 from cipm_core.fairness import fair_heights
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait import feedback as feedback_module
 from cipm_core.gait.feedback import FeedbackSettings
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
@@ -107,7 +108,7 @@ def run_case(name: str, model: ModelParameters, feedback: bool, steps: int,
     com = result.com_position
     yaw = np.degrees(result.base_roll_pitch_yaw[:, 2])
     t = result.time
-    nominal = plan_walk(gait, model).com_position
+    nominal = plan_walk(gait, model, feasibility=POINT_MASS_ONLY).com_position
     commanded = float(nominal[-1, 0] - nominal[0, 0])
     walked = float(com[-1, 0] - com[0, 0])
     idx = [int(np.searchsorted(t, x)) for x in np.arange(0.0, t[-1], 3.0)]

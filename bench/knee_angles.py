@@ -28,6 +28,7 @@ import numpy as np
 from cipm_core.fairness import FairnessRule, fair_heights
 from cipm_core.gait import (
     MODELS,
+    POINT_MASS_ONLY,
     GaitParameters,
     model_parameters,
     plan_walk,
@@ -54,7 +55,7 @@ PHASE_NAMES = {0: "double", 1: "left", 2: "right"}
 def walk(model: str, value: float, case: tuple[float, float]):
     step_length, step_period = case
     gait = GaitParameters(step_length=step_length, step_period=step_period)
-    return plan_walk(gait, model_parameters(model, value))
+    return plan_walk(gait, model_parameters(model, value), feasibility=POINT_MASS_ONLY)
 
 
 def min_reach(robot: RobotKinematics, model: str, value: float, case) -> float:
@@ -141,7 +142,8 @@ def main() -> None:
             gait = GaitParameters(step_length=case[0], step_period=case[1])
             fair = fair_heights(gait, robot, rule, tuple(MODELS))
             for model, choice in fair.choices.items():
-                plan = plan_walk(gait, choice.parameters(), foot_rotation=rotation)
+                plan = plan_walk(gait, choice.parameters(), foot_rotation=rotation,
+                                 feasibility=POINT_MASS_ONLY)
                 joints = solve_walk_trajectory_ik(robot, plan)
                 knees = np.degrees(single_support_knee_angles(joints, plan.support_phase)[1:-1])
                 start, middle, end = knees.mean(axis=0)

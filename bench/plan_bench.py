@@ -32,6 +32,7 @@ import time
 import numpy as np
 
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     GaitPlanner,
@@ -70,7 +71,7 @@ def median_step_ms(
 def median_replan_ms(model: ModelParameters, repeats: int) -> tuple[float, float]:
     """(decide + bend the current step, + plan the next step) [ms], medians."""
     gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=40)
-    walk = OnlineWalk(gait, model, 0.0, steps_ahead=2)
+    walk = OnlineWalk(gait, model, 0.0, steps_ahead=2, feasibility=POINT_MASS_ONLY)
     walk.advance(6.0)
     step, k = 6, 200
     chunk = walk.chunk_of(step)

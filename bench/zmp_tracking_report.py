@@ -41,7 +41,7 @@ import time
 import numpy as np
 
 from cipm_core.fairness import fair_heights
-from cipm_core.gait import GaitParameters, SupportPhase, WalkTrajectory, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, SupportPhase, WalkTrajectory, plan_walk
 from cipm_core.robot import (
     RobotKinematics,
     load_robot_description,
@@ -143,7 +143,7 @@ def main() -> None:
         print(f"{case}: fairness rule in {time.perf_counter() - started:.1f} s")
         print(fair.describe())
         for model in MODELS:
-            plan = plan_walk(gait, fair.parameters(model))
+            plan = plan_walk(gait, fair.parameters(model), feasibility=POINT_MASS_ONLY)
             plain = solve_walk_trajectory_ik(kinematics, plan)
             started = time.perf_counter()
             tracking = track_walk_zmp(kinematics, plan, params)

@@ -25,6 +25,7 @@ from hypothesis.extra import numpy as hnp
 from cipm_core.energy import EnergyConfig, EnergyIntegrator, MotorModel, integrate_offline
 from cipm_core.errors import CipmError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     GaitPlanner,
@@ -65,7 +66,8 @@ def fuzz(examples: int) -> settings:
 COUNTS: Counter[str] = Counter()
 KINEMATICS = RobotKinematics(load_robot_description())
 SHORT_GAIT = {"num_steps": 2, "dt": 0.01}  # a short walk that the analysis calls reuse
-FEASIBILITY_WALK = plan_walk(GaitParameters(**SHORT_GAIT), LipmParameters(com_height=0.2))
+FEASIBILITY_WALK = plan_walk(GaitParameters(**SHORT_GAIT), LipmParameters(com_height=0.2),
+                             feasibility=POINT_MASS_ONLY)
 
 # ---------------------------------------------------------------------------- strategies
 floats_any = st.floats(allow_nan=True, allow_infinity=True)
@@ -167,7 +169,7 @@ def report_counts() -> Iterator[None]:
 
 def short_walk() -> Any:
     """A valid two-step walk for the calls that analyse one."""
-    return plan_walk(GaitParameters(**SHORT_GAIT), LipmParameters())
+    return plan_walk(GaitParameters(**SHORT_GAIT), LipmParameters(), feasibility=POINT_MASS_ONLY)
 
 
 # ---------------------------------------------------------------------------- tests
@@ -241,8 +243,9 @@ def test_walks_plan_or_refuse(
     parameters = check_call("model_parameters", model_parameters, model, size)
     if gait is None or parameters is None:
         return
-    check_call("plan_walk", plan_walk, gait, parameters, start_time)
-    planner = check_call("GaitPlanner", GaitPlanner, gait, parameters, start_time)
+    check_call("plan_walk", plan_walk, gait, parameters, start_time, feasibility=POINT_MASS_ONLY)
+    planner = check_call("GaitPlanner", GaitPlanner, gait, parameters, start_time,
+                         feasibility=POINT_MASS_ONLY)
     if planner is not None:
         check_call("GaitPlanner.plan_next_chunk", planner.plan_next_chunk)
 
@@ -453,11 +456,12 @@ def test_known_hangs_now_refused_quickly() -> None:
     """The issue's hangs (IPM radius 0.1 / 0.01) end in an InfeasibleStepError within 5 s."""
     for radius in (0.1, 0.01):
         assert check_call("plan_walk", plan_walk, GaitParameters(num_steps=3),
-                          IpmParameters(radius=radius)) is None
+                          IpmParameters(radius=radius), feasibility=POINT_MASS_ONLY) is None
 
 
 def test_tiny_model_size_is_refused_not_overflowing() -> None:
     """A height or radius of 1e-6 m (sinh overflow before) ends in a CipmError."""
     for parameters in (LipmParameters(com_height=1e-6), IpmParameters(radius=1e-6),
                        CipmParameters(radius=1e-6)):
-        assert check_call("plan_walk", plan_walk, GaitParameters(), parameters) is None
+        assert check_call("plan_walk", plan_walk, GaitParameters(), parameters,
+                          feasibility=POINT_MASS_ONLY) is None

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cipm_core.energy import integrate_offline
-from cipm_core.gait import CipmParameters, GaitParameters, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, CipmParameters, GaitParameters, plan_walk
 from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.gait.trajectory import ContactState, SupportPhaseTimeline
 from cipm_msgs_py.arrays import ReferenceChunk
@@ -20,7 +20,7 @@ from cipm_msgs_py.fastcdr import reference_chunk_from_wire, reference_chunk_to_c
 
 def test_time_on_a_toe_or_heel_edge_counts_as_double_support() -> None:
     gait = GaitParameters(step_length=0.12, step_period=0.6, num_steps=6)
-    walk = plan_walk(gait, CipmParameters(), foot_rotation=HEEL_TOE)
+    walk = plan_walk(gait, CipmParameters(), foot_rotation=HEEL_TOE, feasibility=POINT_MASS_ONLY)
     timeline = SupportPhaseTimeline()
     for start in range(0, len(walk), 300):
         data = reference_chunk_to_cdr(

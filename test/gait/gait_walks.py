@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     GaitPlanner,
@@ -37,7 +38,8 @@ def planned_walk(
     if key not in _CACHE:
         step_length, step_period = PAPER_CASES[case]
         gait = GaitParameters(step_length=step_length, step_period=step_period)
-        planner = GaitPlanner(gait, MODELS[model], foot_rotation=FEET[feet])
+        planner = GaitPlanner(gait, MODELS[model], foot_rotation=FEET[feet],
+                              feasibility=POINT_MASS_ONLY)
         chunks = []
         while not planner.finished:
             chunks.append(planner.plan_next_chunk())

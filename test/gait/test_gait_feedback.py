@@ -15,7 +15,13 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import ParameterError
-from cipm_core.gait import GaitParameters, LipmParameters, SupportPhase, WalkTrajectory
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    GaitParameters,
+    LipmParameters,
+    SupportPhase,
+    WalkTrajectory,
+)
 from cipm_core.gait.feedback import FeedbackLoop, FeedbackSettings
 from cipm_core.gait.online import OnlineWalk
 from cipm_core.gait.step_adjustment import StepAdjustmentSettings
@@ -39,7 +45,8 @@ class Run:
     """An OnlineWalk and a FeedbackLoop, stepped sample by sample (control every 10 ms)."""
 
     def __init__(self, settings: FeedbackSettings | None = None) -> None:
-        self.walk = OnlineWalk(GaitParameters(num_steps=6), LipmParameters(), start_time=0.0)
+        self.walk = OnlineWalk(GaitParameters(num_steps=6), LipmParameters(), start_time=0.0,
+                               feasibility=POINT_MASS_ONLY)
         self.loop = FeedbackLoop(settings)
         self.walk.advance(0.0)
         self.k = 0

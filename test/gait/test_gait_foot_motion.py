@@ -10,7 +10,7 @@ import pytest
 from gait_walks import planned_walk
 
 from cipm_core.errors import ParameterError
-from cipm_core.gait import GaitParameters, LipmParameters, SupportPhase, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, LipmParameters, SupportPhase, plan_walk
 from cipm_core.gait.foot_motion import (
     FeetMotion,
     FootMotion,
@@ -312,7 +312,7 @@ def test_plan_foot_motion_refuses_a_window_longer_than_the_plans_double_support(
     The message names the window, its value, the allowed length and the lift-off time.
     """
     gait = GaitParameters(double_support_ratio=0.075, num_steps=4)
-    walk = plan_walk(gait, LipmParameters())
+    walk = plan_walk(gait, LipmParameters(), feasibility=POINT_MASS_ONLY)
     with pytest.raises(ParameterError, match=r"toe_off_before 0\.1 s .* <= 0\.06 s") as error:
         plan_foot_motion(walk, FootRotationParameters(toe_off_angle=0.2))
     assert "lift-off at t = " in str(error.value)
@@ -320,7 +320,7 @@ def test_plan_foot_motion_refuses_a_window_longer_than_the_plans_double_support(
 
 def test_plan_foot_motion_refuses_a_chunk_cut_in_mid_swing() -> None:
     """A planner chunk ends in mid-swing: with rotation on it is refused, flat it is not."""
-    planner = GaitPlanner(GaitParameters(), LipmParameters())
+    planner = GaitPlanner(GaitParameters(), LipmParameters(), feasibility=POINT_MASS_ONLY)
     chunk = planner.plan_next_chunk()
     with pytest.raises(ParameterError, match="whole walk"):
         plan_foot_motion(chunk, HEEL_TOE)

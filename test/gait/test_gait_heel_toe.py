@@ -10,7 +10,7 @@ import pytest
 from gait_walks import MODELS, PAPER_CASES, planned_walk
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
-from cipm_core.gait import GaitParameters, GaitPlanner, plan_walk, point_mass_zmp
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, GaitPlanner, plan_walk, point_mass_zmp
 from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters, plan_foot_motion
 from cipm_core.gait.trajectory import ContactState, SupportPhase
 from cipm_core.robot.kinematics import rotation_y
@@ -126,7 +126,7 @@ def test_overlapping_edge_contacts_are_refused() -> None:
     gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=4)
     rotation = dataclasses.replace(HEEL_TOE, toe_off_before=0.12, heel_strike_after=0.12)
     with pytest.raises(InfeasibleStepError, match="toe_off_before .*heel_strike_after"):
-        plan_walk(gait, MODELS["lipm"], foot_rotation=rotation)
+        plan_walk(gait, MODELS["lipm"], foot_rotation=rotation, feasibility=POINT_MASS_ONLY)
 
 
 def test_window_longer_than_the_double_support_is_refused() -> None:
@@ -134,13 +134,14 @@ def test_window_longer_than_the_double_support_is_refused() -> None:
     gait = GaitParameters(step_length=0.12, step_period=0.6, num_steps=4)
     rotation = dataclasses.replace(HEEL_TOE, toe_off_before=0.2)
     with pytest.raises(ParameterError, match="toe_off_before 0.2 s"):
-        GaitPlanner(gait, MODELS["lipm"], foot_rotation=rotation)
+        GaitPlanner(gait, MODELS["lipm"], foot_rotation=rotation, feasibility=POINT_MASS_ONLY)
 
 
 def test_rotation_change_applies_from_the_next_step() -> None:
     """set_foot_rotation keeps the chunk already planned and the landing it planned."""
     gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=6)
-    planner = GaitPlanner(gait, MODELS["lipm"], foot_rotation=HEEL_TOE)
+    planner = GaitPlanner(gait, MODELS["lipm"], foot_rotation=HEEL_TOE,
+                          feasibility=POINT_MASS_ONLY)
     first = planner.plan_next_chunk()
     planner.set_foot_rotation(FootRotationParameters())
     second = planner.plan_next_chunk()
@@ -155,8 +156,8 @@ def test_zero_angles_are_the_flat_gait_bit_for_bit() -> None:
     """The flat preset (zero angles, any windows) plans exactly the flat-foot walk."""
     gait = GaitParameters(step_length=0.12, step_period=0.6, num_steps=4)
     rotation = FootRotationParameters(toe_off_before=0.03, heel_strike_after=0.04)
-    flat = plan_walk(gait, MODELS["cipm"])
-    same = plan_walk(gait, MODELS["cipm"], foot_rotation=rotation)
+    flat = plan_walk(gait, MODELS["cipm"], feasibility=POINT_MASS_ONLY)
+    same = plan_walk(gait, MODELS["cipm"], foot_rotation=rotation, feasibility=POINT_MASS_ONLY)
     for field in dataclasses.fields(flat):
         a, b = getattr(flat, field.name), getattr(same, field.name)
         if isinstance(a, np.ndarray):

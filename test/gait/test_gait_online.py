@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
-from cipm_core.gait import GaitParameters, LipmParameters, SupportPhase, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, LipmParameters, SupportPhase, plan_walk
 from cipm_core.gait.online import OnlineWalk, Recovery
 from cipm_core.gait.pattern import GaitPlanner
 
@@ -15,7 +15,8 @@ GAIT = GaitParameters(num_steps=6)
 
 def test_advance_keeps_plan_ahead_of_clock() -> None:
     """After advance(now) the plan reaches beyond now + steps_ahead * T (or the walk is done)."""
-    walk = OnlineWalk(GAIT, LipmParameters(), start_time=2.0, steps_ahead=2)
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=2.0, steps_ahead=2,
+                      feasibility=POINT_MASS_ONLY)
     for now in np.arange(0.0, 10.0, 0.05):
         walk.advance(float(now))
         assert walk.finished or walk.planned_until > now + 2 * GAIT.step_period
@@ -23,8 +24,9 @@ def test_advance_keeps_plan_ahead_of_clock() -> None:
 
 def test_sample_at_matches_offline_walk() -> None:
     """sample_at(t) returns the offline plan's sample at t."""
-    offline = plan_walk(GAIT, LipmParameters(), start_time=1.0)
-    walk = OnlineWalk(GAIT, LipmParameters(), start_time=1.0, keep_chunks=100)
+    offline = plan_walk(GAIT, LipmParameters(), start_time=1.0, feasibility=POINT_MASS_ONLY)
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=1.0, keep_chunks=100,
+                      feasibility=POINT_MASS_ONLY)
     walk.advance(100.0)
     for k in (0, 137, 555, len(offline) - 1):
         sample = walk.sample_at(float(offline.time[k]) + 1e-4)
@@ -35,7 +37,7 @@ def test_sample_at_matches_offline_walk() -> None:
 
 def test_command_velocity_rules() -> None:
     """cmd_vel: v T is the step length; too wide, reversing a fixed walk, unreachable: refused."""
-    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0)
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, feasibility=POINT_MASS_ONLY)
     assert walk.command_velocity(0.1, 0.0).step_length == pytest.approx(0.08)
     with pytest.raises(ParameterError, match="linear.y"):
         walk.command_velocity(0.1, 0.05)
@@ -53,7 +55,8 @@ def test_command_velocity_side_steps_within_the_limit() -> None:
     The left foot (leading for a step to the left) lands 2 v_y T wider than foot_separation,
     the right one back at foot_separation; the feet never come closer (no crossing).
     """
-    walk = OnlineWalk(GaitParameters(num_steps=8), LipmParameters(), start_time=0.0)
+    walk = OnlineWalk(GaitParameters(num_steps=8), LipmParameters(), start_time=0.0,
+                      feasibility=POINT_MASS_ONLY)
     gait = walk.command_velocity(0.125, 0.005)
     assert gait.lateral_step == pytest.approx(0.004)
     walk.advance(100.0)
@@ -66,7 +69,7 @@ def test_command_velocity_side_steps_within_the_limit() -> None:
 
 def test_command_velocity_refuses_wide_side_steps() -> None:
     """A side step beyond 0.2 T_dsp^2 is refused, naming the limit; nothing changes."""
-    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0)
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, feasibility=POINT_MASS_ONLY)
     limit = 0.2 * GAIT.double_support_duration**2
     with pytest.raises(ParameterError, match=f"at most {limit * 1e3:.1f} mm per step"):
         walk.command_velocity(0.1, 0.05)
@@ -75,7 +78,8 @@ def test_command_velocity_refuses_wide_side_steps() -> None:
 
 def test_zero_speed_stops_the_walk() -> None:
     """cmd_vel 0 closes the walk at the next unplanned step; it ends at rest."""
-    walk = OnlineWalk(GaitParameters(num_steps=50), LipmParameters(), start_time=0.0)
+    walk = OnlineWalk(GaitParameters(num_steps=50), LipmParameters(), start_time=0.0,
+                      feasibility=POINT_MASS_ONLY)
     walk.advance(0.0)
     walk.command_velocity(0.0, 0.0)
     walk.advance(1000.0)
@@ -85,7 +89,8 @@ def test_zero_speed_stops_the_walk() -> None:
 
 def _walk_with_a_faster_step(num_steps: int = 8) -> tuple[OnlineWalk, list]:
     """Steps 0-1 planned at the default S, then a cmd_vel that makes steps 2-3 longer."""
-    walk = OnlineWalk(GaitParameters(num_steps=num_steps), LipmParameters(), start_time=0.0)
+    walk = OnlineWalk(GaitParameters(num_steps=num_steps), LipmParameters(), start_time=0.0,
+                      feasibility=POINT_MASS_ONLY)
     chunks = walk.advance(0.0)  # steps 0 and 1
     walk.command_velocity(0.15, 0.0)
     chunks += walk.advance(1.5)  # steps 2 and 3 with S = 0.12 m
@@ -111,7 +116,8 @@ def test_a_rejected_step_is_replanned_with_the_previous_steps_parameters() -> No
     first = replanned[0]
     assert first.time[0] == rejected.time[0]  # type: ignore[attr-defined]
     np.testing.assert_array_equal(first.com_position[0], rejected.com_position[0])  # type: ignore[attr-defined]
-    undisturbed = OnlineWalk(default, LipmParameters(), start_time=0.0)
+    undisturbed = OnlineWalk(default, LipmParameters(), start_time=0.0,
+                             feasibility=POINT_MASS_ONLY)
     undisturbed.advance(1.0)
     [landing] = [f for f in walk.footsteps if f.index == 2]
     [expected] = [f for f in undisturbed.footsteps if f.index == 2]
@@ -144,7 +150,8 @@ def test_nothing_feasible_left_aborts_the_walk() -> None:
 
 def test_a_steady_step_rejected_goes_straight_to_stopping() -> None:
     """Nothing changed before the step: replanning it the same way is pointless."""
-    walk = OnlineWalk(GaitParameters(num_steps=8), LipmParameters(), start_time=0.0)
+    walk = OnlineWalk(GaitParameters(num_steps=8), LipmParameters(), start_time=0.0,
+                      feasibility=POINT_MASS_ONLY)
     walk.advance(0.0)
     assert walk.reject(1, now=0.0, reason="no").recovery is Recovery.STOPPING
 

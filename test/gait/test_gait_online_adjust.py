@@ -13,7 +13,13 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import InfeasibleStepError
-from cipm_core.gait import GaitParameters, LipmParameters, SupportPhase, WalkTrajectory
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    GaitParameters,
+    LipmParameters,
+    SupportPhase,
+    WalkTrajectory,
+)
 from cipm_core.gait.online import OnlineWalk
 
 NOW = 1.4  # s, step 1's single support (1.2 s to 1.84 s)
@@ -22,7 +28,8 @@ MOVED = NOMINAL + [0.01, 0.01, 0.0]
 
 
 def _walk() -> OnlineWalk:
-    walk = OnlineWalk(GaitParameters(num_steps=6), LipmParameters(), start_time=0.0)
+    walk = OnlineWalk(GaitParameters(num_steps=6), LipmParameters(), start_time=0.0,
+                      feasibility=POINT_MASS_ONLY)
     walk.advance(0.0)
     walk.advance(NOW)
     return walk
@@ -104,7 +111,7 @@ def test_later_chunks_continue_seamlessly() -> None:
     The COM's jump between chunks is v dt to 5e-6 m; the walk finishes at rest.
     """
     walk = OnlineWalk(GaitParameters(num_steps=6), LipmParameters(), start_time=0.0,
-                      keep_chunks=20)
+                      keep_chunks=20, feasibility=POINT_MASS_ONLY)
     walk.advance(0.0)
     walk.advance(NOW)
     walk.adjust_landing(1, NOW, MOVED)
@@ -205,7 +212,8 @@ def test_an_adjustment_during_a_reversal_keeps_the_reversal() -> None:
     walked on forward: the consumed start and the cancelled stop were taken over).
     """
     gait = GaitParameters(num_steps=6)
-    walk = OnlineWalk(gait, LipmParameters(), start_time=0.0, steps_ahead=2, continuous=True)
+    walk = OnlineWalk(gait, LipmParameters(), start_time=0.0, steps_ahead=2, continuous=True,
+                      feasibility=POINT_MASS_ONLY)
     walk.advance(0.0)
     walk.command_velocity(0.1, 0.0)
     now = 0.0

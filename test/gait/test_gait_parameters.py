@@ -8,6 +8,7 @@ import pytest
 
 from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     Cipm,
     CipmParameters,
     GaitParameters,
@@ -71,13 +72,13 @@ def test_invalid_model_parameter_raises(factory: object, field: str, value: floa
 def test_height_the_leg_cannot_reach_is_refused(model: object, field: str) -> None:
     """A height or radius at or beyond max_leg_length raises ParameterError naming it."""
     with pytest.raises(ParameterError, match=f"{field}.*max_leg_length"):
-        GaitPlanner(GaitParameters(), model)  # type: ignore[arg-type]
+        GaitPlanner(GaitParameters(), model, feasibility=POINT_MASS_ONLY)  # type: ignore[arg-type]
 
 
 def test_step_beyond_reach_is_infeasible() -> None:
     """A step whose legs would need more than max_leg_length raises InfeasibleStepError."""
     with pytest.raises(InfeasibleStepError, match="step_length.*max_leg_length"):
-        GaitPlanner(GaitParameters(step_length=0.2), LipmParameters())
+        GaitPlanner(GaitParameters(step_length=0.2), LipmParameters(), feasibility=POINT_MASS_ONLY)
 
 
 def test_cipm_needs_half_excursion_below_radius() -> None:

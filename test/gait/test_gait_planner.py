@@ -9,6 +9,7 @@ import pytest
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     GaitPlanner,
@@ -30,8 +31,9 @@ def run(planner: GaitPlanner) -> list[WalkTrajectory]:
 
 def test_concatenated_chunks_equal_plan_walk() -> None:
     """Chunks of GaitPlanner, concatenated, are plan_walk sample for sample."""
-    walk = plan_walk(GAIT, CipmParameters(), start_time=3.0)
-    joined = WalkTrajectory.concatenate(run(GaitPlanner(GAIT, CipmParameters(), start_time=3.0)))
+    walk = plan_walk(GAIT, CipmParameters(), start_time=3.0, feasibility=POINT_MASS_ONLY)
+    joined = WalkTrajectory.concatenate(run(GaitPlanner(GAIT, CipmParameters(), start_time=3.0,
+                                                        feasibility=POINT_MASS_ONLY)))
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(joined, name), getattr(walk, name), err_msg=name)
     assert [f.index for f in joined.footsteps] == [f.index for f in walk.footsteps]
@@ -39,7 +41,7 @@ def test_concatenated_chunks_equal_plan_walk() -> None:
 
 def test_chunks_continue_on_the_dt_grid() -> None:
     """time[k] = start_time + k dt across all chunks, no gap and no overlap."""
-    chunks = run(GaitPlanner(GAIT, LipmParameters(), start_time=1.5))
+    chunks = run(GaitPlanner(GAIT, LipmParameters(), start_time=1.5, feasibility=POINT_MASS_ONLY))
     assert len(chunks) == GAIT.num_steps + 1
     time = np.concatenate([c.time for c in chunks])
     np.testing.assert_allclose(time, 1.5 + GAIT.dt * np.arange(time.size), atol=1e-12)
@@ -49,7 +51,8 @@ def test_chunks_continue_on_the_dt_grid() -> None:
 
 def test_speed_change_takes_effect_at_next_step_boundary() -> None:
     """A new step length applies from the next unplanned chunk; the COM stays C1 across it."""
-    planner = GaitPlanner(dataclasses.replace(GAIT, num_steps=10), CipmParameters())
+    planner = GaitPlanner(dataclasses.replace(GAIT, num_steps=10), CipmParameters(),
+                          feasibility=POINT_MASS_ONLY)
     chunks = [planner.plan_next_chunk() for _ in range(4)]
     boundary_time = planner.next_chunk_start_time
     planner.set_gait(dataclasses.replace(planner.gait, step_length=0.06, num_steps=10))
@@ -74,7 +77,7 @@ def test_speed_change_takes_effect_at_next_step_boundary() -> None:
 
 def test_model_change_applies_to_next_step() -> None:
     """set_model switches the single-support model from the next chunk on."""
-    planner = GaitPlanner(GAIT, LipmParameters())
+    planner = GaitPlanner(GAIT, LipmParameters(), feasibility=POINT_MASS_ONLY)
     first = planner.plan_next_chunk()
     planner.set_model(CipmParameters())
     second = planner.plan_next_chunk()
@@ -85,7 +88,8 @@ def test_model_change_applies_to_next_step() -> None:
 
 def test_request_stop_ends_walk_at_rest() -> None:
     """request_stop makes the next step the closing one; the walk then ends at rest."""
-    planner = GaitPlanner(dataclasses.replace(GAIT, num_steps=50), LipmParameters())
+    planner = GaitPlanner(dataclasses.replace(GAIT, num_steps=50), LipmParameters(),
+                          feasibility=POINT_MASS_ONLY)
     chunks = [planner.plan_next_chunk() for _ in range(3)]
     planner.request_stop()
     chunks += run(planner)
@@ -96,7 +100,7 @@ def test_request_stop_ends_walk_at_rest() -> None:
 
 def test_infeasible_change_is_rejected_and_planner_keeps_old_gait() -> None:
     """An unreachable step is refused by set_gait; planning goes on with the old parameters."""
-    planner = GaitPlanner(GAIT, CipmParameters())
+    planner = GaitPlanner(GAIT, CipmParameters(), feasibility=POINT_MASS_ONLY)
     planner.plan_next_chunk()
     with pytest.raises(InfeasibleStepError, match="step_length"):
         planner.set_gait(dataclasses.replace(GAIT, step_length=0.30))
@@ -107,7 +111,7 @@ def test_infeasible_change_is_rejected_and_planner_keeps_old_gait() -> None:
 
 def test_fixed_fields_cannot_change() -> None:
     """dt, gravity and foot_separation are fixed for a walk."""
-    planner = GaitPlanner(GAIT, LipmParameters())
+    planner = GaitPlanner(GAIT, LipmParameters(), feasibility=POINT_MASS_ONLY)
     for name, value in (("dt", 0.001), ("gravity", 9.8), ("foot_separation", 0.07)):
         with pytest.raises(ParameterError, match=name):
             planner.set_gait(dataclasses.replace(GAIT, **{name: value}))
@@ -115,7 +119,8 @@ def test_fixed_fields_cannot_change() -> None:
 
 def test_finished_planner_refuses_more_chunks() -> None:
     """After the stop chunk, plan_next_chunk raises."""
-    planner = GaitPlanner(dataclasses.replace(GAIT, num_steps=2), LipmParameters())
+    planner = GaitPlanner(dataclasses.replace(GAIT, num_steps=2), LipmParameters(),
+                          feasibility=POINT_MASS_ONLY)
     run(planner)
     with pytest.raises(ParameterError, match="finished"):
         planner.plan_next_chunk()

@@ -1,4 +1,8 @@
-"""The planner with the robot-true check: it accepts a walk iff the robot can walk it."""
+"""The planner with the robot-true check: it accepts a walk iff the robot can walk it.
+
+The check is on by default (``feasibility=ROBOT``: the project's robot); the tests whose
+subject is the point mass pass ``feasibility=POINT_MASS_ONLY``.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +12,25 @@ import functools
 import numpy as np
 import pytest
 
-from cipm_core.errors import InfeasibleStepError
-from cipm_core.gait import CipmParameters, GaitParameters, GaitPlanner, LipmParameters, plan_walk
+from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    CipmParameters,
+    GaitParameters,
+    GaitPlanner,
+    LipmParameters,
+    plan_walk,
+    robot_check,
+)
 from cipm_core.gait.foot_motion import HEEL_TOE
+from cipm_core.gait.online import OnlineWalk
+from cipm_core.gait.registry import model_parameters
 from cipm_core.robot import RobotKinematics, load_robot_description
-from cipm_core.wholebody.feasibility import RobotFeasibility, check_walk_feasibility
+from cipm_core.wholebody.feasibility import (
+    RobotFeasibility,
+    check_walk_feasibility,
+    default_robot_feasibility,
+)
 
 SLOW = GaitParameters(step_length=0.10, step_period=0.8, num_steps=6)
 
@@ -27,7 +45,7 @@ def feasibility() -> RobotFeasibility:
 def test_planner_accepts_a_walk_iff_the_robot_realises_it(radius: float, rotation) -> None:
     """Around the limit: the planner accepts the 6-step walk iff the whole walk is feasible."""
     model = CipmParameters(radius=radius)
-    walk = plan_walk(SLOW, model, foot_rotation=rotation)
+    walk = plan_walk(SLOW, model, foot_rotation=rotation, feasibility=POINT_MASS_ONLY)
     robot_can = check_walk_feasibility(feasibility().kinematics, walk).feasible
     try:
         checked = plan_walk(SLOW, model, foot_rotation=rotation, feasibility=feasibility())
@@ -104,3 +122,58 @@ def test_a_joint_change_is_checked_as_one_combination() -> None:
                    model=CipmParameters(radius=0.2120))
     assert len(calls) == 1
     assert planner.model.size == pytest.approx(0.2120) and planner.gait.step_length == 0.07
+
+
+# Near the limit (h / r 0.200-0.2325 m, both speeds): walks the point-mass reach check accepts
+# and the robot's IK cannot realise, one per model and kind of breach.
+NEAR_LIMIT = [
+    ("lipm", 0.10, 0.8, 0.2100, "knee"),
+    ("cipm", 0.12, 0.6, 0.2100, "reach"),
+    ("ipm", 0.10, 0.8, 0.2125, "knee"),
+]
+
+
+@pytest.mark.parametrize(("model", "step_length", "step_period", "size", "kind"), NEAR_LIMIT)
+def test_default_plan_walk_refuses_a_near_limit_walk_the_robot_cannot_do(
+    model: str, step_length: float, step_period: float, size: float, kind: str
+) -> None:
+    """plan_walk(gait, model) checks the robot: a walk only the point mass can do is refused."""
+    gait = GaitParameters(step_length=step_length, step_period=step_period)
+    parameters = model_parameters(model, size)
+    plan_walk(gait, parameters, feasibility=POINT_MASS_ONLY)  # the point mass can
+    assert default_robot_feasibility().check_gait(gait, parameters).violations[0].kind == kind
+    with pytest.raises(InfeasibleStepError, match="gait refused"):
+        plan_walk(gait, parameters)
+    with pytest.raises(InfeasibleStepError, match="gait refused"):
+        OnlineWalk(gait, parameters, 0.0)
+
+
+def test_the_default_check_is_the_projects_robot() -> None:
+    """ROBOT is the default RobotFeasibility of the URDF, one per process; None is no check."""
+    planner = GaitPlanner(SLOW, LipmParameters())
+    assert planner.feasibility is default_robot_feasibility()
+    default = planner.feasibility
+    assert isinstance(default, RobotFeasibility)
+    assert default.kinematics.description.urdf_text == load_robot_description().urdf_text
+    assert dataclasses.replace(default, kinematics=feasibility().kinematics) == feasibility()
+    assert GaitPlanner(SLOW, LipmParameters(), feasibility=robot_check.ROBOT).feasibility is (
+        planner.feasibility)
+    assert GaitPlanner(SLOW, LipmParameters(), feasibility=POINT_MASS_ONLY).feasibility is None
+    checked = plan_walk(SLOW, LipmParameters())
+    assert np.array_equal(checked.com_position,
+                          plan_walk(SLOW, LipmParameters(), feasibility=None).com_position)
+
+
+def test_without_a_registered_robot_check_the_default_says_how_to_fix_it(monkeypatch) -> None:
+    """No provider: ROBOT raises, naming the import and the way to turn the check off."""
+    monkeypatch.setattr(robot_check, "_default_provider", None)
+    with pytest.raises(ParameterError, match="import cipm_core.wholebody") as raised:
+        plan_walk(SLOW, LipmParameters())
+    assert "feasibility=POINT_MASS_ONLY" in str(raised.value)
+    assert GaitPlanner(SLOW, LipmParameters(), feasibility=POINT_MASS_ONLY).feasibility is None
+
+
+def test_a_feasibility_that_is_no_check_is_refused() -> None:
+    """Anything but ROBOT, a GaitFeasibility or POINT_MASS_ONLY is a ParameterError."""
+    with pytest.raises(ParameterError, match="must be ROBOT, a GaitFeasibility"):
+        GaitPlanner(SLOW, LipmParameters(), feasibility="robot")  # type: ignore[arg-type]

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import ParameterError
-from cipm_core.gait import GaitParameters, Lipm, SupportPhase, WalkTrajectory
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, Lipm, SupportPhase, WalkTrajectory
 from cipm_core.gait.pattern import GaitPlanner
 from cipm_core.gait.step_adjustment import (
     MeasuredState,
@@ -31,7 +31,7 @@ LANDING = np.array([0.3, -0.03, 0.0])  # step 2's nominal landing (right foot)
 
 
 def _chunks() -> list[WalkTrajectory]:
-    planner = GaitPlanner(GAIT, Lipm())
+    planner = GaitPlanner(GAIT, Lipm(), feasibility=POINT_MASS_ONLY)
     return [planner.plan_next_chunk() for _ in range(4)]
 
 
@@ -170,7 +170,7 @@ def test_move_landing_keeps_the_landing_height_of_the_foot_path() -> None:
 
 def test_move_landing_needs_a_single_support() -> None:
     """The closing chunk (double support only, no footstep of its own) raises ParameterError."""
-    planner = GaitPlanner(GaitParameters(num_steps=2), Lipm())
+    planner = GaitPlanner(GaitParameters(num_steps=2), Lipm(), feasibility=POINT_MASS_ONLY)
     chunks = []
     while not planner.finished:
         chunks.append(planner.plan_next_chunk())

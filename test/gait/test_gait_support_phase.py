@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import ParameterError
-from cipm_core.gait import CipmParameters, GaitParameters, LipmParameters, plan_walk
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    CipmParameters,
+    GaitParameters,
+    LipmParameters,
+    plan_walk,
+)
 from cipm_core.gait.trajectory import (
     SupportPhase,
     SupportPhaseTimeline,
@@ -16,7 +22,7 @@ from cipm_msgs_py.arrays import ReferenceChunk
 
 def _walk(model=None):
     gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=4)
-    return plan_walk(gait, model or CipmParameters())
+    return plan_walk(gait, model or CipmParameters(), feasibility=POINT_MASS_ONLY)
 
 
 def _rule(plan):

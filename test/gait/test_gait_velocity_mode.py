@@ -9,6 +9,7 @@ import pytest
 
 from cipm_core.errors import ParameterError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     IpmParameters,
@@ -39,8 +40,9 @@ def _stack(chunks: list[WalkTrajectory], name: str) -> np.ndarray:
 @pytest.mark.parametrize("model", MODELS, ids=lambda m: type(m).__name__)
 def test_backward_walk_is_the_forward_walk_reflected(model: ModelParameters) -> None:
     """A walk with -S is the walk with +S under x -> -x: COM, ZMP, feet, footsteps."""
-    forward = plan_walk(GAIT, model)
-    backward = plan_walk(dataclasses.replace(GAIT, step_length=-GAIT.step_length), model)
+    forward = plan_walk(GAIT, model, feasibility=POINT_MASS_ONLY)
+    backward = plan_walk(dataclasses.replace(GAIT, step_length=-GAIT.step_length), model,
+                         feasibility=POINT_MASS_ONLY)
     for name, scale in (("com_position", FLIP), ("com_velocity", FLIP),
                         ("com_acceleration", FLIP), ("zmp_reference", FLIP),
                         ("left_foot_position", FLIP), ("right_foot_position", FLIP)):
@@ -72,7 +74,7 @@ def test_backward_capture_is_the_forward_capture_reflected(model: ModelParameter
 
 def test_velocity_mode_stands_until_commanded() -> None:
     """Before a command: standing chunks, both feet down, the COM at rest over their middle."""
-    planner = GaitPlanner(GAIT, CipmParameters(), continuous=True)
+    planner = GaitPlanner(GAIT, CipmParameters(), continuous=True, feasibility=POINT_MASS_ONLY)
     chunks = _chunks(planner, 3)
     assert planner.standing and not planner.finished
     for chunk in chunks:
@@ -86,11 +88,11 @@ def test_velocity_mode_stands_until_commanded() -> None:
 
 def test_set_off_from_standing_is_the_first_step_later() -> None:
     """The set-off after standing equals a fresh walk's first chunk, shifted in time."""
-    planner = GaitPlanner(GAIT, LipmParameters(), continuous=True)
+    planner = GaitPlanner(GAIT, LipmParameters(), continuous=True, feasibility=POINT_MASS_ONLY)
     _chunks(planner, 2)
     assert planner.command(GAIT) == "setting off"
     late = planner.plan_next_chunk()
-    first = GaitPlanner(GAIT, LipmParameters()).plan_next_chunk()
+    first = GaitPlanner(GAIT, LipmParameters(), feasibility=POINT_MASS_ONLY).plan_next_chunk()
     np.testing.assert_allclose(late.time - late.time[0], first.time - first.time[0],
                                atol=1e-12)
     for name in ("com_position", "com_velocity", "right_foot_position", "zmp_reference"):
@@ -105,7 +107,7 @@ def test_walk_stop_reverse_and_restart_is_continuous(model: ModelParameters) -> 
     Every sample joins the next with a COM position step below v dt and a velocity step
     below a dt, and each stop leaves the feet side by side with the COM at rest.
     """
-    planner = GaitPlanner(GAIT, model, continuous=True)
+    planner = GaitPlanner(GAIT, model, continuous=True, feasibility=POINT_MASS_ONLY)
     chunks = _chunks(planner, 1)
     planner.command(GAIT)
     chunks += _chunks(planner, 4)
@@ -135,7 +137,8 @@ def test_walk_stop_reverse_and_restart_is_continuous(model: ModelParameters) -> 
 
 def test_stop_lands_within_two_steps_with_one_step_ahead() -> None:
     """Velocity mode, steps_ahead 1: a stop closes the walk within two steps, feet together."""
-    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, steps_ahead=1, continuous=True)
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, steps_ahead=1, continuous=True,
+                      feasibility=POINT_MASS_ONLY)
     walk.advance(0.0)
     walk.command_velocity(0.1, 0.0)
     now = 0.0
@@ -157,12 +160,13 @@ def test_stop_lands_within_two_steps_with_one_step_ahead() -> None:
 
 def test_velocity_commands_refused_with_reason() -> None:
     """Side steps without linear.x, fixed-walk command(), reversal of a fixed walk: refused."""
-    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True)
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True,
+                      feasibility=POINT_MASS_ONLY)
     with pytest.raises(ParameterError, match="stepping in place"):
         walk.command_velocity(0.0, 0.003)
     with pytest.raises(ParameterError, match="velocity-mode"):
-        GaitPlanner(GAIT, LipmParameters()).command(GAIT)
-    fixed = GaitPlanner(GAIT, LipmParameters())
+        GaitPlanner(GAIT, LipmParameters(), feasibility=POINT_MASS_ONLY).command(GAIT)
+    fixed = GaitPlanner(GAIT, LipmParameters(), feasibility=POINT_MASS_ONLY)
     fixed.plan_next_chunk()
     with pytest.raises(ParameterError, match="reverses the walk"):
         fixed.set_gait(dataclasses.replace(GAIT, step_length=-0.05))
@@ -170,7 +174,8 @@ def test_velocity_commands_refused_with_reason() -> None:
 
 def test_repeated_command_changes_nothing() -> None:
     """A teleop stream repeating its command is applied once."""
-    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True)
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True,
+                      feasibility=POINT_MASS_ONLY)
     walk.command_velocity(0.1, 0.0)
     assert walk.command_outcome == "setting off"
     walk.command_velocity(0.1, 0.0)
@@ -184,7 +189,7 @@ def test_speed_change_is_ramped(continuous: bool) -> None:
 
     gait = GaitParameters(step_length=0.075, step_period=0.6, num_steps=40)
     walk = OnlineWalk(gait, LipmParameters(), start_time=0.0, steps_ahead=1,
-                      continuous=continuous)
+                      continuous=continuous, feasibility=POINT_MASS_ONLY)
     now = 0.0
     for when, speed in ((0.5, 0.125), (6.0, 0.2), (12.0, 0.125)):
         while now < when:
@@ -203,7 +208,8 @@ def test_footsteps_kept_do_not_grow_with_the_walk() -> None:
     """A long walk keeps only the latest KEPT_FOOTSTEPS footsteps (the plan stays bounded)."""
     from cipm_core.gait.online import KEPT_FOOTSTEPS
 
-    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True)
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True,
+                      feasibility=POINT_MASS_ONLY)
     walk.command_velocity(0.1, 0.0)
     walk.advance(0.8 * (KEPT_FOOTSTEPS + 40))
     assert len(walk.footsteps) == KEPT_FOOTSTEPS
@@ -217,7 +223,8 @@ def test_the_path_goes_on_from_where_the_last_walk_left_it() -> None:
     (Standing chunks take step indices; the path landings of the walk before must not be
     forgotten, else the path would jump back to the start.)
     """
-    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True)
+    walk = OnlineWalk(GAIT, LipmParameters(), start_time=0.0, continuous=True,
+                      feasibility=POINT_MASS_ONLY)
     walk.command_velocity(0.1, 0.0)
     walk.advance(8.0)
     walk.command_velocity(0.0, 0.0)
@@ -245,7 +252,7 @@ def test_a_refused_ramp_step_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
     from cipm_core.errors import InfeasibleStepError
 
     walk = OnlineWalk(GaitParameters(step_length=0.075, step_period=0.6), LipmParameters(),
-                      start_time=0.0, steps_ahead=1, continuous=True)
+                      start_time=0.0, steps_ahead=1, continuous=True, feasibility=POINT_MASS_ONLY)
     walk.command_velocity(0.125, 0.0)
     walk.advance(3.0)
     walk.command_velocity(0.2, 0.0)  # ramped: the first step is taken at once

@@ -19,7 +19,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from cipm_core.errors import MessageError
-from cipm_core.gait import GaitParameters, LipmParameters
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, LipmParameters
 from cipm_core.gait.online import OnlineWalk
 from cipm_msgs_py import fastcdr
 from cipm_msgs_py.arrays import (
@@ -48,7 +48,8 @@ def _random_chunk(n: int, start: float = 1.234) -> ReferenceChunk:
 
 def _planner_chunks() -> list[ReferenceChunk]:
     """Chunks exactly as the planner node cuts them from an online walk."""
-    walk = OnlineWalk(GaitParameters(num_steps=3), LipmParameters(), start_time=0.6)
+    walk = OnlineWalk(GaitParameters(num_steps=3), LipmParameters(), start_time=0.6,
+                      feasibility=POINT_MASS_ONLY)
     return [ReferenceChunk.from_walk_trajectory(c) for c in walk.advance(100.0)]
 
 

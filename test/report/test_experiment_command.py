@@ -13,7 +13,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from cipm_core.errors import ParameterError
-from cipm_core.gait import CipmParameters, GaitParameters, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, CipmParameters, GaitParameters, plan_walk
 from cipm_msgs_py import names
 from cipm_tools.experiment import (
     PAPER_CONFIG,
@@ -106,7 +106,8 @@ def offline_bag(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-un
     from cipm_tools.offline_walk import run_planned_walk
 
     gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=3)
-    result = run_planned_walk(plan_walk(gait, CipmParameters(radius=0.2105)))
+    result = run_planned_walk(plan_walk(gait, CipmParameters(radius=0.2105),
+                                        feasibility=POINT_MASS_ONLY))
     meta = {"cipm.model": "cipm", "cipm.step_length": "0.1", "cipm.step_period": "0.8"}
     bag = write_walk_bag(result, tmp_path_factory.mktemp("offline") / "cipm", meta)
     return result, bag

@@ -7,7 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
-from cipm_core.gait import CipmParameters, GaitParameters, WalkTrajectory, plan_walk
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    CipmParameters,
+    GaitParameters,
+    WalkTrajectory,
+    plan_walk,
+)
 from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.gait.trajectory import ContactState, SupportPhase, support_phase_of_feet
 from cipm_core.robot.support import support_phase_of_contacts
@@ -26,7 +32,8 @@ from cipm_tools.report import (
 @functools.cache
 def plan(heel_toe: bool) -> WalkTrajectory:
     gait = GaitParameters(step_length=0.12, step_period=0.6, num_steps=6)
-    return plan_walk(gait, CipmParameters(), foot_rotation=HEEL_TOE if heel_toe else None)
+    return plan_walk(gait, CipmParameters(), foot_rotation=HEEL_TOE if heel_toe else None,
+                     feasibility=POINT_MASS_ONLY)
 
 
 def run_of(walk: WalkTrajectory) -> RunData:

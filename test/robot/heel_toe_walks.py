@@ -11,6 +11,7 @@ import math
 from functools import cache
 
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     IpmParameters,
@@ -60,5 +61,5 @@ def paper_walk(model: str, case: str, heel_toe: bool) -> WalkTrajectory:
     """The paper walk ``case`` of ``model`` at the robot's height, flat or heel-toe (cached)."""
     step_length, step_period = CASES[case]
     gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=STEPS)
-    walk = plan_walk(gait, ROBOT_HEIGHTS[model])
+    walk = plan_walk(gait, ROBOT_HEIGHTS[model], feasibility=POINT_MASS_ONLY)
     return with_rotation(walk, HEEL_TOE) if heel_toe else walk

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import MessageError, ParameterError
-from cipm_core.gait import CipmParameters, GaitParameters, SupportPhase, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, CipmParameters, GaitParameters, SupportPhase, plan_walk
 from cipm_core.robot import RobotKinematics, load_robot_description
 from cipm_core.robot.description import default_robot_dimensions
 from cipm_core.robot.estimation import EstimatorSettings, StateEstimator
@@ -24,7 +24,7 @@ UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])
 def planned() -> tuple:
     """A 6-step CIPM walk and its joint solution (upright pelvis)."""
     gait = dataclasses.replace(GaitParameters.for_robot(default_robot_dimensions()), num_steps=6)
-    walk = plan_walk(gait, CipmParameters())
+    walk = plan_walk(gait, CipmParameters(), feasibility=POINT_MASS_ONLY)
     return walk, solve_walk_trajectory_ik(KINEMATICS, walk)
 
 

@@ -16,7 +16,13 @@ from heel_toe_walks import HEEL_TOE, ROBOT_HEIGHTS, with_rotation
 
 from cipm_core.errors import InfeasibleStepError, JointLimitError, ParameterError, UnreachableError
 from cipm_core.fairness import FairnessRule
-from cipm_core.gait import GaitParameters, GaitPlanner, model_parameters, plan_walk
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    GaitParameters,
+    GaitPlanner,
+    model_parameters,
+    plan_walk,
+)
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.pattern import validate_reach
 from cipm_core.gait.registry import make_model
@@ -62,7 +68,8 @@ def gait_of(case: str, num_steps: int = 20) -> GaitParameters:
 
 
 def walk_of(case: str, model: str, value: float, gait: str, num_steps: int):
-    walk = plan_walk(gait_of(case, num_steps), model_parameters(model, value))
+    walk = plan_walk(gait_of(case, num_steps), model_parameters(model, value),
+                     feasibility=POINT_MASS_ONLY)
     return walk if GAITS[gait] is None else with_rotation(walk, GAITS[gait])
 
 
@@ -121,7 +128,8 @@ def test_the_template_walk_judges_a_long_walk(model, check, case, model_name, ga
 def test_check_gait_is_the_chunk_checks_of_the_template(model, check):
     """check_gait_feasibility plans the template and merges its chunks' verdicts."""
     gait, parameters = gait_of("fast"), model_parameters("cipm", 0.2075)
-    walk = with_rotation(plan_walk(template_gait(gait), parameters), HEEL_TOE)
+    walk = with_rotation(plan_walk(template_gait(gait), parameters,
+                                   feasibility=POINT_MASS_ONLY), HEEL_TOE)
     merged = merge_results([check_walk_feasibility(model, c) for c in chunks_of(walk)])
     assert check_gait_feasibility(model, gait, parameters, HEEL_TOE) == merged
     assert check.check_gait(gait, parameters, HEEL_TOE) == merged
@@ -131,11 +139,11 @@ def test_check_gait_is_the_chunk_checks_of_the_template(model, check):
 def test_chunks_of_a_walk_are_the_planners_chunks():
     """chunks_of cuts a planned walk exactly into the GaitPlanner's chunks."""
     gait = gait_of("slow", 5)
-    planner = GaitPlanner(gait, ROBOT_HEIGHTS["lipm"])
+    planner = GaitPlanner(gait, ROBOT_HEIGHTS["lipm"], feasibility=POINT_MASS_ONLY)
     planned = []
     while not planner.finished:
         planned.append(planner.plan_next_chunk())
-    cut = chunks_of(plan_walk(gait, ROBOT_HEIGHTS["lipm"]))
+    cut = chunks_of(plan_walk(gait, ROBOT_HEIGHTS["lipm"], feasibility=POINT_MASS_ONLY))
     assert len(cut) == len(planned)
     for mine, theirs in zip(cut, planned, strict=True):
         assert np.array_equal(mine.time, theirs.time)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import MessageError, ParameterError
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_planner.ik_node import (
@@ -109,7 +110,7 @@ def planner_chunks(num_steps: int = 3) -> list[ReferenceChunk]:
     planner = GaitPlanner(
         GaitParameters(step_length=0.12, step_period=0.6, num_steps=num_steps),
         LipmParameters(com_height=0.205),
-        start_time=1.0,
+        start_time=1.0, feasibility=POINT_MASS_ONLY,
     )
     chunks = []
     while not planner.finished:

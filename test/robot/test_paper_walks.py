@@ -18,6 +18,7 @@ from heel_toe_walks import CASES, KEYS, ROBOT_HEIGHTS
 
 from cipm_core.errors import UnreachableError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     plan_walk,
@@ -38,7 +39,7 @@ def walks(model):
         step_length, step_period = CASES[case]
         plan = plan_walk(
             GaitParameters(step_length=step_length, step_period=step_period),
-            ROBOT_HEIGHTS[model_name],
+            ROBOT_HEIGHTS[model_name], feasibility=POINT_MASS_ONLY,
         )
         result[model_name, case] = (plan, solve_walk_trajectory_ik(model, plan))
     return result
@@ -112,7 +113,8 @@ def test_cipm_walks_with_a_straighter_mid_stance_knee_than_lipm(walks, case):
 def test_walk_too_high_for_the_robot_is_rejected_naming_the_leg(model):
     """A CIPM radius of 0.225 m needs more than full stretch: UnreachableError names a leg."""
     plan = plan_walk(
-        GaitParameters(step_length=0.10, step_period=0.8), CipmParameters(radius=0.225)
+        GaitParameters(step_length=0.10, step_period=0.8), CipmParameters(radius=0.225),
+        feasibility=POINT_MASS_ONLY
     )
     with pytest.raises(UnreachableError, match=r"(left|right) leg: .* mm beyond full reach"):
         solve_walk_trajectory_ik(model, plan)

@@ -13,6 +13,7 @@ from urdf_variants import modified_urdf
 from cipm_core.energy import EnergyConfig
 from cipm_core.errors import ParameterError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     IpmParameters,
@@ -104,8 +105,8 @@ def test_walk_is_bitwise_the_walk_of_the_former_literal_defaults(model: object) 
     )
     from_urdf = GaitParameters(num_steps=4)
     assert from_urdf == literal
-    a = plan_walk(from_urdf, model)  # type: ignore[arg-type]
-    b = plan_walk(literal, model)  # type: ignore[arg-type]
+    a = plan_walk(from_urdf, model, feasibility=POINT_MASS_ONLY)  # type: ignore[arg-type]
+    b = plan_walk(literal, model, feasibility=POINT_MASS_ONLY)  # type: ignore[arg-type]
     for field in dataclasses.fields(a):
         x, y = getattr(a, field.name), getattr(b, field.name)
         if isinstance(x, np.ndarray):

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import ParameterError, UnreachableError
-from cipm_core.gait import CipmParameters, GaitParameters, LipmParameters, plan_walk
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    CipmParameters,
+    GaitParameters,
+    LipmParameters,
+    plan_walk,
+)
 from cipm_core.gait.analysis import convex_hull
 from cipm_core.gait.foot_motion import FootRotationParameters, plan_foot_motion
 from cipm_core.robot import load_robot_description, parse_urdf
@@ -144,7 +150,7 @@ def test_the_flat_walk_margin_is_that_of_the_flat_support_polygon() -> None:
     from cipm_core.gait.trajectory import support_phase_of_feet
     from cipm_core.robot.zmp import support_polygon_margin
 
-    walk = plan_walk(GaitParameters(num_steps=4), LipmParameters())
+    walk = plan_walk(GaitParameters(num_steps=4), LipmParameters(), feasibility=POINT_MASS_ONLY)
     motion = plan_foot_motion(walk)
     ours = motion.support_margin(walk.zmp_reference)
     theirs = support_polygon_margin(walk.zmp_reference, walk.left_foot_position,
@@ -171,7 +177,7 @@ def test_the_support_region_refuses_bad_contacts_and_shapes() -> None:
 # ------------------------------------------------------------------- IK with pitched feet
 @pytest.fixture(scope="module")
 def pitched_walk() -> tuple[object, object, np.ndarray]:
-    walk = plan_walk(GaitParameters(), CipmParameters())
+    walk = plan_walk(GaitParameters(), CipmParameters(), feasibility=POINT_MASS_ONLY)
     rotation = FootRotationParameters(toe_off_angle=math.radians(20.0),
                                       heel_strike_angle=math.radians(20.0))
     motion = plan_foot_motion(walk, rotation)

@@ -14,7 +14,7 @@ import pytest
 from heel_toe_walks import IDS, KEYS, ROBOT_HEIGHTS, paper_walk, with_rotation
 
 from cipm_core.errors import JointLimitError, ParameterError
-from cipm_core.gait import GaitParameters, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, plan_walk
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.trajectory import ContactState
 from cipm_core.robot.kinematics import rotation_y
@@ -181,7 +181,7 @@ def test_a_rotation_window_too_short_for_the_joints_raises_joint_limit_error(mod
         toe_off_before=0.05, toe_off_after=0.05, heel_strike_before=0.05,
         heel_strike_after=0.05,
     )
-    walk = with_rotation(plan_walk(gait, ROBOT_HEIGHTS["cipm"]), fast)
+    walk = with_rotation(plan_walk(gait, ROBOT_HEIGHTS["cipm"], feasibility=POINT_MASS_ONLY), fast)
     pattern = (r"[lr]_(hip_roll|hip_pitch|knee|ankle_pitch|ankle_roll) velocity -?\d+\.\d+ "
                r"rad/s at sample \d+ \(t = \d+\.\d{4} s\) exceeds its limit 10\.000 rad/s")
     with pytest.raises(JointLimitError, match=pattern):

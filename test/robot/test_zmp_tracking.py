@@ -14,6 +14,7 @@ import pytest
 from cipm_core.constants import GRAVITY
 from cipm_core.errors import ParameterError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     GaitPlanner,
@@ -55,7 +56,7 @@ def chunks(model: str, case: str) -> tuple[WalkTrajectory, ...]:
     step_length, step_period = CASES[case]
     planner = GaitPlanner(
         GaitParameters(step_length=step_length, step_period=step_period, num_steps=4),
-        HEIGHTS[model],
+        HEIGHTS[model], feasibility=POINT_MASS_ONLY,
     )
     parts = []
     while not planner.finished:
@@ -103,7 +104,7 @@ def test_heel_toe_walk_tracking_keeps_the_multibody_zmp_on_the_plan(case):
     step_length, step_period = CASES[case]
     plan = plan_walk(
         GaitParameters(step_length=step_length, step_period=step_period, num_steps=4),
-        HEIGHTS["cipm"], foot_rotation=HEEL_TOE,
+        HEIGHTS["cipm"], foot_rotation=HEEL_TOE, feasibility=POINT_MASS_ONLY,
     )
     assert not plan.flat_feet
     assert single_support_error(plan, plan) > 0.015

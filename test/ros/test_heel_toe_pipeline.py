@@ -21,7 +21,7 @@ from conftest import CONFIG_DIR, Probe
 from nav_msgs.msg import Odometry
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from cipm_core.gait import GaitParameters, model_parameters, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, model_parameters, plan_walk
 from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.gait.trajectory import ContactState, SupportPhase
 from cipm_msgs_py import convert, names
@@ -77,7 +77,8 @@ def test_the_four_nodes_walk_twenty_heel_toe_steps(
     # The walk: upright, tall, as far as planned (offline criteria).
     step_length, step_period = SPEEDS[speed]
     gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=STEPS)
-    plan = plan_walk(gait, model_parameters(model), foot_rotation=HEEL_TOE)
+    plan = plan_walk(gait, model_parameters(model), foot_rotation=HEEL_TOE,
+                     feasibility=POINT_MASS_ONLY)
     planned = float(plan.com_position[-1, 0] - plan.com_position[0, 0])
     position = np.array([[m.pose.pose.position.x, m.pose.pose.position.z] for m in odom])
     quaternion = np.array(

@@ -23,6 +23,7 @@ import pytest
 from conftest import CONFIG_DIR
 
 from cipm_core.energy import MEASURES
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_msgs_py import names
 from cipm_msgs_py.qos import qos_for
 from cipm_tools.clock import ClockFollower
@@ -112,7 +113,8 @@ def test_default_qos_publishers_reach_every_input_topic(
         # monitor chain (the first step, after a start that leaves 1 s for the match).
         gait = GaitParameters.for_robot(default_robot_dimensions())
         start = clock.latest_time + 1.0
-        walk = OnlineWalk(gait, CipmParameters(), start, steps_ahead=1)
+        walk = OnlineWalk(gait, CipmParameters(), start, steps_ahead=1,
+                          feasibility=POINT_MASS_ONLY)
         [chunk, *_] = walk.advance(start)
         reference = ReferenceChunk.from_walk_trajectory(chunk)
         publishers[names.GAIT_REFERENCE_TOPIC].publish(convert.reference_chunk_to_msg(reference))

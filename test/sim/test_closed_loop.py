@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import ParameterError
-from cipm_core.gait import CipmParameters, GaitParameters, LipmParameters, SupportPhase, plan_walk
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    CipmParameters,
+    GaitParameters,
+    LipmParameters,
+    SupportPhase,
+    plan_walk,
+)
 from cipm_tools.closed_loop import ClosedLoopResult, ClosedLoopSettings, run_closed_loop_walk
 from cipm_tools.push_recovery import (
     MODES,
@@ -95,7 +102,7 @@ def test_push_start_lies_in_its_support_phase(phase: str) -> None:
     the planned walk's samples.
     """
     cell = PushCell(LipmParameters(), "fixed", 0.0, phase)
-    walk = plan_walk(cell.gait, LipmParameters())
+    walk = plan_walk(cell.gait, LipmParameters(), feasibility=POINT_MASS_ONLY)
     start = push_start(cell.gait, phase)
     inside = (walk.time >= start) & (walk.time <= start + PUSH_DURATION)
     assert inside.sum() >= 50

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     IpmParameters,
@@ -56,7 +57,7 @@ def planned(model: str, speed: str, steps: int = 20) -> tuple[WalkTrajectory, Wa
     """The heel-toe walk of the model at the speed (default heights), and its IK."""
     step_length, step_period = SPEEDS[speed]
     gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=steps)
-    plan = plan_walk(gait, MODELS[model](), foot_rotation=HEEL_TOE)
+    plan = plan_walk(gait, MODELS[model](), foot_rotation=HEEL_TOE, feasibility=POINT_MASS_ONLY)
     return plan, solve_walk_trajectory_ik(kinematics(), plan)
 
 
@@ -156,7 +157,7 @@ def test_without_spinning_friction_a_heel_toe_walk_can_turn() -> None:
     )
     step_length, step_period = SPEEDS["fast"]
     gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
-    plan = plan_walk(gait, CipmParameters(), foot_rotation=rotation)
+    plan = plan_walk(gait, CipmParameters(), foot_rotation=rotation, feasibility=POINT_MASS_ONLY)
     joint_plan = solve_walk_trajectory_ik(kinematics(), plan)
     common = {"kinematics": kinematics(), "joint_plan": joint_plan}
     bare = run_planned_walk(plan, SimulationConfig(), **common).summary
@@ -207,7 +208,7 @@ def test_flat_walks_hand_the_stabiliser_flat_stance_feet_only(model: str, speed:
     """
     step_length, step_period = SPEEDS[speed]
     gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
-    plan = plan_walk(gait, MODELS[model]())
+    plan = plan_walk(gait, MODELS[model](), feasibility=POINT_MASS_ONLY)
     assert plan.flat_feet
     flat = int(ContactState.FLAT)
     left_stance = plan.support_phase != 2  # LEFT or DOUBLE

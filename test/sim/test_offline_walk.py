@@ -14,6 +14,7 @@ import pytest
 
 from cipm_core.errors import ParameterError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     IpmParameters,
@@ -45,7 +46,7 @@ def planned(model: str, speed: str) -> tuple[WalkTrajectory, WalkJointPlan]:
     """The 20-step walk of the model at the speed (default heights), and its IK."""
     step_length, step_period = SPEEDS[speed]
     gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
-    plan = plan_walk(gait, MODELS[model]())
+    plan = plan_walk(gait, MODELS[model](), feasibility=POINT_MASS_ONLY)
     return plan, solve_walk_trajectory_ik(kinematics(), plan)
 
 

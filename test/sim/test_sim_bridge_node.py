@@ -15,7 +15,13 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import ParameterError, SimulationError
-from cipm_core.gait import CipmParameters, GaitParameters, WalkTrajectory, plan_walk
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    CipmParameters,
+    GaitParameters,
+    WalkTrajectory,
+    plan_walk,
+)
 from cipm_core.gait.trajectory import SupportPhase
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
@@ -38,7 +44,8 @@ START = 1.0  # [s] sim time the test walk starts (the bridge's start-up clock ru
 
 @functools.cache
 def walk() -> tuple[WalkTrajectory, JointPlan]:
-    plan = plan_walk(GaitParameters(num_steps=4), CipmParameters(), start_time=START)
+    plan = plan_walk(GaitParameters(num_steps=4), CipmParameters(), start_time=START,
+                     feasibility=POINT_MASS_ONLY)
     return plan, solve_walk_trajectory_ik(RobotKinematics(load_robot_description()), plan)
 
 
@@ -476,7 +483,8 @@ def heel_toe_walk() -> tuple[WalkTrajectory, JointPlan]:
     from cipm_core.gait.foot_motion import HEEL_TOE
 
     plan = plan_walk(
-        GaitParameters(num_steps=4), CipmParameters(), start_time=START, foot_rotation=HEEL_TOE
+        GaitParameters(num_steps=4), CipmParameters(), start_time=START, foot_rotation=HEEL_TOE,
+        feasibility=POINT_MASS_ONLY
     )
     return plan, solve_walk_trajectory_ik(RobotKinematics(load_robot_description()), plan)
 

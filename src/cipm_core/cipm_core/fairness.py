@@ -46,6 +46,7 @@ import numpy as np
 from cipm_core.errors import CipmError, InfeasibleStepError, JointLimitError, ParameterError
 from cipm_core.gait import (
     MODELS,
+    POINT_MASS_ONLY,
     GaitParameters,
     ModelParameters,
     SupportPhase,
@@ -218,7 +219,7 @@ def knee_statistics(
         its URDF limit (the walk is evaluated all the same).
     """
     try:
-        walk = plan_walk(gait, model, foot_rotation=foot_rotation)
+        walk = plan_walk(gait, model, foot_rotation=foot_rotation, feasibility=POINT_MASS_ONLY)
         joints = solve_walk_trajectory_ik(kinematics, walk, check_limits=False)
     except CipmError as err:
         return KneeStatistics(-math.inf, math.nan, math.nan, reason=f"{type(err).__name__}: {err}")

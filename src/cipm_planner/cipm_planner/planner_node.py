@@ -78,6 +78,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait.feedback import FeedbackLoop, FeedbackSettings
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.online import OnlineWalk, Recovery, RecoveryEvent
@@ -229,7 +230,8 @@ class PlannerNodeParameters:
             raise ParameterError(str(error)) from error
         try:
             # Plans a short heel-toe template walk: the refusals planning would give, now.
-            GaitPlanner(self.gait, self.model_parameters, foot_rotation=self.foot_rotation)
+            GaitPlanner(self.gait, self.model_parameters, foot_rotation=self.foot_rotation,
+                        feasibility=POINT_MASS_ONLY)
         except InfeasibleStepError as error:
             raise ParameterError(str(error)) from error
 

@@ -29,6 +29,7 @@ from typing import Literal
 import numpy as np
 
 from cipm_core.errors import CipmError, ParameterError
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait.feedback import AdjustmentRecord, FeedbackLoop, FeedbackSettings
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.online import OnlineWalk
@@ -236,7 +237,7 @@ def run_closed_loop_walk(
     if continuous and (duration is None or not duration > 0.0):
         raise ParameterError(f"a velocity-mode walk needs a duration > 0 s, not {duration}")
     walk = OnlineWalk(gait, model, 0.0, steps_ahead=steps_ahead, keep_chunks=6,
-                      foot_rotation=rotation, continuous=continuous)
+                      foot_rotation=rotation, continuous=continuous, feasibility=POINT_MASS_ONLY)
     script = sorted(cmd_vel, key=lambda c: c.time)
     sent = 0
     loop = FeedbackLoop(settings.loop)

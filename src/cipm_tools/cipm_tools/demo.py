@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     IpmParameters,
@@ -80,7 +81,7 @@ def comparison_rows() -> list[tuple[str, ...]]:
         gait = GaitParameters(step_length=step_length, step_period=step_period)
         for label, model in MODELS:
             t0 = time.perf_counter()
-            walk = plan_walk(gait, model)
+            walk = plan_walk(gait, model, feasibility=POINT_MASS_ONLY)
             elapsed = 1e3 * (time.perf_counter() - t0)
             stats = analyze_single_supports(walk, gait.mass, gait.gravity)
             steady = (stats.step_index >= 1) & (stats.step_index <= gait.num_steps - 2)

@@ -88,7 +88,14 @@ from cipm_core.fairness import (
     fair_heights,
     highest_feasible,
 )
-from cipm_core.gait import MODEL_NAMES, MODELS, GaitParameters, model_parameters, plan_walk
+from cipm_core.gait import (
+    MODEL_NAMES,
+    MODELS,
+    POINT_MASS_ONLY,
+    GaitParameters,
+    model_parameters,
+    plan_walk,
+)
 from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters
 from cipm_core.phases import SupportPhase
 from cipm_core.robot import (
@@ -617,7 +624,8 @@ def run_offline_case(
         step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
     )
     result = run_planned_walk(
-        plan_walk(gait, model_parameters(model, size), foot_rotation=foot_rotation)
+        plan_walk(gait, model_parameters(model, size), foot_rotation=foot_rotation,
+                  feasibility=POINT_MASS_ONLY)
     )
     write_walk_bag(result, bag, meta)
     s = result.summary
@@ -710,7 +718,8 @@ def run_ros_case(
             step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
         )
         expected = plan_walk(
-            gait, model_parameters(model, size), foot_rotation=foot_rotation
+            gait, model_parameters(model, size), foot_rotation=foot_rotation,
+            feasibility=POINT_MASS_ONLY
         ).duration
         with ClockProgress(env, expected, progress or (lambda line: None)):
             result = runner.run_walk(specs, env, log_dir, timeout=timeout)
@@ -859,7 +868,8 @@ def size_sweep_walk(task: SizeSweepWalk) -> tuple[float, str]:
     """
     try:
         result = run_planned_walk(
-            plan_walk(task.gait, model_parameters(task.model, task.size))
+            plan_walk(task.gait, model_parameters(task.model, task.size),
+                      feasibility=POINT_MASS_ONLY)
         )
     except CipmError as err:
         return math.nan, str(err)
@@ -1038,7 +1048,8 @@ def rotation_sweep_walk(task: RotationSweepWalk) -> RotationSweepOutcome:
             task.gait, task.model, _kinematics_of(task.urdf_text), task.rule
         )
         size, knee = choice.value, math.degrees(choice.knees.stance_knee_min)
-        plan = plan_walk(task.gait, choice.parameters(), foot_rotation=task.rotation)
+        plan = plan_walk(task.gait, choice.parameters(), foot_rotation=task.rotation,
+                         feasibility=POINT_MASS_ONLY)
         result = run_planned_walk(plan)
     except CipmError as err:
         return RotationSweepOutcome(size, knee, None, str(err))

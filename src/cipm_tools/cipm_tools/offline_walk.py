@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
@@ -522,7 +523,7 @@ def run_walk(
             f"gait dt {gait.dt} s differs from the physics step {physics_dt} s; the"
             " pattern must be sampled at the physics step"
         )
-    plan = plan_walk(gait, model, foot_rotation=foot_rotation)
+    plan = plan_walk(gait, model, foot_rotation=foot_rotation, feasibility=POINT_MASS_ONLY)
     return run_planned_walk(
         plan, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
         zmp_tracking=zmp_tracking,

@@ -2,9 +2,13 @@
 
 Typical use::
 
+    import cipm_core.wholebody  # the robot check plan_walk runs by default (feasibility=ROBOT)
     from cipm_core.gait import CipmParameters, GaitParameters, plan_walk
 
     walk = plan_walk(GaitParameters(step_length=0.10, step_period=0.8), CipmParameters())
+
+A walk whose subject is the point mass alone passes ``feasibility=POINT_MASS_ONLY``
+(:mod:`cipm_core.gait.robot_check`).
 """
 
 from cipm_core.gait.analysis import (
@@ -38,6 +42,7 @@ from cipm_core.gait.registry import (
     model_parameters,
     model_spec,
 )
+from cipm_core.gait.robot_check import POINT_MASS_ONLY, ROBOT, GaitFeasibility
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 
 __all__ = [
@@ -45,6 +50,7 @@ __all__ = [
     "CipmArc",
     "CipmParameters",
     "Footstep",
+    "GaitFeasibility",
     "GaitParameters",
     "GaitPlanner",
     "Ipm",
@@ -56,6 +62,8 @@ __all__ = [
     "LipmParameters",
     "MODELS",
     "MODEL_NAMES",
+    "POINT_MASS_ONLY",
+    "ROBOT",
     "ModelParameters",
     "ModelSpec",
     "PendulumModel",

@@ -38,7 +38,7 @@ from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.pendulum import FloatArray, PendulumModel
-from cipm_core.gait.robot_check import GaitFeasibility
+from cipm_core.gait.robot_check import ROBOT, FeasibilityChoice
 from cipm_core.gait.step_adjustment import move_landing
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 
@@ -114,13 +114,16 @@ class OnlineWalk:
         steps_ahead: Keep planned at least this many step periods beyond the clock.
         keep_chunks: How many past chunks to keep for :meth:`sample_at`.
         foot_rotation: Heel-strike and toe-off; flat feet if None.
-        feasibility: The robot-true check of every gait and chunk (:class:`GaitPlanner`).
+        feasibility: The robot-true check of every gait and chunk (:class:`GaitPlanner`):
+            the project's robot by default (ROBOT), none with POINT_MASS_ONLY.
         continuous: Velocity mode (module docstring): stand until a command, walk, stop,
             stand, walk again.
 
     Raises:
-        ParameterError: Invalid parameters (including ``steps_ahead < 1``).
-        InfeasibleStepError: The model cannot realise the step.
+        ParameterError: Invalid parameters (including ``steps_ahead < 1``), or
+            ``feasibility=ROBOT`` with no robot check registered (import
+            :mod:`cipm_core.wholebody`).
+        InfeasibleStepError: The model cannot realise the step, or the robot the gait.
     """
 
     def __init__(
@@ -131,7 +134,7 @@ class OnlineWalk:
         steps_ahead: int = 2,
         keep_chunks: int = 4,
         foot_rotation: FootRotationParameters | None = None,
-        feasibility: GaitFeasibility | None = None,
+        feasibility: FeasibilityChoice = ROBOT,
         continuous: bool = False,
     ) -> None:
         if steps_ahead < 1:

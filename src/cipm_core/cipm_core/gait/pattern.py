@@ -73,7 +73,13 @@ from cipm_core.gait.pendulum import (
     SteadyStep,
 )
 from cipm_core.gait.registry import make_model
-from cipm_core.gait.robot_check import GaitFeasibility
+from cipm_core.gait.robot_check import (
+    POINT_MASS_ONLY,
+    ROBOT,
+    FeasibilityChoice,
+    GaitFeasibility,
+    resolve_feasibility,
+)
 from cipm_core.gait.trajectory import ContactState, Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.support import SoleGeometry, default_sole_geometry, support_region_margin
 from cipm_core.validation import MAX_SAMPLES, float_array, integer, real
@@ -461,20 +467,24 @@ class GaitPlanner:
         foot_rotation: Heel-strike and toe-off (:mod:`cipm_core.gait.foot_motion`); the
             flat-foot gait if None (zero angles).
         sole: The sole rectangle the rotations pivot on; the project's URDF's if None.
-        feasibility: The robot-true check (a :class:`~cipm_core.gait.robot_check.
-            GaitFeasibility`, the robot's: :class:`~cipm_core.wholebody.feasibility.
-            RobotFeasibility`, its whole-body IK within every joint limit and the knee
-            margin). With it the planner refuses a gait, at construction and at every change,
-            whose template walk the robot cannot do, and every chunk the robot cannot do (the
-            planner state unchanged). Without it only the point-mass reach check
-            (``max_leg_length``) applies.
+        feasibility: The robot-true check (:mod:`cipm_core.gait.robot_check`):
+            :data:`~cipm_core.gait.robot_check.ROBOT` (the default), the project's robot
+            (:class:`~cipm_core.wholebody.feasibility.RobotFeasibility` of the suite's URDF:
+            its whole-body IK within every joint limit and the knee margin); a
+            :class:`~cipm_core.gait.robot_check.GaitFeasibility` of one's own; or
+            :data:`~cipm_core.gait.robot_check.POINT_MASS_ONLY`. With a check the planner
+            refuses a gait, at construction and at every change, whose template walk the
+            robot cannot do, and every chunk the robot cannot do (the planner state
+            unchanged). With POINT_MASS_ONLY only the point-mass reach check
+            (``max_leg_length``) applies: not the robot's IK, joint limits or knee margin.
         continuous: Velocity mode (module docstring): start standing, walk when
             :meth:`command` asks, stand again after a stop; never finished.
 
     Raises:
-        ParameterError: Invalid parameters, a height the leg cannot reach, or rotation
-            windows that do not fit the walk's phases.
-        InfeasibleStepError: The model cannot realise the steady step.
+        ParameterError: Invalid parameters, a height the leg cannot reach, rotation windows
+            that do not fit the walk's phases, or ``feasibility=ROBOT`` with no robot check
+            registered (import :mod:`cipm_core.wholebody`).
+        InfeasibleStepError: The model cannot realise the steady step, or the robot the gait.
     """
 
     def __init__(
@@ -485,7 +495,7 @@ class GaitPlanner:
         phase_history: int = 512,
         foot_rotation: FootRotationParameters | None = None,
         sole: SoleGeometry | None = None,
-        feasibility: GaitFeasibility | None = None,
+        feasibility: FeasibilityChoice = ROBOT,
         *,
         continuous: bool = False,
         _check_template: bool = True,
@@ -504,12 +514,7 @@ class GaitPlanner:
         if not isinstance(self._sole, SoleGeometry):
             raise ParameterError(f"sole {sole!r} ({type(sole).__name__}) must be SoleGeometry")
         self._rotation = _check_rotation(foot_rotation, gait)
-        if feasibility is not None and not isinstance(feasibility, GaitFeasibility):
-            raise ParameterError(
-                f"feasibility {feasibility!r} ({type(feasibility).__name__}) must be a "
-                "GaitFeasibility (require_gait, check_walk: e.g. RobotFeasibility) or None"
-            )
-        self.feasibility = feasibility
+        self.feasibility: GaitFeasibility | None = resolve_feasibility(feasibility)
         if _check_template:
             self._check_template(gait, self._model, self._rotation)
         self._gait = gait
@@ -616,7 +621,8 @@ class GaitPlanner:
             return
         template = GaitPlanner(
             dataclasses.replace(gait, num_steps=min(gait.num_steps, 4)), model,
-            foot_rotation=rotation, sole=self._sole, phase_history=0, _check_template=False,
+            foot_rotation=rotation, sole=self._sole, phase_history=0,
+            feasibility=POINT_MASS_ONLY, _check_template=False,
         )
         try:
             while not template.finished:
@@ -1311,7 +1317,7 @@ def plan_walk(
     model: PendulumModel | ModelParameters,
     start_time: float = 0.0,
     foot_rotation: FootRotationParameters | None = None,
-    feasibility: GaitFeasibility | None = None,
+    feasibility: FeasibilityChoice = ROBOT,
 ) -> WalkTrajectory:
     """Plan a whole walk: the chunks of a :class:`GaitPlanner`, concatenated.
 
@@ -1320,16 +1326,17 @@ def plan_walk(
         model: Pendulum model or its parameters.
         start_time: Time of the first sample [s].
         foot_rotation: Heel-strike and toe-off; flat feet if None.
-        feasibility: The robot-true check of every chunk (:class:`GaitPlanner`); none if
-            None.
+        feasibility: The robot-true check of the gait and every chunk (:class:`GaitPlanner`):
+            the project's robot by default (ROBOT), none with POINT_MASS_ONLY.
 
     Returns:
         The walk from rest to rest.
 
     Raises:
-        ParameterError: Invalid arguments, or a walk of more than
-            :data:`~cipm_core.validation.MAX_SAMPLES` samples.
-        InfeasibleStepError: A step cannot be realised.
+        ParameterError: Invalid arguments, a walk of more than
+            :data:`~cipm_core.validation.MAX_SAMPLES` samples, or ``feasibility=ROBOT`` with
+            no robot check registered (import :mod:`cipm_core.wholebody`).
+        InfeasibleStepError: A step cannot be realised (by the model, or by the robot).
     """
     if isinstance(gait, GaitParameters):
         samples = walk_samples(gait)

@@ -2,6 +2,10 @@
 
 What needs both the robot (:mod:`cipm_core.robot`: URDF, kinematics, soles) and the gait
 (:mod:`cipm_core.gait`: planned walks): dependencies go one way, robot <- gait <- wholebody.
+
+Importing it registers the planner's default check (``feasibility=ROBOT`` of
+:func:`~cipm_core.gait.pattern.plan_walk`, :class:`~cipm_core.gait.pattern.GaitPlanner`,
+:class:`~cipm_core.gait.online.OnlineWalk`): :func:`.feasibility.default_robot_feasibility`.
 """
 
 from cipm_core.wholebody.feasibility import (
@@ -10,6 +14,7 @@ from cipm_core.wholebody.feasibility import (
     RobotFeasibility,
     check_gait_feasibility,
     check_walk_feasibility,
+    default_robot_feasibility,
     require_feasible,
 )
 from cipm_core.wholebody.walk_ik import (
@@ -39,6 +44,7 @@ __all__ = [
     "ZmpTrackingResult",
     "check_gait_feasibility",
     "check_walk_feasibility",
+    "default_robot_feasibility",
     "leg_reach_margin",
     "place_pelvis",
     "require_feasible",

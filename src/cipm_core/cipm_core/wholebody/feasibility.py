@@ -33,6 +33,7 @@ robot is left-right symmetric), chunk by chunk as the planner and the IK node wi
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -45,7 +46,9 @@ from cipm_core.gait.foot_motion import FootRotationParameters, plan_foot_motion
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
 from cipm_core.gait.pendulum import PendulumModel
+from cipm_core.gait.robot_check import POINT_MASS_ONLY, register_default_feasibility
 from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
+from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import _REACH_ROUNDING, LEG_SIDES, RobotKinematics
 from cipm_core.validation import flag, integer, real
 from cipm_core.wholebody.walk_ik import (
@@ -561,7 +564,7 @@ def check_gait_feasibility(
     """Check a gait before walking it, on its template walk, chunk by chunk.
 
     The template (:func:`template_gait`) is planned with
-    :func:`~cipm_core.gait.pattern.plan_walk` (a planner without a feasibility check, so a
+    :func:`~cipm_core.gait.pattern.plan_walk` without a robot check (``POINT_MASS_ONLY``, so a
     planner may call this from its constructor), heel-strike and toe-off are put in if
     ``rotation`` has an angle (:func:`with_foot_rotation`), and every chunk is checked as
     :func:`check_walk_feasibility` checks the planner's chunks.
@@ -590,7 +593,7 @@ def check_gait_feasibility(
     """
     _check_settings(kinematics, knee_margin, check_velocity_limits, com_tolerance,
                     max_iterations, trunk_pitch, trunk_roll)
-    walk = plan_walk(template_gait(gait), model)
+    walk = plan_walk(template_gait(gait), model, feasibility=POINT_MASS_ONLY)
     if rotation is not None and not rotation.flat:
         walk = with_foot_rotation(walk, rotation)
     results = [
@@ -718,3 +721,16 @@ class RobotFeasibility:
         result = self.check_gait(gait, model, rotation)
         result.require()
         return result
+
+
+@functools.cache
+def default_robot_feasibility() -> RobotFeasibility:
+    """The project's robot check: :class:`RobotFeasibility` of the suite's URDF, default settings.
+
+    One per process (its verdicts per gait are kept for every planner that uses it); what
+    ``feasibility=ROBOT``, the planner's default, stands for once this module is imported.
+    """
+    return RobotFeasibility(RobotKinematics(load_robot_description()))
+
+
+register_default_feasibility(default_robot_feasibility)
