@@ -60,9 +60,8 @@ from numpy.typing import ArrayLike, NDArray
 from cipm_core.constants import GRAVITY, PHYSICS_DT
 from cipm_core.errors import MessageError, ParameterError
 from cipm_core.robot.description import default_robot_dimensions
+from cipm_core.types import FloatArray
 from cipm_core.validation import check_dataclass_fields, float_array, integer
-
-FloatArray = NDArray[np.float64]
 
 MEASURES: Final[tuple[str, ...]] = (
     "abs_torque_integral",

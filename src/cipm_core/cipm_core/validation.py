@@ -18,11 +18,9 @@ from dataclasses import fields
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cipm_core.errors import CipmError, ParameterError
-
-FloatArray = NDArray[np.float64]
+from cipm_core.types import FloatArray
 
 MAX_SAMPLES: int = 10_000_000
 """Most samples a walk (and so any one step of it) may have [-]: about 2 GB of arrays."""

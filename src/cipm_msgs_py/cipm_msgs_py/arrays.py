@@ -17,9 +17,8 @@ from numpy.typing import ArrayLike, NDArray
 from cipm_core.errors import MessageError
 from cipm_core.gait.trajectory import WalkTrajectory, plan_ends_at_rest
 from cipm_core.robot.support import foot_contact_states, support_phase_of_contacts
+from cipm_core.types import FloatArray
 from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, REFERENCE_POINT_NAMES
-
-FloatArray = NDArray[np.float64]
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
 _INT32_MAX = 2**31 - 1

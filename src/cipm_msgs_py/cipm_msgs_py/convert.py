@@ -15,13 +15,14 @@ import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory
 
 from cipm_core.errors import MessageError
+from cipm_core.types import FloatArray
 from cipm_msgs_py import fastcdr
 from cipm_msgs_py.arrays import (
     ImuReading,
@@ -34,8 +35,6 @@ from cipm_msgs_py.arrays import (
     seconds_to_sec_nanosec,
 )
 from cipm_msgs_py.names import BASE_FRAME, JOINT_NAMES, NUM_JOINTS, ODOM_FRAME
-
-FloatArray = NDArray[np.float64]
 
 
 def _double_array(values: ArrayLike) -> array.array[float]:

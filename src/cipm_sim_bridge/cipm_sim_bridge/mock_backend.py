@@ -20,7 +20,8 @@ import numpy as np
 from cipm_core.constants import GRAVITY, PHYSICS_DT
 from cipm_core.errors import ParameterError, SimulationError
 from cipm_core.robot.description import JOINT_NAMES, default_urdf_path
-from cipm_sim_bridge.backend import Backend, FloatArray, JointCommand, Observation
+from cipm_core.types import FloatArray
+from cipm_sim_bridge.backend import Backend, JointCommand, Observation
 
 _UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])  # quaternion (x, y, z, w)
 

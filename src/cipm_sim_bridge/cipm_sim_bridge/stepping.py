@@ -36,9 +36,8 @@ from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError, SimulationError
 from cipm_core.gait.trajectory import ContactState, SupportPhase, SupportPhaseTimeline
+from cipm_core.types import FloatArray
 from cipm_msgs_py.arrays import JointTrajectoryArrays
-
-FloatArray = NDArray[np.float64]
 
 TIME_EPSILON = 1e-9  # [s] sample times that differ by less are the same time
 _GRID_ROUNDING = 1e-6  # [steps] a time this close above a grid point rounds down to it

@@ -25,7 +25,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from cipm_core.errors import MessageError
-from cipm_sim_bridge.backend import FloatArray
+from cipm_core.types import FloatArray
 
 _CDR_LE = b"\x00\x01"  # encapsulation kind: CDR, little endian
 _CDR_BE = b"\x00\x00"  # encapsulation kind: CDR, big endian

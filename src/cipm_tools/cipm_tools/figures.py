@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from numpy.typing import NDArray
 
 from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait import (
@@ -36,8 +35,7 @@ from cipm_core.gait import (
     make_model,
     work_integral,
 )
-
-FloatArray = NDArray[np.float64]
+from cipm_core.types import FloatArray
 
 #: Line colour of each model (the paper's Fig. 6: CIPM red, LIPM blue).
 MODEL_COLORS: dict[str, str] = {"cipm": "tab:red", "lipm": "tab:blue", "ipm": "tab:green"}

@@ -77,6 +77,7 @@ from cipm_core.errors import CipmError, MessageError, ParameterError
 from cipm_core.gait.trajectory import ContactState, SupportPhase
 from cipm_core.robot import load_robot_description, parse_urdf
 from cipm_core.robot.support import foot_contact_states, support_phase_of_contacts
+from cipm_core.types import FloatArray
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import COM, LEFT_FOOT, RIGHT_FOOT, ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_from_cdr
@@ -89,9 +90,6 @@ from cipm_tools.walk_check import (
     tilt_from_quaternion,
     walk_end_reason,
 )
-
-FloatArray = NDArray[np.float64]
-
 
 #: ``custom_data`` keys of a bag that name the run (written by the recorder's ``--meta``).
 META_KEYS: Mapping[str, str] = {

@@ -21,9 +21,8 @@ from numpy.typing import NDArray
 from cipm_core.constants import GRAVITY
 from cipm_core.errors import ParameterError
 from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
+from cipm_core.types import FloatArray
 from cipm_core.validation import float_array, real, require_finite_result
-
-FloatArray = NDArray[np.float64]
 
 
 def _samples(name: str, value: object, n: int | None = None) -> FloatArray:

@@ -11,9 +11,8 @@ from collections.abc import Callable
 from functools import lru_cache
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from cipm_core.types import FloatArray
 
 DEFAULT_NODES = 20
 

@@ -33,7 +33,6 @@ from cipm_core.errors import InfeasibleStepError, ParameterError
 from cipm_core.gait.chebyshev import HillSolution
 from cipm_core.gait.parameters import CipmParameters
 from cipm_core.gait.pendulum import (
-    FloatArray,
     OrbitStart,
     PendulumModel,
     SingleSupportArc,
@@ -44,6 +43,7 @@ from cipm_core.gait.pendulum import (
     check_steady_arguments,
     sinh_bvp,
 )
+from cipm_core.types import FloatArray
 from cipm_core.validation import float_array
 
 _HALF_PI = 0.5 * math.pi

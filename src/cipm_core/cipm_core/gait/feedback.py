@@ -29,7 +29,6 @@ import numpy as np
 
 from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.online import OnlineWalk
-from cipm_core.gait.pendulum import FloatArray
 from cipm_core.gait.step_adjustment import (
     MeasuredState,
     StepAdjuster,
@@ -37,6 +36,7 @@ from cipm_core.gait.step_adjustment import (
 )
 from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_core.robot.support import SoleGeometry
+from cipm_core.types import FloatArray
 from cipm_core.validation import real
 
 

@@ -44,8 +44,7 @@ from cipm_core.robot.support import (
     default_sole_geometry,
     support_region_margin,
 )
-
-FloatArray = NDArray[np.float64]
+from cipm_core.types import FloatArray
 
 MIN_WINDOW_SAMPLES = 4  # [-] a rotation window needs at least this many samples of dt
 _TIME_ROUNDING = 1e-9  # [s] phase durations read from sample times are this exact

@@ -24,7 +24,6 @@ from cipm_core.constants import GRAVITY
 from cipm_core.errors import InfeasibleStepError
 from cipm_core.gait.parameters import IpmParameters
 from cipm_core.gait.pendulum import (
-    FloatArray,
     OrbitStart,
     PendulumModel,
     SingleSupportArc,
@@ -34,6 +33,7 @@ from cipm_core.gait.pendulum import (
     check_prediction,
     check_steady_arguments,
 )
+from cipm_core.types import FloatArray
 from cipm_core.validation import float_array
 
 _RTOL = 1e-12

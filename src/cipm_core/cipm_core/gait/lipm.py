@@ -11,7 +11,6 @@ from cipm_core.constants import GRAVITY
 from cipm_core.errors import InfeasibleStepError
 from cipm_core.gait.parameters import LipmParameters
 from cipm_core.gait.pendulum import (
-    FloatArray,
     OrbitStart,
     PendulumModel,
     SingleSupportArc,
@@ -22,6 +21,7 @@ from cipm_core.gait.pendulum import (
     check_steady_arguments,
     sinh_bvp,
 )
+from cipm_core.types import FloatArray
 from cipm_core.validation import float_array
 
 

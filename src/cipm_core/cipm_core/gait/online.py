@@ -37,10 +37,11 @@ from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
-from cipm_core.gait.pendulum import FloatArray, PendulumModel
+from cipm_core.gait.pendulum import PendulumModel
 from cipm_core.gait.robot_check import ROBOT, FeasibilityChoice
 from cipm_core.gait.step_adjustment import move_landing
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
+from cipm_core.types import FloatArray
 
 #: Largest extra sideways acceleration a side step may ask of the double support that follows
 #: a wide step, ``2 |delta| / T_dsp^2`` [m/s^2] (see command_velocity; measured).

@@ -65,13 +65,7 @@ from cipm_core.gait.parameters import (
     GaitParameters,
     ModelParameters,
 )
-from cipm_core.gait.pendulum import (
-    FloatArray,
-    PendulumModel,
-    SingleSupportArc,
-    State,
-    SteadyStep,
-)
+from cipm_core.gait.pendulum import PendulumModel, SingleSupportArc, State, SteadyStep
 from cipm_core.gait.registry import make_model
 from cipm_core.gait.robot_check import (
     POINT_MASS_ONLY,
@@ -82,6 +76,7 @@ from cipm_core.gait.robot_check import (
 )
 from cipm_core.gait.trajectory import ContactState, Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.support import SoleGeometry, default_sole_geometry, support_region_margin
+from cipm_core.types import FloatArray
 from cipm_core.validation import MAX_SAMPLES, float_array, integer, real
 
 _EPS = 1e-9  # [-] tolerance, in samples, for phase boundaries that lie on the dt grid

@@ -18,12 +18,12 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.types import FloatArray
 from cipm_core.validation import float_array
 
-FloatArray = NDArray[np.float64]
 State = tuple[FloatArray, FloatArray, FloatArray]
 
 _MIRROR = np.array([1.0, -1.0, 1.0])

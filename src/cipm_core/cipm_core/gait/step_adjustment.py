@@ -53,9 +53,10 @@ import numpy as np
 from cipm_core.errors import ParameterError
 from cipm_core.gait.hermite import quintic_hermite
 from cipm_core.gait.parameters import GaitParameters
-from cipm_core.gait.pendulum import FloatArray, OrbitStart, PendulumModel
+from cipm_core.gait.pendulum import OrbitStart, PendulumModel
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.support import SoleGeometry, default_sole_geometry
+from cipm_core.types import FloatArray
 from cipm_core.validation import float_array, real
 
 

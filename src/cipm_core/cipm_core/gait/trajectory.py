@@ -17,9 +17,8 @@ from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError
 from cipm_core.phases import FOOT_AT_REST, ContactState, SupportPhase
+from cipm_core.types import FloatArray
 from cipm_core.validation import float_array, real
-
-FloatArray = NDArray[np.float64]
 
 
 def support_phase_of_feet(

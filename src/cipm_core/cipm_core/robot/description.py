@@ -19,11 +19,9 @@ from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError
-
-FloatArray = NDArray[np.float64]
+from cipm_core.types import FloatArray
 
 JOINT_NAMES: tuple[str, ...] = (
     "waist_pitch",

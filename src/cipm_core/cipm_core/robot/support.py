@@ -27,9 +27,8 @@ from cipm_core.errors import ParameterError, UnreachableError
 from cipm_core.phases import FOOT_AT_REST, ContactState, SupportPhase
 from cipm_core.robot.description import RobotDescription, load_robot_description
 from cipm_core.robot.kinematics import LEG_SIDES, RobotKinematics, rotation_y
+from cipm_core.types import FloatArray
 from cipm_core.validation import choice, float_array, integer, real
-
-FloatArray = NDArray[np.float64]
 
 _GEOMETRY_ROUNDING = 1e-12  # [m] URDF offsets that differ by less are the same
 _HULL_TOLERANCE = 1e-12  # [m] a point this close to a hull edge's line lies on it

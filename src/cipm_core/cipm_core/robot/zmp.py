@@ -18,10 +18,8 @@ from numpy.typing import NDArray
 from cipm_core.constants import GRAVITY
 from cipm_core.errors import ParameterError
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.types import FloatArray
 from cipm_core.validation import flag, real, require_finite_result
-
-FloatArray = NDArray[np.float64]
-
 
 
 def second_difference(samples: FloatArray, dt: float) -> FloatArray:

@@ -39,7 +39,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
 from cipm_core.gait.foot_motion import FootRotationParameters, plan_foot_motion
@@ -50,6 +49,7 @@ from cipm_core.gait.robot_check import POINT_MASS_ONLY, register_default_feasibi
 from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import _REACH_ROUNDING, LEG_SIDES, RobotKinematics
+from cipm_core.types import FloatArray
 from cipm_core.validation import flag, integer, real
 from cipm_core.wholebody.walk_ik import (
     MAX_ITERATIONS,
@@ -58,8 +58,6 @@ from cipm_core.wholebody.walk_ik import (
     _placement,
     _walk_feet,
 )
-
-FloatArray = NDArray[np.float64]
 
 KNEE_MARGIN = math.radians(15.0)  # [rad] smallest knee bend allowed, the fairness rule's
 TEMPLATE_STEPS = 4  # [-] steps of the template walk that covers every distinct chunk

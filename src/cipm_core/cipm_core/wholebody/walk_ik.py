@@ -29,9 +29,8 @@ from cipm_core.errors import ParameterError, UnreachableError
 from cipm_core.gait.trajectory import WalkTrajectory
 from cipm_core.robot.kinematics import LEG_SIDES, RobotKinematics
 from cipm_core.robot.support import SoleGeometry, SoleTurn, sole_pivot_x, sole_turn_failure
+from cipm_core.types import FloatArray
 from cipm_core.validation import flag, float_array, integer, real
-
-FloatArray = NDArray[np.float64]
 
 _JACOBIAN_STEP = 1e-6  # [m] pelvis displacement for the finite-difference COM Jacobian
 _SLOW_CONVERGENCE = 0.1  # retake the Jacobian when an iteration shrinks the error less

@@ -73,10 +73,9 @@ from cipm_core.errors import ParameterError
 from cipm_core.gait.trajectory import WalkTrajectory, plan_ends_at_rest
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.zmp import multibody_zmp
+from cipm_core.types import FloatArray
 from cipm_core.validation import check_dataclass_fields, flag, float_array, real
 from cipm_core.wholebody.walk_ik import place_pelvis, solve_walk_ik
-
-FloatArray = NDArray[np.float64]
 
 MIN_SAMPLES = 5
 """Fewest samples a chunk may have [-] (two fixed at the start, two at a rest end)."""
