@@ -50,13 +50,12 @@ from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.gait.trajectory import ContactState, WalkTrajectory
 from cipm_core.robot import RobotKinematics, load_robot_description
 from cipm_core.robot.description import default_urdf_path
+from cipm_core.rotations import quaternion_to_matrix, roll_pitch_yaw, yaw_of_quaternion
 from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 from cipm_sim_bridge.backend import (
     HEEL_TOE_FOOT_SPINNING_FRICTION,
     JointCommand,
     SimulationConfig,
-    quaternion_to_matrix,
-    quaternion_to_roll_pitch_yaw,
 )
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer
@@ -154,7 +153,7 @@ def run(
             observation = backend.step(JointCommand(targets, velocities))
             torque += float(np.sum(np.abs(observation.joint_torques))) * backend.dt
             orientation = observation.base_orientation_in_world
-            roll, body_pitch, _ = quaternion_to_roll_pitch_yaw(orientation)
+            roll, body_pitch, _ = roll_pitch_yaw(orientation)
             tilt = max(tilt, abs(roll), abs(body_pitch))
             if tilt > math.radians(15.0):
                 failure = f"fell at t = {observation.time:.2f} s"
@@ -175,7 +174,7 @@ def run(
                 rows[state].append(
                     (len(forces), int(np.count_nonzero(forces > 0.0)), float(forces.sum()), error)
                 )
-        yaw = quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)[2]
+        yaw = yaw_of_quaternion(observation.base_orientation_in_world)
         planned = float(plan.pelvis_position[-1, 0] - plan.pelvis_position[0, 0])
         walked = float(observation.base_position_in_world[0] - plan.pelvis_position[0, 0])
     summary = {

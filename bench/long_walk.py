@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from cipm_core.rotations import yaw_of_quaternion
 from cipm_msgs_py import names
 from cipm_msgs_py.qos import qos_for
 from cipm_tools.clock import ClockFollower
@@ -92,7 +93,7 @@ def run_model(model: str, steps: int, feedback: bool, env: dict[str, str],
 
     def on_odom(m: Any) -> None:
         q = m.pose.pose.orientation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        yaw = yaw_of_quaternion((q.x, q.y, q.z, q.w))
         pose.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                      m.pose.pose.position.x, m.pose.pose.position.y, yaw))
 

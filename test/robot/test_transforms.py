@@ -15,10 +15,9 @@ from cipm_core.robot.transforms import (
     RobotTransforms,
     StampDecimator,
     compose_to_frames,
-    quaternion_from_matrix,
-    quaternion_to_matrix,
     stamp_nanoseconds,
 )
+from cipm_core.rotations import canonical_quaternion, quaternion_from_matrix, quaternion_to_matrix
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +105,7 @@ def test_quaternions_are_unit_with_non_negative_w(model: RobotKinematics) -> Non
     # Shepperd's four branches, and angles of ~pi (w ~ 0) about each axis.
     rotvecs = [np.eye(3) * (math.pi - 1e-9), np.eye(3) * 0.3, Rotation.random(50, 1).as_rotvec()]
     matrices = Rotation.from_rotvec(np.vstack(rotvecs)).as_matrix()
-    quaternions = quaternion_from_matrix(matrices)
+    quaternions = canonical_quaternion(quaternion_from_matrix(matrices))
     np.testing.assert_allclose(np.linalg.norm(quaternions, axis=-1), 1.0, atol=1e-15)
     np.testing.assert_allclose(quaternion_to_matrix(quaternions), matrices, atol=1e-14)
     assert np.all(quaternions[:, 3] >= 0.0)

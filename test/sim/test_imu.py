@@ -177,7 +177,7 @@ def test_pybullet_imu_is_in_the_base_frame() -> None:
 
 
 def _check_base_frame(before: Observation, after: Observation, dt: float) -> None:
-    from cipm_sim_bridge.backend import quaternion_to_matrix
+    from cipm_core.rotations import quaternion_to_matrix
 
     rotation = quaternion_to_matrix(after.base_orientation_in_world)
     np.testing.assert_allclose(

@@ -29,6 +29,7 @@ from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters
 from cipm_core.gait.trajectory import ContactState
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.rotations import quaternion_to_matrix
 from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
 from cipm_sim_bridge import pybullet_backend
 from cipm_sim_bridge.backend import (
@@ -36,7 +37,6 @@ from cipm_sim_bridge.backend import (
     ExternalPush,
     SimulationConfig,
     heel_toe_simulation,
-    quaternion_to_matrix,
 )
 from cipm_tools import offline_walk
 from cipm_tools.offline_walk import WalkResult, run_planned_walk, run_walk

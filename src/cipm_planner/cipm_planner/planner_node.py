@@ -96,6 +96,7 @@ from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description, load_robot_dimensions
 from cipm_core.robot.estimation import OrientationFilter, StateEstimator
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.rotations import yaw_of_quaternion
 from cipm_core.wholebody.feasibility import KNEE_MARGIN, RobotFeasibility
 from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import convert, fastcdr, names
@@ -470,10 +471,8 @@ class PlannerNode(Node):
             self._bad_input(f"estimate refused: {error}", time=t)
             return
         self.state_samples += 1
-        x, y, z, w = attitude
-        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
         loop.observe(t, estimate.stance, estimate.com_position_in_stance_sole,
-                     estimate.stance_sole_in_odom, yaw)
+                     estimate.stance_sole_in_odom, yaw_of_quaternion(attitude))
         if self.walk is not None and not self.walk.finished \
                 and t >= self._last_tick + loop.settings.control_period - 1e-9:
             self._last_tick = t

@@ -14,18 +14,16 @@ from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from types import TracebackType
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cipm_core.constants import GRAVITY, PHYSICS_DT
 from cipm_core.errors import ParameterError
+from cipm_core.rotations import roll_pitch_yaw
+from cipm_core.types import FloatArray
 from cipm_sim_bridge.imu import ImuSample
-
-FloatArray = NDArray[np.float64]
 
 
 def _check_finite(name: str, value: float) -> None:
@@ -288,60 +286,12 @@ class Observation:
     @property
     def base_roll_pitch_yaw(self) -> FloatArray:
         """Base orientation as roll, pitch, yaw (Z-Y-X Euler angles), shape (3,) [rad]."""
-        return quaternion_to_roll_pitch_yaw(self.base_orientation_in_world)
+        return np.array(roll_pitch_yaw(self.base_orientation_in_world))
 
     @property
     def total_contact_force_in_world(self) -> FloatArray:
         """Sum of the ground reaction forces on both feet, shape (3,) [N]."""
         return self.left_foot_force_in_world + self.right_foot_force_in_world
-
-
-def quaternion_to_roll_pitch_yaw(quaternion_xyzw: Sequence[float] | FloatArray) -> FloatArray:
-    """Convert a unit quaternion (x, y, z, w) to Z-Y-X Euler angles.
-
-    Args:
-        quaternion_xyzw: Quaternion, shape (4,).
-
-    Returns:
-        Roll (about x), pitch (about y), yaw (about z), shape (3,) [rad]; the rotation is
-        ``Rz(yaw) Ry(pitch) Rx(roll)``.
-    """
-    return np.array(roll_pitch_yaw(quaternion_xyzw))
-
-
-def roll_pitch_yaw(quaternion_xyzw: Sequence[float] | FloatArray) -> tuple[float, float, float]:
-    """:func:`quaternion_to_roll_pitch_yaw` as three floats (roll, pitch, yaw) [rad].
-
-    The per-step form (the stabiliser's): the same arithmetic, without building an array.
-    """
-    values = (
-        quaternion_xyzw.tolist() if isinstance(quaternion_xyzw, np.ndarray) else quaternion_xyzw
-    )
-    x, y, z, w = (float(c) for c in values)
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    sin_pitch = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
-    pitch = math.asin(sin_pitch)
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
-def quaternion_to_matrix(quaternion_xyzw: Sequence[float] | FloatArray) -> FloatArray:
-    """Rotation matrix of a unit quaternion (x, y, z, w).
-
-    Args:
-        quaternion_xyzw: Quaternion, shape (4,).
-
-    Returns:
-        Rotation matrix, shape (3, 3), mapping frame vectors to world vectors.
-    """
-    x, y, z, w = (float(c) for c in quaternion_xyzw)
-    return np.array(
-        [
-            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
-            [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
-            [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
-        ]
-    )
 
 
 class Backend(abc.ABC):

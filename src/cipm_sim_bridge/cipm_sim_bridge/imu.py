@@ -29,11 +29,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError
-
-FloatArray = NDArray[np.float64]
+from cipm_core.rotations import quaternion_exp, quaternion_product
+from cipm_core.types import FloatArray
 
 #: Number of standard normal draws per sample (gyro 3, accelerometer 3, orientation 3).
 DRAWS_PER_SAMPLE = 9
@@ -146,20 +145,9 @@ class ImuNoise:
 
 def _rotate_quaternion(rotation_vector: FloatArray, quaternion: FloatArray) -> FloatArray:
     """``exp(rotation_vector) * quaternion``: a world-frame rotation applied, (x, y, z, w)."""
-    angle = float(np.linalg.norm(rotation_vector))
-    if angle == 0.0:
+    if float(np.linalg.norm(rotation_vector)) == 0.0:
         return quaternion.copy()
-    ax, ay, az = (rotation_vector * (math.sin(0.5 * angle) / angle)).tolist()
-    aw = math.cos(0.5 * angle)
-    bx, by, bz, bw = quaternion.tolist()
-    result = np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
-    )
+    result = quaternion_product(quaternion_exp(rotation_vector), quaternion)
     return result / float(np.linalg.norm(result))
 
 

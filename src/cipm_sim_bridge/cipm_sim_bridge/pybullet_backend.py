@@ -53,14 +53,9 @@ import pybullet
 
 from cipm_core.errors import CipmError, SimulationError
 from cipm_core.robot.description import JOINT_NAMES, default_urdf_path
-from cipm_sim_bridge.backend import (
-    Backend,
-    FloatArray,
-    JointCommand,
-    Observation,
-    SimulationConfig,
-    quaternion_to_matrix,
-)
+from cipm_core.rotations import quaternion_from_matrix, quaternion_to_matrix
+from cipm_core.types import FloatArray
+from cipm_sim_bridge.backend import Backend, JointCommand, Observation, SimulationConfig
 
 # Tolerances of reset's standing check: soles parallel to the ground and at the same height.
 _FLAT_FOOT_TOLERANCE = math.radians(1.0)  # [rad]
@@ -468,7 +463,7 @@ class PyBulletBackend(Backend):
         pybullet.resetBasePositionAndOrientation(
             self._robot,
             list(inertial_position),
-            _matrix_to_quaternion(inertial_rotation),
+            quaternion_from_matrix(inertial_rotation).tolist(),
             physicsClientId=self._client,
         )
         pybullet.resetBaseVelocity(
@@ -596,7 +591,7 @@ class PyBulletBackend(Backend):
             joint_velocities=joint_velocities,
             joint_torques=joint_torques,
             base_position_in_world=base_position,
-            base_orientation_in_world=np.array(_matrix_to_quaternion(base_rotation)),
+            base_orientation_in_world=quaternion_from_matrix(base_rotation),
             base_linear_velocity_in_world=base_velocity,
             base_angular_velocity_in_world=omega,
             com_position_in_world=com,
@@ -763,34 +758,3 @@ class PyBulletBackend(Backend):
             self.close()
 
 
-def _matrix_to_quaternion(rotation: FloatArray) -> list[float]:
-    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
-    # Floats, not numpy scalars: the same double arithmetic, at a fraction of the cost.
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(rotation).tolist()
-    trace = m00 + m11 + m22
-    if trace > 0.0:
-        s = 2.0 * math.sqrt(trace + 1.0)
-        w = 0.25 * s
-        x = (m21 - m12) / s
-        y = (m02 - m20) / s
-        z = (m10 - m01) / s
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        w = (m21 - m12) / s
-        x = 0.25 * s
-        y = (m01 + m10) / s
-        z = (m02 + m20) / s
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        w = (m02 - m20) / s
-        x = (m01 + m10) / s
-        y = 0.25 * s
-        z = (m12 + m21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        w = (m10 - m01) / s
-        x = (m02 + m20) / s
-        y = (m12 + m21) / s
-        z = 0.25 * s
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    return [float(x / norm), float(y / norm), float(z / norm), float(w / norm)]

@@ -116,6 +116,8 @@ from cipm_core.errors import CipmError, MessageError, ParameterError, Simulation
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.support import support_phase_of_contacts
+from cipm_core.rotations import quaternion_to_matrix
+from cipm_core.types import FloatArray
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import (
     JointTrajectoryArrays,
@@ -129,11 +131,9 @@ from cipm_msgs_py.subscriptions import subscribe_input
 from cipm_sim_bridge.backend import (
     Backend,
     ExternalPush,
-    FloatArray,
     JointCommand,
     Observation,
     SimulationConfig,
-    quaternion_to_matrix,
 )
 from cipm_sim_bridge.imu import ImuModel, ImuNoise
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend

@@ -112,7 +112,9 @@ from cipm_core.errors import ParameterError, SimulationError, UnreachableError
 from cipm_core.gait.trajectory import ContactState, SupportPhase
 from cipm_core.robot.description import JOINT_NAMES, load_robot_description
 from cipm_core.robot.kinematics import LEG_JOINTS, LEG_SIDES, LegGeometry, RobotKinematics
-from cipm_sim_bridge.backend import FloatArray, Observation, roll_pitch_yaw
+from cipm_core.rotations import roll_pitch_yaw
+from cipm_core.types import FloatArray
+from cipm_sim_bridge.backend import Observation
 
 SWING_YAW_TOLERANCE = 0.1  # [rad] leftover swing-sole yaw the compensation accepts
 _PHASES = {int(p): p for p in SupportPhase}  # a dict lookup costs less than SupportPhase(k)

@@ -39,15 +39,15 @@ from cipm_core.gait.trajectory import ContactState, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.estimation import StateEstimate, StateEstimator
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.rotations import roll_pitch_yaw, yaw_of_quaternion
+from cipm_core.types import FloatArray
 from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
 from cipm_sim_bridge.backend import (
     Backend,
-    FloatArray,
     JointCommand,
     Observation,
     SimulationConfig,
     heel_toe_simulation,
-    quaternion_to_roll_pitch_yaw,
 )
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
@@ -288,7 +288,7 @@ def run_closed_loop_walk(
         rows["com"].append(np.asarray(obs.com_position_in_world))
         rows["est"].append(estimate.com_position_in_odom if estimate is not None
                            else np.full(3, math.nan))
-        rows["rpy"].append(quaternion_to_roll_pitch_yaw(obs.base_orientation_in_world))
+        rows["rpy"].append(np.array(roll_pitch_yaw(obs.base_orientation_in_world)))
         rows["tau"].append(np.asarray(obs.joint_torques))
         rows["ref"].append(ref)
 
@@ -392,12 +392,12 @@ def _observe(
         loop.observe(observation.time, stance,
                      np.asarray(observation.com_position_in_world) - np.asarray(sole),
                      np.asarray(sole, dtype=float),
-                     float(quaternion_to_roll_pitch_yaw(orientation)[2]))
+                     yaw_of_quaternion(orientation))
         return
     if estimate is None:
         loop.observe(observation.time, SupportPhase.LEFT, np.full(3, math.nan),
                      np.full(3, math.nan), math.nan)  # the loop falls back and says why
         return
-    yaw = float(quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)[2])
+    yaw = yaw_of_quaternion(observation.base_orientation_in_world)
     loop.observe(estimate.time, estimate.stance, estimate.com_position_in_stance_sole,
                  estimate.stance_sole_in_odom, yaw)

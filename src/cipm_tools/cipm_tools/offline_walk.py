@@ -47,16 +47,16 @@ from cipm_core.gait.pendulum import PendulumModel
 from cipm_core.gait.trajectory import ContactState, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.rotations import roll_pitch_yaw
+from cipm_core.types import FloatArray
 from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
 from cipm_core.wholebody.zmp_tracking import ZmpTrackingParameters, track_walk_zmp
 from cipm_sim_bridge.backend import (
     Backend,
-    FloatArray,
     JointCommand,
     Observation,
     SimulationConfig,
     heel_toe_simulation,
-    quaternion_to_roll_pitch_yaw,
 )
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
@@ -254,7 +254,7 @@ class _Recorder:
         self.torques[k] = observation.joint_torques
         self.base_position[k] = observation.base_position_in_world
         self.base_orientation[k] = observation.base_orientation_in_world
-        self.rpy[k] = quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)
+        self.rpy[k] = roll_pitch_yaw(observation.base_orientation_in_world)
         self.gyro[k] = observation.imu_angular_velocity_in_base
         self.accel[k] = observation.imu_linear_acceleration_in_base
         self.com[k] = observation.com_position_in_world

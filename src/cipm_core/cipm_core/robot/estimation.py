@@ -52,9 +52,9 @@ import numpy as np
 from cipm_core.errors import MessageError, ParameterError
 from cipm_core.phases import SupportPhase
 from cipm_core.robot.kinematics import RobotKinematics, rotations_from_quaternions
+from cipm_core.rotations import quaternion_exp, quaternion_product
+from cipm_core.types import FloatArray
 from cipm_core.validation import float_array, real
-
-FloatArray = np.ndarray
 
 _SOLES = {SupportPhase.LEFT: "l_sole", SupportPhase.RIGHT: "r_sole"}
 
@@ -110,27 +110,6 @@ class _Measured:
 
     com: FloatArray  # (3,) [m]
     soles: dict[SupportPhase, FloatArray]  # (3,) [m] each
-
-
-def _quaternion_product(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Hamilton product ``a * b`` of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a.tolist()
-    bx, by, bz, bw = b.tolist()
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
-    )
-
-
-def _quaternion_exp(rotation_vector: FloatArray) -> FloatArray:
-    """The unit quaternion (x, y, z, w) of a rotation vector (axis times angle [rad])."""
-    angle = float(np.linalg.norm(rotation_vector))
-    scale = math.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5
-    return np.array([*(rotation_vector * scale).tolist(), math.cos(0.5 * angle)])
 
 
 def _quaternion_log(quaternion: FloatArray) -> FloatArray:
@@ -230,10 +209,10 @@ class OrientationFilter:
             if dt > self.settings.max_time_step:
                 result = measured
             else:
-                predicted = _quaternion_product(before, _quaternion_exp(omega * dt))
+                predicted = quaternion_product(before, quaternion_exp(omega * dt))
                 gain = dt / (self.settings.time_constant + dt)
-                error = _quaternion_log(_quaternion_product(measured, _conjugate(predicted)))
-                result = _quaternion_product(_quaternion_exp(gain * error), predicted)
+                error = _quaternion_log(quaternion_product(measured, _conjugate(predicted)))
+                result = quaternion_product(quaternion_exp(gain * error), predicted)
                 result = result / float(np.linalg.norm(result))
         self._previous = (t, result)
         return result.copy()

@@ -17,13 +17,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cipm_core.errors import CipmError, JointLimitError, ParameterError, UnreachableError
 from cipm_core.robot.description import RobotDescription
+from cipm_core.rotations import quaternion_to_matrix
+from cipm_core.types import FloatArray
 from cipm_core.validation import choice, float_array, real, require_finite_result
-
-FloatArray = NDArray[np.float64]
 
 LEG_SIDES = ("l", "r")
 LEG_JOINTS = ("hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
@@ -100,18 +99,7 @@ def rotations_from_quaternions(
             f"quaternion {q[worst].tolist()} has norm {norm[worst]:.6g}; a rotation needs a unit"
             f" quaternion (within {norm_tolerance})"
         )
-    x, y, z, w = (q / norm[:, None]).T
-    out = np.empty((q.shape[0], 3, 3))
-    out[:, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    out[:, 0, 1] = 2.0 * (x * y - z * w)
-    out[:, 0, 2] = 2.0 * (x * z + y * w)
-    out[:, 1, 0] = 2.0 * (x * y + z * w)
-    out[:, 1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    out[:, 1, 2] = 2.0 * (y * z - x * w)
-    out[:, 2, 0] = 2.0 * (x * z - y * w)
-    out[:, 2, 1] = 2.0 * (y * z + x * w)
-    out[:, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    return out
+    return quaternion_to_matrix(q / norm[:, None])
 
 
 def _check_pose(

@@ -17,13 +17,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.rotations import canonical_quaternion, quaternion_from_matrix, quaternion_to_matrix
+from cipm_core.types import FloatArray
 from cipm_core.validation import float_array, real
-
-FloatArray = NDArray[np.float64]
 
 ODOM_FRAME = "odom"
 # A base orientation whose quaternion norm is this far from 1 is refused, not normalised: it
@@ -47,63 +46,6 @@ class FrameTransform:
     child_frame: str
     translation: tuple[float, float, float]
     rotation_xyzw: tuple[float, float, float, float]
-
-
-def quaternion_from_matrix(rotation: FloatArray) -> FloatArray:
-    """Unit quaternions (x, y, z, w) of rotation matrices (Shepperd's method), w >= 0.
-
-    Args:
-        rotation: Rotation matrices, shape (..., 3, 3).
-
-    Returns:
-        Quaternions, shape (..., 4), normalised, with w >= 0 (of q and -q, the one with w >= 0).
-    """
-    m = np.asarray(rotation, dtype=np.float64)
-    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
-    # 4 w^2, 4 x^2, 4 y^2, 4 z^2 (each >= 0 for a rotation); divide by the largest.
-    candidates = np.stack(
-        [1.0 + m00 + m11 + m22, 1.0 + m00 - m11 - m22, 1.0 - m00 + m11 - m22,
-         1.0 - m00 - m11 + m22],
-        axis=-1,
-    )
-    best = np.argmax(candidates, axis=-1)
-    largest = np.take_along_axis(candidates, best[..., None], axis=-1)[..., 0]
-    s = 2.0 * np.sqrt(np.maximum(largest, 0.0))  # 4 |w|, 4 |x|, 4 |y| or 4 |z|
-    d21 = m[..., 2, 1] - m[..., 1, 2]
-    d02 = m[..., 0, 2] - m[..., 2, 0]
-    d10 = m[..., 1, 0] - m[..., 0, 1]
-    s01 = m[..., 0, 1] + m[..., 1, 0]
-    s02 = m[..., 0, 2] + m[..., 2, 0]
-    s12 = m[..., 1, 2] + m[..., 2, 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        by_w = np.stack([d21 / s, d02 / s, d10 / s, 0.25 * s], axis=-1)
-        by_x = np.stack([0.25 * s, s01 / s, s02 / s, d21 / s], axis=-1)
-        by_y = np.stack([s01 / s, 0.25 * s, s12 / s, d02 / s], axis=-1)
-        by_z = np.stack([s02 / s, s12 / s, 0.25 * s, d10 / s], axis=-1)
-    q = np.choose(best[..., None], [by_w, by_x, by_y, by_z])  # s >= 1: no division by 0
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    result: FloatArray = np.where(q[..., 3:4] < 0.0, -q, q)
-    return result
-
-
-def quaternion_to_matrix(quaternion_xyzw: FloatArray) -> FloatArray:
-    """Rotation matrices of unit quaternions (x, y, z, w).
-
-    Args:
-        quaternion_xyzw: Quaternions, shape (..., 4).
-
-    Returns:
-        Parent-from-child rotation matrices, shape (..., 3, 3).
-    """
-    q = np.asarray(quaternion_xyzw, dtype=np.float64)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    rows = [
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
-        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
-        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
-    ]
-    result: FloatArray = np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
-    return result
 
 
 def _transform(parent: str, child: str, xyz: FloatArray, xyzw: FloatArray) -> FrameTransform:
@@ -137,7 +79,7 @@ class RobotTransforms:
         self._fixed = tuple(j for j, joint in enumerate(joints) if not joint.movable)
         self._edges = tuple((joint.parent, joint.child) for joint in joints)
         translations, rotations = kinematics.joint_transforms(np.zeros((1, 12)))
-        quaternions = quaternion_from_matrix(rotations[0])
+        quaternions = canonical_quaternion(quaternion_from_matrix(rotations[0]))
         self.static_transforms: tuple[FrameTransform, ...] = tuple(
             _transform(*self._edges[j], translations[0, j], quaternions[j]) for j in self._fixed
         )
@@ -173,7 +115,7 @@ class RobotTransforms:
         q = float_array("joint_positions", joint_positions, (12,))
         translations, rotations = self.kinematics.joint_transforms(q[None, :])
         moving = list(self._moving)
-        quaternions = quaternion_from_matrix(rotations[0, moving])
+        quaternions = canonical_quaternion(quaternion_from_matrix(rotations[0, moving]))
         return tuple(
             _transform(*self._edges[j], translations[0, j], quaternions[k])
             for k, j in enumerate(moving)
@@ -205,10 +147,9 @@ class RobotTransforms:
                 f"base_orientation_xyzw {q.tolist()} has norm {norm:.6g}; a unit quaternion"
                 f" (norm 1 within {QUATERNION_NORM_TOLERANCE}) is required"
             )
-        q = q / norm
-        if q[3] < 0.0:
-            q = -q
-        return _transform(self.odom_frame, self.base_frame, position, q)
+        return _transform(
+            self.odom_frame, self.base_frame, position, canonical_quaternion(q / norm)
+        )
 
 
 def compose_to_frames(
@@ -327,7 +268,5 @@ __all__ = [
     "RobotTransforms",
     "StampDecimator",
     "compose_to_frames",
-    "quaternion_from_matrix",
-    "quaternion_to_matrix",
     "stamp_nanoseconds",
 ]
