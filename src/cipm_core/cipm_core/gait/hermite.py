@@ -7,6 +7,23 @@ import numpy as np
 from cipm_core.types import FloatArray
 
 
+def minimum_jerk(tau: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The minimum-jerk blend from 0 to 1: ``10 tau^3 - 15 tau^4 + 6 tau^5``, and its slope.
+
+    Rate and acceleration vanish at both ends (the swing foot lifts off and lands at rest).
+
+    Args:
+        tau: Normalised time, in [0, 1], any shape.
+
+    Returns:
+        The blend and its slope ``d blend / d tau`` (divide by the duration for a rate [1/s]),
+        each of the shape of ``tau``.
+    """
+    blend = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+    slope = 30.0 * tau * tau * (1.0 - tau) ** 2
+    return blend, slope
+
+
 def quintic_hermite(
     start: tuple[FloatArray, FloatArray, FloatArray],
     end: tuple[FloatArray, FloatArray, FloatArray],

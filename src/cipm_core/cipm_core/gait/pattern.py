@@ -60,7 +60,7 @@ from cipm_core.gait.foot_motion import (
     toe_off_applies,
     toe_off_windows,
 )
-from cipm_core.gait.hermite import quintic_hermite
+from cipm_core.gait.hermite import minimum_jerk, quintic_hermite
 from cipm_core.gait.parameters import (
     GaitParameters,
     ModelParameters,
@@ -440,8 +440,8 @@ def _swing(
     Position, velocity (and acceleration) vanish at lift-off and landing.
     """
     tau = np.clip(t / duration, 0.0, 1.0)[:, None]
-    blend = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-    blend_rate = 30.0 * tau * tau * (1.0 - tau) ** 2 / duration
+    blend, slope = minimum_jerk(tau)
+    blend_rate = slope / duration
     pos = start + (end - start) * blend
     vel = (end - start) * blend_rate
     bump = 64.0 * height * (tau * (1.0 - tau)) ** 3

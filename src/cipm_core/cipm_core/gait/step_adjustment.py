@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cipm_core.errors import ParameterError
-from cipm_core.gait.hermite import quintic_hermite
+from cipm_core.gait.hermite import minimum_jerk, quintic_hermite
 from cipm_core.gait.parameters import GaitParameters
 from cipm_core.gait.pendulum import OrbitStart, PendulumModel
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
@@ -548,8 +548,8 @@ def move_landing(
     span = touchdown - start
     tau = np.clip((chunk.time - start) / span, 0.0, 1.0) if span > 0 else np.ones(len(chunk))
     tau[chunk.time < from_time] = 0.0
-    blend = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-    rate = np.where((tau > 0.0) & (tau < 1.0), 30.0 * tau * tau * (1.0 - tau) ** 2 / span, 0.0)
+    blend, slope = minimum_jerk(tau)
+    rate = np.where((tau > 0.0) & (tau < 1.0), slope / span, 0.0)
     delta = landing - old.position_in_world
     delta[2] = 0.0
     position_name = "right_foot_position" if stance == SupportPhase.LEFT else "left_foot_position"
