@@ -11,13 +11,9 @@ from sensor_msgs.msg import JointState
 
 from cipm_core.errors import MessageError
 from cipm_msgs_py import names
+from cipm_msgs_py.fastcdr import stamp_from_cdr
 from cipm_sim_bridge.sim_bridge_node import ODOMETRY_FIELDS
-from cipm_sim_bridge.wire import (
-    JointStateWire,
-    StampedDoublesWire,
-    clock_wire,
-    stamp_from_wire,
-)
+from cipm_sim_bridge.wire import JointStateWire, StampedDoublesWire, clock_wire
 
 
 def test_joint_state_bytes_decode_to_the_values_written() -> None:
@@ -104,11 +100,11 @@ def test_clock_bytes_are_rclpys() -> None:
 def test_stamp_is_read_from_a_serialized_diagnostic_array() -> None:
     msg = DiagnosticArray()
     msg.header.stamp.sec, msg.header.stamp.nanosec = 3, 250_000_000
-    assert stamp_from_wire(bytes(serialize_message(msg))) == (3, 250_000_000)
+    assert stamp_from_cdr(bytes(serialize_message(msg))) == (3, 250_000_000)
     with pytest.raises(MessageError, match="too short"):
-        stamp_from_wire(b"\x00\x01\x00\x00")
+        stamp_from_cdr(b"\x00\x01\x00\x00")
     with pytest.raises(MessageError, match="not plain CDR"):
-        stamp_from_wire(b"\x00\x07\x00\x00" + bytes(8))
+        stamp_from_cdr(b"\x00\x07\x00\x00" + bytes(8))
 
 
 def test_decode_batch_reads_the_bridge_messages_exactly_and_leaves_the_others() -> None:

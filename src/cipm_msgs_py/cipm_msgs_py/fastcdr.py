@@ -58,6 +58,10 @@ from cipm_msgs_py.names import ODOM_FRAME, REFERENCE_POINT_NAMES
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
 _ENCAPSULATION_CDR_LE = b"\x00\x01"
+_ENCAPSULATION_CDR_BE = b"\x00\x00"
+#: builtin_interfaces Time (a header stamp) and Duration: int32 sec, uint32 nanosec.
+STAMP = struct.Struct("<iI")
+_STAMP_BE = struct.Struct(">iI")
 _HEADER_SIZE = len(CDR_LE_HEADER)  # [bytes]
 _M = len(REFERENCE_POINT_NAMES)
 _TRANSFORM_SIZE = 7 * 8  # [bytes] translation xyz, rotation xyzw
@@ -134,7 +138,7 @@ def _read_head(data: bytes) -> _Head:
     """Header, joint names and the points count."""
     if _HEADER_SIZE + 8 > len(data):
         raise _TruncatedError
-    sec, nanosec = struct.unpack_from("<iI", data, _HEADER_SIZE)
+    sec, nanosec = STAMP.unpack_from(data, _HEADER_SIZE)
     _, offset = _read_string(data, 8)
     name_count, offset = _read_u32(data, offset)
     if name_count > len(data):  # each name takes at least 4 bytes: cannot fit
@@ -197,7 +201,7 @@ def _point_error(data: bytes, head: _Head) -> MessageError:
                 f"reference point {k} has {transforms} transforms, {velocities} velocities,"
                 f" {accelerations} accelerations; expected {_M} of each"
             )
-        sec, nanosec = struct.unpack_from("<iI", data, _HEADER_SIZE + duration)
+        sec, nanosec = STAMP.unpack_from(data, _HEADER_SIZE + duration)
         sec_nanosec_to_seconds(sec, nanosec)  # raises on bad nanoseconds
     raise AssertionError("a point layout error without a bad point")  # pragma: no cover
 
@@ -433,3 +437,24 @@ def chunk_key(data: bytes) -> tuple[int, int]:
         ``(len(data), zlib.crc32(data))``.
     """
     return len(data), zlib.crc32(data)
+
+
+def stamp_from_cdr(data: bytes | bytearray | memoryview) -> tuple[int, int]:
+    """Header stamp (sec, nanosec) of a serialized message whose first field is a Header.
+
+    Args:
+        data: Serialized CDR bytes (either byte order).
+
+    Raises:
+        MessageError: Too short, or not plain CDR.
+    """
+    if len(data) < _HEADER_SIZE + STAMP.size:
+        raise MessageError(f"serialized message of {len(data)} bytes is too short for a stamp")
+    kind = bytes(data[:2])
+    if kind == _ENCAPSULATION_CDR_LE:
+        sec, nanosec = STAMP.unpack_from(data, _HEADER_SIZE)
+    elif kind == _ENCAPSULATION_CDR_BE:
+        sec, nanosec = _STAMP_BE.unpack_from(data, _HEADER_SIZE)
+    else:
+        raise MessageError(f"encapsulation {kind.hex()} is not plain CDR (0000 or 0001)")
+    return int(sec), int(nanosec)

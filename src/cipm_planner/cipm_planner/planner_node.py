@@ -61,7 +61,6 @@ node keeps the old one. The library does the work
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -77,7 +76,7 @@ from std_msgs.msg import Header, UInt8
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.errors import CipmError, InfeasibleStepError, MessageError, ParameterError
 from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait.feedback import FeedbackLoop, FeedbackSettings
 from cipm_core.gait.foot_motion import FootRotationParameters
@@ -114,7 +113,6 @@ _PAIRING = 64  # unpaired /joint_states or /imu/data samples kept while waiting 
 # A joint state whose attitude has not come when a joint state this much newer arrives is
 # given up (no IMU: fallback, and the feedback stamp goes on; below feedback_max_lag) [s].
 _PAIRING_WAIT = 0.005
-_STAMP = struct.Struct("<iI")  # header.stamp at the start of a serialized message's CDR body
 
 
 @dataclass(frozen=True)
@@ -520,9 +518,12 @@ class PlannerNode(Node):
 
     def _on_joint_commands(self, data: bytes) -> None:
         """A joint command chunk from the IK node: a replanned chunk is through."""
-        if not self._pending_replans or len(data) < 4 + _STAMP.size:
+        if not self._pending_replans:
             return
-        sec, nanosec = _STAMP.unpack_from(data, 4)
+        try:
+            sec, nanosec = fastcdr.stamp_from_cdr(data)
+        except MessageError:
+            return
         start = sec * 1_000_000_000 + nanosec
         self._pending_replans = {k for k in self._pending_replans if abs(k - start) > 1000}
         if not self._pending_replans and math.isfinite(self._acted_until):

@@ -124,6 +124,7 @@ from cipm_msgs_py.arrays import (
     check_not_in_past,
     seconds_to_sec_nanosec,
 )
+from cipm_msgs_py.fastcdr import stamp_from_cdr
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -145,12 +146,7 @@ from cipm_sim_bridge.stepping import (
     StepBlock,
     SteppingPolicy,
 )
-from cipm_sim_bridge.wire import (
-    JointStateWire,
-    StampedDoublesWire,
-    clock_wire,
-    stamp_from_wire,
-)
+from cipm_sim_bridge.wire import JointStateWire, StampedDoublesWire, clock_wire
 
 __all__ = [
     "BackendFactory",
@@ -524,7 +520,7 @@ class SimBridgeNode(Node):
     def _on_energy_totals(self, msg: bytes | DiagnosticArray) -> None:
         try:
             if isinstance(msg, bytes):
-                sec, nanosec = stamp_from_wire(msg)
+                sec, nanosec = stamp_from_cdr(msg)
             else:
                 sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
         except MessageError as error:

@@ -54,10 +54,10 @@ from cipm_core.robot.transforms import (
     stamp_nanoseconds,
 )
 from cipm_msgs_py import convert, names
+from cipm_msgs_py.fastcdr import stamp_from_cdr
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
-from cipm_sim_bridge.wire import stamp_from_wire
 
 __all__ = ["StatePublisherNode", "StatePublisherSettings", "main", "make_node"]
 
@@ -204,7 +204,7 @@ class StatePublisherNode(Node):
     def _on_joint_state(self, data: bytes) -> None:
         topic = names.JOINT_STATES_TOPIC
         try:
-            sec, nanosec = stamp_from_wire(data)
+            sec, nanosec = stamp_from_cdr(data)
             stamp_ns = stamp_nanoseconds(sec, nanosec)
             if not self._joint_rate.due(stamp_ns):
                 return

@@ -5,11 +5,10 @@
 wire form is fixed once the joint names are known: only the stamp and the 36 doubles change.
 :class:`JointStateWire` serializes one message with rclpy once, locates the stamp and the three
 arrays in the bytes (by planting distinct marker values) and from then on writes the values
-into a copy of that template; :func:`clock_wire` does the same for ``rosgraph_msgs/Clock``,
-:func:`stamp_from_wire` reads the header stamp of a serialized message that starts with a
-``std_msgs/Header`` (/energy/totals). Published bytes are exactly those rclpy would produce
-for the same message, up to the padding bytes, whose value CDR leaves open
-(test/sim/test_wire.py).
+into a copy of that template; :func:`clock_wire` does the same for ``rosgraph_msgs/Clock``
+(the stamp of a serialized message is read by :func:`cipm_msgs_py.fastcdr.stamp_from_cdr`).
+Published bytes are exactly those rclpy would produce for the same message, up to the padding
+bytes, whose value CDR leaves open (test/sim/test_wire.py).
 """
 
 from __future__ import annotations
@@ -26,12 +25,10 @@ from sensor_msgs.msg import JointState
 
 from cipm_core.errors import MessageError
 from cipm_core.types import FloatArray
+from cipm_msgs_py.fastcdr import CDR_LE_HEADER, STAMP
 
-_CDR_LE = b"\x00\x01"  # encapsulation kind: CDR, little endian
-_CDR_BE = b"\x00\x00"  # encapsulation kind: CDR, big endian
-_HEADER_SIZE = 4  # [bytes] encapsulation header
-_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec
-_STAMP_BE = struct.Struct(">iI")
+_CDR_LE = CDR_LE_HEADER[:2]  # encapsulation kind: CDR, little endian
+_HEADER_SIZE = len(CDR_LE_HEADER)  # [bytes] encapsulation header
 _MARK_SEC, _MARK_NANOSEC = 0x3A5C_1E27, 0x2B6D_0F39  # marker stamp, unlikely in the rest
 
 
@@ -82,7 +79,7 @@ class JointStateWire:
                 f"rclpy serialized JointState with encapsulation {template[:2].hex()};"
                 " only little-endian CDR (0001) is written directly"
             )
-        self._stamp_at = self._locate(template, _STAMP.pack(_MARK_SEC, _MARK_NANOSEC), "stamp")
+        self._stamp_at = self._locate(template, STAMP.pack(_MARK_SEC, _MARK_NANOSEC), "stamp")
         self._array_at = [self._locate(template, m.tobytes(), "array") for m in marks]
         # CDR aligns doubles to 8 bytes counted from the end of the encapsulation header.
         for offset in self._array_at:
@@ -102,7 +99,7 @@ class JointStateWire:
         # of these names: decode_batch compares those.
         self._template = np.frombuffer(template, dtype=np.uint8)
         fixed = _significant_bytes(template, n)
-        fixed[self._stamp_at : self._stamp_at + _STAMP.size] = False
+        fixed[self._stamp_at : self._stamp_at + STAMP.size] = False
         for offset in self._array_at:
             fixed[offset : offset + 8 * n] = False
         self._fixed = fixed
@@ -134,7 +131,7 @@ class JointStateWire:
         Returns:
             What rclpy's ``serialize_message`` gives for the same message (padding aside).
         """
-        _STAMP.pack_into(self._buffer, self._stamp_at, sec, nanosec)
+        STAMP.pack_into(self._buffer, self._stamp_at, sec, nanosec)
         doubles = self._doubles
         p, v, e = self._slices
         doubles[p] = positions
@@ -167,7 +164,7 @@ class JointStateWire:
                 dtype=np.uint8,
             ).reshape(-1, size)
             fits = np.all(rows[:, self._fixed] == self._template[self._fixed], axis=1)
-            stamps = rows[:, self._stamp_at : self._stamp_at + _STAMP.size].copy()
+            stamps = rows[:, self._stamp_at : self._stamp_at + STAMP.size].copy()
             sec = stamps[:, :4].view("<i4").ravel().astype(np.int64)
             nanosec = stamps[:, 4:].view("<u4").ravel().astype(np.int64)
             values = [
@@ -222,7 +219,7 @@ class StampedDoublesWire:
                 f" {data[:2].hex()}; only little-endian CDR (0001) is written directly"
             )
         locate = JointStateWire._locate
-        self._stamp_at = locate(data, _STAMP.pack(_MARK_SEC, _MARK_NANOSEC), "stamp")
+        self._stamp_at = locate(data, STAMP.pack(_MARK_SEC, _MARK_NANOSEC), "stamp")
         offsets = [locate(data, struct.pack("<d", mark), "value") for mark in marks]
         self._buffer = bytearray(data)
         # One struct per run of consecutive doubles (a point, a quaternion): fewer calls.
@@ -246,7 +243,7 @@ class StampedDoublesWire:
             What rclpy's ``serialize_message`` gives for the template with these values.
         """
         buffer = self._buffer
-        _STAMP.pack_into(buffer, self._stamp_at, sec, nanosec)
+        STAMP.pack_into(buffer, self._stamp_at, sec, nanosec)
         for packer, offset, first, stop in self._runs:
             packer.pack_into(buffer, offset, *values[first:stop])
         return bytes(buffer)
@@ -288,25 +285,4 @@ def _significant_bytes(data: bytes, n: int) -> NDArray[np.bool_]:
 
 def clock_wire(sec: int, nanosec: int) -> bytes:
     """Serialized ``rosgraph_msgs/Clock`` with this reading (sec, nanosec)."""
-    return _CDR_LE + b"\x00\x00" + _STAMP.pack(sec, nanosec)
-
-
-def stamp_from_wire(data: bytes) -> tuple[int, int]:
-    """Header stamp (sec, nanosec) of a serialized message whose first field is a Header.
-
-    Args:
-        data: Serialized CDR bytes (either byte order).
-
-    Raises:
-        MessageError: Too short, or not plain CDR.
-    """
-    if len(data) < _HEADER_SIZE + _STAMP.size:
-        raise MessageError(f"serialized message of {len(data)} bytes is too short for a stamp")
-    kind = bytes(data[:2])
-    if kind == _CDR_LE:
-        sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
-    elif kind == _CDR_BE:
-        sec, nanosec = _STAMP_BE.unpack_from(data, _HEADER_SIZE)
-    else:
-        raise MessageError(f"encapsulation {kind.hex()} is not plain CDR (0000 or 0001)")
-    return int(sec), int(nanosec)
+    return CDR_LE_HEADER + STAMP.pack(sec, nanosec)
