@@ -106,7 +106,7 @@ from cipm_core.robot import (
 )
 from cipm_core.robot.support import support_phase_of_contacts
 from cipm_msgs_py import names
-from cipm_msgs_py.arrays import ReferenceChunk
+from cipm_msgs_py.arrays import ReferenceChunk, seconds_to_sec_nanosec
 from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
 from cipm_tools import runner
 from cipm_tools.bagio import BagWriter, jazzy_typestore
@@ -363,15 +363,13 @@ _T = _TS.types
 
 
 def _time_msg(seconds: float) -> Any:
-    ns = round(seconds * 1e9)
-    return _T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = seconds_to_sec_nanosec(seconds)
+    return _T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
 
 
 def _duration_msg(seconds: float) -> Any:
-    ns = round(seconds * 1e9)
-    return _T["builtin_interfaces/msg/Duration"](
-        sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000
-    )
+    sec, nanosec = seconds_to_sec_nanosec(seconds)
+    return _T["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nanosec)
 
 
 def _header(seconds: float, frame: str) -> Any:
