@@ -37,10 +37,6 @@ from cipm_core.gait.registry import MODEL_NAMES
 from cipm_msgs_py import names
 from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resolved_time_step
 
-SPEEDS = ("slow", "fast")
-WALK_MODES = ("steps", "velocity")
-
-
 #: Launch arguments that override a planner parameter when given (empty: the preset's).
 PLANNER_ARGUMENTS = {
     "steps": ("gait.num_steps", int, "Foot placements of the walk, including setting off"
@@ -58,9 +54,11 @@ def _config_path(name: str) -> str:
     return str(Path(get_package_share_directory("cipm_bringup")) / "config" / name)
 
 
-def _config_files(node: str, speed: str = "") -> list[str]:
-    """The installed parameter files of a node, in order (names.CONFIG_FILES)."""
-    return [_config_path(f.format(speed=speed)) for f in names.CONFIG_FILES[node]]
+def _config_files(
+    node: str, speed: str = "", feet: str = names.FEET[0], walk_mode: str = names.WALK_MODES[0]
+) -> list[str]:
+    """The installed parameter files of a node, in order (names.config_files)."""
+    return [_config_path(f) for f in names.config_files(node, speed, feet, walk_mode)]
 
 
 def _check_before_start(context: LaunchContext) -> list[Node]:
@@ -87,7 +85,6 @@ def _check_before_start(context: LaunchContext) -> list[Node]:
 def _sim_bridge(context: LaunchContext) -> list[Node]:
     """The simulator with its files; feet:=heeltoe adds sim_bridge_heeltoe.yaml after them."""
     feet = LaunchConfiguration("feet").perform(context)
-    contact = [] if feet == "flat" else [_config_path(f"sim_bridge_{feet}.yaml")]
     gui = LaunchConfiguration("gui").perform(context) == "true"
     return [
         Node(
@@ -96,8 +93,8 @@ def _sim_bridge(context: LaunchContext) -> list[Node]:
             name="sim_bridge_node",
             output="screen",
             parameters=[
-                *_config_files("sim_bridge_node"),  # the clock master: use_sim_time there
-                *contact,
+                # The clock master: use_sim_time is in its own files.
+                *_config_files(names.SIM_BRIDGE_NODE, feet=feet),
                 {"gui": gui},
             ],
         )
@@ -116,19 +113,17 @@ def _planner(context: LaunchContext) -> list[Node]:
         if text:
             overrides[parameter] = kind(text)
     feet = LaunchConfiguration("feet").perform(context)
-    rotation = [] if feet == "flat" else [_config_path(f"planner_{feet}.yaml")]
     walk_mode = LaunchConfiguration("walk_mode").perform(context)
-    if walk_mode not in WALK_MODES:
-        raise ValueError(f"walk_mode:={walk_mode} is not one of {', '.join(WALK_MODES)}")
-    if walk_mode != "steps":
-        rotation.append(_config_path(f"planner_{walk_mode}.yaml"))
+    if walk_mode not in names.WALK_MODES:
+        raise ValueError(f"walk_mode:={walk_mode} is not one of {', '.join(names.WALK_MODES)}")
+    files = _config_files(names.PLANNER_NODE, speed, feet, walk_mode)
     return [
         Node(
             package="cipm_planner",
             executable="planner_node",
             name="planner_node",
             output="screen",
-            parameters=[*_config_files("planner_node", speed), *rotation, overrides],
+            parameters=[*files, overrides],
         )
     ]
 
@@ -187,21 +182,21 @@ def generate_launch_description() -> LaunchDescription:
             DeclareLaunchArgument(
                 "speed",
                 default_value="slow",
-                choices=list(SPEEDS),
+                choices=list(names.SPEEDS),
                 description="Gait preset: slow (S = 0.10 m, T = 0.8 s) or fast"
                 " (S = 0.12 m, T = 0.6 s).",
             ),
             DeclareLaunchArgument(
                 "feet",
                 default_value="flat",
-                choices=["flat", "heeltoe"],
+                choices=list(names.FEET),
                 description="flat feet (the paper's gait) or heeltoe: heel-strike and toe-off"
                 " (config/planner_heeltoe.yaml, the same for every model).",
             ),
             DeclareLaunchArgument(
                 "walk_mode",
                 default_value="steps",
-                choices=list(WALK_MODES),
+                choices=list(names.WALK_MODES),
                 description="steps: the fixed walk of gait.num_steps (the experiment's);"
                 " velocity: stand until /cmd_vel asks to walk, stop when it is zero, walk"
                 " again (config/planner_velocity.yaml).",

@@ -105,3 +105,34 @@ CONFIG_FILES: Final[dict[str, tuple[str, ...]]] = {
     ENERGY_MONITOR_NODE: ("robot.yaml", "energy_monitor.yaml"),
     STATE_PUBLISHER_NODE: ("robot.yaml", "state_publisher.yaml"),
 }
+
+# The options of a walk (launch arguments, cipm_walk, cipm_experiment), the default first.
+SPEEDS: Final[tuple[str, ...]] = ("slow", "fast")  # the gait presets, planner_{speed}.yaml
+FEET: Final[tuple[str, ...]] = ("flat", "heeltoe")  # flat (the paper's), heel-strike + toe-off
+WALK_MODES: Final[tuple[str, ...]] = ("steps", "velocity")  # the fixed walk, /cmd_vel driven
+
+
+def config_files(
+    node: str, speed: str = "", feet: str = FEET[0], walk_mode: str = WALK_MODES[0]
+) -> tuple[str, ...]:
+    """The parameter files of a node for a walk, in command-line order (later ones override).
+
+    :data:`CONFIG_FILES` with the speed preset filled in, then the overlays: feet other than
+    flat add ``planner_<feet>.yaml`` to the planner (the foot rotation) and
+    ``sim_bridge_<feet>.yaml`` to the simulator (the feet's contact for that gait); a walk mode
+    other than steps adds ``planner_<walk_mode>.yaml`` to the planner.
+
+    Args:
+        node: One of the five node names.
+        speed: A :data:`SPEEDS` preset (used by the planner's files only).
+        feet: One of :data:`FEET`.
+        walk_mode: One of :data:`WALK_MODES`.
+    """
+    files = [name.format(speed=speed) for name in CONFIG_FILES[node]]
+    if node == PLANNER_NODE and feet != FEET[0]:
+        files.append(f"planner_{feet}.yaml")
+    if node == PLANNER_NODE and walk_mode != WALK_MODES[0]:
+        files.append(f"planner_{walk_mode}.yaml")
+    if node == SIM_BRIDGE_NODE and feet != FEET[0]:
+        files.append(f"sim_bridge_{feet}.yaml")
+    return tuple(files)

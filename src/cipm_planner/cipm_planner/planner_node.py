@@ -159,9 +159,6 @@ class PlannerFeedbackParameters:
             raise ParameterError(f"feedback.replan_delay {self.replan_delay} s must be >= 0")
 
 
-WALK_MODES = ("steps", "velocity")
-
-
 @dataclass(frozen=True)
 class PlannerNodeParameters:
     """Parameters of the planner node.
@@ -206,9 +203,9 @@ class PlannerNodeParameters:
     feedback: PlannerFeedbackParameters = field(default_factory=PlannerFeedbackParameters)
 
     def __post_init__(self) -> None:
-        if self.walk_mode not in WALK_MODES:
+        if self.walk_mode not in names.WALK_MODES:
             raise ParameterError(
-                f"walk_mode {self.walk_mode!r} is not one of {', '.join(WALK_MODES)}"
+                f"walk_mode {self.walk_mode!r} is not one of {', '.join(names.WALK_MODES)}"
             )
         if self.model not in MODEL_NAMES:
             raise ParameterError(f"model {self.model!r} is not one of {', '.join(MODEL_NAMES)}")

@@ -220,12 +220,11 @@ class ExperimentConfig:
                 raise ParameterError(f"sizes[{model!r}] = {size} must name a model and be > 0")
         if not (0.0 < self.knee_margin_deg < 90.0):
             raise ParameterError(f"knee_margin_deg {self.knee_margin_deg} must lie in (0, 90)")
-        if not self.feet or any(f not in FEET for f in self.feet) or len(set(self.feet)) < len(
-            self.feet
-        ):
+        not_gaits = [f for f in self.feet if f not in names.FEET]
+        if not self.feet or not_gaits or len(set(self.feet)) < len(self.feet):
             raise ParameterError(
                 f"feet {list(self.feet)} must be a non-empty list of distinct gaits from "
-                f"{list(FEET)}"
+                f"{list(names.FEET)}"
             )
         if not isinstance(self.heel_toe, FootRotationParameters) or self.heel_toe.flat:
             raise ParameterError(
@@ -256,11 +255,8 @@ class ExperimentConfig:
         return replace(self.rule, foot_rotation=self.foot_rotation(feet))
 
 
-#: Gaits of an experiment: flat feet (the paper's) and heel-strike + toe-off.
-FEET = ("flat", "heeltoe")
-
 #: The paper's experiment (``make demo``): three models, two walks, 20 steps, both gaits.
-PAPER_CONFIG = ExperimentConfig(output_dir="results/demo", pipeline="ros", feet=FEET)
+PAPER_CONFIG = ExperimentConfig(output_dir="results/demo", pipeline="ros", feet=names.FEET)
 
 
 def _case_label(walk: Walk, feet: str) -> str:
@@ -1434,7 +1430,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--steps", type=int, help="steps per walk (overrides the config)")
     parser.add_argument("--models", nargs="+", choices=MODEL_NAMES, help="overrides the config")
     parser.add_argument(
-        "--feet", nargs="+", choices=FEET, help="gaits to run (overrides the config)"
+        "--feet", nargs="+", choices=names.FEET, help="gaits to run (overrides the config)"
     )
     parser.add_argument("--no-sweep", action="store_true", help="skip the fairness sweep")
     parser.add_argument("--no-fig4", action="store_true", help="skip Fig. 4")

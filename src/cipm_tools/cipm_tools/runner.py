@@ -55,9 +55,6 @@ from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resol
 from cipm_tools.clock import ClockFollower
 from cipm_tools.walk_check import fell, tilt_from_quaternion, walk_end_reason
 
-SPEEDS = ("slow", "fast")
-FEET = ("flat", "heeltoe")  # flat feet (the paper's), heel-strike and toe-off
-WALK_MODES = ("steps", "velocity")  # the fixed walk (the experiment's), /cmd_vel driven
 PACKAGE_OF = {
     names.SIM_BRIDGE_NODE: "cipm_sim_bridge",
     names.PLANNER_NODE: "cipm_planner",
@@ -460,26 +457,19 @@ def walk_specs(
         RunnerError: If a config file is missing.
     """
     model_spec(model)  # ParameterError for a model not in the registry
-    if speed not in SPEEDS:
-        raise ParameterError(f"speed preset {speed!r} unknown; allowed: {SPEEDS}")
+    if speed not in names.SPEEDS:
+        raise ParameterError(f"speed preset {speed!r} unknown; allowed: {names.SPEEDS}")
     if steps is not None and steps < 2:
         raise ParameterError(f"steps {steps} is not allowed; a walk needs >= 2 steps")
-    if feet not in FEET:
-        raise ParameterError(f"feet {feet!r} unknown; allowed: {FEET}")
-    if walk_mode not in WALK_MODES:
-        raise ParameterError(f"walk_mode {walk_mode!r} unknown; allowed: {WALK_MODES}")
+    if feet not in names.FEET:
+        raise ParameterError(f"feet {feet!r} unknown; allowed: {names.FEET}")
+    if walk_mode not in names.WALK_MODES:
+        raise ParameterError(f"walk_mode {walk_mode!r} unknown; allowed: {names.WALK_MODES}")
     specs = []
     for node in (*WALK_NODES, *((TF_NODE,) if tf else ())):
         files = []
-        templates = names.CONFIG_FILES[node]
-        if node == names.PLANNER_NODE and feet != "flat":
-            templates = (*templates, f"planner_{feet}.yaml")
-        if node == names.PLANNER_NODE and walk_mode != "steps":
-            templates = (*templates, f"planner_{walk_mode}.yaml")
-        if node == names.SIM_BRIDGE_NODE and feet != "flat":
-            templates = (*templates, f"sim_bridge_{feet}.yaml")
-        for template in templates:
-            path = config_dir / template.format(speed=speed)
+        for name in names.config_files(node, speed, feet, walk_mode):
+            path = config_dir / name
             if not path.is_file():
                 raise RunnerError(f"config file {path} for {node} is missing")
             files.append(path)
@@ -771,10 +761,10 @@ def build_parser() -> argparse.ArgumentParser:
         " separate processes, without ros2 launch.",
     )
     parser.add_argument("--model", choices=MODEL_NAMES, default="cipm", help="pendulum model")
-    parser.add_argument("--speed", choices=SPEEDS, default="slow", help="gait preset")
+    parser.add_argument("--speed", choices=names.SPEEDS, default="slow", help="gait preset")
     parser.add_argument("--steps", type=int, default=None, help="steps (default: preset's)")
     parser.add_argument(
-        "--feet", choices=FEET, default="flat",
+        "--feet", choices=names.FEET, default="flat",
         help="flat feet (the paper's) or heel-strike and toe-off (config/planner_heeltoe.yaml)",
     )
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (0..101)")
