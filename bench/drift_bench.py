@@ -28,6 +28,7 @@ import numpy as np
 
 from cipm_core.fairness import fair_heights
 from cipm_core.gait import POINT_MASS_ONLY
+from cipm_core.gait.feedback import STATE_SOURCES
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
 from cipm_core.robot.description import JOINT_NAMES
@@ -87,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--models", default="lipm,cipm,ipm")
-    parser.add_argument("--source", default="estimator", choices=("estimator", "ground_truth"))
+    parser.add_argument("--source", default="estimator", choices=STATE_SOURCES)
     parser.add_argument("--workers", type=int, default=None)
     args = parser.parse_args(argv)
     models = tuple(m for m in args.models.split(",") if m)

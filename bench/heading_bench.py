@@ -52,7 +52,7 @@ import numpy as np
 from cipm_core.fairness import fair_heights
 from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait import feedback as feedback_module
-from cipm_core.gait.feedback import FeedbackSettings
+from cipm_core.gait.feedback import STATE_SOURCES, FeedbackSettings
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
 from cipm_core.gait.step_adjustment import MeasuredState, StepAdjuster, StepAdjustmentSettings
@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--side-step-limit", type=float, default=0.0)
     parser.add_argument("--solver-iterations", type=int, default=50,
                         help="PyBullet solver iterations per step (the simulator's default 50)")
-    parser.add_argument("--source", default="estimator", choices=("estimator", "ground_truth"))
+    parser.add_argument("--source", default="estimator", choices=STATE_SOURCES)
     args = parser.parse_args(argv)
     models = tuple(m for m in args.models.split(",") if m)
     modes = [m for m in args.modes.split(",") if m]

@@ -78,7 +78,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from cipm_core.errors import CipmError, InfeasibleStepError, MessageError, ParameterError
 from cipm_core.gait import POINT_MASS_ONLY
-from cipm_core.gait.feedback import FeedbackLoop, FeedbackSettings
+from cipm_core.gait.feedback import STATE_SOURCES, FeedbackLoop, FeedbackSettings
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.online import OnlineWalk, Recovery, RecoveryEvent
 from cipm_core.gait.parameters import (
@@ -107,7 +107,6 @@ from cipm_msgs_py.qos import qos_for
 
 # gait.* fields that are robot facts: read from the URDF (urdf_path), never parameters.
 ROBOT_FACT_PARAMETERS = tuple(f"gait.{name}" for name in ROBOT_FACT_FIELDS)
-STATE_SOURCES = ("estimator", "ground_truth")
 _KEPT_CHUNK_KEYS = 64  # chunk keys kept for rejections (the IK answers within a few chunks)
 _PAIRING = 64  # unpaired /joint_states or /imu/data samples kept while waiting for the other
 # A joint state whose attitude has not come when a joint state this much newer arrives is

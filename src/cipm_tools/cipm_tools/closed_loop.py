@@ -24,13 +24,18 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 
 from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait import POINT_MASS_ONLY
-from cipm_core.gait.feedback import AdjustmentRecord, FeedbackLoop, FeedbackSettings
+from cipm_core.gait.feedback import (
+    STATE_SOURCES,
+    AdjustmentRecord,
+    FeedbackLoop,
+    FeedbackSettings,
+    StateSource,
+)
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.online import OnlineWalk
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
@@ -52,8 +57,6 @@ from cipm_sim_bridge.backend import (
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
 from cipm_tools.offline_walk import WalkCriteria
-
-StateSource = Literal["estimator", "ground_truth"]
 
 
 @dataclass(frozen=True)
@@ -87,9 +90,9 @@ class ClosedLoopSettings:
     state_source: StateSource = "estimator"
 
     def __post_init__(self) -> None:
-        if self.state_source not in ("estimator", "ground_truth"):
+        if self.state_source not in STATE_SOURCES:
             raise ParameterError(
-                f"state_source {self.state_source!r} must be 'estimator' or 'ground_truth'"
+                f"state_source {self.state_source!r} must be one of {STATE_SOURCES}"
             )
 
 

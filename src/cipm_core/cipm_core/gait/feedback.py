@@ -24,6 +24,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -38,6 +39,12 @@ from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_core.robot.support import SoleGeometry
 from cipm_core.types import FloatArray
 from cipm_core.validation import real
+
+#: Where the loop's state comes from: ``estimator`` (joint encoders + pelvis IMU through
+#: :class:`~cipm_core.robot.estimation.StateEstimator`, what a robot has) or ``ground_truth``
+#: (the simulator's pose, the opt-in source).
+StateSource = Literal["estimator", "ground_truth"]
+STATE_SOURCES: tuple[StateSource, ...] = get_args(StateSource)
 
 
 @dataclass(frozen=True)
