@@ -105,6 +105,7 @@ from cipm_core.robot import (
     parse_urdf,
 )
 from cipm_core.robot.support import support_phase_of_contacts
+from cipm_core.wholebody.feasibility import KNEE_MARGIN_DEG
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk, seconds_to_sec_nanosec
 from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
@@ -192,7 +193,7 @@ class ExperimentConfig:
     walks: tuple[Walk, ...] = (Walk(0.10, 0.8), Walk(0.12, 0.6))
     steps: int = 20
     sizes: Mapping[str, float] = field(default_factory=dict)
-    knee_margin_deg: float = 15.0  # [deg]
+    knee_margin_deg: float = KNEE_MARGIN_DEG  # [deg]
     feet: tuple[str, ...] = ("flat",)
     heel_toe: FootRotationParameters = HEEL_TOE
     sweep: bool = True

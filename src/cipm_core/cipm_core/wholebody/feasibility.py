@@ -59,7 +59,8 @@ from cipm_core.wholebody.walk_ik import (
     _walk_feet,
 )
 
-KNEE_MARGIN = math.radians(15.0)  # [rad] smallest knee bend allowed, the fairness rule's
+KNEE_MARGIN_DEG = 15.0  # [deg] smallest knee bend allowed, the fairness rule's
+KNEE_MARGIN = math.radians(KNEE_MARGIN_DEG)  # [rad]
 TEMPLATE_STEPS = 4  # [-] steps of the template walk that covers every distinct chunk
 _LEG_NAMES = {"l": "left", "r": "right"}
 KINDS = ("reach", "placement", "knee", "position_limit", "velocity_limit")
