@@ -33,11 +33,11 @@ class Harness:
 
         from cipm_msgs_py import names
         from cipm_msgs_py.qos import qos_for
-        from cipm_planner.planner_node import make_node
+        from cipm_planner.planner_node import PlannerNode
 
         params = [Parameter("use_sim_time", value=True), Parameter("gait.num_steps", value=6),
                   Parameter("start_delay", value=0.2), Parameter("feedback.enabled", value=True)]
-        self.node = make_node(context=context, parameter_overrides=params)
+        self.node = PlannerNode(context=context, parameter_overrides=params)
         self.probe = rclpy.create_node("feedback_probe", context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)

@@ -33,11 +33,11 @@ class Harness:
 
         from cipm_msgs_py import names
         from cipm_msgs_py.qos import qos_for
-        from cipm_planner.planner_node import make_node
+        from cipm_planner.planner_node import PlannerNode
 
         params = [Parameter("use_sim_time", value=True)]
         params += [Parameter(k, value=v) for k, v in overrides.items()]
-        self.node = make_node(context=context, parameter_overrides=params)
+        self.node = PlannerNode(context=context, parameter_overrides=params)
         self.probe = rclpy.create_node("planner_probe", context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
@@ -168,13 +168,13 @@ def test_robot_facts_come_from_the_urdf_at_urdf_path(ros_context: Any, tmp_path:
 
     from cipm_core.gait.parameters import ROBOT_FACT_FIELDS, robot_facts
     from cipm_core.robot.description import default_robot_dimensions, load_robot_dimensions
-    from cipm_planner.planner_node import make_node
+    from cipm_planner.planner_node import PlannerNode
 
     urdf = modified_urdf(tmp_path)
     for path, expected in (("", default_robot_dimensions()), (str(urdf), None)):
         # With the wider hips the default radius takes the closing step's swing ankle 0.3 deg
         # past its limit (the robot check refuses it): a radius both robots can walk.
-        node = make_node(
+        node = PlannerNode(
             context=ros_context,
             parameter_overrides=[Parameter("urdf_path", value=path),
                                  Parameter("cipm.radius", value=0.21)],

@@ -159,9 +159,9 @@ def test_node_parameters_reject_bad_values():
 def ik_node(ros_context: Any) -> Iterator[Any]:
     from rclpy.parameter import Parameter
 
-    from cipm_planner.ik_node import make_node
+    from cipm_planner.ik_node import IkNode
 
-    node = make_node(
+    node = IkNode(
         context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)]
     )
     yield node

@@ -26,6 +26,13 @@ MODULES = {
     "energy_monitor_node": "cipm_sim_bridge.energy_monitor_node",
     "state_publisher_node": "cipm_sim_bridge.state_publisher_node",
 }
+NODE_CLASSES = {
+    "planner_node": "PlannerNode",
+    "ik_node": "IkNode",
+    "sim_bridge_node": "SimBridgeNode",
+    "energy_monitor_node": "EnergyMonitorNode",
+    "state_publisher_node": "StatePublisherNode",
+}
 
 
 def _sections(path: Path) -> dict[str, dict[str, Any]]:
@@ -73,7 +80,9 @@ def test_node_declares_every_key(node_name: str, files: tuple[str, ...]) -> None
     context = Context()
     rclpy.init(context=context, args=args)
     try:
-        node = importlib.import_module(module.__name__).make_node(context=context)
+        node = getattr(importlib.import_module(module.__name__), NODE_CLASSES[node_name])(
+            context=context
+        )
         try:
             for key, value in expected.items():
                 assert node.has_parameter(key), f"{node_name} does not declare {key}"

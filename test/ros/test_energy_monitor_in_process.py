@@ -22,7 +22,7 @@ from cipm_core.energy import EnergyIntegrator, integrate_offline
 from cipm_core.robot.description import default_robot_dimensions, load_robot_dimensions
 from cipm_msgs_py import convert, names
 from cipm_msgs_py.qos import qos_for
-from cipm_sim_bridge.energy_monitor_node import EnergyMonitorNode, make_node
+from cipm_sim_bridge.energy_monitor_node import EnergyMonitorNode
 
 DT = 0.002
 
@@ -33,7 +33,7 @@ class Harness:
     def __init__(self, context: Any, **parameters: Any) -> None:
         overrides = [Parameter("use_sim_time", value=False)]
         overrides += [Parameter(k, value=v) for k, v in parameters.items()]
-        self.node: EnergyMonitorNode = make_node(context=context, parameter_overrides=overrides)
+        self.node = EnergyMonitorNode(context=context, parameter_overrides=overrides)
         import rclpy
 
         self.peer = rclpy.create_node("energy_monitor_test_peer", context=context)

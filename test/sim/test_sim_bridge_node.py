@@ -137,12 +137,12 @@ class Harness:
         from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
         from cipm_msgs_py.qos import qos_for
-        from cipm_sim_bridge.sim_bridge_node import make_node
+        from cipm_sim_bridge.sim_bridge_node import SimBridgeNode
 
         options: dict[str, Any] = {} if backend_factory is None else {
             "backend_factory": backend_factory
         }
-        self.node = make_node(
+        self.node = SimBridgeNode(
             context=context,
             parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
             **options,

@@ -48,7 +48,8 @@ def run_node(
     """Run one node until SIGINT, SIGTERM or an external shutdown; return 0.
 
     Args:
-        make_node: Creates the node (rclpy is initialised when it is called).
+        make_node: Creates the node, called once rclpy is initialised: the node class itself
+            (each node's constructor takes ``context`` and ``parameter_overrides``).
         args: Command-line arguments (ROS arguments such as ``--ros-args -p ...``).
         spin: The loop that processes callbacks until the stop event is set.
         finish: Called with the node before it is destroyed, also after an error in

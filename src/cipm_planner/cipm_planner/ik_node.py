@@ -402,23 +402,6 @@ class IkNode(Node):
             self._rejections_pub.publish(report)
         self._diagnostics_pub.publish(report)
 
-def make_node(
-    *,
-    context: Context | None = None,
-    parameter_overrides: list[Parameter] | None = None,
-) -> IkNode:
-    """Create an IK node (rclpy must be initialised).
-
-    Args:
-        context: rclpy context; the default one if None.
-        parameter_overrides: Start-up parameter values (besides the command line's).
-
-    Returns:
-        The node.
-    """
-    return IkNode(context=context, parameter_overrides=parameter_overrides)
-
-
 def main(args: list[str] | None = None) -> int:
     """Run the IK node until SIGINT/SIGTERM or an external shutdown, then exit 0.
 
@@ -428,7 +411,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    return run_node(make_node, args)
+    return run_node(IkNode, args)
 
 if __name__ == "__main__":
     raise SystemExit(main())

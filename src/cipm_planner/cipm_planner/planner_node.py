@@ -780,23 +780,6 @@ class PlannerNode(Node):
         self._footsteps_published = self.walk.footstep_revision
 
 
-def make_node(
-    *,
-    context: Context | None = None,
-    parameter_overrides: list[Parameter] | None = None,
-) -> PlannerNode:
-    """Create a planner node (rclpy must be initialised).
-
-    Args:
-        context: rclpy context; the default one if None.
-        parameter_overrides: Start-up parameter values (besides the command line's).
-
-    Returns:
-        The node.
-    """
-    return PlannerNode(context=context, parameter_overrides=parameter_overrides)
-
-
 def main(args: list[str] | None = None) -> int:
     """Run the planner node until SIGINT/SIGTERM or an external shutdown, then exit 0.
 
@@ -806,7 +789,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    return run_node(make_node, args)
+    return run_node(PlannerNode, args)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -569,23 +569,6 @@ class EnergyMonitorNode(Node):
         return path
 
 
-def make_node(
-    *,
-    context: Context | None = None,
-    parameter_overrides: list[Parameter] | None = None,
-) -> EnergyMonitorNode:
-    """Create an energy monitor node (rclpy must be initialised).
-
-    Args:
-        context: rclpy context; the default one if None.
-        parameter_overrides: Start-up parameter values (besides the command line's).
-
-    Returns:
-        The node.
-    """
-    return EnergyMonitorNode(context=context, parameter_overrides=parameter_overrides)
-
-
 def spin_and_drain(node: EnergyMonitorNode, executor: Executor, stop: threading.Event) -> None:
     """Integrate until a stop is requested, then drain what DDS has already delivered.
 
@@ -621,7 +604,8 @@ def main(args: list[str] | None = None) -> int:
         0 on a clean shutdown.
     """
     return run_node(
-        make_node, args, spin=spin_and_drain, finish=_finish, executor_factory=EventsExecutor
+        EnergyMonitorNode, args, spin=spin_and_drain, finish=_finish,
+        executor_factory=EventsExecutor,
     )
 
 

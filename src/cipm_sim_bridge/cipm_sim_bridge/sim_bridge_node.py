@@ -157,7 +157,6 @@ __all__ = [
     "SimBridgeNode",
     "base_twist_in_base",
     "main",
-    "make_node",
     "odometry_values",
     "spin_bridge",
 ]
@@ -795,29 +794,6 @@ class SimBridgeNode(Node):
         super().destroy_node()
 
 
-def make_node(
-    *,
-    backend_factory: BackendFactory = PyBulletBackend,
-    context: Context | None = None,
-    parameter_overrides: list[Parameter] | None = None,
-) -> SimBridgeNode:
-    """Create a sim bridge node (rclpy must be initialised).
-
-    Args:
-        backend_factory: Builds the simulator from the simulator parameters.
-        context: rclpy context; the default one if None.
-        parameter_overrides: Start-up parameter values (besides the command line's).
-
-    Returns:
-        The node.
-    """
-    return SimBridgeNode(
-        backend_factory=backend_factory,
-        context=context,
-        parameter_overrides=parameter_overrides,
-    )
-
-
 # Input messages taken per wake-up at most, then the batch runs: a flood the bridge cannot keep
 # up with waits in the keep-all chunk readers (nothing is lost) but cannot stop the physics.
 _DRAIN_LIMIT = 256
@@ -856,7 +832,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    return run_node(make_node, args, spin=spin_bridge)
+    return run_node(SimBridgeNode, args, spin=spin_bridge)
 
 
 if __name__ == "__main__":

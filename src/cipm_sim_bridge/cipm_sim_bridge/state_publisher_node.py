@@ -59,7 +59,7 @@ from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
 
-__all__ = ["StatePublisherNode", "StatePublisherSettings", "main", "make_node"]
+__all__ = ["StatePublisherNode", "StatePublisherSettings", "main"]
 
 
 @dataclass(frozen=True)
@@ -244,23 +244,6 @@ class StatePublisherNode(Node):
         self._published[topic] += 1
 
 
-def make_node(
-    *,
-    context: Context | None = None,
-    parameter_overrides: list[Parameter] | None = None,
-) -> StatePublisherNode:
-    """Create a state publisher node (rclpy must be initialised).
-
-    Args:
-        context: rclpy context; the default one if None.
-        parameter_overrides: Start-up parameter values (besides the command line's).
-
-    Returns:
-        The node.
-    """
-    return StatePublisherNode(context=context, parameter_overrides=parameter_overrides)
-
-
 def main(args: list[str] | None = None) -> int:
     """Run the state publisher until SIGINT/SIGTERM; exit 0.
 
@@ -270,7 +253,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    return run_node(make_node, args)
+    return run_node(StatePublisherNode, args)
 
 
 if __name__ == "__main__":
