@@ -42,9 +42,9 @@ from cipm_core.gait import (
     support_margin,
     work_integral,
 )
-from cipm_core.gait.trajectory import support_phase_of_feet
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.robot.support import foot_contact_states
 from cipm_core.robot.zmp import multibody_zmp
 from cipm_core.wholebody.feasibility import check_walk_feasibility
 from cipm_core.wholebody.walk_ik import solve_walk_ik
@@ -442,14 +442,15 @@ def test_energy_integration_accepts_or_refuses(
 
 @fuzz(30)
 @given(
-    st.integers(0, 5).flatmap(lambda n: st.tuples(*(shaped((n, 3), 0.01) for _ in range(4)))),
+    st.integers(0, 5).flatmap(lambda n: st.tuples(
+        shaped((n, 3), 0.01), shaped((n, 3), 0.01), shaped((n,), 0.3), shaped((n,), 2.0))),
     st.floats(0.0, 1e-3) | anything,
 )
-def test_support_phase_of_feet_accepts_or_refuses(
-    feet: tuple[Any, Any, Any, Any], tolerance: Any
+def test_foot_contact_states_accepts_or_refuses(
+    foot: tuple[Any, Any, Any, Any], tolerance: Any
 ) -> None:
-    """support_phase_of_feet returns phases or a CipmError for any feet and tolerance."""
-    check_call("support_phase_of_feet", support_phase_of_feet, *feet, tolerance)
+    """foot_contact_states (the one support rule) returns states or a CipmError for any foot."""
+    check_call("foot_contact_states", foot_contact_states, *foot, None, tolerance)
 
 
 def test_known_hangs_now_refused_quickly() -> None:

@@ -1,4 +1,4 @@
-"""The one support-phase rule (feet on the ground and at rest) and its timeline."""
+"""The flat-foot support test, the support-phase timeline and a reference chunk's phase."""
 
 import numpy as np
 import pytest
@@ -8,15 +8,10 @@ from cipm_core.gait import (
     POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
-    LipmParameters,
     plan_walk,
 )
-from cipm_core.gait.trajectory import (
-    SupportPhase,
-    SupportPhaseTimeline,
-    foot_supports,
-    support_phase_of_feet,
-)
+from cipm_core.gait.trajectory import SupportPhase, SupportPhaseTimeline, foot_supports
+from cipm_core.robot.support import support_phase_of_contacts
 from cipm_msgs_py.arrays import ReferenceChunk
 
 
@@ -26,37 +21,16 @@ def _walk(model=None):
 
 
 def _rule(plan):
-    return support_phase_of_feet(
-        plan.left_foot_position, plan.left_foot_velocity,
-        plan.right_foot_position, plan.right_foot_velocity,
-    )
-
-
-@pytest.mark.parametrize("model", [CipmParameters(), LipmParameters()])
-def test_rule_is_the_plan_but_for_each_lift_off_sample(model) -> None:
-    """The rule gives the plan's phase except at the first sample of each single support.
-
-    There the swing foot is still on the ground and at rest, so it supports.
-    """
-    plan = _walk(model)
-    phases = _rule(plan)
-    differ = np.nonzero(phases != plan.support_phase)[0]
-    assert len(differ) == 4  # one per single support
-    assert np.all(plan.support_phase[differ - 1] == SupportPhase.DOUBLE)
-    assert np.all(phases[differ] == SupportPhase.DOUBLE)
+    """The one support rule on the plan's flat feet: their contacts (FLAT or SWING)."""
+    return support_phase_of_contacts(plan.left_contact, plan.right_contact)
 
 
 def test_a_raised_or_moving_foot_does_not_support() -> None:
-    """Height or speed above the tolerance makes a foot swing; both feet swinging is DOUBLE."""
+    """Height or speed above the tolerance makes a flat foot swing."""
     ground, rest = np.zeros((1, 3)), np.zeros((1, 3))
-    raised = np.array([[0.0, 0.0, 1e-6]])
-    moving = np.array([[1e-6, 0.0, 0.0]])
-    assert not foot_supports(raised, rest)[0]
-    assert not foot_supports(ground, moving)[0]
+    assert not foot_supports(np.array([[0.0, 0.0, 1e-6]]), rest)[0]
+    assert not foot_supports(ground, np.array([[1e-6, 0.0, 0.0]]))[0]
     assert foot_supports(ground, rest)[0]
-    assert support_phase_of_feet(ground, rest, raised, rest)[0] == SupportPhase.LEFT
-    assert support_phase_of_feet(ground, moving, ground, rest)[0] == SupportPhase.RIGHT
-    assert support_phase_of_feet(raised, rest, ground, moving)[0] == SupportPhase.DOUBLE
 
 
 def test_reference_chunk_phase_is_the_rule() -> None:

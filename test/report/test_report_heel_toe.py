@@ -15,8 +15,8 @@ from cipm_core.gait import (
     plan_walk,
 )
 from cipm_core.gait.foot_motion import HEEL_TOE
-from cipm_core.gait.trajectory import ContactState, SupportPhase, support_phase_of_feet
-from cipm_core.robot.support import support_phase_of_contacts
+from cipm_core.gait.trajectory import ContactState, SupportPhase
+from cipm_core.robot.support import foot_contact_states, support_phase_of_contacts
 from cipm_msgs_py.arrays import LEFT_FOOT, RIGHT_FOOT, ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_from_cdr, reference_chunk_to_cdr
 from cipm_tools.report import (
@@ -35,6 +35,15 @@ def plan(heel_toe: bool) -> WalkTrajectory:
     return plan_walk(gait, CipmParameters(), foot_rotation=HEEL_TOE if heel_toe else None,
                      feasibility=POINT_MASS_ONLY)
 
+
+
+def flat_feet_phase(left_position, left_velocity, right_position, right_velocity):
+    """The one support rule on the feet as if flat (zero pitch), from their poses alone."""
+    zero = np.zeros(len(left_position))
+    return support_phase_of_contacts(
+        foot_contact_states(left_position, left_velocity, zero, zero),
+        foot_contact_states(right_position, right_velocity, zero, zero),
+    )
 
 def run_of(walk: WalkTrajectory) -> RunData:
     """A run whose /gait/reference is ``walk`` in 400-sample chunks, over the wire's bytes."""
@@ -72,7 +81,7 @@ def test_a_foot_on_its_edge_supports_in_the_reports_split() -> None:
     assert np.array_equal(phase, support_phase_of_contacts(walk.left_contact, walk.right_contact))
     on_edge = (left == ContactState.TOE) | (right == ContactState.HEEL)
     assert on_edge.sum() > 100 and np.all(phase[on_edge] == SupportPhase.DOUBLE)
-    naive = support_phase_of_feet(
+    naive = flat_feet_phase(
         run.reference_position[:, LEFT_FOOT], run.reference_velocity[:, LEFT_FOOT],
         run.reference_position[:, RIGHT_FOOT], run.reference_velocity[:, RIGHT_FOOT],
     )
@@ -85,10 +94,10 @@ def test_a_foot_on_its_edge_supports_in_the_reports_split() -> None:
 
 
 def test_flat_feet_keep_the_flat_foot_rule() -> None:
-    """Without pitch the split is support_phase_of_feet's, sample for sample."""
+    """Without pitch the split is the one rule on flat feet, sample for sample."""
     run = run_of(plan(False))
     assert not np.any(run.reference_foot_pitch)
-    expected = support_phase_of_feet(
+    expected = flat_feet_phase(
         run.reference_position[:, LEFT_FOOT], run.reference_velocity[:, LEFT_FOOT],
         run.reference_position[:, RIGHT_FOOT], run.reference_velocity[:, RIGHT_FOOT],
     )

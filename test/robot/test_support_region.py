@@ -17,6 +17,7 @@ from cipm_core.gait import (
 )
 from cipm_core.gait.analysis import convex_hull
 from cipm_core.gait.foot_motion import FootRotationParameters, plan_foot_motion
+from cipm_core.phases import SupportPhase
 from cipm_core.robot import load_robot_description, parse_urdf
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.support import (
@@ -24,12 +25,49 @@ from cipm_core.robot.support import (
     SoleGeometry,
     convex_hull_margin,
     default_sole_geometry,
+    foot_contact_states,
+    support_phase_of_contacts,
     support_region_margin,
     yaw_compensated_sole_pose,
 )
 
 SOLE = default_sole_geometry()
 FLAT, TOE, HEEL, SWING = (int(c) for c in ContactState)
+
+
+def flat_feet_phase(left_position, left_velocity, right_position, right_velocity):
+    """The one support rule on flat feet (zero pitch), from their poses alone."""
+    zero = np.zeros(len(left_position))
+    return support_phase_of_contacts(
+        foot_contact_states(left_position, left_velocity, zero, zero),
+        foot_contact_states(right_position, right_velocity, zero, zero),
+    )
+
+
+@pytest.mark.parametrize("model", [CipmParameters(), LipmParameters()])
+def test_the_rule_is_the_plan_but_for_each_lift_off_sample(model) -> None:
+    """The rule gives the plan's phase except at the first sample of each single support.
+
+    There the swing foot is still on the ground and at rest, so it supports.
+    """
+    gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=4)
+    plan = plan_walk(gait, model, feasibility=POINT_MASS_ONLY)
+    phases = flat_feet_phase(plan.left_foot_position, plan.left_foot_velocity,
+                             plan.right_foot_position, plan.right_foot_velocity)
+    differ = np.nonzero(phases != plan.support_phase)[0]
+    assert len(differ) == 4  # one per single support
+    assert np.all(plan.support_phase[differ - 1] == SupportPhase.DOUBLE)
+    assert np.all(phases[differ] == SupportPhase.DOUBLE)
+
+
+def test_a_raised_or_moving_flat_foot_does_not_support() -> None:
+    """Height or speed above the tolerance makes a foot swing; both feet swinging is DOUBLE."""
+    ground, rest = np.zeros((1, 3)), np.zeros((1, 3))
+    raised = np.array([[0.0, 0.0, 1e-6]])
+    moving = np.array([[1e-6, 0.0, 0.0]])
+    assert flat_feet_phase(ground, rest, raised, rest)[0] == SupportPhase.LEFT
+    assert flat_feet_phase(ground, moving, ground, rest)[0] == SupportPhase.RIGHT
+    assert flat_feet_phase(raised, rest, ground, moving)[0] == SupportPhase.DOUBLE
 
 
 def _margin(point: tuple[float, float], left: tuple[float, float], right: tuple[float, float],
@@ -147,7 +185,6 @@ def test_the_flat_walk_margin_is_that_of_the_flat_support_polygon() -> None:
     Compared where the feet-only support rule agrees with the planner's phase (all but the
     lift-off samples).
     """
-    from cipm_core.gait.trajectory import support_phase_of_feet
     from cipm_core.robot.zmp import support_polygon_margin
 
     walk = plan_walk(GaitParameters(num_steps=4), LipmParameters(), feasibility=POINT_MASS_ONLY)
@@ -156,9 +193,9 @@ def test_the_flat_walk_margin_is_that_of_the_flat_support_polygon() -> None:
     theirs = support_polygon_margin(walk.zmp_reference, walk.left_foot_position,
                                     walk.right_foot_position, walk.support_phase,
                                     (SOLE.length, SOLE.width))
-    same = support_phase_of_feet(walk.left_foot_position, walk.left_foot_velocity,
-                                 walk.right_foot_position, walk.right_foot_velocity
-                                 ) == walk.support_phase
+    same = flat_feet_phase(walk.left_foot_position, walk.left_foot_velocity,
+                           walk.right_foot_position, walk.right_foot_velocity
+                           ) == walk.support_phase
     assert np.count_nonzero(~same) == 4  # the four lift-off samples
     assert np.allclose(ours[same], theirs[same], rtol=0.0, atol=1e-15)
 

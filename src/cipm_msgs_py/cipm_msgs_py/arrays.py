@@ -426,8 +426,9 @@ class ReferenceChunk:
     def support_phase(self) -> NDArray[np.int8]:
         """``SupportPhase`` of each point from both feet's contact states.
 
-        With flat feet this is the one rule of ``support_phase_of_feet``; a foot on its toe or
-        heel edge supports too (``support_phase_of_contacts``).
+        The one support rule (``foot_contact_states``, ``support_phase_of_contacts``): a foot
+        supports when its sole, or the toe or heel edge of a pitched one, is on the ground
+        and at rest.
         """
         return support_phase_of_contacts(self.left_contact, self.right_contact)
 

@@ -29,8 +29,7 @@ Rules (stated once, used everywhere):
       :func:`cipm_core.robot.support.foot_contact_states` and
       :func:`~cipm_core.robot.support.support_phase_of_contacts` (a foot supports when its
       reference sole, or for a pitched foot its toe or heel edge, is on the ground and at
-      rest; with flat feet this is :func:`cipm_core.gait.trajectory.support_phase_of_feet`),
-      the rule the simulator's stabiliser and the energy monitor use too. This uses only
+      rest), the rule the simulator's stabiliser and the energy monitor use too. This uses only
       stamped data, so a bag recorded without sim time works too. Bags without
       ``/gait/reference`` fall back to ``/gait/support_phase`` at its bag timestamps (a
       sample before the first message is double support).
@@ -427,8 +426,7 @@ def support_phase_from_reference(run: RunData) -> NDArray[np.int8]:
     Returns:
         ``SupportPhase`` values, shape (R,), from both feet's contact states
         (:func:`cipm_core.robot.support.support_phase_of_contacts`: a foot on its toe or
-        heel edge supports); with flat feet the phases of
-        :func:`cipm_core.gait.trajectory.support_phase_of_feet`.
+        heel edge supports, a flat one by its sole).
     """
     return support_phase_of_contacts(*reference_contacts(run))
 

@@ -21,62 +21,13 @@ from cipm_core.types import FloatArray
 from cipm_core.validation import float_array, real
 
 
-def support_phase_of_feet(
-    left_foot_position: FloatArray,
-    left_foot_velocity: FloatArray,
-    right_foot_position: FloatArray,
-    right_foot_velocity: FloatArray,
-    tolerance: float = FOOT_AT_REST,
-) -> NDArray[np.int8]:
-    """The support phase of each sample of a reference, from its feet alone.
-
-    The one rule of cipm for every part that sees only the feet (the simulator's stabiliser,
-    the energy monitor's single/double split, the report): a foot supports when its sole is on
-    the ground (height at most ``tolerance``) and at rest (speed at most ``tolerance``). So the
-    lift-off sample (the swing foot still on the ground, at rest) is double support, as is the
-    touchdown sample; the planner's own phase differs only in calling the lift-off sample
-    single support.
-
-    Args:
-        left_foot_position: Left sole position in the world, shape (N, 3) [m].
-        left_foot_velocity: Left sole velocity in the world, shape (N, 3) [m/s].
-        right_foot_position: Right sole position in the world, shape (N, 3) [m].
-        right_foot_velocity: Right sole velocity in the world, shape (N, 3) [m/s].
-        tolerance: Largest height [m] and speed [m/s] of a supporting foot.
-
-    Returns:
-        ``SupportPhase`` values, shape (N,): LEFT when only the left foot supports, RIGHT when
-        only the right one does, DOUBLE otherwise (both, or, never planned, neither).
-
-    Raises:
-        ParameterError: A wrong shape (expected vs got), a non-numeric value, or a
-            tolerance that is not a finite number >= 0 (a NaN sample does not support).
-    """
-    left_foot_position = float_array(
-        "left_foot_position", left_foot_position, (None, 3), finite=False
-    )
-    n = left_foot_position.shape[0]
-    left_foot_velocity = float_array(
-        "left_foot_velocity", left_foot_velocity, (n, 3), finite=False
-    )
-    right_foot_position = float_array(
-        "right_foot_position", right_foot_position, (n, 3), finite=False
-    )
-    right_foot_velocity = float_array(
-        "right_foot_velocity", right_foot_velocity, (n, 3), finite=False
-    )
-    left = foot_supports(left_foot_position, left_foot_velocity, tolerance)
-    right = foot_supports(right_foot_position, right_foot_velocity, tolerance)
-    phase = np.full(left.shape[0], int(SupportPhase.DOUBLE), dtype=np.int8)
-    phase[left & ~right] = int(SupportPhase.LEFT)
-    phase[right & ~left] = int(SupportPhase.RIGHT)
-    return phase
-
-
 def foot_supports(
     foot_position: FloatArray, foot_velocity: FloatArray, tolerance: float = FOOT_AT_REST
 ) -> NDArray[np.bool_]:
-    """Whether a reference foot supports at each sample (:func:`support_phase_of_feet`).
+    """Whether a flat reference foot supports at each sample: sole on the ground and at rest.
+
+    The flat-foot case of :func:`cipm_core.robot.support.foot_contact_states` (FLAT or SWING),
+    the contact a walk's flat feet default to.
 
     Args:
         foot_position: Sole position in the world, shape (N, 3) [m].
@@ -105,7 +56,8 @@ def plan_ends_at_rest(last_phase: int, last_com_velocity: FloatArray) -> bool:
     rest; a reference whose last sample is anything else was cut off in mid-walk.
 
     Args:
-        last_phase: ``SupportPhase`` of the last reference sample (:func:`support_phase_of_feet`).
+        last_phase: ``SupportPhase`` of the last reference sample (from its feet's contact
+            states, :func:`cipm_core.robot.support.support_phase_of_contacts`).
         last_com_velocity: Reference COM velocity at that sample, shape (3,) [m/s].
     """
     speed = float(np.linalg.norm(np.asarray(last_com_velocity, dtype=float)))
@@ -116,7 +68,8 @@ class SupportPhaseTimeline:
     """Support phase by absolute time, from reference chunks that arrive ahead of time.
 
     The bridge (for its stabiliser) and the energy monitor (for its single/double split) keep
-    one each, filled with :func:`support_phase_of_feet` of every reference chunk.
+    one each, filled with the support phase of every reference chunk (its feet's contact
+    states, :func:`cipm_core.robot.support.support_phase_of_contacts`).
     """
 
     _TIME_EPSILON = 1e-9  # [s] sample times that differ by less are the same time

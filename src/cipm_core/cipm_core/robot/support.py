@@ -531,13 +531,13 @@ def foot_contact_states(
 ) -> NDArray[np.int8]:
     """Contact state of a reference foot per sample, from its pose and velocity alone.
 
-    The one rule for every part that sees only the feet (the simulator's stabiliser, the
-    energy monitor's single/double split, the report), the flat-foot rule of
-    :func:`~cipm_core.gait.trajectory.foot_supports` extended to a pitched sole: a foot with
-    zero pitch is FLAT when its sole is on the ground and at rest; a foot pitched toe down
-    (pitch > 0) is TOE when its toe edge is on the ground and at rest (it rotates about that
-    edge), one pitched toe up is HEEL by its heel edge; any other foot is SWING. "On the
-    ground and at rest" means height and speed at most ``tolerance``.
+    With :func:`support_phase_of_contacts` the one support rule of cipm for every part that
+    sees only the feet (the simulator's stabiliser, the energy monitor's single/double split,
+    the report, a reference chunk's phase): a foot with zero pitch is FLAT when its sole is on
+    the ground and at rest; a foot pitched toe down (pitch > 0) is TOE when its toe edge is on
+    the ground and at rest (it rotates about that edge), one pitched toe up is HEEL by its
+    heel edge; any other foot is SWING. "On the ground and at rest" means height and speed at
+    most ``tolerance``.
 
     Args:
         position: Sole-frame origin in the world, shape (N, 3) [m].
@@ -591,8 +591,10 @@ def support_phase_of_contacts(
 
     Returns:
         LEFT when only the left foot touches (any of FLAT, TOE, HEEL), RIGHT when only the
-        right one does, DOUBLE otherwise, shape (N,) int8. With flat feet this is
-        :func:`~cipm_core.gait.trajectory.support_phase_of_feet`.
+        right one does, DOUBLE otherwise, shape (N,) int8. Of :func:`foot_contact_states`:
+        the one support rule (so the lift-off sample, the swing foot still down and at rest,
+        is double support, as is the touchdown sample; the planner's own phase differs only
+        in calling the lift-off sample single support).
 
     Raises:
         ParameterError: A wrong shape or a value that is not a ContactState.
