@@ -6,7 +6,6 @@ with the pitched feet of :func:`cipm_core.gait.foot_motion.plan_foot_motion` put
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from functools import cache
 
@@ -19,7 +18,8 @@ from cipm_core.gait import (
     WalkTrajectory,
     plan_walk,
 )
-from cipm_core.gait.foot_motion import FootRotationParameters, plan_foot_motion
+from cipm_core.gait.foot_motion import FootRotationParameters
+from cipm_core.wholebody.feasibility import with_foot_rotation as with_rotation
 
 CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # (S [m], T [s])
 # The heights every leg reaches with 2 mm to spare with flat feet (test_paper_walks.py too).
@@ -41,19 +41,6 @@ HEEL_TOE = FootRotationParameters(
     heel_strike_before=0.12,
     heel_strike_after=0.12,
 )
-
-
-def with_rotation(walk: WalkTrajectory, rotation: FootRotationParameters) -> WalkTrajectory:
-    """The walk with the pitched feet of ``plan_foot_motion(walk, rotation)``."""
-    motion = plan_foot_motion(walk, rotation)
-    fields = {}
-    for name, foot in (("left", motion.left), ("right", motion.right)):
-        fields[f"{name}_foot_position"] = foot.position
-        fields[f"{name}_foot_velocity"] = foot.velocity
-        fields[f"{name}_foot_pitch"] = foot.pitch
-        fields[f"{name}_foot_pitch_rate"] = foot.pitch_rate
-        fields[f"{name}_contact"] = foot.contact
-    return dataclasses.replace(walk, **fields)
 
 
 @cache
