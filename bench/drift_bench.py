@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cipm_core.fairness import fair_heights
+from cipm_core.gait import POINT_MASS_ONLY
+from cipm_core.gait.feedback import STATE_SOURCES
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
 from cipm_core.robot.description import JOINT_NAMES
@@ -55,7 +57,8 @@ def run_case(case: DriftCase) -> dict[str, object]:
         settings=ClosedLoopSettings(feedback=case.feedback, state_source=case.source),  # type: ignore[arg-type]
     )
     com = result.com_position
-    nominal = plan_walk(gait, case.model).com_position  # the command: the walk as planned
+    # The command: the walk as planned.
+    nominal = plan_walk(gait, case.model, feasibility=POINT_MASS_ONLY).com_position
     commanded = float(nominal[-1, 0] - nominal[0, 0])
     walked = float(com[-1, 0] - com[0, 0])
     period = int(round(gait.step_period / result.dt))
@@ -85,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--models", default="lipm,cipm,ipm")
-    parser.add_argument("--source", default="estimator", choices=("estimator", "ground_truth"))
+    parser.add_argument("--source", default="estimator", choices=STATE_SOURCES)
     parser.add_argument("--workers", type=int, default=None)
     args = parser.parse_args(argv)
     models = tuple(m for m in args.models.split(",") if m)

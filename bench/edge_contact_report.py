@@ -45,18 +45,17 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cipm_core.gait import GaitParameters, model_parameters, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, model_parameters, plan_walk
 from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.gait.trajectory import ContactState, WalkTrajectory
 from cipm_core.robot import RobotKinematics, load_robot_description
 from cipm_core.robot.description import default_urdf_path
-from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
+from cipm_core.rotations import quaternion_to_matrix, roll_pitch_yaw, yaw_of_quaternion
+from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 from cipm_sim_bridge.backend import (
     HEEL_TOE_FOOT_SPINNING_FRICTION,
     JointCommand,
     SimulationConfig,
-    quaternion_to_matrix,
-    quaternion_to_roll_pitch_yaw,
 )
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer
@@ -154,7 +153,7 @@ def run(
             observation = backend.step(JointCommand(targets, velocities))
             torque += float(np.sum(np.abs(observation.joint_torques))) * backend.dt
             orientation = observation.base_orientation_in_world
-            roll, body_pitch, _ = quaternion_to_roll_pitch_yaw(orientation)
+            roll, body_pitch, _ = roll_pitch_yaw(orientation)
             tilt = max(tilt, abs(roll), abs(body_pitch))
             if tilt > math.radians(15.0):
                 failure = f"fell at t = {observation.time:.2f} s"
@@ -175,7 +174,7 @@ def run(
                 rows[state].append(
                     (len(forces), int(np.count_nonzero(forces > 0.0)), float(forces.sum()), error)
                 )
-        yaw = quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)[2]
+        yaw = yaw_of_quaternion(observation.base_orientation_in_world)
         planned = float(plan.pelvis_position[-1, 0] - plan.pelvis_position[0, 0])
         walked = float(observation.base_position_in_world[0] - plan.pelvis_position[0, 0])
     summary = {
@@ -213,7 +212,8 @@ def push_sweep(models: list[str], speeds: list[str], kinematics: RobotKinematics
         gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
         for model in models:
             for feet, rotation in (("flat", None), ("heel-toe", HEEL_TOE)):
-                walk = plan_walk(gait, model_parameters(model), foot_rotation=rotation)
+                walk = plan_walk(gait, model_parameters(model), foot_rotation=rotation,
+                                 feasibility=POINT_MASS_ONLY)
                 plan = solve_walk_trajectory_ik(kinematics, walk)
                 middle = walk.time[0] + walk.duration / 2
                 cells = []
@@ -260,8 +260,9 @@ def main() -> None:
             for model in args.models.split(","):
                 parameters = model_parameters(model)
                 walks = {
-                    False: plan_walk(gait, parameters),
-                    True: plan_walk(gait, parameters, foot_rotation=HEEL_TOE),
+                    False: plan_walk(gait, parameters, feasibility=POINT_MASS_ONLY),
+                    True: plan_walk(gait, parameters, foot_rotation=HEEL_TOE,
+                                    feasibility=POINT_MASS_ONLY),
                 }
                 for variant in variants:
                     summary, stats = run(walks[variant.heel_toe], variant, kinematics)

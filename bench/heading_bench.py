@@ -50,8 +50,9 @@ import sys
 import numpy as np
 
 from cipm_core.fairness import fair_heights
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait import feedback as feedback_module
-from cipm_core.gait.feedback import FeedbackSettings
+from cipm_core.gait.feedback import STATE_SOURCES, FeedbackSettings
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
 from cipm_core.gait.step_adjustment import MeasuredState, StepAdjuster, StepAdjustmentSettings
@@ -107,7 +108,7 @@ def run_case(name: str, model: ModelParameters, feedback: bool, steps: int,
     com = result.com_position
     yaw = np.degrees(result.base_roll_pitch_yaw[:, 2])
     t = result.time
-    nominal = plan_walk(gait, model).com_position
+    nominal = plan_walk(gait, model, feasibility=POINT_MASS_ONLY).com_position
     commanded = float(nominal[-1, 0] - nominal[0, 0])
     walked = float(com[-1, 0] - com[0, 0])
     idx = [int(np.searchsorted(t, x)) for x in np.arange(0.0, t[-1], 3.0)]
@@ -151,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--side-step-limit", type=float, default=0.0)
     parser.add_argument("--solver-iterations", type=int, default=50,
                         help="PyBullet solver iterations per step (the simulator's default 50)")
-    parser.add_argument("--source", default="estimator", choices=("estimator", "ground_truth"))
+    parser.add_argument("--source", default="estimator", choices=STATE_SOURCES)
     args = parser.parse_args(argv)
     models = tuple(m for m in args.models.split(",") if m)
     modes = [m for m in args.modes.split(",") if m]

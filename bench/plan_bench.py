@@ -32,6 +32,7 @@ import time
 import numpy as np
 
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     GaitPlanner,
@@ -45,7 +46,7 @@ from cipm_core.gait.pattern import _STEADY_CACHE
 from cipm_core.gait.step_adjustment import MeasuredState, StepAdjuster, move_landing
 from cipm_core.gait.trajectory import SupportPhase
 from cipm_core.robot import RobotKinematics, load_robot_description
-from cipm_core.robot.feasibility import RobotFeasibility
+from cipm_core.wholebody.feasibility import RobotFeasibility
 
 
 def median_step_ms(
@@ -70,7 +71,7 @@ def median_step_ms(
 def median_replan_ms(model: ModelParameters, repeats: int) -> tuple[float, float]:
     """(decide + bend the current step, + plan the next step) [ms], medians."""
     gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=40)
-    walk = OnlineWalk(gait, model, 0.0, steps_ahead=2)
+    walk = OnlineWalk(gait, model, 0.0, steps_ahead=2, feasibility=POINT_MASS_ONLY)
     walk.advance(6.0)
     step, k = 6, 200
     chunk = walk.chunk_of(step)

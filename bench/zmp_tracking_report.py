@@ -41,17 +41,15 @@ import time
 import numpy as np
 
 from cipm_core.fairness import fair_heights
-from cipm_core.gait import GaitParameters, SupportPhase, WalkTrajectory, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, SupportPhase, WalkTrajectory, plan_walk
 from cipm_core.robot import (
     RobotKinematics,
-    ZmpTrackingParameters,
     load_robot_description,
     multibody_zmp,
-    solve_walk_trajectory_ik,
     support_polygon_margin,
-    track_walk_zmp,
 )
-from cipm_core.robot.walk_ik import WalkJointPlan
+from cipm_core.wholebody import ZmpTrackingParameters, solve_walk_trajectory_ik, track_walk_zmp
+from cipm_core.wholebody.walk_ik import WalkJointPlan
 from cipm_tools.offline_walk import WalkResult, run_planned_walk
 
 CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # (S [m], T [s])
@@ -145,7 +143,7 @@ def main() -> None:
         print(f"{case}: fairness rule in {time.perf_counter() - started:.1f} s")
         print(fair.describe())
         for model in MODELS:
-            plan = plan_walk(gait, fair.parameters(model))
+            plan = plan_walk(gait, fair.parameters(model), feasibility=POINT_MASS_ONLY)
             plain = solve_walk_trajectory_ik(kinematics, plan)
             started = time.perf_counter()
             tracking = track_walk_zmp(kinematics, plan, params)

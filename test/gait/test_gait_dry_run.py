@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
-from cipm_core.gait import CipmParameters, GaitParameters, LipmParameters
+from cipm_core.gait import POINT_MASS_ONLY, CipmParameters, GaitParameters, LipmParameters
 from cipm_core.gait.dry_run import (
     WalkChange,
     apply_change,
@@ -20,13 +20,14 @@ GAIT = GaitParameters(num_steps=8)
 
 
 def _steps_walk() -> OnlineWalk:
-    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0)
+    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, feasibility=POINT_MASS_ONLY)
     walk.advance(0.0)  # steps 0 and 1 planned
     return walk
 
 
 def _velocity_walk(speed: float = 0.1) -> OnlineWalk:
-    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, steps_ahead=1, continuous=True)
+    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, steps_ahead=1, continuous=True,
+                          feasibility=POINT_MASS_ONLY)
     walk.command_velocity(speed, 0.0)
     walk.advance(3.0)
     return walk
@@ -90,7 +91,8 @@ def test_a_refused_change_leaves_the_robot_check_as_it_was() -> None:
 
 def test_a_walk_that_is_over_takes_no_change() -> None:
     """Nothing more is planned: any change is refused, saying so."""
-    walk = OnlineWalk(GaitParameters(num_steps=2), CipmParameters(), start_time=0.0)
+    walk = OnlineWalk(GaitParameters(num_steps=2), CipmParameters(), start_time=0.0,
+                          feasibility=POINT_MASS_ONLY)
     walk.advance(100.0)
     assert walk.finished
     with pytest.raises(ParameterError, match="the walk is over"):
@@ -99,7 +101,8 @@ def test_a_walk_that_is_over_takes_no_change() -> None:
 
 def test_velocity_mode_keeps_the_commanded_speed_over_a_new_period() -> None:
     """gait_keeping_step: the walk's speed and side speed at the new step period."""
-    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, continuous=True)
+    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, continuous=True,
+                          feasibility=POINT_MASS_ONLY)
     walk.command_velocity(0.1, 0.004)
     walk.advance(2.0)
     faster = dataclasses.replace(GAIT, step_period=0.7)
@@ -113,7 +116,8 @@ def test_velocity_mode_keeps_the_commanded_speed_over_a_new_period() -> None:
 
 def test_velocity_mode_refuses_a_side_step_the_new_double_support_cannot_carry() -> None:
     """The kept side step must fit the side-step limit of the new double support."""
-    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, continuous=True)
+    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, continuous=True,
+                          feasibility=POINT_MASS_ONLY)
     walk.command_velocity(0.1, 0.006)  # 4.8 mm of the 5.1 mm allowed at T_dsp = 0.16 s
     walk.advance(2.0)
     with pytest.raises(ParameterError, match="side step 4.8 mm"):
@@ -150,7 +154,8 @@ def test_a_period_change_during_a_speed_ramp_keeps_the_commanded_speed() -> None
 
 def test_no_change_while_a_set_off_is_pending() -> None:
     """Standing with a commanded set-off not planned yet: refused (it would be dropped)."""
-    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, steps_ahead=1, continuous=True)
+    walk = OnlineWalk(GAIT, CipmParameters(), start_time=0.0, steps_ahead=1, continuous=True,
+                          feasibility=POINT_MASS_ONLY)
     walk.advance(0.5)
     walk.command_velocity(0.1, 0.0)
     taller = WalkChange(gait=dataclasses.replace(GAIT, swing_height=0.03))

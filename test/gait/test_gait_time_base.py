@@ -1,4 +1,7 @@
-"""The planner's time base: every boundary is a sample index; numbers are Python numbers."""
+"""The planner's time base: every boundary is a sample index; numbers are Python numbers.
+
+The subject is the point-mass plan: the robot check is off (POINT_MASS_ONLY).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +11,14 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import ParameterError
-from cipm_core.gait import CipmParameters, GaitParameters, GaitPlanner, LipmParameters, plan_walk
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    CipmParameters,
+    GaitParameters,
+    GaitPlanner,
+    LipmParameters,
+    plan_walk,
+)
 from cipm_core.gait.pattern import walk_samples
 
 
@@ -30,7 +40,7 @@ def test_a_long_walk_ends_at_rest_on_its_planned_sample(num_steps: int) -> None:
     lost a sample and the COM was still moving at the end.
     """
     gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=num_steps)
-    planner = GaitPlanner(gait, CipmParameters())
+    planner = GaitPlanner(gait, CipmParameters(), feasibility=POINT_MASS_ONLY)
     samples, landings, last = _plan_to_the_end(planner)
     assert samples == walk_samples(gait)
     assert landings == list(range(num_steps))
@@ -49,7 +59,7 @@ def test_a_late_step_length_change_adds_no_landing(num_steps: int) -> None:
     """
     gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=num_steps)
     for at in range(num_steps - 3, num_steps + 1):
-        planner = GaitPlanner(gait, CipmParameters())
+        planner = GaitPlanner(gait, CipmParameters(), feasibility=POINT_MASS_ONLY)
         landings: list[int] = []
         last = None
         while not planner.finished:
@@ -81,7 +91,7 @@ def test_numpy_scalars_are_stored_as_python_numbers() -> None:
 def test_a_float32_step_period_walk_ends_at_rest() -> None:
     """A walk whose durations came as numpy.float32 ends at rest with every sample."""
     gait = GaitParameters(step_period=np.float32(0.1), num_steps=10)
-    walk = plan_walk(gait, CipmParameters())
+    walk = plan_walk(gait, CipmParameters(), feasibility=POINT_MASS_ONLY)
     assert len(walk) == walk_samples(gait)
     assert np.max(np.abs(walk.com_velocity[-1])) < 1e-12
 
@@ -106,5 +116,7 @@ def test_a_phase_off_the_sample_grid_is_refused_with_the_nearest_durations() -> 
 def test_a_start_time_where_the_grid_is_not_exact_is_refused() -> None:
     """At 1e9 s float seconds are 1.2e-7 s apart: the 2 ms grid would drift, so it is refused."""
     with pytest.raises(ParameterError, match="too far from 0"):
-        GaitPlanner(GaitParameters(), CipmParameters(), start_time=1e9)
-    GaitPlanner(GaitParameters(), CipmParameters(), start_time=1e6)  # 1.2e-10 s apart: exact
+        GaitPlanner(GaitParameters(), CipmParameters(), start_time=1e9,
+                    feasibility=POINT_MASS_ONLY)
+    GaitPlanner(GaitParameters(), CipmParameters(), start_time=1e6,  # 1.2e-10 s apart: exact
+                feasibility=POINT_MASS_ONLY)

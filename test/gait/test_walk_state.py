@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cipm_core.gait import CipmParameters, GaitParameters
+from cipm_core.gait import POINT_MASS_ONLY, CipmParameters, GaitParameters
 from cipm_core.gait.foot_motion import HEEL_TOE
 from cipm_core.gait.online import OnlineWalk
 from cipm_core.gait.walk_state import (
@@ -48,7 +48,8 @@ def test_every_state_and_command_has_a_rule() -> None:
 
 def _walk(continuous: bool = False, steps: int = 6) -> OnlineWalk:
     gait = GaitParameters(step_length=0.1, step_period=0.8, num_steps=steps)
-    return OnlineWalk(gait, CipmParameters(), 0.0, steps_ahead=1, continuous=continuous)
+    return OnlineWalk(gait, CipmParameters(), 0.0, steps_ahead=1, continuous=continuous,
+                      feasibility=POINT_MASS_ONLY)
 
 
 def test_a_fixed_walk_goes_through_its_states_in_order() -> None:
@@ -165,7 +166,7 @@ def test_an_adjustment_after_a_rejections_stop_plans_the_closing_step() -> None:
     """
     gait = GaitParameters(step_length=0.12, step_period=0.6, num_steps=3, dt=0.01)
     walk = OnlineWalk(gait, CipmParameters(), 0.0, steps_ahead=1,
-                      foot_rotation=HEEL_TOE)
+                      foot_rotation=HEEL_TOE, feasibility=POINT_MASS_ONLY)
     walk.advance(0.75)
     assert walk.handle(Rejection(1, "beyond the knee limit"), 0.75).accepted
     own = next(f for f in walk.chunk_of(0).footsteps if f.index == 0)  # type: ignore[union-attr]

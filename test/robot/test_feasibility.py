@@ -1,4 +1,4 @@
-"""Robot-true feasibility (cipm_core.robot.feasibility).
+"""Robot-true feasibility (cipm_core.wholebody.feasibility).
 
 The property: over a grid of h / r values around each model's limit, for flat
 and heel-toe feet and both paper speeds, the check accepts a walk if and only if the
@@ -16,11 +16,17 @@ from heel_toe_walks import HEEL_TOE, ROBOT_HEIGHTS, with_rotation
 
 from cipm_core.errors import InfeasibleStepError, JointLimitError, ParameterError, UnreachableError
 from cipm_core.fairness import FairnessRule
-from cipm_core.gait import GaitParameters, GaitPlanner, model_parameters, plan_walk
+from cipm_core.gait import (
+    POINT_MASS_ONLY,
+    GaitParameters,
+    GaitPlanner,
+    model_parameters,
+    plan_walk,
+)
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.pattern import validate_reach
 from cipm_core.gait.registry import make_model
-from cipm_core.robot.feasibility import (
+from cipm_core.wholebody.feasibility import (
     KINDS,
     KNEE_MARGIN,
     TEMPLATE_STEPS,
@@ -32,7 +38,7 @@ from cipm_core.robot.feasibility import (
     require_feasible,
     template_gait,
 )
-from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
+from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 
 CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # (S [m], T [s])
 GAITS = {"flat": None, "heel-toe": HEEL_TOE}
@@ -62,7 +68,8 @@ def gait_of(case: str, num_steps: int = 20) -> GaitParameters:
 
 
 def walk_of(case: str, model: str, value: float, gait: str, num_steps: int):
-    walk = plan_walk(gait_of(case, num_steps), model_parameters(model, value))
+    walk = plan_walk(gait_of(case, num_steps), model_parameters(model, value),
+                     feasibility=POINT_MASS_ONLY)
     return walk if GAITS[gait] is None else with_rotation(walk, GAITS[gait])
 
 
@@ -121,7 +128,8 @@ def test_the_template_walk_judges_a_long_walk(model, check, case, model_name, ga
 def test_check_gait_is_the_chunk_checks_of_the_template(model, check):
     """check_gait_feasibility plans the template and merges its chunks' verdicts."""
     gait, parameters = gait_of("fast"), model_parameters("cipm", 0.2075)
-    walk = with_rotation(plan_walk(template_gait(gait), parameters), HEEL_TOE)
+    walk = with_rotation(plan_walk(template_gait(gait), parameters,
+                                   feasibility=POINT_MASS_ONLY), HEEL_TOE)
     merged = merge_results([check_walk_feasibility(model, c) for c in chunks_of(walk)])
     assert check_gait_feasibility(model, gait, parameters, HEEL_TOE) == merged
     assert check.check_gait(gait, parameters, HEEL_TOE) == merged
@@ -131,11 +139,11 @@ def test_check_gait_is_the_chunk_checks_of_the_template(model, check):
 def test_chunks_of_a_walk_are_the_planners_chunks():
     """chunks_of cuts a planned walk exactly into the GaitPlanner's chunks."""
     gait = gait_of("slow", 5)
-    planner = GaitPlanner(gait, ROBOT_HEIGHTS["lipm"])
+    planner = GaitPlanner(gait, ROBOT_HEIGHTS["lipm"], feasibility=POINT_MASS_ONLY)
     planned = []
     while not planner.finished:
         planned.append(planner.plan_next_chunk())
-    cut = chunks_of(plan_walk(gait, ROBOT_HEIGHTS["lipm"]))
+    cut = chunks_of(plan_walk(gait, ROBOT_HEIGHTS["lipm"], feasibility=POINT_MASS_ONLY))
     assert len(cut) == len(planned)
     for mine, theirs in zip(cut, planned, strict=True):
         assert np.array_equal(mine.time, theirs.time)

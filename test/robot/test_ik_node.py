@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from cipm_core.errors import MessageError, ParameterError
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_planner.ik_node import (
@@ -45,7 +46,7 @@ def test_solve_reference_chunk_keeps_times_and_reaches_the_feet(model):
     commands = solve_reference_chunk(model, chunk, IkNodeParameters())
     assert commands.start_time == chunk.start_time
     np.testing.assert_array_equal(commands.time_from_start, chunk.time_from_start)
-    from cipm_core.robot.walk_ik import place_pelvis
+    from cipm_core.wholebody.walk_ik import place_pelvis
 
     pelvis, _ = place_pelvis(
         model, chunk.com_position, chunk.left_foot_position, chunk.right_foot_position
@@ -64,7 +65,7 @@ def test_a_pitched_reference_chunk_is_solved_with_its_foot_pitch(model):
     """
     from heel_toe_walks import paper_walk
 
-    from cipm_core.robot.walk_ik import solve_walk_ik
+    from cipm_core.wholebody.walk_ik import solve_walk_ik
 
     walk = paper_walk("cipm", "slow", heel_toe=True)
     rows = slice(400, 700)  # the first heel-strike and the toe-off after it
@@ -109,7 +110,7 @@ def planner_chunks(num_steps: int = 3) -> list[ReferenceChunk]:
     planner = GaitPlanner(
         GaitParameters(step_length=0.12, step_period=0.6, num_steps=num_steps),
         LipmParameters(com_height=0.205),
-        start_time=1.0,
+        start_time=1.0, feasibility=POINT_MASS_ONLY,
     )
     chunks = []
     while not planner.finished:
@@ -122,7 +123,8 @@ def test_tracked_chunks_keep_the_multibody_zmp_on_the_plan(model):
 
     Within 0.5 mm of the planned ZMP in single support, each chunk handing over to the next.
     """
-    from cipm_core.robot import multibody_zmp, solve_walk_ik
+    from cipm_core.robot import multibody_zmp
+    from cipm_core.wholebody import solve_walk_ik
 
     chunks = planner_chunks()
     parameters = IkNodeParameters(multibody_zmp_tracking=True)
@@ -157,9 +159,9 @@ def test_node_parameters_reject_bad_values():
 def ik_node(ros_context: Any) -> Iterator[Any]:
     from rclpy.parameter import Parameter
 
-    from cipm_planner.ik_node import make_node
+    from cipm_planner.ik_node import IkNode
 
-    node = make_node(
+    node = IkNode(
         context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)]
     )
     yield node

@@ -2,7 +2,7 @@
 
 Each pitched sole target is turned by the foot yaw its 5-DOF leg needs about the edge it
 stands on or turns about, inside the whole-body COM placement
-(cipm_core.robot.walk_ik, docs/design.md section 9).
+(cipm_core.wholebody.walk_ik, docs/design.md section 9).
 """
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ import pytest
 from heel_toe_walks import IDS, KEYS, ROBOT_HEIGHTS, paper_walk, with_rotation
 
 from cipm_core.errors import JointLimitError, ParameterError
-from cipm_core.gait import GaitParameters, plan_walk
+from cipm_core.gait import POINT_MASS_ONLY, GaitParameters, plan_walk
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.trajectory import ContactState
 from cipm_core.robot.kinematics import rotation_y
 from cipm_core.robot.support import default_sole_geometry, sole_pivot_x
-from cipm_core.robot.walk_ik import (
+from cipm_core.wholebody.walk_ik import (
     leg_reach_margin,
     place_pelvis,
     solve_walk_ik,
@@ -181,7 +181,7 @@ def test_a_rotation_window_too_short_for_the_joints_raises_joint_limit_error(mod
         toe_off_before=0.05, toe_off_after=0.05, heel_strike_before=0.05,
         heel_strike_after=0.05,
     )
-    walk = with_rotation(plan_walk(gait, ROBOT_HEIGHTS["cipm"]), fast)
+    walk = with_rotation(plan_walk(gait, ROBOT_HEIGHTS["cipm"], feasibility=POINT_MASS_ONLY), fast)
     pattern = (r"[lr]_(hip_roll|hip_pitch|knee|ankle_pitch|ankle_roll) velocity -?\d+\.\d+ "
                r"rad/s at sample \d+ \(t = \d+\.\d{4} s\) exceeds its limit 10\.000 rad/s")
     with pytest.raises(JointLimitError, match=pattern):

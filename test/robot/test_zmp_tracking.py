@@ -1,4 +1,4 @@
-"""Tests of cipm_core.robot.zmp_tracking: the COM reference corrected for the multibody ZMP.
+"""Tests of cipm_core.wholebody.zmp_tracking: the COM reference corrected for the multibody ZMP.
 
 The walks are the paper's two speeds with 4 steps (setting off, two steady steps, closing) at
 the heights of test_paper_walks; the steady steps repeat, so a longer walk adds nothing.
@@ -14,6 +14,7 @@ import pytest
 from cipm_core.constants import GRAVITY
 from cipm_core.errors import ParameterError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     GaitPlanner,
@@ -23,16 +24,15 @@ from cipm_core.gait import (
     plan_walk,
     point_mass_zmp,
 )
-from cipm_core.robot import (
+from cipm_core.robot import load_robot_description, multibody_zmp
+from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.wholebody import (
     WalkZmpTracking,
     ZmpTrackingParameters,
-    load_robot_description,
-    multibody_zmp,
     solve_walk_trajectory_ik,
     track_multibody_zmp,
     track_walk_zmp,
 )
-from cipm_core.robot.kinematics import RobotKinematics
 
 CASES = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # the paper's (S [m], T [s])
 HEIGHTS = {
@@ -56,7 +56,7 @@ def chunks(model: str, case: str) -> tuple[WalkTrajectory, ...]:
     step_length, step_period = CASES[case]
     planner = GaitPlanner(
         GaitParameters(step_length=step_length, step_period=step_period, num_steps=4),
-        HEIGHTS[model],
+        HEIGHTS[model], feasibility=POINT_MASS_ONLY,
     )
     parts = []
     while not planner.finished:
@@ -104,7 +104,7 @@ def test_heel_toe_walk_tracking_keeps_the_multibody_zmp_on_the_plan(case):
     step_length, step_period = CASES[case]
     plan = plan_walk(
         GaitParameters(step_length=step_length, step_period=step_period, num_steps=4),
-        HEIGHTS["cipm"], foot_rotation=HEEL_TOE,
+        HEIGHTS["cipm"], foot_rotation=HEEL_TOE, feasibility=POINT_MASS_ONLY,
     )
     assert not plan.flat_feet
     assert single_support_error(plan, plan) > 0.015

@@ -14,6 +14,7 @@ import pytest
 
 from cipm_core.errors import ParameterError
 from cipm_core.gait import (
+    POINT_MASS_ONLY,
     CipmParameters,
     GaitParameters,
     IpmParameters,
@@ -23,8 +24,8 @@ from cipm_core.gait import (
 )
 from cipm_core.robot import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
-from cipm_core.robot.zmp_tracking import ZmpTrackingParameters
+from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.wholebody.zmp_tracking import ZmpTrackingParameters
 from cipm_sim_bridge.backend import ExternalPush, SimulationConfig
 from cipm_sim_bridge.stabilizer import StabilizerConfig
 from cipm_tools.offline_walk import WalkResult, run_planned_walk, run_walk
@@ -45,7 +46,7 @@ def planned(model: str, speed: str) -> tuple[WalkTrajectory, WalkJointPlan]:
     """The 20-step walk of the model at the speed (default heights), and its IK."""
     step_length, step_period = SPEEDS[speed]
     gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
-    plan = plan_walk(gait, MODELS[model]())
+    plan = plan_walk(gait, MODELS[model](), feasibility=POINT_MASS_ONLY)
     return plan, solve_walk_trajectory_ik(kinematics(), plan)
 
 

@@ -46,6 +46,7 @@ import numpy as np
 from cipm_core.errors import CipmError, InfeasibleStepError, JointLimitError, ParameterError
 from cipm_core.gait import (
     MODELS,
+    POINT_MASS_ONLY,
     GaitParameters,
     ModelParameters,
     SupportPhase,
@@ -54,8 +55,9 @@ from cipm_core.gait import (
     plan_walk,
 )
 from cipm_core.gait.foot_motion import FootRotationParameters
-from cipm_core.robot import RobotKinematics, load_robot_description, solve_walk_trajectory_ik
-from cipm_core.robot.feasibility import KNEE_MARGIN, smallest_knee_bend
+from cipm_core.robot import RobotKinematics, load_robot_description
+from cipm_core.wholebody import solve_walk_trajectory_ik
+from cipm_core.wholebody.feasibility import KNEE_MARGIN, smallest_knee_bend
 
 _LIMIT_SEARCH = 0.03  # [m] how far below the knee-margin height the joint-limit search goes
 
@@ -217,7 +219,7 @@ def knee_statistics(
         its URDF limit (the walk is evaluated all the same).
     """
     try:
-        walk = plan_walk(gait, model, foot_rotation=foot_rotation)
+        walk = plan_walk(gait, model, foot_rotation=foot_rotation, feasibility=POINT_MASS_ONLY)
         joints = solve_walk_trajectory_ik(kinematics, walk, check_limits=False)
     except CipmError as err:
         return KneeStatistics(-math.inf, math.nan, math.nan, reason=f"{type(err).__name__}: {err}")

@@ -17,9 +17,8 @@ from numpy.typing import ArrayLike, NDArray
 from cipm_core.errors import MessageError
 from cipm_core.gait.trajectory import WalkTrajectory, plan_ends_at_rest
 from cipm_core.robot.support import foot_contact_states, support_phase_of_contacts
+from cipm_core.types import FloatArray
 from cipm_msgs_py.names import JOINT_NAMES, NUM_JOINTS, REFERENCE_POINT_NAMES
-
-FloatArray = NDArray[np.float64]
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
 _INT32_MAX = 2**31 - 1
@@ -427,8 +426,9 @@ class ReferenceChunk:
     def support_phase(self) -> NDArray[np.int8]:
         """``SupportPhase`` of each point from both feet's contact states.
 
-        With flat feet this is the one rule of ``support_phase_of_feet``; a foot on its toe or
-        heel edge supports too (``support_phase_of_contacts``).
+        The one support rule (``foot_contact_states``, ``support_phase_of_contacts``): a foot
+        supports when its sole, or the toe or heel edge of a pitched one, is on the ground
+        and at rest.
         """
         return support_phase_of_contacts(self.left_contact, self.right_contact)
 

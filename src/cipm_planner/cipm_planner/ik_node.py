@@ -11,13 +11,13 @@ Publishes:
     the planner replans that step (docs/contract.md); the same status on ``/diagnostics``.
 
 Each chunk is solved in one library call (:func:`solve_reference_chunk`, which wraps
-:func:`cipm_core.robot.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
+:func:`cipm_core.wholebody.walk_ik.solve_walk_ik`: pelvis placed so the whole-body COM
 follows the reference, analytic leg IK, velocities by differentiation, URDF limits checked).
 A pitched foot (the chunk's foot pitch, heel-strike and toe-off) is solved with its pitch,
 turned by the foot yaw its leg needs about the edge it stands on or turns about.
 
 With ``multibody_zmp_tracking`` on (default off), the chunk's COM reference is corrected
-first (:func:`track_reference_chunk`, :mod:`cipm_core.robot.zmp_tracking`) so that the
+first (:func:`track_reference_chunk`, :mod:`cipm_core.wholebody.zmp_tracking`) so that the
 multibody ZMP of the IK motion follows the planned ZMP; the correction of one chunk hands over
 to the next one that starts one dt after it (docs/design.md section 11).
 A malformed chunk (NaN, wrong names or counts, uneven sampling, start in the past) or one
@@ -54,8 +54,8 @@ from cipm_core.errors import (
 )
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import solve_walk_ik
-from cipm_core.robot.zmp_tracking import (
+from cipm_core.wholebody.walk_ik import solve_walk_ik
+from cipm_core.wholebody.zmp_tracking import (
     ZmpTrackingParameters,
     ZmpTrackingResult,
     track_multibody_zmp,
@@ -402,23 +402,6 @@ class IkNode(Node):
             self._rejections_pub.publish(report)
         self._diagnostics_pub.publish(report)
 
-def make_node(
-    *,
-    context: Context | None = None,
-    parameter_overrides: list[Parameter] | None = None,
-) -> IkNode:
-    """Create an IK node (rclpy must be initialised).
-
-    Args:
-        context: rclpy context; the default one if None.
-        parameter_overrides: Start-up parameter values (besides the command line's).
-
-    Returns:
-        The node.
-    """
-    return IkNode(context=context, parameter_overrides=parameter_overrides)
-
-
 def main(args: list[str] | None = None) -> int:
     """Run the IK node until SIGINT/SIGTERM or an external shutdown, then exit 0.
 
@@ -428,7 +411,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    return run_node(make_node, args)
+    return run_node(IkNode, args)
 
 if __name__ == "__main__":
     raise SystemExit(main())

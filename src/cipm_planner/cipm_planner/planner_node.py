@@ -77,7 +77,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -93,7 +92,8 @@ from std_msgs.msg import Header, UInt8
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
+from cipm_core.errors import CipmError, InfeasibleStepError, MessageError, ParameterError
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait.dry_run import (
     KEEP,
     ChangeOutcome,
@@ -102,7 +102,7 @@ from cipm_core.gait.dry_run import (
     check_change,
     gait_keeping_step,
 )
-from cipm_core.gait.feedback import FeedbackLoop, FeedbackSettings
+from cipm_core.gait.feedback import STATE_SOURCES, FeedbackLoop, FeedbackSettings
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.online import OnlineWalk, Recovery, RecoveryEvent
 from cipm_core.gait.parameters import (
@@ -118,9 +118,10 @@ from cipm_core.gait.registry import MODEL_NAMES, make_model
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description, load_robot_dimensions
 from cipm_core.robot.estimation import OrientationFilter, StateEstimator
-from cipm_core.robot.feasibility import KNEE_MARGIN, RobotFeasibility
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import solve_walk_trajectory_ik
+from cipm_core.rotations import yaw_of_quaternion
+from cipm_core.wholebody.feasibility import KNEE_MARGIN, RobotFeasibility
+from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import chunk_key
@@ -133,13 +134,11 @@ ROBOT_FACT_PARAMETERS = tuple(f"gait.{name}" for name in ROBOT_FACT_FIELDS)
 # Read at start-up only (the closed loop is built once): read-only, so a set is refused.
 FEEDBACK_SETUP_PARAMETERS = ("feedback.enabled", "feedback.state_source",
                              *flatten_dataclass(FeedbackSettings(), "feedback.loop"))
-STATE_SOURCES = ("estimator", "ground_truth")
 _KEPT_CHUNK_KEYS = 64  # chunk keys kept for rejections (the IK answers within a few chunks)
 _PAIRING = 64  # unpaired /joint_states or /imu/data samples kept while waiting for the other
 # A joint state whose attitude has not come when a joint state this much newer arrives is
 # given up (no IMU: fallback, and the feedback stamp goes on; below feedback_max_lag) [s].
 _PAIRING_WAIT = 0.005
-_STAMP = struct.Struct("<iI")  # header.stamp at the start of a serialized message's CDR body
 
 
 @dataclass(frozen=True)
@@ -186,9 +185,6 @@ class PlannerFeedbackParameters:
             raise ParameterError(f"feedback.replan_delay {self.replan_delay} s must be >= 0")
 
 
-WALK_MODES = ("steps", "velocity")
-
-
 @dataclass(frozen=True)
 class PlannerNodeParameters:
     """Parameters of the planner node.
@@ -233,9 +229,9 @@ class PlannerNodeParameters:
     feedback: PlannerFeedbackParameters = field(default_factory=PlannerFeedbackParameters)
 
     def __post_init__(self) -> None:
-        if self.walk_mode not in WALK_MODES:
+        if self.walk_mode not in names.WALK_MODES:
             raise ParameterError(
-                f"walk_mode {self.walk_mode!r} is not one of {', '.join(WALK_MODES)}"
+                f"walk_mode {self.walk_mode!r} is not one of {', '.join(names.WALK_MODES)}"
             )
         if self.model not in MODEL_NAMES:
             raise ParameterError(f"model {self.model!r} is not one of {', '.join(MODEL_NAMES)}")
@@ -256,7 +252,8 @@ class PlannerNodeParameters:
             raise ParameterError(str(error)) from error
         try:
             # Plans a short heel-toe template walk: the refusals planning would give, now.
-            GaitPlanner(self.gait, self.model_parameters, foot_rotation=self.foot_rotation)
+            GaitPlanner(self.gait, self.model_parameters, foot_rotation=self.foot_rotation,
+                        feasibility=POINT_MASS_ONLY)
         except InfeasibleStepError as error:
             raise ParameterError(str(error)) from error
 
@@ -521,10 +518,8 @@ class PlannerNode(Node):
             self._bad_input(f"estimate refused: {error}", time=t)
             return
         self.state_samples += 1
-        x, y, z, w = attitude
-        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
         loop.observe(t, estimate.stance, estimate.com_position_in_stance_sole,
-                     estimate.stance_sole_in_odom, yaw)
+                     estimate.stance_sole_in_odom, yaw_of_quaternion(attitude))
         if self.walk is not None and not self.walk.finished \
                 and t >= self._last_tick + loop.settings.control_period - 1e-9:
             self._last_tick = t
@@ -572,9 +567,12 @@ class PlannerNode(Node):
 
     def _on_joint_commands(self, data: bytes) -> None:
         """A joint command chunk from the IK node: a replanned chunk is through."""
-        if not self._pending_replans or len(data) < 4 + _STAMP.size:
+        if not self._pending_replans:
             return
-        sec, nanosec = _STAMP.unpack_from(data, 4)
+        try:
+            sec, nanosec = fastcdr.stamp_from_cdr(data)
+        except MessageError:
+            return
         start = sec * 1_000_000_000 + nanosec
         self._pending_replans = {k for k in self._pending_replans if abs(k - start) > 1000}
         if not self._pending_replans and math.isfinite(self._acted_until):
@@ -950,23 +948,6 @@ class PlannerNode(Node):
         self._footsteps_published = self.walk.footstep_revision
 
 
-def make_node(
-    *,
-    context: Context | None = None,
-    parameter_overrides: list[Parameter] | None = None,
-) -> PlannerNode:
-    """Create a planner node (rclpy must be initialised).
-
-    Args:
-        context: rclpy context; the default one if None.
-        parameter_overrides: Start-up parameter values (besides the command line's).
-
-    Returns:
-        The node.
-    """
-    return PlannerNode(context=context, parameter_overrides=parameter_overrides)
-
-
 def main(args: list[str] | None = None) -> int:
     """Run the planner node until SIGINT/SIGTERM or an external shutdown, then exit 0.
 
@@ -976,7 +957,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    return run_node(make_node, args)
+    return run_node(PlannerNode, args)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -119,12 +119,15 @@ from cipm_core.errors import CipmError, MessageError, ParameterError, Simulation
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_core.robot.support import support_phase_of_contacts
+from cipm_core.rotations import quaternion_to_matrix
+from cipm_core.types import FloatArray
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import (
     JointTrajectoryArrays,
     check_not_in_past,
     seconds_to_sec_nanosec,
 )
+from cipm_msgs_py.fastcdr import stamp_from_cdr
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -132,11 +135,9 @@ from cipm_msgs_py.subscriptions import subscribe_input
 from cipm_sim_bridge.backend import (
     Backend,
     ExternalPush,
-    FloatArray,
     JointCommand,
     Observation,
     SimulationConfig,
-    quaternion_to_matrix,
 )
 from cipm_sim_bridge.imu import ImuModel, ImuNoise
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
@@ -148,12 +149,7 @@ from cipm_sim_bridge.stepping import (
     StepBlock,
     SteppingPolicy,
 )
-from cipm_sim_bridge.wire import (
-    JointStateWire,
-    StampedDoublesWire,
-    clock_wire,
-    stamp_from_wire,
-)
+from cipm_sim_bridge.wire import JointStateWire, StampedDoublesWire, clock_wire
 
 __all__ = [
     "BackendFactory",
@@ -164,7 +160,6 @@ __all__ = [
     "SimBridgeNode",
     "base_twist_in_base",
     "main",
-    "make_node",
     "odometry_values",
     "spin_bridge",
 ]
@@ -531,7 +526,7 @@ class SimBridgeNode(Node):
     def _on_energy_totals(self, msg: bytes | DiagnosticArray) -> None:
         try:
             if isinstance(msg, bytes):
-                sec, nanosec = stamp_from_wire(msg)
+                sec, nanosec = stamp_from_cdr(msg)
             else:
                 sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
         except MessageError as error:
@@ -813,29 +808,6 @@ class SimBridgeNode(Node):
         super().destroy_node()
 
 
-def make_node(
-    *,
-    backend_factory: BackendFactory = PyBulletBackend,
-    context: Context | None = None,
-    parameter_overrides: list[Parameter] | None = None,
-) -> SimBridgeNode:
-    """Create a sim bridge node (rclpy must be initialised).
-
-    Args:
-        backend_factory: Builds the simulator from the simulator parameters.
-        context: rclpy context; the default one if None.
-        parameter_overrides: Start-up parameter values (besides the command line's).
-
-    Returns:
-        The node.
-    """
-    return SimBridgeNode(
-        backend_factory=backend_factory,
-        context=context,
-        parameter_overrides=parameter_overrides,
-    )
-
-
 # Input messages taken per wake-up at most, then the batch runs: a flood the bridge cannot keep
 # up with waits in the keep-all chunk readers (nothing is lost) but cannot stop the physics.
 _DRAIN_LIMIT = 256
@@ -874,7 +846,7 @@ def main(args: list[str] | None = None) -> int:
     Returns:
         0 on a clean shutdown.
     """
-    return run_node(make_node, args, spin=spin_bridge)
+    return run_node(SimBridgeNode, args, spin=spin_bridge)
 
 
 if __name__ == "__main__":

@@ -24,12 +24,18 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 
 from cipm_core.errors import CipmError, ParameterError
-from cipm_core.gait.feedback import AdjustmentRecord, FeedbackLoop, FeedbackSettings
+from cipm_core.gait import POINT_MASS_ONLY
+from cipm_core.gait.feedback import (
+    STATE_SOURCES,
+    AdjustmentRecord,
+    FeedbackLoop,
+    FeedbackSettings,
+    StateSource,
+)
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.online import OnlineWalk
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
@@ -38,21 +44,19 @@ from cipm_core.gait.trajectory import ContactState, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.estimation import StateEstimate, StateEstimator
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.rotations import roll_pitch_yaw, yaw_of_quaternion
+from cipm_core.types import FloatArray
+from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
 from cipm_sim_bridge.backend import (
     Backend,
-    FloatArray,
     JointCommand,
     Observation,
     SimulationConfig,
     heel_toe_simulation,
-    quaternion_to_roll_pitch_yaw,
 )
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
 from cipm_tools.offline_walk import WalkCriteria
-
-StateSource = Literal["estimator", "ground_truth"]
 
 
 @dataclass(frozen=True)
@@ -86,9 +90,9 @@ class ClosedLoopSettings:
     state_source: StateSource = "estimator"
 
     def __post_init__(self) -> None:
-        if self.state_source not in ("estimator", "ground_truth"):
+        if self.state_source not in STATE_SOURCES:
             raise ParameterError(
-                f"state_source {self.state_source!r} must be 'estimator' or 'ground_truth'"
+                f"state_source {self.state_source!r} must be one of {STATE_SOURCES}"
             )
 
 
@@ -236,7 +240,7 @@ def run_closed_loop_walk(
     if continuous and (duration is None or not duration > 0.0):
         raise ParameterError(f"a velocity-mode walk needs a duration > 0 s, not {duration}")
     walk = OnlineWalk(gait, model, 0.0, steps_ahead=steps_ahead, keep_chunks=6,
-                      foot_rotation=rotation, continuous=continuous)
+                      foot_rotation=rotation, continuous=continuous, feasibility=POINT_MASS_ONLY)
     script = sorted(cmd_vel, key=lambda c: c.time)
     sent = 0
     loop = FeedbackLoop(settings.loop)
@@ -287,7 +291,7 @@ def run_closed_loop_walk(
         rows["com"].append(np.asarray(obs.com_position_in_world))
         rows["est"].append(estimate.com_position_in_odom if estimate is not None
                            else np.full(3, math.nan))
-        rows["rpy"].append(quaternion_to_roll_pitch_yaw(obs.base_orientation_in_world))
+        rows["rpy"].append(np.array(roll_pitch_yaw(obs.base_orientation_in_world)))
         rows["tau"].append(np.asarray(obs.joint_torques))
         rows["ref"].append(ref)
 
@@ -391,12 +395,12 @@ def _observe(
         loop.observe(observation.time, stance,
                      np.asarray(observation.com_position_in_world) - np.asarray(sole),
                      np.asarray(sole, dtype=float),
-                     float(quaternion_to_roll_pitch_yaw(orientation)[2]))
+                     yaw_of_quaternion(orientation))
         return
     if estimate is None:
         loop.observe(observation.time, SupportPhase.LEFT, np.full(3, math.nan),
                      np.full(3, math.nan), math.nan)  # the loop falls back and says why
         return
-    yaw = float(quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)[2])
+    yaw = yaw_of_quaternion(observation.base_orientation_in_world)
     loop.observe(estimate.time, estimate.stance, estimate.com_position_in_stance_sole,
                  estimate.stance_sole_in_odom, yaw)

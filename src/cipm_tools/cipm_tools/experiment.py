@@ -88,7 +88,14 @@ from cipm_core.fairness import (
     fair_heights,
     highest_feasible,
 )
-from cipm_core.gait import MODEL_NAMES, MODELS, GaitParameters, model_parameters, plan_walk
+from cipm_core.gait import (
+    MODEL_NAMES,
+    MODELS,
+    POINT_MASS_ONLY,
+    GaitParameters,
+    model_parameters,
+    plan_walk,
+)
 from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters
 from cipm_core.phases import SupportPhase
 from cipm_core.robot import (
@@ -98,9 +105,11 @@ from cipm_core.robot import (
     parse_urdf,
 )
 from cipm_core.robot.support import support_phase_of_contacts
+from cipm_core.wholebody.feasibility import KNEE_MARGIN_DEG
 from cipm_msgs_py import names
-from cipm_msgs_py.arrays import ReferenceChunk
+from cipm_msgs_py.arrays import ReferenceChunk, seconds_to_sec_nanosec
 from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
+from cipm_tools import runner
 from cipm_tools.bagio import BagWriter, jazzy_typestore
 from cipm_tools.clock import ClockFollower
 from cipm_tools.distributed import WalkExecutor
@@ -115,6 +124,8 @@ from cipm_tools.figures import (
     sweep_figure,
     sweep_grid,
 )
+from cipm_tools.offline_walk import run_planned_walk
+from cipm_tools.report import run_report
 
 DEFAULT_MODELS: tuple[str, ...] = ("cipm", "lipm", "ipm")  # the table's column order
 _STARTUP_WAIT = 3.0  # [s] wall: sim_bridge_node's wait before the clock starts (default 0.5)
@@ -182,7 +193,7 @@ class ExperimentConfig:
     walks: tuple[Walk, ...] = (Walk(0.10, 0.8), Walk(0.12, 0.6))
     steps: int = 20
     sizes: Mapping[str, float] = field(default_factory=dict)
-    knee_margin_deg: float = 15.0  # [deg]
+    knee_margin_deg: float = KNEE_MARGIN_DEG  # [deg]
     feet: tuple[str, ...] = ("flat",)
     heel_toe: FootRotationParameters = HEEL_TOE
     sweep: bool = True
@@ -210,12 +221,11 @@ class ExperimentConfig:
                 raise ParameterError(f"sizes[{model!r}] = {size} must name a model and be > 0")
         if not (0.0 < self.knee_margin_deg < 90.0):
             raise ParameterError(f"knee_margin_deg {self.knee_margin_deg} must lie in (0, 90)")
-        if not self.feet or any(f not in FEET for f in self.feet) or len(set(self.feet)) < len(
-            self.feet
-        ):
+        not_gaits = [f for f in self.feet if f not in names.FEET]
+        if not self.feet or not_gaits or len(set(self.feet)) < len(self.feet):
             raise ParameterError(
                 f"feet {list(self.feet)} must be a non-empty list of distinct gaits from "
-                f"{list(FEET)}"
+                f"{list(names.FEET)}"
             )
         if not isinstance(self.heel_toe, FootRotationParameters) or self.heel_toe.flat:
             raise ParameterError(
@@ -246,11 +256,8 @@ class ExperimentConfig:
         return replace(self.rule, foot_rotation=self.foot_rotation(feet))
 
 
-#: Gaits of an experiment: flat feet (the paper's) and heel-strike + toe-off.
-FEET = ("flat", "heeltoe")
-
 #: The paper's experiment (``make demo``): three models, two walks, 20 steps, both gaits.
-PAPER_CONFIG = ExperimentConfig(output_dir="results/demo", pipeline="ros", feet=FEET)
+PAPER_CONFIG = ExperimentConfig(output_dir="results/demo", pipeline="ros", feet=names.FEET)
 
 
 def _case_label(walk: Walk, feet: str) -> str:
@@ -353,15 +360,13 @@ _T = _TS.types
 
 
 def _time_msg(seconds: float) -> Any:
-    ns = round(seconds * 1e9)
-    return _T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = seconds_to_sec_nanosec(seconds)
+    return _T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
 
 
 def _duration_msg(seconds: float) -> Any:
-    ns = round(seconds * 1e9)
-    return _T["builtin_interfaces/msg/Duration"](
-        sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000
-    )
+    sec, nanosec = seconds_to_sec_nanosec(seconds)
+    return _T["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nanosec)
 
 
 def _header(seconds: float, frame: str) -> Any:
@@ -610,13 +615,12 @@ def run_offline_case(
     Returns:
         (completed, message).
     """
-    from cipm_tools.offline_walk import run_planned_walk
-
     gait = GaitParameters(
         step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
     )
     result = run_planned_walk(
-        plan_walk(gait, model_parameters(model, size), foot_rotation=foot_rotation)
+        plan_walk(gait, model_parameters(model, size), foot_rotation=foot_rotation,
+                  feasibility=POINT_MASS_ONLY)
     )
     write_walk_bag(result, bag, meta)
     s = result.summary
@@ -650,8 +654,6 @@ def run_ros_case(
     Returns:
         (completed, message).
     """
-    from cipm_tools import runner
-
     env = runner.ros_environment(domain_id)
     ready = log_dir / "recorder.ready"
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -711,7 +713,8 @@ def run_ros_case(
             step_length=walk.step_length, step_period=walk.step_period, num_steps=steps
         )
         expected = plan_walk(
-            gait, model_parameters(model, size), foot_rotation=foot_rotation
+            gait, model_parameters(model, size), foot_rotation=foot_rotation,
+            feasibility=POINT_MASS_ONLY
         ).duration
         with ClockProgress(env, expected, progress or (lambda line: None)):
             result = runner.run_walk(specs, env, log_dir, timeout=timeout)
@@ -858,11 +861,10 @@ def size_sweep_walk(task: SizeSweepWalk) -> tuple[float, str]:
         (time integral of |torque| [N·m·s], NaN if the walk fell or could not be planned;
         the error message of a walk that could not be planned, else "").
     """
-    from cipm_tools.offline_walk import run_planned_walk
-
     try:
         result = run_planned_walk(
-            plan_walk(task.gait, model_parameters(task.model, task.size))
+            plan_walk(task.gait, model_parameters(task.model, task.size),
+                      feasibility=POINT_MASS_ONLY)
         )
     except CipmError as err:
         return math.nan, str(err)
@@ -1035,15 +1037,14 @@ def rotation_sweep_walk(task: RotationSweepWalk) -> RotationSweepOutcome:
     Returns:
         The outcome; a rule or walk failure (:class:`CipmError`) is in its ``error``.
     """
-    from cipm_tools.offline_walk import run_planned_walk
-
     size = knee = math.nan
     try:
         choice = highest_feasible(
             task.gait, task.model, _kinematics_of(task.urdf_text), task.rule
         )
         size, knee = choice.value, math.degrees(choice.knees.stance_knee_min)
-        plan = plan_walk(task.gait, choice.parameters(), foot_rotation=task.rotation)
+        plan = plan_walk(task.gait, choice.parameters(), foot_rotation=task.rotation,
+                         feasibility=POINT_MASS_ONLY)
         result = run_planned_walk(plan)
     except CipmError as err:
         return RotationSweepOutcome(size, knee, None, str(err))
@@ -1188,8 +1189,6 @@ def run_experiment(
     Returns:
         The cases, the files written and the report table.
     """
-    from cipm_tools.report import run_report
-
     say = progress or (lambda line: print(line, flush=True))
     out = Path(config.output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1213,9 +1212,7 @@ def run_experiment(
     if config.domain_id is not None or config.pipeline == "offline":
         domain = config.domain_id if config.domain_id is not None else 0
     else:  # held until the process ends, so a concurrent test run cannot share it
-        from cipm_tools.runner import claim_domain_id
-
-        domain, domain_lock = claim_domain_id()
+        domain, domain_lock = runner.claim_domain_id()
     results: list[CaseResult] = []
     for index, (model, walk, feet) in enumerate(cases):
         fair = heights[_case_label(walk, feet)]
@@ -1434,7 +1431,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--steps", type=int, help="steps per walk (overrides the config)")
     parser.add_argument("--models", nargs="+", choices=MODEL_NAMES, help="overrides the config")
     parser.add_argument(
-        "--feet", nargs="+", choices=FEET, help="gaits to run (overrides the config)"
+        "--feet", nargs="+", choices=names.FEET, help="gaits to run (overrides the config)"
     )
     parser.add_argument("--no-sweep", action="store_true", help="skip the fairness sweep")
     parser.add_argument("--no-fig4", action="store_true", help="skip Fig. 4")

@@ -2,7 +2,7 @@
 
 The pipeline the ROS nodes run, as plain function calls: a planned
 :class:`~cipm_core.gait.trajectory.WalkTrajectory` is turned into joint targets by the
-whole-body-COM inverse kinematics of :mod:`cipm_core.robot.walk_ik`, and the targets drive
+whole-body-COM inverse kinematics of :mod:`cipm_core.wholebody.walk_ik`, and the targets drive
 a :class:`~cipm_sim_bridge.backend.Backend` one physics step per pattern sample, through the
 :class:`~cipm_sim_bridge.stabilizer.AnkleStabilizer` (the same for every model). Used by the
 tests, the benchmarks and the ROS-free model comparison.
@@ -15,7 +15,7 @@ fall right after the robot stops counts. Every array of a :class:`WalkResult` ha
 observation: row 0 is the state after the reset, row k the state after k physics steps.
 
 Heel-strike and toe-off: a plan with pitched feet (``plan_walk(..., foot_rotation=...)``) runs
-the same way. The IK solves the pitched soles (:func:`~cipm_core.robot.walk_ik.solve_walk_ik`
+the same way. The IK solves the pitched soles (:func:`~cipm_core.wholebody.walk_ik.solve_walk_ik`
 with the plan's pitches and pivots), the stabiliser gets both feet's planned contact states
 and pitches per sample (ankle feedback only on FLAT stance feet; a pitched swing foot keeps
 its planned orientation), and, unless the caller gives its own simulator settings, the
@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cipm_core.errors import ParameterError
+from cipm_core.gait import POINT_MASS_ONLY
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import plan_walk
@@ -46,16 +47,16 @@ from cipm_core.gait.pendulum import PendulumModel
 from cipm_core.gait.trajectory import ContactState, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import RobotKinematics
-from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
-from cipm_core.robot.zmp_tracking import ZmpTrackingParameters, track_walk_zmp
+from cipm_core.rotations import roll_pitch_yaw
+from cipm_core.types import FloatArray
+from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.wholebody.zmp_tracking import ZmpTrackingParameters, track_walk_zmp
 from cipm_sim_bridge.backend import (
     Backend,
-    FloatArray,
     JointCommand,
     Observation,
     SimulationConfig,
     heel_toe_simulation,
-    quaternion_to_roll_pitch_yaw,
 )
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
@@ -253,7 +254,7 @@ class _Recorder:
         self.torques[k] = observation.joint_torques
         self.base_position[k] = observation.base_position_in_world
         self.base_orientation[k] = observation.base_orientation_in_world
-        self.rpy[k] = quaternion_to_roll_pitch_yaw(observation.base_orientation_in_world)
+        self.rpy[k] = roll_pitch_yaw(observation.base_orientation_in_world)
         self.gyro[k] = observation.imu_angular_velocity_in_base
         self.accel[k] = observation.imu_linear_acceleration_in_base
         self.com[k] = observation.com_position_in_world
@@ -522,7 +523,7 @@ def run_walk(
             f"gait dt {gait.dt} s differs from the physics step {physics_dt} s; the"
             " pattern must be sampled at the physics step"
         )
-    plan = plan_walk(gait, model, foot_rotation=foot_rotation)
+    plan = plan_walk(gait, model, foot_rotation=foot_rotation, feasibility=POINT_MASS_ONLY)
     return run_planned_walk(
         plan, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
         zmp_tracking=zmp_tracking,

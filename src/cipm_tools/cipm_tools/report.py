@@ -29,8 +29,7 @@ Rules (stated once, used everywhere):
       :func:`cipm_core.robot.support.foot_contact_states` and
       :func:`~cipm_core.robot.support.support_phase_of_contacts` (a foot supports when its
       reference sole, or for a pitched foot its toe or heel edge, is on the ground and at
-      rest; with flat feet this is :func:`cipm_core.gait.trajectory.support_phase_of_feet`),
-      the rule the simulator's stabiliser and the energy monitor use too. This uses only
+      rest), the rule the simulator's stabiliser and the energy monitor use too. This uses only
       stamped data, so a bag recorded without sim time works too. Bags without
       ``/gait/reference`` fall back to ``/gait/support_phase`` at its bag timestamps (a
       sample before the first message is double support).
@@ -75,7 +74,9 @@ from cipm_core.energy import (
 )
 from cipm_core.errors import CipmError, MessageError, ParameterError
 from cipm_core.gait.trajectory import ContactState, SupportPhase
+from cipm_core.robot import load_robot_description, parse_urdf
 from cipm_core.robot.support import foot_contact_states, support_phase_of_contacts
+from cipm_core.types import FloatArray
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import COM, LEFT_FOOT, RIGHT_FOOT, ReferenceChunk
 from cipm_msgs_py.fastcdr import reference_chunk_from_cdr
@@ -88,9 +89,6 @@ from cipm_tools.walk_check import (
     tilt_from_quaternion,
     walk_end_reason,
 )
-
-FloatArray = NDArray[np.float64]
-
 
 #: ``custom_data`` keys of a bag that name the run (written by the recorder's ``--meta``).
 META_KEYS: Mapping[str, str] = {
@@ -296,8 +294,6 @@ def _diagnostic_numbers(msg: Any) -> dict[str, float]:
 
 
 def _robot_mass(urdf_text: str) -> float | None:
-    from cipm_core.robot import parse_urdf
-
     try:
         return float(parse_urdf(urdf_text).total_mass)
     except CipmError:
@@ -430,8 +426,7 @@ def support_phase_from_reference(run: RunData) -> NDArray[np.int8]:
     Returns:
         ``SupportPhase`` values, shape (R,), from both feet's contact states
         (:func:`cipm_core.robot.support.support_phase_of_contacts`: a foot on its toe or
-        heel edge supports); with flat feet the phases of
-        :func:`cipm_core.gait.trajectory.support_phase_of_feet`.
+        heel edge supports, a flat one by its sole).
     """
     return support_phase_of_contacts(*reference_contacts(run))
 
@@ -650,8 +645,6 @@ def integrate_run(run: RunData, config: ReportConfig | None = None) -> EnergyTot
     expected_dt = float(np.median(positive_dt)) if positive_dt.size else 0.002
     mass = run.robot_mass
     if mass is None:
-        from cipm_core.robot import load_robot_description
-
         mass = float(load_robot_description().total_mass)
     energy_config = EnergyConfig(
         joint_count=len(run.joint_names),

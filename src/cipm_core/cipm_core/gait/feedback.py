@@ -24,12 +24,12 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 
 from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.online import OnlineWalk
-from cipm_core.gait.pendulum import FloatArray
 from cipm_core.gait.step_adjustment import (
     MeasuredState,
     StepAdjuster,
@@ -37,7 +37,14 @@ from cipm_core.gait.step_adjustment import (
 )
 from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_core.robot.support import SoleGeometry
+from cipm_core.types import FloatArray
 from cipm_core.validation import real
+
+#: Where the loop's state comes from: ``estimator`` (joint encoders + pelvis IMU through
+#: :class:`~cipm_core.robot.estimation.StateEstimator`, what a robot has) or ``ground_truth``
+#: (the simulator's pose, the opt-in source).
+StateSource = Literal["estimator", "ground_truth"]
+STATE_SOURCES: tuple[StateSource, ...] = get_args(StateSource)
 
 
 @dataclass(frozen=True)

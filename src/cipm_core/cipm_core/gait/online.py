@@ -37,7 +37,8 @@ from cipm_core.errors import CipmError, ParameterError
 from cipm_core.gait.foot_motion import FootRotationParameters
 from cipm_core.gait.parameters import GaitParameters, ModelParameters
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
-from cipm_core.gait.pendulum import FloatArray, PendulumModel
+from cipm_core.gait.pendulum import PendulumModel
+from cipm_core.gait.robot_check import ROBOT, FeasibilityChoice, resolve_feasibility
 from cipm_core.gait.step_adjustment import move_landing
 from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.gait.walk_state import (
@@ -56,7 +57,7 @@ from cipm_core.gait.walk_state import (
     refusal,
     state_of,
 )
-from cipm_core.robot.feasibility import RobotFeasibility
+from cipm_core.types import FloatArray
 
 #: Largest extra sideways acceleration a side step may ask of the double support that follows
 #: a wide step, ``2 |delta| / T_dsp^2`` [m/s^2] (see command_velocity; measured).
@@ -130,13 +131,16 @@ class OnlineWalk:
         steps_ahead: Keep planned at least this many step periods beyond the clock.
         keep_chunks: How many past chunks to keep for :meth:`sample_at`.
         foot_rotation: Heel-strike and toe-off; flat feet if None.
-        feasibility: The robot-true check of every gait and chunk (:class:`GaitPlanner`).
+        feasibility: The robot-true check of every gait and chunk (:class:`GaitPlanner`):
+            the project's robot by default (ROBOT), none with POINT_MASS_ONLY.
         continuous: Velocity mode (module docstring): stand until a command, walk, stop,
             stand, walk again.
 
     Raises:
-        ParameterError: Invalid parameters (including ``steps_ahead < 1``).
-        InfeasibleStepError: The model cannot realise the step.
+        ParameterError: Invalid parameters (including ``steps_ahead < 1``), or
+            ``feasibility=ROBOT`` with no robot check registered (import
+            :mod:`cipm_core.wholebody`).
+        InfeasibleStepError: The model cannot realise the step, or the robot the gait.
     """
 
     def __init__(
@@ -147,7 +151,7 @@ class OnlineWalk:
         steps_ahead: int = 2,
         keep_chunks: int = 4,
         foot_rotation: FootRotationParameters | None = None,
-        feasibility: RobotFeasibility | None = None,
+        feasibility: FeasibilityChoice = ROBOT,
         continuous: bool = False,
     ) -> None:
         if steps_ahead < 1:
@@ -251,7 +255,7 @@ class OnlineWalk:
         if command.plans:
             before = planner.feasibility
             if command.feasibility is not KEEP:
-                planner.feasibility = command.feasibility  # type: ignore[assignment]
+                planner.feasibility = resolve_feasibility(command.feasibility)
             try:  # change() is all or nothing; the robot check is put back if it refuses
                 planner.change(gait=gait, model=command.model,
                                foot_rotation=command.foot_rotation)

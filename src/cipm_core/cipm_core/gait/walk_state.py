@@ -225,7 +225,8 @@ class Change:
         gait: The new walk parameters.
         model: The new model or its parameters.
         foot_rotation: The new heel-strike and toe-off (zero angles: flat feet).
-        feasibility: The new robot-true check (None: point-mass reach only), or KEEP.
+        feasibility: The new robot-true check (:mod:`cipm_core.gait.robot_check`: ROBOT, a
+            check of the caller's, or POINT_MASS_ONLY), or KEEP.
         steps_ahead: The new planning horizon [step periods], or None.
         dry_run: Only check it (on a copy of the planner): nothing changes.
     """

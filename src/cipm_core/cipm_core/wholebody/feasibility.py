@@ -16,7 +16,7 @@ asking of its solution:
 * every joint angle and every finite-difference joint velocity is within its URDF limit.
 
 So a walk this module accepts is exactly one that
-:func:`~cipm_core.robot.walk_ik.solve_walk_trajectory_ik` solves within every joint limit
+:func:`~cipm_core.wholebody.walk_ik.solve_walk_trajectory_ik` solves within every joint limit
 with every knee bent by the margin, and a refused one gets a message naming the leg, its
 role, the instant and how far out of reach (or how close to the straight knee, or how far
 beyond a joint limit) it is. One exception at rounding level: the COM placement iterates
@@ -33,37 +33,34 @@ robot is left-right symmetric), chunk by chunk as the planner and the IK node wi
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cipm_core.errors import InfeasibleStepError, ParameterError
+from cipm_core.gait.foot_motion import FootRotationParameters, plan_foot_motion
+from cipm_core.gait.parameters import GaitParameters, ModelParameters
+from cipm_core.gait.pattern import plan_walk
+from cipm_core.gait.pendulum import PendulumModel
+from cipm_core.gait.robot_check import POINT_MASS_ONLY, register_default_feasibility
+from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
+from cipm_core.robot.description import load_robot_description
 from cipm_core.robot.kinematics import _REACH_ROUNDING, LEG_SIDES, RobotKinematics
-from cipm_core.robot.walk_ik import (
+from cipm_core.types import FloatArray
+from cipm_core.validation import flag, integer, real
+from cipm_core.wholebody.walk_ik import (
     MAX_ITERATIONS,
     YAW_TOLERANCE,
     _Placement,
     _placement,
     _walk_feet,
 )
-from cipm_core.validation import flag, integer, real
 
-if TYPE_CHECKING:
-    from cipm_core.gait.foot_motion import FootRotationParameters
-    from cipm_core.gait.parameters import GaitParameters, ModelParameters
-    from cipm_core.gait.pendulum import PendulumModel
-    from cipm_core.gait.trajectory import WalkTrajectory
-
-# The gait package is imported where it is used, not here, so that cipm_core.gait.pattern
-# (the planner) may import this module at its top: importing this module imports no gait
-# module, whose package imports the planner.
-
-FloatArray = NDArray[np.float64]
-
-KNEE_MARGIN = math.radians(15.0)  # [rad] smallest knee bend allowed, the fairness rule's
+KNEE_MARGIN_DEG = 15.0  # [deg] smallest knee bend allowed, the fairness rule's
+KNEE_MARGIN = math.radians(KNEE_MARGIN_DEG)  # [rad]
 TEMPLATE_STEPS = 4  # [-] steps of the template walk that covers every distinct chunk
 _LEG_NAMES = {"l": "left", "r": "right"}
 KINDS = ("reach", "placement", "knee", "position_limit", "velocity_limit")
@@ -106,8 +103,6 @@ class KneeBend:
 
 def leg_role(support_phase: int, side: str) -> str:
     """Role of leg ``side`` ("l" or "r") in a ``SupportPhase``: stance, swing, double support."""
-    from cipm_core.gait.trajectory import SupportPhase
-
     if support_phase == SupportPhase.DOUBLE:
         return "double support"
     stance = SupportPhase.LEFT if side == "l" else SupportPhase.RIGHT
@@ -291,7 +286,7 @@ def check_walk_feasibility(
         kinematics: The robot (``RobotKinematics(load_robot_description())``).
         walk: A planned walk or one chunk of it, >= 3 samples; pitched feet (heel-strike,
             toe-off) are solved with their pitch, turned about the edge of their contact
-            state (:func:`~cipm_core.robot.walk_ik.solve_walk_trajectory_ik`).
+            state (:func:`~cipm_core.wholebody.walk_ik.solve_walk_trajectory_ik`).
         knee_margin: Smallest knee bend allowed for every leg at every sample [rad], in
             (0, pi/2).
         check_velocity_limits: Also hold the finite-difference joint velocities to their
@@ -311,8 +306,6 @@ def check_walk_feasibility(
             iteration count out of range, a walk of fewer than 3 samples or whose contact
             states contradict its foot pitches.
     """
-    from cipm_core.gait.trajectory import WalkTrajectory
-
     margin = _check_settings(
         kinematics, knee_margin, check_velocity_limits, com_tolerance, max_iterations,
         trunk_pitch, trunk_roll,
@@ -522,8 +515,6 @@ def with_foot_rotation(
     Raises:
         ParameterError: As :func:`~cipm_core.gait.foot_motion.plan_foot_motion`.
     """
-    from cipm_core.gait.foot_motion import plan_foot_motion  # gait -> robot: imported late
-
     motion = plan_foot_motion(walk, rotation)
     fields: dict[str, Any] = {}
     for name, foot in (("left", motion.left), ("right", motion.right)):
@@ -572,7 +563,7 @@ def check_gait_feasibility(
     """Check a gait before walking it, on its template walk, chunk by chunk.
 
     The template (:func:`template_gait`) is planned with
-    :func:`~cipm_core.gait.pattern.plan_walk` (a planner without a feasibility check, so a
+    :func:`~cipm_core.gait.pattern.plan_walk` without a robot check (``POINT_MASS_ONLY``, so a
     planner may call this from its constructor), heel-strike and toe-off are put in if
     ``rotation`` has an angle (:func:`with_foot_rotation`), and every chunk is checked as
     :func:`check_walk_feasibility` checks the planner's chunks.
@@ -599,11 +590,9 @@ def check_gait_feasibility(
         InfeasibleStepError: The template walk cannot be planned (the pendulum cannot
             realise a step, or the point-mass reach check refuses it).
     """
-    from cipm_core.gait.pattern import plan_walk  # gait.pattern may import this module
-
     _check_settings(kinematics, knee_margin, check_velocity_limits, com_tolerance,
                     max_iterations, trunk_pitch, trunk_roll)
-    walk = plan_walk(template_gait(gait), model)
+    walk = plan_walk(template_gait(gait), model, feasibility=POINT_MASS_ONLY)
     if rotation is not None and not rotation.flat:
         walk = with_foot_rotation(walk, rotation)
     results = [
@@ -704,8 +693,6 @@ class RobotFeasibility:
         rotation: FootRotationParameters | None = None,
     ) -> FeasibilityResult:
         """:func:`check_gait_feasibility` with these settings (kept per input)."""
-        from cipm_core.gait.pendulum import PendulumModel  # gait imports this module
-
         if isinstance(model, PendulumModel):
             model_key: object = (type(model).__name__, getattr(model, "parameters", None),
                                  model.gravity)
@@ -733,3 +720,16 @@ class RobotFeasibility:
         result = self.check_gait(gait, model, rotation)
         result.require()
         return result
+
+
+@functools.cache
+def default_robot_feasibility() -> RobotFeasibility:
+    """The project's robot check: :class:`RobotFeasibility` of the suite's URDF, default settings.
+
+    One per process (its verdicts per gait are kept for every planner that uses it); what
+    ``feasibility=ROBOT``, the planner's default, stands for once this module is imported.
+    """
+    return RobotFeasibility(RobotKinematics(load_robot_description()))
+
+
+register_default_feasibility(default_robot_feasibility)
