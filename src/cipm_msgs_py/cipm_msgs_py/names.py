@@ -96,6 +96,11 @@ SIM_BRIDGE_NODE: Final[str] = "sim_bridge_node"
 ENERGY_MONITOR_NODE: Final[str] = "energy_monitor_node"
 STATE_PUBLISHER_NODE: Final[str] = "state_publisher_node"
 
+# The planner's /diagnostics status that says its walk is planned to its stop, with the sim time
+# the walk ends at (value key WALK_END_KEY): the bridge's "walk over", the runner's end of a walk.
+WALK_PLANNED_STATUS: Final[str] = f"{PLANNER_NODE}: walk planned"
+WALK_END_KEY: Final[str] = "walk_end [s]"
+
 # The parameter files of each node, in command-line order (``{speed}``: the gait preset,
 # ``slow`` or ``fast``), as the launch file and cipm_walk pass them.
 CONFIG_FILES: Final[dict[str, tuple[str, ...]]] = {

@@ -10,7 +10,10 @@ Publishes (docs/contract.md):
     ``/gait/footsteps`` (visualization_msgs/MarkerArray) and ``/gait/footstep_plan``
     (nav_msgs/Path, stamps = landing times): the footholds planned so far, on change.
     ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): what it did about a step found
-    infeasible (WARN replanned or stopping, ERROR aborted).
+    infeasible (WARN replanned or stopping, ERROR aborted); once the walk is planned to its
+    stop (nothing more will be planned), status ``planner_node: walk planned`` with the sim
+    time its last chunk ends at (``walk_end [s]``; again after a replan moves that end): the
+    bridge's "walk over" waits for it.
 Subscribes:
     ``/cmd_vel`` (geometry_msgs/Twist): linear.x sets the step length (v T, < 0 backward) of
     the next unplanned step, linear.y the side step (v_y T, at most 0.2 T_dsp^2: 5.1 mm slow,
@@ -291,6 +294,8 @@ class PlannerNode(Node):
         )
         self.walk: OnlineWalk | None = None
         self.chunks_published = 0
+        self._last_chunk_end = math.nan  # [s] end of the latest chunk published
+        self._announced_end = math.nan  # [s] the walk end last put on /diagnostics
         self._last_phase: int | None = None
         self._footsteps_published = 0  # footstep revision published
         self._reference_pub = self._publisher(
@@ -507,6 +512,7 @@ class PlannerNode(Node):
             self._publish_chunk(part)
             self._pending_replans.add(int(round(float(part.time[0]) * 1e9)))
         self.replans_published += 1
+        self._announce_walk_end()
         record = self.feedback_loop.adjustments[-1] if self.feedback_loop else None
         if record is not None:
             self.get_logger().info(
@@ -568,6 +574,7 @@ class PlannerNode(Node):
         reference = ReferenceChunk.from_walk_trajectory(chunk)
         data = fastcdr.reference_chunk_to_cdr(reference)
         self._reference_pub.publish(data)
+        self._last_chunk_end = reference.end_time
         self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])
         while len(self._chunk_steps) > _KEPT_CHUNK_KEYS:  # a long walk: only recent ones
             del self._chunk_steps[next(iter(self._chunk_steps))]
@@ -682,6 +689,20 @@ class PlannerNode(Node):
         self._report_recoveries()
         if self.walk.footstep_revision != self._footsteps_published:
             self._publish_footsteps()
+        self._announce_walk_end()
+
+    def _announce_walk_end(self) -> None:
+        """Once nothing more will be planned: say on /diagnostics when the walk ends."""
+        assert self.walk is not None
+        end = self._last_chunk_end
+        if not self.walk.finished or end == self._announced_end or math.isnan(end):
+            return
+        self._announced_end = end
+        self._diagnostics_pub.publish(convert.diagnostic_report(
+            self.get_clock().now().to_msg(), DiagnosticStatus.OK, names.WALK_PLANNED_STATUS,
+            f"the walk is planned to its stop: its last chunk ends at {end:.3f} s",
+            {names.WALK_END_KEY: f"{end:.9f}"},
+        ))
 
     def on_rejections(self, msg: DiagnosticArray) -> None:
         """The IK node cannot follow some chunks: plan those steps again (or stop, abort)."""

@@ -4,7 +4,9 @@ Subscribes:
     ``/joint_states`` (sensor_msgs/JointState, reliable, 5000 deep: no sample is lost),
     ``/odom`` (nav_msgs/Odometry: the base position, for the distance walked),
     ``/gait/reference`` (trajectory_msgs/MultiDOFJointTrajectory, transient local) and
-    ``/gait/support_phase`` (std_msgs/UInt8, latched): the phase split.
+    ``/gait/support_phase`` (std_msgs/UInt8, latched): the phase split;
+    ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): only the planner's announcement that
+    its walk is planned to its stop (``planner_node: walk planned``), for the walk's end.
 Publishes:
     ``/energy/totals`` (diagnostic_msgs/DiagnosticArray): running totals per joint, per phase
     and in total, with the sample, gap, duplicate, out-of-order and rejected-message counts;
@@ -24,6 +26,13 @@ flat feet the flat-foot rule; the same rule and code as the simulator's stabilis
 in every run, for the heel-toe gait too. A sample no chunk covers takes the last
 /gait/support_phase message received before it (the planner's phase, on change, so exact
 only up to the delivery latency), and is ``unknown`` before any.
+
+The walk's end: once the planner has announced that its walk is planned to its stop and the
+latest reference chunk ends at rest, a sample stamped after that chunk's end is the robot
+standing after the walk (the simulator goes on in real time): it is counted
+(``after_walk_samples``, and the time it reaches) but not integrated, so the totals are the
+walk's, the same whether the simulation stops at the end (lockstep with ``exit_after_walk``)
+or goes on (real time, or standing after a lockstep walk). The first such sample is logged.
 
 Batching: integrating one sample costs about as much as integrating a hundred in one numpy
 call, so the /joint_states callback only appends the message to a pending batch; the batch
@@ -159,7 +168,10 @@ def _fmt(value: float) -> str:
 
 
 def totals_to_diagnostics(
-    totals: EnergyTotals, rejected: dict[str, int], stamp_time: float
+    totals: EnergyTotals,
+    rejected: dict[str, int],
+    stamp_time: float,
+    after_walk: tuple[int, float] = (0, math.nan),
 ) -> DiagnosticArray:
     """Build the /energy/totals DiagnosticArray.
 
@@ -171,6 +183,8 @@ def totals_to_diagnostics(
         totals: The snapshot.
         rejected: Rejected-message counts per topic.
         stamp_time: Header stamp [s] (the last sample's time).
+        after_walk: Samples after the walk's end (counted, not integrated) and the latest
+            one's time [s].
 
     Returns:
         The diagnostic_msgs/DiagnosticArray.
@@ -197,6 +211,10 @@ def totals_to_diagnostics(
         KeyValue(key="duplicates", value=str(totals.duplicates)),
         KeyValue(key="out_of_order", value=str(totals.out_of_order)),
         KeyValue(key="distance [m]", value=_fmt(totals.distance)),
+    ]
+    values += [
+        KeyValue(key="after_walk_samples", value=str(after_walk[0])),
+        KeyValue(key="after_walk_until [s]", value=_fmt(after_walk[1])),
     ]
     values += [KeyValue(key=f"rejected {topic}", value=str(n)) for topic, n in rejected.items()]
     values += [
@@ -270,6 +288,11 @@ class EnergyMonitorNode(Node):
         self._planned_from = math.inf  # [s] first time the reference chunks cover
         self._late_start_checked = False
         self._first_sample_time = math.nan  # [s] first sample this monitor integrated
+        self._plan_end = -math.inf  # [s] latest end of the reference chunks
+        self._plan_at_rest = False  # whether the chunk that ends there ends at rest
+        self._walk_planned = False  # the planner announced its walk planned to its stop
+        self._after_walk = 0  # samples after the walk's end, counted, not integrated
+        self._after_walk_until = math.nan  # [s] the latest of them
         self._rejected = {
             names.JOINT_STATES_TOPIC: 0,
             names.ODOM_TOPIC: 0,
@@ -298,6 +321,10 @@ class EnergyMonitorNode(Node):
             self, MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, self._on_reference,
             raw=True,  # serialized bytes, read with numpy (fastcdr)
         )
+        self.create_subscription(
+            DiagnosticArray, names.DIAGNOSTICS_TOPIC, self._on_diagnostics,
+            qos_for(names.DIAGNOSTICS_TOPIC),
+        )
         self.create_service(Trigger, names.ENERGY_RESET_SERVICE, self._on_reset)
         self._idle_timer: Timer | None = None
         self._batch_timer: Timer | None = None
@@ -307,6 +334,20 @@ class EnergyMonitorNode(Node):
     def received(self) -> int:
         """Joint-state messages received so far (accepted, skipped or rejected)."""
         return self._received
+
+    @property
+    def walk_end(self) -> float:
+        """Sim time the walk ends at [s] (inf while its end is not known).
+
+        The end of the latest reference chunk once the planner announced its walk planned to
+        its stop and that chunk ends at rest.
+        """
+        return self._plan_end if self._walk_planned and self._plan_at_rest else math.inf
+
+    @property
+    def after_walk_samples(self) -> int:
+        """Samples stamped after the walk's end: counted, not integrated."""
+        return self._after_walk
 
     @property
     def pending(self) -> int:
@@ -378,6 +419,7 @@ class EnergyMonitorNode(Node):
         # The bridge's messages all have one wire form: read those in one numpy pass, and
         # every other message (other names, NaN, a stamp out of range) the rclpy way, which
         # also says what is wrong with it.
+        walk_end = self.walk_end
         fast = self._wire.decode_batch([message for message, _ in batch])
         stamps = (fast.sec * 1_000_000_000 + fast.nanosec) / 1_000_000_000  # nearest doubles
         k = 0
@@ -401,6 +443,15 @@ class EnergyMonitorNode(Node):
                     )
                     continue
                 time_s, velocity, effort = sample.time, sample.velocity, sample.effort
+            if time_s > walk_end + 1e-9:
+                self._after_walk += 1
+                self._after_walk_until = float(np.fmax(time_s, self._after_walk_until))
+                if self._after_walk == 1:
+                    self.get_logger().info(
+                        f"the walk ended at {walk_end:.3f} s: the totals are the walk's; the"
+                        " samples after it (the robot standing) are counted, not integrated"
+                    )
+                continue
             times.append(time_s)
             velocities.append(velocity)
             efforts.append(effort)
@@ -449,7 +500,14 @@ class EnergyMonitorNode(Node):
             return
         self._planned_phases.add(chunk.times, chunk.support_phase)
         self._planned_from = min(self._planned_from, chunk.start_time)
+        if chunk.end_time >= self._plan_end - 1e-9:
+            self._plan_end, self._plan_at_rest = chunk.end_time, chunk.ends_at_rest
         self._check_late_start()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """The planner's announcement that its walk is planned to its stop."""
+        if any(status.name == names.WALK_PLANNED_STATUS for status in msg.status):
+            self._walk_planned = True
 
     def _phase_at(self, sample_time: float, phase_message: int) -> int:
         """Planned phase at a sample time [s]; else the phase message current at its arrival."""
@@ -474,6 +532,7 @@ class EnergyMonitorNode(Node):
         self.integrate_pending()  # samples received before the reset belong to the old totals
         before = self._integrator.totals()
         self._integrator.reset()
+        self._after_walk, self._after_walk_until = 0, math.nan
         for topic in self._rejected:
             self._rejected[topic] = 0
         response.success = True
@@ -498,7 +557,9 @@ class EnergyMonitorNode(Node):
     def _publish(self) -> None:
         totals = self._integrator.totals()
         stamp = 0.0 if math.isnan(totals.last_time) else totals.last_time
-        self._pub.publish(totals_to_diagnostics(totals, dict(self._rejected), stamp))
+        self._pub.publish(totals_to_diagnostics(
+            totals, dict(self._rejected), stamp, (self._after_walk, self._after_walk_until)
+        ))
         self._unpublished = 0
 
     @property
@@ -540,6 +601,11 @@ class EnergyMonitorNode(Node):
         result["missed_before_first_sample_s"] = self.missed_before_first_sample
         result["rejected_messages"] = dict(self._rejected)
         result["joint_states_received"] = self._received
+        result["walk_end_s"] = None if math.isinf(self.walk_end) else self.walk_end
+        result["after_walk_samples"] = self._after_walk
+        result["after_walk_until_s"] = (
+            None if math.isnan(self._after_walk_until) else self._after_walk_until
+        )
         config = self._integrator.config
         result["energy_config"] = {
             "expected_dt": config.expected_dt,

@@ -12,6 +12,8 @@ Publishes:
     in ``base_link``), ``/com/measured`` and ``/zmp/measured`` (geometry_msgs/PointStamped,
     frame ``odom``; the ZMP is the centre of pressure of the ground contacts, not published
     while nothing touches the ground), every ``state_publish_every`` physics steps;
+    ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): the walk status (``walk_status``),
+    stamped with sim time like every other output;
     ``/imu/data`` (sensor_msgs/Imu, frame ``base_link``, reliable, 5000 deep) every
     ``imu_publish_every`` physics steps (default 1: every step, stamped like that step's
     /joint_states): the pelvis IMU (:mod:`cipm_sim_bridge.imu`), orientation of ``base_link``
@@ -34,7 +36,9 @@ Subscribes:
     the stabiliser gives ankle feedback to FLAT stance feet only and keeps a pitched swing
     foot's planned orientation (:mod:`cipm_sim_bridge.stabilizer`);
     ``/energy/totals`` (diagnostic_msgs/DiagnosticArray): only its stamp, the time of the last
-    joint state the energy monitor integrated, for pacing (below).
+    joint state the energy monitor integrated, for pacing (below);
+    ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): only the planner's announcement that its
+    walk is planned to its stop (below, "After the walk").
 
 Start: until the first command arrives there is no robot. The clock reads 0, then, after
 ``startup_wait`` wall seconds (time for the other nodes to connect), jumps once to
@@ -53,6 +57,18 @@ Modes:
     * real time (``lockstep: false``): sim time follows the wall clock times
       ``real_time_factor``; when the commands run out the last one is held and a throttled
       warning says so.
+
+After the walk: once the planner has said on ``/diagnostics`` that its walk is planned to its
+stop (status ``planner_node: walk`` with a ``walk_end [s]`` value) and the simulation reached
+the end of that plan, standing at rest, the walk is over ("walk over" in the log and on
+/diagnostics). Then, with ``exit_after_walk: false`` (default), the world goes on: lockstep
+pacing ends with the walk and the simulation runs in real time (times ``real_time_factor``),
+the robot standing under its servos on the last command, /clock, /joint_states, /imu/data and
+/odom published as before, the node waking about every 20 ms for the steps due. With
+``exit_after_walk: true`` the bridge takes no step after the walk's end: it waits (at most
+``exit_wait`` wall seconds) until the energy monitor has reported the last sample, publishes
+the final /clock, waits until the reliable readers acknowledged its messages and exits 0 (the
+launch file then ends the launch).
 
 Pacing (lockstep, "no sample lost"): /joint_states is reliable with a 5000-sample history; a
 subscriber more than 5000 samples behind would lose samples once the writer's history wraps.
@@ -82,7 +98,8 @@ checks for incoming messages) are queued and published together, in step order, 
 ends: every sample is still published, up to one batch later in wall time; back to back they
 wake each subscriber once per batch instead of once per sample, the largest cost of a
 publication (about 0.2 ms of the bridge's CPU per wake-up on the 2-core benchmark machine).
-At shutdown the node logs how many steps it took and what it waited for.
+At shutdown the node logs how many steps it took (during and after the walk) and how often
+a batch of steps ended early, for which reason.
 
 ``main()`` exits 0 on SIGINT, SIGTERM, KeyboardInterrupt and ExternalShutdownException.
 """
@@ -122,6 +139,7 @@ from cipm_msgs_py.arrays import (
     check_not_in_past,
     seconds_to_sec_nanosec,
 )
+from cipm_msgs_py.convert import seconds_to_time_msg
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -388,8 +406,15 @@ class SimBridgeNode(Node):
         )
         self._feedback_present = False
         self._diagnostics_pub = publisher(DiagnosticArray, names.DIAGNOSTICS_TOPIC)
+        self.create_subscription(
+            DiagnosticArray, names.DIAGNOSTICS_TOPIC, self._on_diagnostics,
+            qos_for(names.DIAGNOSTICS_TOPIC),
+        )
         self._plan_end = math.nan  # [s] last reference sample
         self._plan_at_rest = False  # whether that sample is the planned walk's standing end
+        self._walk_planned_end = math.nan  # [s] the planner's announced end of its walk
+        self._finishing_since = math.nan  # [s] wall time exit_after_walk's wait began
+        self.done = False  # exit_after_walk: the walk is over and the node has finished
         self._last_step_wall = time.monotonic()
         self._reported: tuple[bytes, str] | None = None  # (level, message) last on /diagnostics
         self._last_report_wall = -math.inf
@@ -544,6 +569,20 @@ class SimBridgeNode(Node):
         """The planner's closed loop acted on the state up to the stamp (lockstep pacing)."""
         self._policy.feedback_reported(msg.stamp.sec + msg.stamp.nanosec * 1e-9)
 
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """The planner's announcement that its walk is planned to its stop (and when it ends)."""
+        for status in msg.status:
+            if status.name != names.WALK_PLANNED_STATUS:
+                continue
+            for value in status.values:
+                if value.key == names.WALK_END_KEY:
+                    try:
+                        end = float(value.value)
+                    except ValueError:
+                        continue
+                    if math.isfinite(end):
+                        self._walk_planned_end = end
+
     def _start(self, chunk: JointTrajectoryArrays) -> None:
         """Stand the robot in the chunk's first posture at the chunk's first point time.
 
@@ -605,6 +644,70 @@ class SimBridgeNode(Node):
         self._steps_at_last_idle = steps
         self._report_progress(now)
 
+    @property
+    def walk_over(self) -> bool:
+        """The simulation reached the end of a walk its planner planned to its stop, at rest."""
+        return (
+            self._observation is not None
+            and math.isfinite(self._walk_planned_end)
+            and self._plan_at_rest
+            and self.sim_time >= self._plan_end - 1e-6
+        )
+
+    def _check_walk_over(self, wall_time: float) -> None:
+        """At the walk's end: go on standing in real time, or (exit_after_walk) finish."""
+        if self._policy.walk_over or not math.isnan(self._finishing_since):
+            return
+        if not self.walk_over:
+            return
+        if self.settings.exit_after_walk:
+            self._finishing_since = wall_time
+            self.get_logger().info(
+                f"walk over at sim time {self.sim_time:.3f} s; exit_after_walk is true: the"
+                " bridge takes no more steps and ends once the energy monitor has the last"
+                " sample"
+            )
+        else:
+            self._policy.end_walk(self.step_count, wall_time)
+            self.get_logger().info(
+                f"walk over at sim time {self.sim_time:.3f} s; the simulation goes on in real"
+                " time, the robot standing under its servos (exit_after_walk:=true ends the"
+                " bridge at the walk's end instead)"
+            )
+
+    def _finish_when_reported(self, wall_time: float) -> None:
+        """exit_after_walk: end once the monitor reported the last sample (or after exit_wait)."""
+        end = self.sim_time
+        reported = not self._monitor_present or self._policy.monitor_time >= end - 1e-6
+        waited = wall_time - self._finishing_since
+        if not reported and waited < self.settings.exit_wait:
+            return
+        if not reported:
+            self.get_logger().warning(
+                f"the energy monitor reported samples up to {self._policy.monitor_time:.3f} s"
+                f" only, {waited:.1f} s after the walk's end at {end:.3f} s; ending anyway"
+                " (exit_wait)"
+            )
+        self._publish_clock(end)
+        self._report_progress(wall_time, force=True)
+        self._wait_for_acknowledgements()
+        self.get_logger().info(
+            f"the walk is over at sim time {end:.3f} s: sim_bridge_node ends (exit code 0)"
+        )
+        self.done = True
+
+    def _wait_for_acknowledgements(self, timeout: float = 5.0) -> None:
+        """Wait until the reliable readers have every message (the last samples included)."""
+        from rclpy.duration import Duration
+
+        for pub in (self._joint_pub, self._imu_pub, self._odom_pub, self._clock_pub,
+                    self._com_pub, self._zmp_pub, self._diagnostics_pub):
+            if not pub.wait_for_all_acked(Duration(seconds=timeout)):
+                self.get_logger().warning(
+                    f"{pub.topic_name}: not every reader acknowledged the last messages within"
+                    f" {timeout} s"
+                )
+
     def walk_status(self, wall_time: float) -> tuple[bytes, str]:
         """The bridge's state for /diagnostics: (DiagnosticStatus level, message).
 
@@ -616,9 +719,13 @@ class SimBridgeNode(Node):
         if self._observation is None:
             return DiagnosticStatus.OK, f"waiting for the first {names.JOINT_COMMANDS_TOPIC} chunk"
         if self._plan_at_rest and t >= self._plan_end - 1e-6:
+            after = (
+                "; the simulation goes on in real time, the robot standing"
+                if self._policy.walk_over else ""
+            )
             return DiagnosticStatus.OK, (
                 f"walk over: the simulation reached the end of the plan, standing at rest,"
-                f" at {self._plan_end:.3f} s"
+                f" at {self._plan_end:.3f} s{after}"
             )
         stalled = wall_time - self._last_step_wall
         if stalled < self.settings.stall_report_after:
@@ -642,8 +749,8 @@ class SimBridgeNode(Node):
             f"stalled at sim time {t:.3f} s for {stalled:.1f} s: {block.value}{detail}"
         )
 
-    def _report_progress(self, wall_time: float) -> None:
-        """Publish the walk status on a change and every 5 s; log a change (a stall: each time).
+    def _report_progress(self, wall_time: float, force: bool = False) -> None:
+        """Publish the walk status on a change and every second; log a change (a stall: each time).
 
         The repetition lets a subscriber that joins late (``ros2 topic echo /diagnostics``
         after the walk, a tool whose subscription matched after the change) learn the state.
@@ -653,7 +760,7 @@ class SimBridgeNode(Node):
             self._reported[0], self._reported[1].split(" for ")[0]
         )
         stalled = level != DiagnosticStatus.OK
-        if not changed and wall_time - self._last_report_wall < 5.0:
+        if not (changed or force) and wall_time - self._last_report_wall < 1.0:
             return
         self._reported, self._last_report_wall = (level, message), wall_time
         if stalled:
@@ -661,14 +768,21 @@ class SimBridgeNode(Node):
         elif changed and message.startswith("walk over"):
             self.get_logger().info(message)
         self._diagnostics_pub.publish(convert.diagnostic_report(
-            self.get_clock().now().to_msg(), level, f"{names.SIM_BRIDGE_NODE}: walk", message,
-            {"sim_time [s]": f"{self.sim_time:.6f}", "plan_end [s]": f"{self._plan_end:.6f}"},
+            seconds_to_time_msg(self.sim_time), level, f"{names.SIM_BRIDGE_NODE}: walk", message,
+            {
+                "sim_time [s]": f"{self.sim_time:.6f}",
+                "plan_end [s]": f"{self._plan_end:.6f}",
+                "commands_end [s]": f"{self._policy.commands.last_time:.6f}",
+                "monitor [s]": f"{self._policy.monitor_time:.6f}",
+            },
             hardware_id="pybullet",
         ))
 
     # ------------------------------------------------------------------ stepping
 
     def _block(self) -> StepBlock:
+        if not math.isnan(self._finishing_since):
+            return StepBlock.WALK_OVER
         steps = self.step_count
         return self._policy.block(
             steps,
@@ -682,6 +796,20 @@ class SimBridgeNode(Node):
         """Whether a physics step may be taken now (lockstep: commands cover it)."""
         return self._block() is StepBlock.READY
 
+    def wait_time(self) -> float:
+        """How long the spin loop may wait for a message before the next batch [s].
+
+        0 when a step is due; in real time and after the walk, until about 20 ms of steps are
+        due (one wake-up per batch, not per 5 ms); else 5 ms.
+        """
+        if self.ready_to_step():
+            return 0.0
+        if self._observation is None or not math.isnan(self._finishing_since):
+            return 0.005
+        batch = min(self.settings.max_steps_per_spin, max(1, round(0.02 / self._backend.dt)))
+        wait = self._policy.wall_until_due(self.step_count, time.monotonic(), batch)
+        return 0.005 if math.isinf(wait) else min(max(wait, 0.001), 0.1)
+
     def advance(self) -> int:
         """Take the physics steps that are due, at most ``max_steps_per_spin``, then publish.
 
@@ -694,10 +822,18 @@ class SimBridgeNode(Node):
         if self._observation is None:
             self._advance_startup_clock()
             return 0
-        # Whether an energy monitor paces the run, looked up once per batch (a graph
-        # query per step would cost as much as the step's own bookkeeping).
-        self._monitor_present = self.count_publishers(names.ENERGY_TOTALS_TOPIC) > 0
-        self._feedback_present = self.count_publishers(names.FEEDBACK_STAMP_TOPIC) > 0
+        now = time.monotonic()
+        self._check_walk_over(now)
+        if not math.isnan(self._finishing_since):
+            if not self.done:
+                self._finish_when_reported(now)
+            return 0
+        if not self._policy.walk_over:
+            # Whether an energy monitor paces the run, looked up once per batch (a graph
+            # query per step would cost as much as the step's own bookkeeping); after the
+            # walk nothing paces the simulation but the wall clock.
+            self._monitor_present = self.count_publishers(names.ENERGY_TOTALS_TOPIC) > 0
+            self._feedback_present = self.count_publishers(names.FEEDBACK_STAMP_TOPIC) > 0
         limit = self.settings.max_steps_per_spin
         taken = 0
         try:
@@ -719,7 +855,7 @@ class SimBridgeNode(Node):
         observation = self._observation
         assert observation is not None
         command = self._policy.command(observation.step_count)
-        if command.held:
+        if command.held:  # never after the walk: standing on the last command is its end
             self.get_logger().warning(
                 f"commands ran out at sim time {self._policy.commands.last_time:.3f} s;"
                 f" holding the last one ({self._policy.held_steps} steps so far)",
@@ -788,13 +924,28 @@ class SimBridgeNode(Node):
         if all(math.isfinite(v) for v in zmp_in_world):
             outbox.append((self._zmp_pub, self._point_wire.encode(sec, nanosec, zmp_in_world)))
 
+    def stepping_summary(self) -> str:
+        """What the node logs at shutdown: the steps it took and why batches ended early."""
+        standing = self._policy.standing_steps
+        walk = self.step_count - standing
+        after = (
+            f" and {standing} after it ({standing * self._backend.dt:.3f} s standing in real"
+            " time)"
+            if self._policy.walk_over else ""
+        )
+        waits = "; ".join(
+            f"{'once' if n == 1 else f'{n} times'} because {block.value}"
+            for block, n in self._waits.items() if n
+        )
+        return (
+            f"took {walk} physics steps during the walk{after}, in {self._batches} batches"
+            f" of at most {self.settings.max_steps_per_spin} steps; a batch ended before that"
+            f" limit {waits or 'never'}"
+        )
+
     def destroy_node(self) -> None:
         """Log the stepping summary, close the simulator, then destroy the node."""
-        waits = ", ".join(f"{block.name.lower()} {n}" for block, n in self._waits.items() if n)
-        self.get_logger().info(
-            f"took {self.step_count} physics steps in {self._batches} batches; batches ended"
-            f" early waiting for: {waits or 'nothing'}"
-        )
+        self.get_logger().info(self.stepping_summary())
         self._backend.close()
         super().destroy_node()
 
@@ -831,16 +982,18 @@ def spin_bridge(node: SimBridgeNode, executor: Executor, stop: threading.Event) 
     """Run the bridge: handle messages, and step whenever a step is due, until ``stop``.
 
     While steps are due the executor is only polled (timeout 0) between batches of at most
-    ``max_steps_per_spin`` steps; otherwise it waits up to 5 ms for a message. Each wake-up
-    takes the queued input messages (at most ``_DRAIN_LIMIT``) before the next batch.
+    ``max_steps_per_spin`` steps; otherwise it waits up to 5 ms for a message (in real time and
+    after the walk: until about 20 ms of steps are due). Each wake-up takes the queued input
+    messages (at most ``_DRAIN_LIMIT``) before the next batch. It also ends when the node is
+    done (``exit_after_walk``: the walk is over).
 
     Args:
         node: The bridge node.
         executor: An executor the node was added to.
         stop: Set to end the loop.
     """
-    while not stop.is_set() and rclpy.ok(context=node.context):
-        executor.spin_once(timeout_sec=0.0 if node.ready_to_step() else 0.005)
+    while not stop.is_set() and not node.done and rclpy.ok(context=node.context):
+        executor.spin_once(timeout_sec=node.wait_time())
         # Drain: take the queued inputs before stepping on, so that a batch of steps never
         # leaves a backlog behind it (qos.py: the chunk readers keep all).
         for _ in range(_DRAIN_LIMIT):

@@ -23,6 +23,11 @@ The rules (the node's docstring gives them from the outside):
   simulator never runs ahead of the loop that corrects it.
 * Real time. Step k is due when ``t_{k+1} <= (wall - wall_start) * real_time_factor``; when the
   commands run out the last one is held (the step is flagged ``held``).
+* After the walk (:meth:`SteppingPolicy.end_walk`, once the simulation reached the end of a walk
+  the planner planned to its stop): lockstep pacing ends with the walk. The world goes on in
+  real time from that instant (``t_{k+1} - t_end <= (wall - wall_end) * real_time_factor``),
+  the robot standing under its servos on the last command; those steps are counted as
+  :attr:`SteppingPolicy.standing_steps`, not as held ones.
 """
 
 from __future__ import annotations
@@ -79,6 +84,11 @@ class BridgeSettings:
             sim time processes each /clock message; the joint states carry their own stamps).
         imu_publish_every: Publish /imu/data every this many physics steps [-] (1: every
             step, alongside /joint_states, as a real IMU sampled with the encoders).
+        exit_after_walk: At the walk's end take no more steps and end the node (exit 0) once
+            the energy monitor has the last sample; False: the simulation goes on in real
+            time with the robot standing.
+        exit_wait: exit_after_walk: most wall time to wait for the energy monitor's report of
+            the last sample before ending anyway [s].
     """
 
     lockstep: bool = True
@@ -98,6 +108,8 @@ class BridgeSettings:
     stall_report_after: float = field(default=2.0, metadata={"range": (0.1, 600.0)})  # [s]
     clock_publish_every: int = field(default=25, metadata={"range": (1, 1000)})  # [-] 50 ms
     imu_publish_every: int = field(default=1, metadata={"range": (1, 1000)})  # [-]
+    exit_after_walk: bool = False
+    exit_wait: float = field(default=10.0, metadata={"range": (0.0, 600.0)})  # [s]
 
     def __post_init__(self) -> None:
         for name in (
@@ -111,6 +123,7 @@ class BridgeSettings:
             "startup_time",
             "startup_wait",
             "stall_report_after",
+            "exit_wait",
         ):
             value = float(getattr(self, name))
             if not math.isfinite(value):
@@ -136,6 +149,8 @@ class BridgeSettings:
             raise ParameterError(f"feedback_max_lag {self.feedback_max_lag} s must be >= 0")
         if self.idle_clock_period <= 0.0:
             raise ParameterError(f"idle_clock_period {self.idle_clock_period} s must be > 0")
+        if self.exit_wait < 0.0:
+            raise ParameterError(f"exit_wait {self.exit_wait} s must be >= 0")
         if self.past_tolerance < 0.0:
             raise ParameterError(f"past_tolerance {self.past_tolerance} s must be >= 0")
         if self.state_publish_every < 1 or self.max_steps_per_spin < 1:
@@ -265,6 +280,7 @@ class StepBlock(enum.Enum):
     MONITOR = "the energy monitor is more than monitor_max_lag behind"
     FEEDBACK = "the planner's closed loop is more than feedback_max_lag behind"
     WALL_CLOCK = "real time: the step is not due yet"
+    WALK_OVER = "the walk is over and the bridge ends with it (exit_after_walk)"
 
 
 class StartupClock(enum.Enum):
@@ -393,6 +409,8 @@ class SteppingPolicy:
         self._monitor_stamp = -math.inf  # [s] the stamp of the monitor's latest report
         self._feedback_time = -math.inf  # [s] the closed loop acted on states up to here
         self._held_steps = 0
+        self._walk_end: tuple[float, float] | None = None  # (sim [s], wall [s]) of end_walk
+        self._standing_steps = 0
 
     # ------------------------------------------------------------------ state
 
@@ -434,6 +452,59 @@ class SteppingPolicy:
     def held_steps(self) -> int:
         """Real-time steps taken with the last command held (commands ran out)."""
         return self._held_steps
+
+    @property
+    def walk_over(self) -> bool:
+        """Whether :meth:`end_walk` was called: lockstep pacing has ended with the walk."""
+        return self._walk_end is not None
+
+    @property
+    def walk_end_time(self) -> float:
+        """Sim time at which the walk was over [s] (NaN before)."""
+        return self._walk_end[0] if self._walk_end is not None else math.nan
+
+    @property
+    def standing_steps(self) -> int:
+        """Steps taken after the walk, the robot standing under its servos."""
+        return self._standing_steps
+
+    def end_walk(self, steps: int, wall_time: float) -> None:
+        """The walk is over after ``steps`` steps: from now on sim time follows the wall clock.
+
+        Args:
+            steps: Physics steps taken (the simulation stands at the walk's end).
+            wall_time: Wall time now [s].
+
+        Raises:
+            SimulationError: No robot yet.
+        """
+        if self._offset is None:
+            raise SimulationError("no robot yet: a walk that has not started cannot end")
+        if self._walk_end is None:
+            self._walk_end = (self.sim_time(steps), wall_time)
+
+    def wall_until_due(self, steps: int, wall_time: float, batch: int = 1) -> float:
+        """Real time (or after the walk): wall seconds until ``batch`` more steps are due.
+
+        Returns:
+            Seconds >= 0 (0: due now); ``inf`` in lockstep during the walk (no wall rule).
+        """
+        anchor = self._real_time_anchor()
+        if anchor is None:
+            return math.inf
+        sim_anchor, wall_anchor = anchor
+        target = self.sim_time(steps) + batch * self._dt - sim_anchor
+        return max(0.0, target / self._settings.real_time_factor - (wall_time - wall_anchor))
+
+    def _real_time_anchor(self) -> tuple[float, float] | None:
+        """(sim time, wall time) the wall-clock rule counts from; None in lockstep's walk."""
+        if self._offset is None:
+            return None
+        if self._walk_end is not None:
+            return self._walk_end
+        if not self._settings.lockstep:
+            return 0.0, self._wall_start  # sim time itself, as in the rule above
+        return None
 
     def sim_time(self, steps: int) -> float:
         """Sim time after ``steps`` physics steps [s] (the clock before the start).
@@ -590,9 +661,11 @@ class SteppingPolicy:
             return StepBlock.NO_ROBOT
         s = self._settings
         next_time = self._offset + steps * self._dt + self._dt
-        if not s.lockstep:
-            elapsed = (wall_time - self._wall_start) * s.real_time_factor
-            return StepBlock.READY if next_time <= elapsed + TIME_EPSILON else StepBlock.WALL_CLOCK
+        anchor = self._real_time_anchor()
+        if anchor is not None:
+            elapsed = (wall_time - anchor[1]) * s.real_time_factor
+            due = next_time - anchor[0] <= elapsed + TIME_EPSILON
+            return StepBlock.READY if due else StepBlock.WALL_CLOCK
         if not self.commands.covers(next_time):
             return StepBlock.COMMANDS
         if stabilizer_enabled and not self.phases.covers(next_time):
@@ -621,7 +694,10 @@ class SteppingPolicy:
             raise SimulationError("no robot yet: the first command starts the run")
         next_time = self._offset + steps * self._dt + self._dt
         held = not self.commands.covers(next_time)
-        if held:
+        if self._walk_end is not None:
+            self._standing_steps += 1
+            held = False  # standing after the walk is what the end of the commands means
+        elif held:
             self._held_steps += 1
         positions, velocities = self.commands.at(next_time)
         contacts, foot_pitch = self.feet.at(next_time)

@@ -12,10 +12,15 @@ code) or the walk did not finish within the timeout.
 With ``--tf`` it also starts ``state_publisher_node`` (/tf and /tf_static for RViz or Foxglove,
 fixed frame ``odom``); it is off by default, so a walk costs the same CPU as without it.
 
-The walk is over when sim time reaches ``--duration`` or, without it, when ``/clock`` has
-stood still for ``--idle`` wall seconds after it has advanced past its first value (in
-lockstep the simulator stops stepping once the last command is used up; while it waits for
-the first command it repeats the same time, which does not count).
+The walk is over when sim time reaches ``--duration`` or, without it, when the simulation
+reached the end of a plan that ends at rest (with ``--exit-after-walk``, the default, the
+simulator then ends by itself, exit 0, and the runner stops the others; with
+``--no-exit-after-walk`` the simulation goes on, the robot standing, until Ctrl-C). A walk that
+makes no progress is frozen: for ``--idle`` wall seconds neither ``/clock`` advanced nor did
+the simulator's inputs in sim time (the commands' end, the plan's end, the energy monitor's last
+sample, as the bridge reports them on ``/diagnostics`` every second while it waits), so a
+pipeline that is slow under load is not frozen, and a simulator that stopped (or is stopped)
+is. A node that ends by itself is named with its exit code.
 
 Executables are resolved from, in order: ``<prefix>/lib/<package>/<name>`` for every prefix in
 ``AMENT_PREFIX_PATH`` (a sourced colcon install), ``--install-base`` if given, the directory of
@@ -73,11 +78,29 @@ TF_NODE = names.STATE_PUBLISHER_NODE
 MODEL_PARAMETER = "model"  # planner_node
 STEPS_PARAMETER = "gait.num_steps"  # planner_node
 GUI_PARAMETER = "gui"  # sim_bridge_node
+EXIT_AFTER_WALK_PARAMETER = "exit_after_walk"  # sim_bridge_node
 SUMMARY_PARAMETER = "summary_path"  # energy_monitor_node
 
 
 class RunnerError(CipmError):
     """The runner could not find an executable or a config file, or a node failed."""
+
+
+def describe_exit(code: int) -> str:
+    """An exit code in words: ``exit code 3``, ``killed by SIGKILL (exit code -9)``."""
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"killed by {name} (exit code {code})"
+    return f"exit code {code}"
+
+
+def describe_exits(codes: Mapping[str, int]) -> str:
+    """Nodes and their exit codes in words, e.g. ``ik_node ended by itself: exit code 1``."""
+    return "; ".join(f"{name} ended by itself: {describe_exit(code)}"
+                     for name, code in codes.items())
 
 
 def find_executable(
@@ -428,6 +451,7 @@ def walk_specs(
     tf: bool = False,
     feet: str = "flat",
     walk_mode: str = "steps",
+    exit_after_walk: bool = True,
 ) -> list[NodeSpec]:
     """The four walk nodes with the launch file's configuration (and /tf's, on request).
 
@@ -445,6 +469,8 @@ def walk_specs(
             the simulator ``sim_bridge_heeltoe.yaml`` (the feet's contact for that gait).
         walk_mode: ``steps`` (the fixed walk) or ``velocity``: the planner also reads
             ``planner_velocity.yaml`` (stand until /cmd_vel, one step ahead).
+        exit_after_walk: The simulator's ``exit_after_walk``: it ends (exit 0) at the walk's
+            end; False: the simulation goes on, the robot standing.
 
     Returns:
         The specs in start order (``WALK_NODES``, then ``TF_NODE`` if ``tf``).
@@ -488,6 +514,8 @@ def walk_specs(
                 parameters[STEPS_PARAMETER] = steps
         if node == names.SIM_BRIDGE_NODE and gui:
             parameters[GUI_PARAMETER] = True
+        if node == names.SIM_BRIDGE_NODE:
+            parameters[EXIT_AFTER_WALK_PARAMETER] = exit_after_walk
         if node == names.ENERGY_MONITOR_NODE and summary_path is not None:
             parameters[SUMMARY_PARAMETER] = str(summary_path)
         parameters.update((extra_parameters or {}).get(node, {}))
@@ -529,6 +557,7 @@ class EnergyTotalsWatch:
         self.last_time = math.nan
         self.samples = 0
         self.gaps = 0
+        self.after_walk_samples = 0
         node.create_subscription(
             DiagnosticArray, names.ENERGY_TOTALS_TOPIC, self._on_totals,
             qos_for(names.ENERGY_TOTALS_TOPIC),
@@ -541,6 +570,7 @@ class EnergyTotalsWatch:
             values = {kv.key: kv.value for kv in status.values}
             self.samples = int(values.get("samples", "0"))
             self.gaps = int(values.get("gaps", "0"))
+            self.after_walk_samples = int(values.get("after_walk_samples", "0"))
             self.last_time = float(values.get("last_time [s]", "nan"))
 
 
@@ -598,6 +628,59 @@ class WalkWatch:
         return self.plan_at_rest and not walk_end_reason(self.plan_end, True, sim_time)
 
 
+class ProgressWatch:
+    """Whether the walk makes progress in sim time: /clock, or the bridge's inputs.
+
+    The bridge's walk status on /diagnostics (every second while it waits for something)
+    carries its sim time and, in sim time, how far its inputs reach: the commands' end, the
+    plan's end, the energy monitor's last sample. Any of them moving forward is progress, even
+    while the clock stands (a lockstep simulator waiting for a slow IK node under load).
+
+    Args:
+        node: The rclpy node to subscribe on (the runner's clock follower's).
+        clock: The clock follower (its advances are progress too).
+    """
+
+    KEYS = ("sim_time [s]", "commands_end [s]", "plan_end [s]", "monitor [s]")
+
+    def __init__(self, node: Any, clock: ClockFollower) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from cipm_msgs_py.qos import qos_for
+
+        self._clock = clock
+        self._reach: dict[str, float] = {}
+        self.last_progress_wall = time.monotonic()
+        self.bridge_reports = 0
+        node.create_subscription(
+            DiagnosticArray, names.DIAGNOSTICS_TOPIC, self._on_diagnostics,
+            qos_for(names.DIAGNOSTICS_TOPIC),
+        )
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.name != f"{names.SIM_BRIDGE_NODE}: walk":
+                continue
+            self.bridge_reports += 1
+            for kv in status.values:
+                if kv.key not in self.KEYS:
+                    continue
+                try:
+                    value = float(kv.value)
+                except ValueError:
+                    continue
+                if math.isfinite(value) and value > self._reach.get(kv.key, -math.inf) + 1e-9:
+                    self._reach[kv.key] = value
+                    self.last_progress_wall = time.monotonic()
+
+    def idle_seconds(self) -> float:
+        """Wall seconds since the last progress of the clock or of the bridge's inputs."""
+        last = self.last_progress_wall
+        if not math.isnan(self._clock.last_advance_wall):
+            last = max(last, self._clock.last_advance_wall)
+        return time.monotonic() - last
+
+
 @dataclass
 class RunResult:
     """Outcome of :func:`run_walk`.
@@ -612,6 +695,8 @@ class RunResult:
         early_exits: Nodes that ended before they were asked to.
         incomplete: Why the walk is not complete (froze, fell, lost samples:
             :mod:`cipm_tools.walk_check`), empty when it is or when a ``duration`` was given.
+        after_walk_samples: Samples the energy monitor counted after the walk's end, the
+            robot standing (not in its totals).
     """
 
     exit_codes: dict[str, int]
@@ -622,6 +707,7 @@ class RunResult:
     energy_samples: int
     early_exits: dict[str, int]
     incomplete: str = ""
+    after_walk_samples: int = 0
 
     @property
     def ok(self) -> bool:
@@ -649,8 +735,27 @@ class RunResult:
                 else self.sim_time / self.wall_time
             ),
             "energy_samples": self.energy_samples,
+            "after_walk_samples": self.after_walk_samples,
             "incomplete": self.incomplete,
         }
+
+    def failure(self) -> str:
+        """Why the run failed, the node that ended by itself first (empty when ok)."""
+        if self.ok:
+            return ""
+        parts = []
+        if self.early_exits:
+            parts.append(describe_exits(self.early_exits))
+        elif not self.finished:
+            parts.append(self.reason)
+        if self.incomplete:
+            parts.append(f"walk incomplete: {self.incomplete}")
+        failed = {n: c for n, c in self.exit_codes.items()
+                  if c != 0 and n not in self.early_exits}
+        if failed:
+            parts.append("asked to stop, " + "; ".join(
+                f"{n} ended with {describe_exit(c)}" for n, c in failed.items()))
+        return "; ".join(parts) or self.reason
 
 
 def run_walk(
@@ -664,6 +769,7 @@ def run_walk(
     install_base: str | os.PathLike[str] | None = None,
     stop_last: str = names.ENERGY_MONITOR_NODE,
     energy_settle: float = 10.0,
+    exit_after_walk: bool = True,
 ) -> RunResult:
     """Start the nodes, wait for the walk to end, stop them, collect exit codes.
 
@@ -673,14 +779,19 @@ def run_walk(
         log_dir: Per-node log files; None to inherit the terminal.
         duration: Stop when sim time reaches this [s]; None to stop when the simulation
             reaches the end of a plan that ends at rest (lockstep or real time), or, failing
-            that, on an idle clock (then the walk is incomplete: it froze).
-        idle: Wall seconds without a /clock advance that end the walk [s].
+            that, when the walk makes no progress (then the walk is incomplete: it froze).
+        idle: Wall seconds without progress in sim time (:class:`ProgressWatch`: the clock or
+            the simulator's inputs) that make the walk frozen [s].
         timeout: Wall seconds after which the run is abandoned (failure) [s].
         start_timeout: Wall seconds to wait for the first /clock message [s].
         install_base: A colcon install directory to resolve executables in.
         stop_last: Node stopped after all others (the energy monitor drains).
-        energy_settle: Wall seconds to wait for the energy totals to reach the last sim
-            time before stopping [s].
+        energy_settle: Wall seconds to wait for the energy totals to reach the walk's end
+            before stopping [s].
+        exit_after_walk: Stop the nodes once the walk is over (the simulator, started with
+            ``exit_after_walk``, may end by itself then: exit 0 is no failure); False: let the
+            simulation go on after the walk, the robot standing, until Ctrl-C (SIGINT), a node
+            ending or the timeout.
 
     Returns:
         The result; ``result.ok`` says whether the run succeeded.
@@ -691,19 +802,37 @@ def run_walk(
     clock = ClockFollower(env, "cipm_walk_runner")
     energy = EnergyTotalsWatch(clock.node)
     walk = WalkWatch(clock.node)
+    progress = ProgressWatch(clock.node, clock)
     group = ProcessGroup(env, log_dir, install_base)
     finished = False
     reason = ""
     early: dict[str, int] = {}
+    codes: dict[str, int] = {}
+    end_time = math.nan
+
+    def walk_end_reached() -> bool:
+        # The simulator ends itself at the walk's end: its last /clock may not be the end's,
+        # but the energy monitor's last sample is.
+        reached = max(clock.latest_time, energy.last_time if energy.samples else -math.inf)
+        return duration is None and walk.reached_end(reached)
+
     try:
         for spec in specs:
             group.start(spec)
         while True:
             clock.spin(0.1)
             now = time.monotonic()
-            early = group.exited()
-            if early:
-                reason = f"nodes ended early: {early}"
+            exited = group.exited()
+            bridge_done = (
+                exit_after_walk and exited.get(names.SIM_BRIDGE_NODE) == 0
+            )
+            if bridge_done and not walk_end_reached():
+                clock.spin(1.0)  # its last messages may still be on the way
+            if bridge_done and walk_end_reached():
+                exited.pop(names.SIM_BRIDGE_NODE)
+            if exited:
+                early = exited
+                reason = describe_exits(early)
                 break
             if now - start_wall > timeout:
                 reason = f"timeout after {timeout} s at sim time {clock.latest_time}"
@@ -715,27 +844,46 @@ def run_walk(
                 continue
             if duration is not None and clock.latest_time >= duration:
                 finished = True
+                end_time = clock.latest_time
                 reason = f"sim time {clock.latest_time:.3f} s reached {duration} s"
                 break
-            if duration is None and walk.reached_end(clock.latest_time):
+            if walk_end_reached():
                 finished = True
+                end_time = walk.plan_end
                 reason = f"the simulation reached the walk's planned end, {walk.plan_end:.3f} s"
+                if bridge_done:
+                    reason += f" ({names.SIM_BRIDGE_NODE} ended there by itself, exit code 0)"
                 break
-            if duration is None and clock.has_moved and clock.idle_seconds() > idle:
+            if duration is None and clock.has_moved and progress.idle_seconds() > idle:
                 finished = True
-                reason = f"/clock idle for {idle} s at {clock.latest_time:.3f} s"
+                end_time = clock.latest_time
+                reason = (
+                    f"no progress for {idle} s of wall time at sim time"
+                    f" {clock.latest_time:.3f} s: neither /clock nor the simulator's inputs"
+                    " advanced"
+                )
                 break
         if finished and stop_last in group.processes:
-            # Let the energy monitor catch up with the last joint state (its idle publication
-            # reports the final totals within idle_publish_period).
-            # (The time of the end, not the latest: in real time the clock runs on.)
-            end_time = clock.latest_time
+            # Let the energy monitor catch up with the last joint state of the walk (its idle
+            # publication reports the final totals within idle_publish_period).
             settle_deadline = time.monotonic() + energy_settle
             while time.monotonic() < settle_deadline:
                 clock.spin(0.1)
                 last = energy.last_time
                 if not math.isnan(last) and last >= end_time - 1e-6:
                     break
+        if finished and not exit_after_walk and not early:
+            print(
+                f"cipm_walk: {reason}; the simulation goes on, the robot standing"
+                " (Ctrl-C ends the run)", file=sys.stderr, flush=True,
+            )
+            try:
+                while not group.exited() and time.monotonic() - start_wall <= timeout:
+                    clock.spin(0.1)
+            except KeyboardInterrupt:
+                pass
+            # Ctrl-C reaches the nodes too (one process group): an exit 0 then is no failure.
+            early = {n: c for n, c in group.exited().items() if c != 0}
         # A SIGINT that arrives while a node is still importing kills it with a traceback;
         # wait until every node still running has joined the graph before stopping any.
         running = [name for name, p in group.processes.items() if p.poll() is None]
@@ -749,7 +897,15 @@ def run_walk(
         clock.close()
     problems = []
     if duration is None:
-        end = walk_end_reason(walk.plan_end, walk.plan_at_rest, clock.latest_time)
+        reached = max(clock.latest_time, energy.last_time if energy.samples else -math.inf)
+        end = walk_end_reason(walk.plan_end, walk.plan_at_rest, reached)
+        if end and early:  # the cause is known: say it instead of guessing
+            end = (
+                f"the walk stopped at sim time {reached:.3f} s"
+                + (f" (the reference reaches {walk.plan_end:.3f} s)"
+                   if not math.isnan(walk.plan_end) else "")
+                + f" after {describe_exits(early)}"
+            )
         problems += [end] if end else []
     if not math.isnan(walk.fall_time):
         problems.append(f"fell at {walk.fall_time:.3f} s")
@@ -764,6 +920,7 @@ def run_walk(
         energy_samples=energy.samples,
         early_exits=early,
         incomplete="; ".join(problems),
+        after_walk_samples=energy.after_walk_samples,
     )
 
 
@@ -787,7 +944,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="energy_summary.json, run.json and logs/ go here",
     )
     parser.add_argument("--duration", type=float, default=None, help="stop at this sim time")
-    parser.add_argument("--idle", type=float, default=3.0, help="idle /clock that ends a walk")
+    parser.add_argument(
+        "--idle", type=float, default=3.0,
+        help="wall seconds without progress in sim time (the clock or the simulator's inputs)"
+        " after which the walk is frozen",
+    )
+    parser.add_argument(
+        "--exit-after-walk", action=argparse.BooleanOptionalAction, default=True,
+        help="end the run when the walk is over (default: a measurement ends with its walk);"
+        " --no-exit-after-walk lets the simulation go on, the robot standing, until Ctrl-C",
+    )
     parser.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit [s]")
     parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
     parser.add_argument(
@@ -836,6 +1002,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit code.
     """
     args = build_parser().parse_args(argv)
+    if argv is None:  # the command line (not a test calling main)
+        # Ctrl-C and SIGTERM end the run the same way (KeyboardInterrupt), also when a script
+        # started this process in the background with SIGINT ignored.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         config_dir = args.config_dir or find_config_dir(args.install_base)
         out = args.output_dir
@@ -853,11 +1024,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.model, args.speed, config_dir, args.steps, args.gui, summary,
             extra, tf=args.tf, feet=args.feet,
             walk_mode="velocity" if args.velocity else "steps",
+            exit_after_walk=args.exit_after_walk,
         )
         env = ros_environment(args.domain_id)
         result = run_walk(
             specs, env, out / "logs", args.duration, args.idle, args.timeout,
-            install_base=args.install_base,
+            install_base=args.install_base, exit_after_walk=args.exit_after_walk,
         )
     except CipmError as error:
         print(f"cipm_walk: {error}", file=sys.stderr)
@@ -868,11 +1040,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     record = result.to_dict()
     record.update(model=args.model, speed=args.speed, steps=args.steps)
     record["energy_summary"] = str(summary) if summary.exists() else None
+    if summary.exists():
+        # The monitor's final word (written at its shutdown), so that run.json and the summary
+        # never disagree; the live /energy/totals the runner saw may be older.
+        final = json.loads(summary.read_text())
+        record["energy_samples"] = final.get("samples", record["energy_samples"])
+        record["after_walk_samples"] = final.get("after_walk_samples", 0)
     (out / "run.json").write_text(json.dumps(record, indent=2) + "\n")
     print(json.dumps(record))
     if not result.ok:
-        why = result.reason if not result.incomplete else f"walk incomplete: {result.incomplete}"
-        print(f"cipm_walk: failed: {why}; logs in {out / 'logs'}", file=sys.stderr)
+        print(f"cipm_walk: failed: {result.failure()}; logs in {out / 'logs'}", file=sys.stderr)
         return 1
     return 0
 
