@@ -129,8 +129,10 @@ def launch_module(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> object:
     import types
 
     share = tmp_path / "share"
-    for package in ("cipm_bringup", "cipm_core"):
+    for package in ("cipm_bringup", "cipm_core", "cipm_planner", "cipm_sim_bridge",
+                    "cipm_msgs_py"):
         (share / package).mkdir(parents=True)
+        (share / package / "package.xml").symlink_to(REPO / "src" / package / "package.xml")
     (share / "cipm_bringup" / "config").symlink_to(REPO / "config")
 
     class PackageNotFoundError(KeyError):
@@ -147,7 +149,11 @@ def launch_module(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> object:
             "get_package_share_directory": get_package_share_directory,
         },
         "launch": {"LaunchContext": dict, "LaunchDescription": _Action},
-        "launch.actions": {"DeclareLaunchArgument": _Action, "OpaqueFunction": _Action},
+        "launch.actions": {
+            "DeclareLaunchArgument": _Action, "OpaqueFunction": _Action, "LogInfo": _Action,
+            "RegisterEventHandler": _Action, "Shutdown": _Action,
+        },
+        "launch.event_handlers": {"OnProcessExit": _Action},
         "launch.conditions": {"IfCondition": _Action},
         "launch.substitutions": {"LaunchConfiguration": _Config},
         "launch_ros.actions": {"Node": _Action},
@@ -166,7 +172,7 @@ def launch_module(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> object:
 def _context(**arguments: str) -> dict[str, str]:
     context = {
         "model": "cipm", "speed": "slow", "use_robot_state_publisher": "false",
-        "publish_tf": "true", "feet": "flat", "walk_mode": "steps",
+        "publish_tf": "true", "feet": "flat", "walk_mode": "steps", "exit_after_walk": "false",
     }
     context.update({"steps": "", "step_length": "", "step_period": "", "feedback": ""})
     context.update(arguments)
@@ -213,7 +219,7 @@ def test_feet_heeltoe_adds_the_foot_contact_file_to_the_simulator(launch_module:
         [node] = launch_module._sim_bridge(_context(feet=feet, gui="false"))
         *files, overrides = node.kwargs["parameters"]
         assert [Path(f).name for f in files] == ["robot.yaml", "sim_bridge.yaml", *extra]
-        assert overrides == {"gui": False}
+        assert overrides == {"gui": False, "exit_after_walk": False}
 
 
 def test_missing_robot_state_publisher_is_refused_before_any_node(launch_module: Any) -> None:

@@ -7,6 +7,7 @@ Usage::
     ros2 launch cipm_bringup walk.launch.py publish_tf:=false
     ros2 launch cipm_bringup walk.launch.py use_robot_state_publisher:=true
     ros2 launch cipm_bringup walk.launch.py model:=lipm steps:=8 step_length:=0.08
+    ros2 launch cipm_bringup walk.launch.py exit_after_walk:=true   # ends (exit 0) after the walk
 
 Every node runs on sim time (sim_bridge_node publishes /clock and takes its own use_sim_time
 from sim_bridge.yaml). Parameters come from the YAML
@@ -17,18 +18,32 @@ energy_monitor.yaml), then the launch arguments (``steps``, ``step_length`` and
 state_publisher_node publishes /tf and /tf_static (odom -> base_link and every URDF link), so
 RViz and Foxglove show the robot with fixed frame ``odom``; with
 ``use_robot_state_publisher:=true`` as well, robot_state_publisher publishes the joints and
-state_publisher_node only odom -> base_link. Before any node starts, the launch refuses a
-requested robot_state_publisher that is not installed and parameter files whose nodes
-disagree on the physics step. Without ros2 launch, ``cipm_walk`` (cipm_tools.runner) starts
-the same executables with the same files.
+state_publisher_node only odom -> base_link. After the walk the simulation goes on in real
+time, the robot standing, until Ctrl-C (``exit_after_walk:=false``, the default: RViz, Foxglove
+and ``ros2 topic`` keep a live robot to look at); with ``exit_after_walk:=true`` the simulator
+ends at the walk's end, once the energy monitor has the last sample, and the launch shuts the
+other nodes down and exits 0. Before any node starts, the launch refuses a run dependency
+that is not installed (every ``exec_depend`` of the packages it starts, robot_state_publisher
+when requested) and parameter files whose nodes disagree on the physics step. Without ros2
+launch, ``cipm_walk`` (cipm_tools.runner) starts the same executables with the same files.
 """
 
+import importlib.util
+import sys
+import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from launch import LaunchContext, LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import (
+    DeclareLaunchArgument,
+    LogInfo,
+    OpaqueFunction,
+    RegisterEventHandler,
+    Shutdown,
+)
 from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
@@ -63,12 +78,65 @@ def _config_files(node: str, speed: str = "") -> list[str]:
     return [_config_path(f.format(speed=speed)) for f in names.CONFIG_FILES[node]]
 
 
+#: The packages whose executables the launch starts, and the ones their code imports.
+LAUNCHED_PACKAGES = (
+    "cipm_bringup", "cipm_planner", "cipm_sim_bridge", "cipm_msgs_py", "cipm_core",
+)
+
+
+def _module_of(dependency: str) -> str:
+    """The Python module a package.xml dependency key provides (python3-yaml-pip -> yaml)."""
+    name = dependency.removeprefix("python3-").removesuffix("-pip")
+    return {"pybullet": "pybullet"}.get(name, name.replace("-", "_"))
+
+
+def _installed(dependency: str) -> bool:
+    """Whether a run dependency is there: a ROS package on the ament index or a Python module."""
+    module = _module_of(dependency)
+    if any(m == module or m.startswith(module + ".") for m in sys.modules):
+        return True  # imported already (launch, launch_ros: this file runs on them)
+    try:
+        get_package_share_directory(dependency)
+        return True
+    except (PackageNotFoundError, ValueError, LookupError):
+        pass
+    try:
+        return importlib.util.find_spec(_module_of(dependency)) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def missing_run_dependencies(packages: tuple[str, ...] = LAUNCHED_PACKAGES) -> list[str]:
+    """Every ``exec_depend`` of ``packages`` that is not installed, as ``dependency (of pkg)``.
+
+    robot_state_publisher (a C++ node, started only on request) is checked on its own.
+    """
+    missing = []
+    for package in packages:
+        manifest = Path(get_package_share_directory(package)) / "package.xml"
+        for element in ElementTree.parse(manifest).getroot().iter("exec_depend"):
+            dependency = (element.text or "").strip()
+            if dependency in packages or dependency == "robot_state_publisher":
+                continue
+            if dependency and not _installed(dependency):
+                missing.append(f"{dependency} (of {package})")
+    return missing
+
+
 def _check_before_start(context: LaunchContext) -> list[Node]:
     """Refuse, before any node starts, what would fail later.
 
-    A requested robot_state_publisher that is not installed, and parameter files whose nodes
-    disagree on the physics step, stop the launch here, with the reason.
+    A run dependency that is not installed, a requested robot_state_publisher that is not
+    installed, and parameter files whose nodes disagree on the physics step stop the launch
+    here, with the reason.
     """
+    missing = missing_run_dependencies()
+    if missing:
+        raise RuntimeError(
+            f"run dependencies not installed: {', '.join(missing)} (the package.xml files"
+            " declare them; install them, e.g. apt install ros-jazzy-<name with dashes> or"
+            " python3-<name>), so no node was started"
+        )
     if LaunchConfiguration("use_robot_state_publisher").perform(context) == "true":
         try:
             get_package_share_directory("robot_state_publisher")
@@ -84,24 +152,36 @@ def _check_before_start(context: LaunchContext) -> list[Node]:
     return []
 
 
-def _sim_bridge(context: LaunchContext) -> list[Node]:
-    """The simulator with its files; feet:=heeltoe adds sim_bridge_heeltoe.yaml after them."""
+def _sim_bridge(context: LaunchContext) -> list[object]:
+    """The simulator with its files; feet:=heeltoe adds sim_bridge_heeltoe.yaml after them.
+
+    With exit_after_walk:=true the simulator ends at the walk's end, and its exit shuts the
+    launch down (every other node gets SIGINT and exits 0; the launch exits 0).
+    """
     feet = LaunchConfiguration("feet").perform(context)
     contact = [] if feet == "flat" else [_config_path(f"sim_bridge_{feet}.yaml")]
     gui = LaunchConfiguration("gui").perform(context) == "true"
-    return [
-        Node(
-            package="cipm_sim_bridge",
-            executable="sim_bridge_node",
-            name="sim_bridge_node",
-            output="screen",
-            parameters=[
-                *_config_files("sim_bridge_node"),  # the clock master: use_sim_time there
-                *contact,
-                {"gui": gui},
-            ],
-        )
-    ]
+    exit_after_walk = LaunchConfiguration("exit_after_walk").perform(context) == "true"
+    bridge = Node(
+        package="cipm_sim_bridge",
+        executable="sim_bridge_node",
+        name="sim_bridge_node",
+        output="screen",
+        parameters=[
+            *_config_files("sim_bridge_node"),  # the clock master: use_sim_time there
+            *contact,
+            {"gui": gui, "exit_after_walk": exit_after_walk},
+        ],
+    )
+    if not exit_after_walk:
+        return [bridge]
+    return [bridge, RegisterEventHandler(OnProcessExit(
+        target_action=bridge,
+        on_exit=[
+            LogInfo(msg="sim_bridge_node has ended (exit_after_walk:=true): the launch ends"),
+            Shutdown(reason="sim_bridge_node ended (exit_after_walk:=true)"),
+        ],
+    ))]
 
 
 def _planner(context: LaunchContext) -> list[Node]:
@@ -211,6 +291,13 @@ def generate_launch_description() -> LaunchDescription:
                 default_value="false",
                 choices=["true", "false"],
                 description="Open the PyBullet window (headless by default).",
+            ),
+            DeclareLaunchArgument(
+                "exit_after_walk",
+                default_value="false",
+                choices=["true", "false"],
+                description="true: end the launch (exit 0) when the walk is over; false: the"
+                " simulation goes on in real time, the robot standing, until Ctrl-C.",
             ),
             DeclareLaunchArgument(
                 "publish_tf",
