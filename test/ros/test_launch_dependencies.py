@@ -102,7 +102,7 @@ def test_a_missing_tf2_msgs_stops_the_launch_before_any_node(
 
 
 def test_dependency_keys_name_their_python_modules(launch: Any) -> None:
-    """rosdep keys map to the modules they provide."""
+    """Rosdep keys map to the modules they provide."""
     assert launch._module_of("python3-numpy") == "numpy"
     assert launch._module_of("python3-pybullet-pip") == "pybullet"
     assert launch._module_of("tf2_msgs") == "tf2_msgs"
