@@ -19,6 +19,7 @@ sim_bridge_node:
     real_time_factor: 1.0      # [-] when lockstep is false, and after the walk
     exit_after_walk: false     # true: end the bridge (exit 0) at the walk's end; false: stand on
     exit_wait: 10.0            # [s] wall: exit_after_walk's longest wait for the monitor's last report
+    standing_publish_every: 10 # [steps] after the walk: /joint_states, /imu/data at 50 Hz
     monitor_max_lag: 2.0       # [s] lockstep: lead over the energy monitor's last sample
     feedback_max_lag: 0.01     # [s] lockstep: lead over the planner's closed loop (when on)
     state_publish_every: 10    # [steps] /odom, /com/measured, /zmp/measured

@@ -63,8 +63,12 @@ stop (status ``planner_node: walk`` with a ``walk_end [s]`` value) and the simul
 the end of that plan, standing at rest, the walk is over ("walk over" in the log and on
 /diagnostics). Then, with ``exit_after_walk: false`` (default), the world goes on: lockstep
 pacing ends with the walk and the simulation runs in real time (times ``real_time_factor``),
-the robot standing under its servos on the last command, /clock, /joint_states, /imu/data and
-/odom published as before, the node waking about every 20 ms for the steps due. With
+the robot standing under its servos on the last command; /clock and /odom are published as
+before, /joint_states and /imu/data every ``standing_publish_every`` steps (50 Hz), the node
+waking about every 20 ms for the steps due. Once the robot is at rest (every joint and the
+pelvis slower than ``REST_SPEED`` for ``REST_STEPS`` steps) its physics sleeps, as a physics
+engine deactivates a resting body: the resting state is published at the step times, sim time
+goes on, and a command past the walk's end wakes the physics. With
 ``exit_after_walk: true`` the bridge takes no step after the walk's end: it waits (at most
 ``exit_wait`` wall seconds) until the energy monitor has reported the last sample, publishes
 the final /clock, waits until the reliable readers acknowledged its messages and exits 0 (the
@@ -415,6 +419,9 @@ class SimBridgeNode(Node):
         self._walk_planned_end = math.nan  # [s] the planner's announced end of its walk
         self._finishing_since = math.nan  # [s] wall time exit_after_walk's wait began
         self.done = False  # exit_after_walk: the walk is over and the node has finished
+        self._at_rest_steps = 0  # consecutive steps after the walk with the robot at rest
+        self._slept_steps = 0  # steps after the walk without a physics step (asleep)
+        self._asleep = False
         self._last_step_wall = time.monotonic()
         self._reported: tuple[bytes, str] | None = None  # (level, message) last on /diagnostics
         self._last_report_wall = -math.inf
@@ -477,8 +484,15 @@ class SimBridgeNode(Node):
 
     @property
     def step_count(self) -> int:
-        """Physics steps taken."""
-        return self._observation.step_count if self._observation is not None else 0
+        """Steps of the simulation: physics steps, plus those the robot slept at rest."""
+        if self._observation is None:
+            return 0
+        return self._observation.step_count + self._slept_steps
+
+    @property
+    def asleep(self) -> bool:
+        """After the walk: the robot is at rest and its physics sleeps (see the module doc)."""
+        return self._asleep
 
     @property
     def rejected(self) -> dict[str, int]:
@@ -854,7 +868,12 @@ class SimBridgeNode(Node):
     def _step(self) -> None:
         observation = self._observation
         assert observation is not None
-        command = self._policy.command(observation.step_count)
+        steps = self.step_count
+        if self._policy.walk_over and self._sleeps(observation, self.sim_time + self._backend.dt):
+            self._slept_steps += 1  # nothing to compute: the resting state, one step later
+            self._publish(observation)
+            return
+        command = self._policy.command(steps)
         if command.held:  # never after the walk: standing on the last command is its end
             self.get_logger().warning(
                 f"commands ran out at sim time {self._policy.commands.last_time:.3f} s;"
@@ -871,6 +890,35 @@ class SimBridgeNode(Node):
         self._observation = self._backend.step(JointCommand(targets, command.velocities))
         self._publish(self._observation)
 
+    def _sleeps(self, observation: Observation, end_time: float) -> bool:
+        """After the walk: whether this step's physics sleeps (the robot at rest, no new plan).
+
+        The robot is at rest when every joint and the pelvis move slower than
+        :data:`REST_SPEED` for :data:`REST_STEPS` steps in a row; a command past the walk's
+        end (a new plan) wakes it.
+        """
+        if self._policy.commands.last_time > self._policy.walk_end_time + 1e-9:
+            if self._asleep:
+                self._asleep, self._at_rest_steps = False, 0
+                self.get_logger().info(f"new commands at sim time {end_time:.3f} s: awake")
+            return False
+        if self._asleep:
+            return True
+        speed = max(
+            float(np.max(np.abs(observation.joint_velocities))),
+            float(np.max(np.abs(observation.base_linear_velocity_in_world))),
+            float(np.max(np.abs(observation.base_angular_velocity_in_world))),
+        )
+        self._at_rest_steps = self._at_rest_steps + 1 if speed < REST_SPEED else 0
+        if self._at_rest_steps >= REST_STEPS:
+            self._asleep = True
+            self.get_logger().info(
+                f"at rest since sim time {end_time - REST_STEPS * self._backend.dt:.3f} s"
+                f" (every joint and the pelvis slower than {REST_SPEED} rad/s or m/s): the"
+                " physics sleeps, the resting state is published at every step time"
+            )
+        return False
+
     # ------------------------------------------------------------------ outputs
 
     def _publish_clock(self, sim_time: float) -> None:
@@ -883,10 +931,25 @@ class SimBridgeNode(Node):
         for publisher, data in outbox:
             publisher.publish(data)
 
-    def _publish(self, observation: Observation) -> None:
-        """Queue the messages of one observation (published by the next :meth:`_flush`)."""
-        sec, nanosec = seconds_to_sec_nanosec(self._policy.time_offset + observation.time)
+    def _publish(self, observation: Observation, steps: int | None = None) -> None:
+        """Queue the messages of one observation at step ``steps`` (sent by :meth:`_flush`).
+
+        ``steps`` defaults to :attr:`step_count` (the step just taken or slept).
+
+        After the walk /joint_states and /imu/data go out every ``standing_publish_every``
+        steps only.
+        """
+        if steps is None:
+            steps = self.step_count
+        sec, nanosec = seconds_to_sec_nanosec(self._policy.sim_time(steps))
         outbox = self._outbox
+        settings = self.settings
+        if self._policy.walk_over and steps % settings.standing_publish_every:
+            if steps % settings.clock_publish_every == 0:
+                outbox.append((self._clock_pub, clock_wire(sec, nanosec)))
+            if steps % settings.state_publish_every == 0:
+                self._publish_state(observation, sec, nanosec)
+            return
         outbox.append(
             (
                 self._joint_pub,
@@ -899,16 +962,15 @@ class SimBridgeNode(Node):
                 ),
             )
         )
-        settings = self.settings
-        if observation.step_count % settings.state_publish_every == 0:
+        if steps % settings.state_publish_every == 0:
             self._publish_state(observation, sec, nanosec)
-        if observation.step_count % settings.imu_publish_every == 0:
+        if steps % settings.imu_publish_every == 0:
             imu = self._imu.measure(observation.imu)
             values = convert.imu_values(
                 imu.orientation, imu.angular_velocity, imu.linear_acceleration
             )
             outbox.append((self._imu_pub, self._imu_wire.encode(sec, nanosec, values)))
-        if observation.step_count % settings.clock_publish_every == 0:
+        if steps % settings.clock_publish_every == 0:
             outbox.append((self._clock_pub, clock_wire(sec, nanosec)))
 
     def _publish_state(self, observation: Observation, sec: int, nanosec: int) -> None:
@@ -926,8 +988,11 @@ class SimBridgeNode(Node):
 
     def stepping_summary(self) -> str:
         """What the node logs at shutdown: the steps it took and why batches ended early."""
-        standing = self._policy.standing_steps
-        walk = self.step_count - standing
+        walk = self.step_count
+        if self._policy.walk_over:
+            walk = round((self._policy.walk_end_time - self._policy.time_offset)
+                         / self._backend.dt)
+        standing = self.step_count - walk
         after = (
             f" and {standing} after it ({standing * self._backend.dt:.3f} s standing in real"
             " time)"
@@ -972,6 +1037,12 @@ def make_node(
         parameter_overrides=parameter_overrides,
     )
 
+
+#: After the walk, a robot whose joints and pelvis all move slower than this [rad/s, m/s] for
+#: REST_STEPS steps in a row is at rest: its physics sleeps (as a physics engine deactivates a
+#: resting body) until a command past the walk's end wakes it.
+REST_SPEED = 1e-3
+REST_STEPS = 250  # 0.5 s at the 2 ms step
 
 # Input messages taken per wake-up at most, then the batch runs: a flood the bridge cannot keep
 # up with waits in the keep-all chunk readers (nothing is lost) but cannot stop the physics.

@@ -89,6 +89,8 @@ class BridgeSettings:
             time with the robot standing.
         exit_wait: exit_after_walk: most wall time to wait for the energy monitor's report of
             the last sample before ending anyway [s].
+        standing_publish_every: After the walk, publish /joint_states and /imu/data every
+            this many steps [-] (10: 50 Hz at the 2 ms step, enough for /tf and a viewer).
     """
 
     lockstep: bool = True
@@ -110,6 +112,7 @@ class BridgeSettings:
     imu_publish_every: int = field(default=1, metadata={"range": (1, 1000)})  # [-]
     exit_after_walk: bool = False
     exit_wait: float = field(default=10.0, metadata={"range": (0.0, 600.0)})  # [s]
+    standing_publish_every: int = field(default=10, metadata={"range": (1, 1000)})  # [-]
 
     def __post_init__(self) -> None:
         for name in (
@@ -141,6 +144,10 @@ class BridgeSettings:
             )
         if self.clock_publish_every < 1:
             raise ParameterError(f"clock_publish_every {self.clock_publish_every} must be >= 1")
+        if self.standing_publish_every < 1:
+            raise ParameterError(
+                f"standing_publish_every {self.standing_publish_every} must be >= 1"
+            )
         if self.imu_publish_every < 1:
             raise ParameterError(f"imu_publish_every {self.imu_publish_every} must be >= 1")
         if self.monitor_max_lag < 0.0:
