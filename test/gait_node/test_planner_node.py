@@ -209,9 +209,9 @@ def test_describe_parameters_returns_the_ranges(harness: Harness) -> None:
     descriptors = {d.name: d for d in future.result().descriptors}
     assert descriptors["gait.step_length"].floating_point_range[0].to_value == 0.5
     assert "reach" in descriptors["gait.step_length"].description  # the dependent limit
-    assert descriptors["gait.double_support_ratio"].floating_point_range[0].to_value == 1.0
+    assert descriptors["gait.double_support_ratio"].floating_point_range[0].to_value == 0.99
     assert descriptors["gait.num_steps"].integer_range[0].from_value == 2
-    assert descriptors["cipm.radius"].floating_point_range[0].from_value == 0.0
+    assert descriptors["cipm.radius"].floating_point_range[0].from_value == 0.01
 
 
 def test_heel_toe_parameters_reach_the_wire(ros_context: Any) -> None:

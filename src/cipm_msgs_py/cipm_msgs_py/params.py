@@ -9,7 +9,13 @@ the new dataclass first: if that raises, the set is refused with the error messa
 and the node keeps its previous value.
 
 The descriptions default to the dataclass docstring's Google-style ``Attributes:`` entries,
-so a documented dataclass needs nothing more.
+so a documented dataclass needs nothing more. What a descriptor advertises is what is
+accepted: a field's metadata ``{"range": (low, high)}`` is a closed interval every value of
+which the dataclass's own validation accepts (alone, the other fields at their defaults);
+``{"choices": (...)}`` names every value of an enumerated field (``ros2 param describe``
+shows them as ``additional_constraints``, and any other value is refused, with them); and
+``{"constraint": "..."}`` states a rule that no range can hold (one that depends on another
+parameter or on the robot), also shown in ``additional_constraints``.
 
 The pure helpers (:func:`flatten_dataclass`, :func:`replace_from_flat`,
 :func:`attribute_descriptions`) do not touch rclpy.
@@ -216,6 +222,25 @@ def _flat_descriptions(instance: Any, prefix: str = "") -> dict[str, str]:
     return result
 
 
+def _flat_metadata(instance: Any, key: str, prefix: str = "") -> dict[str, Any]:
+    """The field metadata ``key`` of every leaf that has it, keyed by flattened name."""
+    return {
+        name: f.metadata[key]
+        for name, _owner, f, _value in _leaf_fields(instance, prefix)
+        if f.metadata and key in f.metadata
+    }
+
+
+def constraints_text(choices: Sequence[Any] | None, constraint: str | None) -> str:
+    """The ``additional_constraints`` of a descriptor: the choices, then the rule."""
+    parts = []
+    if choices:
+        parts.append("one of: " + ", ".join(str(c) for c in choices))
+    if constraint:
+        parts.append(constraint)
+    return "; ".join(parts)
+
+
 def _flat_ranges(instance: Any, prefix: str = "") -> dict[str, Range]:
     """Ranges given as dataclass field metadata ``{"range": (low, high[, step])}``."""
     return {
@@ -226,7 +251,12 @@ def _flat_ranges(instance: Any, prefix: str = "") -> dict[str, Range]:
 
 
 def make_descriptor(
-    name: str, value: Any, description: str, value_range: Range | None, read_only: bool
+    name: str,
+    value: Any,
+    description: str,
+    value_range: Range | None,
+    read_only: bool,
+    constraints: str = "",
 ) -> Any:
     """Build the rcl_interfaces ParameterDescriptor of one parameter.
 
@@ -236,6 +266,7 @@ def make_descriptor(
         description: Human-readable description (with units).
         value_range: ``(low, high)`` or ``(low, high, step)``, inclusive, or ``None``.
         read_only: Whether the parameter can only be set at start-up.
+        constraints: ``additional_constraints`` text (choices, rules no range can hold).
 
     Returns:
         The ParameterDescriptor.
@@ -246,7 +277,9 @@ def make_descriptor(
     """
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    descriptor = ParameterDescriptor(
+        description=description, read_only=read_only, additional_constraints=constraints
+    )
     if value_range is None:
         return descriptor
     low, high = value_range[0], value_range[1]
@@ -322,6 +355,10 @@ class DataclassParameters(Generic[T]):
         for key, value_range in (ranges or {}).items():
             field_ranges[_join(prefix, key)] = value_range
         fixed = {_join(prefix, key) for key in read_only}
+        self._choices = {
+            k: tuple(v) for k, v in _flat_metadata(instance, "choices", prefix).items()
+        }
+        rules = _flat_metadata(instance, "constraint", prefix)
         docs = {name: text for name, text in docs.items() if name in flat}
         unknown = (set(field_ranges) | fixed) - set(flat)
         if unknown:
@@ -330,10 +367,12 @@ class DataclassParameters(Generic[T]):
         declared: dict[str, Any] = {}
         for name, default in flat.items():
             descriptor = make_descriptor(
-                name, default, docs.get(name, ""), field_ranges.get(name), name in fixed
+                name, default, docs.get(name, ""), field_ranges.get(name), name in fixed,
+                constraints_text(self._choices.get(name), rules.get(name)),
             )
             parameter = node.declare_parameter(name, _ros_value(default), descriptor)
             declared[name] = parameter.value
+        self._check_choices(declared)
         self._value: T = replace_from_flat(instance, declared, prefix)
         if validator is not None:
             validator(self._value)  # start-up values the node cannot use: refuse to start
@@ -350,6 +389,15 @@ class DataclassParameters(Generic[T]):
         """The full names of the parameters this binding owns."""
         return self._names
 
+    def _check_choices(self, values: Mapping[str, Any]) -> None:
+        """Refuse a value of an enumerated field that is not one of its choices."""
+        for name, value in values.items():
+            choices = self._choices.get(name)
+            if choices and value not in choices:
+                raise ParameterError(
+                    f"{name} {value!r} is not allowed; allowed: {', '.join(map(str, choices))}"
+                )
+
     def _mine(self, parameters: Sequence[Any]) -> dict[str, Any]:
         return {p.name: p.value for p in parameters if p.name in self._names}
 
@@ -361,6 +409,7 @@ class DataclassParameters(Generic[T]):
         if not mine:
             return SetParametersResult(successful=True)
         try:
+            self._check_choices(mine)
             new = replace_from_flat(self._value, mine, self._prefix)
             if self._validator is not None:
                 self._validator(new)

@@ -149,7 +149,7 @@ class PlannerFeedbackParameters:
     """
 
     enabled: bool = False
-    state_source: str = "estimator"
+    state_source: str = field(default="estimator", metadata={"choices": STATE_SOURCES})
     replan_delay: float = field(default=0.012, metadata={"range": (0.0, 1.0)})  # [s]
     loop: FeedbackSettings = field(default_factory=FeedbackSettings)
 
@@ -192,8 +192,8 @@ class PlannerNodeParameters:
         feedback: The closed loop (off by default).
     """
 
-    walk_mode: str = "steps"
-    model: str = "cipm"
+    walk_mode: str = field(default="steps", metadata={"choices": WALK_MODES})
+    model: str = field(default="cipm", metadata={"choices": MODEL_NAMES})
     steps_ahead: int = field(default=2, metadata={"range": (1, 20)})
     start_delay: float = field(default=0.5, metadata={"range": (0.0, 60.0)})  # [s]
     update_period: float = field(default=0.01, metadata={"range": (0.001, 1.0)})  # [s]
@@ -203,7 +203,11 @@ class PlannerNodeParameters:
     ipm: IpmParameters = field(default_factory=IpmParameters)
     foot_rotation: FootRotationParameters = field(default_factory=FootRotationParameters)
     knee_margin: float = field(  # [rad]
-        default=KNEE_MARGIN, metadata={"range": (0.0, math.pi / 2)}
+        default=KNEE_MARGIN, metadata={
+            "range": (0.001, 1.57),
+            "constraint": "the robot (URDF) must be able to walk the gait with every knee bent"
+            " at least this much (whole-body IK)",
+        }
     )
     robot_check: bool = True
     feedback: PlannerFeedbackParameters = field(default_factory=PlannerFeedbackParameters)

@@ -101,8 +101,8 @@ class BridgeSettings:
     past_tolerance: float = field(default=0.0, metadata={"range": (0.0, 10.0)})  # [s]
     feedback_max_lag: float = field(default=0.01, metadata={"range": (0.0, 1.0)})  # [s]
     max_steps_per_spin: int = field(default=50, metadata={"range": (1, 10000)})  # [-]
-    initial_base_x: float = 0.0  # [m]
-    initial_base_y: float = 0.0  # [m]
+    initial_base_x: float = field(default=0.0, metadata={"range": (-1000.0, 1000.0)})  # [m]
+    initial_base_y: float = field(default=0.0, metadata={"range": (-1000.0, 1000.0)})  # [m]
     startup_time: float = field(default=0.1, metadata={"range": (0.001, 100.0)})  # [s]
     startup_wait: float = field(default=0.5, metadata={"range": (0.0, 60.0)})  # [s]
     min_state_subscribers: int = field(default=0, metadata={"range": (0, 100)})  # [-]
@@ -131,6 +131,11 @@ class BridgeSettings:
             value = float(getattr(self, name))
             if not math.isfinite(value):
                 raise ParameterError(f"{name} is {value}; it must be finite")
+        if max(abs(self.initial_base_x), abs(self.initial_base_y)) > 1000.0:
+            raise ParameterError(
+                f"initial_base_x {self.initial_base_x} m, initial_base_y {self.initial_base_y} m:"
+                " each must lie in [-1000, 1000] m"
+            )
         if not self.stall_report_after > 0.0:
             raise ParameterError(f"stall_report_after {self.stall_report_after} s must be > 0")
         if not 0.01 <= self.real_time_factor <= 100.0:

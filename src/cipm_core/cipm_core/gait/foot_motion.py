@@ -79,14 +79,21 @@ class FootRotationParameters:
             heel-toe step that comes closer.
     """
 
-    toe_off_angle: float = field(default=0.0, metadata={"range": (0.0, math.pi / 2)})  # [rad]
+    toe_off_angle: float = field(default=0.0, metadata={  # [rad]
+        "range": (0.0, 1.57),
+        "constraint": "the robot (URDF) must be able to walk the resulting gait (whole-body IK)",
+    })
     heel_strike_angle: float = field(  # [rad]
-        default=0.0, metadata={"range": (0.0, math.pi / 2)}
+        default=0.0, metadata={
+            "range": (0.0, 1.57),
+            "constraint": "the robot (URDF) must be able to walk the resulting gait (whole-body"
+            " IK)",
+        }
     )
-    toe_off_before: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
-    toe_off_after: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
-    heel_strike_before: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
-    heel_strike_after: float = field(default=0.1, metadata={"range": (0.0, 10.0)})  # [s]
+    toe_off_before: float = field(default=0.1, metadata={"range": (0.001, 10.0)})  # [s]
+    toe_off_after: float = field(default=0.1, metadata={"range": (0.001, 10.0)})  # [s]
+    heel_strike_before: float = field(default=0.1, metadata={"range": (0.001, 10.0)})  # [s]
+    heel_strike_after: float = field(default=0.1, metadata={"range": (0.001, 10.0)})  # [s]
     min_support_margin: float = field(  # [m]
         default=0.005, metadata={"range": (0.0, 0.02)}
     )

@@ -107,6 +107,13 @@ def require_positive(name: str, value: float, unit: str) -> None:
         raise ParameterError(f"{name} {value} {unit} is not allowed; it must be > 0 {unit}")
 
 
+
+#: The rule no range can hold, stated in the descriptors of the gait fields it limits.
+_ROBOT_RULE = (
+    "the robot (URDF) must be able to walk the gait it gives: whole-body IK, every knee bent"
+    " by at least knee_margin (refused with the reason otherwise)"
+)
+
 @dataclass(frozen=True)
 class GaitParameters:
     """What the walk looks like, shared by every pendulum model.
@@ -146,14 +153,20 @@ class GaitParameters:
     """
 
     # ``range`` metadata: the static bounds a ROS parameter descriptor carries (rclpy refuses
-    # a value outside them); the limits that depend on other fields are checked below.
-    step_length: float = field(default=0.10, metadata={"range": (-0.5, 0.5)})  # [m]
-    step_period: float = field(default=0.8, metadata={"range": (0.0, 10.0)})  # [s]
-    double_support_ratio: float = field(default=0.2, metadata={"range": (0.0, 1.0)})  # [-]
+    # a value outside them), each a closed interval this validation accepts; the limits that
+    # depend on other fields or on the robot are checked below and stated as ``constraint``.
+    step_length: float = field(default=0.10, metadata={  # [m]
+        "range": (-0.5, 0.5), "constraint": "|step_length| >= MIN_STEP_LENGTH (1 mm);"
+        " the model must reach it in T_ssp; " + _ROBOT_RULE})
+    step_period: float = field(default=0.8, metadata={  # [s]
+        "range": (0.01, 10.0), "constraint": "both phases whole multiples of dt; " + _ROBOT_RULE})
+    double_support_ratio: float = field(default=0.2, metadata={  # [-]
+        "range": (0.01, 0.99), "constraint": "both phases whole multiples of dt"})
     foot_separation: float = field(  # [m]
         default_factory=lambda: default_robot_dimensions().hip_width
     )
-    swing_height: float = field(default=0.025, metadata={"range": (0.0, 0.2)})  # [m]
+    swing_height: float = field(default=0.025, metadata={  # [m]
+        "range": (0.001, 0.2), "constraint": "below max_leg_length; " + _ROBOT_RULE})
     num_steps: int = field(default=20, metadata={"range": (2, 100000)})  # [-]
     dt: float = field(default=PHYSICS_DT, metadata={"range": (1e-4, 0.05)})  # [s]
     max_leg_length: float = field(  # [m]
@@ -167,9 +180,13 @@ class GaitParameters:
     foot_width: float = field(  # [m]
         default_factory=lambda: default_robot_dimensions().foot_width
     )
-    start_duration: float = field(default=0.4, metadata={"range": (0.0, 10.0)})  # [s]
-    stop_duration: float = field(default=0.4, metadata={"range": (0.0, 10.0)})  # [s]
-    lateral_step: float = field(default=0.0, metadata={"range": (-0.2, 0.2)})  # [m]
+    start_duration: float = field(default=0.4, metadata={  # [s]
+        "range": (0.01, 10.0), "constraint": "a whole multiple of dt; " + _ROBOT_RULE})
+    stop_duration: float = field(default=0.4, metadata={  # [s]
+        "range": (0.01, 10.0), "constraint": "a whole multiple of dt; " + _ROBOT_RULE})
+    lateral_step: float = field(default=0.0, metadata={  # [m]
+        "range": (-0.2, 0.2), "constraint": "|lateral_step| below foot_separation (the URDF's"
+        " hip width) and within the side-step limit of the phase timing; " + _ROBOT_RULE})
 
     def __post_init__(self) -> None:
         require_finite(self)
@@ -345,7 +362,8 @@ class LipmParameters:
         com_height: h, COM height above the ground [m] (default rule in the module docstring).
     """
 
-    com_height: float = field(default=0.205, metadata={"range": (0.0, 1.0)})  # [m]
+    com_height: float = field(default=0.205, metadata={  # [m]
+        "range": (0.01, 1.0), "constraint": "below max_leg_length; " + _ROBOT_RULE})
 
     def __post_init__(self) -> None:
         require_finite(self)
@@ -361,7 +379,8 @@ class CipmParameters:
         linearized: Use the small-angle model of the paper's eq. 14-17 instead of eq. 11-13.
     """
 
-    radius: float = field(default=0.2075, metadata={"range": (0.0, 1.0)})  # [m]
+    radius: float = field(default=0.2075, metadata={  # [m]
+        "range": (0.01, 1.0), "constraint": "below max_leg_length; " + _ROBOT_RULE})
     linearized: bool = False
 
     def __post_init__(self) -> None:
@@ -379,7 +398,8 @@ class IpmParameters:
         radius: r, leg length [m] (default rule in the module docstring).
     """
 
-    radius: float = field(default=0.2075, metadata={"range": (0.0, 1.0)})  # [m]
+    radius: float = field(default=0.2075, metadata={  # [m]
+        "range": (0.01, 1.0), "constraint": "below max_leg_length; " + _ROBOT_RULE})
 
     def __post_init__(self) -> None:
         require_finite(self)

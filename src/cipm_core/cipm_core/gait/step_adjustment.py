@@ -104,8 +104,10 @@ class StepAdjustmentSettings:
     side_step_limit: float = field(default=0.0, metadata={"range": (0.0, 10.0)})  # [m/s^2]
     max_forward_step: float = field(default=0.14, metadata={"range": (0.0, 0.3)})  # [m]
     max_backward_step: float = field(default=0.08, metadata={"range": (0.0, 0.3)})  # [m]
-    min_foot_separation: float = field(default=0.055, metadata={"range": (0.0, 0.2)})  # [m]
-    max_foot_separation: float = field(default=0.13, metadata={"range": (0.0, 0.3)})  # [m]
+    min_foot_separation: float = field(default=0.055, metadata={  # [m]
+        "range": (0.0, 0.2), "constraint": "below max_foot_separation"})
+    max_foot_separation: float = field(default=0.13, metadata={  # [m]
+        "range": (0.0, 0.3), "constraint": "above min_foot_separation"})
     min_swing_time: float = field(default=0.06, metadata={"range": (0.0, 1.0)})  # [s]
     ankle_share: float = field(default=0.5, metadata={"range": (0.0, 1.0)})  # [-]
     step_timing: bool = False

@@ -107,7 +107,7 @@ class ZmpTrackingParameters:
     acceleration_weight: float = field(  # [s^4]
         default=1e-9, metadata={"range": (0.0, 1.0)}
     )
-    double_support_weight: float = field(default=0.1, metadata={"range": (0.0, 1.0)})  # [-]
+    double_support_weight: float = field(default=0.1, metadata={"range": (0.001, 1.0)})  # [-]
     include_angular_momentum: bool = False
 
     def __post_init__(self) -> None:
