@@ -809,6 +809,7 @@ def run_walk(
     early: dict[str, int] = {}
     codes: dict[str, int] = {}
     end_time = math.nan
+    frozen = False
 
     def walk_end_reached() -> bool:
         # The simulator ends itself at the walk's end: its last /clock may not be the end's,
@@ -855,7 +856,7 @@ def run_walk(
                     reason += f" ({names.SIM_BRIDGE_NODE} ended there by itself, exit code 0)"
                 break
             if duration is None and clock.has_moved and progress.idle_seconds() > idle:
-                finished = True
+                finished = frozen = True
                 end_time = clock.latest_time
                 reason = (
                     f"no progress for {idle} s of wall time at sim time"
@@ -906,6 +907,8 @@ def run_walk(
                    if not math.isnan(walk.plan_end) else "")
                 + f" after {describe_exits(early)}"
             )
+        if end and frozen:  # the cause is known: no progress, not a plan that stopped
+            end = f"froze at sim time {clock.latest_time:.3f} s: {reason}"
         problems += [end] if end else []
     if not math.isnan(walk.fall_time):
         problems.append(f"fell at {walk.fall_time:.3f} s")

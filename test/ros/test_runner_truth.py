@@ -1,0 +1,110 @@
+"""cipm_walk tells the truth about how a walk ended.
+
+A stopped simulator is a frozen walk, a killed node is named with its exit code, and
+run.json's counts are the energy summary's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from conftest import CONFIG_DIR
+
+from cipm_msgs_py import names
+from cipm_tools.clock import ClockFollower
+from cipm_tools.runner import run_walk, walk_specs
+
+pytestmark = pytest.mark.slow
+
+
+def _child(name: str, timeout: float = 60.0) -> int:
+    """The pid of this process's child running executable ``name``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for entry in Path("/proc").iterdir():
+            if not entry.name.isdigit():
+                continue
+            try:
+                stat = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+                command = (entry / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if int(stat[1]) == os.getpid() and any(Path(c.decode()).name == name
+                                                   for c in command[:2]):
+                return int(entry.name)
+        time.sleep(0.2)
+    raise AssertionError(f"no child process {name}")
+
+
+def _at_sim_time(env: dict[str, str], when: float, action: object) -> threading.Thread:
+    """Run ``action()`` in a thread once /clock passes ``when``."""
+    def run() -> None:
+        with ClockFollower(env, "truth_probe") as clock:
+            deadline = time.monotonic() + 120.0
+            while not clock.latest_time >= when and time.monotonic() < deadline:
+                clock.spin(0.05)
+        action()  # type: ignore[operator]
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_a_stopped_simulator_is_a_frozen_walk(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """SIGSTOP of the bridge mid-walk: no progress in sim time, the walk is frozen."""
+    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4)
+    stopped: list[int] = []
+
+    def stop() -> None:
+        pid = _child(names.SIM_BRIDGE_NODE)
+        os.kill(pid, signal.SIGSTOP)
+        stopped.append(pid)
+        time.sleep(8.0)  # the runner's idle (3 s) has passed by then
+        os.kill(pid, signal.SIGCONT)
+
+    thread = _at_sim_time(ros_env, 1.5, stop)
+    result = run_walk(specs, ros_env, tmp_path / "logs", idle=3.0, timeout=180.0)
+    thread.join(30.0)
+    assert stopped
+    assert not result.ok
+    assert "no progress for 3.0 s" in result.reason, result.reason
+    assert result.incomplete.startswith("froze at sim time"), result.incomplete
+    assert "the planner or the recording" not in result.incomplete
+
+
+def test_a_killed_node_is_named_with_its_exit_code(
+    ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    """SIGKILL of ik_node mid-walk: the failure names it and -9, not a guess about the planner."""
+    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4)
+    thread = _at_sim_time(
+        ros_env, 1.5, lambda: os.kill(_child(names.IK_NODE), signal.SIGKILL)
+    )
+    result = run_walk(specs, ros_env, tmp_path / "logs", idle=3.0, timeout=180.0)
+    thread.join(30.0)
+    assert result.early_exits == {names.IK_NODE: -9}
+    failure = result.failure()
+    assert failure.startswith("ik_node ended by itself: killed by SIGKILL (exit code -9)")
+    assert "the planner or the recording" not in failure
+
+
+def test_run_json_counts_are_the_summarys(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    """A real-time walk: run.json's samples equal the summary's, which stop at the walk's end."""
+    from cipm_tools.runner import main
+
+    out = tmp_path / "walk"
+    code = main([
+        "--model", "cipm", "--speed", "fast", "--steps", "4", "--output-dir", str(out),
+        "--domain-id", ros_env["ROS_DOMAIN_ID"], "-p", "sim_bridge_node:lockstep:=false",
+    ])
+    assert code == 0
+    run = json.loads((out / "run.json").read_text())
+    summary = json.loads((out / "energy_summary.json").read_text())
+    assert run["energy_samples"] == summary["samples"]
+    assert summary["last_time_s"] == pytest.approx(summary["walk_end_s"], abs=1e-9)
