@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, Phase, settings
 from walk_machine import OnlineWalkMachine
 
 from cipm_core.robot import RobotKinematics, load_robot_description
-from cipm_core.robot.feasibility import RobotFeasibility
+from cipm_core.wholebody.feasibility import RobotFeasibility
 
 _SCALE = float(os.environ.get("CIPM_WALK_MACHINE_EXAMPLES", "1"))
 

@@ -100,6 +100,7 @@ SIM_BRIDGE_NODE: Final[str] = "sim_bridge_node"
 ENERGY_MONITOR_NODE: Final[str] = "energy_monitor_node"
 STATE_PUBLISHER_NODE: Final[str] = "state_publisher_node"
 
+
 # The parameter files of each node, in command-line order (``{speed}``: the gait preset,
 # ``slow`` or ``fast``), as the launch file and cipm_walk pass them.
 CONFIG_FILES: Final[dict[str, tuple[str, ...]]] = {

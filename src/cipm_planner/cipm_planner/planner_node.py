@@ -172,7 +172,7 @@ class PlannerFeedbackParameters:
     """
 
     enabled: bool = False
-    state_source: str = "estimator"
+    state_source: str = field(default="estimator", metadata={"choices": STATE_SOURCES})
     replan_delay: float = field(default=0.012, metadata={"range": (0.0, 1.0)})  # [s]
     loop: FeedbackSettings = field(default_factory=FeedbackSettings)
 
@@ -212,8 +212,8 @@ class PlannerNodeParameters:
         feedback: The closed loop (off by default).
     """
 
-    walk_mode: str = "steps"
-    model: str = "cipm"
+    walk_mode: str = field(default="steps", metadata={"choices": names.WALK_MODES})
+    model: str = field(default="cipm", metadata={"choices": MODEL_NAMES})
     steps_ahead: int = field(default=2, metadata={"range": (1, 20)})
     start_delay: float = field(default=0.5, metadata={"range": (0.0, 60.0)})  # [s]
     update_period: float = field(default=0.01, metadata={"range": (0.001, 1.0)})  # [s]
@@ -223,7 +223,11 @@ class PlannerNodeParameters:
     ipm: IpmParameters = field(default_factory=IpmParameters)
     foot_rotation: FootRotationParameters = field(default_factory=FootRotationParameters)
     knee_margin: float = field(  # [rad]
-        default=KNEE_MARGIN, metadata={"range": (0.0, math.pi / 2)}
+        default=KNEE_MARGIN, metadata={
+            "range": (0.001, 1.57),
+            "constraint": "the robot (URDF) must be able to walk the gait with every knee bent"
+            " at least this much (whole-body IK)",
+        }
     )
     robot_check: bool = True
     feedback: PlannerFeedbackParameters = field(default_factory=PlannerFeedbackParameters)
@@ -338,6 +342,8 @@ class PlannerNode(Node):
         )
         self._applied = self._settings.value
         self.chunks_published = 0
+        self._last_chunk_end = math.nan  # [s] end of the latest chunk published
+        self._announced_end = math.nan  # [s] the walk end last put on /diagnostics
         self._last_phase: int | None = None
         self._footsteps_published = 0  # footstep revision published
         self._reference_pub = self._publisher(
@@ -555,6 +561,9 @@ class PlannerNode(Node):
             self._publish_chunk(part)
             self._pending_replans.add(int(round(float(part.time[0]) * 1e9)))
         self.replans_published += 1
+        if self.walk.finished and not self.walk.aborted \
+                and self._last_chunk_end != self._announced_end:
+            self._announce_end()
         record = self.feedback_loop.adjustments[-1] if self.feedback_loop else None
         if record is not None:
             self.get_logger().info(
@@ -619,6 +628,7 @@ class PlannerNode(Node):
         reference = ReferenceChunk.from_walk_trajectory(chunk)
         data = fastcdr.reference_chunk_to_cdr(reference)
         self._reference_pub.publish(data)
+        self._last_chunk_end = reference.end_time
         self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])
         self._last_chunk_end = float(chunk.time[-1])
         while len(self._chunk_steps) > _KEPT_CHUNK_KEYS:  # a long walk: only recent ones

@@ -12,6 +12,8 @@ Publishes:
     in ``base_link``), ``/com/measured`` and ``/zmp/measured`` (geometry_msgs/PointStamped,
     frame ``odom``; the ZMP is the centre of pressure of the ground contacts, not published
     while nothing touches the ground), every ``state_publish_every`` physics steps;
+    ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): the walk status (``walk_status``),
+    stamped with sim time like every other output;
     ``/imu/data`` (sensor_msgs/Imu, frame ``base_link``, reliable, 5000 deep) every
     ``imu_publish_every`` physics steps (default 1: every step, stamped like that step's
     /joint_states): the pelvis IMU (:mod:`cipm_sim_bridge.imu`), orientation of ``base_link``
@@ -57,6 +59,22 @@ Modes:
       ``real_time_factor``; when the commands run out the last one is held and a throttled
       warning says so.
 
+After the walk: once the planner has said on ``/gait/walk_end`` that its walk is planned to its
+stop (the stamp: the walk's last sample) and the simulation reached the end of that plan,
+standing at rest, the walk is over ("walk over" in the log and on
+/diagnostics). Then, with ``exit_after_walk: false`` (default), the world goes on: lockstep
+pacing ends with the walk and the simulation runs in real time (times ``real_time_factor``),
+the robot standing under its servos on the last command; /clock and /odom are published as
+before, /joint_states and /imu/data every ``standing_publish_every`` steps (50 Hz), the node
+waking about every 20 ms for the steps due. Once the robot is at rest (every joint and the
+pelvis slower than ``REST_SPEED`` for ``REST_STEPS`` steps) its physics sleeps, as a physics
+engine deactivates a resting body: the resting state is published at the step times, sim time
+goes on, and a command past the walk's end wakes the physics. With
+``exit_after_walk: true`` the bridge takes no step after the walk's end: it waits (at most
+``exit_wait`` wall seconds) until the energy monitor has reported the last sample, publishes
+the final /clock, waits until the reliable readers acknowledged its messages and exits 0 (the
+launch file then ends the launch).
+
 Pacing (lockstep, "no sample lost"): /joint_states is reliable with a 5000-sample history; a
 subscriber more than 5000 samples behind would lose samples once the writer's history wraps.
 The simulator itself can outrun a Python subscriber, and the commands arrive chunks ahead, so
@@ -85,7 +103,8 @@ checks for incoming messages) are queued and published together, in step order, 
 ends: every sample is still published, up to one batch later in wall time; back to back they
 wake each subscriber once per batch instead of once per sample, the largest cost of a
 publication (about 0.2 ms of the bridge's CPU per wake-up on the 2-core benchmark machine).
-At shutdown the node logs how many steps it took and what it waited for.
+At shutdown the node logs how many steps it took (during and after the walk) and how often
+a batch of steps ended early, for which reason.
 
 ``main()`` exits 0 on SIGINT, SIGTERM, KeyboardInterrupt and ExternalShutdownException.
 """
@@ -106,6 +125,7 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -127,6 +147,7 @@ from cipm_msgs_py.arrays import (
     check_not_in_past,
     seconds_to_sec_nanosec,
 )
+from cipm_msgs_py.convert import seconds_to_time_msg
 from cipm_msgs_py.fastcdr import stamp_from_cdr
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
@@ -392,6 +413,11 @@ class SimBridgeNode(Node):
         self._plan_end = math.nan  # [s] last reference sample
         self._plan_at_rest = False  # whether that sample is the planned walk's standing end
         self._walk_end = math.nan  # [s] the walk's end as the planner announced it
+        self._finishing_since = math.nan  # [s] wall time exit_after_walk's wait began
+        self.done = False  # exit_after_walk: the walk is over and the node has finished
+        self._at_rest_steps = 0  # consecutive steps after the walk with the robot at rest
+        self._slept_steps = 0  # steps after the walk without a physics step (asleep)
+        self._asleep = False
         self._last_step_wall = time.monotonic()
         self._reported: tuple[bytes, str] | None = None  # (level, message) last on /diagnostics
         self._last_report_wall = -math.inf
@@ -454,8 +480,15 @@ class SimBridgeNode(Node):
 
     @property
     def step_count(self) -> int:
-        """Physics steps taken."""
-        return self._observation.step_count if self._observation is not None else 0
+        """Steps of the simulation: physics steps, plus those the robot slept at rest."""
+        if self._observation is None:
+            return 0
+        return self._observation.step_count + self._slept_steps
+
+    @property
+    def asleep(self) -> bool:
+        """After the walk: the robot is at rest and its physics sleeps (see the module doc)."""
+        return self._asleep
 
     @property
     def rejected(self) -> dict[str, int]:
@@ -611,6 +644,68 @@ class SimBridgeNode(Node):
         self._steps_at_last_idle = steps
         self._report_progress(now)
 
+    @property
+    def walk_over(self) -> bool:
+        """Whether the simulation reached, at rest, the walk's end /gait/walk_end announced."""
+        return (
+            self._observation is not None
+            and abs(self._plan_end - self._walk_end) <= 1e-6  # False while either is NaN
+            and self._plan_at_rest
+            and self.sim_time >= self._plan_end - 1e-6
+        )
+
+    def _check_walk_over(self, wall_time: float) -> None:
+        """At the walk's end: go on standing in real time, or (exit_after_walk) finish."""
+        if self._policy.walk_over or not math.isnan(self._finishing_since):
+            return
+        if not self.walk_over:
+            return
+        if self.settings.exit_after_walk:
+            self._finishing_since = wall_time
+            self.get_logger().info(
+                f"walk over at sim time {self.sim_time:.3f} s; exit_after_walk is true: the"
+                " bridge takes no more steps and ends once the energy monitor has the last"
+                " sample"
+            )
+        else:
+            self._policy.end_walk(self.step_count, wall_time)
+            self.get_logger().info(
+                f"walk over at sim time {self.sim_time:.3f} s; the simulation goes on in real"
+                " time, the robot standing under its servos (exit_after_walk:=true ends the"
+                " bridge at the walk's end instead)"
+            )
+
+    def _finish_when_reported(self, wall_time: float) -> None:
+        """exit_after_walk: end once the monitor reported the last sample (or after exit_wait)."""
+        end = self.sim_time
+        reported = not self._monitor_present or self._policy.monitor_time >= end - 1e-6
+        waited = wall_time - self._finishing_since
+        if not reported and waited < self.settings.exit_wait:
+            return
+        if not reported:
+            self.get_logger().warning(
+                f"the energy monitor reported samples up to {self._policy.monitor_time:.3f} s"
+                f" only, {waited:.1f} s after the walk's end at {end:.3f} s; ending anyway"
+                " (exit_wait)"
+            )
+        self._publish_clock(end)
+        self._report_progress(wall_time, force=True)
+        self._wait_for_acknowledgements()
+        self.get_logger().info(
+            f"the walk is over at sim time {end:.3f} s: sim_bridge_node ends (exit code 0)"
+        )
+        self.done = True
+
+    def _wait_for_acknowledgements(self, timeout: float = 5.0) -> None:
+        """Wait until the reliable readers have every message (the last samples included)."""
+        for pub in (self._joint_pub, self._imu_pub, self._odom_pub, self._clock_pub,
+                    self._com_pub, self._zmp_pub, self._diagnostics_pub):
+            if not pub.wait_for_all_acked(Duration(seconds=timeout)):
+                self.get_logger().warning(
+                    f"{pub.topic_name}: not every reader acknowledged the last messages within"
+                    f" {timeout} s"
+                )
+
     def walk_status(self, wall_time: float) -> tuple[bytes, str]:
         """The bridge's state for /diagnostics: (DiagnosticStatus level, message).
 
@@ -623,11 +718,14 @@ class SimBridgeNode(Node):
         t = self.sim_time
         if self._observation is None:
             return DiagnosticStatus.OK, f"waiting for the first {names.JOINT_COMMANDS_TOPIC} chunk"
-        walk_end = abs(self._plan_end - self._walk_end) <= 1e-6  # False while either is NaN
-        if walk_end and self._plan_at_rest and t >= self._plan_end - 1e-6:
+        if self.walk_over:
+            after = (
+                "; the simulation goes on in real time, the robot standing"
+                if self._policy.walk_over else ""
+            )
             return DiagnosticStatus.OK, (
                 f"walk over: the simulation reached the end of the plan, standing at rest,"
-                f" at {self._plan_end:.3f} s"
+                f" at {self._plan_end:.3f} s{after}"
             )
         stalled = wall_time - self._last_step_wall
         if stalled < self.settings.stall_report_after:
@@ -651,8 +749,8 @@ class SimBridgeNode(Node):
             f"stalled at sim time {t:.3f} s for {stalled:.1f} s: {block.value}{detail}"
         )
 
-    def _report_progress(self, wall_time: float) -> None:
-        """Publish the walk status on a change and every 5 s; log a change (a stall: each time).
+    def _report_progress(self, wall_time: float, force: bool = False) -> None:
+        """Publish the walk status on a change and every second; log a change (a stall: each time).
 
         The repetition lets a subscriber that joins late (``ros2 topic echo /diagnostics``
         after the walk, a tool whose subscription matched after the change) learn the state.
@@ -662,7 +760,7 @@ class SimBridgeNode(Node):
             self._reported[0], self._reported[1].split(" for ")[0]
         )
         stalled = level != DiagnosticStatus.OK
-        if not changed and wall_time - self._last_report_wall < 5.0:
+        if not (changed or force) and wall_time - self._last_report_wall < 1.0:
             return
         self._reported, self._last_report_wall = (level, message), wall_time
         if stalled:
@@ -670,14 +768,21 @@ class SimBridgeNode(Node):
         elif changed and message.startswith("walk over"):
             self.get_logger().info(message)
         self._diagnostics_pub.publish(convert.diagnostic_report(
-            self.get_clock().now().to_msg(), level, f"{names.SIM_BRIDGE_NODE}: walk", message,
-            {"sim_time [s]": f"{self.sim_time:.6f}", "plan_end [s]": f"{self._plan_end:.6f}"},
+            seconds_to_time_msg(self.sim_time), level, f"{names.SIM_BRIDGE_NODE}: walk", message,
+            {
+                "sim_time [s]": f"{self.sim_time:.6f}",
+                "plan_end [s]": f"{self._plan_end:.6f}",
+                "commands_end [s]": f"{self._policy.commands.last_time:.6f}",
+                "monitor [s]": f"{self._policy.monitor_time:.6f}",
+            },
             hardware_id="pybullet",
         ))
 
     # ------------------------------------------------------------------ stepping
 
     def _block(self) -> StepBlock:
+        if not math.isnan(self._finishing_since):
+            return StepBlock.WALK_OVER
         steps = self.step_count
         return self._policy.block(
             steps,
@@ -691,6 +796,20 @@ class SimBridgeNode(Node):
         """Whether a physics step may be taken now (lockstep: commands cover it)."""
         return self._block() is StepBlock.READY
 
+    def wait_time(self) -> float:
+        """How long the spin loop may wait for a message before the next batch [s].
+
+        0 when a step is due; in real time and after the walk, until about 20 ms of steps are
+        due (one wake-up per batch, not per 5 ms); else 5 ms.
+        """
+        if self.ready_to_step():
+            return 0.0
+        if self._observation is None or not math.isnan(self._finishing_since):
+            return 0.005
+        batch = min(self.settings.max_steps_per_spin, max(1, round(0.02 / self._backend.dt)))
+        wait = self._policy.wall_until_due(self.step_count, time.monotonic(), batch)
+        return 0.005 if math.isinf(wait) else min(max(wait, 0.001), 0.1)
+
     def advance(self) -> int:
         """Take the physics steps that are due, at most ``max_steps_per_spin``, then publish.
 
@@ -703,10 +822,18 @@ class SimBridgeNode(Node):
         if self._observation is None:
             self._advance_startup_clock()
             return 0
-        # Whether an energy monitor paces the run, looked up once per batch (a graph
-        # query per step would cost as much as the step's own bookkeeping).
-        self._monitor_present = self.count_publishers(names.ENERGY_TOTALS_TOPIC) > 0
-        self._feedback_present = self.count_publishers(names.FEEDBACK_STAMP_TOPIC) > 0
+        now = time.monotonic()
+        self._check_walk_over(now)
+        if not math.isnan(self._finishing_since):
+            if not self.done:
+                self._finish_when_reported(now)
+            return 0
+        if not self._policy.walk_over:
+            # Whether an energy monitor paces the run, looked up once per batch (a graph
+            # query per step would cost as much as the step's own bookkeeping); after the
+            # walk nothing paces the simulation but the wall clock.
+            self._monitor_present = self.count_publishers(names.ENERGY_TOTALS_TOPIC) > 0
+            self._feedback_present = self.count_publishers(names.FEEDBACK_STAMP_TOPIC) > 0
         limit = self.settings.max_steps_per_spin
         taken = 0
         try:
@@ -727,8 +854,13 @@ class SimBridgeNode(Node):
     def _step(self) -> None:
         observation = self._observation
         assert observation is not None
-        command = self._policy.command(observation.step_count)
-        if command.held:
+        steps = self.step_count
+        if self._policy.walk_over and self._sleeps(observation, self.sim_time + self._backend.dt):
+            self._slept_steps += 1  # nothing to compute: the resting state, one step later
+            self._publish(observation)
+            return
+        command = self._policy.command(steps)
+        if command.held:  # never after the walk: standing on the last command is its end
             self.get_logger().warning(
                 f"commands ran out at sim time {self._policy.commands.last_time:.3f} s;"
                 f" holding the last one ({self._policy.held_steps} steps so far)",
@@ -744,6 +876,35 @@ class SimBridgeNode(Node):
         self._observation = self._backend.step(JointCommand(targets, command.velocities))
         self._publish(self._observation)
 
+    def _sleeps(self, observation: Observation, end_time: float) -> bool:
+        """After the walk: whether this step's physics sleeps (the robot at rest, no new plan).
+
+        The robot is at rest when every joint and the pelvis move slower than
+        :data:`REST_SPEED` for :data:`REST_STEPS` steps in a row; a command past the walk's
+        end (a new plan) wakes it.
+        """
+        if self._policy.commands.last_time > self._policy.walk_end_time + 1e-9:
+            if self._asleep:
+                self._asleep, self._at_rest_steps = False, 0
+                self.get_logger().info(f"new commands at sim time {end_time:.3f} s: awake")
+            return False
+        if self._asleep:
+            return True
+        speed = max(
+            float(np.max(np.abs(observation.joint_velocities))),
+            float(np.max(np.abs(observation.base_linear_velocity_in_world))),
+            float(np.max(np.abs(observation.base_angular_velocity_in_world))),
+        )
+        self._at_rest_steps = self._at_rest_steps + 1 if speed < REST_SPEED else 0
+        if self._at_rest_steps >= REST_STEPS:
+            self._asleep = True
+            self.get_logger().info(
+                f"at rest since sim time {end_time - REST_STEPS * self._backend.dt:.3f} s"
+                f" (every joint and the pelvis slower than {REST_SPEED} rad/s or m/s): the"
+                " physics sleeps, the resting state is published at every step time"
+            )
+        return False
+
     # ------------------------------------------------------------------ outputs
 
     def _publish_clock(self, sim_time: float) -> None:
@@ -756,10 +917,25 @@ class SimBridgeNode(Node):
         for publisher, data in outbox:
             publisher.publish(data)
 
-    def _publish(self, observation: Observation) -> None:
-        """Queue the messages of one observation (published by the next :meth:`_flush`)."""
-        sec, nanosec = seconds_to_sec_nanosec(self._policy.time_offset + observation.time)
+    def _publish(self, observation: Observation, steps: int | None = None) -> None:
+        """Queue the messages of one observation at step ``steps`` (sent by :meth:`_flush`).
+
+        ``steps`` defaults to :attr:`step_count` (the step just taken or slept).
+
+        After the walk /joint_states and /imu/data go out every ``standing_publish_every``
+        steps only.
+        """
+        if steps is None:
+            steps = self.step_count
+        sec, nanosec = seconds_to_sec_nanosec(self._policy.sim_time(steps))
         outbox = self._outbox
+        settings = self.settings
+        if self._policy.walk_over and steps % settings.standing_publish_every:
+            if steps % settings.clock_publish_every == 0:
+                outbox.append((self._clock_pub, clock_wire(sec, nanosec)))
+            if steps % settings.state_publish_every == 0:
+                self._publish_state(observation, sec, nanosec)
+            return
         outbox.append(
             (
                 self._joint_pub,
@@ -772,16 +948,15 @@ class SimBridgeNode(Node):
                 ),
             )
         )
-        settings = self.settings
-        if observation.step_count % settings.state_publish_every == 0:
+        if steps % settings.state_publish_every == 0:
             self._publish_state(observation, sec, nanosec)
-        if observation.step_count % settings.imu_publish_every == 0:
+        if steps % settings.imu_publish_every == 0:
             imu = self._imu.measure(observation.imu)
             values = convert.imu_values(
                 imu.orientation, imu.angular_velocity, imu.linear_acceleration
             )
             outbox.append((self._imu_pub, self._imu_wire.encode(sec, nanosec, values)))
-        if observation.step_count % settings.clock_publish_every == 0:
+        if steps % settings.clock_publish_every == 0:
             outbox.append((self._clock_pub, clock_wire(sec, nanosec)))
 
     def _publish_state(self, observation: Observation, sec: int, nanosec: int) -> None:
@@ -797,16 +972,63 @@ class SimBridgeNode(Node):
         if all(math.isfinite(v) for v in zmp_in_world):
             outbox.append((self._zmp_pub, self._point_wire.encode(sec, nanosec, zmp_in_world)))
 
+    def stepping_summary(self) -> str:
+        """What the node logs at shutdown: the steps it took and why batches ended early."""
+        walk = self.step_count
+        if self._policy.walk_over:
+            walk = round((self._policy.walk_end_time - self._policy.time_offset)
+                         / self._backend.dt)
+        standing = self.step_count - walk
+        after = (
+            f" and {standing} after it ({standing * self._backend.dt:.3f} s standing in real"
+            " time)"
+            if self._policy.walk_over else ""
+        )
+        waits = "; ".join(
+            f"{'once' if n == 1 else f'{n} times'} because {block.value}"
+            for block, n in self._waits.items() if n
+        )
+        return (
+            f"took {walk} physics steps during the walk{after}, in {self._batches} batches"
+            f" of at most {self.settings.max_steps_per_spin} steps; a batch ended before that"
+            f" limit {waits or 'never'}"
+        )
+
     def destroy_node(self) -> None:
         """Log the stepping summary, close the simulator, then destroy the node."""
-        waits = ", ".join(f"{block.name.lower()} {n}" for block, n in self._waits.items() if n)
-        self.get_logger().info(
-            f"took {self.step_count} physics steps in {self._batches} batches; batches ended"
-            f" early waiting for: {waits or 'nothing'}"
-        )
+        self.get_logger().info(self.stepping_summary())
         self._backend.close()
         super().destroy_node()
 
+
+def make_node(
+    *,
+    backend_factory: BackendFactory = PyBulletBackend,
+    context: Context | None = None,
+    parameter_overrides: list[Parameter] | None = None,
+) -> SimBridgeNode:
+    """Create a sim bridge node (rclpy must be initialised).
+
+    Args:
+        backend_factory: Builds the simulator from the simulator parameters.
+        context: rclpy context; the default one if None.
+        parameter_overrides: Start-up parameter values (besides the command line's).
+
+    Returns:
+        The node.
+    """
+    return SimBridgeNode(
+        backend_factory=backend_factory,
+        context=context,
+        parameter_overrides=parameter_overrides,
+    )
+
+
+#: After the walk, a robot whose joints and pelvis all move slower than this [rad/s, m/s] for
+#: REST_STEPS steps in a row is at rest: its physics sleeps (as a physics engine deactivates a
+#: resting body) until a command past the walk's end wakes it.
+REST_SPEED = 1e-3
+REST_STEPS = 250  # 0.5 s at the 2 ms step
 
 # Input messages taken per wake-up at most, then the batch runs: a flood the bridge cannot keep
 # up with waits in the keep-all chunk readers (nothing is lost) but cannot stop the physics.
@@ -817,16 +1039,18 @@ def spin_bridge(node: SimBridgeNode, executor: Executor, stop: threading.Event) 
     """Run the bridge: handle messages, and step whenever a step is due, until ``stop``.
 
     While steps are due the executor is only polled (timeout 0) between batches of at most
-    ``max_steps_per_spin`` steps; otherwise it waits up to 5 ms for a message. Each wake-up
-    takes the queued input messages (at most ``_DRAIN_LIMIT``) before the next batch.
+    ``max_steps_per_spin`` steps; otherwise it waits up to 5 ms for a message (in real time and
+    after the walk: until about 20 ms of steps are due). Each wake-up takes the queued input
+    messages (at most ``_DRAIN_LIMIT``) before the next batch. It also ends when the node is
+    done (``exit_after_walk``: the walk is over).
 
     Args:
         node: The bridge node.
         executor: An executor the node was added to.
         stop: Set to end the loop.
     """
-    while not stop.is_set() and rclpy.ok(context=node.context):
-        executor.spin_once(timeout_sec=0.0 if node.ready_to_step() else 0.005)
+    while not stop.is_set() and not node.done and rclpy.ok(context=node.context):
+        executor.spin_once(timeout_sec=node.wait_time())
         # Drain: take the queued inputs before stepping on, so that a batch of steps never
         # leaves a backlog behind it (qos.py: the chunk readers keep all).
         for _ in range(_DRAIN_LIMIT):
