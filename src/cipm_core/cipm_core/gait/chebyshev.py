@@ -37,6 +37,12 @@ def _chebyshev(n: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     return x, d, d2, weights
 
 
+@lru_cache(maxsize=8)
+def _node_index(n: int) -> dict[float, int]:
+    """Index of each node of :func:`_chebyshev` by its value (the nodes are distinct)."""
+    return {float(value): j for j, value in enumerate(_chebyshev(n)[0])}
+
+
 class HillSolution:
     """Solution of y'' = q(t) y on [0, duration] with y(0) = y0, y(duration) = y1.
 
@@ -113,6 +119,35 @@ class HillSolution:
         y = (kernel @ self.values) / denom
         dy = (kernel @ self.derivatives) / denom
         return y, dy
+
+    def evaluate_one(self, t: float) -> tuple[float, float]:
+        """:meth:`evaluate` at one time, bit for bit.
+
+        At a node (t = 0 and t = duration are nodes) the barycentric kernel is one-hot, so
+        the interpolant is the node's value itself; elsewhere, or where a zero's sign or a
+        non-finite value could differ from the kernel's sum, :meth:`evaluate` does it.
+
+        Args:
+            t: Time in [0, duration] [s].
+
+        Returns:
+            y(t) and y'(t).
+        """
+        j = _node_index(self._x.shape[0] - 1).get(1.0 - 2.0 * t / self.duration)
+        if j is not None and self._finite():
+            y, dy = float(self.values[j]), float(self.derivatives[j])
+            if y != 0.0 and dy != 0.0:
+                return y, dy
+        ys, dys = self.evaluate(np.array([t]))
+        return float(ys[0]), float(dys[0])
+
+    def _finite(self) -> bool:
+        finite = self.__dict__.get("_all_finite")
+        if finite is None:
+            finite = self._all_finite = bool(
+                np.isfinite(self.values).all() and np.isfinite(self.derivatives).all()
+            )
+        return finite
 
     @property
     def end_derivative(self) -> float:

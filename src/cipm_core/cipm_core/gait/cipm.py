@@ -135,14 +135,25 @@ class CipmArc(SingleSupportArc):
         Returns:
             phi [rad], phi' [rad/s], phi'' [rad/s^2] (phi'' from eq. 12), each shape (N,).
         """
+        phi, dphi, ddphi, _ = self._angle_and_sine(t)
+        return phi, dphi, ddphi
+
+    def _amplitude(self, t: FloatArray) -> FloatArray:
+        """Jacobi amplitude am(beta (t - t_mid) + K), shape of ``t`` [rad]."""
         u = self.beta * (np.asarray(t, dtype=float) - self.t_mid) + self.k_complete
-        amplitude = ellipj(u, self.kappa)[3]
+        return np.asarray(ellipj(u, self.kappa)[3])
+
+    def _angle_and_sine(
+        self, t: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """:meth:`angle` and sin(phi), each shape (N,)."""
+        amplitude = self._amplitude(t)
         phi = 2.0 * amplitude - math.pi
         cos_amp = np.cos(amplitude)
         # dn^2 = 1 - kappa sn^2 = (1 - kappa) + kappa cn^2, written without cancellation.
         dphi = 2.0 * self.beta * np.sqrt(self.one_minus_kappa + self.kappa * cos_amp * cos_amp)
-        ddphi = self.gravity / self.radius * np.sin(phi)
-        return phi, dphi, ddphi
+        sin_phi = np.sin(phi)
+        return phi, dphi, self.gravity / self.radius * sin_phi, sin_phi
 
     def lateral_coefficient(self, phi: FloatArray) -> FloatArray:
         """(3 g cos(phi) - 2C) / r [1/s^2], the lateral Hill coefficient.
@@ -153,7 +164,10 @@ class CipmArc(SingleSupportArc):
         Returns:
             Coefficient, same shape.
         """
-        return (3.0 * self.gravity * np.cos(phi) - 2.0 * self.energy_constant) / self.radius
+        return self._coefficient_of_cosine(np.cos(phi))
+
+    def _coefficient_of_cosine(self, cos_phi: FloatArray) -> FloatArray:
+        return (3.0 * self.gravity * cos_phi - 2.0 * self.energy_constant) / self.radius
 
     def sample(self, t: FloatArray) -> State:
         """See :meth:`SingleSupportArc.sample`.
@@ -165,39 +179,74 @@ class CipmArc(SingleSupportArc):
             Position, velocity and acceleration, each shape (N, 3).
         """
         t = np.asarray(t, dtype=float)
-        phi, dphi, ddphi = self.angle(t)
+        phi, dphi, ddphi, sin_phi = self._angle_and_sine(t)
+        cos_phi = np.cos(phi)
+        y, vy = self.lateral.evaluate(t)
         return _cylinder_state(
-            self.radius, phi, dphi, ddphi, self.lateral, self.lateral_coefficient(phi), t
+            self.radius, sin_phi, cos_phi, dphi, ddphi, y, vy,
+            self._coefficient_of_cosine(cos_phi),
+        )
+
+    def state_at(self, t: float) -> State:
+        """See :meth:`SingleSupportArc.state_at`: ``sample(np.array([t]))``, bit for bit.
+
+        The arithmetic of :meth:`sample` on floats (correctly rounded either way), the
+        elliptic functions, sin and cos on one-element arrays as ``sample`` has them.
+
+        Args:
+            t: Time from the start of the single support [s].
+
+        Returns:
+            Position [m], velocity [m/s], acceleration [m/s^2], each shape (3,).
+        """
+        t = float(t)
+        amplitude = self._amplitude(np.array([t]))
+        phi = 2.0 * float(amplitude[0]) - math.pi
+        cos_amp = float(np.cos(amplitude)[0])
+        dphi = 2.0 * self.beta * math.sqrt(self.one_minus_kappa + self.kappa * cos_amp * cos_amp)
+        phis = np.array([phi])
+        sin_phi, cos_phi = float(np.sin(phis)[0]), float(np.cos(phis)[0])
+        ddphi = self.gravity / self.radius * sin_phi
+        coefficient = (3.0 * self.gravity * cos_phi - 2.0 * self.energy_constant) / self.radius
+        y, vy = self.lateral.evaluate_one(t)
+        r, dphi2 = self.radius, dphi * dphi
+        return (
+            np.array([r * sin_phi, y, r * cos_phi]),
+            np.array([r * cos_phi * dphi, vy, -r * sin_phi * dphi]),
+            np.array([
+                r * (cos_phi * ddphi - sin_phi * dphi2),
+                coefficient * y,
+                -r * (sin_phi * ddphi + cos_phi * dphi2),
+            ]),
         )
 
 
 def _cylinder_state(
     radius: float,
-    phi: FloatArray,
+    sin_phi: FloatArray,
+    cos_phi: FloatArray,
     dphi: FloatArray,
     ddphi: FloatArray,
-    lateral: HillSolution | tuple[FloatArray, FloatArray],
+    y: FloatArray,
+    vy: FloatArray,
     coefficient: FloatArray | float,
-    t: FloatArray,
 ) -> State:
-    """COM state on the cylinder from phi(t) and the lateral solution."""
-    sin_phi = np.sin(phi)
-    cos_phi = np.cos(phi)
-    if isinstance(lateral, HillSolution):
-        y, vy = lateral.evaluate(t)
-    else:
-        y, vy = lateral
-    pos = np.stack([radius * sin_phi, y, radius * cos_phi], axis=1)
-    vel = np.stack([radius * cos_phi * dphi, vy, -radius * sin_phi * dphi], axis=1)
+    """COM state on the cylinder from phi(t) (its sine and cosine) and y(t), each (N,)."""
+    n = sin_phi.shape[0]
+    pos, vel, acc = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    r_sin, r_cos = pos[:, 0], pos[:, 2]
+    np.multiply(radius, sin_phi, out=r_sin)
+    pos[:, 1] = y
+    np.multiply(radius, cos_phi, out=r_cos)
+    np.multiply(r_cos, dphi, out=vel[:, 0])
+    vel[:, 1] = vy
+    # -r sin(phi) phi': negating r sin(phi) is exact, so this is (-r) sin(phi) phi' bit for bit.
+    np.multiply(r_sin, dphi, out=vel[:, 2])
+    np.negative(vel[:, 2], out=vel[:, 2])
     dphi2 = dphi * dphi
-    acc = np.stack(
-        [
-            radius * (cos_phi * ddphi - sin_phi * dphi2),
-            coefficient * y,
-            -radius * (sin_phi * ddphi + cos_phi * dphi2),
-        ],
-        axis=1,
-    )
+    np.multiply(radius, cos_phi * ddphi - sin_phi * dphi2, out=acc[:, 0])
+    np.multiply(coefficient, y, out=acc[:, 1])
+    np.multiply(-radius, sin_phi * ddphi + cos_phi * dphi2, out=acc[:, 2])
     return pos, vel, acc
 
 
@@ -253,7 +302,9 @@ class LinearizedCipmArc(SingleSupportArc):
         t = np.asarray(t, dtype=float)
         phi, dphi, ddphi = sinh_bvp(self.phi_start, self.phi_end, self.omega, self.duration, t)
         y, vy, _ = sinh_bvp(self.y_start, self.y_end, self.lateral_rate, self.duration, t)
-        return _cylinder_state(self.radius, phi, dphi, ddphi, (y, vy), self.coefficient, t)
+        return _cylinder_state(
+            self.radius, np.sin(phi), np.cos(phi), dphi, ddphi, y, vy, self.coefficient
+        )
 
 
 class Cipm(PendulumModel):
@@ -366,7 +417,7 @@ class Cipm(PendulumModel):
         probe = CipmArc(r, g, excess, t_mid, duration, _DUMMY_LATERAL)
 
         def coefficient(t: FloatArray) -> FloatArray:
-            return probe.lateral_coefficient(probe.angle(t)[0])
+            return probe.lateral_coefficient(2.0 * probe._amplitude(t) - math.pi)
 
         if foot_separation_rule is None:
             lateral = HillSolution(coefficient, duration, y_start, y_end)

@@ -64,13 +64,26 @@ class SingleSupportArc(ABC):
 
     @property
     def start_state(self) -> State:
-        """State at t = 0."""
-        return self.state_at(0.0)
+        """State at t = 0 (a copy, each shape (3,))."""
+        return self._boundary_state(False)
 
     @property
     def end_state(self) -> State:
-        """State at t = duration."""
-        return self.state_at(self.duration)
+        """State at t = duration (a copy, each shape (3,))."""
+        return self._boundary_state(True)
+
+    def _boundary_state(self, at_end: bool) -> State:
+        # An arc is never modified after construction, so each end is evaluated once: a
+        # planner asks for both ends of the same arc every chunk.
+        states: dict[bool, State] = self.__dict__.setdefault("_boundary_states", {})
+        state = states.get(at_end)
+        if state is None:
+            state = states[at_end] = self._evaluate_boundary(at_end)
+        return state[0].copy(), state[1].copy(), state[2].copy()
+
+    def _evaluate_boundary(self, at_end: bool) -> State:
+        """``state_at`` of one end (t = duration if ``at_end``, else 0)."""
+        return self.state_at(self.duration if at_end else 0.0)
 
     def mirrored(self) -> SingleSupportArc:
         """The same motion reflected in the sagittal plane (y -> -y).
@@ -115,6 +128,12 @@ class ReflectedArc(SingleSupportArc):
             Position, velocity and acceleration, each shape (N, 3).
         """
         pos, vel, acc = self.inner.sample(t)
+        f = self.factors
+        return pos * f, vel * f, acc * f
+
+    def _evaluate_boundary(self, at_end: bool) -> State:
+        """The inner arc's end, reflected (the inner arc keeps it for its other reflections)."""
+        pos, vel, acc = self.inner._boundary_state(at_end)
         f = self.factors
         return pos * f, vel * f, acc * f
 
