@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
-from scipy.special import ellipj, ellipkinc, ellipkm1
+from scipy.special import cython_special, ellipj
 
 from cipm_core.constants import GRAVITY
 from cipm_core.errors import InfeasibleStepError, ParameterError
@@ -70,14 +70,16 @@ def _hill_piece(coefficient: float, duration: float, y: float, vy: float) -> tup
 def _elliptic(excess: float) -> tuple[float, float]:
     """Parameter kappa and the complete integral K(kappa) for s = k - 1 > 0."""
     kappa = 2.0 / (excess + 2.0)
-    return kappa, float(ellipkm1(excess / (excess + 2.0)))
+    # cython_special: the ufunc's function on one float, without the ufunc's call overhead
+    # (the steady step's root find calls this a few tens of times).
+    return kappa, float(cython_special.ellipkm1(excess / (excess + 2.0)))
 
 
 def _time_from_top(phi: float, excess: float, radius: float, gravity: float) -> float:
     """Time to go from phi = 0 to ``phi`` (negative for phi < 0) on the exact CIPM [s]."""
     kappa, k_complete = _elliptic(excess)
     beta = math.sqrt(gravity * (excess + 2.0) / (2.0 * radius))
-    return (float(ellipkinc(0.5 * phi + _HALF_PI, kappa)) - k_complete) / beta
+    return (float(cython_special.ellipkinc(0.5 * phi + _HALF_PI, kappa)) - k_complete) / beta
 
 
 def _check_lateral(coefficient: float, phi: float, c_value: float, gravity: float) -> None:
