@@ -66,6 +66,8 @@ def real(
         CipmError: ``error``, for a bool, a non-number, NaN, inf or an int too large for a
             float.
     """
+    if type(value) is float and math.isfinite(value):
+        return value
     suffix = f" {unit}" if unit else ""
     if not is_real(value):
         raise error(
@@ -170,27 +172,34 @@ def float_array(
         CipmError: ``error``, for a non-numeric value, a wrong shape (expected vs got) or
             a NaN/inf element.
     """
-    expected = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
-    if value is None or isinstance(value, (str, bytes)):
-        raise error(f"{name} {_shown(value)} is not allowed; it must be an array of shape "
-                    f"{expected} of finite numbers")
-    try:
-        raw = np.asarray(value)
-    except (ValueError, TypeError) as exc:
-        raise error(f"{name} is not an array of shape {expected}: {exc}") from None
-    if raw.dtype.kind not in _NUMERIC_KINDS:
-        raise error(
-            f"{name} holds {raw.dtype} values; it must be an array of shape {expected} of "
-            "finite numbers (int or float, not bool, str or object)"
-        )
-    array = np.asarray(raw, dtype=np.float64)
-    if array.ndim != len(shape) or any(
-        s is not None and got != s for got, s in zip(array.shape, shape, strict=False)
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        array: FloatArray = value  # what the conversions below return for it
+    else:
+        if value is None or isinstance(value, (str, bytes)):
+            raise error(f"{name} {_shown(value)} is not allowed; it must be an array of shape "
+                        f"{_shape_text(shape)} of finite numbers")
+        try:
+            raw = np.asarray(value)
+        except (ValueError, TypeError) as exc:
+            raise error(f"{name} is not an array of shape {_shape_text(shape)}: {exc}") from None
+        if raw.dtype.kind not in _NUMERIC_KINDS:
+            raise error(
+                f"{name} holds {raw.dtype} values; it must be an array of shape "
+                f"{_shape_text(shape)} of finite numbers (int or float, not bool, str or object)"
+            )
+        array = np.asarray(raw, dtype=np.float64)
+    got = array.shape
+    if len(got) != len(shape) or any(
+        s is not None and n != s for n, s in zip(got, shape, strict=False)
     ):
-        raise error(f"{name} has shape {array.shape}; expected {expected}")
-    if finite and not np.all(np.isfinite(array)):
+        raise error(f"{name} has shape {got}; expected {_shape_text(shape)}")
+    if finite and not np.isfinite(array).all():
         raise error(f"{name} contains NaN or infinite values; every element must be finite")
     return array
+
+
+def _shape_text(shape: Sequence[int | None]) -> str:
+    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
 
 
 def choice(name: str, value: object, allowed: Sequence[str]) -> str:
@@ -226,7 +235,7 @@ def require_finite_result(name: str, *arrays: Any, error: type[CipmError]) -> No
         CipmError: ``error``, if any element is not finite.
     """
     for array in arrays:
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise error(
                 f"{name} is not finite (overflow or an undefined value); the inputs are "
                 "too large or degenerate for a meaningful result"

@@ -435,9 +435,13 @@ def pitched_foot_motion(
     pitch = np.zeros(n)
     pitch_rate = np.zeros(n)
     edge = np.zeros(n)  # x of the rotation edge in the sole frame, where pitch != 0
+    pitched = False
     for window in windows:
-        _blend(time, pitch, pitch_rate, edge, window.edge_x, window.angle, window.start,
-               window.end, rising=window.rising)
+        pitched |= _blend(time, pitch, pitch_rate, edge, window.edge_x, window.angle,
+                          window.start, window.end, rising=window.rising)
+    if not pitched:  # flat throughout: the flat foot's pose
+        contact = np.where(supports, np.int8(ContactState.FLAT), np.int8(ContactState.SWING))
+        return FootMotion(position, velocity, pitch, pitch_rate, contact)
     moving = pitch != 0.0
     # The edge point (edge, 0, 0) of the sole is where the flat foot's edge point is:
     # origin = flat origin + e - Ry(pitch) e, e = (edge, 0, 0).
@@ -530,15 +534,19 @@ def _blend(
     end: float,
     *,
     rising: bool,
-) -> None:
-    """Write a quintic pitch blend 0 -> angle (``rising``) or angle -> 0 over [start, end]."""
+) -> bool:
+    """Write a quintic pitch blend 0 -> angle (``rising``) or angle -> 0 over [start, end].
+
+    Returns:
+        Whether any sample of ``time`` lies in the window.
+    """
     inside = (time >= start - _TIME_ROUNDING) & (time <= end + _TIME_ROUNDING)
     if rising:
         inside &= time > start + _TIME_ROUNDING  # the start sample stays as it was
     else:
         inside &= time < end - _TIME_ROUNDING  # the end sample is flat again
     if not inside.any():
-        return
+        return False
     zero = np.zeros(1)
     top = np.array([angle])
     ends = ((zero, zero, zero), (top, zero, zero))
@@ -548,3 +556,4 @@ def _blend(
     pitch[inside] = value[:, 0]
     pitch_rate[inside] = rate[:, 0]
     edge[inside] = edge_x
+    return True

@@ -95,7 +95,7 @@ def foot_supports(
         raise ParameterError(f"tolerance {tolerance} must be >= 0")
     position = float_array("foot_position", foot_position, (None, 3), finite=False)
     velocity = float_array("foot_velocity", foot_velocity, position.shape, finite=False)
-    speed = np.linalg.norm(velocity, axis=-1)
+    speed = np.sqrt(np.add.reduce(velocity * velocity, axis=-1))  # np.linalg.norm's own sum
     return (position[..., 2] <= tolerance) & (speed <= tolerance)
 
 
