@@ -109,12 +109,13 @@ class HillSolution:
         """
         xs = 1.0 - 2.0 * np.asarray(t, dtype=float) / self.duration
         diff = xs[:, None] - self._x[None, :]
-        exact = diff == 0.0
-        diff[exact] = 1.0
+        hits = np.flatnonzero(diff == 0.0)  # flat indices of (time, node) pairs that coincide
+        if hits.size:
+            diff.flat[hits] = 1.0
         kernel = self._weights / diff
-        hit = exact.any(axis=1)
-        if hit.any():
-            kernel[hit] = exact[hit].astype(float)
+        if hits.size:  # those times take the node's value: a one-hot kernel row
+            kernel[hits // diff.shape[1]] = 0.0
+            kernel.flat[hits] = 1.0
         denom = kernel.sum(axis=1)
         y = (kernel @ self.values) / denom
         dy = (kernel @ self.derivatives) / denom

@@ -475,11 +475,18 @@ class Cipm(PendulumModel):
             rate = (step_length - 2.0 * a) / (t_dsp * r * math.cos(phi0))
             return phi0, r * rate * rate / (2.0 * g) - 2.0 * math.sin(0.5 * phi0) ** 2
 
+        known: dict[float, float] = {}  # brentq evaluates the checked bracket's ends again
+
         def residual(a: float) -> float:
-            phi0, excess = excess_of(a)
-            if excess <= 0.0:
-                return t_ssp  # the COM would not pass the top: "infinitely slow"
-            return 2.0 * _time_from_top(phi0, excess, r, g) - t_ssp
+            value = known.get(a)
+            if value is None:
+                phi0, excess = excess_of(a)
+                if excess <= 0.0:
+                    value = t_ssp  # the COM would not pass the top: "infinitely slow"
+                else:
+                    value = 2.0 * _time_from_top(phi0, excess, r, g) - t_ssp
+                known[a] = value
+            return value
 
         a_max = min(0.5 * step_length, r) * (1.0 - 1e-12)
         lo, hi = 0.9 * a_guess, min(1.1 * a_guess, a_max)
