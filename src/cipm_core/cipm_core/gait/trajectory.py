@@ -95,7 +95,9 @@ def foot_supports(
         raise ParameterError(f"tolerance {tolerance} must be >= 0")
     position = float_array("foot_position", foot_position, (None, 3), finite=False)
     velocity = float_array("foot_velocity", foot_velocity, position.shape, finite=False)
-    speed = np.sqrt(np.add.reduce(velocity * velocity, axis=-1))  # np.linalg.norm's own sum
+    squared = velocity * velocity
+    # np.linalg.norm's sum, in the order numpy reduces three columns (left to right).
+    speed = np.sqrt(squared[:, 0] + squared[:, 1] + squared[:, 2])
     return (position[..., 2] <= tolerance) & (speed <= tolerance)
 
 
