@@ -42,7 +42,9 @@ from cipm_core.gait.pendulum import (
     check_boundary,
     check_prediction,
     check_steady_arguments,
+    sinh_basis_at,
     sinh_bvp,
+    sinh_bvp_of_basis,
 )
 from cipm_core.validation import float_array
 
@@ -211,16 +213,30 @@ class CipmArc(SingleSupportArc):
         ddphi = self.gravity / self.radius * sin_phi
         coefficient = (3.0 * self.gravity * cos_phi - 2.0 * self.energy_constant) / self.radius
         y, vy = self.lateral.evaluate_one(t)
-        r, dphi2 = self.radius, dphi * dphi
-        return (
-            np.array([r * sin_phi, y, r * cos_phi]),
-            np.array([r * cos_phi * dphi, vy, -r * sin_phi * dphi]),
-            np.array([
-                r * (cos_phi * ddphi - sin_phi * dphi2),
-                coefficient * y,
-                -r * (sin_phi * ddphi + cos_phi * dphi2),
-            ]),
-        )
+        return _cylinder_state_at(self.radius, sin_phi, cos_phi, dphi, ddphi, y, vy, coefficient)
+
+
+def _cylinder_state_at(
+    radius: float,
+    sin_phi: float,
+    cos_phi: float,
+    dphi: float,
+    ddphi: float,
+    y: float,
+    vy: float,
+    coefficient: float,
+) -> State:
+    """:func:`_cylinder_state` at one time, on floats, each result shape (3,)."""
+    r, dphi2 = radius, dphi * dphi
+    return (
+        np.array([r * sin_phi, y, r * cos_phi]),
+        np.array([r * cos_phi * dphi, vy, -r * sin_phi * dphi]),
+        np.array([
+            r * (cos_phi * ddphi - sin_phi * dphi2),
+            coefficient * y,
+            -r * (sin_phi * ddphi + cos_phi * dphi2),
+        ]),
+    )
 
 
 def _cylinder_state(
@@ -306,6 +322,29 @@ class LinearizedCipmArc(SingleSupportArc):
         y, vy, _ = sinh_bvp(self.y_start, self.y_end, self.lateral_rate, self.duration, t)
         return _cylinder_state(
             self.radius, np.sin(phi), np.cos(phi), dphi, ddphi, y, vy, self.coefficient
+        )
+
+    def state_at(self, t: float) -> State:
+        """See :meth:`SingleSupportArc.state_at`: ``sample(np.array([t]))``, bit for bit.
+
+        Args:
+            t: Time from the start of the single support [s].
+
+        Returns:
+            Position [m], velocity [m/s], acceleration [m/s^2], each shape (3,).
+        """
+        phi, dphi, ddphi = sinh_bvp_of_basis(
+            self.phi_start, self.phi_end, self.omega,
+            sinh_basis_at(self.omega, self.duration, t),
+        )
+        y, vy, _ = sinh_bvp_of_basis(
+            self.y_start, self.y_end, self.lateral_rate,
+            sinh_basis_at(self.lateral_rate, self.duration, t),
+        )
+        phis = np.array([phi])
+        sin_phi, cos_phi = float(np.sin(phis)[0]), float(np.cos(phis)[0])
+        return _cylinder_state_at(
+            self.radius, sin_phi, cos_phi, dphi, ddphi, y, vy, self.coefficient
         )
 
 

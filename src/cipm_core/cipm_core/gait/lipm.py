@@ -20,7 +20,9 @@ from cipm_core.gait.pendulum import (
     check_boundary,
     check_prediction,
     check_steady_arguments,
-    sinh_bvp,
+    sinh_basis,
+    sinh_basis_at,
+    sinh_bvp_of_basis,
 )
 from cipm_core.validation import float_array
 
@@ -55,13 +57,34 @@ class LipmArc(SingleSupportArc):
             Position, velocity and acceleration, each shape (N, 3).
         """
         t = np.asarray(t, dtype=float)
-        x, vx, ax = sinh_bvp(self.start[0], self.end[0], self.omega, self.duration, t)
-        y, vy, ay = sinh_bvp(self.start[1], self.end[1], self.omega, self.duration, t)
-        zero = np.zeros_like(t)
-        pos = np.stack([x, y, np.full_like(t, self.height)], axis=1)
-        vel = np.stack([vx, vy, zero], axis=1)
-        acc = np.stack([ax, ay, zero], axis=1)
+        basis = sinh_basis(self.omega, self.duration, t)  # the same for x and y
+        n = t.shape[0]
+        pos, vel, acc = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        for axis in (0, 1):
+            pos[:, axis], vel[:, axis], acc[:, axis] = sinh_bvp_of_basis(
+                self.start[axis], self.end[axis], self.omega, basis
+            )
+        pos[:, 2] = self.height
+        vel[:, 2] = 0.0
+        acc[:, 2] = 0.0
         return pos, vel, acc
+
+    def state_at(self, t: float) -> State:
+        """See :meth:`SingleSupportArc.state_at`: ``sample(np.array([t]))``, bit for bit.
+
+        Args:
+            t: Time from the start of the single support [s].
+
+        Returns:
+            Position [m], velocity [m/s], acceleration [m/s^2], each shape (3,).
+        """
+        basis = sinh_basis_at(self.omega, self.duration, t)
+        (x0, y0), (x1, y1) = self.start.tolist(), self.end.tolist()
+        x, vx, ax = sinh_bvp_of_basis(x0, x1, self.omega, basis)
+        y, vy, ay = sinh_bvp_of_basis(y0, y1, self.omega, basis)
+        return (
+            np.array([x, y, self.height]), np.array([vx, vy, 0.0]), np.array([ax, ay, 0.0])
+        )
 
 
 class Lipm(PendulumModel):

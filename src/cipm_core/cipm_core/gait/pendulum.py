@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -427,9 +428,47 @@ def sinh_bvp(
     Returns:
         y, y', y'' at ``t``, each shape (N,).
     """
-    s = math.sinh(rate * duration)
+    return sinh_bvp_of_basis(y0, y1, rate, sinh_basis(rate, duration, t))
+
+
+_Values = TypeVar("_Values", FloatArray, float)
+
+
+def sinh_basis(
+    rate: float, duration: float, t: FloatArray
+) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The functions :func:`sinh_bvp` combines, shared by the problems of one rate and time.
+
+    Args:
+        rate: Growth rate [1/s], > 0.
+        duration: Interval [s].
+        t: Times, shape (N,) [s].
+
+    Returns:
+        sinh(rate T), then sinh(rate (T - t)), sinh(rate t), cosh(rate (T - t)) and
+        cosh(rate t), each shape (N,).
+    """
     a = rate * (duration - t)
     b = rate * t
-    y = (y0 * np.sinh(a) + y1 * np.sinh(b)) / s
-    dy = rate * (-y0 * np.cosh(a) + y1 * np.cosh(b)) / s
+    return math.sinh(rate * duration), np.sinh(a), np.sinh(b), np.cosh(a), np.cosh(b)
+
+
+def sinh_basis_at(
+    rate: float, duration: float, t: float
+) -> tuple[float, float, float, float, float]:
+    """:func:`sinh_basis` at one time, as floats: the functions on one-element arrays.
+
+    With it :func:`sinh_bvp_of_basis` gives ``sinh_bvp`` of ``np.array([t])`` bit for bit.
+    """
+    s, sinh_a, sinh_b, cosh_a, cosh_b = sinh_basis(rate, duration, np.array([float(t)]))
+    return s, float(sinh_a[0]), float(sinh_b[0]), float(cosh_a[0]), float(cosh_b[0])
+
+
+def sinh_bvp_of_basis(
+    y0: float, y1: float, rate: float, basis: tuple[float, _Values, _Values, _Values, _Values]
+) -> tuple[_Values, _Values, _Values]:
+    """:func:`sinh_bvp` from its :func:`sinh_basis` (or :func:`sinh_basis_at`)."""
+    s, sinh_a, sinh_b, cosh_a, cosh_b = basis
+    y = (y0 * sinh_a + y1 * sinh_b) / s
+    dy = rate * (-y0 * cosh_a + y1 * cosh_b) / s
     return y, dy, rate * rate * y
