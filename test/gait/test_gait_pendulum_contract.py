@@ -105,3 +105,20 @@ def test_mirrored_arc_reflects_y(model: PendulumModel) -> None:
     for original, mirrored in zip(arc.sample(t), arc.mirrored().sample(t), strict=True):
         np.testing.assert_allclose(mirrored * [1, -1, 1], original, atol=0.0)
     assert arc.mirrored().mirrored() is arc
+
+
+def test_state_at_is_sample_at_one_time(model: PendulumModel) -> None:
+    """state_at(t) and the cached ends are sample(np.array([t])) bit for bit, as copies."""
+    for start, end in (((-0.03, -0.02), (0.03, -0.02)), ((-0.02, 0.0), (0.035, 0.01))):
+        arc = model.solve(start, end, T_SSP)
+        for variant in (arc, arc.mirrored(), arc.backward()):
+            for t in (0.0, T_SSP, 0.3 * T_SSP, 0.5 * T_SSP):
+                sampled = variant.sample(np.array([t]))
+                for one, row in zip(variant.state_at(t), sampled, strict=True):
+                    assert one.shape == (3,)
+                    assert one.tobytes() == row[0].tobytes()
+            for state, t in ((variant.start_state, 0.0), (variant.end_state, T_SSP)):
+                for one, row in zip(state, variant.sample(np.array([t])), strict=True):
+                    assert one.tobytes() == row[0].tobytes()
+            variant.end_state[0][:] = np.nan  # a copy: the arc keeps its end
+            assert np.all(np.isfinite(variant.end_state[0]))
