@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
-from scipy.special import ellipj, ellipkinc, ellipkm1
+from scipy.special import cython_special, ellipj
 
 from cipm_core.constants import GRAVITY
 from cipm_core.errors import InfeasibleStepError, ParameterError
@@ -41,7 +41,9 @@ from cipm_core.gait.pendulum import (
     check_boundary,
     check_prediction,
     check_steady_arguments,
+    sinh_basis_at,
     sinh_bvp,
+    sinh_bvp_of_basis,
 )
 from cipm_core.types import FloatArray
 from cipm_core.validation import float_array
@@ -70,14 +72,16 @@ def _hill_piece(coefficient: float, duration: float, y: float, vy: float) -> tup
 def _elliptic(excess: float) -> tuple[float, float]:
     """Parameter kappa and the complete integral K(kappa) for s = k - 1 > 0."""
     kappa = 2.0 / (excess + 2.0)
-    return kappa, float(ellipkm1(excess / (excess + 2.0)))
+    # cython_special: the ufunc's function on one float, without the ufunc's call overhead
+    # (the steady step's root find calls this a few tens of times).
+    return kappa, float(cython_special.ellipkm1(excess / (excess + 2.0)))
 
 
 def _time_from_top(phi: float, excess: float, radius: float, gravity: float) -> float:
     """Time to go from phi = 0 to ``phi`` (negative for phi < 0) on the exact CIPM [s]."""
     kappa, k_complete = _elliptic(excess)
     beta = math.sqrt(gravity * (excess + 2.0) / (2.0 * radius))
-    return (float(ellipkinc(0.5 * phi + _HALF_PI, kappa)) - k_complete) / beta
+    return (float(cython_special.ellipkinc(0.5 * phi + _HALF_PI, kappa)) - k_complete) / beta
 
 
 def _check_lateral(coefficient: float, phi: float, c_value: float, gravity: float) -> None:
@@ -135,14 +139,25 @@ class CipmArc(SingleSupportArc):
         Returns:
             phi [rad], phi' [rad/s], phi'' [rad/s^2] (phi'' from eq. 12), each shape (N,).
         """
+        phi, dphi, ddphi, _ = self._angle_and_sine(t)
+        return phi, dphi, ddphi
+
+    def _amplitude(self, t: FloatArray) -> FloatArray:
+        """Jacobi amplitude am(beta (t - t_mid) + K), shape of ``t`` [rad]."""
         u = self.beta * (np.asarray(t, dtype=float) - self.t_mid) + self.k_complete
-        amplitude = ellipj(u, self.kappa)[3]
+        return np.asarray(ellipj(u, self.kappa)[3])
+
+    def _angle_and_sine(
+        self, t: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """:meth:`angle` and sin(phi), each shape (N,)."""
+        amplitude = self._amplitude(t)
         phi = 2.0 * amplitude - math.pi
         cos_amp = np.cos(amplitude)
         # dn^2 = 1 - kappa sn^2 = (1 - kappa) + kappa cn^2, written without cancellation.
         dphi = 2.0 * self.beta * np.sqrt(self.one_minus_kappa + self.kappa * cos_amp * cos_amp)
-        ddphi = self.gravity / self.radius * np.sin(phi)
-        return phi, dphi, ddphi
+        sin_phi = np.sin(phi)
+        return phi, dphi, self.gravity / self.radius * sin_phi, sin_phi
 
     def lateral_coefficient(self, phi: FloatArray) -> FloatArray:
         """(3 g cos(phi) - 2C) / r [1/s^2], the lateral Hill coefficient.
@@ -153,7 +168,10 @@ class CipmArc(SingleSupportArc):
         Returns:
             Coefficient, same shape.
         """
-        return (3.0 * self.gravity * np.cos(phi) - 2.0 * self.energy_constant) / self.radius
+        return self._coefficient_of_cosine(np.cos(phi))
+
+    def _coefficient_of_cosine(self, cos_phi: FloatArray) -> FloatArray:
+        return (3.0 * self.gravity * cos_phi - 2.0 * self.energy_constant) / self.radius
 
     def sample(self, t: FloatArray) -> State:
         """See :meth:`SingleSupportArc.sample`.
@@ -165,39 +183,88 @@ class CipmArc(SingleSupportArc):
             Position, velocity and acceleration, each shape (N, 3).
         """
         t = np.asarray(t, dtype=float)
-        phi, dphi, ddphi = self.angle(t)
+        phi, dphi, ddphi, sin_phi = self._angle_and_sine(t)
+        cos_phi = np.cos(phi)
+        y, vy = self.lateral.evaluate(t)
         return _cylinder_state(
-            self.radius, phi, dphi, ddphi, self.lateral, self.lateral_coefficient(phi), t
+            self.radius, sin_phi, cos_phi, dphi, ddphi, y, vy,
+            self._coefficient_of_cosine(cos_phi),
         )
+
+    def state_at(self, t: float) -> State:
+        """See :meth:`SingleSupportArc.state_at`: ``sample(np.array([t]))``, bit for bit.
+
+        The arithmetic of :meth:`sample` on floats (correctly rounded either way), the
+        elliptic functions, sin and cos on one-element arrays as ``sample`` has them.
+
+        Args:
+            t: Time from the start of the single support [s].
+
+        Returns:
+            Position [m], velocity [m/s], acceleration [m/s^2], each shape (3,).
+        """
+        t = float(t)
+        amplitude = self._amplitude(np.array([t]))
+        phi = 2.0 * float(amplitude[0]) - math.pi
+        cos_amp = float(np.cos(amplitude)[0])
+        dphi = 2.0 * self.beta * math.sqrt(self.one_minus_kappa + self.kappa * cos_amp * cos_amp)
+        phis = np.array([phi])
+        sin_phi, cos_phi = float(np.sin(phis)[0]), float(np.cos(phis)[0])
+        ddphi = self.gravity / self.radius * sin_phi
+        coefficient = (3.0 * self.gravity * cos_phi - 2.0 * self.energy_constant) / self.radius
+        y, vy = self.lateral.evaluate_one(t)
+        return _cylinder_state_at(self.radius, sin_phi, cos_phi, dphi, ddphi, y, vy, coefficient)
+
+
+def _cylinder_state_at(
+    radius: float,
+    sin_phi: float,
+    cos_phi: float,
+    dphi: float,
+    ddphi: float,
+    y: float,
+    vy: float,
+    coefficient: float,
+) -> State:
+    """:func:`_cylinder_state` at one time, on floats, each result shape (3,)."""
+    r, dphi2 = radius, dphi * dphi
+    return (
+        np.array([r * sin_phi, y, r * cos_phi]),
+        np.array([r * cos_phi * dphi, vy, -r * sin_phi * dphi]),
+        np.array([
+            r * (cos_phi * ddphi - sin_phi * dphi2),
+            coefficient * y,
+            -r * (sin_phi * ddphi + cos_phi * dphi2),
+        ]),
+    )
 
 
 def _cylinder_state(
     radius: float,
-    phi: FloatArray,
+    sin_phi: FloatArray,
+    cos_phi: FloatArray,
     dphi: FloatArray,
     ddphi: FloatArray,
-    lateral: HillSolution | tuple[FloatArray, FloatArray],
+    y: FloatArray,
+    vy: FloatArray,
     coefficient: FloatArray | float,
-    t: FloatArray,
 ) -> State:
-    """COM state on the cylinder from phi(t) and the lateral solution."""
-    sin_phi = np.sin(phi)
-    cos_phi = np.cos(phi)
-    if isinstance(lateral, HillSolution):
-        y, vy = lateral.evaluate(t)
-    else:
-        y, vy = lateral
-    pos = np.stack([radius * sin_phi, y, radius * cos_phi], axis=1)
-    vel = np.stack([radius * cos_phi * dphi, vy, -radius * sin_phi * dphi], axis=1)
+    """COM state on the cylinder from phi(t) (its sine and cosine) and y(t), each (N,)."""
+    n = sin_phi.shape[0]
+    pos, vel, acc = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    r_sin, r_cos = pos[:, 0], pos[:, 2]
+    np.multiply(radius, sin_phi, out=r_sin)
+    pos[:, 1] = y
+    np.multiply(radius, cos_phi, out=r_cos)
+    np.multiply(r_cos, dphi, out=vel[:, 0])
+    vel[:, 1] = vy
+    # -r sin(phi) phi': negating r sin(phi) is exact, so this is (-r) sin(phi) phi' bit for bit.
+    np.multiply(r_sin, dphi, out=vel[:, 2])
+    np.negative(vel[:, 2], out=vel[:, 2])
     dphi2 = dphi * dphi
-    acc = np.stack(
-        [
-            radius * (cos_phi * ddphi - sin_phi * dphi2),
-            coefficient * y,
-            -radius * (sin_phi * ddphi + cos_phi * dphi2),
-        ],
-        axis=1,
-    )
+    np.multiply(radius, cos_phi * ddphi - sin_phi * dphi2, out=acc[:, 0])
+    np.multiply(coefficient, y, out=acc[:, 1])
+    np.multiply(-radius, sin_phi * ddphi + cos_phi * dphi2, out=acc[:, 2])
     return pos, vel, acc
 
 
@@ -253,7 +320,32 @@ class LinearizedCipmArc(SingleSupportArc):
         t = np.asarray(t, dtype=float)
         phi, dphi, ddphi = sinh_bvp(self.phi_start, self.phi_end, self.omega, self.duration, t)
         y, vy, _ = sinh_bvp(self.y_start, self.y_end, self.lateral_rate, self.duration, t)
-        return _cylinder_state(self.radius, phi, dphi, ddphi, (y, vy), self.coefficient, t)
+        return _cylinder_state(
+            self.radius, np.sin(phi), np.cos(phi), dphi, ddphi, y, vy, self.coefficient
+        )
+
+    def state_at(self, t: float) -> State:
+        """See :meth:`SingleSupportArc.state_at`: ``sample(np.array([t]))``, bit for bit.
+
+        Args:
+            t: Time from the start of the single support [s].
+
+        Returns:
+            Position [m], velocity [m/s], acceleration [m/s^2], each shape (3,).
+        """
+        phi, dphi, ddphi = sinh_bvp_of_basis(
+            self.phi_start, self.phi_end, self.omega,
+            sinh_basis_at(self.omega, self.duration, t),
+        )
+        y, vy, _ = sinh_bvp_of_basis(
+            self.y_start, self.y_end, self.lateral_rate,
+            sinh_basis_at(self.lateral_rate, self.duration, t),
+        )
+        phis = np.array([phi])
+        sin_phi, cos_phi = float(np.sin(phis)[0]), float(np.cos(phis)[0])
+        return _cylinder_state_at(
+            self.radius, sin_phi, cos_phi, dphi, ddphi, y, vy, self.coefficient
+        )
 
 
 class Cipm(PendulumModel):
@@ -366,7 +458,7 @@ class Cipm(PendulumModel):
         probe = CipmArc(r, g, excess, t_mid, duration, _DUMMY_LATERAL)
 
         def coefficient(t: FloatArray) -> FloatArray:
-            return probe.lateral_coefficient(probe.angle(t)[0])
+            return probe.lateral_coefficient(2.0 * probe._amplitude(t) - math.pi)
 
         if foot_separation_rule is None:
             lateral = HillSolution(coefficient, duration, y_start, y_end)
@@ -422,11 +514,18 @@ class Cipm(PendulumModel):
             rate = (step_length - 2.0 * a) / (t_dsp * r * math.cos(phi0))
             return phi0, r * rate * rate / (2.0 * g) - 2.0 * math.sin(0.5 * phi0) ** 2
 
+        known: dict[float, float] = {}  # brentq evaluates the checked bracket's ends again
+
         def residual(a: float) -> float:
-            phi0, excess = excess_of(a)
-            if excess <= 0.0:
-                return t_ssp  # the COM would not pass the top: "infinitely slow"
-            return 2.0 * _time_from_top(phi0, excess, r, g) - t_ssp
+            value = known.get(a)
+            if value is None:
+                phi0, excess = excess_of(a)
+                if excess <= 0.0:
+                    value = t_ssp  # the COM would not pass the top: "infinitely slow"
+                else:
+                    value = 2.0 * _time_from_top(phi0, excess, r, g) - t_ssp
+                known[a] = value
+            return value
 
         a_max = min(0.5 * step_length, r) * (1.0 - 1e-12)
         lo, hi = 0.9 * a_guess, min(1.1 * a_guess, a_max)

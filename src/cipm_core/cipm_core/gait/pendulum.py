@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -64,13 +65,26 @@ class SingleSupportArc(ABC):
 
     @property
     def start_state(self) -> State:
-        """State at t = 0."""
-        return self.state_at(0.0)
+        """State at t = 0 (a copy, each shape (3,))."""
+        return self._boundary_state(False)
 
     @property
     def end_state(self) -> State:
-        """State at t = duration."""
-        return self.state_at(self.duration)
+        """State at t = duration (a copy, each shape (3,))."""
+        return self._boundary_state(True)
+
+    def _boundary_state(self, at_end: bool) -> State:
+        # An arc is never modified after construction, so each end is evaluated once: a
+        # planner asks for both ends of the same arc every chunk.
+        states: dict[bool, State] = self.__dict__.setdefault("_boundary_states", {})
+        state = states.get(at_end)
+        if state is None:
+            state = states[at_end] = self._evaluate_boundary(at_end)
+        return state[0].copy(), state[1].copy(), state[2].copy()
+
+    def _evaluate_boundary(self, at_end: bool) -> State:
+        """``state_at`` of one end (t = duration if ``at_end``, else 0)."""
+        return self.state_at(self.duration if at_end else 0.0)
 
     def mirrored(self) -> SingleSupportArc:
         """The same motion reflected in the sagittal plane (y -> -y).
@@ -115,6 +129,12 @@ class ReflectedArc(SingleSupportArc):
             Position, velocity and acceleration, each shape (N, 3).
         """
         pos, vel, acc = self.inner.sample(t)
+        f = self.factors
+        return pos * f, vel * f, acc * f
+
+    def _evaluate_boundary(self, at_end: bool) -> State:
+        """The inner arc's end, reflected (the inner arc keeps it for its other reflections)."""
+        pos, vel, acc = self.inner._boundary_state(at_end)
         f = self.factors
         return pos * f, vel * f, acc * f
 
@@ -408,9 +428,47 @@ def sinh_bvp(
     Returns:
         y, y', y'' at ``t``, each shape (N,).
     """
-    s = math.sinh(rate * duration)
+    return sinh_bvp_of_basis(y0, y1, rate, sinh_basis(rate, duration, t))
+
+
+_Values = TypeVar("_Values", FloatArray, float)
+
+
+def sinh_basis(
+    rate: float, duration: float, t: FloatArray
+) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The functions :func:`sinh_bvp` combines, shared by the problems of one rate and time.
+
+    Args:
+        rate: Growth rate [1/s], > 0.
+        duration: Interval [s].
+        t: Times, shape (N,) [s].
+
+    Returns:
+        sinh(rate T), then sinh(rate (T - t)), sinh(rate t), cosh(rate (T - t)) and
+        cosh(rate t), each shape (N,).
+    """
     a = rate * (duration - t)
     b = rate * t
-    y = (y0 * np.sinh(a) + y1 * np.sinh(b)) / s
-    dy = rate * (-y0 * np.cosh(a) + y1 * np.cosh(b)) / s
+    return math.sinh(rate * duration), np.sinh(a), np.sinh(b), np.cosh(a), np.cosh(b)
+
+
+def sinh_basis_at(
+    rate: float, duration: float, t: float
+) -> tuple[float, float, float, float, float]:
+    """:func:`sinh_basis` at one time, as floats: the functions on one-element arrays.
+
+    With it :func:`sinh_bvp_of_basis` gives ``sinh_bvp`` of ``np.array([t])`` bit for bit.
+    """
+    s, sinh_a, sinh_b, cosh_a, cosh_b = sinh_basis(rate, duration, np.array([float(t)]))
+    return s, float(sinh_a[0]), float(sinh_b[0]), float(cosh_a[0]), float(cosh_b[0])
+
+
+def sinh_bvp_of_basis(
+    y0: float, y1: float, rate: float, basis: tuple[float, _Values, _Values, _Values, _Values]
+) -> tuple[_Values, _Values, _Values]:
+    """:func:`sinh_bvp` from its :func:`sinh_basis` (or :func:`sinh_basis_at`)."""
+    s, sinh_a, sinh_b, cosh_a, cosh_b = basis
+    y = (y0 * sinh_a + y1 * sinh_b) / s
+    dy = rate * (-y0 * cosh_a + y1 * cosh_b) / s
     return y, dy, rate * rate * y
