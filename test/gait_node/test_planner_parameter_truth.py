@@ -37,11 +37,11 @@ class Harness:
 
         from cipm_msgs_py import names
         from cipm_msgs_py.qos import qos_for
-        from cipm_planner.planner_node import make_node
+        from cipm_planner.planner_node import PlannerNode
 
         params = [Parameter("use_sim_time", value=True)]
         params += [Parameter(k, value=v) for k, v in overrides.items()]
-        self.node = make_node(context=context, parameter_overrides=params)
+        self.node = PlannerNode(context=context, parameter_overrides=params)
         self.probe = rclpy.create_node("parameter_truth_probe", context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)

@@ -35,13 +35,13 @@ def _nodes(context: Any) -> dict[str, Any]:
     from cipm_sim_bridge.mock_backend import MockBackend
 
     return {
-        names.PLANNER_NODE: planner_node.make_node(context=context),
-        names.IK_NODE: ik_node.make_node(context=context),
-        names.SIM_BRIDGE_NODE: sim_bridge_node.make_node(
+        names.PLANNER_NODE: planner_node.PlannerNode(context=context),
+        names.IK_NODE: ik_node.IkNode(context=context),
+        names.SIM_BRIDGE_NODE: sim_bridge_node.SimBridgeNode(
             context=context, backend_factory=lambda config: MockBackend(config.dt)
         ),
-        names.ENERGY_MONITOR_NODE: energy_monitor_node.make_node(context=context),
-        names.STATE_PUBLISHER_NODE: state_publisher_node.make_node(context=context),
+        names.ENERGY_MONITOR_NODE: energy_monitor_node.EnergyMonitorNode(context=context),
+        names.STATE_PUBLISHER_NODE: state_publisher_node.StatePublisherNode(context=context),
     }
 
 

@@ -40,9 +40,9 @@ class Harness:
         from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
         from cipm_msgs_py.qos import qos_for
-        from cipm_sim_bridge.sim_bridge_node import make_node
+        from cipm_sim_bridge.sim_bridge_node import SimBridgeNode
 
-        self.node = make_node(context=context, backend_factory=_mock)
+        self.node = SimBridgeNode(context=context, backend_factory=_mock)
         self.peer = rclpy.create_node("walk_end_peer", context=context)
         self.commands = self.peer.create_publisher(
             JointTrajectory, names.JOINT_COMMANDS_TOPIC, qos_for(names.JOINT_COMMANDS_TOPIC))

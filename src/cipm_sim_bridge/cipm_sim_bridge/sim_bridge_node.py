@@ -1001,29 +1001,6 @@ class SimBridgeNode(Node):
         super().destroy_node()
 
 
-def make_node(
-    *,
-    backend_factory: BackendFactory = PyBulletBackend,
-    context: Context | None = None,
-    parameter_overrides: list[Parameter] | None = None,
-) -> SimBridgeNode:
-    """Create a sim bridge node (rclpy must be initialised).
-
-    Args:
-        backend_factory: Builds the simulator from the simulator parameters.
-        context: rclpy context; the default one if None.
-        parameter_overrides: Start-up parameter values (besides the command line's).
-
-    Returns:
-        The node.
-    """
-    return SimBridgeNode(
-        backend_factory=backend_factory,
-        context=context,
-        parameter_overrides=parameter_overrides,
-    )
-
-
 #: After the walk, a robot whose joints and pelvis all move slower than this [rad/s, m/s] for
 #: REST_STEPS steps in a row is at rest: its physics sleeps (as a physics engine deactivates a
 #: resting body) until a command past the walk's end wakes it.
