@@ -89,15 +89,17 @@ def test_rsp_is_conditional(tree: ast.Module) -> None:
 
 
 def test_referenced_config_files_exist(tree: ast.Module) -> None:
-    """The launch file takes its files from names.CONFIG_FILES, and each one is in config/."""
+    """The launch file takes its files from names.config_files, and each one is in config/."""
     from cipm_msgs_py import names
 
-    assert "names.CONFIG_FILES" in LAUNCH.read_text()
+    assert "names.config_files" in LAUNCH.read_text()
     files = {
-        template.format(speed=speed)
-        for templates in names.CONFIG_FILES.values()
-        for template in templates
-        for speed in ("slow", "fast")
+        name
+        for node in names.CONFIG_FILES
+        for speed in names.SPEEDS
+        for feet in names.FEET
+        for walk_mode in names.WALK_MODES
+        for name in names.config_files(node, speed, feet, walk_mode)
     }
     missing = sorted(f for f in files if not (REPO / "config" / f).is_file())
     assert not missing, f"config files named by the launch file are missing: {missing}"
