@@ -52,8 +52,9 @@ class Pipeline:
     exit_codes: dict[str, int] = field(default_factory=dict)
 
     def alive(self) -> bool:
-        """Every node process is still running."""
-        return not self.group.exited()
+        """Every node runs, but the simulator, which ends by itself (exit 0) after the walk."""
+        exited = self.group.exited()
+        return not exited or exited == {names.SIM_BRIDGE_NODE: 0}
 
     def sim_time(self) -> float:
         """Latest /clock reading [s]."""
@@ -250,17 +251,11 @@ def test_invalid_parameters_are_rejected_with_reasons(pipeline: Pipeline) -> Non
 
 
 def test_walk_finishes_and_every_node_exits_0_on_sigint(pipeline: Pipeline) -> None:
-    """After the walk the clock stands still; SIGINT makes every node exit with code 0."""
+    """The simulator ends at the walk's end by itself (exit 0); SIGINT then ends the rest (0)."""
     probe = pipeline.probe
-    last = {"t": pipeline.sim_time(), "wall": time.monotonic()}
-
-    def idle() -> bool:
-        if pipeline.sim_time() > last["t"]:
-            last["t"], last["wall"] = pipeline.sim_time(), time.monotonic()
-        return time.monotonic() - last["wall"] > 3.0
-
-    probe.spin_until(idle, 180.0, "the walk to end")
-    assert pipeline.alive()
+    bridge = pipeline.group.processes[names.SIM_BRIDGE_NODE]
+    probe.spin_until(lambda: bridge.poll() is not None, 180.0, "the simulator's end")
+    assert pipeline.group.exited() == {names.SIM_BRIDGE_NODE: 0}
     # Let the probe drain what it has been sent.
     probe.spin_for(1.0)
     order = [n for n in reversed(WALK_NODES) if n != names.ENERGY_MONITOR_NODE]
