@@ -78,7 +78,8 @@ def test_ranges_and_choices_are_what_validation_accepts(ros_context: Any) -> Non
                             f"{label} {name} = {end} lies in [{r.from_value}, {r.to_value}] but"
                             f" is refused, and no additional constraint says why: {result.reason}"
                         )
-                step = 1 if kind is int else max(1e-6, 1e-6 * abs(r.to_value))
+                # rclpy takes a float within 1e-6 of a range end: test clearly outside.
+                step = 1 if kind is int else max(1e-5, 1e-5 * abs(r.to_value))
                 for outside in (r.from_value - step, r.to_value + step):
                     if _set(node, name, kind(outside)).successful:
                         problems.append(f"{label} {name} = {outside} outside its range accepted")
@@ -99,7 +100,7 @@ def test_ranges_and_choices_are_what_validation_accepts(ros_context: Any) -> Non
     finally:
         for node in nodes.values():
             node.destroy_node()
-    assert checked > 80  # 86 when written
+    assert checked > 60  # 67: the closed loop's settings (feedback.*) are read-only
     assert not problems, "\n".join(problems)
 
 
@@ -112,7 +113,7 @@ def test_open_bounds_are_advertised_as_the_closed_range_accepted(
     """``step_period`` and the ratio must be > 0: the range starts at the first value accepted."""
     from cipm_planner import planner_node
 
-    node = planner_node.make_node(context=ros_context)
+    node = planner_node.PlannerNode(context=ros_context)
     try:
         [r] = node.describe_parameter(name).floating_point_range
         assert r.from_value == low
