@@ -1,0 +1,159 @@
+"""Simulated 20-step walks: every model at both paper speeds, disturbances, determinism.
+
+Acceptance lines of issue 4 (items 2, 3 and the simulator half of 4). Each walk is about
+16 s (slow) or 12 s (fast) of simulated time; plans and IK are cached per model and speed.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pytest
+from robot_model import kinematics
+
+from cipm_core.errors import ParameterError
+from cipm_core.gait import (
+    CipmParameters,
+    GaitParameters,
+    IpmParameters,
+    LipmParameters,
+    WalkTrajectory,
+    plan_walk,
+)
+from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.robot.zmp_tracking import ZmpTrackingParameters
+from cipm_sim_bridge.backend import ExternalPush, SimulationConfig
+from cipm_sim_bridge.stabilizer import StabilizerConfig
+from cipm_tools.offline_walk import WalkResult, run_planned_walk, run_walk
+
+MODELS = {"lipm": LipmParameters, "cipm": CipmParameters, "ipm": IpmParameters}
+SPEEDS = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # the paper's (S [m], T [s])
+CASES = [(model, speed) for speed in SPEEDS for model in MODELS]
+MAX_TILT = math.radians(15.0)
+
+
+
+@functools.cache
+def planned(model: str, speed: str) -> tuple[WalkTrajectory, WalkJointPlan]:
+    """The 20-step walk of the model at the speed (default heights), and its IK."""
+    step_length, step_period = SPEEDS[speed]
+    gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
+    plan = plan_walk(gait, MODELS[model]())
+    return plan, solve_walk_trajectory_ik(kinematics(), plan)
+
+
+def walk(model: str, speed: str, config: SimulationConfig | None = None, **kw) -> WalkResult:
+    plan, joint_plan = planned(model, speed)
+    return run_planned_walk(plan, config, kinematics=kinematics(), joint_plan=joint_plan, **kw)
+
+
+def assert_walked(result: WalkResult) -> None:
+    """The issue's criteria: no fall, tilt < 15 deg, pelvis > 70 %, distance within 15 %."""
+    summary = result.summary
+    assert summary.succeeded, summary.failure
+    assert summary.max_abs_roll < MAX_TILT and summary.max_abs_pitch < MAX_TILT
+    assert summary.min_height_ratio > 0.7
+    assert abs(summary.distance_walked - summary.planned_distance) < 0.15 * (
+        summary.planned_distance
+    )
+    assert len(result) == len(result.plan) + int(round(0.5 / result.dt))
+
+
+def mid_walk_push(model: str, speed: str) -> SimulationConfig:
+    """A 10 N, 0.1 s forward push on the trunk at the middle of the walk."""
+    plan, _ = planned(model, speed)
+    middle = plan.time[0] + plan.duration / 2
+    push = ExternalPush(start_time=middle, duration=0.1, force_in_world=(10.0, 0.0, 0.0))
+    return SimulationConfig(pushes=(push,))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("model", "speed"), CASES)
+def test_walks_twenty_steps(model: str, speed: str) -> None:
+    """Every model walks 20 steps at both paper speeds within the fall criteria (WalkCriteria)."""
+    result = walk(model, speed)
+    assert_walked(result)
+    assert result.plan.footsteps[-1].index >= 19  # twenty foot placements after the start
+    # A nominal walk stays close to upright, far inside the 15 degree criterion.
+    assert max(result.summary.max_abs_roll, result.summary.max_abs_pitch) < math.radians(2.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("model", "speed"), CASES)
+def test_walks_with_the_trunk_com_four_cm_forward(model: str, speed: str) -> None:
+    """With the stabiliser, a trunk COM 4 cm forward of the planner's model still walks."""
+    config = SimulationConfig(trunk_com_offset=(0.04, 0.0, 0.0))
+    assert_walked(walk(model, speed, config))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("model", "speed"), CASES)
+def test_walks_after_a_mid_walk_push(model: str, speed: str) -> None:
+    """With the stabiliser, a 10 N, 0.1 s forward push on the trunk at mid-walk is survived."""
+    result = walk(model, speed, mid_walk_push(model, speed))
+    assert_walked(result)
+    assert result.summary.max_abs_pitch > math.radians(2.0)  # the push was felt
+
+
+@pytest.mark.slow
+def test_the_push_topples_the_robot_without_the_stabiliser() -> None:
+    """The same push is a fall open loop: the stabiliser is what makes the difference."""
+    result = walk(
+        "cipm", "slow", mid_walk_push("cipm", "slow"), stabilizer=StabilizerConfig(enabled=False)
+    )
+    assert result.summary.fell
+    assert len(result) < len(result.plan)  # the simulation stops at the fall
+
+
+@pytest.mark.slow
+def test_two_runs_give_identical_torques() -> None:
+    """Two runs of one configuration give the same torque integrals (to 1e-9, in fact equal)."""
+    first = walk("cipm", "fast")
+    second = walk("cipm", "fast")
+    assert second.summary.abs_torque_integral == pytest.approx(
+        first.summary.abs_torque_integral, rel=1e-9
+    )
+    assert np.array_equal(first.joint_torques, second.joint_torques)
+
+
+@pytest.mark.slow
+def test_walks_with_multibody_zmp_tracking_and_less_stabiliser_effort() -> None:
+    """With zmp_tracking the fast CIPM walk follows the corrected COM and still walks.
+
+    The IK then follows the corrected COM, not the plan's, and the trunk tilts less than
+    without tracking (docs/design.md section 11).
+    """
+    plan, _ = planned("cipm", "fast")
+    tracked = run_planned_walk(plan, kinematics=kinematics(), zmp_tracking=ZmpTrackingParameters())
+    assert_walked(tracked)
+    shift = np.abs(tracked.joint_plan.com_reference - plan.com_position)
+    assert 0.002 < shift.max() < 0.01
+    assert tracked.summary.max_abs_pitch < walk("cipm", "fast").summary.max_abs_pitch
+
+
+def test_result_arrays_line_up_with_the_plan() -> None:
+    """Row k of the result is the state k physics steps after the reset, at plan time k."""
+    plan, joint_plan = planned("lipm", "slow")
+    result = run_planned_walk(
+        plan, kinematics=kinematics(), joint_plan=joint_plan, settle_time=0.0
+    )
+    assert len(result) == len(plan)
+    assert result.time == pytest.approx(np.arange(len(plan)) * plan.dt, abs=1e-12)
+    assert np.array_equal(result.support_phase, plan.support_phase)
+    assert result.joint_targets[0] == pytest.approx(joint_plan.positions[0])
+    assert result.com_reference == pytest.approx(plan.com_position)
+    # The torque integral per joint sums to the total.
+    assert result.abs_torque_integral_per_joint.sum() == pytest.approx(
+        result.summary.abs_torque_integral, rel=1e-12
+    )
+    # Knees carry the most (docs/design.md section 7).
+    per_joint = dict(zip(result.joint_names, result.abs_torque_integral_per_joint, strict=True))
+    assert per_joint["l_knee"] > per_joint["l_ankle_roll"]
+
+
+def test_pattern_sample_time_must_equal_the_physics_step() -> None:
+    """A pattern sampled at 4 ms is refused by a 2 ms simulator (no silent resampling)."""
+    with pytest.raises(ParameterError, match="physics step"):
+        run_walk(CipmParameters(), GaitParameters(dt=0.004), SimulationConfig(dt=0.002))

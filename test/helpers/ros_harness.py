@@ -1,0 +1,137 @@
+"""ROS 2 test harness: node processes and a probe node, for every test that needs DDS.
+
+Loaded by the repository's conftest.py (``pytest_plugins``); the DDS isolation itself is
+``ros_env`` there (one flock-claimed ROS_DOMAIN_ID per test process).
+
+* ``nodes``: a :class:`cipm_tools.runner.ProcessGroup`; every process it started is
+  stopped with SIGINT at teardown and must exit 0 (the test fails otherwise, with its log).
+* ``probe``: an in-process rclpy node in its own context, with helpers to spin until a
+  condition holds, wait for topics, call services and collect messages.
+* :data:`CONFIG_DIR`, :func:`python_node` and :class:`Probe` for the test modules
+  (``from ros_harness import ...``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from cipm_tools.runner import NodeSpec, ProcessGroup
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG_DIR = REPO / "config"
+
+
+@pytest.fixture
+def nodes(ros_env: dict[str, str], tmp_path: Path) -> Iterator[ProcessGroup]:
+    """Start node processes; at teardown SIGINT them and require exit code 0."""
+    group = ProcessGroup(ros_env, log_dir=tmp_path / "logs")
+    yield group
+    codes = group.stop(timeout=15.0)
+    failed = {name: code for name, code in codes.items() if code != 0}
+    if failed:
+        logs = "\n".join(
+            f"--- {name} (exit {code}) ---\n{group.processes[name].log_text()[-4000:]}"
+            for name, code in failed.items()
+        )
+        pytest.fail(f"nodes did not exit 0 on SIGINT: {failed}\n{logs}")
+
+
+def python_node(name: str, script: Path, *args: str) -> NodeSpec:
+    """A NodeSpec that runs a Python script of the test tree with the test's interpreter."""
+    return NodeSpec(name=name, command=(sys.executable, str(script), *args))
+
+
+class Probe:
+    """An rclpy node in its own context for observing and poking the nodes under test."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context, args=[])
+        self.node = rclpy.create_node(f"test_probe_{os.getpid()}", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(
+        self, condition: Callable[[], bool], timeout: float, what: str = "condition"
+    ) -> None:
+        """Spin until ``condition()`` is true; fail the test after ``timeout`` wall seconds."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                pytest.fail(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def spin_for(self, duration: float) -> None:
+        """Spin for ``duration`` wall seconds."""
+        deadline = time.monotonic() + duration
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def topic_types(self) -> dict[str, list[str]]:
+        """Topic name -> types as the graph reports them."""
+        return dict(self.node.get_topic_names_and_types())
+
+    def wait_for_topics(self, expected: dict[str, str], timeout: float = 30.0) -> None:
+        """Wait until every topic of ``expected`` is in the graph with that type."""
+
+        def present() -> bool:
+            types = self.topic_types()
+            return all(t in types.get(name, []) for name, t in expected.items())
+
+        self.spin_until(present, timeout, f"topics {sorted(expected)}")
+
+    def collect(self, msg_type: Any, topic: str, qos: Any) -> list[Any]:
+        """Subscribe and return the list the messages are appended to."""
+        received: list[Any] = []
+        self.node.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 20.0) -> Any:
+        """Call a service and return its response (fails the test on timeout)."""
+        client = self.node.create_client(srv_type, name)
+        self.spin_until(lambda: client.service_is_ready(), timeout, f"service {name}")
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f"response of {name}")
+        self.node.destroy_client(client)
+        return future.result()
+
+    def set_parameters(self, node_name: str, parameters: list[Any]) -> list[Any]:
+        """Set parameters of a remote node through its rcl_interfaces/SetParameters service."""
+        from rcl_interfaces.srv import SetParameters
+
+        request = SetParameters.Request(parameters=[p.to_parameter_msg() for p in parameters])
+        return list(self.call(SetParameters, f"/{node_name}/set_parameters", request).results)
+
+    def get_parameters(self, node_name: str, names: list[str]) -> list[Any]:
+        """Read parameter values of a remote node (rcl_interfaces/GetParameters)."""
+        from rcl_interfaces.srv import GetParameters
+
+        request = GetParameters.Request(names=names)
+        return list(self.call(GetParameters, f"/{node_name}/get_parameters", request).values)
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=0.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe(ros_env: dict[str, str]) -> Iterator[Probe]:
+    """An in-process probe node on the test run's domain."""
+    p = Probe()
+    yield p
+    p.close()
