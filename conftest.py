@@ -20,6 +20,8 @@ installed packages of the same names.
   test/helpers/robot_model.py.
 * ``nodes`` and ``probe``: the node processes and the probe node of
   test/helpers/ros_harness.py.
+* ``paper_walks`` (session): the paper's 20-step offline walks, each simulated once
+  (test/helpers/paper_walks.py).
 
 Collection rules (:func:`pytest_collection_modifyitems`):
 
@@ -28,15 +30,17 @@ Collection rules (:func:`pytest_collection_modifyitems`):
 * Tests that share a non-function-scoped fixture of the test tree (a walk run once and read
   by several tests) get one ``xdist_group``, so ``--dist loadgroup`` runs them in one worker
   and the fixture is built once: a fixture of a test module groups that module's tests, a
-  fixture of a conftest or helper module groups by the fixture's name.
+  fixture of a conftest or helper module under test/ groups by the fixture's name.
 * Test modules with a ``slow`` test are collected first (each module's tests together and in
   their order), so the parallel run hands out the long walks before the short tests.
 """
 
 from __future__ import annotations
 
+import inspect
 import os
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -45,7 +49,10 @@ import robot_model
 from cipm_core.robot.kinematics import RobotKinematics
 from cipm_tools.runner import claim_domain_id, ros_environment
 
-pytest_plugins = ("ros_harness",)
+pytest_plugins = ("ros_harness", "paper_walks")
+
+_REPO = Path(__file__).resolve().parent
+_TESTS = _REPO / "test"
 
 _ISOLATION_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION")
 _ROS_FIXTURES = frozenset({"ros_env", "ros_context", "nodes", "probe"})
@@ -128,10 +135,13 @@ def _groups(reached: dict[str, Any]) -> set[str]:
     for name, definition in reached.items():
         if definition is None or name in _UNGROUPED or definition.scope == "function":
             continue
-        baseid = definition.baseid
-        if not baseid:
-            continue  # a plugin's fixture (tmp_path_factory and the like)
-        groups.add(baseid if baseid.endswith(".py") else name)
+        source = Path(inspect.getfile(definition.func)).resolve()
+        if not source.is_relative_to(_TESTS):
+            continue  # pytest's own (tmp_path_factory and the like) or the repository's
+        if source.name.startswith("test_"):
+            groups.add(source.relative_to(_REPO).as_posix())  # the module's tests
+        else:
+            groups.add(name)  # a conftest's or a helper module's: every test that reads it
     return groups
 
 

@@ -5,13 +5,12 @@
   chunk published that way drives the IK node, the bridge and the energy monitor.
 * A lockstep walk under a 1 kHz flood of malformed ``/joint_commands`` and ``/gait/reference``
   (from a default-QoS and a latched publisher each) gives the same energy totals, to 1e-9, as
-  the same walk undisturbed: the bridge drains its queues every wake-up and bad messages never
-  push good chunks out.
+  the same walk undisturbed (the suite's shared ``lockstep_walk``, test/helpers/ros_harness.py):
+  the bridge drains its queues every wake-up and bad messages never push good chunks out.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import threading
 import time
@@ -20,15 +19,17 @@ from typing import Any
 
 import numpy as np
 import pytest
-from ros_harness import CONFIG_DIR
+from ros_harness import CONFIG_DIR, run_lockstep_walk
 
 from cipm_core.energy import MEASURES
 from cipm_msgs_py import names
 from cipm_msgs_py.qos import qos_for
 from cipm_tools.clock import ClockFollower
-from cipm_tools.runner import ProcessGroup, run_walk, walk_specs
+from cipm_tools.runner import ProcessGroup, walk_specs
 
 pytestmark = pytest.mark.slow
+
+FLOOD = 6000  # malformed messages, both topics together: 3 s at 1 kHz each
 
 # (topic, nodes that subscribe to it)
 INPUTS = {
@@ -137,11 +138,14 @@ def test_default_qos_publishers_reach_every_input_topic(
 class _Flood:
     """Malformed chunks on /joint_commands and /gait/reference at ``rate`` each, in a thread.
 
-    The flood starts when the sim clock passes ``start`` and lasts ``duration`` wall seconds.
+    The flood starts when the sim clock passes ``start`` and ends once it has sent ``count``
+    messages (both topics together; ``count / (2 rate)`` wall seconds on a machine that keeps
+    up with the rate, longer on a loaded one: a count, not a duration, so that the flood is as
+    large however slowly the machine runs).
     """
 
     def __init__(
-        self, env: dict[str, str], start: float, duration: float, rate: float = 1000.0
+        self, env: dict[str, str], start: float, count: int, rate: float = 1000.0
     ) -> None:
         import rclpy
         from rclpy.context import Context
@@ -152,7 +156,7 @@ class _Flood:
         rclpy.init(context=self.context, domain_id=int(env["ROS_DOMAIN_ID"]))
         self.node = rclpy.create_node("flood", context=self.context)
         self.period = 1.0 / rate
-        self.start, self.duration = start, duration
+        self.start, self.count = start, count
         self.sent = 0
         self.started_at = math.nan  # sim time when the flood began [s]
         self._sim_time = math.nan
@@ -217,8 +221,7 @@ class _Flood:
         executor.remove_node(self.node)
         k = 0
         next_time = time.monotonic()
-        end = next_time + self.duration
-        while not self._stop.is_set() and time.monotonic() < end:
+        while not self._stop.is_set() and self.sent < self.count:
             for publisher, make in self._publishers[k % 2::2]:
                 publisher.publish(make(k))
                 self.sent += 1
@@ -241,27 +244,21 @@ class _Flood:
         rclpy.try_shutdown(context=self.context)
 
 
-def _walk(ros_env: dict[str, str], out: Path) -> dict[str, Any]:
-    summary = out / "energy.json"
-    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=6, summary_path=summary)
-    # idle 15 s: under the flood the lockstep walk may pause for seconds (it must not end)
-    result = run_walk(specs, ros_env, out / "logs", idle=15.0, timeout=300.0)
-    assert result.ok, (result.reason, result.incomplete, result.exit_codes)
-    return dict(json.loads(summary.read_text()))
-
-
 def test_a_flood_of_bad_chunks_leaves_a_lockstep_walk_unchanged(
-    ros_env: dict[str, str], tmp_path: Path
+    ros_env: dict[str, str], tmp_path: Path, lockstep_walk: dict[str, Any]
 ) -> None:
-    """3 s of 1 kHz malformed commands and references per topic from 1 s on: totals to 1e-9."""
-    quiet = _walk(ros_env, tmp_path / "quiet")
-    with _Flood(ros_env, start=1.0, duration=3.0) as flood:
-        flooded = _walk(ros_env, tmp_path / "flooded")
+    """6000 malformed commands and references from 1 s on (1 kHz per topic): totals to 1e-9.
+
+    The undisturbed walk is the suite's shared lockstep walk (same configuration).
+    """
+    quiet = lockstep_walk
+    with _Flood(ros_env, start=1.0, count=FLOOD) as flood:
+        flooded = run_lockstep_walk(ros_env, tmp_path / "flooded")
     # Mid-walk (the walk ends at about 4.9 s of sim time). The flood's node sees its first
     # /clock only once DDS has matched it with the bridge: on a loaded machine (CI) that
     # came at 2.85 s once; the flood then still covers the walk's last two seconds.
     assert flood.started_at < 3.5
-    assert flood.sent > 4000  # both topics, 3 s at (nearly) 1 kHz each
+    assert flood.sent == FLOOD  # all of it while the walk ran: 3 s at 1 kHz on each topic
     for data in (quiet, flooded):
         assert (data["gaps"], data["duplicates"], data["out_of_order"]) == (0, 0, 0)
     assert flooded["samples"] == quiet["samples"] > 1000

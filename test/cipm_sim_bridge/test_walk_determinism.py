@@ -2,33 +2,28 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
-from ros_harness import CONFIG_DIR
+from ros_harness import run_lockstep_walk
 
 from cipm_core.energy import MEASURES
-from cipm_tools.runner import run_walk, walk_specs
 
 pytestmark = pytest.mark.slow
 
 
-def _run(ros_env: dict[str, str], out: Path) -> dict:
-    summary = out / "energy.json"
-    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4, summary_path=summary)
-    result = run_walk(specs, ros_env, out / "logs", idle=2.0, timeout=300.0)
-    assert result.ok, (result.reason, result.exit_codes)
-    return json.loads(summary.read_text())
-
-
 def test_two_lockstep_runs_give_the_same_energy_to_1e_9(
-    ros_env: dict[str, str], tmp_path: Path
+    ros_env: dict[str, str], tmp_path: Path, lockstep_walk: dict[str, Any]
 ) -> None:
-    """Same samples, zero gaps; totals per joint and per phase equal to 1e-9 relative."""
-    first = _run(ros_env, tmp_path / "a")
-    second = _run(ros_env, tmp_path / "b")
+    """Same samples, zero gaps; totals per joint and per phase equal to 1e-9 relative.
+
+    The first run is the suite's shared lockstep walk (CIPM, fast preset, 6 steps:
+    ``lockstep_walk``, test/helpers/ros_harness.py); the second runs here.
+    """
+    first = lockstep_walk
+    second = run_lockstep_walk(ros_env, tmp_path / "b")
     for data in (first, second):
         assert (data["gaps"], data["duplicates"], data["out_of_order"]) == (0, 0, 0)
     assert first["samples"] == second["samples"] > 1000

@@ -1,6 +1,7 @@
 """WalkExecutor: ordered results, serial == 1 worker == 2 workers bit for bit, failures, checks.
 
-One local cluster of each size is shared by the module (starting one takes ~1-2 s).
+One local cluster of each size is shared by the module (starting one takes ~1-2 s), and so
+are the short walks run serially that the distributed runs are compared with.
 """
 
 from __future__ import annotations
@@ -54,6 +55,12 @@ def short_walk(item: tuple[str, float]) -> tuple[object, str, float]:
 
 
 @pytest.fixture(scope="module")
+def serial_walks() -> list[tuple[object, str, float]]:
+    """The short walks run serially, once for the tests that compare with them."""
+    return WalkExecutor(0).map(short_walk, SHORT_WALKS)
+
+
+@pytest.fixture(scope="module")
 def one_worker() -> Iterator[WalkExecutor]:
     with WalkExecutor(1) as executor:
         yield executor
@@ -84,9 +91,10 @@ def test_serial_map_calls_in_order() -> None:
 
 
 def test_serial_one_and_two_workers_agree_bit_for_bit(
-    one_worker: WalkExecutor, two_workers: WalkExecutor
+    one_worker: WalkExecutor, two_workers: WalkExecutor,
+    serial_walks: list[tuple[object, str, float]],
 ) -> None:
-    serial = WalkExecutor(0).map(short_walk, SHORT_WALKS)
+    serial = serial_walks
     assert one_worker.map(short_walk, SHORT_WALKS) == serial
     assert two_workers.map(short_walk, SHORT_WALKS) == serial
     assert two_workers.map(short_walk, SHORT_WALKS[::-1]) == serial[::-1]
@@ -199,14 +207,14 @@ def test_experiment_cli_and_config_take_the_executor() -> None:
         config_from_mapping({"workers": 2, "scheduler": "tcp://h:8786"})
 
 
-def test_scheduler_address_runs_on_that_cluster(two_workers: WalkExecutor) -> None:
+def test_scheduler_address_runs_on_that_cluster(
+    two_workers: WalkExecutor, serial_walks: list[tuple[object, str, float]]
+) -> None:
     two_workers.map(slow_square, [0])  # make sure its cluster is up
     address = two_workers._cluster.scheduler_address  # a scheduler on the loopback interface
     assert address.startswith("tcp://127.0.0.1:")
     with WalkExecutor(scheduler_address=address) as remote:
-        assert remote.map(short_walk, SHORT_WALKS[:2]) == WalkExecutor(0).map(
-            short_walk, SHORT_WALKS[:2]
-        )
+        assert remote.map(short_walk, SHORT_WALKS[:2]) == serial_walks[:2]
         assert remote.mode == "remote"
 
 

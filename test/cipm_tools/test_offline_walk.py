@@ -1,47 +1,28 @@
 """Simulated 20-step walks: every model at both paper speeds, disturbances, determinism.
 
 Acceptance lines of issue 4 (items 2, 3 and the simulator half of 4). Each walk is about
-16 s (slow) or 12 s (fast) of simulated time; plans and IK are cached per model and speed.
+16 s (slow) or 12 s (fast) of simulated time; plans and IK are cached per model and speed,
+and the undisturbed walks are the suite's shared ones (``paper_walks``, test/helpers), run
+once for every test that only reads them.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
 import pytest
+from paper_walks import CASES, PaperWalks, planned
 from robot_model import kinematics
 
 from cipm_core.errors import ParameterError
-from cipm_core.gait import (
-    CipmParameters,
-    GaitParameters,
-    IpmParameters,
-    LipmParameters,
-    WalkTrajectory,
-    plan_walk,
-)
-from cipm_core.robot.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
+from cipm_core.gait import CipmParameters, GaitParameters
 from cipm_core.robot.zmp_tracking import ZmpTrackingParameters
 from cipm_sim_bridge.backend import ExternalPush, SimulationConfig
 from cipm_sim_bridge.stabilizer import StabilizerConfig
 from cipm_tools.offline_walk import WalkResult, run_planned_walk, run_walk
 
-MODELS = {"lipm": LipmParameters, "cipm": CipmParameters, "ipm": IpmParameters}
-SPEEDS = {"slow": (0.10, 0.8), "fast": (0.12, 0.6)}  # the paper's (S [m], T [s])
-CASES = [(model, speed) for speed in SPEEDS for model in MODELS]
 MAX_TILT = math.radians(15.0)
-
-
-
-@functools.cache
-def planned(model: str, speed: str) -> tuple[WalkTrajectory, WalkJointPlan]:
-    """The 20-step walk of the model at the speed (default heights), and its IK."""
-    step_length, step_period = SPEEDS[speed]
-    gait = GaitParameters(step_length=step_length, step_period=step_period, num_steps=20)
-    plan = plan_walk(gait, MODELS[model]())
-    return plan, solve_walk_trajectory_ik(kinematics(), plan)
 
 
 def walk(model: str, speed: str, config: SimulationConfig | None = None, **kw) -> WalkResult:
@@ -71,9 +52,9 @@ def mid_walk_push(model: str, speed: str) -> SimulationConfig:
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("model", "speed"), CASES)
-def test_walks_twenty_steps(model: str, speed: str) -> None:
+def test_walks_twenty_steps(model: str, speed: str, paper_walks: PaperWalks) -> None:
     """Every model walks 20 steps at both paper speeds within the fall criteria (WalkCriteria)."""
-    result = walk(model, speed)
+    result = paper_walks.nominal(model, speed)
     assert_walked(result)
     assert result.plan.footsteps[-1].index >= 19  # twenty foot placements after the start
     # A nominal walk stays close to upright, far inside the 15 degree criterion.
@@ -108,9 +89,9 @@ def test_the_push_topples_the_robot_without_the_stabiliser() -> None:
 
 
 @pytest.mark.slow
-def test_two_runs_give_identical_torques() -> None:
+def test_two_runs_give_identical_torques(paper_walks: PaperWalks) -> None:
     """Two runs of one configuration give the same torque integrals (to 1e-9, in fact equal)."""
-    first = walk("cipm", "fast")
+    first = paper_walks.nominal("cipm", "fast")
     second = walk("cipm", "fast")
     assert second.summary.abs_torque_integral == pytest.approx(
         first.summary.abs_torque_integral, rel=1e-9
@@ -119,7 +100,9 @@ def test_two_runs_give_identical_torques() -> None:
 
 
 @pytest.mark.slow
-def test_walks_with_multibody_zmp_tracking_and_less_stabiliser_effort() -> None:
+def test_walks_with_multibody_zmp_tracking_and_less_stabiliser_effort(
+    paper_walks: PaperWalks,
+) -> None:
     """With zmp_tracking the fast CIPM walk follows the corrected COM and still walks.
 
     The IK then follows the corrected COM, not the plan's, and the trunk tilts less than
@@ -130,7 +113,8 @@ def test_walks_with_multibody_zmp_tracking_and_less_stabiliser_effort() -> None:
     assert_walked(tracked)
     shift = np.abs(tracked.joint_plan.com_reference - plan.com_position)
     assert 0.002 < shift.max() < 0.01
-    assert tracked.summary.max_abs_pitch < walk("cipm", "fast").summary.max_abs_pitch
+    nominal = paper_walks.nominal("cipm", "fast")
+    assert tracked.summary.max_abs_pitch < nominal.summary.max_abs_pitch
 
 
 def test_result_arrays_line_up_with_the_plan() -> None:

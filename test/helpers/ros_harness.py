@@ -7,12 +7,16 @@ Loaded by the repository's conftest.py (``pytest_plugins``); the DDS isolation i
   stopped with SIGINT at teardown and must exit 0 (the test fails otherwise, with its log).
 * ``probe``: an in-process rclpy node in its own context, with helpers to spin until a
   condition holds, wait for topics, call services and collect messages.
-* :data:`CONFIG_DIR`, :func:`python_node` and :class:`Probe` for the test modules
-  (``from ros_harness import ...``).
+* ``lockstep_walk`` (session): the energy summary of one lockstep walk through the four
+  nodes (:func:`run_lockstep_walk`: CIPM, fast preset, 6 steps), run once for the tests that
+  compare another run of the same configuration with it (read it, do not change it).
+* :data:`CONFIG_DIR`, :func:`python_node`, :func:`run_lockstep_walk` and :class:`Probe` for
+  the test modules (``from ros_harness import ...``).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -22,7 +26,7 @@ from typing import Any
 
 import pytest
 
-from cipm_tools.runner import NodeSpec, ProcessGroup
+from cipm_tools.runner import NodeSpec, ProcessGroup, run_walk, walk_specs
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = REPO / "config"
@@ -41,6 +45,26 @@ def nodes(ros_env: dict[str, str], tmp_path: Path) -> Iterator[ProcessGroup]:
             for name, code in failed.items()
         )
         pytest.fail(f"nodes did not exit 0 on SIGINT: {failed}\n{logs}")
+
+
+def run_lockstep_walk(ros_env: dict[str, str], out: Path) -> dict[str, Any]:
+    """Walk CIPM, fast preset, 6 steps, lockstep through the four nodes; the energy summary.
+
+    The runner must report the walk complete. Its idle limit is 15 s: under a flood of
+    messages the lockstep walk may pause for seconds (it must not end).
+    """
+    summary = out / "energy.json"
+    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=6, summary_path=summary)
+    result = run_walk(specs, ros_env, out / "logs", idle=15.0, timeout=300.0)
+    assert result.ok, (result.reason, result.incomplete, result.exit_codes)
+    return dict(json.loads(summary.read_text()))
+
+
+@pytest.fixture(scope="session")
+def lockstep_walk(ros_env: dict[str, str], tmp_path_factory: pytest.TempPathFactory
+                  ) -> dict[str, Any]:
+    """The energy summary of :func:`run_lockstep_walk`, run once per test process."""
+    return run_lockstep_walk(ros_env, tmp_path_factory.mktemp("lockstep_walk"))
 
 
 def python_node(name: str, script: Path, *args: str) -> NodeSpec:

@@ -122,12 +122,13 @@ def test_settings_are_validated() -> None:
 
 
 @pytest.mark.slow
-def test_estimate_against_pybullet_ground_truth() -> None:
-    """Slow CIPM walk in PyBullet: velocity within 0.03 m/s, odometry within 5 mm (20 steps)."""
-    from cipm_tools.offline_walk import run_walk
+def test_estimate_against_pybullet_ground_truth(paper_walks) -> None:  # type: ignore[no-untyped-def]
+    """Slow CIPM walk in PyBullet: velocity within 0.03 m/s, odometry within 5 mm (20 steps).
 
-    gait = dataclasses.replace(GaitParameters.for_robot(default_robot_dimensions()), num_steps=20)
-    result = run_walk(CipmParameters(), gait)
+    The walk is the suite's shared 20-step slow CIPM walk (``paper_walks``: the robot's slow
+    gait, ``run_walk(CipmParameters(), gait)``).
+    """
+    result = paper_walks.nominal("cipm", "slow")
     estimator = StateEstimator(KINEMATICS, left_sole_in_odom=result.plan.left_foot_position[0])
     estimates = [
         estimator.update(float(result.time[k]), result.joint_positions[k],

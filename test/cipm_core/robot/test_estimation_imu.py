@@ -14,8 +14,6 @@ import pytest
 import robot_model
 
 from cipm_core.errors import MessageError, ParameterError
-from cipm_core.gait import CipmParameters, GaitParameters
-from cipm_core.robot.description import default_robot_dimensions
 from cipm_core.robot.estimation import (
     OrientationFilter,
     OrientationFilterSettings,
@@ -27,13 +25,13 @@ KINEMATICS = robot_model.kinematics()
 SMALL_NOISE = ImuNoise(orientation_noise_std=0.002, gyro_noise_std=0.01, seed=11)
 
 
-@pytest.fixture(scope="module")
-def walk():  # type: ignore[no-untyped-def]
-    """A 20-step slow CIPM walk in PyBullet, every physics step recorded."""
-    from cipm_tools.offline_walk import run_walk
+@pytest.fixture
+def walk(paper_walks):  # type: ignore[no-untyped-def]
+    """A 20-step slow CIPM walk in PyBullet, every physics step recorded (the suite's shared one).
 
-    gait = dataclasses.replace(GaitParameters.for_robot(default_robot_dimensions()), num_steps=20)
-    return run_walk(CipmParameters(), gait)
+    ``run_walk(CipmParameters(), gait)`` with the robot's 20-step slow gait.
+    """
+    return paper_walks.nominal("cipm", "slow")
 
 
 def _errors(walk, noise: ImuNoise, orientation_filter: OrientationFilter | None):  # type: ignore[no-untyped-def]
