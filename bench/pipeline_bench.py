@@ -6,7 +6,7 @@ two cores):
 1. the four-node walk (``sim_bridge_node``, ``planner_node``, ``ik_node``,
    ``energy_monitor_node``) as separate processes through the runner's Python API
    (:func:`cipm_tools.runner.walk_specs` + :func:`cipm_tools.runner.run_walk`), in
-   lockstep, in its own ROS_DOMAIN_ID (flock-claimed like test/ros) with
+   lockstep, in its own ROS_DOMAIN_ID (flock-claimed like the ROS tests) with
    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; an in-process :class:`cipm_tools.clock.ClockFollower`
    (reliable, depth 1000) records the wall time of every /clock advance;
 2. bare PyBullet stepping of the same robot: the same URDF, dt and solver iterations (read

@@ -42,8 +42,9 @@ plus joint encoders) and the joint angles.
 Gains: docs/design.md section 7 measured 0.6 and 0.02 s for the absolute-tilt law; 0.6 and 0.05 s
 (with the relative tilt and the swing compensation) walked every model at both paper speeds
 nominally, with the trunk COM 4 cm forward, and after a 10 N, 0.1 s push at mid-walk
-(test/sim). Gains of 1.5 and more made nominal walking fall in the prototype. The correction is
-not limited: a tilt large enough to make it large is a fall anyway, and clipping would hide it.
+(test/cipm_tools/test_offline_walk.py). Gains of 1.5 and more made nominal walking fall in the
+prototype. The correction is not limited: a tilt large enough to make it large is a fall
+anyway, and clipping would hide it.
 
 3. Contact states (heel-strike and toe-off, issue 10). ``correct`` may be given both feet's
    planned ``ContactState`` (FLAT / TOE / HEEL / SWING, by the one rule of
@@ -94,7 +95,7 @@ static limit the centre of pressure follows the COM the wrong way (leaning back 
 pressure forward moves it back). A ZMP feedback needs torque-controlled ankles or a COM model
 in the loop.
 
-Limits (measured, test/sim and the sweep in the report): the push survival depends on the
+Limits (measured, test/cipm_tools and the sweep in the report): the push survival depends on the
 phase the push meets; pushes of 10 N, 0.1 s at the start of single support still topple the
 robot. Absorbing them needs step adjustment (moving the next foothold), which this stabiliser
 does not do.

@@ -1,7 +1,7 @@
 """The sim bridge's stepping policy: when the simulator may take its next physics step.
 
 Pure bookkeeping, no ROS and no clock: every time (sim or wall) and every count comes in as an
-argument, so the policy is tested without DDS (test/sim/test_stepping.py) and the node
+argument, so the policy is tested without DDS (test/cipm_sim_bridge/test_stepping.py) and the node
 (:mod:`cipm_sim_bridge.sim_bridge_node`) only converts messages, asks the policy and calls the
 backend.
 

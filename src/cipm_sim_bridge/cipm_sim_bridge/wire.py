@@ -9,7 +9,7 @@ into a copy of that template; :func:`clock_wire` does the same for ``rosgraph_ms
 :func:`stamp_from_wire` reads the header stamp of a serialized message that starts with a
 ``std_msgs/Header`` (/energy/totals). Published bytes are exactly those rclpy would produce
 for the same message, up to the padding bytes, whose value CDR leaves open
-(test/sim/test_wire.py).
+(test/cipm_sim_bridge/test_wire.py).
 """
 
 from __future__ import annotations
