@@ -31,6 +31,10 @@ Collection rules (:func:`pytest_collection_modifyitems`):
   by several tests) get one ``xdist_group``, so ``--dist loadgroup`` runs them in one worker
   and the fixture is built once: a fixture of a test module groups that module's tests, a
   fixture of a conftest or helper module under test/ groups by the fixture's name.
+* pytest-xdist 3.8's ``loadgroup`` tells the scheduler a test's group by appending
+  ``@<group>`` to its node id, through an attribute pytest 9 no longer reads (the node id is
+  ``Node._id``, a structured ``NodeId``); :func:`_group_node_ids` appends it where pytest 9
+  keeps it, so that the groups do reach the scheduler.
 * Test modules with a ``slow`` test are collected first (each module's tests together and in
   their order), so the parallel run hands out the long walks before the short tests.
 """
@@ -145,8 +149,18 @@ def _groups(reached: dict[str, Any]) -> set[str]:
     return groups
 
 
+def _group_node_ids(items: list[pytest.Item]) -> None:
+    """Give each grouped test the node id ``<id>@<group>`` that loadgroup schedules by."""
+    from _pytest.nodeid import NodeId
+
+    for item in items:
+        names = sorted({str(m.args[0]) for m in item.iter_markers("xdist_group") if m.args})
+        if names and "@" not in item.nodeid and isinstance(getattr(item, "_id", None), NodeId):
+            item._id = NodeId.parse(f"{item.nodeid}@{'_'.join(names)}")
+
+
 @pytest.hookimpl(tryfirst=True)
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark ``ros`` tests, group tests that share a costly fixture, collect slow ones first."""
     for item in items:
         reached = _reached(item)
@@ -154,5 +168,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.ros)
         for group in sorted(_groups(reached)):
             item.add_marker(pytest.mark.xdist_group(group))
+    if getattr(config.option, "loadgroup", False):  # a worker of --dist loadgroup
+        _group_node_ids(items)
     slow = {item.nodeid.split("::")[0] for item in items if item.get_closest_marker("slow")}
     items.sort(key=lambda item: item.nodeid.split("::")[0] not in slow)
+
