@@ -8,7 +8,7 @@ arrays in the bytes (by planting distinct marker values) and from then on writes
 into a copy of that template; :func:`clock_wire` does the same for ``rosgraph_msgs/Clock``
 (the stamp of a serialized message is read by :func:`cipm_msgs_py.fastcdr.stamp_from_cdr`).
 Published bytes are exactly those rclpy would produce for the same message, up to the padding
-bytes, whose value CDR leaves open (test/sim/test_wire.py).
+bytes, whose value CDR leaves open (test/cipm_sim_bridge/test_wire.py).
 """
 
 from __future__ import annotations
