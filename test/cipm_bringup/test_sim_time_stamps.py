@@ -14,12 +14,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from ros_harness import CONFIG_DIR
 
 from cipm_msgs_py import names
 from cipm_msgs_py.qos import qos_for
 from cipm_tools.clock import ClockFollower
 from cipm_tools.runner import ProcessGroup, walk_specs
-from conftest import CONFIG_DIR
 
 pytestmark = pytest.mark.slow
 

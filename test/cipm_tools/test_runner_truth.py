@@ -14,11 +14,11 @@ import time
 from pathlib import Path
 
 import pytest
+from ros_harness import CONFIG_DIR
 
 from cipm_msgs_py import names
 from cipm_tools.clock import ClockFollower
 from cipm_tools.runner import run_walk, walk_specs
-from conftest import CONFIG_DIR
 
 pytestmark = pytest.mark.slow
 
