@@ -26,7 +26,7 @@ from cipm_tools.experiment import (
 from cipm_tools.report import load_run, summarize
 
 
-def test_paper_config_is_the_issue_experiment() -> None:
+def test_paper_config_is_the_paper_experiment() -> None:
     """Default: CIPM, LIPM, IPM at the paper's two walks, 20 steps, through ROS."""
     assert set(PAPER_CONFIG.models) == {"cipm", "lipm", "ipm"}
     assert PAPER_CONFIG.walks == (Walk(0.10, 0.8), Walk(0.12, 0.6))

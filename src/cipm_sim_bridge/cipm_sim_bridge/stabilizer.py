@@ -41,8 +41,9 @@ plus joint encoders) and the joint angles.
 
 Gains: docs/design.md section 7 measured 0.6 and 0.02 s for the absolute-tilt law; 0.6 and 0.05 s
 (with the relative tilt and the swing compensation) walked every model at both paper speeds
-nominally, with the trunk COM 4 cm forward, and after a 10 N, 0.1 s push at mid-walk
-(test/cipm_tools/test_offline_walk.py). Gains of 1.5 and more made nominal walking fall in the
+nominally, with the trunk COM 4 cm forward, and after a 5 N, 0.1 s push at mid-walk
+(test/cipm_tools/test_offline_walk.py; 7.5 N topples the fast IPM walk pushed 10 ms early,
+bench/offline_push_boundary.py). Gains of 1.5 and more made nominal walking fall in the
 prototype. The correction is not limited: a tilt large enough to make it large is a fall
 anyway, and clipping would hide it.
 
