@@ -88,6 +88,11 @@ def run_node(
             node.destroy_node()
         executor.shutdown(timeout_sec=0.0)
         rclpy.try_shutdown()
+        # A stop signal from now on finds the node finished: it must not kill the exiting
+        # process (a node that ends by itself, exit_after_walk, races its runner's SIGINT;
+        # the default handler would end it by the signal, exit code -2). Only the handlers
+        # of callers that set their own are given back.
         for s, handler in previous.items():
-            signal.signal(s, handler)
+            if handler not in (signal.default_int_handler, signal.SIG_DFL, None):
+                signal.signal(s, handler)
     return 0
