@@ -93,7 +93,15 @@ def test_a_missing_tf2_msgs_stops_the_launch_before_any_node(
     def find_spec(name: str, *args: Any) -> Any:
         return None if name == "tf2_msgs" else real(name, *args)
 
+    share = launch.get_package_share_directory
+
+    def share_directory(name: str) -> str:
+        if name == "tf2_msgs":  # nor on the ament index (a venv build of it registers it)
+            raise launch.PackageNotFoundError(name)
+        return share(name)
+
     monkeypatch.setattr(launch.importlib.util, "find_spec", find_spec)
+    monkeypatch.setattr(launch, "get_package_share_directory", share_directory)
     monkeypatch.delitem(sys.modules, "tf2_msgs", raising=False)
     monkeypatch.delitem(sys.modules, "tf2_msgs.msg", raising=False)
     assert launch.missing_run_dependencies() == ["tf2_msgs (of cipm_sim_bridge)"]

@@ -11,7 +11,7 @@ import numpy as np
 from cipm_core.gait import GaitParameters, GaitPlanner, LipmParameters
 from cipm_core.phases import SupportPhase
 
-_BENCH = Path(__file__).resolve().parents[2] / "bench" / "plan_bench.py"
+_BENCH = Path(__file__).resolve().parents[3] / "bench" / "plan_bench.py"
 SLOW = GaitParameters(step_length=0.10, step_period=0.8)
 
 

@@ -27,7 +27,7 @@ from cipm_core.gait.walk_state import (
     WalkState,
 )
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def test_the_documented_table_is_the_rules() -> None:
