@@ -102,8 +102,8 @@ def test_a_missing_tf2_msgs_stops_the_launch_before_any_node(
 
     monkeypatch.setattr(launch.importlib.util, "find_spec", find_spec)
     monkeypatch.setattr(launch, "get_package_share_directory", share_directory)
-    monkeypatch.delitem(sys.modules, "tf2_msgs", raising=False)
-    monkeypatch.delitem(sys.modules, "tf2_msgs.msg", raising=False)
+    for name in [m for m in sys.modules if m == "tf2_msgs" or m.startswith("tf2_msgs.")]:
+        monkeypatch.delitem(sys.modules, name)  # another test of the worker may import it
     assert launch.missing_run_dependencies() == ["tf2_msgs (of cipm_sim_bridge)"]
     with pytest.raises(RuntimeError, match=r"tf2_msgs \(of cipm_sim_bridge\).*no node was"):
         launch._check_before_start(CONTEXT)

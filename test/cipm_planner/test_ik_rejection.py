@@ -133,7 +133,7 @@ def test_an_ik_that_follows_nothing_aborts_the_walk_loudly(
     clock_env = dict(ros_env)
     result = run_walk(specs, clock_env, tmp_path / "logs", idle=3.0, timeout=120.0)
     assert not result.ok
-    assert "the reference stops" in result.incomplete or "never" in result.incomplete, (
+    assert "froze" in result.incomplete or "the reference stops" in result.incomplete, (
         result.incomplete
     )
     planner_log = (tmp_path / "logs" / f"{names.PLANNER_NODE}.log").read_text()

@@ -66,8 +66,7 @@ def test_a_walk_that_stops_before_its_plan_is_incomplete(
     specs = [python_node("fake_sim", HERE / "fake_sim.py", f"--steps={STEPS}")]
     result = run_walk(specs, ros_env, tmp_path / "logs", idle=1.0, timeout=120.0)
     assert result.finished and not result.ok
-    assert result.incomplete.startswith("froze at sim time")
-    assert "(no /gait/reference: the planned end is unknown)" in result.incomplete
+    assert result.incomplete.startswith("froze at sim time"), result.incomplete
     assert result.to_dict()["incomplete"] == result.incomplete
 
 

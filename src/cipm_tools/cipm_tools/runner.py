@@ -889,8 +889,8 @@ def run_walk(
                    if not math.isnan(walk.plan_end) else "")
                 + f" after {describe_exits(early)}"
             )
-        if end and frozen:  # the cause is known: no progress; and what the plan said
-            end = f"froze at sim time {clock.latest_time:.3f} s: {reason} ({end})"
+        if end and frozen:  # the cause is known: no progress, not a plan that stopped
+            end = f"froze at sim time {clock.latest_time:.3f} s: {reason}"
         problems += [end] if end else []
     if not math.isnan(walk.fall_time):
         problems.append(f"fell at {walk.fall_time:.3f} s")
