@@ -30,10 +30,6 @@ def _handled(walk: OnlineWalk, change: Change) -> ChangeOutcome:
     if not decision.accepted:
         assert decision.error is not None
         raise decision.error
-    if decision.result is None:  # nothing to change: the walk as it is
-        planner = walk.planner
-        return ChangeOutcome(planner.next_step_index, planner.gait, planner.model,
-                             planner.foot_rotation, planner.continuous and planner.standing)
     assert isinstance(decision.result, ChangeOutcome)
     return decision.result
 

@@ -262,10 +262,10 @@ class OnlineWalk:
             except CipmError:
                 planner.feasibility = before
                 raise
-        elif command.steps_ahead is None:
-            return None, "nothing to change", None
         outcome = ChangeOutcome(planner.next_step_index, planner.gait, planner.model,
                                 planner.foot_rotation, planner.continuous and planner.standing)
+        if not command.plans and command.steps_ahead is None:
+            return None, "nothing to change", outcome  # the walk as it is
         if command.dry_run:
             return outcome.from_step, "would take effect", outcome
         if self._target is not None and gait is not None:
