@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from cipm_core.errors import MessageError
 from cipm_msgs_py import names
 
 pytestmark = pytest.mark.ros
@@ -27,10 +28,35 @@ def _wait_for(path: Path, timeout: float) -> None:
         time.sleep(0.05)
 
 
+def _recorded_topics(bag: Path) -> set[str]:
+    """Topics with at least one message in the flushed part of the bag being written."""
+    from cipm_tools.bag_recover import read_mcap
+
+    files = sorted(bag.glob("*.mcap"))
+    if not files:
+        return set()
+    try:
+        content = read_mcap(files[0])
+    except MessageError:  # the writer has not flushed the mcap header yet
+        return set()
+    return {content.channels[channel][0] for channel, _, _ in content.messages}
+
+
+def _wait_until_recorded(bag: Path, topic: str, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while topic not in _recorded_topics(bag):
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"{topic} not in the bag {timeout} s after the recorder matched")
+        time.sleep(0.1)
+
+
 def test_recorder_keeps_every_message(ros_env: dict[str, str], tmp_path: Path) -> None:
     """A burst of joint states is recorded completely and in order, SIGINT exits 0.
 
-    Also the latched URDF published before the recorder started is in the bag.
+    Also the latched URDF published before the recorder started reaches the bag. DDS hands a
+    late joiner the stored sample when both sides have matched, which under load can be a
+    heartbeat period (3 s in Fast DDS) after the publisher saw the match: the test waits for
+    it in the recorder's flushed file (bounded) before it stops the recorder.
     """
     import rclpy
     from rclpy.node import Node
@@ -88,6 +114,7 @@ def test_recorder_keeps_every_message(ros_env: dict[str, str], tmp_path: Path) -
                 msg.effort = [float(k)] * len(names.JOINT_NAMES)
                 joints.publish(msg)
             time.sleep(1.0)
+            _wait_until_recorded(bag, names.ROBOT_DESCRIPTION_TOPIC, 15.0)
         finally:
             recorder.send_signal(signal.SIGINT)
             _, err = recorder.communicate(timeout=30)
@@ -107,7 +134,7 @@ def test_recorder_keeps_every_message(ros_env: dict[str, str], tmp_path: Path) -
             elif conn.topic == names.ROBOT_DESCRIPTION_TOPIC:
                 urdf.append(msg.data)
     assert efforts == [float(k) for k in range(1, COUNT + 1)]
-    assert urdf == ["<robot name='test'/>"]
+    assert urdf == ["<robot name='test'/>"], err
     # Bag timestamps are sim time from /clock: never beyond the last clock published.
     assert 0 <= min(bag_times) and max(bag_times) <= COUNT * 2_000_000
     assert np.all(np.diff(bag_times) >= 0)
