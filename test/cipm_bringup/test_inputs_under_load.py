@@ -11,9 +11,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import subprocess
+import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -246,15 +251,29 @@ class _Flood:
         rclpy.try_shutdown(context=self.context)
 
 
+@contextlib.contextmanager
+def _busy_cores(count: int) -> Iterator[None]:
+    """``count`` processes that each keep a core busy, for as long as the context lasts."""
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
+    try:
+        yield
+    finally:
+        for process in busy:
+            process.kill()
+            process.wait()
+
+
 def test_a_flood_of_bad_chunks_leaves_a_lockstep_walk_unchanged(
     ros_env: dict[str, str], tmp_path: Path, lockstep_walk: dict[str, Any]
 ) -> None:
     """6000 malformed commands and references from 1 s on (1 kHz per topic): totals to 1e-9.
 
-    The undisturbed walk is the suite's shared lockstep walk (same configuration).
+    Both cores are kept busy by two more processes meanwhile, and the runner's freeze
+    detection is its default (3 s without progress in sim time): it must not fire. The
+    undisturbed walk is the suite's shared lockstep walk (same configuration).
     """
     quiet = lockstep_walk
-    with _Flood(ros_env, start=1.0, count=FLOOD) as flood:
+    with _busy_cores(os.cpu_count() or 2), _Flood(ros_env, start=1.0, count=FLOOD) as flood:
         flooded = run_lockstep_walk(ros_env, tmp_path / "flooded")
     # Mid-walk (the walk ends at about 4.9 s of sim time). The flood's node sees its first
     # /clock only once DDS has matched it with the bridge: on a loaded machine (CI) that

@@ -8,6 +8,8 @@ node); the log is read from /rosout. The probe publishes /clock, so the node run
 
 from __future__ import annotations
 
+import dataclasses
+import re
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -288,5 +290,45 @@ def test_setting_the_value_a_parameter_has_is_accepted_after_the_walk(ros_contex
         h.run_until(1.0)
         assert h.node.walk.finished
         assert h.set("steps_ahead", 2).successful
+    finally:
+        h.close()
+
+
+def test_a_longer_step_the_robot_cannot_walk_names_the_longest_it_can(steps: Harness) -> None:
+    """gait.step_length 0.12 m refused with the sim time and the longest accepted step.
+
+    That step is accepted; 1 mm longer is refused. The log says the same as the reason.
+    """
+    result = steps.set("gait.step_length", 0.12)
+    assert not result.successful
+    found = re.search(r"refused at t = ([0-9.]+) s: .*longest gait.step_length accepted now is "
+                      r"([0-9.]+) m", result.reason)
+    assert found is not None, result.reason
+    assert float(found.group(1)) == pytest.approx(steps.time, abs=0.05)
+    longest = float(found.group(2))
+    assert 0.1 <= longest < 0.12
+    steps.log_line("gait.step_length = 0.12 refused at t =", "longest gait.step_length")
+    assert not steps.set("gait.step_length", round(longest + 0.001, 3)).successful
+    assert steps.set("gait.step_length", longest).successful
+
+
+def test_a_refused_cmd_vel_names_the_sim_time_and_the_fastest_speed(velocity: Harness) -> None:
+    """/cmd_vel 0.15 m/s at the slow preset: the warning says when and what is accepted."""
+    velocity.cmd_vel(0.15)
+    line = velocity.log_line("cmd_vel refused at t = 0.5", "fastest linear.x accepted now is")
+    found = re.search(r"accepted now is ([0-9.]+) m/s", line)
+    assert found is not None and 0.125 <= float(found.group(1)) < 0.15
+
+
+def test_the_start_up_line_names_the_feet(ros_context: Any) -> None:
+    """The walk's first log line says flat or heel-toe feet, with the angles."""
+    from cipm_core.gait.foot_motion import HEEL_TOE
+
+    rotation = {f"foot_rotation.{k}": v for k, v in dataclasses.asdict(HEEL_TOE).items()}
+    h = Harness(ros_context, {"model": "lipm", "start_delay": 0.2, **rotation})
+    try:
+        h.run_until(0.3)
+        h.log_line("walk starts at t = ", "model lipm, heel-toe feet (heel strike 12.0 deg, "
+                   "toe-off 8.0 deg)", "20 steps of 0.1000 m")
     finally:
         h.close()

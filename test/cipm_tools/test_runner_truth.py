@@ -78,19 +78,22 @@ def test_a_stopped_simulator_is_a_frozen_walk(ros_env: dict[str, str], tmp_path:
     assert "the planner or the recording" not in result.incomplete
 
 
+@pytest.mark.parametrize("node", [names.IK_NODE, names.SIM_BRIDGE_NODE])
 def test_a_killed_node_is_named_with_its_exit_code(
-    ros_env: dict[str, str], tmp_path: Path
+    node: str, ros_env: dict[str, str], tmp_path: Path
 ) -> None:
-    """SIGKILL of ik_node mid-walk: the failure names it and -9, not a guess about the planner."""
+    """SIGKILL of a node mid-walk: the failure names it and -9, not a guess about the planner.
+
+    A killed simulator ends the walk as a failure too (its clock stops with it).
+    """
     specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4)
-    thread = _at_sim_time(
-        ros_env, 1.5, lambda: os.kill(_child(names.IK_NODE), signal.SIGKILL)
-    )
+    thread = _at_sim_time(ros_env, 1.5, lambda: os.kill(_child(node), signal.SIGKILL))
     result = run_walk(specs, ros_env, tmp_path / "logs", idle=3.0, timeout=180.0)
     thread.join(30.0)
-    assert result.early_exits == {names.IK_NODE: -9}
+    assert not result.ok
+    assert result.early_exits == {node: -9}
     failure = result.failure()
-    assert failure.startswith("ik_node ended by itself: killed by SIGKILL (exit code -9)")
+    assert failure.startswith(f"{node} ended by itself: killed by SIGKILL (exit code -9)")
     assert "the planner or the recording" not in failure
 
 

@@ -50,12 +50,13 @@ def nodes(ros_env: dict[str, str], tmp_path: Path) -> Iterator[ProcessGroup]:
 def run_lockstep_walk(ros_env: dict[str, str], out: Path) -> dict[str, Any]:
     """Walk CIPM, fast preset, 6 steps, lockstep through the four nodes; the energy summary.
 
-    The runner must report the walk complete. Its idle limit is 15 s: under a flood of
-    messages the lockstep walk may pause for seconds (it must not end).
+    The runner must report the walk complete, with its default freeze detection (``cipm_walk
+    --idle 3``: progress judged in sim time), also under a flood of messages on a loaded
+    machine.
     """
     summary = out / "energy.json"
     specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=6, summary_path=summary)
-    result = run_walk(specs, ros_env, out / "logs", idle=15.0, timeout=300.0)
+    result = run_walk(specs, ros_env, out / "logs", timeout=300.0)
     assert result.ok, (result.reason, result.incomplete, result.exit_codes)
     return dict(json.loads(summary.read_text()))
 

@@ -90,9 +90,13 @@ def run_node(
         rclpy.try_shutdown()
         # A stop signal from now on finds the node finished: it must not kill the exiting
         # process (a node that ends by itself, exit_after_walk, races its runner's SIGINT;
-        # the default handler would end it by the signal, exit code -2). Only the handlers
-        # of callers that set their own are given back.
+        # the default handler would end it by the signal, exit code -2). Python's handler is
+        # not enough: interpreter finalization puts SIG_DFL back for every signal with a
+        # Python handler, but leaves an ignored signal ignored. Callers that set their own
+        # handlers get them back.
         for s, handler in previous.items():
-            if handler not in (signal.default_int_handler, signal.SIG_DFL, None):
+            if handler in (signal.default_int_handler, signal.SIG_DFL, None):
+                signal.signal(s, signal.SIG_IGN)
+            else:
                 signal.signal(s, handler)
     return 0

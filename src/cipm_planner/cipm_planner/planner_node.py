@@ -104,8 +104,10 @@ from cipm_core.gait.dry_run import (
 )
 from cipm_core.gait.feedback import STATE_SOURCES, FeedbackLoop, FeedbackSettings
 from cipm_core.gait.foot_motion import FootRotationParameters
+from cipm_core.gait.limits import STEP_RESOLUTION, largest_accepted
 from cipm_core.gait.online import OnlineWalk, Recovery, RecoveryEvent
 from cipm_core.gait.parameters import (
+    MIN_STEP_LENGTH,
     ROBOT_FACT_FIELDS,
     CipmParameters,
     GaitParameters,
@@ -273,6 +275,18 @@ def _changed_parameters(old: PlannerNodeParameters, new: PlannerNodeParameters) 
     before = flatten_dataclass(old, exclude=ROBOT_FACT_PARAMETERS)
     after = flatten_dataclass(new, exclude=ROBOT_FACT_PARAMETERS)
     return ", ".join(f"{k} = {v}" for k, v in after.items() if before.get(k) != v) or "nothing"
+
+
+def _walk_line(p: PlannerNodeParameters) -> str:
+    """The walk a node starts, in one line: model, feet, steps, speed."""
+    g, rotation = p.gait, p.foot_rotation
+    feet = "flat feet" if rotation.flat else (
+        f"heel-toe feet (heel strike {math.degrees(rotation.heel_strike_angle):.1f} deg, "
+        f"toe-off {math.degrees(rotation.toe_off_angle):.1f} deg)"
+    )
+    steps = "steps set by /cmd_vel" if p.walk_mode == "velocity" else (
+        f"{g.num_steps} steps of {g.step_length:.4f} m ({g.speed:.4f} m/s)")
+    return f"model {p.model}, {feet}, {steps}, step_period {g.step_period} s"
 
 
 def _from_step(outcome: ChangeOutcome) -> str:
@@ -677,6 +691,48 @@ class PlannerNode(Node):
             raise ParameterError(f"the robot cannot walk this gait: {error}") from error
 
     def _validate(self, p: PlannerNodeParameters) -> None:
+        """:meth:`_check_parameters`, and a refusal said in the user's terms.
+
+        A refused change is logged and answered with the sim-time instant and, for a longer
+        ``gait.step_length`` the robot cannot walk, the longest it can walk now.
+        """
+        old = self._applied
+        try:
+            self._check_parameters(p)
+        except ParameterError as error:
+            if old is None:
+                raise  # start-up: the node does not start, with the reason
+            note = self._longest_step_note(old, p) if isinstance(
+                error.__cause__, InfeasibleStepError) else ""
+            reason = f"refused at t = {self._now():.3f} s: {error}{note}"
+            self.get_logger().warning(f"{_changed_parameters(old, p)} {reason}")
+            raise ParameterError(reason) from error
+
+    def _longest_step_note(self, old: PlannerNodeParameters, p: PlannerNodeParameters) -> str:
+        """The longest ``gait.step_length`` accepted now, if only a longer one was asked for."""
+        length, before = p.gait.step_length, old.gait.step_length
+        only_step = dataclasses.replace(p, gait=dataclasses.replace(p.gait, step_length=before))
+        if only_step != old or not (abs(length) > abs(before) and length * before >= 0.0):
+            return ""
+        sign = -1.0 if length < 0.0 else 1.0
+
+        def accepts(value: float) -> bool:
+            trial = dataclasses.replace(
+                p, gait=dataclasses.replace(p.gait, step_length=sign * value))
+            try:
+                self._check_parameters(trial)
+            except CipmError:
+                return False
+            return True
+
+        longest = largest_accepted(accepts, abs(before), abs(length), STEP_RESOLUTION,
+                                   minimum=MIN_STEP_LENGTH)
+        if longest is None:
+            return "; no longer gait.step_length is accepted now"
+        return (f"; the longest gait.step_length accepted now is {sign * longest:.3f} m "
+                f"(checked to {STEP_RESOLUTION * 1e3:.0f} mm)")
+
+    def _check_parameters(self, p: PlannerNodeParameters) -> None:
         """Refuse parameters the node cannot use, and a change that would not take effect.
 
         At start-up: the robot check. A change also: the parameters of a model that is not
@@ -798,7 +854,9 @@ class PlannerNode(Node):
         try:
             gait = self.walk.command_velocity(float(msg.linear.x), float(msg.linear.y))
         except CipmError as error:
-            self.get_logger().warning(f"cmd_vel refused: {error}", throttle_duration_sec=1.0)
+            self.get_logger().warning(
+                f"cmd_vel refused at t = {self._now():.3f} s: {error}", throttle_duration_sec=1.0
+            )
             return
         outcome = self.walk.command_outcome
         if outcome in ("unchanged", "standing"):
@@ -821,7 +879,7 @@ class PlannerNode(Node):
                                    feasibility=self.feasibility(p), continuous=velocity)
             self.get_logger().info(
                 f"{'standing (velocity mode)' if velocity else 'walk starts'} at t = "
-                f"{self.walk.planner.start_time:.3f} s"
+                f"{self.walk.planner.start_time:.3f} s: {_walk_line(p)}"
             )
             if self._pending_cmd_vel is not None:
                 pending, self._pending_cmd_vel = self._pending_cmd_vel, None

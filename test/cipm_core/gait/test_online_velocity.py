@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
 
-from cipm_core.errors import ParameterError
+import cipm_core.wholebody  # noqa: F401  (the robot check behind feasibility=ROBOT)
+from cipm_core.errors import InfeasibleStepError, ParameterError
 from cipm_core.gait import (
     POINT_MASS_ONLY,
     CipmParameters,
@@ -17,6 +19,7 @@ from cipm_core.gait import (
     SupportPhase,
     plan_walk,
 )
+from cipm_core.gait.limits import SPEED_RESOLUTION
 from cipm_core.gait.online import OnlineWalk
 from cipm_core.gait.parameters import ModelParameters
 from cipm_core.gait.pattern import GaitPlanner
@@ -264,3 +267,24 @@ def test_a_refused_ramp_step_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
     walk.advance(6.0)
     assert len(walk.messages) == 1 and "not reached" in walk.messages[0]
     assert "knee margin" in walk.messages[0]
+
+
+@pytest.mark.parametrize("forward", [0.15, -0.2])
+def test_a_refused_speed_names_the_fastest_the_robot_walks_now(forward: float) -> None:
+    """A /cmd_vel the robot check refuses names a speed that is accepted, 1 mm/s above not."""
+
+    def walk() -> OnlineWalk:
+        standing = OnlineWalk(GaitParameters(), CipmParameters(), start_time=1.0,
+                              continuous=True)
+        standing.advance(1.0)
+        return standing
+
+    with pytest.raises(InfeasibleStepError, match="accepted now is") as refused:
+        walk().command_velocity(forward, 0.0)
+    found = re.search(r"accepted now is (-?[0-9.]+) m/s", str(refused.value))
+    assert found is not None
+    fastest = float(found.group(1))
+    assert np.sign(fastest) == np.sign(forward) and abs(fastest) < abs(forward)
+    assert walk().command_velocity(fastest, 0.0).speed == pytest.approx(fastest, abs=1e-12)
+    with pytest.raises(InfeasibleStepError):
+        walk().command_velocity(fastest + np.sign(forward) * SPEED_RESOLUTION, 0.0)

@@ -33,9 +33,10 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from cipm_core.errors import CipmError, ParameterError
+from cipm_core.errors import CipmError, InfeasibleStepError, ParameterError
 from cipm_core.gait.foot_motion import FootRotationParameters
-from cipm_core.gait.parameters import GaitParameters, ModelParameters
+from cipm_core.gait.limits import SPEED_RESOLUTION, largest_accepted
+from cipm_core.gait.parameters import MIN_STEP_LENGTH, GaitParameters, ModelParameters
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.pendulum import PendulumModel
 from cipm_core.gait.robot_check import ROBOT, FeasibilityChoice, resolve_feasibility
@@ -738,7 +739,12 @@ class OnlineWalk:
         return decision.result  # type: ignore[return-value]
 
     def _velocity(self, command: Velocity) -> tuple[int | None, str, GaitParameters]:
-        gait = self._command_velocity(command.forward, command.lateral)
+        try:
+            gait = self._command_velocity(command.forward, command.lateral)
+        except InfeasibleStepError as error:
+            raise InfeasibleStepError(
+                f"{error}; {self._fastest_note(command.forward, command.lateral)}"
+            ) from None
         outcome = self.command_outcome
         planner = self.planner
         if outcome in ("unchanged", "standing"):
@@ -801,6 +807,24 @@ class OnlineWalk:
                 self.command_outcome = "stopping"
             self._last_command = (forward, lateral)
             return gait
+        new = self._velocity_gait(forward, lateral)
+        if self.continuous:
+            self.command_outcome = self.planner.command(new)
+        else:
+            self.planner.set_gait(new)  # checked whole first: refused with nothing changed
+            self.command_outcome = "changed"
+        self._target = None
+        if self.command_outcome == "changed":
+            # A speed change is ramped, MAX_SPEED_CHANGE_PER_STEP per step, from the last
+            # step planned (the new gait was checked whole; each ramp step is checked too).
+            self._target = new
+            self._ramp()
+        self._last_command = (forward, lateral)
+        return new
+
+    def _velocity_gait(self, forward: float, lateral: float) -> GaitParameters:
+        """The step of a nonzero velocity command, within the side-step and reach limits."""
+        gait = self.planner.gait
         if forward == 0.0:
             raise ParameterError(
                 f"cmd_vel linear.y {lateral} m/s with linear.x 0: side steps need a forward or "
@@ -817,17 +841,55 @@ class OnlineWalk:
             )
         new = dataclasses.replace(gait, step_length=forward * gait.step_period,
                                   lateral_step=side)
-        validate_reach(self.planner.model, new)  # raises before anything changes
-        if self.continuous:
-            self.command_outcome = self.planner.command(new)
-        else:
-            self.planner.set_gait(new)  # checked whole first: refused with nothing changed
-            self.command_outcome = "changed"
-        self._target = None
-        if self.command_outcome == "changed":
-            # A speed change is ramped, MAX_SPEED_CHANGE_PER_STEP per step, from the last
-            # step planned (the new gait was checked whole; each ramp step is checked too).
-            self._target = new
-            self._ramp()
-        self._last_command = (forward, lateral)
+        validate_reach(self.planner.model, new)
         return new
+
+    def _speed_accepted(self, forward: float, lateral: float) -> bool:
+        """Whether the walk would take the velocity command now (tried on a copy)."""
+        try:
+            new = self._velocity_gait(forward, lateral)
+            planner = self.planner.copy()
+            if self.continuous:
+                planner.command(new)
+            else:
+                planner.set_gait(new)
+        except CipmError:
+            return False
+        return True
+
+    def fastest_speed(self, forward: float, lateral: float) -> float | None:
+        """The fastest speed in the direction of ``forward`` the walk accepts now [m/s].
+
+        The largest ``|linear.x|`` up to ``|forward|``, with the same ``lateral``, on a
+        :data:`SPEED_RESOLUTION` grid, that the walk's own checks (side step, reach, the robot
+        check of the new gait) accept from the walk's current state; found by bisection from
+        the speed in effect. Nothing changes.
+
+        Args:
+            forward: The requested forward speed [m/s], nonzero.
+            lateral: The requested sideways speed [m/s].
+
+        Returns:
+            The speed, >= 0 (the direction is that of ``forward``), or None if not even
+            :data:`SPEED_RESOLUTION` is accepted.
+        """
+        sign = 1.0 if forward > 0.0 else -1.0
+        gait = self.planner.gait
+        return largest_accepted(
+            lambda speed: self._speed_accepted(sign * speed, lateral),
+            min(abs(gait.speed), abs(forward)),  # the speed in effect, either way round
+            abs(forward),
+            SPEED_RESOLUTION,
+            minimum=MIN_STEP_LENGTH / gait.step_period,  # shorter steps are refused as such
+        )
+
+    def _fastest_note(self, forward: float, lateral: float) -> str:
+        if forward == 0.0:
+            return "no forward speed was asked for"
+        speed = self.fastest_speed(forward, lateral)
+        what = "linear.x" if forward > 0.0 else "backward linear.x"
+        if speed is None:
+            return (f"no {what} with linear.y {lateral} m/s is accepted now (none down to "
+                    f"{SPEED_RESOLUTION} m/s)")
+        return (f"the fastest {what} accepted now is {math.copysign(speed, forward):.3f} m/s "
+                f"(with linear.y {lateral} m/s; checked to {SPEED_RESOLUTION} m/s)")

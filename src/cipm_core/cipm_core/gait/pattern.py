@@ -653,7 +653,10 @@ class GaitPlanner:
             try:
                 self.feasibility.require_gait(gait, model, rotation)
             except InfeasibleStepError as error:
-                raise InfeasibleStepError(f"gait refused: {error}") from None
+                raise InfeasibleStepError(
+                    f"gait refused on its check walk (a walk of this gait from rest; t counted "
+                    f"from that walk's start): {error}"
+                ) from None
             return
         if rotation.flat:
             return
