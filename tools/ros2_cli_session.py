@@ -5,9 +5,10 @@ Needs a ROS 2 Jazzy ``ros2`` (ros2cli, launch, launch_ros) on PATH and this work
 sourced (``colcon build && . install/setup.bash``); the project itself never needs it. Runs, in
 the current ROS_DOMAIN_ID (choose one of your own), a four-step walk with ``ros2 launch``,
 looks at the world 10 s after "walk over", echoes the latched totals, describes and sets
-parameters, stops the launch with Ctrl-C (SIGINT), then runs a walk with
-``exit_after_walk:=true``. It prints the Markdown (abridged to the lines that do not change
-from run to run: no wall-clock stamps, no pids); ``--write`` writes docs/ros2-cli.md.
+parameters, stops the launch with Ctrl-C (SIGINT), sends a velocity-mode walk a /cmd_vel and a
+parameter it refuses, then runs a walk with ``exit_after_walk:=true``. It prints the Markdown
+(abridged to the lines that do not change from run to run: no wall-clock stamps, no pids, no
+refusal instants); ``--write`` writes docs/ros2-cli.md.
 
     python3 tools/ros2_cli_session.py --write
 """
@@ -24,6 +25,7 @@ from pathlib import Path
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "ros2-cli.md"
 WALK = ["model:=cipm", "speed:=fast", "steps:=4"]
+VELOCITY = ["model:=cipm", "walk_mode:=velocity"]
 
 
 def _default_sigint() -> None:
@@ -58,15 +60,31 @@ def run(command: list[str], timeout: float = 60.0) -> tuple[int, str]:
 
 
 def clean(line: str) -> str:
-    """A log line without its wall-clock stamp and pid."""
+    """A log line without its wall-clock stamp, pid and the sim time of a refusal."""
     line = re.sub(r"\[\d{10}\.\d+\] ", "", line)
+    line = re.sub(r"refused at t = \d+\.\d+ s", "refused at t = T s", line)
     return re.sub(r"(pid |\[pid )\d+", r"\1N", line)
 
 
-def clock_seconds() -> int:
-    """The whole seconds of /clock now."""
-    _, text = run(["ros2", "topic", "echo", "/clock", "--once", "--field", "clock.sec"])
-    return int(text.splitlines()[0])
+def stamp_seconds(topic: str, field: str) -> float:
+    """The first stamp [s] of one message of ``topic`` (``field``: the stamp's path)."""
+    _, text = run(["ros2", "topic", "echo", topic, "--once", "--field", field])
+    sec = re.search(r"sec: (\d+)", text)
+    nanosec = re.search(r"nanosec: (\d+)", text)
+    if sec is None or nanosec is None:
+        raise RuntimeError(f"no stamp in {topic}: {text[:500]}")
+    return int(sec.group(1)) + 1e-9 * int(nanosec.group(1))
+
+
+def advancing(topic: str, field: str) -> str:
+    """Whether ``topic``'s stamps go on at about real time over 5 s of wall time."""
+    first, first_wall = stamp_seconds(topic, field), time.monotonic()
+    time.sleep(5.0)
+    second, second_wall = stamp_seconds(topic, field), time.monotonic()
+    ratio = (second - first) / (second_wall - first_wall)
+    if 0.6 <= ratio <= 1.4:
+        return f"{topic}: the stamps went on at about real time"
+    return f"{topic}: the stamps did not go on at real time ({first:.3f} -> {second:.3f} s)"
 
 
 def session() -> str:
@@ -77,18 +95,18 @@ def session() -> str:
            "lines that are the same in every run.", ""]
     walk = launch(*WALK)
     lines = wait_for(walk, "the simulation goes on in real time")
-    over = [clean(x) for x in lines if "walk over at" in x]
+    said = [clean(x) for x in lines if "walk over at" in x or "walk starts at" in x]
     out += ["```console", f"$ ros2 launch cipm_bringup walk.launch.py {' '.join(WALK)}",
-            *over, "```", ""]
+            *said, "```", ""]
     time.sleep(10.0)
-    first, first_wall = clock_seconds(), time.monotonic()
-    time.sleep(5.0)
-    second, second_wall = clock_seconds(), time.monotonic()
-    ratio = (second - first) / (second_wall - first_wall)
-    out += ["10 s after \"walk over\" the clock goes on (two echoes, whole seconds of /clock):",
-            "", "```console", "$ ros2 topic echo /clock --once --field clock.sec",
-            "the clock went on at about real time" if 0.6 <= ratio <= 1.4
-            else f"the clock did not go on at real time: {first} -> {second} s",
+    out += ["10 s after \"walk over\" the world goes on (each topic echoed twice, 5 s apart):",
+            "", "```console",
+            "$ ros2 topic echo /clock --once --field clock",
+            advancing("/clock", "clock"),
+            "$ ros2 topic echo /joint_states --once --field header.stamp",
+            advancing("/joint_states", "header.stamp"),
+            "$ ros2 topic echo /tf --once --field transforms",
+            advancing("/tf", "transforms"),
             "```", ""]
     code, text = run(["ros2", "topic", "echo", "/energy/totals", "--once"])
     keep = [t for t in text.splitlines() if "name: energy/total" in t]
@@ -111,6 +129,22 @@ def session() -> str:
     finished = sorted(clean(x) for x in rest.splitlines() if "finished cleanly" in x)
     out += ["Ctrl-C:", "", "```console", "^C", *finished, f"(exit code {walk.returncode})",
             "```", ""]
+    velocity = launch(*VELOCITY)
+    lines = wait_for(velocity, "standing (velocity mode) at")
+    said = [clean(x) for x in lines if "standing (velocity mode) at" in x]
+    time.sleep(2.0)
+    command = ["ros2", "topic", "pub", "--once", "/cmd_vel", "geometry_msgs/msg/Twist",
+               "{linear: {x: 0.15}}"]
+    run(command)
+    refused = [clean(x) for x in wait_for(velocity, "cmd_vel refused at") if "refused" in x]
+    step = run(["ros2", "param", "set", "/planner_node", "gait.step_length", "0.1"])[1]
+    velocity.send_signal(signal.SIGINT)
+    velocity.communicate(timeout=60)
+    out += ["A refusal names what would be accepted, and when it happened (T: the sim time):",
+            "", "```console",
+            f"$ ros2 launch cipm_bringup walk.launch.py {' '.join(VELOCITY)}", *said,
+            "$ " + " ".join(command[:-1]) + f" '{command[-1]}'", *refused,
+            "$ ros2 param set /planner_node gait.step_length 0.1", clean(step), "```", ""]
     ending = launch(*WALK, "exit_after_walk:=true")
     text, _ = ending.communicate(timeout=300)
     ends = [clean(x) for x in text.splitlines()
