@@ -32,13 +32,18 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)  # a script's background job ignores it
 
 
+LAUNCHED: list[subprocess.Popen[str]] = []  # stopped by main() if the session fails
+
+
 def launch(*arguments: str) -> subprocess.Popen[str]:
     """Start ``ros2 launch cipm_bringup walk.launch.py`` with the arguments."""
-    return subprocess.Popen(
+    process = subprocess.Popen(
         ["ros2", "launch", "cipm_bringup", "walk.launch.py", *arguments],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         preexec_fn=_default_sigint,
     )
+    LAUNCHED.append(process)
+    return process
 
 
 def wait_for(process: subprocess.Popen[str], text: str, timeout: float = 300.0) -> list[str]:
@@ -69,8 +74,8 @@ def clean(line: str) -> str:
 def stamp_seconds(topic: str, field: str) -> float:
     """The first stamp [s] of one message of ``topic`` (``field``: the stamp's path)."""
     _, text = run(["ros2", "topic", "echo", topic, "--once", "--field", field])
-    sec = re.search(r"sec: (\d+)", text)
-    nanosec = re.search(r"nanosec: (\d+)", text)
+    sec = re.search(r"\bsec[:=] ?(\d+)", text)  # YAML, or the repr of a list of messages
+    nanosec = re.search(r"\bnanosec[:=] ?(\d+)", text)
     if sec is None or nanosec is None:
         raise RuntimeError(f"no stamp in {topic}: {text[:500]}")
     return int(sec.group(1)) + 1e-9 * int(nanosec.group(1))
@@ -137,14 +142,14 @@ def session() -> str:
                "{linear: {x: 0.15}}"]
     run(command)
     refused = [clean(x) for x in wait_for(velocity, "cmd_vel refused at") if "refused" in x]
-    step = run(["ros2", "param", "set", "/planner_node", "gait.step_length", "0.1"])[1]
+    step = run(["ros2", "param", "set", "/planner_node", "gait.step_length", "0.11"])[1]
     velocity.send_signal(signal.SIGINT)
     velocity.communicate(timeout=60)
     out += ["A refusal names what would be accepted, and when it happened (T: the sim time):",
             "", "```console",
             f"$ ros2 launch cipm_bringup walk.launch.py {' '.join(VELOCITY)}", *said,
             "$ " + " ".join(command[:-1]) + f" '{command[-1]}'", *refused,
-            "$ ros2 param set /planner_node gait.step_length 0.1", clean(step), "```", ""]
+            "$ ros2 param set /planner_node gait.step_length 0.11", clean(step), "```", ""]
     ending = launch(*WALK, "exit_after_walk:=true")
     text, _ = ending.communicate(timeout=300)
     ends = [clean(x) for x in text.splitlines()
@@ -161,7 +166,16 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true", help="write docs/ros2-cli.md")
     args = parser.parse_args()
-    text = session()
+    try:
+        text = session()
+    finally:
+        for process in LAUNCHED:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+                try:
+                    process.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    process.kill()
     if args.write:
         DOC.write_text(text)
     print(text, end="")
