@@ -253,8 +253,14 @@ class _Flood:
 
 @contextlib.contextmanager
 def _busy_cores(count: int) -> Iterator[None]:
-    """``count`` processes that each keep a core busy, for as long as the context lasts."""
-    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
+    """``count`` processes that each keep a core busy, for as long as the context lasts.
+
+    At the lowest priority (nice 19): the cores are busy whenever the walk leaves them a
+    moment, and the suite's other worker, whose tests have their own time limits, keeps its
+    share.
+    """
+    busy = [subprocess.Popen([sys.executable, "-c", "import os; os.nice(19)\nwhile True: pass"])
+            for _ in range(count)]
     try:
         yield
     finally:
@@ -268,8 +274,9 @@ def test_a_flood_of_bad_chunks_leaves_a_lockstep_walk_unchanged(
 ) -> None:
     """6000 malformed commands and references from 1 s on (1 kHz per topic): totals to 1e-9.
 
-    Both cores are kept busy by two more processes meanwhile, and the runner's freeze
-    detection is its default (3 s without progress in sim time): it must not fire. The
+    Both cores are kept busy meanwhile (two more processes at nice 19, beside the suite's other
+    worker), and the runner's freeze detection is its default (3 s without progress in sim
+    time): it must not fire. The
     undisturbed walk is the suite's shared lockstep walk (same configuration).
     """
     quiet = lockstep_walk
