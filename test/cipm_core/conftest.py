@@ -1,4 +1,4 @@
-"""Shared fixtures of the robot tests."""
+"""Shared fixtures of the cipm_core tests (robot and whole-body)."""
 
 from __future__ import annotations
 
@@ -9,5 +9,5 @@ from cipm_core.robot.kinematics import RobotKinematics
 
 @pytest.fixture(scope="session")
 def model(kinematics: RobotKinematics) -> RobotKinematics:
-    """The robot tests' name for the suite's ``kinematics`` (the repository's conftest.py)."""
+    """The robot and whole-body tests' name for the suite's ``kinematics`` (root conftest.py)."""
     return kinematics
