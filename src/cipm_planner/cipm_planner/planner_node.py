@@ -121,6 +121,8 @@ from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description, load_robot_dimensions
 from cipm_core.robot.estimation import OrientationFilter, StateEstimator
 from cipm_core.robot.kinematics import RobotKinematics
+from cipm_core.robot.pairing import PairingOutcome, StampPairing, Unpaired
+from cipm_core.robot.transforms import stamp_nanoseconds
 from cipm_core.rotations import yaw_of_quaternion
 from cipm_core.wholebody.feasibility import KNEE_MARGIN, RobotFeasibility
 from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
@@ -137,10 +139,6 @@ ROBOT_FACT_PARAMETERS = tuple(f"gait.{name}" for name in ROBOT_FACT_FIELDS)
 FEEDBACK_SETUP_PARAMETERS = ("feedback.enabled", "feedback.state_source",
                              *flatten_dataclass(FeedbackSettings(), "feedback.loop"))
 _KEPT_CHUNK_KEYS = 64  # chunk keys kept for rejections (the IK answers within a few chunks)
-_PAIRING = 64  # unpaired /joint_states or /imu/data samples kept while waiting for the other
-# A joint state whose attitude has not come when a joint state this much newer arrives is
-# given up (no IMU: fallback, and the feedback stamp goes on; below feedback_max_lag) [s].
-_PAIRING_WAIT = 0.005
 
 
 @dataclass(frozen=True)
@@ -415,9 +413,7 @@ class PlannerNode(Node):
             self._kinematics, left_sole_in_odom=np.array([0.0, half, 0.0])
         )
         self._orientation_filter = OrientationFilter()
-        self._joint_samples: dict[int, np.ndarray] = {}  # stamp [ns] -> joint positions
-        self._attitudes: dict[int, np.ndarray] = {}  # stamp [ns] -> pelvis quaternion
-        self._last_sample_ns = -1
+        self._pairing = StampPairing()  # /joint_states with /imu/data (or /odom) by stamp
         self._last_tick = -math.inf
         self._pending_replans: set[int] = set()  # chunk starts [ns] not back from the IK
         self._acted_until = math.nan  # [s] the last state sample the loop has acted on
@@ -437,10 +433,6 @@ class PlannerNode(Node):
             qos_for(names.JOINT_COMMANDS_TOPIC), raw=True,
         )
 
-    @staticmethod
-    def _stamp_ns(stamp: object) -> int:
-        return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)  # type: ignore[attr-defined]
-
     def _on_joint_state(self, msg: JointState) -> None:
         """A joint-encoder sample: paired with the attitude of the same stamp."""
         try:
@@ -450,13 +442,10 @@ class PlannerNode(Node):
         except (CipmError, AttributeError) as error:
             self._bad_input(f"{names.JOINT_STATES_TOPIC}: {error}")
             return
-        key = self._stamp_ns(msg.header.stamp)
-        attitude = self._attitudes.pop(key, None)
-        if attitude is None:
-            self._joint_samples[key] = positions
-            self._unpaired(key)
-            return
-        self._process_state(key, positions, attitude)
+        stamp = msg.header.stamp
+        self._on_pairing(
+            self._pairing.add_joint_state(stamp_nanoseconds(stamp.sec, stamp.nanosec), positions)
+        )
 
     def _on_imu(self, msg: Imu) -> None:
         """A pelvis IMU sample, paired with the joint state of that stamp.
@@ -465,7 +454,7 @@ class PlannerNode(Node):
         passes it unchanged; a noisy one would make the COM velocity noisy, section 10).
         """
         q, w = msg.orientation, msg.angular_velocity
-        key = self._stamp_ns(msg.header.stamp)
+        key = stamp_nanoseconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
         try:
             attitude = self._orientation_filter.update(
                 key * 1e-9, np.array((q.x, q.y, q.z, q.w)), np.array((w.x, w.y, w.z))
@@ -473,40 +462,35 @@ class PlannerNode(Node):
         except CipmError as error:
             self._bad_input(f"{names.IMU_TOPIC}: {error}")
             return
-        self._attitude_in(key, tuple(float(v) for v in attitude))  # type: ignore[arg-type]
+        self._on_pairing(self._pairing.add_attitude(key, np.array(attitude, dtype=float)))
 
     def _on_odom(self, msg: Odometry) -> None:
         """Ground truth (opt-in): the pelvis orientation from the simulator's /odom."""
         q = msg.pose.pose.orientation
-        self._attitude_in(self._stamp_ns(msg.header.stamp), (q.x, q.y, q.z, q.w))
+        key = stamp_nanoseconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self._on_pairing(self._pairing.add_attitude(key, np.array((q.x, q.y, q.z, q.w), float)))
 
-    def _attitude_in(self, key: int, quaternion: tuple[float, float, float, float]) -> None:
-        attitude = np.array(quaternion, dtype=float)
-        positions = self._joint_samples.pop(key, None)
-        if positions is None:
-            if key > self._last_sample_ns:
-                self._attitudes[key] = attitude
-                while len(self._attitudes) > _PAIRING:
-                    self._attitudes.pop(min(self._attitudes))
-            return
-        self._process_state(key, positions, attitude)
+    def _on_pairing(self, outcome: PairingOutcome) -> None:
+        """Act on what a sample did to the pairing: process a pair, report a missing attitude.
 
-    def _unpaired(self, newest: int) -> None:
-        """Joint states waiting too long for their attitude: the IMU is missing or late."""
-        # Paired within _PAIRING_WAIT or given up: the bridge's pacing waits for the stamp.
-        age = int(_PAIRING_WAIT * 1e9)
-        stale = [k for k in self._joint_samples if newest - k > age]
-        for key in stale:
-            del self._joint_samples[key]
-        if stale:
+        Joint states given up because a newer pair came or too many waited are dropped
+        without a word (the newer sample is the state); an out-of-order pair and joint
+        states whose attitude did not come (the IMU is missing or late) fall back.
+        """
+        missing = outcome.stamps(Unpaired.NO_ATTITUDE)
+        if missing:
             estimator = self.parameters.feedback.state_source == "estimator"
             topic = names.IMU_TOPIC if estimator else names.ODOM_TOPIC
             self._bad_input(
-                f"no {topic} sample for /joint_states at {max(stale) * 1e-9:.3f} s (missing or "
-                "late)", time=max(stale) * 1e-9,
+                f"no {topic} sample for /joint_states at {max(missing) * 1e-9:.3f} s (missing "
+                "or late)", time=max(missing) * 1e-9,
             )
-        while len(self._joint_samples) > _PAIRING:
-            self._joint_samples.pop(min(self._joint_samples))
+        for key in outcome.stamps(Unpaired.OUT_OF_ORDER):
+            self._bad_input(f"state sample at {key * 1e-9:.4f} s out of order")
+        if outcome.paired is not None:
+            sample = outcome.paired
+            self._process_state(sample.stamp_ns, sample.joint_positions,
+                                sample.pelvis_orientation)
 
     def _bad_input(self, why: str, time: float | None = None) -> None:
         """Fall back to the nominal plan, say why (throttled log + diagnostic), go on."""
@@ -521,15 +505,15 @@ class PlannerNode(Node):
             self._acted(time)  # the stamp goes on: the nominal plan needs no state
 
     def _process_state(self, key: int, positions: np.ndarray, attitude: np.ndarray) -> None:
-        """One paired sample: estimate, observe, and at a control tick, maybe replan."""
+        """One paired sample, in stamp order: estimate, observe, at a control tick maybe replan.
+
+        Args:
+            key: The sample's stamp [ns].
+            positions: Joint angles, contract order, shape (12,) [rad].
+            attitude: Pelvis orientation (x, y, z, w), shape (4,).
+        """
         loop = self.feedback_loop
         assert loop is not None
-        if key <= self._last_sample_ns:
-            self._bad_input(f"state sample at {key * 1e-9:.4f} s out of order")
-            return
-        self._last_sample_ns = key
-        for old in [k for k in self._joint_samples if k < key]:
-            del self._joint_samples[old]
         t = key * 1e-9
         before = loop.fallback
         try:
