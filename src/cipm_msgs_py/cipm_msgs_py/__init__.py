@@ -5,6 +5,7 @@ Submodules:
     arrays: array containers of message contents and their checks (pure).
     qos: the QoS profile of every topic (rclpy).
     convert: message <-> array conversions (ROS message types).
+    markers: the footstep plan as Path and MarkerArray messages (ROS message types).
     params: frozen dataclasses as validated ROS parameters (rclpy).
 """
 

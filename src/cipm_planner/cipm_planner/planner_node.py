@@ -81,7 +81,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PointStamped, PoseStamped, Twist
+from geometry_msgs.msg import PointStamped, Twist
 from nav_msgs.msg import Odometry, Path
 from rclpy.context import Context
 from rclpy.node import Node
@@ -90,7 +90,7 @@ from rclpy.publisher import Publisher
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header, UInt8
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from cipm_core.errors import CipmError, InfeasibleStepError, MessageError, ParameterError
 from cipm_core.gait import POINT_MASS_ONLY
@@ -117,7 +117,7 @@ from cipm_core.gait.parameters import (
 )
 from cipm_core.gait.pattern import GaitPlanner, validate_reach
 from cipm_core.gait.registry import MODEL_NAMES, make_model
-from cipm_core.gait.trajectory import Footstep, SupportPhase, WalkTrajectory
+from cipm_core.gait.trajectory import SupportPhase, WalkTrajectory
 from cipm_core.robot.description import load_robot_description, load_robot_dimensions
 from cipm_core.robot.estimation import OrientationFilter, StateEstimator
 from cipm_core.robot.kinematics import RobotKinematics
@@ -129,6 +129,7 @@ from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import chunk_key
+from cipm_msgs_py.markers import footstep_plan_to_msgs
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass, flatten_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -297,23 +298,6 @@ def _from_step(outcome: ChangeOutcome) -> str:
         f"{where}: model {outcome.model.name}, step_length {g.step_length:.4f} m, "
         f"lateral_step {g.lateral_step:.4f} m, step_period {g.step_period} s"
     )
-
-
-def footstep_times_and_positions(
-    footsteps: list[Footstep],
-) -> list[tuple[int, SupportPhase, float, tuple[float, float, float]]]:
-    """Plain tuples (index, side, time, position) of footsteps, for message building.
-
-    Args:
-        footsteps: Footsteps in time order.
-
-    Returns:
-        One tuple per footstep.
-    """
-    return [
-        (f.index, f.side, f.time, tuple(float(v) for v in f.position_in_world))  # type: ignore[misc]
-        for f in footsteps
-    ]
 
 
 class PlannerNode(Node):
@@ -970,31 +954,10 @@ class PlannerNode(Node):
         """
         assert self.walk is not None
         gait = self.walk.planner.gait
-        path = Path()
-        path.header.frame_id = names.ODOM_FRAME
-        path.header.stamp = convert.seconds_to_time_msg(self._now() if stamp is None else stamp)
-        markers = MarkerArray()
-        for index, side, time, position in footstep_times_and_positions(self.walk.footsteps):
-            pose = PoseStamped()
-            pose.header.frame_id = names.ODOM_FRAME
-            pose.header.stamp = convert.seconds_to_time_msg(time)
-            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = position
-            pose.pose.orientation.w = 1.0
-            path.poses.append(pose)
-            marker = Marker()
-            marker.header = pose.header
-            marker.ns = "footsteps"
-            marker.id = index + 2
-            marker.type = Marker.CUBE
-            marker.action = Marker.ADD
-            marker.pose = pose.pose
-            marker.scale.x, marker.scale.y, marker.scale.z = (
-                gait.foot_length, gait.foot_width, 0.005)
-            left = side == SupportPhase.LEFT
-            marker.color.r, marker.color.g, marker.color.b = (
-                (0.2, 0.4, 1.0) if left else (1.0, 0.3, 0.2))
-            marker.color.a = 0.8
-            markers.markers.append(marker)
+        path, markers = footstep_plan_to_msgs(
+            self.walk.footsteps, self._now() if stamp is None else stamp,
+            gait.foot_length, gait.foot_width,
+        )
         self._path_pub.publish(path)
         self._markers_pub.publish(markers)
         self._footsteps_published = self.walk.footstep_revision
