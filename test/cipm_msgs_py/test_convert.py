@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus
+from hypothesis import given
+from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -202,3 +206,56 @@ def test_imu_from_msg_rejects_nan_and_no_orientation() -> None:
         convert.imu_to_msg(0.0, [0, 0, 1], [0, 0, 0], [0, 0, 9.81])
     with pytest.raises(MessageError, match="variances"):
         convert.imu_template((-1.0, 0.0, 0.0))
+
+
+def _rejection_status(values: dict[str, str], message: str = "unreachable") -> DiagnosticStatus:
+    """A /gait/reference_rejections status as the IK node builds it."""
+    report = convert.diagnostic_report(Time(), DiagnosticStatus.ERROR, "ik: ref", message, values)
+    status: DiagnosticStatus = report.status[0]
+    return status
+
+
+def test_a_rejection_names_its_chunk_start_and_reason() -> None:
+    """bytes/crc32 are the chunk key, start_time [s] the start [ns], the message the reason."""
+    status = _rejection_status(
+        {"reason": "unreachable", "start_time": "1.234000", "end_time": "1.834000",
+         "bytes": "4711", "crc32": "3735928559"},
+        message="leg too short",
+    )
+    rejection = convert.chunk_rejection_from_status(status)
+    assert rejection.key == (4711, 3735928559)
+    assert rejection.start_ns == 1_234_000_000
+    assert rejection.message == "leg too short"
+
+
+@pytest.mark.parametrize("values", [
+    {"crc32": "1"}, {"bytes": "1"}, {"bytes": "x", "crc32": "1"}, {"bytes": "1", "crc32": "1.5"},
+])
+def test_a_rejection_without_an_integer_key_is_refused(values: dict[str, str]) -> None:
+    """Missing or non-integer bytes/crc32: MessageError (the chunk cannot be named)."""
+    with pytest.raises(MessageError, match="bytes/crc32"):
+        convert.chunk_rejection_from_status(_rejection_status(values))
+
+
+@pytest.mark.parametrize("start_time", [None, "nan", "inf", "-inf", "soon"])
+def test_a_rejection_without_a_usable_start_has_none(start_time: str | None) -> None:
+    """No start_time, or one that is not a finite number: start_ns is None, the key stays."""
+    values = {"bytes": "10", "crc32": "20"}
+    if start_time is not None:
+        values["start_time"] = start_time
+    rejection = convert.chunk_rejection_from_status(_rejection_status(values))
+    assert (rejection.key, rejection.start_ns) == ((10, 20), None)
+
+
+@given(
+    length=st.integers(0, 2**31), crc=st.integers(0, 2**32 - 1),
+    start_ns=st.integers(0, 10**13),
+)
+def test_a_rejection_reads_back_what_the_ik_node_writes(length: int, crc: int,
+                                                        start_ns: int) -> None:
+    """Key exact; start to the microsecond the IK node writes it with (%.6f s)."""
+    values = {"start_time": f"{start_ns * 1e-9:.6f}", "bytes": str(length), "crc32": str(crc)}
+    rejection = convert.chunk_rejection_from_status(_rejection_status(values))
+    assert rejection.key == (length, crc)
+    assert rejection.start_ns is not None
+    assert abs(rejection.start_ns - start_ns) <= 501

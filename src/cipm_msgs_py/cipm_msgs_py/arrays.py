@@ -145,6 +145,23 @@ def check_not_in_past(name: str, time: float, now: float, tolerance: float = 0.0
 
 
 @dataclass(frozen=True)
+class ChunkRejection:
+    """One status of /gait/reference_rejections: a reference chunk the IK node cannot follow.
+
+    Attributes:
+        key: ``(length, CRC-32)`` of the chunk's serialized bytes
+            (:func:`cipm_msgs_py.fastcdr.chunk_key`): which chunk.
+        start_ns: The chunk's start [ns] (the status's ``start_time`` [s], to the
+            microsecond), None if it has none or it is not a finite number.
+        message: Why the IK node rejected it.
+    """
+
+    key: tuple[int, int]
+    start_ns: int | None
+    message: str
+
+
+@dataclass(frozen=True)
 class ImuReading:
     """One sensor_msgs/Imu, validated (REP-145 conventions).
 

@@ -25,6 +25,7 @@ from cipm_core.errors import MessageError
 from cipm_core.types import FloatArray
 from cipm_msgs_py import fastcdr
 from cipm_msgs_py.arrays import (
+    ChunkRejection,
     ImuReading,
     JointStateSample,
     JointTrajectoryArrays,
@@ -502,3 +503,28 @@ def diagnostic_report(
         )
     ]
     return report
+
+
+def chunk_rejection_from_status(status: DiagnosticStatus) -> ChunkRejection:
+    """Read one status of /gait/reference_rejections (the IK node's rejection of a chunk).
+
+    Args:
+        status: The status: values ``bytes`` and ``crc32`` name the chunk, ``start_time``
+            [s] (optional) is its start.
+
+    Returns:
+        The rejection.
+
+    Raises:
+        MessageError: If ``bytes`` or ``crc32`` is missing or not an integer.
+    """
+    values = {kv.key: kv.value for kv in status.values}
+    try:
+        key = (int(values["bytes"]), int(values["crc32"]))
+    except (KeyError, ValueError) as error:
+        raise MessageError(f"a status without bytes/crc32 ({error})") from error
+    try:
+        start_ns: int | None = int(round(float(values.get("start_time", "nan")) * 1e9))
+    except (ValueError, OverflowError):  # not a number, NaN or infinite: nothing to match
+        start_ns = None
+    return ChunkRejection(key=key, start_ns=start_ns, message=status.message)

@@ -140,6 +140,9 @@ ROBOT_FACT_PARAMETERS = tuple(f"gait.{name}" for name in ROBOT_FACT_FIELDS)
 FEEDBACK_SETUP_PARAMETERS = ("feedback.enabled", "feedback.state_source",
                              *flatten_dataclass(FeedbackSettings(), "feedback.loop"))
 _KEPT_CHUNK_KEYS = 64  # chunk keys kept for rejections (the IK answers within a few chunks)
+# A joint command chunk or a rejection this close to a replanned chunk's start is that chunk's
+# answer [ns] (a rejection's start_time is written to the microsecond).
+_SAME_START_NS = 1000
 
 
 @dataclass(frozen=True)
@@ -564,10 +567,15 @@ class PlannerNode(Node):
             sec, nanosec = fastcdr.stamp_from_cdr(data)
         except MessageError:
             return
-        start = sec * 1_000_000_000 + nanosec
-        self._pending_replans = {k for k in self._pending_replans if abs(k - start) > 1000}
+        self._replan_back(stamp_nanoseconds(sec, nanosec))
         if not self._pending_replans and math.isfinite(self._acted_until):
             self._acted(self._acted_until)
+
+    def _replan_back(self, start_ns: int) -> None:
+        """The replanned chunk that starts at ``start_ns`` [ns] is through (or rejected)."""
+        self._pending_replans = {
+            k for k in self._pending_replans if abs(k - start_ns) > _SAME_START_NS
+        }
 
     def _acted(self, time: float) -> None:
         """Publish the feedback stamp unless a replanned chunk is still on its way."""
@@ -890,28 +898,21 @@ class PlannerNode(Node):
         if self.walk is None:
             return
         for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
             try:
-                key = (int(values["bytes"]), int(values["crc32"]))
-            except (KeyError, ValueError):
+                rejection = convert.chunk_rejection_from_status(status)
+            except MessageError:
                 self.get_logger().warning(
                     f"{names.REFERENCE_REJECTIONS_TOPIC}: a status without bytes/crc32 ignored",
                     throttle_duration_sec=1.0,
                 )
                 continue
-            step = self._chunk_steps.get(key)
+            step = self._chunk_steps.get(rejection.key)
             if step is None:
                 self.get_logger().debug("rejection of a chunk that is not a current one")
                 continue
-            if self.feedback_loop is not None:  # a rejected replan is not coming back
-                try:
-                    start = int(round(float(values.get("start_time", "nan")) * 1e9))
-                    self._pending_replans = {
-                        k for k in self._pending_replans if abs(k - start) > 1000
-                    }
-                except ValueError:  # not a number (or NaN): nothing to match
-                    pass
-            self.walk.reject(step, self._now(), status.message)
+            if self.feedback_loop is not None and rejection.start_ns is not None:
+                self._replan_back(rejection.start_ns)  # a rejected replan is not coming back
+            self.walk.reject(step, self._now(), rejection.message)
             # That step's chunks and every later one are replaced: forget them.
             self._chunk_steps = {k: i for k, i in self._chunk_steps.items() if i < step}
         # At once, not at the next timer tick: in lockstep the clock waits for these chunks.
