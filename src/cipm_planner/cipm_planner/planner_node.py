@@ -341,8 +341,6 @@ class PlannerNode(Node):
         )
         self._applied = self._settings.value
         self.chunks_published = 0
-        self._last_chunk_end = math.nan  # [s] end of the latest chunk published
-        self._announced_end = math.nan  # [s] the walk end last put on /diagnostics
         self._last_phase: int | None = None
         self._footsteps_published = 0  # footstep revision published
         self._reference_pub = self._publisher(
@@ -618,7 +616,6 @@ class PlannerNode(Node):
         reference = ReferenceChunk.from_walk_trajectory(chunk)
         data = fastcdr.reference_chunk_to_cdr(reference)
         self._reference_pub.publish(data)
-        self._last_chunk_end = reference.end_time
         self._chunk_steps[chunk_key(data)] = int(chunk.step_index[0])
         self._last_chunk_end = float(chunk.time[-1])
         while len(self._chunk_steps) > _KEPT_CHUNK_KEYS:  # a long walk: only recent ones
