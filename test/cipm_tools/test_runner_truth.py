@@ -56,13 +56,20 @@ def _at_sim_time(env: dict[str, str], when: float, action: object) -> threading.
     return thread
 
 
-def test_a_stopped_simulator_is_a_frozen_walk(ros_env: dict[str, str], tmp_path: Path) -> None:
-    """SIGSTOP of the bridge mid-walk: no progress in sim time, the walk is frozen."""
+@pytest.mark.parametrize("node", [names.SIM_BRIDGE_NODE, names.IK_NODE])
+def test_a_stopped_node_is_a_frozen_walk(
+    node: str, ros_env: dict[str, str], tmp_path: Path
+) -> None:
+    """SIGSTOP of the bridge, or of the IK node, mid-walk: no progress, the walk is frozen.
+
+    A stopped IK node sends no commands: the bridge waits, its reports go on, but neither its
+    clock nor its inputs advance (the planner plans ahead of sim time only).
+    """
     specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4)
     stopped: list[int] = []
 
     def stop() -> None:
-        pid = _child(names.SIM_BRIDGE_NODE)
+        pid = _child(node)
         os.kill(pid, signal.SIGSTOP)
         stopped.append(pid)
         time.sleep(8.0)  # the runner's idle (3 s) has passed by then

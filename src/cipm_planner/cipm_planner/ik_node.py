@@ -64,6 +64,7 @@ from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import COM, ReferenceChunk, check_not_in_past
 from cipm_msgs_py.arrays import JointTrajectoryArrays as JointCommandChunk
 from cipm_msgs_py.fastcdr import chunk_key
+from cipm_msgs_py.log_throttle import LogThrottle
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -262,6 +263,7 @@ class IkNode(Node):
         parameter_overrides: list[Parameter] | None = None,
     ) -> None:
         super().__init__(names.IK_NODE, context=context, parameter_overrides=parameter_overrides)
+        self._throttle = LogThrottle()  # throttled lines: decided before they are built
         self._settings = declare_parameters_from_dataclass(
             self, "", IkNodeParameters(), read_only=("urdf_path",)
         )
@@ -316,12 +318,12 @@ class IkNode(Node):
                 # Wholly in the past: history that the transient-local topic hands a node
                 # that (re)started mid-walk, not a bad chunk. Counted, said once a second.
                 self.rejected["stale"] += 1
-                self.get_logger().info(
-                    f"skipped {self.rejected['stale']} /gait/reference chunks that ended before"
-                    f" the current time {now:.3f} s (history replayed to a late or restarted"
-                    " node)",
-                    throttle_duration_sec=1.0,
-                )
+                if self._throttle.ready("stale", 1.0):
+                    self.get_logger().info(
+                        f"skipped {self.rejected['stale']} /gait/reference chunks that ended "
+                        f"before the current time {now:.3f} s (history replayed to a late or "
+                        "restarted node)"
+                    )
                 return
             check_not_in_past(
                 "reference chunk", float(chunk.times[0]), now, self.parameters.past_tolerance
@@ -335,11 +337,11 @@ class IkNode(Node):
         except CipmError as error:
             reason = _rejection_reason(error)
             self.rejected[reason] += 1
-            self.get_logger().error(
-                f"rejected /gait/reference chunk ({reason}, {self.rejected[reason]} so far):"
-                f" {error}",
-                throttle_duration_sec=1.0,
-            )
+            if self._throttle.ready("rejected", 1.0):
+                self.get_logger().error(
+                    f"rejected /gait/reference chunk ({reason}, {self.rejected[reason]} so far):"
+                    f" {error}"
+                )
             if reason != "malformed":
                 self._report_rejection(msg, chunk, reason, error, upstream=True)
             elif (wall := now_wall()) - self._last_malformed_report >= 1.0:

@@ -129,6 +129,7 @@ from cipm_core.wholebody.walk_ik import solve_walk_trajectory_ik
 from cipm_msgs_py import convert, fastcdr, names
 from cipm_msgs_py.arrays import ReferenceChunk
 from cipm_msgs_py.fastcdr import chunk_key
+from cipm_msgs_py.log_throttle import LogThrottle
 from cipm_msgs_py.markers import footstep_plan_to_msgs
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass, flatten_dataclass
@@ -320,6 +321,7 @@ class PlannerNode(Node):
         super().__init__(
             names.PLANNER_NODE, context=context, parameter_overrides=parameter_overrides
         )
+        self._throttle = LogThrottle()  # throttled lines: decided before they are built
         self._robot_source = declare_parameters_from_dataclass(
             self, "", PlannerRobotSource(), read_only=("urdf_path",)
         )
@@ -549,12 +551,12 @@ class PlannerNode(Node):
             self._announce_end()
         record = self.feedback_loop.adjustments[-1] if self.feedback_loop else None
         if record is not None:
-            self.get_logger().info(
-                f"t = {record.time:.3f} s: step {record.step_index} landing moved by "
-                f"({record.change[0] * 1e3:+.1f}, {record.change[1] * 1e3:+.1f}) mm"
-                + (" (clamped to the step limits)" if record.clamped else ""),
-                throttle_duration_sec=0.5,
-            )
+            if self._throttle.ready("landing moved", 0.5):
+                self.get_logger().info(
+                    f"t = {record.time:.3f} s: step {record.step_index} landing moved by "
+                    f"({record.change[0] * 1e3:+.1f}, {record.change[1] * 1e3:+.1f}) mm"
+                    + (" (clamped to the step limits)" if record.clamped else "")
+                )
         self._publish_footsteps(state_time)
 
     def _on_joint_commands(self, data: bytes) -> None:
@@ -591,12 +593,13 @@ class PlannerNode(Node):
         assert loop is not None
         events, loop.events = loop.events, []
         for event in events[:5]:
-            self.get_logger().warning(event, throttle_duration_sec=1.0)
+            if self._throttle.ready("feedback event", 1.0):
+                self.get_logger().warning(event)
         if loop.fallback and loop.fallback != fallback_before:
-            self.get_logger().warning(
-                f"closed loop: {loop.fallback}; the nominal plan goes on",
-                throttle_duration_sec=1.0,
-            )
+            if self._throttle.ready("fallback", 1.0):
+                self.get_logger().warning(
+                    f"closed loop: {loop.fallback}; the nominal plan goes on"
+                )
         # The diagnostic on each change between fallback and feedback (not per sample).
         falling_back = bool(loop.fallback) and loop.fallback != "no state yet"
         if falling_back != self.feedback_fallback:
@@ -820,16 +823,14 @@ class PlannerNode(Node):
             self.get_logger().info("cmd_vel before the walk starts: kept for its first step")
             return
         if self.walk.finished:
-            self.get_logger().warning(
-                "cmd_vel ignored: no walk in progress", throttle_duration_sec=1.0
-            )
+            if self._throttle.ready("cmd_vel ignored", 1.0):
+                self.get_logger().warning("cmd_vel ignored: no walk in progress")
             return
         try:
             gait = self.walk.command_velocity(float(msg.linear.x), float(msg.linear.y))
         except CipmError as error:
-            self.get_logger().warning(
-                f"cmd_vel refused at t = {self._now():.3f} s: {error}", throttle_duration_sec=1.0
-            )
+            if self._throttle.ready("cmd_vel refused", 1.0):
+                self.get_logger().warning(f"cmd_vel refused at t = {self._now():.3f} s: {error}")
             return
         outcome = self.walk.command_outcome
         if outcome in ("unchanged", "standing"):
@@ -898,10 +899,11 @@ class PlannerNode(Node):
             try:
                 rejection = convert.chunk_rejection_from_status(status)
             except MessageError:
-                self.get_logger().warning(
-                    f"{names.REFERENCE_REJECTIONS_TOPIC}: a status without bytes/crc32 ignored",
-                    throttle_duration_sec=1.0,
-                )
+                if self._throttle.ready("bad rejection status", 1.0):
+                    self.get_logger().warning(
+                        f"{names.REFERENCE_REJECTIONS_TOPIC}: a status without bytes/crc32 "
+                        "ignored"
+                    )
                 continue
             step = self._chunk_steps.get(rejection.key)
             if step is None:

@@ -90,6 +90,7 @@ from cipm_core.errors import MessageError, ParameterError
 from cipm_core.gait.trajectory import SupportPhaseTimeline
 from cipm_core.robot.description import load_robot_dimensions
 from cipm_msgs_py import convert, fastcdr, names
+from cipm_msgs_py.log_throttle import LogThrottle
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -272,6 +273,7 @@ class EnergyMonitorNode(Node):
         super().__init__(
             names.ENERGY_MONITOR_NODE, context=context, parameter_overrides=parameter_overrides
         )
+        self._throttle = LogThrottle()  # throttled lines: decided before they are built
         self._settings = declare_parameters_from_dataclass(
             self, "", MonitorSettings(), ranges=MONITOR_RANGES, read_only=("urdf_path",),
             on_change=self._on_settings,
@@ -386,10 +388,10 @@ class EnergyMonitorNode(Node):
 
     def _reject(self, topic: str, error: MessageError) -> None:
         self._rejected[topic] += 1
-        self.get_logger().warning(
-            f"rejected {topic} message #{self._rejected[topic]}: {error}",
-            throttle_duration_sec=1.0,
-        )
+        if self._throttle.ready(f"rejected {topic}", 1.0):
+            self.get_logger().warning(
+                f"rejected {topic} message #{self._rejected[topic]}: {error}"
+            )
 
     def _on_joint_state(self, msg: bytes) -> None:
         # One executor wake-up per message; the work is done per batch (integrate_pending).
@@ -463,11 +465,11 @@ class EnergyMonitorNode(Node):
             self._reject(names.JOINT_STATES_TOPIC, error)
             return
         if report.duplicates or report.out_of_order or report.gaps:
-            self.get_logger().warning(
-                f"joint states up to {times[-1]:.6f} s: duplicates {report.duplicates},"
-                f" out of order {report.out_of_order}, gaps {report.gaps}",
-                throttle_duration_sec=1.0,
-            )
+            if self._throttle.ready("sequence", 1.0):
+                self.get_logger().warning(
+                    f"joint states up to {times[-1]:.6f} s: duplicates {report.duplicates},"
+                    f" out of order {report.out_of_order}, gaps {report.gaps}"
+                )
         self._unpublished += report.accepted
         self._check_late_start(times[0])
         if self._unpublished >= self.settings.publish_every:

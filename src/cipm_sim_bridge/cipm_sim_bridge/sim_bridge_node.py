@@ -149,6 +149,7 @@ from cipm_msgs_py.arrays import (
 )
 from cipm_msgs_py.convert import seconds_to_time_msg
 from cipm_msgs_py.fastcdr import stamp_from_cdr
+from cipm_msgs_py.log_throttle import LogThrottle
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -304,6 +305,7 @@ class SimBridgeNode(Node):
         super().__init__(
             names.SIM_BRIDGE_NODE, context=context, parameter_overrides=parameter_overrides
         )
+        self._throttle = LogThrottle()  # throttled lines: decided before they are built
         self._sim_params = declare_parameters_from_dataclass(
             self,
             "",
@@ -381,9 +383,13 @@ class SimBridgeNode(Node):
         # Latched inputs also take volatile publishers (ros2 topic pub): subscriptions.py.
         # Every message taken is counted, so that spin_bridge drains the queues each wake-up.
         self.inputs_taken = 0
+        # The walk's chunks taken (commands and references, good or bad) [messages]: on
+        # /diagnostics, so that a runner sees a bridge working through a backlog of them (a
+        # flood) as progress, and a pipeline whose chunks stopped coming as frozen.
+        self.chunks_taken = 0
         subscribe_input(
             self, JointTrajectory, names.JOINT_COMMANDS_TOPIC, self._on_commands,
-            on_take=self._count_input,
+            on_take=self._count_chunk,
         )
         subscribe_input(
             self,
@@ -391,7 +397,7 @@ class SimBridgeNode(Node):
             names.GAIT_REFERENCE_TOPIC,
             self._on_reference,
             raw=True,  # serialized bytes, read with numpy (fastcdr)
-            on_take=self._count_input,
+            on_take=self._count_chunk,
         )
         subscribe_input(
             self,
@@ -507,10 +513,10 @@ class SimBridgeNode(Node):
 
     def _reject(self, topic: str, error: CipmError) -> None:
         self._rejected[topic] += 1
-        self.get_logger().warning(
-            f"rejected {topic} message #{self._rejected[topic]}: {error}",
-            throttle_duration_sec=1.0,
-        )
+        if self._throttle.ready(f"rejected {topic}", 1.0):
+            self.get_logger().warning(
+                f"rejected {topic} message #{self._rejected[topic]}: {error}"
+            )
 
     def _on_stabilizer(self, config: StabilizerConfig) -> None:
         self._stabilizer = AnkleStabilizer(config, self._backend.joint_names, self._kinematics)
@@ -520,6 +526,10 @@ class SimBridgeNode(Node):
 
     def _count_input(self) -> None:
         self.inputs_taken += 1
+
+    def _count_chunk(self) -> None:
+        self.inputs_taken += 1
+        self.chunks_taken += 1
 
     # ------------------------------------------------------------------ inputs
 
@@ -568,12 +578,13 @@ class SimBridgeNode(Node):
         stamp = sec + nanosec * 1e-9
         previous = self._policy.monitor_time
         if self._policy.monitor_reported(stamp, self.sim_time):
-            self.get_logger().warning(
-                f"{names.ENERGY_TOTALS_TOPIC} went back from {previous:.3f} s to {stamp:.3f} s:"
-                " the energy monitor restarted (or was reset); pacing now counts from"
-                f" {self.sim_time:.3f} s, and its totals lack the samples before its first one",
-                throttle_duration_sec=5.0,
-            )
+            if self._throttle.ready("monitor went back", 5.0):
+                self.get_logger().warning(
+                    f"{names.ENERGY_TOTALS_TOPIC} went back from {previous:.3f} s to "
+                    f"{stamp:.3f} s: the energy monitor restarted (or was reset); pacing now "
+                    f"counts from {self.sim_time:.3f} s, and its totals lack the samples before "
+                    "its first one"
+                )
 
     def _on_walk_end(self, msg: Header) -> None:
         """The planner planned its walk's last chunk, which ends at the stamp."""
@@ -620,11 +631,11 @@ class SimBridgeNode(Node):
         matched = self._joint_pub.get_subscription_count() if elapsed >= s.startup_wait else 0
         action = self._policy.startup_clock(elapsed, matched)
         if action is StartupClock.WAIT_FOR_SUBSCRIBERS:
-            self.get_logger().info(
-                f"waiting for {s.min_state_subscribers} /joint_states subscribers"
-                f" ({matched} matched)",
-                throttle_duration_sec=2.0,
-            )
+            if self._throttle.ready("waiting for subscribers", 2.0):
+                self.get_logger().info(
+                    f"waiting for {s.min_state_subscribers} /joint_states subscribers"
+                    f" ({matched} matched)"
+                )
         elif action is StartupClock.JUMP_WITHOUT_SUBSCRIBERS:
             self.get_logger().warning(
                 f"starting after {elapsed:.1f} s with {matched} of"
@@ -774,6 +785,7 @@ class SimBridgeNode(Node):
                 "plan_end [s]": f"{self._plan_end:.6f}",
                 "commands_end [s]": f"{self._policy.commands.last_time:.6f}",
                 "monitor [s]": f"{self._policy.monitor_time:.6f}",
+                "chunks_taken": f"{self.chunks_taken}",
             },
             hardware_id="pybullet",
         ))
@@ -861,11 +873,11 @@ class SimBridgeNode(Node):
             return
         command = self._policy.command(steps)
         if command.held:  # never after the walk: standing on the last command is its end
-            self.get_logger().warning(
-                f"commands ran out at sim time {self._policy.commands.last_time:.3f} s;"
-                f" holding the last one ({self._policy.held_steps} steps so far)",
-                throttle_duration_sec=1.0,
-            )
+            if self._throttle.ready("commands ran out", 1.0):
+                self.get_logger().warning(
+                    f"commands ran out at sim time {self._policy.commands.last_time:.3f} s;"
+                    f" holding the last one ({self._policy.held_steps} steps so far)"
+                )
         targets = self._stabilizer.correct(
             observation,
             command.positions,

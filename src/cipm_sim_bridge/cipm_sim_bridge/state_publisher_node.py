@@ -55,6 +55,7 @@ from cipm_core.robot.transforms import (
 )
 from cipm_msgs_py import convert, names
 from cipm_msgs_py.fastcdr import stamp_from_cdr
+from cipm_msgs_py.log_throttle import LogThrottle
 from cipm_msgs_py.node_main import run_node
 from cipm_msgs_py.params import declare_parameters_from_dataclass
 from cipm_msgs_py.qos import qos_for
@@ -127,8 +128,9 @@ class StatePublisherNode(Node):
         self._odom_rate = StampDecimator(settings.publish_frequency)
         self._published = {names.JOINT_STATES_TOPIC: 0, names.ODOM_TOPIC: 0}
         self._rejected = {names.JOINT_STATES_TOPIC: 0, names.ODOM_TOPIC: 0}
-        # One logger per input: rclpy throttles per logger and call site, so a stream of bad
-        # joint states must not hide the first bad odometry.
+        # One logger and throttle key per input: a stream of bad joint states must not hide
+        # the first bad odometry.
+        self._throttle = LogThrottle()
         self._reject_loggers = {
             topic: self.get_logger().get_child(topic.strip("/")) for topic in self._rejected
         }
@@ -196,10 +198,10 @@ class StatePublisherNode(Node):
 
     def _reject(self, topic: str, error: CipmError) -> None:
         self._rejected[topic] += 1
-        self._reject_loggers[topic].warning(
-            f"refused {topic} message #{self._rejected[topic]}: {error}",
-            throttle_duration_sec=1.0,
-        )
+        if self._throttle.ready(topic, 1.0):
+            self._reject_loggers[topic].warning(
+                f"refused {topic} message #{self._rejected[topic]}: {error}"
+            )
 
     def _on_joint_state(self, data: bytes) -> None:
         topic = names.JOINT_STATES_TOPIC

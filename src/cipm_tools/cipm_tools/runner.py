@@ -17,10 +17,11 @@ reached the end of a plan that ends at rest (with ``--exit-after-walk``, the def
 simulator then ends by itself, exit 0, and the runner stops the others; with
 ``--no-exit-after-walk`` the simulation goes on, the robot standing, until Ctrl-C). A walk that
 makes no progress is frozen: for ``--idle`` wall seconds neither ``/clock`` advanced nor did
-the simulator's inputs in sim time (the commands' end, the plan's end, the energy monitor's last
-sample, as the bridge reports them on ``/diagnostics`` every second while it waits), so a
-pipeline that is slow under load is not frozen, and a simulator that stopped (or is stopped)
-is. A node that ends by itself is named with its exit code.
+the simulator's inputs (in sim time the commands' end, the plan's end, the energy monitor's last
+sample, and the count of chunks taken, as the bridge reports them on ``/diagnostics`` every
+second while it waits), so a pipeline that is slow under load or flooded is not frozen, and a
+simulator that stopped (or is stopped), or one whose chunks stopped coming, is. A node that
+ends by itself is named with its exit code.
 
 Executables are resolved from, in order: ``<prefix>/lib/<package>/<name>`` for every prefix in
 ``AMENT_PREFIX_PATH`` (a sourced colcon install), ``--install-base`` if given, the directory of
@@ -619,15 +620,17 @@ class ProgressWatch:
 
     The bridge's walk status on /diagnostics (every second while it waits for something)
     carries its sim time and, in sim time, how far its inputs reach: the commands' end, the
-    plan's end, the energy monitor's last sample. Any of them moving forward is progress, even
-    while the clock stands (a lockstep simulator waiting for a slow IK node under load).
+    plan's end, the energy monitor's last sample; and how many of the walk's chunks (commands
+    and references, good or bad) it has taken. Any of them moving forward is progress, even
+    while the clock stands (a lockstep simulator waiting for a slow IK node under load, or
+    working through a flood of bad chunks queued before the good one it waits for).
 
     Args:
         node: The rclpy node to subscribe on (the runner's clock follower's).
         clock: The clock follower (its advances are progress too).
     """
 
-    KEYS = ("sim_time [s]", "commands_end [s]", "plan_end [s]", "monitor [s]")
+    KEYS = ("sim_time [s]", "commands_end [s]", "plan_end [s]", "monitor [s]", "chunks_taken")
 
     def __init__(self, node: Any, clock: ClockFollower) -> None:
         self._clock = clock
