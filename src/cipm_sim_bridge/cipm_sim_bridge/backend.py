@@ -73,6 +73,10 @@ class ExternalPush:
         return self.start_time + self.duration
 
 
+ENGINES = ("pybullet", "mujoco")
+"""The physics engines a :class:`SimulationConfig` may name (``engine``), the default first."""
+
+
 @dataclass(frozen=True)
 class SimulationConfig:
     """Settings of a simulated run (the physics, the joint servos and the disturbances).
@@ -106,6 +110,10 @@ class SimulationConfig:
             The heel-toe gait sets :data:`HEEL_TOE_FOOT_SPINNING_FRICTION`
             (:func:`heel_toe_simulation`; docs/design.md section 12); the flat-foot preset
             keeps 0 and its results.
+        engine: The physics engine (:data:`ENGINES`): ``"pybullet"`` (the default, the engine
+            every measured result of docs/ was obtained with) or ``"mujoco"``
+            (:mod:`cipm_sim_bridge.mujoco_backend`, headless only; docs/engines.md).
+            :func:`cipm_sim_bridge.engines.make_backend` builds the backend it names.
     """
 
     dt: float = PHYSICS_DT  # [s]
@@ -122,8 +130,18 @@ class SimulationConfig:
     trunk_com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m]
     pushes: tuple[ExternalPush, ...] = field(default_factory=tuple)
     foot_spinning_friction: float = 0.0  # [m]
+    engine: str = field(default="pybullet", metadata={"choices": ENGINES})
 
     def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise ParameterError(
+                f"engine {self.engine!r} is not a simulator of this project; allowed:"
+                f" {', '.join(ENGINES)}"
+            )
+        if self.gui and self.engine != "pybullet":
+            raise ParameterError(
+                f"gui needs engine 'pybullet'; the {self.engine} backend runs headless only"
+            )
         for name in (
             "dt",
             "gravity",
