@@ -3,7 +3,7 @@
 <package format="3">
   <name>cipm_sim_bridge</name>
   <version>0.1.0</version>
-  <description>PyBullet backend, balance stabiliser, the simulator bridge node (clock master, joint states with torques), the energy monitor node and the state publisher node (/tf, /tf_static).</description>
+  <description>PyBullet and MuJoCo backends, balance stabiliser, the simulator bridge node (clock master, joint states with torques), the energy monitor node and the state publisher node (/tf, /tf_static).</description>
   <maintainer email="maintainers@cipm.example.org">cipm maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>cipm_core</exec_depend>
@@ -20,6 +20,7 @@
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -15,7 +15,7 @@ setup(
     maintainer="cipm maintainers",
     maintainer_email="maintainers@cipm.example.org",
     description=(
-        "PyBullet backend, balance stabiliser, the simulator bridge node, the energy"
+        "PyBullet and MuJoCo backends, balance stabiliser, the simulator bridge node, the energy"
         " monitor node and the state publisher node (/tf) of cipm."
     ),
     license="Apache-2.0",

@@ -33,6 +33,7 @@ ROSDEP_KEYS = {
     "matplotlib": "python3-matplotlib",
     "yaml": "python3-yaml",
     "pybullet": "python3-pybullet-pip",
+    "mujoco": "python3-mujoco-pip",
     "rosbags": "python3-rosbags-pip",
     "dask": "python3-dask-distributed-pip",
 }
@@ -52,6 +53,9 @@ LATE_IMPORTS = {
     # About 1 s to import, and only a run on a Dask cluster needs it (the default executor
     # runs the walks in this process).
     ("cipm_tools/cipm_tools/distributed.py", "dask.distributed"),
+    # About 0.3 s to import MuJoCo, and only a run with engine "mujoco" needs it (PyBullet is
+    # the default engine).
+    ("cipm_sim_bridge/cipm_sim_bridge/engines.py", "cipm_sim_bridge.mujoco_backend"),
 }
 
 

@@ -2,8 +2,8 @@
 
 The sim bridge node, the offline pipeline and the closed-loop runner all build their
 :class:`~cipm_sim_bridge.backend.Backend` here, so that ``SimulationConfig.engine`` (the ROS
-parameter ``engine`` of the bridge, ``cipm_walk --engine``) means the same everywhere. Each
-engine's module is imported only when it is asked for.
+parameter ``engine`` of the bridge, ``cipm_walk --engine``) means the same everywhere. MuJoCo
+is imported only when it is asked for (about 0.3 s), so a PyBullet run does not pay for it.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from dataclasses import replace
 
 from cipm_core.errors import ParameterError
 from cipm_sim_bridge.backend import ENGINES, Backend, SimulationConfig
+from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 
 
 def make_backend(config: SimulationConfig | None = None, engine: str | None = None) -> Backend:
@@ -42,6 +43,4 @@ def make_backend(config: SimulationConfig | None = None, engine: str | None = No
         from cipm_sim_bridge.mujoco_backend import MujocoBackend
 
         return MujocoBackend(settings)
-    from cipm_sim_bridge.pybullet_backend import PyBulletBackend
-
     return PyBulletBackend(settings)

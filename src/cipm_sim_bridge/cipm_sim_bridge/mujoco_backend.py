@@ -230,7 +230,7 @@ class MujocoBackend(Backend):
             solref=solref,
         )
         joint_names = {joint.name for joint in spec.joints}
-        for name, limit in zip(self._joint_names, self._effort_limits, strict=True):
+        for name in self._joint_names:
             if name not in joint_names:
                 raise SimulationError(f"joint {name!r} is not a MuJoCo joint of the URDF")
             joint = spec.joint(name)
@@ -275,7 +275,7 @@ class MujocoBackend(Backend):
             [m.jnt_dofadr[m.joint(name).id] for name in self._joint_names], dtype=np.intp
         )
         # Where the diagonal of each servo's row lies in the sparse inertia matrix MjData.M.
-        diagonal = []
+        diagonal: list[int] = []
         for dof in self._dof_adr:
             row = range(m.M_rowadr[dof], m.M_rowadr[dof] + m.M_rownnz[dof])
             diagonal.extend(k for k in row if m.M_colind[k] == dof)

@@ -95,7 +95,8 @@ Structure: the node converts messages and calls two objects it owns. The steppin
 (:class:`cipm_sim_bridge.stepping.SteppingPolicy`: start-up clock, start time, lockstep,
 pacing, real time, the command and support-phase buffers) decides when a step is due; the
 backend (any :class:`cipm_sim_bridge.backend.Backend`, ``SimBridgeNode(backend_factory=...)``,
-by default :class:`cipm_sim_bridge.pybullet_backend.PyBulletBackend`) takes it. /joint_states,
+by default :func:`cipm_sim_bridge.engines.make_backend`: PyBullet, or MuJoCo with the
+read-only parameter ``engine`` = ``mujoco``) takes it. /joint_states,
 /clock, /odom and the COM and ZMP points are published as serialized bytes written straight
 from the arrays (:mod:`cipm_sim_bridge.wire`), /energy/totals is taken serialized and only its
 stamp is read. The messages of a batch of steps (at most ``max_steps_per_spin``, between two
@@ -160,6 +161,7 @@ from cipm_sim_bridge.backend import (
     Observation,
     SimulationConfig,
 )
+from cipm_sim_bridge.engines import make_backend
 from cipm_sim_bridge.imu import ImuModel, ImuNoise
 from cipm_sim_bridge.pybullet_backend import PyBulletBackend
 from cipm_sim_bridge.stabilizer import STABILIZER_LIMITS, AnkleStabilizer, StabilizerConfig
@@ -253,8 +255,12 @@ def odometry_values(observation: Observation) -> list[float]:
 
 
 def _backend_label(backend: Backend) -> str:
-    """The simulator's name in the log ("PyBullet" for the default backend)."""
-    return "PyBullet" if isinstance(backend, PyBulletBackend) else type(backend).__name__
+    """The simulator's name in the log ("PyBullet" for the default backend, "MuJoCo")."""
+    if isinstance(backend, PyBulletBackend):
+        return "PyBullet"
+    if type(backend).__name__ == "MujocoBackend":
+        return "MuJoCo"
+    return type(backend).__name__
 
 
 SIM_EXCLUDE = ("pushes", "joint_damping")  # not ROS parameters (a tuple of objects, None)
@@ -284,7 +290,8 @@ class SimBridgeNode(Node):
 
     Args:
         backend_factory: Builds the simulator from the simulator parameters (default
-            :class:`PyBulletBackend`; tests pass a
+            :func:`cipm_sim_bridge.engines.make_backend`: the engine the ``engine``
+            parameter names, PyBullet by default; tests pass a
             :class:`cipm_sim_bridge.mock_backend.MockBackend`).
         context: rclpy context; the default one if None.
         parameter_overrides: Start-up parameter values (besides the command line's).
@@ -297,7 +304,7 @@ class SimBridgeNode(Node):
     def __init__(
         self,
         *,
-        backend_factory: BackendFactory = PyBulletBackend,
+        backend_factory: BackendFactory = make_backend,
         context: Context | None = None,
         parameter_overrides: list[Parameter] | None = None,
     ) -> None:

@@ -54,7 +54,7 @@ from cipm_sim_bridge.backend import (
     SimulationConfig,
     heel_toe_simulation,
 )
-from cipm_sim_bridge.pybullet_backend import PyBulletBackend
+from cipm_sim_bridge.engines import make_backend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
 from cipm_tools.offline_walk import WalkCriteria
 
@@ -205,7 +205,8 @@ def run_closed_loop_walk(
         criteria: Fall criteria; None for the defaults.
         settle_time: Time held after the walk ends [s].
         kinematics: Robot kinematics; None reads the URDF.
-        backend: A backend to use (reset here, not closed); None opens PyBullet.
+        backend: A backend to use (reset here, not closed); None opens the engine of
+            ``sim_config`` (:func:`cipm_sim_bridge.engines.make_backend`; PyBullet by default).
         cmd_vel: /cmd_vel commands in time order (:meth:`OnlineWalk.command_velocity`); a
             refused one is recorded in ``events``.
         continuous: Velocity mode (stand until commanded, stop, set off again).
@@ -228,7 +229,7 @@ def run_closed_loop_walk(
     if sim_config is None and rotation is not None and not rotation.flat:
         sim_config = heel_toe_simulation()
     if backend is None:
-        with PyBulletBackend(sim_config) as own:
+        with make_backend(sim_config) as own:
             return run_closed_loop_walk(
                 gait, model, sim_config, settings=settings, foot_rotation=foot_rotation,
                 stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,

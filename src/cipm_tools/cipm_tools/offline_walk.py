@@ -58,7 +58,7 @@ from cipm_sim_bridge.backend import (
     SimulationConfig,
     heel_toe_simulation,
 )
-from cipm_sim_bridge.pybullet_backend import PyBulletBackend
+from cipm_sim_bridge.engines import make_backend
 from cipm_sim_bridge.stabilizer import AnkleStabilizer, StabilizerConfig
 
 _DT_TOLERANCE = 1e-12  # [s] pattern sample time vs physics step
@@ -438,8 +438,9 @@ def run_planned_walk(
     kinematics: RobotKinematics | None = None,
     joint_plan: WalkJointPlan | None = None,
     zmp_tracking: ZmpTrackingParameters | None = None,
+    engine: str | None = None,
 ) -> WalkResult:
-    """Walk a planned trajectory in a fresh PyBullet backend, closed afterwards.
+    """Walk a planned trajectory in a fresh simulator backend, closed afterwards.
 
     Args:
         plan: The planned walk (``plan.dt`` = ``sim_config.dt``).
@@ -451,13 +452,16 @@ def run_planned_walk(
         kinematics: Robot kinematics; None reads the project's URDF.
         joint_plan: A precomputed inverse-kinematics solution of ``plan``.
         zmp_tracking: Multibody ZMP tracking settings (:func:`simulate_walk`); None for off.
+        engine: The physics engine (``"pybullet"`` or ``"mujoco"``,
+            :func:`cipm_sim_bridge.engines.make_backend`); None for ``sim_config.engine``
+            (PyBullet by default).
 
     Returns:
         The recorded walk and its summary.
     """
     if sim_config is None and not plan.flat_feet:
         sim_config = heel_toe_simulation()
-    with PyBulletBackend(sim_config) as backend:
+    with make_backend(sim_config, engine) as backend:
         return simulate_walk(
             plan,
             backend,
@@ -480,8 +484,9 @@ def run_walk(
     settle_time: float = 0.5,
     zmp_tracking: ZmpTrackingParameters | None = None,
     foot_rotation: FootRotationParameters | None = None,
+    engine: str | None = None,
 ) -> WalkResult:
-    """Plan a walk with ``model`` and walk it in PyBullet: the whole pipeline, no ROS.
+    """Plan a walk with ``model`` and walk it in the simulator: the whole pipeline, no ROS.
 
     Args:
         model: Pendulum model (or its parameters: LIPM, CIPM, IPM), or an already planned
@@ -498,6 +503,8 @@ def run_walk(
         foot_rotation: Heel-strike and toe-off of the plan
             (:data:`cipm_core.gait.foot_motion.HEEL_TOE` for the preset); None or zero
             angles: the flat-foot gait.
+        engine: The physics engine (``"pybullet"`` or ``"mujoco"``); None for
+            ``sim_config.engine`` (PyBullet by default).
 
     Returns:
         The recorded walk and its summary.
@@ -514,7 +521,7 @@ def run_walk(
             )
         return run_planned_walk(
             model, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
-            zmp_tracking=zmp_tracking,
+            zmp_tracking=zmp_tracking, engine=engine,
         )
     gait = gait if gait is not None else GaitParameters()
     physics_dt = sim_config.dt if sim_config is not None else SimulationConfig().dt
@@ -526,5 +533,5 @@ def run_walk(
     plan = plan_walk(gait, model, foot_rotation=foot_rotation, feasibility=POINT_MASS_ONLY)
     return run_planned_walk(
         plan, sim_config, stabilizer=stabilizer, criteria=criteria, settle_time=settle_time,
-        zmp_tracking=zmp_tracking,
+        zmp_tracking=zmp_tracking, engine=engine,
     )

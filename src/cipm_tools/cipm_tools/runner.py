@@ -57,6 +57,7 @@ from cipm_msgs_py import names
 from cipm_msgs_py.fastcdr import reference_chunk_from_cdr
 from cipm_msgs_py.qos import qos_for
 from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resolved_time_step
+from cipm_sim_bridge.backend import ENGINES
 from cipm_tools.clock import ClockFollower
 from cipm_tools.walk_check import fell, tilt_from_quaternion, walk_end_reason
 
@@ -80,6 +81,7 @@ TF_NODE = names.STATE_PUBLISHER_NODE
 MODEL_PARAMETER = "model"  # planner_node
 STEPS_PARAMETER = "gait.num_steps"  # planner_node
 GUI_PARAMETER = "gui"  # sim_bridge_node
+ENGINE_PARAMETER = "engine"  # sim_bridge_node: pybullet | mujoco (SimulationConfig.engine)
 EXIT_AFTER_WALK_PARAMETER = "exit_after_walk"  # sim_bridge_node
 SUMMARY_PARAMETER = "summary_path"  # energy_monitor_node
 
@@ -454,6 +456,7 @@ def walk_specs(
     feet: str = "flat",
     walk_mode: str = "steps",
     exit_after_walk: bool = True,
+    engine: str | None = None,
 ) -> list[NodeSpec]:
     """The four walk nodes with the launch file's configuration (and /tf's, on request).
 
@@ -473,6 +476,9 @@ def walk_specs(
             ``planner_velocity.yaml`` (stand until /cmd_vel, one step ahead).
         exit_after_walk: The simulator's ``exit_after_walk``: it ends (exit 0) at the walk's
             end; False: the simulation goes on, the robot standing.
+        engine: The simulator's physics engine (its ``engine`` parameter, one of
+            :data:`cipm_sim_bridge.backend.ENGINES`); None leaves it to the YAML files
+            (PyBullet).
 
     Returns:
         The specs in start order (``WALK_NODES``, then ``TF_NODE`` if ``tf``).
@@ -491,6 +497,10 @@ def walk_specs(
         raise ParameterError(f"feet {feet!r} unknown; allowed: {names.FEET}")
     if walk_mode not in names.WALK_MODES:
         raise ParameterError(f"walk_mode {walk_mode!r} unknown; allowed: {names.WALK_MODES}")
+    if engine is not None and engine not in ENGINES:
+        raise ParameterError(f"engine {engine!r} unknown; allowed: {', '.join(ENGINES)}")
+    if engine is not None and engine != "pybullet" and gui:
+        raise ParameterError(f"--gui needs engine 'pybullet'; the {engine} backend is headless")
     specs = []
     for node in (*WALK_NODES, *((TF_NODE,) if tf else ())):
         files = []
@@ -509,6 +519,8 @@ def walk_specs(
                 parameters[STEPS_PARAMETER] = steps
         if node == names.SIM_BRIDGE_NODE and gui:
             parameters[GUI_PARAMETER] = True
+        if node == names.SIM_BRIDGE_NODE and engine is not None:
+            parameters[ENGINE_PARAMETER] = engine
         if node == names.SIM_BRIDGE_NODE:
             parameters[EXIT_AFTER_WALK_PARAMETER] = exit_after_walk
         if node == names.ENERGY_MONITOR_NODE and summary_path is not None:
@@ -942,6 +954,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit [s]")
     parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
     parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default=None,
+        help="the simulator's physics engine (default: the bridge's, pybullet)",
+    )
+    parser.add_argument(
         "--tf", action="store_true",
         help="also start state_publisher_node: /tf and /tf_static (RViz / Foxglove, fixed"
         " frame odom)",
@@ -1010,6 +1028,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             extra, tf=args.tf, feet=args.feet,
             walk_mode="velocity" if args.velocity else "steps",
             exit_after_walk=args.exit_after_walk,
+            engine=args.engine,
         )
         env = ros_environment(args.domain_id)
         result = run_walk(
