@@ -1,4 +1,4 @@
-# sim_bridge_node (cipm_sim_bridge.sim_bridge_node): PyBullet, clock master, 2 ms physics step.
+# sim_bridge_node (cipm_sim_bridge.sim_bridge_node): PyBullet or MuJoCo, clock master, 2 ms step.
 # Physics values measured in docs/design.md section 7 (50 solver iterations; rigid contact); the
 # stabiliser is stabilizer.py's, on by default and the same for every model. Simulator
 # settings are read-only after start-up; bridge and stabiliser settings can change at run time.
@@ -6,6 +6,7 @@ sim_bridge_node:
   ros__parameters:
     use_sim_time: false        # the clock master publishes /clock itself
     # simulator (SimulationConfig)
+    engine: pybullet           # physics engine: pybullet or mujoco (docs/engines.md)
     gui: false                 # PyBullet window (headless by default)
     dt: 0.002                  # [s] physics step
     solver_iterations: 50

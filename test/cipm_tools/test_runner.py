@@ -146,6 +146,29 @@ def test_walk_specs_pass_the_launch_files_and_arguments(tmp_path: Path) -> None:
         walk_specs("cipm", "slow", CONFIG_DIR, steps=1)
 
 
+def test_walk_specs_pass_the_engine_to_the_simulator_only_when_chosen() -> None:
+    """engine="mujoco" becomes the bridge's -p engine:=mujoco; None leaves the YAML's.
+
+    ``cipm_walk --engine`` takes only the engines of SimulationConfig, default none given.
+    """
+    from cipm_tools.runner import build_parser, walk_specs
+
+    def bridge_argv(**kwargs: object) -> list[str]:
+        specs = walk_specs("cipm", "slow", CONFIG_DIR, **kwargs)  # type: ignore[arg-type]
+        return next(s for s in specs if s.name == names.SIM_BRIDGE_NODE).argv()
+
+    assert "engine:=mujoco" in bridge_argv(engine="mujoco")
+    assert not any(a.startswith("engine:=") for a in bridge_argv())
+    with pytest.raises(ParameterError, match="pybullet, mujoco"):
+        walk_specs("cipm", "slow", CONFIG_DIR, engine="ode")
+    with pytest.raises(ParameterError, match="gui"):
+        walk_specs("cipm", "slow", CONFIG_DIR, gui=True, engine="mujoco")
+    assert build_parser().parse_args(["--engine", "mujoco"]).engine == "mujoco"
+    assert build_parser().parse_args([]).engine is None
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["--engine", "ode"])
+
+
 def test_walk_specs_velocity_mode_adds_the_velocity_file(tmp_path: Path) -> None:
     """walk_mode velocity: the planner also reads planner_velocity.yaml.
 

@@ -26,6 +26,7 @@ ENUMERATED = {
         "walk_mode": ("steps", "velocity"),
         "feedback.state_source": ("estimator", "ground_truth"),
     },
+    names.SIM_BRIDGE_NODE: {"engine": ("pybullet", "mujoco")},
 }
 
 
