@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -327,3 +328,21 @@ def test_six_step_walk_torques_stay_within_the_effort_limits(mujoco_walk: WalkRe
     """No reported torque of the walk exceeds its servo's limit (3 N·m waist, 6 N·m legs)."""
     limits = np.array([3.0, 3.0] + [6.0] * 10)
     assert np.all(np.abs(mujoco_walk.joint_torques) <= limits + 1e-9)
+
+
+def test_bridge_node_builds_the_engine_its_parameter_names(ros_context: Any) -> None:
+    """sim_bridge_node with engine:=mujoco simulates with MuJoCo; by default with PyBullet."""
+    from rclpy.parameter import Parameter
+
+    from cipm_sim_bridge.sim_bridge_node import SimBridgeNode
+
+    cases = (([], PyBulletBackend), ([Parameter("engine", value="mujoco")], MujocoBackend))
+    for overrides, expected in cases:
+        node = SimBridgeNode(context=ros_context, parameter_overrides=overrides)
+        try:
+            assert isinstance(node._backend, expected)
+            assert node.get_parameter("engine").value == (
+                "mujoco" if expected is MujocoBackend else "pybullet"
+            )
+        finally:
+            node.destroy_node()  # closes the backend
