@@ -252,6 +252,14 @@ def test_trunk_com_offset_moves_the_simulated_com() -> None:
     assert shift == pytest.approx([0.04 * share, 0.0, 0.0], abs=1e-12)
 
 
+def test_joint_damping_replaces_the_urdf_damping() -> None:
+    """joint_damping sets every actuated joint's viscous damping; None keeps the URDF's 0.05."""
+    with MujocoBackend() as urdf, MujocoBackend(SimulationConfig(joint_damping=0.3)) as set_:
+        for sim, expected in ((urdf, 0.05), (set_, 0.3)):
+            dofs = [sim.model.jnt_dofadr[sim.model.joint(name).id] for name in JOINT_NAMES]
+            assert sim.model.dof_damping[dofs] == pytest.approx([expected] * len(dofs))
+
+
 def test_two_identical_runs_give_identical_observations() -> None:
     """Lockstep determinism: the same commands (a wobble, a push) give bit-identical states."""
     push = ExternalPush(start_time=0.05, duration=0.05, force_in_world=(3.0, -2.0, 0.0))

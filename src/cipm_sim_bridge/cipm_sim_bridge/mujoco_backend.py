@@ -32,27 +32,33 @@ Model edits of the imported URDF:
 * Joint damping: ``joint_damping`` replaces the URDF ``<dynamics damping>`` when given. MuJoCo
   also imports the URDF ``friction`` as ``frictionloss`` (a dry friction of 0.01 N·m);
   PyBullet's motor replaces its default joint motors and does not model that friction.
-* Solver: Newton, ``solver_iterations`` iterations, elliptic friction cones, the
-  ``implicitfast`` integrator (needed by the servo model below), step ``dt``.
+* Solver: Newton, ``solver_iterations`` iterations, elliptic friction cones, step ``dt``; the
+  Euler integrator with every force explicit (``eulerdamp`` disabled), so that the constraint
+  solver sees the dynamics the step integrates (the servo below depends on it).
 
-Joint servos, replicating PyBullet's POSITION_CONTROL motor. PyBullet solves, with the other
-constraints, for the joint velocity ``v* = qd + position_gain * (q_target - q) / dt +
-velocity_gain * (qd_target - qd)`` with at most the effort limit of torque. MuJoCo has no such
-constraint; each joint gets an actuator whose force is ``kv * (ctrl - qd)`` (a velocity
-servo), clamped to ``effort_scale`` times the URDF effort limit, with ``ctrl = v*`` set in
-Python every step from the same formula. MuJoCo's ``implicitfast`` integrator treats the
-``-kv * qd`` term implicitly (and drops it for an actuator at its force limit, so a saturated
-servo gives exactly its limit), so after one step the joint velocity reaches ``v*`` up to
-``M / (M + kv * dt)``, M the joint's effective inertia, at any ``kv``. ``kv`` is
-``_SERVO_INERTIA / dt``: ``kv * dt`` = 2 kg·m^2, more than ten times the largest effective
-inertia a joint of this robot moves (the whole 3.4 kg robot pivoting about an ankle,
-m h^2 ~ 0.16 kg·m^2), so the servo follows the PyBullet law to within 8 % at worst and much
-closer for a swinging leg (a leg about the hip, ~0.02 kg·m^2: 1 %). The reported torque is the
-one the step actually applied: for a servo below its limit ``kv * (ctrl - qd_new)`` (the
-implicit force at the end-of-step velocity, which may exceed the limit by the small amount
-the linearised step allows), for a saturated one its limit. No speed limit is enforced: the
-PyBullet backend sets none either (its POSITION_CONTROL ran a waist joint at 58 rad/s, past
-the URDF's 6 rad/s, with ``effort_scale`` 10 and ``position_gain`` 1).
+Joint servos, replicating PyBullet's POSITION_CONTROL motor. PyBullet solves, with the contacts,
+for the joint velocity ``v* = qd + position_gain * (q_target - q) / dt + velocity_gain *
+(qd_target - qd)`` with at most the effort limit (``effort_scale`` times the URDF's) of torque:
+a velocity constraint. MuJoCo has none; a velocity servo ``kv * (v* - qd)`` stiff enough to
+stand for it must be implicit in ``qd``, and MuJoCo's implicit actuators are not seen by its
+constraint solver, which sizes the contact forces for the bare inertia: with them the standing
+robot chattered on its feet (ground force 33 +- 25 N for its 33.35 N weight). Here the servo
+torque ``kv * (v* - qd)`` is computed in Python and applied by a motor actuator, and its
+implicit part is the joint's armature ``kv * dt``, which the constraint solver does see: for
+the joint's motion under the servo, ``(M + kv dt) (qd_new - qd) / dt = kv (v* - qd) + ...`` is
+the implicit damper's update. After one step the joint velocity reaches ``v*`` up to
+``M / (M + kv * dt)``, M the joint's effective inertia. ``kv`` is ``_SERVO_INERTIA / dt``:
+``kv * dt`` = 2 kg·m^2, more than ten times the largest effective inertia a joint of this robot
+moves (the whole 3.4 kg robot pivoting about an ankle, m h^2 ~ 0.16 kg·m^2), so the servo
+follows the PyBullet law to within 8 % at worst and to 1 % for a swinging leg (~0.02 kg·m^2
+about the hip). Saturation: a servo whose predicted torque ``kv (v* - qd) M / (M + kv dt)`` (M
+from the diagonal of the last step's inertia matrix) exceeds its limit applies exactly the
+limit, without armature. The reported torque is the one the step applied: ``kv * (v* -
+qd_new)`` (the servo torque minus what the armature took) or the limit; it can exceed the
+limit only where the prediction missed the contacts' share (none did in the walks of
+docs/engines.md). No speed limit is enforced: the PyBullet backend sets none either (its
+POSITION_CONTROL ran a waist joint at 58 rad/s, past the URDF's 6 rad/s, with ``effort_scale``
+10 and ``position_gain`` 1).
 
 Reported state, as the PyBullet backend's: joint angles and velocities; torques of the servos
 during the last step (zero right after a reset); base pose and velocity of the ``base_link``
@@ -238,7 +244,8 @@ class MujocoBackend(Backend):
             # forcerange (with effort_scale) is the one limit.
             joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
             if cfg.joint_damping is not None:
-                joint.damping = cfg.joint_damping
+                # MuJoCo's damping is a polynomial in the velocity: linear term only.
+                joint.damping = [cfg.joint_damping, 0.0, 0.0]
             actuator = spec.add_actuator(name=f"{name}_servo", target=name)
             actuator.trntype = mujoco.mjtTrn.mjTRN_JOINT
             actuator.set_to_motor()  # torque = ctrl, computed and clamped in step()
