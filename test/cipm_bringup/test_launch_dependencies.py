@@ -118,11 +118,15 @@ def test_dependency_keys_name_their_python_modules(launch: Any) -> None:
 
 def test_exit_after_walk_ends_the_launch_with_the_simulator(launch: Any) -> None:
     """exit_after_walk:=true passes the parameter and shuts the launch down on its exit."""
-    context = {"feet": "flat", "gui": "false"}
+    context = {"feet": "flat", "gui": "false", "engine": "pybullet"}
     [node] = launch._sim_bridge({**context, "exit_after_walk": "false"})
-    assert node.kwargs["parameters"][-1] == {"gui": False, "exit_after_walk": False}
+    assert node.kwargs["parameters"][-1] == {
+        "gui": False, "engine": "pybullet", "exit_after_walk": False
+    }
     node, handler = launch._sim_bridge({**context, "exit_after_walk": "true"})
-    assert node.kwargs["parameters"][-1] == {"gui": False, "exit_after_walk": True}
+    assert node.kwargs["parameters"][-1] == {
+        "gui": False, "engine": "pybullet", "exit_after_walk": True
+    }
     [on_exit] = handler.args
     assert on_exit.kwargs["target_action"] is node
     assert [type(a).__name__ for a in on_exit.kwargs["on_exit"]] == ["_Action", "_Action"]

@@ -175,6 +175,7 @@ def _context(**arguments: str) -> dict[str, str]:
     context = {
         "model": "cipm", "speed": "slow", "use_robot_state_publisher": "false",
         "publish_tf": "true", "feet": "flat", "walk_mode": "steps", "exit_after_walk": "false",
+        "engine": "pybullet",
     }
     context.update({"steps": "", "step_length": "", "step_period": "", "feedback": ""})
     context.update(arguments)
@@ -221,7 +222,13 @@ def test_feet_heeltoe_adds_the_foot_contact_file_to_the_simulator(launch_module:
         [node] = launch_module._sim_bridge(_context(feet=feet, gui="false"))
         *files, overrides = node.kwargs["parameters"]
         assert [Path(f).name for f in files] == ["robot.yaml", "sim_bridge.yaml", *extra]
-        assert overrides == {"gui": False, "exit_after_walk": False}
+        assert overrides == {"gui": False, "engine": "pybullet", "exit_after_walk": False}
+
+
+def test_engine_argument_reaches_the_simulator(launch_module: Any) -> None:
+    """engine:=mujoco becomes the bridge's engine parameter; pybullet is the default."""
+    [node] = launch_module._sim_bridge(_context(gui="false", engine="mujoco"))
+    assert node.kwargs["parameters"][-1]["engine"] == "mujoco"
 
 
 def test_missing_robot_state_publisher_is_refused_before_any_node(launch_module: Any) -> None:

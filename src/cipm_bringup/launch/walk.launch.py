@@ -1,9 +1,10 @@
-"""Walk the simulated biped: planner, IK, PyBullet bridge and energy monitor (ROS 2 Jazzy).
+"""Walk the simulated biped: planner, IK, simulator bridge and energy monitor (ROS 2 Jazzy).
 
 Usage::
 
     ros2 launch cipm_bringup walk.launch.py model:=cipm speed:=slow
     ros2 launch cipm_bringup walk.launch.py model:=lipm speed:=fast gui:=true
+    ros2 launch cipm_bringup walk.launch.py engine:=mujoco   # MuJoCo instead of PyBullet
     ros2 launch cipm_bringup walk.launch.py publish_tf:=false
     ros2 launch cipm_bringup walk.launch.py use_robot_state_publisher:=true
     ros2 launch cipm_bringup walk.launch.py model:=lipm steps:=8 step_length:=0.08
@@ -51,6 +52,7 @@ from launch_ros.parameter_descriptions import ParameterValue
 from cipm_core.gait.registry import MODEL_NAMES
 from cipm_msgs_py import names
 from cipm_msgs_py.time_step import TIME_STEP_PARAMETERS, check_time_steps, resolved_time_step
+from cipm_sim_bridge.backend import ENGINES
 
 #: Launch arguments that override a planner parameter when given (empty: the preset's).
 PLANNER_ARGUMENTS = {
@@ -158,6 +160,7 @@ def _sim_bridge(context: LaunchContext) -> list[object]:
     """
     feet = LaunchConfiguration("feet").perform(context)
     gui = LaunchConfiguration("gui").perform(context) == "true"
+    engine = LaunchConfiguration("engine").perform(context)
     exit_after_walk = LaunchConfiguration("exit_after_walk").perform(context) == "true"
     bridge = Node(
         package="cipm_sim_bridge",
@@ -167,7 +170,7 @@ def _sim_bridge(context: LaunchContext) -> list[object]:
         parameters=[
             # The clock master: use_sim_time is in its own files.
             *_config_files(names.SIM_BRIDGE_NODE, feet=feet),
-            {"gui": gui, "exit_after_walk": exit_after_walk},
+            {"gui": gui, "engine": engine, "exit_after_walk": exit_after_walk},
         ],
     )
     if not exit_after_walk:
@@ -286,6 +289,13 @@ def generate_launch_description() -> LaunchDescription:
                 default_value="false",
                 choices=["true", "false"],
                 description="Open the PyBullet window (headless by default).",
+            ),
+            DeclareLaunchArgument(
+                "engine",
+                default_value=ENGINES[0],
+                choices=list(ENGINES),
+                description="Physics engine of the simulator: pybullet (the results') or"
+                " mujoco (headless; docs/engines.md).",
             ),
             DeclareLaunchArgument(
                 "exit_after_walk",
