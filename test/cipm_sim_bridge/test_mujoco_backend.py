@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -322,6 +323,13 @@ def test_unknown_push_link_raises() -> None:
                         link_name="tail")
     with pytest.raises(SimulationError, match="tail"):
         MujocoBackend(SimulationConfig(pushes=(push,)))
+
+
+def test_a_missing_urdf_is_refused(tmp_path: Path) -> None:
+    """A urdf_path that does not exist raises SimulationError naming it."""
+    missing = tmp_path / "nothing.urdf"
+    with pytest.raises(SimulationError, match="nothing.urdf"):
+        MujocoBackend(SimulationConfig(urdf_path=str(missing)))
 
 
 def test_six_step_cipm_walk_does_not_fall(mujoco_walk: WalkResult) -> None:

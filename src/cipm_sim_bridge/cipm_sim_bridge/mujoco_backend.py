@@ -138,7 +138,10 @@ class MujocoBackend(Backend):
         if not os.path.isfile(source_urdf):
             raise SimulationError(f"URDF {source_urdf!r} does not exist")
         self._source_urdf = source_urdf
-        description = load_robot_description(source_urdf)
+        try:
+            description = load_robot_description(source_urdf)
+        except CipmError as error:
+            raise SimulationError(f"cannot read the robot of {source_urdf}: {error}") from error
         actuated = [joint.name for joint in description.actuated_joints]
         if set(actuated) == set(JOINT_NAMES):
             names = list(JOINT_NAMES)
