@@ -925,7 +925,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Command-line interface of ``cipm_walk``."""
     parser = argparse.ArgumentParser(
         prog="cipm_walk",
-        description="Run the cipm walk (planner, IK, PyBullet bridge, energy monitor) as"
+        description="Run the cipm walk (planner, IK, simulator bridge, energy monitor) as"
         " separate processes, without ros2 launch.",
     )
     parser.add_argument("--model", choices=MODEL_NAMES, default="cipm", help="pendulum model")
