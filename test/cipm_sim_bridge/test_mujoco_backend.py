@@ -340,10 +340,19 @@ def test_six_step_cipm_walk_does_not_fall(mujoco_walk: WalkResult) -> None:
     assert abs(summary.distance_error_ratio) < 0.15
 
 
-def test_six_step_walk_torques_stay_within_the_effort_limits(mujoco_walk: WalkResult) -> None:
-    """No reported torque of the walk exceeds its servo's limit (3 N·m waist, 6 N·m legs)."""
-    limits = np.array([3.0, 3.0] + [6.0] * 10)
-    assert np.all(np.abs(mujoco_walk.joint_torques) <= limits + 1e-9)
+def test_six_step_walk_torques_stay_within_the_effort_limits() -> None:
+    """With a third of the effort limits the servos saturate, and no torque exceeds its limit.
+
+    The limits are then 1 N·m (waist) and 2 N·m (legs). A step whose servo would exceed its
+    limit is taken again with that servo at its limit (MujocoBackend.servo_repeats).
+    """
+    config = SimulationConfig(effort_scale=1.0 / 3.0)
+    gait = GaitParameters(step_length=0.10, step_period=0.8, num_steps=6)
+    result = run_walk(CipmParameters(), gait, config, engine="mujoco")
+    limits = np.array([3.0, 3.0] + [6.0] * 10) / 3.0
+    torques = np.abs(result.joint_torques)
+    assert np.all(torques <= limits * (1.0 + 1e-12))
+    assert np.any(torques >= limits * (1.0 - 1e-12))  # the limits were reached
 
 
 def test_bridge_node_builds_the_engine_its_parameter_names(ros_context: Any) -> None:

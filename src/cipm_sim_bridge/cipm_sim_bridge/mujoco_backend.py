@@ -53,10 +53,14 @@ moves (the whole 3.4 kg robot pivoting about an ankle, m h^2 ~ 0.16 kg·m^2), so
 follows the PyBullet law to within 8 % at worst and to 1 % for a swinging leg (~0.02 kg·m^2
 about the hip). Saturation: a servo whose predicted torque ``kv (v* - qd) M / (M + kv dt)`` (M
 from the diagonal of the last step's inertia matrix) exceeds its limit applies exactly the
-limit, without armature. The reported torque is the one the step applied: ``kv * (v* -
-qd_new)`` (the servo torque minus what the armature took) or the limit; it can exceed the
-limit only where the prediction missed the contacts' share (none did in the walks of
-docs/engines.md). No speed limit is enforced: the PyBullet backend sets none either (its
+limit, without armature. The prediction knows only the joint's own inertia, not the contacts'
+share, so the step checks it: if a servo below its limit applied more than the limit, or one
+at its limit drove its joint past ``v*``, the step is taken again from the saved state
+(``mj_getState`` / ``mj_setState``) with those servos switched, up to ``_SERVO_PASSES`` times
+(:attr:`MujocoBackend.servo_repeats` counts them; none in the default walks, 72 of 8571
+steps in the slow 20-step CIPM walk with a third of the effort limits). The reported torque is
+the one the step applied: ``kv * (v* - qd_new)`` (the servo torque minus what the armature
+took) or the limit. No speed limit is enforced: the PyBullet backend sets none either (its
 POSITION_CONTROL ran a waist joint at 58 rad/s, past the URDF's 6 rad/s, with ``effort_scale``
 10 and ``position_gain`` 1).
 
@@ -95,6 +99,8 @@ _FLAT_FOOT_TOLERANCE = math.radians(1.0)  # [rad]
 _SOLE_HEIGHT_TOLERANCE = 0.002  # [m]
 _SERVO_INERTIA = 2.0  # [kg·m^2] servo velocity gain times dt (module docstring)
 _CONTACT_TIME_CONSTANT_STEPS = 2.0  # [-] contact solref time constant in physics steps
+_SERVO_PASSES = 4  # most tries of one physics step to settle which servos saturate
+_STEP_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # what a repeated step restores
 _PLACEMENT_HEIGHT = 1.0  # [m] pelvis height while reset measures the soles
 _FLOOR_NAME = "cipm_floor"
 
@@ -169,6 +175,9 @@ class MujocoBackend(Backend):
         self._right_force = np.zeros(3)
         self._zmp = np.full(3, np.nan)
         self._torques = np.zeros(len(names))
+        self._state = np.zeros(mujoco.mj_stateSize(self._model, _STEP_STATE))
+        self._armature_in_inertia = np.zeros(len(names))  # the armature d.M was built with
+        self._servo_repeats = 0
 
     # ------------------------------------------------------------------ model
 
@@ -378,6 +387,11 @@ class MujocoBackend(Backend):
         return self._servo_gain
 
     @property
+    def servo_repeats(self) -> int:
+        """Physics steps since the reset that were taken again to settle servo saturation."""
+        return self._servo_repeats
+
+    @property
     def urdf_path(self) -> str:
         """The URDF this backend was configured with."""
         return self._source_urdf
@@ -463,8 +477,10 @@ class MujocoBackend(Backend):
                 " mm)"
             )
         d.qpos[base_qpos + 2] = _PLACEMENT_HEIGHT - min(heights)
-        m.dof_armature[self._dof_adr] = self._servo_gain * self._config.dt
+        self._armature_in_inertia = np.full(len(self._dof_adr), self._servo_gain * self._config.dt)
+        m.dof_armature[self._dof_adr] = self._armature_in_inertia
         mujoco.mj_forward(m, d)  # kinematics and the inertia matrix the first step reads
+        self._servo_repeats = 0
         self._step_count = 0
         self._torques = np.zeros(len(self._joint_names))
         self._contacts = []
@@ -506,24 +522,39 @@ class MujocoBackend(Backend):
         else:
             target_velocity = target_velocity - cfg.velocity_gain * qd
         # The velocity servo kv * (v* - qd), its implicit part as the armature kv * dt; a
-        # servo whose predicted torque exceeds its limit gives the limit, without armature.
+        # servo whose torque would exceed its limit gives the limit, without armature.
         explicit = self._servo_gain * (target_velocity - qd)
-        inertia = d.M[self._diagonal_adr] - m.dof_armature[self._dof_adr]
+        inertia = d.M[self._diagonal_adr] - self._armature_in_inertia
         armature = self._servo_gain * cfg.dt
         predicted = explicit * inertia / (inertia + armature)
         saturated = np.abs(predicted) > self._effort_limits
-        torque = np.where(saturated, np.sign(predicted) * self._effort_limits, explicit)
-        m.dof_armature[self._dof_adr] = np.where(saturated, 0.0, armature)
-        d.ctrl[self._actuator_ids] = torque
+        direction = np.sign(predicted)
         d.xfrc_applied[:] = 0.0
         for first, stop, body, force in self._pushes:
             if first <= self._step_count < stop:
                 d.xfrc_applied[body, :3] += force
-        mujoco.mj_step(m, d)
+        mujoco.mj_getState(m, d, self._state, _STEP_STATE)
+        for attempt in range(_SERVO_PASSES):
+            torque = np.where(saturated, direction * self._effort_limits, explicit)
+            armature_used = np.where(saturated, 0.0, armature)
+            m.dof_armature[self._dof_adr] = armature_used
+            d.ctrl[self._actuator_ids] = torque
+            mujoco.mj_step(m, d)
+            # What a servo below its limit applied: its torque minus what its armature took.
+            implicit = self._servo_gain * (target_velocity - d.qvel[self._dof_adr])
+            # The prediction knows only the joint's own inertia; the step tells the truth: a
+            # servo that applied more than its limit saturates, one whose limit torque drove
+            # the joint past v* did not need it.
+            over = ~saturated & (np.abs(implicit) > self._effort_limits)
+            past = saturated & (np.sign(implicit) != direction)
+            if not (over.any() or past.any()) or attempt == _SERVO_PASSES - 1:
+                break
+            self._servo_repeats += 1
+            direction = np.where(over, np.sign(implicit), direction)
+            saturated = (saturated | over) & ~past
+            mujoco.mj_setState(m, d, self._state, _STEP_STATE)
+        self._armature_in_inertia = armature_used
         self._step_count += 1
-        # The torque the step applied: the servo's torque minus what its armature took,
-        # kv * (v* - qd_new), or the limit of a saturated servo.
-        implicit = self._servo_gain * (target_velocity - d.qvel[self._dof_adr])
         self._torques = np.where(saturated, torque, implicit)
         self._summarise_contacts()
         mujoco.mj_kinematics(m, d)  # poses at the end of the step
