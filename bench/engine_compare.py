@@ -9,7 +9,7 @@ the integral of |torque|. (3) With ``--variants``, the 6-step slow CIPM walk und
 settings (1 ms step, 10 solver iterations, friction 0.5, a third of the effort limits, the
 trunk COM 4 cm forward, a forward 5 N and a lateral 7.5 N push) on both engines.
 
-Measured (2-core VM, other jobs running): 0.32 ms (PyBullet) and 0.26 ms (MuJoCo) per step,
+Measured (2-core VM, other jobs running): 0.30 ms (PyBullet) and 0.22 ms (MuJoCo) per step,
 ``mj_step`` 0.02 ms; all 12 walks succeed on both engines within 0.5 % of their distance, the
 integral of |torque| differing by 0.2-2.5 %; the variants succeed on both engines except the
 7.5 N lateral push, which topples both (roll past 15 degrees at 2.280 s and 2.284 s).
