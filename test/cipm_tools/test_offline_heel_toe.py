@@ -31,14 +31,13 @@ from cipm_core.gait.foot_motion import HEEL_TOE, FootRotationParameters
 from cipm_core.gait.trajectory import ContactState
 from cipm_core.rotations import quaternion_to_matrix
 from cipm_core.wholebody.walk_ik import WalkJointPlan, solve_walk_trajectory_ik
-from cipm_sim_bridge import pybullet_backend
+from cipm_sim_bridge import engines, pybullet_backend
 from cipm_sim_bridge.backend import (
     HEEL_TOE_FOOT_SPINNING_FRICTION,
     ExternalPush,
     SimulationConfig,
     heel_toe_simulation,
 )
-from cipm_tools import offline_walk
 from cipm_tools.offline_walk import WalkResult, run_planned_walk, run_walk
 
 MODELS = {"lipm": LipmParameters, "cipm": CipmParameters, "ipm": IpmParameters}
@@ -206,7 +205,7 @@ def test_a_heel_toe_plan_runs_with_the_heel_toe_contact_and_its_contact_states(
             configs.append(config)
             super().__init__(config)
 
-    monkeypatch.setattr(offline_walk, "PyBulletBackend", Recording)
+    monkeypatch.setattr(engines, "PyBulletBackend", Recording)  # what make_backend builds
     gait = GaitParameters(step_length=0.12, step_period=0.6, num_steps=4)
     result = run_walk(CipmParameters(), gait, foot_rotation=HEEL_TOE, settle_time=0.0)
     assert configs[-1] is not None
@@ -216,7 +215,7 @@ def test_a_heel_toe_plan_runs_with_the_heel_toe_contact_and_its_contact_states(
     assert np.array_equal(result.foot_contact, contacts)
     assert {int(c) for c in np.unique(contacts)} == {int(c) for c in ContactState}
     run_walk(CipmParameters(), GaitParameters(num_steps=2), settle_time=0.0)
-    assert configs[-1] is None  # the flat-foot defaults, exactly as before
+    assert configs[-1] == SimulationConfig()  # the flat-foot defaults, exactly as before
     given = SimulationConfig(solver_iterations=60)
     run_walk(CipmParameters(), gait, given, foot_rotation=HEEL_TOE, settle_time=0.0)
     assert configs[-1] is given  # settings given are used as they are
