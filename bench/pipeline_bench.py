@@ -1,4 +1,4 @@
-"""Real-time factor of the four-node pipeline against bare PyBullet stepping.
+"""Real-time factor of the four-node pipeline against bare stepping, on PyBullet and MuJoCo.
 
 Runs, in one process and one after the other (never concurrently, so they do not share the
 two cores):
@@ -21,11 +21,17 @@ is measured over its stepping phase: sim time advanced divided by the wall time 
 by the wall time of the whole run_walk call (process start-up, DDS discovery, the bridge's
 start-up wait, the idle wait that ends the walk, shutdown).
 
+The same two measurements are made on MuJoCo (``--engines``, both by default): the walk with
+the bridge's ``engine:=mujoco``, and bare ``mujoco.mj_step`` of the bridge's MuJoCo model with
+the servo law in numpy (:func:`bare_mujoco`).
+
 Ends with ONE JSON line with the keys ``pipeline_rtf``, ``bare_rtf``, ``ratio``
-(pipeline / bare) and extras. Goal: ``pipeline_rtf`` >= 4 on 2 cores and ``ratio`` >= 0.35
+(pipeline / bare) of PyBullet, ``mujoco_pipeline_rtf``, ``mujoco_bare_rtf``, ``mujoco_ratio``
+of MuJoCo, and extras. Goal: ``pipeline_rtf`` >= 4 on 2 cores and ``ratio`` >= 0.35
 (0.5 the aim), median of three runs.
 
-Usage: ``.venv/bin/python bench/pipeline_bench.py [--model cipm] [--speed slow] [--steps 20]``
+Usage: ``.venv/bin/python bench/pipeline_bench.py [--model cipm] [--speed slow] [--steps 20]
+[--engines pybullet mujoco]``
 """
 
 from __future__ import annotations
@@ -42,12 +48,16 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import mujoco
+import numpy as np
 import pybullet
 import yaml
 
 from cipm_core.gait.registry import MODEL_NAMES
 from cipm_core.robot.description import JOINT_NAMES, default_urdf_path
 from cipm_msgs_py import names
+from cipm_sim_bridge.backend import SimulationConfig
+from cipm_sim_bridge.mujoco_backend import MujocoBackend
 from cipm_sim_bridge.sim_bridge_node import BridgeSettings
 from cipm_tools.clock import ClockFollower
 from cipm_tools.runner import claim_domain_id, ros_environment, run_walk, walk_specs
@@ -273,43 +283,56 @@ def bare_pybullet(steps: int, dt: float, solver_iterations: int, gravity: float)
         pybullet.disconnect(physicsClientId=cid)
 
 
-def main() -> None:
-    """Run both, print the figures and the JSON line."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default="cipm", choices=MODEL_NAMES)
-    parser.add_argument("--speed", default="slow", choices=("slow", "fast"))
-    parser.add_argument("--steps", type=int, default=20)
-    parser.add_argument(
-        "--profile", action="append", default=[], choices=sorted(NODE_MODULES),
-        help="run this node under cProfile and print its hottest functions (slows it down:"
-        " the figures of such a run are not the benchmark)",
-    )
-    parser.add_argument(
-        "-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
-        help="extra node parameter on top of config/*.yaml, e.g."
-        " sim_bridge_node:state_publish_every:=10 (the figures then measure that variant)",
-    )
-    args = parser.parse_args()
-    extra: dict[str, dict[str, str]] = {}
-    for item in args.param:
-        node, _, rest = item.partition(":")
-        key, sep, value = rest.partition(":=")
-        if node not in NODE_MODULES or not key or not sep:
-            parser.error(f"-p {item!r}: expected NODE:NAME:=VALUE, NODE in {sorted(NODE_MODULES)}")
-        extra.setdefault(node, {})[key] = value
+def bare_mujoco(steps: int, dt: float, solver_iterations: int, gravity: float) -> float:
+    """Wall seconds of ``steps`` bare MuJoCo steps of the robot standing under servo control.
 
-    sim_yaml = yaml.safe_load((CONFIG_DIR / "sim_bridge.yaml").read_text())
-    sim = sim_yaml["sim_bridge_node"]["ros__parameters"]
-    dt = float(sim.get("dt", 0.002))
-    solver_iterations = int(sim.get("solver_iterations", 50))
-    gravity = float(sim.get("gravity", 9.81))
-    startup_time = float(sim.get("startup_time", BridgeSettings().startup_time))
+    The bridge's MuJoCo model (:class:`~cipm_sim_bridge.mujoco_backend.MujocoBackend`: the same
+    URDF, free joint, floor, contact and solver settings, dt, solver iterations), stood up by
+    its ``reset`` in a crouch; per step only the servo law in numpy (the backend's velocity
+    gain and effort limits, PyBullet's position gain 0.1) written to ``qfrc_applied`` and
+    ``mujoco.mj_step``: no observation, no re-step at a torque limit.
+    """
+    config = SimulationConfig(dt=dt, solver_iterations=solver_iterations, gravity=gravity,
+                              engine="mujoco")
+    backend = MujocoBackend(config)
+    try:
+        posture = {"knee": 0.4, "hip_pitch": -0.2, "ankle_pitch": -0.2}
+        targets = np.array([
+            next((v for k, v in posture.items() if name.endswith(k)), 0.0) for name in JOINT_NAMES
+        ])
+        backend.reset(targets)
+        model, data = backend.model, backend.data
+        qpos = np.array([model.joint(name).qposadr[0] for name in JOINT_NAMES])
+        dof = np.array([model.joint(name).dofadr[0] for name in JOINT_NAMES])
+        gain, limits = backend.servo_velocity_gain, np.asarray(backend.effort_limits)
+        start = time.perf_counter()
+        for _ in range(steps):
+            velocity_target = 0.1 * (targets - data.qpos[qpos]) / dt
+            data.qfrc_applied[dof] = np.clip(gain * (velocity_target - data.qvel[dof]),
+                                             -limits, limits)
+            mujoco.mj_step(model, data)
+        return time.perf_counter() - start
+    finally:
+        backend.close()
 
+
+def measure(
+    engine: str,
+    args: argparse.Namespace,
+    extra: dict[str, dict[str, str]],
+    dt: float,
+    solver_iterations: int,
+    gravity: float,
+    startup_time: float,
+) -> dict[str, Any]:
+    """The pipeline walk and the bare stepping on one engine: their figures."""
     print(
-        f"pipeline: {args.steps}-step {args.model} walk, preset {args.speed}, lockstep,"
-        f" dt {dt} s, {solver_iterations} solver iterations, 4 node processes ..."
+        f"pipeline on {engine}: {args.steps}-step {args.model} walk, preset {args.speed},"
+        f" lockstep, dt {dt} s, {solver_iterations} solver iterations, 4 node processes ..."
     )
-    run = run_pipeline(args.model, args.speed, args.steps, tuple(args.profile), extra)
+    parameters = {node: dict(values) for node, values in extra.items()}
+    parameters.setdefault(names.SIM_BRIDGE_NODE, {})["engine"] = engine
+    run = run_pipeline(args.model, args.speed, args.steps, tuple(args.profile), parameters)
     result = run["result"]
     sim_start, sim_end, stepping_wall = stepping_phase(run["samples"], startup_time)
     sim_seconds = sim_end - sim_start
@@ -336,8 +359,9 @@ def main() -> None:
 
     cpu = {name: round(seconds, 2) for name, seconds in sorted(run["cpu"].items())}
     print(f"  CPU seconds per node process over the whole run (last 0.2 s sample): {cpu}")
-    print(f"bare PyBullet: {physics_steps} steps of the same robot, position control ...")
-    bare_wall = bare_pybullet(physics_steps, dt, solver_iterations, gravity)
+    print(f"bare {engine}: {physics_steps} steps of the same robot, servo control ...")
+    bare = bare_pybullet if engine == "pybullet" else bare_mujoco
+    bare_wall = bare(physics_steps, dt, solver_iterations, gravity)
     bare_rtf = physics_steps * dt / bare_wall
     print(
         f"  {bare_wall:.3f} wall s = {bare_rtf:.3f} x real time"
@@ -345,7 +369,7 @@ def main() -> None:
     )
     ratio = pipeline_rtf / bare_rtf
     print(f"pipeline / bare = {ratio:.3f} (goal: pipeline >= 4x real time, ratio >= 0.35)")
-    record = {
+    return {
         "pipeline_rtf": round(pipeline_rtf, 4),
         "bare_rtf": round(bare_rtf, 4),
         "ratio": round(ratio, 4),
@@ -360,15 +384,59 @@ def main() -> None:
         "abs_torque_integral": abs_torque,
         "stepping_wall_s": round(stepping_wall, 3),
         "whole_run_wall_s": round(result.wall_time, 3),
-        "model": args.model,
-        "speed": args.speed,
-        "steps": args.steps,
-        "extra_parameters": extra,
         "node_cpu_s": cpu,
-        "load_average_1min": round(os.getloadavg()[0], 2),
     }
-    if not math.isfinite(pipeline_rtf):
-        raise RuntimeError("no stepping phase measured")
+
+
+def main() -> None:
+    """Run both, print the figures and the JSON line."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default="cipm", choices=MODEL_NAMES)
+    parser.add_argument("--speed", default="slow", choices=("slow", "fast"))
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument(
+        "--profile", action="append", default=[], choices=sorted(NODE_MODULES),
+        help="run this node under cProfile and print its hottest functions (slows it down:"
+        " the figures of such a run are not the benchmark)",
+    )
+    parser.add_argument(
+        "-p", "--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
+        help="extra node parameter on top of config/*.yaml, e.g."
+        " sim_bridge_node:state_publish_every:=10 (the figures then measure that variant)",
+    )
+    parser.add_argument(
+        "--engines", nargs="+", default=["pybullet", "mujoco"], choices=("pybullet", "mujoco"),
+        help="physics engines to measure (the keys of the other engines are prefixed with its"
+        " name: mujoco_pipeline_rtf, mujoco_bare_rtf, mujoco_ratio)",
+    )
+    args = parser.parse_args()
+    extra: dict[str, dict[str, str]] = {}
+    for item in args.param:
+        node, _, rest = item.partition(":")
+        key, sep, value = rest.partition(":=")
+        if node not in NODE_MODULES or not key or not sep:
+            parser.error(f"-p {item!r}: expected NODE:NAME:=VALUE, NODE in {sorted(NODE_MODULES)}")
+        extra.setdefault(node, {})[key] = value
+
+    sim_yaml = yaml.safe_load((CONFIG_DIR / "sim_bridge.yaml").read_text())
+    sim = sim_yaml["sim_bridge_node"]["ros__parameters"]
+    dt = float(sim.get("dt", 0.002))
+    solver_iterations = int(sim.get("solver_iterations", 50))
+    gravity = float(sim.get("gravity", 9.81))
+    startup_time = float(sim.get("startup_time", BridgeSettings().startup_time))
+
+    record: dict[str, Any] = {}
+    for engine in args.engines:
+        figures = measure(engine, args, extra, dt, solver_iterations, gravity, startup_time)
+        if not math.isfinite(figures["pipeline_rtf"]):
+            raise RuntimeError(f"no stepping phase measured ({engine})")
+        prefix = "" if engine == "pybullet" else f"{engine}_"
+        record.update({f"{prefix}{key}": value for key, value in figures.items()})
+    record.update({
+        "model": args.model, "speed": args.speed, "steps": args.steps,
+        "extra_parameters": extra, "engines": args.engines,
+        "load_average_1min": round(os.getloadavg()[0], 2),
+    })
     print(json.dumps(record))
 
 
