@@ -63,9 +63,12 @@ def test_a_stopped_node_is_a_frozen_walk(
     """SIGSTOP of the bridge, or of the IK node, mid-walk: no progress, the walk is frozen.
 
     A stopped IK node sends no commands: the bridge waits, its reports go on, but neither its
-    clock nor its inputs advance (the planner plans ahead of sim time only).
+    clock nor its inputs advance (the planner plans ahead of sim time only). The walk is long
+    enough (10 steps, chunks needed up to about 5.8 s) that a stop seen late under load still
+    finds chunks the IK node has not solved.
     """
-    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4)
+    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4 if node == names.SIM_BRIDGE_NODE
+                       else 10)
     stopped: list[int] = []
 
     def stop() -> None:
@@ -75,7 +78,7 @@ def test_a_stopped_node_is_a_frozen_walk(
         time.sleep(8.0)  # the runner's idle (3 s) has passed by then
         os.kill(pid, signal.SIGCONT)
 
-    thread = _at_sim_time(ros_env, 1.5, stop)
+    thread = _at_sim_time(ros_env, 1.0, stop)
     result = run_walk(specs, ros_env, tmp_path / "logs", idle=3.0, timeout=180.0)
     thread.join(30.0)
     assert stopped
