@@ -20,7 +20,7 @@ from types import TracebackType
 import numpy as np
 
 from cipm_core.constants import GRAVITY, PHYSICS_DT
-from cipm_core.errors import ParameterError
+from cipm_core.errors import ParameterError, SimulationError
 from cipm_core.rotations import roll_pitch_yaw
 from cipm_core.types import FloatArray
 from cipm_sim_bridge.imu import ImuSample
@@ -310,6 +310,26 @@ class Observation:
     def total_contact_force_in_world(self) -> FloatArray:
         """Sum of the ground reaction forces on both feet, shape (3,) [N]."""
         return self.left_foot_force_in_world + self.right_foot_force_in_world
+
+
+def check_joint_vector(
+    name: str, values: FloatArray | None, joint_names: tuple[str, ...]
+) -> FloatArray:
+    """``values`` as a float array of one finite value per joint, in ``joint_names`` order.
+
+    Raises:
+        SimulationError: Another shape, or a NaN or inf, naming ``name`` and the joint order.
+    """
+    array = np.asarray(values, dtype=np.float64)
+    n = len(joint_names)
+    if array.shape != (n,):
+        raise SimulationError(
+            f"{name} has shape {array.shape}; expected ({n},) in the order"
+            f" {', '.join(joint_names)}"
+        )
+    if not np.isfinite(array).all():
+        raise SimulationError(f"{name} contains NaN or inf: {array}")
+    return array
 
 
 class Backend(abc.ABC):

@@ -92,7 +92,13 @@ from cipm_core.errors import CipmError, SimulationError
 from cipm_core.robot.description import JOINT_NAMES, default_urdf_path, load_robot_description
 from cipm_core.rotations import quaternion_from_matrix
 from cipm_core.types import FloatArray
-from cipm_sim_bridge.backend import Backend, JointCommand, Observation, SimulationConfig
+from cipm_sim_bridge.backend import (
+    Backend,
+    JointCommand,
+    Observation,
+    SimulationConfig,
+    check_joint_vector,
+)
 
 # Tolerances of reset's standing check: soles parallel to the ground and at the same height.
 _FLAT_FOOT_TOLERANCE = math.radians(1.0)  # [rad]
@@ -412,18 +418,6 @@ class MujocoBackend(Backend):
         if self._closed:
             raise SimulationError("the backend is closed; create a new one")
 
-    def _check_joint_vector(self, name: str, values: FloatArray | None) -> FloatArray:
-        array = np.asarray(values, dtype=np.float64)
-        n = len(self._joint_names)
-        if array.shape != (n,):
-            raise SimulationError(
-                f"{name} has shape {array.shape}; expected ({n},) in the order"
-                f" {', '.join(self._joint_names)}"
-            )
-        if not np.isfinite(array).all():
-            raise SimulationError(f"{name} contains NaN or inf: {array}")
-        return array
-
     def reset(
         self,
         joint_positions: FloatArray,
@@ -446,7 +440,7 @@ class MujocoBackend(Backend):
                 not give flat soles at one height.
         """
         self._require_open()
-        q = self._check_joint_vector("joint_positions", joint_positions)
+        q = check_joint_vector("joint_positions", joint_positions, self._joint_names)
         x, y = (float(v) for v in base_xy_in_world)
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(base_yaw)):
             raise SimulationError(f"base pose ({x}, {y}, yaw {base_yaw}) is not finite")
@@ -506,11 +500,11 @@ class MujocoBackend(Backend):
         self._require_open()
         if not self._is_reset:
             raise SimulationError("step() called before reset(); reset the robot first")
-        positions = self._check_joint_vector("command positions", command.positions)
+        positions = check_joint_vector("command positions", command.positions, self._joint_names)
         velocities = (
             None
             if command.velocities is None
-            else self._check_joint_vector("command velocities", command.velocities)
+            else check_joint_vector("command velocities", command.velocities, self._joint_names)
         )
         m, d, cfg = self._model, self._data, self._config
         q = d.qpos[self._qpos_adr]

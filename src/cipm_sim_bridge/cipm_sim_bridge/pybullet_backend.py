@@ -55,7 +55,13 @@ from cipm_core.errors import CipmError, SimulationError
 from cipm_core.robot.description import JOINT_NAMES, default_urdf_path
 from cipm_core.rotations import quaternion_from_matrix, quaternion_to_matrix
 from cipm_core.types import FloatArray
-from cipm_sim_bridge.backend import Backend, JointCommand, Observation, SimulationConfig
+from cipm_sim_bridge.backend import (
+    Backend,
+    JointCommand,
+    Observation,
+    SimulationConfig,
+    check_joint_vector,
+)
 
 # Tolerances of reset's standing check: soles parallel to the ground and at the same height.
 _FLAT_FOOT_TOLERANCE = math.radians(1.0)  # [rad]
@@ -372,18 +378,6 @@ class PyBulletBackend(Backend):
         if self._client < 0:
             raise SimulationError("the backend is closed; create a new one")
 
-    def _check_joint_vector(self, name: str, values: FloatArray | None) -> FloatArray:
-        array = np.asarray(values, dtype=np.float64)
-        n = len(self._joint_indices)
-        if array.shape != (n,):
-            raise SimulationError(
-                f"{name} has shape {array.shape}; expected ({n},) in the order"
-                f" {', '.join(self._joint_names)}"
-            )
-        if not np.isfinite(array).all():
-            raise SimulationError(f"{name} contains NaN or inf: {array}")
-        return array
-
     def reset(
         self,
         joint_positions: FloatArray,
@@ -406,7 +400,7 @@ class PyBulletBackend(Backend):
                 not give flat soles at one height.
         """
         self._require_open()
-        q = self._check_joint_vector("joint_positions", joint_positions)
+        q = check_joint_vector("joint_positions", joint_positions, self._joint_names)
         x, y = (float(v) for v in base_xy_in_world)
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(base_yaw)):
             raise SimulationError(f"base pose ({x}, {y}, yaw {base_yaw}) is not finite")
@@ -486,11 +480,11 @@ class PyBulletBackend(Backend):
         self._require_open()
         if not self._is_reset:
             raise SimulationError("step() called before reset(); reset the robot first")
-        positions = self._check_joint_vector("command positions", command.positions)
+        positions = check_joint_vector("command positions", command.positions, self._joint_names)
         velocities = (
             self._zero_velocities
             if command.velocities is None
-            else self._check_joint_vector("command velocities", command.velocities)
+            else check_joint_vector("command velocities", command.velocities, self._joint_names)
         )
         cid, robot = self._client, self._robot
         pybullet.setJointMotorControlArray(
