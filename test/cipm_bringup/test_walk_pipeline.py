@@ -1,10 +1,14 @@
 """The four nodes as processes on real DDS: topics, clock, joint states, energy, bad input, exit.
 
 One short CIPM walk (fast preset, 10 steps) is started once for the module; the tests run in
-file order while it walks, then stop it. A probe node records every /joint_states sample the
-simulator publishes, so the energy monitor's summary can be checked against an offline
-integration of the simulator's own torques, and injects malformed messages and
-invalid parameters, after which every node must still be running and finally exit 0 on SIGINT.
+file order while it walks, then stop it. The probe holds the lockstep simulation at
+``HOLD_TIME`` through the simulator's own pacing input (``/gait/feedback_stamp``, as a planner
+with its closed loop on does) until the tests that poke the live nodes are done, so the walk
+cannot end under them however fast or slow the machine runs it. The probe records every
+/joint_states sample the simulator publishes, so the energy monitor's summary can be checked
+against an offline integration of the simulator's own torques, and injects malformed messages
+and invalid parameters, after which every node must still be running and finally exit 0 on
+SIGINT.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from rclpy.parameter import Parameter
 from ros_harness import CONFIG_DIR, Probe
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from cipm_core.energy import MEASURES, EnergyConfig, integrate_offline
@@ -37,6 +42,7 @@ pytestmark = pytest.mark.slow
 
 STEPS = 10
 DT = 0.002
+HOLD_TIME = 1.5  # [s] sim time the walk waits at while the live nodes are poked
 
 
 @dataclass
@@ -50,6 +56,11 @@ class Pipeline:
     totals: list[Any]
     states: list[Any] = field(default_factory=list)
     exit_codes: dict[str, int] = field(default_factory=dict)
+    hold_until: list[float] = field(default_factory=lambda: [HOLD_TIME])
+
+    def release(self) -> None:
+        """Let the simulation walk on to the end (the held stamp moves past any walk)."""
+        self.hold_until[0] = 1.0e6
 
     def alive(self) -> bool:
         """Every node runs, but the simulator, which ends by itself (exit 0) after the walk."""
@@ -85,6 +96,19 @@ def pipeline(
     states = probe.collect(
         JointState, names.JOINT_STATES_TOPIC, qos_for(names.JOINT_STATES_TOPIC)
     )
+    hold_until = [HOLD_TIME]
+    hold = probe.node.create_publisher(
+        Header, names.FEEDBACK_STAMP_TOPIC, qos_for(names.FEEDBACK_STAMP_TOPIC)
+    )
+
+    def publish_hold() -> None:
+        # Again and again: a stamp sent before the simulator matched the probe is lost.
+        sec, nanosec = divmod(round(hold_until[0] * 1e9), 1_000_000_000)
+        msg = Header()
+        msg.stamp.sec, msg.stamp.nanosec = int(sec), int(nanosec)
+        hold.publish(msg)
+
+    probe.node.create_timer(0.2, publish_hold)
     group = ProcessGroup(ros_env, log_dir=tmp / "logs")
     summary = tmp / "energy.json"
     # The probe must match the simulator's /joint_states before the first sample (volatile
@@ -94,7 +118,7 @@ def pipeline(
         "cipm", "fast", CONFIG_DIR, steps=STEPS, summary_path=summary, extra_parameters=extra
     ):
         group.start(spec)
-    pipe = Pipeline(group, probe, summary, clock, totals, states)
+    pipe = Pipeline(group, probe, summary, clock, totals, states, hold_until=hold_until)
     try:
         yield pipe
     finally:
@@ -118,11 +142,13 @@ def test_every_documented_topic_exists_with_its_type(pipeline: Pipeline) -> None
 
 
 def test_clock_advances(pipeline: Pipeline) -> None:
-    """/clock moves forward once the walk runs."""
+    """/clock moves forward once the walk runs, never back, in many readings to the hold."""
     probe = pipeline.probe
-    probe.spin_until(lambda: pipeline.sim_time() > 0.7, 60.0, "the walk to start")
-    first = pipeline.sim_time()
-    probe.spin_until(lambda: pipeline.sim_time() > first + 0.2, 30.0, "/clock to advance")
+    probe.spin_until(lambda: pipeline.sim_time() >= HOLD_TIME, 60.0, "the walk to the hold")
+    times = [convert.time_msg_to_seconds(m.clock) for m in pipeline.clock]
+    assert all(b >= a for a, b in zip(times, times[1:], strict=False))
+    walking = {t for t in times if 0.0 < t <= HOLD_TIME}
+    assert min(walking) < HOLD_TIME - 0.5 and len(walking) >= 5, sorted(walking)
 
 
 def test_joint_states_carry_twelve_named_joints_with_efforts(pipeline: Pipeline) -> None:
@@ -253,6 +279,7 @@ def test_invalid_parameters_are_rejected_with_reasons(pipeline: Pipeline) -> Non
 def test_walk_finishes_and_every_node_exits_0_on_sigint(pipeline: Pipeline) -> None:
     """The simulator ends at the walk's end by itself (exit 0); SIGINT then ends the rest (0)."""
     probe = pipeline.probe
+    pipeline.release()
     bridge = pipeline.group.processes[names.SIM_BRIDGE_NODE]
     probe.spin_until(lambda: bridge.poll() is not None, 180.0, "the simulator's end")
     assert pipeline.group.exited() == {names.SIM_BRIDGE_NODE: 0}

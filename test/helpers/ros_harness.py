@@ -122,28 +122,65 @@ class Probe:
         self.node.create_subscription(msg_type, topic, received.append, qos)
         return received
 
-    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 20.0) -> Any:
-        """Call a service and return its response (fails the test on timeout)."""
+    def call(
+        self,
+        srv_type: Any,
+        name: str,
+        request: Any,
+        timeout: float = 30.0,
+        resend_every: float | None = None,
+    ) -> Any:
+        """Call a service and return its response (fails the test on timeout).
+
+        Fast DDS drops a response when the client's response reader has not matched the
+        server's writer within 100 ms of the reply (rmw_fastrtps: "client will not receive
+        response"), which a loaded machine can exceed right after discovery. For a request
+        whose repetition changes nothing (``resend_every``), the call sends it again at that
+        period [s] until one answer arrives or ``timeout`` [s] has passed.
+        """
         client = self.node.create_client(srv_type, name)
+        deadline = time.monotonic() + timeout
         self.spin_until(lambda: client.service_is_ready(), timeout, f"service {name}")
-        future = client.call_async(request)
-        self.spin_until(future.done, timeout, f"response of {name}")
-        self.node.destroy_client(client)
-        return future.result()
+        try:
+            while True:
+                future = client.call_async(request)
+                period = deadline - time.monotonic()
+                if resend_every is not None:
+                    period = min(period, resend_every)
+                self._spin_until_or(future.done, period)
+                if future.done():
+                    return future.result()
+                client.remove_pending_request(future)
+                if time.monotonic() >= deadline:
+                    pytest.fail(f"timed out after {timeout} s waiting for response of {name}")
+        finally:
+            self.node.destroy_client(client)
+
+    def _spin_until_or(self, condition: Callable[[], bool], duration: float) -> None:
+        """Spin until ``condition()`` is true or ``duration`` wall seconds have passed."""
+        end = time.monotonic() + duration
+        while not condition() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
 
     def set_parameters(self, node_name: str, parameters: list[Any]) -> list[Any]:
         """Set parameters of a remote node through its rcl_interfaces/SetParameters service."""
         from rcl_interfaces.srv import SetParameters
 
         request = SetParameters.Request(parameters=[p.to_parameter_msg() for p in parameters])
-        return list(self.call(SetParameters, f"/{node_name}/set_parameters", request).results)
+        response = self.call(
+            SetParameters, f"/{node_name}/set_parameters", request, resend_every=5.0
+        )
+        return list(response.results)
 
     def get_parameters(self, node_name: str, names: list[str]) -> list[Any]:
         """Read parameter values of a remote node (rcl_interfaces/GetParameters)."""
         from rcl_interfaces.srv import GetParameters
 
         request = GetParameters.Request(names=names)
-        return list(self.call(GetParameters, f"/{node_name}/get_parameters", request).values)
+        response = self.call(
+            GetParameters, f"/{node_name}/get_parameters", request, resend_every=5.0
+        )
+        return list(response.values)
 
     def close(self) -> None:
         """Destroy the node and shut the context down."""
