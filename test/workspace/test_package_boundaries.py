@@ -364,28 +364,73 @@ def test_simulator_modules_load_without_rclpy(module: str) -> None:
     assert result.returncode == 0, result.stderr
 
 
-def test_every_module_imports_first_in_a_fresh_interpreter() -> None:
-    """Each library module can be the first one imported (no circular import by entry point)."""
-    import subprocess
-    import sys
+def _third_party_imports(packages: tuple[str, ...]) -> list[str]:
+    """Every module path outside the project that the packages' modules import absolutely."""
+    found: set[str] = set()
+    for package in packages:
+        for path in sources(package):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                names = (
+                    [a.name for a in node.names] if isinstance(node, ast.Import)
+                    else [node.module] if isinstance(node, ast.ImportFrom)
+                    and node.module and not node.level else []
+                )
+                found.update(n for n in names if n.split(".")[0] not in PACKAGES)
+    return sorted(found)
 
+
+# A fork server: the parent loads the third-party modules once, then each project module is
+# imported first in a forked child, whose sys.modules holds no project module.
+_FIRST_IMPORT = """
+import importlib, os, sys
+preload, modules = sys.argv[1].split(","), sys.argv[2].split(",")
+for name in preload:
+    try:
+        importlib.import_module(name)
+    except ImportError:
+        pass  # an optional import the module itself guards
+project = set(sys.argv[3].split(","))
+loaded = sorted(m for m in sys.modules if m.split(".")[0] in project)
+assert not loaded, loaded
+bad = []
+for module in modules:
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        try:
+            importlib.import_module(module)
+        except BaseException as error:
+            os.write(write, f"{type(error).__name__}: {error}".encode())
+            os._exit(1)
+        os._exit(0)
+    os.close(write)
+    with os.fdopen(read) as pipe:
+        message = pipe.read()
+    _, status = os.waitpid(pid, 0)
+    if status != 0:
+        bad.append((module, message or f"wait status {status}"))
+print(bad)
+sys.exit(1 if bad else 0)
+"""
+
+
+def test_every_module_imports_first_in_a_fresh_interpreter() -> None:
+    """Each library module can be the first project module imported (no circular import).
+
+    The third-party modules the packages import are loaded once before the fork: they
+    cannot hide an import order between the project's own modules.
+    """
+    packages = ("cipm_core", "cipm_msgs_py", "cipm_planner", "cipm_sim_bridge")
     modules = sorted(
         ".".join(path.relative_to(SRC / package).with_suffix("").parts)
-        for package in ("cipm_core", "cipm_msgs_py", "cipm_planner", "cipm_sim_bridge")
+        for package in packages
         for path in (SRC / package / package).rglob("*.py")
         if path.name != "__init__.py"
     )
-    script = (
-        "import importlib, subprocess, sys\n"
-        "bad = []\n"
-        "for m in sys.argv[1:]:\n"
-        "    r = subprocess.run([sys.executable, '-c', f'import {m}'], capture_output=True,"
-        " text=True)\n"
-        "    if r.returncode: bad.append((m, r.stderr.strip().splitlines()[-1]))\n"
-        "print(bad)\n"
-        "sys.exit(1 if bad else 0)\n"
-    )
     result = subprocess.run(
-        [sys.executable, "-c", script, *modules], capture_output=True, text=True, timeout=600
+        [sys.executable, "-c", _FIRST_IMPORT, ",".join(_third_party_imports(packages)),
+         ",".join(modules), ",".join(PACKAGES)],
+        capture_output=True, text=True, timeout=600,
     )
     assert result.returncode == 0, result.stdout + result.stderr
