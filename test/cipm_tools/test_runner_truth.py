@@ -11,10 +11,14 @@ import os
 import signal
 import threading
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_harness import CONFIG_DIR
+from sensor_msgs.msg import JointState
 
 from cipm_msgs_py import names
 from cipm_tools.clock import ClockFollower
@@ -42,18 +46,44 @@ def _child(name: str, timeout: float = 60.0) -> int:
     raise AssertionError(f"no child process {name}")
 
 
-def _at_sim_time(env: dict[str, str], when: float, action: object) -> threading.Thread:
-    """Run ``action()`` in a thread once /clock passes ``when``."""
+# The bridge waits for the trigger's /joint_states subscription (and the energy monitor's)
+# before its clock jumps, so the trigger has matched the bridge before the walk starts however
+# loaded the machine is.
+GATED = {names.SIM_BRIDGE_NODE: {"min_state_subscribers": 2}}
+
+
+@contextmanager
+def at_sim_time(env: dict[str, str], when: float, action: Callable[[], None]
+                ) -> Iterator[list[float]]:
+    """Run ``action()`` in a thread once /clock passes ``when``, during the ``with`` only.
+
+    Yields the list the sim time of the action is appended to. Leaving the block cancels a
+    trigger that has not fired and waits for the thread: a late one never acts on a later
+    test's walk.
+    """
+    cancel = threading.Event()
+    fired: list[float] = []
+
     def run() -> None:
         with ClockFollower(env, "truth_probe") as clock:
-            deadline = time.monotonic() + 120.0
-            while not clock.latest_time >= when and time.monotonic() < deadline:
+            clock.node.create_subscription(
+                JointState, names.JOINT_STATES_TOPIC, lambda _msg: None,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+            )
+            while not clock.latest_time >= when:
+                if cancel.is_set():
+                    return
                 clock.spin(0.05)
-        action()  # type: ignore[operator]
+            fired.append(clock.latest_time)
+        action()
 
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
-    return thread
+    try:
+        yield fired
+    finally:
+        cancel.set()
+        thread.join()
 
 
 @pytest.mark.parametrize("node", [names.SIM_BRIDGE_NODE, names.IK_NODE])
@@ -68,7 +98,7 @@ def test_a_stopped_node_is_a_frozen_walk(
     finds chunks the IK node has not solved.
     """
     specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4 if node == names.SIM_BRIDGE_NODE
-                       else 10)
+                       else 10, extra_parameters=GATED)
     stopped: list[int] = []
 
     def stop() -> None:
@@ -78,10 +108,9 @@ def test_a_stopped_node_is_a_frozen_walk(
         time.sleep(8.0)  # the runner's idle (3 s) has passed by then
         os.kill(pid, signal.SIGCONT)
 
-    thread = _at_sim_time(ros_env, 1.0, stop)
-    result = run_walk(specs, ros_env, tmp_path / "logs", idle=3.0, timeout=180.0)
-    thread.join(30.0)
-    assert stopped
+    with at_sim_time(ros_env, 1.0, stop) as fired:
+        result = run_walk(specs, ros_env, tmp_path / "logs", idle=3.0, timeout=180.0)
+    assert fired and stopped
     assert not result.ok
     assert "no progress for 3.0 s" in result.reason, result.reason
     assert result.incomplete.startswith("froze at sim time"), result.incomplete
@@ -96,10 +125,11 @@ def test_a_killed_node_is_named_with_its_exit_code(
 
     A killed simulator ends the walk as a failure too (its clock stops with it).
     """
-    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4)
-    thread = _at_sim_time(ros_env, 1.5, lambda: os.kill(_child(node), signal.SIGKILL))
-    result = run_walk(specs, ros_env, tmp_path / "logs", idle=3.0, timeout=180.0)
-    thread.join(30.0)
+    specs = walk_specs("cipm", "fast", CONFIG_DIR, steps=4, extra_parameters=GATED)
+    kill = lambda: os.kill(_child(node), signal.SIGKILL)  # noqa: E731
+    with at_sim_time(ros_env, 1.5, kill) as fired:
+        result = run_walk(specs, ros_env, tmp_path / "logs", idle=3.0, timeout=180.0)
+    assert fired
     assert not result.ok
     assert result.early_exits == {node: -9}
     failure = result.failure()
