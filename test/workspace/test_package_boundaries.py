@@ -352,6 +352,23 @@ def test_pure_library_loads_without_rclpy() -> None:
 
 
 @pytest.mark.parametrize(
+    "module", ["cipm_sim_bridge.sim_bridge_node", "cipm_sim_bridge.energy_monitor_node"]
+)
+def test_nodes_without_a_planner_load_no_pendulum_model(module: str) -> None:
+    """The simulator and the energy monitor read walks but plan none: no SciPy integrator."""
+    code = (
+        f"import sys, {module}\n"
+        "loaded = sorted(m for m in sys.modules if m in ('scipy.integrate',"
+        " 'cipm_core.gait.cipm', 'cipm_core.gait.ipm', 'cipm_core.gait.pattern'))\n"
+        "assert not loaded, loaded\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+
+
+@pytest.mark.parametrize(
     "module",
     ["cipm_sim_bridge.backend", "cipm_sim_bridge.pybullet_backend", "cipm_sim_bridge.stabilizer"],
 )
