@@ -39,7 +39,6 @@ import statistics
 import time
 
 import numpy as np
-from numpy.typing import NDArray
 
 from cipm_core.gait import (
     POINT_MASS_ONLY,
@@ -56,9 +55,9 @@ from cipm_core.gait.pattern import _STEADY_CACHE
 from cipm_core.gait.step_adjustment import MeasuredState, StepAdjuster, move_landing
 from cipm_core.gait.trajectory import SupportPhase
 from cipm_core.robot import RobotKinematics, load_robot_description
+from cipm_core.types import FloatArray
 from cipm_core.wholebody.feasibility import RobotFeasibility
 
-FloatArray = NDArray[np.float64]
 _EPS = 1e-9  # [-] tolerance, in samples, for phase ends on the dt grid (the planner's)
 _RATE = np.arange(1.0, 6.0)  # d t^k / dt = k t^(k-1), k = 1..5
 _ACCELERATION = _RATE[1:] * _RATE[:-1]  # k (k - 1), k = 2..5
