@@ -19,3 +19,5 @@ energy_monitor_node:
     drain_timeout: 3.0         # [s] wall clock, at shutdown
     batch_wait: 0.01           # [s] wall clock: longest a sample waits before its batch is
                                # integrated (batch timer); 0 = integrate each on arrival
+    reference_wait: 2.0        # [s] wall clock: longest a sample no /gait/reference chunk
+                               # covers yet waits for its chunk (the phase split); 0 = none

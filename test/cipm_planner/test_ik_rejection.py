@@ -60,7 +60,8 @@ def test_a_rejected_step_is_replanned_and_the_walk_ends(
     try:
         for spec in specs:
             group.start(spec)
-        while not clock.latest_time >= 1.2:  # NaN before the first /clock
+        # The one command must reach the planner: its reader matched before it is sent.
+        while not (clock.latest_time >= 1.2 and cmd_vel.get_subscription_count() > 0):
             assert time.monotonic() < deadline, "the walk never reached 1.2 s"
             clock.spin(0.05)
         command = Twist()
@@ -103,7 +104,8 @@ def test_a_command_the_robot_cannot_walk_is_refused_by_the_planner(
     try:
         for spec in specs:
             group.start(spec)
-        while not clock.latest_time >= 1.2:
+        # The one command must reach the planner: its reader matched before it is sent.
+        while not (clock.latest_time >= 1.2 and cmd_vel.get_subscription_count() > 0):
             assert time.monotonic() < deadline, "the walk never reached 1.2 s"
             clock.spin(0.05)
         command = Twist()

@@ -217,6 +217,74 @@ def test_phase_split_follows_the_planned_feet(
     assert phases["unknown"] == 0.0
 
 
+def test_samples_before_their_chunk_wait_for_it(
+    started: tuple[Any, list[Any], Path], probe: Probe, nodes: ProcessGroup
+) -> None:
+    """Samples that arrive before their chunk are split by the chunk, not by arrival order."""
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from cipm_msgs_py.arrays import LEFT_FOOT, ReferenceChunk
+
+    pub, totals, summary = started
+    n = 200
+    position = np.zeros((n, 4, 3))
+    position[50:150, LEFT_FOOT, 2] = 0.02  # left foot in the air: right single support
+    chunk = ReferenceChunk(1.0, DT * np.arange(n), position, np.zeros_like(position),
+                           np.zeros_like(position))
+    reference = probe.node.create_publisher(
+        MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, qos_for(names.GAIT_REFERENCE_TOPIC)
+    )
+    probe.spin_until(lambda: reference.get_subscription_count() > 0, 30.0, "monitor reader")
+    probe.spin_for(0.5)  # the monitor's graph knows the planner-to-be
+    rng = np.random.default_rng(7)
+    _publish(pub, chunk.times, rng.normal(size=(n, 12)), rng.normal(size=(n, 12)))
+    probe.spin_for(0.5)
+    assert not totals or _total(totals[-1])["samples"] == "0"  # all wait for the chunk
+    reference.publish(convert.reference_chunk_to_msg(chunk))
+    probe.spin_until(lambda: bool(totals) and _total(totals[-1])["samples"] == str(n), 20.0)
+    assert nodes.processes[names.ENERGY_MONITOR_NODE].stop() == 0
+    phases = json.loads(summary.read_text())["phase_duration_s"]
+    assert phases["single"] == pytest.approx(100 * DT)
+    assert phases["double"] == pytest.approx(99 * DT)
+    assert phases["unknown"] == 0.0
+
+
+def test_samples_no_chunk_covers_are_integrated_after_the_wait(
+    nodes: ProcessGroup, probe: Probe, tmp_path: Path
+) -> None:
+    """Samples no chunk covers wait reference_wait once, then take the support-phase rule.
+
+    A planner (a /gait/reference publisher) is there but plans none of them: after the wait
+    they count as unknown (no /gait/support_phase message either), and the log says so once.
+    """
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    summary = tmp_path / "energy.json"
+    nodes.start(_monitor(summary, reference_wait=0.5))
+    pub = probe.node.create_publisher(
+        JointState, names.JOINT_STATES_TOPIC, qos_for(names.JOINT_STATES_TOPIC)
+    )
+    reference = probe.node.create_publisher(
+        MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, qos_for(names.GAIT_REFERENCE_TOPIC)
+    )
+    totals = probe.collect(
+        DiagnosticArray, names.ENERGY_TOTALS_TOPIC, qos_for(names.ENERGY_TOTALS_TOPIC)
+    )
+    probe.spin_until(
+        lambda: pub.get_subscription_count() > 0 and reference.get_subscription_count() > 0,
+        30.0, "monitor subscriptions",
+    )
+    probe.spin_for(0.5)  # the monitor's graph knows the reference publisher
+    times, velocities, efforts = _record(200)
+    _publish(pub, times, velocities, efforts)
+    probe.spin_until(lambda: bool(totals) and _total(totals[-1])["samples"] == "200", 20.0)
+    assert nodes.processes[names.ENERGY_MONITOR_NODE].stop() == 0
+    phases = json.loads(summary.read_text())["phase_duration_s"]
+    assert phases["unknown"] == pytest.approx(199 * DT)
+    log = nodes.processes[names.ENERGY_MONITOR_NODE].log_text()
+    assert log.count("(reference_wait)") == 1, log
+
+
 def test_bad_messages_inside_a_drained_burst_are_rejected_alone(
     started: tuple[Any, list[Any], Path], probe: Probe, nodes: ProcessGroup
 ) -> None:

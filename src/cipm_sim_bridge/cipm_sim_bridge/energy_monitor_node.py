@@ -23,9 +23,12 @@ a sample is looked up by its stamp in the planned feet of the /gait/reference ch
 feet, a foot on its toe or heel edge supports, a foot off the ground or moving swings, with
 flat feet the flat-foot rule; the same rule and code as the simulator's stabiliser,
 :class:`cipm_core.gait.trajectory.SupportPhaseTimeline`), so the split is exact and the same
-in every run, for the heel-toe gait too. A sample no chunk covers takes the last
-/gait/support_phase message received before it (the planner's phase, on change, so exact
-only up to the delivery latency), and is ``unknown`` before any.
+in every run, for the heel-toe gait too. The chunks reach the monitor on another path than
+the samples, so a sample no chunk covers yet waits for its chunk (at most ``reference_wait``
+wall seconds, while a planner publishes chunks): the split does not depend on which message
+came first. A sample still uncovered takes the last /gait/support_phase message received
+before it (the planner's phase, on change, so exact only up to the delivery latency), and is
+``unknown`` before any.
 
 The walk's end: once the planner has announced that its walk is planned to its stop and the
 latest reference chunk ends at rest, a sample stamped after that chunk's end is the robot
@@ -122,6 +125,12 @@ class MonitorSettings:
             callback only appends. The totals do not depend on it.
         urdf_path: URDF whose total mass is the robot mass of the cost of transport; empty
             for the project's own (read at start-up).
+        reference_wait: Longest a /joint_states sample that no /gait/reference chunk covers
+            yet waits for the chunk that does, while a planner publishes them (wall clock)
+            [s], >= 0; 0 never waits. The chunks take another path than the samples (planner
+            -> monitor, not planner -> IK -> simulator -> monitor), so one can come late, for
+            instance to a monitor that matched the planner after the walk began. A sample
+            still uncovered after the wait takes the /gait/support_phase rule.
     """
 
     summary_path: str = ""
@@ -131,6 +140,7 @@ class MonitorSettings:
     drain_timeout: float = 3.0  # [s] wall clock
     batch_wait: float = 0.01  # [s] wall clock, ~15 samples at 1500 steps/s
     urdf_path: str = ""
+    reference_wait: float = 2.0  # [s] wall clock
 
     def __post_init__(self) -> None:
         if self.publish_every < 1:
@@ -139,8 +149,10 @@ class MonitorSettings:
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0.0:
                 raise ParameterError(f"{name} = {value} s; it must be finite and > 0")
-        if not math.isfinite(self.batch_wait) or self.batch_wait < 0.0:
-            raise ParameterError(f"batch_wait = {self.batch_wait} s; it must be finite and >= 0")
+        for name in ("batch_wait", "reference_wait"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise ParameterError(f"{name} = {value} s; it must be finite and >= 0")
 
 
 ENERGY_RANGES = {
@@ -160,6 +172,7 @@ MONITOR_RANGES = {
     "drain_quiet_time": (0.01, 60.0),
     "drain_timeout": (0.01, 600.0),
     "batch_wait": (0.0, 1.0),
+    "reference_wait": (0.0, 60.0),
 }
 
 
@@ -288,6 +301,7 @@ class EnergyMonitorNode(Node):
         self._phase = PHASE_UNKNOWN
         self._planned_phases = SupportPhaseTimeline()
         self._planned_from = math.inf  # [s] first time the reference chunks cover
+        self._plan_wait_since = math.nan  # [s] monotonic: a sample waits for its chunk since
         self._late_start_checked = False
         self._first_sample_time = math.nan  # [s] first sample this monitor integrated
         self._plan_end = -math.inf  # [s] latest end of the reference chunks
@@ -373,7 +387,7 @@ class EnergyMonitorNode(Node):
             settings.idle_publish_period, self._on_idle_timer, clock=steady
         )
         self._batch_timer = (
-            self.create_timer(settings.batch_wait, self.integrate_pending, clock=steady)
+            self.create_timer(settings.batch_wait, self._integrate_planned, clock=steady)
             if settings.batch_wait > 0.0
             else None
         )
@@ -398,15 +412,60 @@ class EnergyMonitorNode(Node):
         self._received += 1
         self._pending.append((msg, self._phase))
         if self.settings.batch_wait == 0.0 or len(self._pending) >= _MAX_BATCH:
-            self.integrate_pending()
+            self._integrate_planned()
 
-    def integrate_pending(self) -> None:
+    def _integrate_planned(self) -> None:
+        """:meth:`integrate_pending` up to the first sample still waiting for its chunk."""
+        self.integrate_pending(wait_for_plan=True)
+
+    def _waits_for_plan(self, time_s: float) -> bool:
+        """Whether a sample no chunk covers yet waits (``reference_wait``) for its chunk.
+
+        The wait is counted from the first uncovered sample until a sample is covered again:
+        after it, the uncovered samples that follow do not wait once more.
+        """
+        wait = self.settings.reference_wait
+        since = self._plan_wait_since  # NaN: no wait yet; -inf: this gap's wait is over
+        if wait <= 0.0 or since == -math.inf:
+            return False
+        now = time.monotonic()
+        if math.isnan(since):
+            if self.count_publishers(names.GAIT_REFERENCE_TOPIC) == 0:
+                return False
+            self._plan_wait_since = now
+            return True
+        if now - since < wait:
+            return True
+        self._plan_wait_since = -math.inf
+        self.get_logger().warning(
+            f"no /gait/reference chunk covers the sample at {time_s:.3f} s after"
+            f" {wait:.1f} s (reference_wait): it takes the /gait/support_phase message"
+        )
+        return False  # (the wait for this gap is over: said once, below)
+        if self.count_publishers(names.GAIT_REFERENCE_TOPIC) == 0:
+            return False
+        if math.isnan(since):
+            self._plan_wait_since = since = now
+        if now - since < wait:
+            return True
+        self.get_logger().warning(
+            f"no /gait/reference chunk covers the sample at {time_s:.3f} s after"
+            f" {wait:.1f} s (reference_wait): it takes the /gait/support_phase message"
+        )
+        return False
+
+    def integrate_pending(self, wait_for_plan: bool = False) -> None:
         """Integrate the pending /joint_states messages in one ``add_samples`` call.
 
         Each message is checked on its own, so a bad one is rejected and counted alone and
         never takes the rest of the batch with it; the totals are those of integrating the
         messages one by one. Publishes the totals when ``publish_every`` accepted samples
         have not been published yet.
+
+        Args:
+            wait_for_plan: Stop at the first sample that no reference chunk covers yet and
+                keep it and the later ones pending, for at most ``reference_wait`` (the
+                batch and idle timers); otherwise integrate everything (a reset, a summary).
         """
         if not self._pending:
             return
@@ -422,10 +481,18 @@ class EnergyMonitorNode(Node):
         fast = self._wire.decode_batch([message for message, _ in batch])
         stamps = (fast.sec * 1_000_000_000 + fast.nanosec) / 1_000_000_000  # nearest doubles
         k = 0
-        for (message, phase_message), read in zip(batch, fast.read, strict=True):
+        for index, ((message, phase_message), read) in enumerate(
+            zip(batch, fast.read, strict=True)
+        ):
             if read:
                 time_s, velocity, effort = float(stamps[k]), fast.velocity[k], fast.effort[k]
                 k += 1
+                if self._covered(time_s):
+                    self._plan_wait_since = math.nan  # the plan has caught up
+                elif (wait_for_plan and time_s <= walk_end + 1e-9
+                        and self._waits_for_plan(time_s)):
+                    self._pending[:0] = batch[index:]
+                    break
             else:
                 try:
                     sample = convert.joint_state_from_msg(
@@ -508,16 +575,21 @@ class EnergyMonitorNode(Node):
         del msg  # the end is the latest reference chunk's (walk_end)
         self._walk_planned = True
 
+    def _covered(self, sample_time: float) -> bool:
+        """Whether the reference chunks received so far plan the sample time [s]."""
+        return (self._planned_from - 1e-9 <= sample_time
+                and self._planned_phases.covers(sample_time))
+
     def _phase_at(self, sample_time: float, phase_message: int) -> int:
         """Planned phase at a sample time [s]; else the phase message current at its arrival."""
-        if self._planned_from - 1e-9 <= sample_time and self._planned_phases.covers(sample_time):
+        if self._covered(sample_time):
             phase = self._planned_phases.at(sample_time)
             self._planned_phases.discard_before(sample_time)
             return phase
         return phase_message
 
     def _on_idle_timer(self) -> None:
-        self.integrate_pending()
+        self._integrate_planned()
         # Until its first sample, a monitor says every idle period that it is there and has
         # integrated nothing (stamp 0): a simulator paced by an earlier monitor that died
         # then counts from now instead of waiting for that monitor's stamp for ever.
