@@ -94,12 +94,32 @@ def test_config_walks_grid_and_speeds(tmp_path: Path) -> None:
         ({"heel_toe": {"toe_off_before": 0.0}}, "toe_off_before"),
         ({"heel_toe": {"toe_angle": 10}}, "unknown heel_toe keys"),
         ({"heel_toe": {"toe_off_angle_deg": 0, "heel_strike_angle_deg": 0}}, "heel_toe"),
+        ({"engine": "ode"}, "engine"),
+        ({"solver_iterations": 0}, "solver_iterations"),
+        ({"solver_iterations": 2.5}, "solver_iterations"),
     ],
 )
 def test_bad_config_rejected(data: dict[str, object], match: str) -> None:
     """Each invalid config raises ParameterError naming what is wrong."""
     with pytest.raises(ParameterError, match=match):
         config_from_mapping(data)
+
+
+def test_engine_and_solver_reach_every_simulated_walk() -> None:
+    """The engine and solver_iterations set the cases', the sweeps' and the bridge's simulator."""
+    from cipm_sim_bridge.backend import SimulationConfig, heel_toe_simulation
+    from cipm_tools.experiment import build_parser
+
+    default = config_from_mapping({})
+    assert default.simulation(True) is None and default.simulation(False) is None
+    assert default.bridge_parameters() == {}
+    config = config_from_mapping({"engine": "mujoco", "solver_iterations": 200})
+    flat = SimulationConfig(engine="mujoco", solver_iterations=200)
+    assert config.simulation(True) == flat
+    assert config.simulation(False) == heel_toe_simulation(flat)
+    assert config.bridge_parameters() == {"engine": "mujoco", "solver_iterations": 200}
+    args = build_parser().parse_args(["--engine", "mujoco", "--solver-iterations", "100"])
+    assert (args.engine, args.solver_iterations) == ("mujoco", 100)
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,8 @@
 Usage::
 
     python -m cipm_tools.experiment [CONFIG.yaml|CONFIG.json] [--out DIR]
-        [--pipeline ros|offline] [--steps N] [--no-sweep] [--no-fig4]
+        [--pipeline ros|offline] [--steps N] [--engine pybullet|mujoco]
+        [--solver-iterations N] [--no-sweep] [--no-fig4]
         [--workers N | --scheduler ADDRESS]
 
 Without a config file it runs the paper's experiment (:data:`PAPER_CONFIG`): CIPM, LIPM and
@@ -55,6 +56,8 @@ Config keys (all optional; JSON, or YAML with the same structure)::
     timeout: 600                 # [s] wall-clock limit of one ros run
     workers: null                # sweep walks: local Dask workers (0 serial; null one per core)
     scheduler: null              # or a Dask scheduler's address, e.g. tcp://host:8786
+    engine: pybullet             # physics engine of every simulated walk (or mujoco)
+    solver_iterations: null      # contact solver iterations (null: the engine's default, 50)
 """
 
 from __future__ import annotations
@@ -109,6 +112,7 @@ from cipm_core.wholebody.feasibility import KNEE_MARGIN_DEG
 from cipm_msgs_py import names
 from cipm_msgs_py.arrays import ReferenceChunk, seconds_to_sec_nanosec
 from cipm_msgs_py.fastcdr import reference_chunk_to_cdr
+from cipm_sim_bridge.backend import ENGINES, SimulationConfig, heel_toe_simulation
 from cipm_tools import runner
 from cipm_tools.bagio import BagWriter, jazzy_typestore
 from cipm_tools.clock import ClockFollower
@@ -185,6 +189,10 @@ class ExperimentConfig:
             process; None one per core (:func:`cipm_tools.distributed.default_workers`).
         scheduler: Address of a Dask scheduler for the sweeps' walks instead (``workers``
             must then be None).
+        engine: Physics engine of every simulated walk, the cases' and the sweeps'
+            (:data:`cipm_sim_bridge.backend.ENGINES`).
+        solver_iterations: Contact solver iterations per physics step of every simulated
+            walk; None for the simulator's default (``SimulationConfig``, the bridge YAML).
     """
 
     output_dir: str = "results/experiment"
@@ -203,6 +211,8 @@ class ExperimentConfig:
     timeout: float = 600.0  # [s]
     workers: int | None = None
     scheduler: str | None = None
+    engine: str = ENGINES[0]
+    solver_iterations: int | None = None
 
     def __post_init__(self) -> None:
         if self.pipeline not in PIPELINES:
@@ -237,6 +247,37 @@ class ExperimentConfig:
         if not (self.timeout > 0.0 and math.isfinite(self.timeout)):
             raise ParameterError(f"timeout {self.timeout} s must be finite and > 0")
         WalkExecutor(self.workers, self.scheduler)  # checks both (starts nothing)
+        self.simulation(flat_feet=True)  # checks engine and solver_iterations
+
+    def simulation(self, flat_feet: bool) -> SimulationConfig | None:
+        """The simulator settings of a walk with flat or pitched feet; None: the defaults.
+
+        None keeps the offline walks on the defaults they choose themselves (for pitched feet
+        those of :func:`~cipm_sim_bridge.backend.heel_toe_simulation`).
+
+        Raises:
+            ParameterError: An unknown engine or a solver iteration count below 1.
+        """
+        if self.engine == ENGINES[0] and self.solver_iterations is None:
+            return None
+        iterations = self.solver_iterations
+        if iterations is not None and (
+            isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1
+        ):
+            raise ParameterError(f"solver_iterations {iterations!r} must be an integer >= 1")
+        base = SimulationConfig(engine=self.engine)
+        if iterations is not None:
+            base = replace(base, solver_iterations=iterations)
+        return base if flat_feet else heel_toe_simulation(base)
+
+    def bridge_parameters(self) -> dict[str, Any]:
+        """The sim_bridge_node parameters that set this config's engine and solver."""
+        parameters: dict[str, Any] = {}
+        if self.engine != ENGINES[0]:
+            parameters["engine"] = self.engine
+        if self.solver_iterations is not None:
+            parameters["solver_iterations"] = self.solver_iterations
+        return parameters
 
     def executor(self) -> WalkExecutor:
         """The executor of the sweeps' walks (nothing started until it maps)."""
@@ -609,8 +650,11 @@ def run_offline_case(
     bag: Path,
     meta: Mapping[str, str],
     foot_rotation: FootRotationParameters | None = None,
+    simulation: SimulationConfig | None = None,
 ) -> tuple[bool, str]:
     """Plan, simulate (no ROS) and write the bag of one case.
+
+    ``simulation``: the simulator settings (None: the defaults of the walk's feet).
 
     Returns:
         (completed, message).
@@ -620,7 +664,8 @@ def run_offline_case(
     )
     result = run_planned_walk(
         plan_walk(gait, model_parameters(model, size), foot_rotation=foot_rotation,
-                  feasibility=POINT_MASS_ONLY)
+                  feasibility=POINT_MASS_ONLY),
+        simulation,
     )
     write_walk_bag(result, bag, meta)
     s = result.summary
@@ -642,8 +687,11 @@ def run_ros_case(
     timeout: float,
     progress: Callable[[str], None] | None = None,
     foot_rotation: FootRotationParameters | None = None,
+    bridge_parameters: Mapping[str, Any] | None = None,
 ) -> tuple[bool, str]:
     """Run one case through the four-node pipeline with the recorder.
+
+    ``bridge_parameters``: more sim_bridge_node parameters (the engine, the solver).
 
     ``progress`` receives a progress bar line at every 10 % of the planned sim time.
 
@@ -706,6 +754,7 @@ def run_ros_case(
                 names.SIM_BRIDGE_NODE: {
                     "startup_wait": _STARTUP_WAIT,
                     "min_state_subscribers": 2,
+                    **(bridge_parameters or {}),
                 },
             },
         )
@@ -852,6 +901,7 @@ class SizeSweepWalk:
     gait: GaitParameters
     model: str
     size: float  # [m]
+    simulation: SimulationConfig | None = None
 
 
 def size_sweep_walk(task: SizeSweepWalk) -> tuple[float, str]:
@@ -864,7 +914,8 @@ def size_sweep_walk(task: SizeSweepWalk) -> tuple[float, str]:
     try:
         result = run_planned_walk(
             plan_walk(task.gait, model_parameters(task.model, task.size),
-                      feasibility=POINT_MASS_ONLY)
+                      feasibility=POINT_MASS_ONLY),
+            task.simulation,
         )
     except CipmError as err:
         return math.nan, str(err)
@@ -880,6 +931,7 @@ def simulated_sweep(
     kinematics: RobotKinematics,
     progress: Callable[[str], None],
     executor: WalkExecutor | None = None,
+    simulation: SimulationConfig | None = None,
 ) -> SizeSweep:
     """Time integral of |torque| of offline walks over h (LIPM) and r (CIPM).
 
@@ -898,7 +950,8 @@ def simulated_sweep(
         top = highest_feasible(gait, model, kinematics, loose).value
         grids[model] = sweep_grid(value, value - 0.02, max(top, value), points)
     tasks = [
-        SizeSweepWalk(gait, model, float(size)) for model, grid in grids.items() for size in grid
+        SizeSweepWalk(gait, model, float(size), simulation)
+        for model, grid in grids.items() for size in grid
     ]
     done = 0
 
@@ -1005,6 +1058,7 @@ class RotationSweepWalk:
     rotation: FootRotationParameters
     rule: FairnessRule
     urdf_text: str = field(repr=False)
+    simulation: SimulationConfig | None = None
 
 
 @dataclass(frozen=True)
@@ -1045,7 +1099,7 @@ def rotation_sweep_walk(task: RotationSweepWalk) -> RotationSweepOutcome:
         size, knee = choice.value, math.degrees(choice.knees.stance_knee_min)
         plan = plan_walk(task.gait, choice.parameters(), foot_rotation=task.rotation,
                          feasibility=POINT_MASS_ONLY)
-        result = run_planned_walk(plan)
+        result = run_planned_walk(plan, task.simulation)
     except CipmError as err:
         return RotationSweepOutcome(size, knee, None, str(err))
     torques = None if result.summary.fell else _walk_torques(result)
@@ -1087,7 +1141,8 @@ def rotation_sweep(
     models = ("lipm", "cipm")
     tasks = [
         RotationSweepWalk(
-            gait, model, rotation, replace(config.rule, foot_rotation=rotation), urdf
+            gait, model, rotation, replace(config.rule, foot_rotation=rotation), urdf,
+            config.simulation(rotation.flat),
         )
         for rotation in rotations
         for model in models
@@ -1162,7 +1217,8 @@ def _run_sweeps(
         )
         sweeps.append(
             simulated_sweep(
-                walk, fair, config.sweep_points, config.steps, kinematics, say, executor
+                walk, fair, config.sweep_points, config.steps, kinematics, say, executor,
+                config.simulation(flat_feet=True),
             )
         )
     if "heeltoe" in config.feet:
@@ -1233,7 +1289,8 @@ def run_experiment(
         try:
             if config.pipeline == "offline":
                 ok, message = run_offline_case(
-                    model, walk, size, config.steps, bag, meta, rotation
+                    model, walk, size, config.steps, bag, meta, rotation,
+                    config.simulation(feet == "flat"),
                 )
             else:
                 for attempt in range(1, _ROS_ATTEMPTS + 1):
@@ -1251,6 +1308,7 @@ def run_experiment(
                         config.timeout,
                         say,
                         rotation,
+                        config.bridge_parameters(),
                     )
                     if ok or attempt == _ROS_ATTEMPTS:
                         break
@@ -1364,6 +1422,8 @@ def _experiment_record(
     return {
         "config": {
             "pipeline": config.pipeline,
+            "engine": config.engine,
+            "solver_iterations": config.solver_iterations,
             "models": list(config.models),
             "steps": config.steps,
             "walks": [
@@ -1433,6 +1493,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--feet", nargs="+", choices=names.FEET, help="gaits to run (overrides the config)"
     )
+    parser.add_argument(
+        "--engine", choices=ENGINES, help="physics engine of every walk (overrides the config)"
+    )
+    parser.add_argument(
+        "--solver-iterations", type=int, metavar="N",
+        help="contact solver iterations of every walk (overrides the config)",
+    )
     parser.add_argument("--no-sweep", action="store_true", help="skip the fairness sweep")
     parser.add_argument("--no-fig4", action="store_true", help="skip Fig. 4")
     where = parser.add_mutually_exclusive_group()
@@ -1468,6 +1535,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             overrides["models"] = tuple(args.models)
         if args.feet:
             overrides["feet"] = tuple(args.feet)
+        if args.engine:
+            overrides["engine"] = args.engine
+        if args.solver_iterations is not None:
+            overrides["solver_iterations"] = args.solver_iterations
         if args.no_sweep:
             overrides["sweep"] = False
         if args.no_fig4:
