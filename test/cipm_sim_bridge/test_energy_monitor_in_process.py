@@ -128,9 +128,29 @@ def test_batch_timer_integrates_without_any_reader(make_harness: Callable[..., H
     assert h.node.totals().samples == 50
 
 
+def test_without_any_phase_the_first_samples_wait_once(
+    make_harness: Callable[..., Harness],
+) -> None:
+    """No chunk and no phase message yet: samples wait reference_wait, then count unknown."""
+    h = make_harness(batch_wait=0.0, reference_wait=0.3)
+    times, vel, eff = _record(30)
+    for k in range(30):
+        h.pub.publish(convert.joint_state_to_msg(times[k], np.zeros(12), vel[k], eff[k]))
+    h.spin_until(lambda: h.node.received == 30, "every message")
+    assert h.node.pending == 30  # waiting: the planner may not be discovered yet
+    h.spin_until(lambda: h.node.pending == 0, "the end of the wait")
+    summary = h.node.summary()
+    assert summary["samples"] == 30
+    assert summary["phase_duration_s"]["unknown"] == pytest.approx(29 * DT)
+
+
 def test_batch_wait_zero_integrates_on_arrival(make_harness: Callable[..., Harness]) -> None:
-    """batch_wait = 0: nothing stays pending; bad messages are rejected alone."""
-    h = make_harness(batch_wait=0.0)
+    """batch_wait = 0: nothing stays pending; bad messages are rejected alone.
+
+    (reference_wait = 0: without a planner the first samples would otherwise wait for a
+    phase, see test_energy_monitor_node.py.)
+    """
+    h = make_harness(batch_wait=0.0, reference_wait=0.0)
     times, vel, eff = _record(30)
     for k in range(30):
         msg = convert.joint_state_to_msg(times[k], np.zeros(12), vel[k], eff[k])

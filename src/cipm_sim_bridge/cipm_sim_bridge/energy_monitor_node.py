@@ -25,10 +25,10 @@ flat feet the flat-foot rule; the same rule and code as the simulator's stabilis
 :class:`cipm_core.gait.trajectory.SupportPhaseTimeline`), so the split is exact and the same
 in every run, for the heel-toe gait too. The chunks reach the monitor on another path than
 the samples, so a sample no chunk covers yet waits for its chunk (at most ``reference_wait``
-wall seconds, while a planner publishes chunks): the split does not depend on which message
-came first. A sample still uncovered takes the last /gait/support_phase message received
-before it (the planner's phase, on change, so exact only up to the delivery latency), and is
-``unknown`` before any.
+wall seconds, while a planner publishes chunks or nothing has told the phase yet): the split
+does not depend on which message came first. A sample still uncovered takes the last
+/gait/support_phase message received before it (the planner's phase, on change, so exact
+only up to the delivery latency), and is ``unknown`` before any.
 
 The walk's end: once the planner has announced that its walk is planned to its stop and the
 latest reference chunk ends at rest, a sample stamped after that chunk's end is the robot
@@ -126,8 +126,9 @@ class MonitorSettings:
         urdf_path: URDF whose total mass is the robot mass of the cost of transport; empty
             for the project's own (read at start-up).
         reference_wait: Longest a /joint_states sample that no /gait/reference chunk covers
-            yet waits for the chunk that does, while a planner publishes them (wall clock)
-            [s], >= 0; 0 never waits. The chunks take another path than the samples (planner
+            yet waits for the chunk that does, while a planner publishes them or while no
+            chunk and no phase message has arrived at all (wall clock) [s], >= 0; 0 never
+            waits. The chunks take another path than the samples (planner
             -> monitor, not planner -> IK -> simulator -> monitor), so one can come late, for
             instance to a monitor that matched the planner after the walk began. A sample
             still uncovered after the wait takes the /gait/support_phase rule.
@@ -411,6 +412,8 @@ class EnergyMonitorNode(Node):
         # One executor wake-up per message; the work is done per batch (integrate_pending).
         self._received += 1
         self._pending.append((msg, self._phase))
+        if math.isfinite(self._plan_wait_since):
+            return  # the pending samples wait for their chunk: the timers try again
         if self.settings.batch_wait == 0.0 or len(self._pending) >= _MAX_BATCH:
             self._integrate_planned()
 
@@ -430,7 +433,10 @@ class EnergyMonitorNode(Node):
             return False
         now = time.monotonic()
         if math.isnan(since):
-            if self.count_publishers(names.GAIT_REFERENCE_TOPIC) == 0:
+            # Wait while a planner is there, or while nothing at all tells the phase yet (no
+            # chunk, no phase message): the planner may not be discovered yet.
+            told = math.isfinite(self._planned_from) or self._phase != PHASE_UNKNOWN
+            if told and self.count_publishers(names.GAIT_REFERENCE_TOPIC) == 0:
                 return False
             self._plan_wait_since = now
             return True
@@ -569,6 +575,8 @@ class EnergyMonitorNode(Node):
         if chunk.end_time >= self._plan_end - 1e-9:
             self._plan_end, self._plan_at_rest = chunk.end_time, chunk.ends_at_rest
         self._check_late_start()
+        if self._pending and math.isfinite(self._plan_wait_since):
+            self._integrate_planned()  # the samples waiting for this chunk
 
     def _on_walk_end(self, msg: Header) -> None:
         """The planner's announcement that its walk is planned to its stop (/gait/walk_end)."""
