@@ -3,8 +3,11 @@
 Runs the paper's experiment (three models, both speeds, both gaits, 20 steps, the fairness
 rule's sizes) through the offline pipeline once per engine and solver iteration count:
 ``python -m cipm_tools.experiment --pipeline offline --no-sweep --no-fig4 --engine E
---solver-iterations N``, two at a time. The offline pipeline walks the same lockstep
-simulation as the four nodes. From each run's report (``report/summary.json``) it takes the
+--solver-iterations N``, two at a time. The offline pipeline does not start its walks in the
+state the four nodes do (make demo's ROS table is not its table: CIPM slow flat 61.59
+against 60.81 N·m·s at 50 iterations), so this measures the solver's effect on the offline
+table; a ROS run per setting (``--pipeline ros``) would measure make demo's. From each
+run's report (``report/summary.json``) it takes the
 CIPM/LIPM and IPM/LIPM ratios of the whole-walk time integral of |torque|, of the knees' in
 single support, and of the electrical energy.
 
