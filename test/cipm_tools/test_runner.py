@@ -209,3 +209,28 @@ def test_walk_specs_refuse_nodes_with_different_physics_steps() -> None:
         walk_specs(
             "cipm", "slow", CONFIG_DIR, extra_parameters={names.PLANNER_NODE: {"gait.dt": 0.001}}
         )
+
+
+def test_the_walk_begins_with_its_first_input_to_the_simulator() -> None:
+    """ProgressWatch: no input until the bridge reports a chunk, a command or a plan end."""
+    from types import SimpleNamespace
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from cipm_tools.runner import ProgressWatch
+
+    def report(**values: str) -> DiagnosticArray:
+        status = DiagnosticStatus(name=f"{names.SIM_BRIDGE_NODE}: walk")
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        return DiagnosticArray(status=[status])
+
+    node = SimpleNamespace(create_subscription=lambda *args: None)
+    watch = ProgressWatch(node, SimpleNamespace(last_advance_wall=float("nan")))  # type: ignore[arg-type]
+    assert not watch.inputs_seen
+    watch._on_diagnostics(report(**{
+        "sim_time [s]": "0.100000", "commands_end [s]": "nan", "plan_end [s]": "nan",
+        "chunks_taken": "0",
+    }))
+    assert not watch.inputs_seen and watch.bridge_reports == 1
+    watch._on_diagnostics(report(**{"chunks_taken": "1"}))
+    assert watch.inputs_seen

@@ -62,6 +62,7 @@ class ClockFollower:
         first_time: First /clock time seen [s] (NaN before the first message).
         latest_time: Latest (largest) /clock time seen [s] (NaN before the first message).
         messages: /clock messages received.
+        advance_count: Advances seen (the first message is one).
         last_advance_wall: Wall time of the latest advance [s] (NaN before the first).
         advances: ``(sim time [s], wall time [s])`` of every advance, if ``record``.
     """
@@ -82,6 +83,7 @@ class ClockFollower:
         self.first_time = math.nan
         self.latest_time = math.nan
         self.messages = 0
+        self.advance_count = 0
         self.last_advance_wall = math.nan
         self.advances: list[tuple[float, float]] = []
         self._record = record
@@ -128,6 +130,7 @@ class ClockFollower:
         if math.isnan(self.latest_time) or t > self.latest_time:
             self.latest_time = t
             self.last_advance_wall = wall
+            self.advance_count += 1
             if self._record:
                 self.advances.append((t, wall))
             if self._on_advance is not None:

@@ -670,6 +670,16 @@ class ProgressWatch:
                     self._reach[kv.key] = value
                     self.last_progress_wall = time.monotonic()
 
+    @property
+    def inputs_seen(self) -> bool:
+        """The bridge has reported a command, a plan or a chunk taken: the walk has begun.
+
+        Before that the nodes are still starting (a planner checking its gait on the robot
+        can take seconds under load), which is not a frozen walk.
+        """
+        return any(self._reach.get(key, 0.0) > 0.0 for key in (
+            "commands_end [s]", "plan_end [s]", "chunks_taken"))
+
     def idle_seconds(self) -> float:
         """Wall seconds since the last progress of the clock or of the bridge's inputs."""
         last = self.last_progress_wall
@@ -780,7 +790,9 @@ def run_walk(
         idle: Wall seconds without progress in sim time (:class:`ProgressWatch`: the clock or
             the simulator's inputs) that make the walk frozen [s].
         timeout: Wall seconds after which the run is abandoned (failure) [s].
-        start_timeout: Wall seconds to wait for the first /clock message [s].
+        start_timeout: Wall seconds to wait for the first /clock message, and then for the
+            walk's first input to reach the simulator (the freeze rule, ``idle``, applies
+            from there) [s].
         install_base: A colcon install directory to resolve executables in.
         stop_last: Node stopped after all others (the energy monitor drains).
         energy_settle: Wall seconds to wait for the energy totals to reach the walk's end
@@ -852,13 +864,18 @@ def run_walk(
                 if bridge_done:
                     reason += f" ({names.SIM_BRIDGE_NODE} ended there by itself, exit code 0)"
                 break
-            if duration is None and clock.has_moved and progress.idle_seconds() > idle:
+            # Until the walk's first input (or a clock that moves on after its start-up jump:
+            # 0, startup_time, then the steps) the nodes may still be starting: start_timeout.
+            begun = progress.inputs_seen or clock.advance_count >= 3
+            limit = idle if begun else max(idle, start_timeout)
+            if duration is None and clock.has_moved and progress.idle_seconds() > limit:
                 finished = frozen = True
                 end_time = clock.latest_time
                 reason = (
-                    f"no progress for {idle} s of wall time at sim time"
+                    f"no progress for {limit} s of wall time at sim time"
                     f" {clock.latest_time:.3f} s: neither /clock nor the simulator's inputs"
-                    " advanced"
+                    " advanced" + ("" if begun else
+                                   " (no command, plan or chunk reached the simulator)")
                 )
                 break
         if finished and stop_last in group.processes:
