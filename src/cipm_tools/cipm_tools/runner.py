@@ -20,8 +20,10 @@ makes no progress is frozen: for ``--idle`` wall seconds neither ``/clock`` adva
 the simulator's inputs (in sim time the commands' end, the plan's end, the energy monitor's last
 sample, and the count of chunks taken, as the bridge reports them on ``/diagnostics`` every
 second while it waits), so a pipeline that is slow under load or flooded is not frozen, and a
-simulator that stopped (or is stopped), or one whose chunks stopped coming, is. A node that
-ends by itself is named with its exit code.
+simulator that stopped (or is stopped), or one whose chunks stopped coming, is. The rule
+starts with the walk: until the simulator has its first input, or its clock moves on after the
+start-up jump, the nodes are still starting (a planner checking its gait on the robot) and get
+the start timeout (60 s) instead. A node that ends by itself is named with its exit code.
 
 Executables are resolved from, in order: ``<prefix>/lib/<package>/<name>`` for every prefix in
 ``AMENT_PREFIX_PATH`` (a sourced colcon install), ``--install-base`` if given, the directory of
