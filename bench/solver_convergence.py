@@ -35,11 +35,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-RATIOS = {
-    "tau_int_total_all_Nms": "int|tau| whole walk",
-    "tau_int_knee_ssp_Nms": "knee int|tau| SSP",
-    "electrical_energy_J": "electrical energy",
-}
+# The report's quantities compared: whole-walk int|tau|, knee int|tau| in SSP, electrical energy.
+RATIOS = ("tau_int_total_all_Nms", "tau_int_knee_ssp_Nms", "electrical_energy_J")
 
 
 def run_setting(engine: str, iterations: int, out: Path) -> dict[str, Any]:
@@ -66,8 +63,7 @@ def run_setting(engine: str, iterations: int, out: Path) -> dict[str, Any]:
         for key in RATIOS:
             cell = f"{comparison['label']} {comparison['feet']} {speed:.3f} m/s {key}"
             record["cells"][cell] = comparison["ratios"].get(key)
-    record["runs_complete"] = [run["complete"] for run in data["runs"]] if all(
-        "complete" in run for run in data["runs"]) else None
+    record["runs_complete"] = [bool(run["metrics"]["complete"]) for run in data["runs"]]
     return record
 
 

@@ -187,29 +187,27 @@ def test_invalid_parameters_are_rejected_with_reason(
     probe.spin_until(lambda: bool(totals) and _total(totals[-1])["samples"] == "20", 20.0)
 
 
-def test_phase_split_follows_the_planned_feet(
-    started: tuple[Any, list[Any], Path], probe: Probe, nodes: ProcessGroup
-) -> None:
-    """Samples inside a planned swing of the left foot count as single support, by stamp."""
+def _reference_publisher(probe: Probe) -> Any:
+    """A /gait/reference publisher on the probe (the planner's QoS)."""
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from cipm_msgs_py.arrays import LEFT_FOOT, ReferenceChunk
-
-    pub, totals, summary = started
-    n = 200
-    position = np.zeros((n, 4, 3))
-    position[50:150, LEFT_FOOT, 2] = 0.02  # left foot in the air: right single support
-    chunk = ReferenceChunk(1.0, DT * np.arange(n), position, np.zeros_like(position),
-                           np.zeros_like(position))
-    reference = probe.node.create_publisher(
+    return probe.node.create_publisher(
         MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, qos_for(names.GAIT_REFERENCE_TOPIC)
     )
-    reference.publish(convert.reference_chunk_to_msg(chunk))
-    probe.spin_for(1.0)  # transient local: the monitor gets it even if it matches later
-    rng = np.random.default_rng(5)
-    _publish(pub, chunk.times, rng.normal(size=(n, 12)), rng.normal(size=(n, 12)))
-    probe.spin_until(lambda: bool(totals) and _total(totals[-1])["samples"] == str(n), 20.0)
-    assert nodes.processes[names.ENERGY_MONITOR_NODE].stop() == 0
+
+
+def _swing_chunk(n: int = 200) -> Any:
+    """A chunk from 1.0 s whose samples 50..149 have the left foot in the air."""
+    from cipm_msgs_py.arrays import LEFT_FOOT, ReferenceChunk
+
+    position = np.zeros((n, 4, 3))
+    position[50:150, LEFT_FOOT, 2] = 0.02  # left foot in the air: right single support
+    return ReferenceChunk(1.0, DT * np.arange(n), position, np.zeros_like(position),
+                          np.zeros_like(position))
+
+
+def _assert_split_by_the_swing(summary: Path) -> None:
+    """The summary splits :func:`_swing_chunk`'s 200 samples by its planned feet."""
     phases = json.loads(summary.read_text())["phase_duration_s"]
     # sample k closes (t_{k-1}, t_k]: samples 50..149 are single support, 1..49, 150..199 double
     assert phases["single"] == pytest.approx(100 * DT)
@@ -217,23 +215,31 @@ def test_phase_split_follows_the_planned_feet(
     assert phases["unknown"] == 0.0
 
 
+def test_phase_split_follows_the_planned_feet(
+    started: tuple[Any, list[Any], Path], probe: Probe, nodes: ProcessGroup
+) -> None:
+    """Samples inside a planned swing of the left foot count as single support, by stamp."""
+    pub, totals, summary = started
+    chunk = _swing_chunk()
+    n = chunk.times.size
+    reference = _reference_publisher(probe)
+    reference.publish(convert.reference_chunk_to_msg(chunk))
+    probe.spin_for(1.0)  # transient local: the monitor gets it even if it matches later
+    rng = np.random.default_rng(5)
+    _publish(pub, chunk.times, rng.normal(size=(n, 12)), rng.normal(size=(n, 12)))
+    probe.spin_until(lambda: bool(totals) and _total(totals[-1])["samples"] == str(n), 20.0)
+    assert nodes.processes[names.ENERGY_MONITOR_NODE].stop() == 0
+    _assert_split_by_the_swing(summary)
+
+
 def test_samples_before_their_chunk_wait_for_it(
     started: tuple[Any, list[Any], Path], probe: Probe, nodes: ProcessGroup
 ) -> None:
     """Samples that arrive before their chunk are split by the chunk, not by arrival order."""
-    from trajectory_msgs.msg import MultiDOFJointTrajectory
-
-    from cipm_msgs_py.arrays import LEFT_FOOT, ReferenceChunk
-
     pub, totals, summary = started
-    n = 200
-    position = np.zeros((n, 4, 3))
-    position[50:150, LEFT_FOOT, 2] = 0.02  # left foot in the air: right single support
-    chunk = ReferenceChunk(1.0, DT * np.arange(n), position, np.zeros_like(position),
-                           np.zeros_like(position))
-    reference = probe.node.create_publisher(
-        MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, qos_for(names.GAIT_REFERENCE_TOPIC)
-    )
+    chunk = _swing_chunk()
+    n = chunk.times.size
+    reference = _reference_publisher(probe)
     probe.spin_until(lambda: reference.get_subscription_count() > 0, 30.0, "monitor reader")
     probe.spin_for(0.5)  # the monitor's graph knows the planner-to-be
     rng = np.random.default_rng(7)
@@ -243,10 +249,7 @@ def test_samples_before_their_chunk_wait_for_it(
     reference.publish(convert.reference_chunk_to_msg(chunk))
     probe.spin_until(lambda: bool(totals) and _total(totals[-1])["samples"] == str(n), 20.0)
     assert nodes.processes[names.ENERGY_MONITOR_NODE].stop() == 0
-    phases = json.loads(summary.read_text())["phase_duration_s"]
-    assert phases["single"] == pytest.approx(100 * DT)
-    assert phases["double"] == pytest.approx(99 * DT)
-    assert phases["unknown"] == 0.0
+    _assert_split_by_the_swing(summary)
 
 
 def test_samples_no_chunk_covers_are_integrated_after_the_wait(
@@ -257,16 +260,12 @@ def test_samples_no_chunk_covers_are_integrated_after_the_wait(
     A planner (a /gait/reference publisher) is there but plans none of them: after the wait
     they count as unknown (no /gait/support_phase message either), and the log says so once.
     """
-    from trajectory_msgs.msg import MultiDOFJointTrajectory
-
     summary = tmp_path / "energy.json"
     nodes.start(_monitor(summary, reference_wait=0.5))
     pub = probe.node.create_publisher(
         JointState, names.JOINT_STATES_TOPIC, qos_for(names.JOINT_STATES_TOPIC)
     )
-    reference = probe.node.create_publisher(
-        MultiDOFJointTrajectory, names.GAIT_REFERENCE_TOPIC, qos_for(names.GAIT_REFERENCE_TOPIC)
-    )
+    reference = _reference_publisher(probe)
     totals = probe.collect(
         DiagnosticArray, names.ENERGY_TOTALS_TOPIC, qos_for(names.ENERGY_TOTALS_TOPIC)
     )

@@ -99,9 +99,7 @@ class Probe:
 
     def spin_for(self, duration: float) -> None:
         """Spin for ``duration`` wall seconds."""
-        deadline = time.monotonic() + duration
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.05)
+        self._spin_until_or(lambda: False, duration)
 
     def topic_types(self) -> dict[str, list[str]]:
         """Topic name -> types as the graph reports them."""

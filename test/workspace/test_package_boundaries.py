@@ -330,6 +330,14 @@ def test_pure_library_imports_nothing_of_ros() -> None:
     assert declared(PURE_LIBRARY) == {"python3-numpy", "python3-scipy"}
 
 
+def _run_fresh(code: str) -> None:
+    """Run ``code`` in a fresh interpreter; it must exit 0 (its stderr is the failure)."""
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+
+
 def test_pure_library_loads_without_rclpy() -> None:
     """Importing every cipm_core module leaves rclpy (and every *_msgs package) unloaded."""
     modules = sorted(
@@ -345,10 +353,7 @@ def test_pure_library_loads_without_rclpy() -> None:
         " or m.split('.')[0].endswith('_msgs'))\n"
         "print(len(sys.modules)); assert not ros, ros\n"
     )
-    result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
-    )
-    assert result.returncode == 0, result.stderr
+    _run_fresh(code)
 
 
 @pytest.mark.parametrize(
@@ -362,10 +367,7 @@ def test_nodes_without_a_planner_load_no_pendulum_model(module: str) -> None:
         " 'cipm_core.gait.cipm', 'cipm_core.gait.ipm', 'cipm_core.gait.pattern'))\n"
         "assert not loaded, loaded\n"
     )
-    result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
-    )
-    assert result.returncode == 0, result.stderr
+    _run_fresh(code)
 
 
 @pytest.mark.parametrize(
@@ -375,10 +377,7 @@ def test_nodes_without_a_planner_load_no_pendulum_model(module: str) -> None:
 def test_simulator_modules_load_without_rclpy(module: str) -> None:
     """The backend and the stabiliser are plain Python modules (no rclpy once imported)."""
     code = f"import sys, {module}; assert 'rclpy' not in sys.modules"
-    result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
-    )
-    assert result.returncode == 0, result.stderr
+    _run_fresh(code)
 
 
 def _third_party_imports(packages: tuple[str, ...]) -> list[str]:

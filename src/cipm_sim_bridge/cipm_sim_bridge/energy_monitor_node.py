@@ -447,17 +447,6 @@ class EnergyMonitorNode(Node):
             f"no /gait/reference chunk covers the sample at {time_s:.3f} s after"
             f" {wait:.1f} s (reference_wait): it takes the /gait/support_phase message"
         )
-        return False  # (the wait for this gap is over: said once, below)
-        if self.count_publishers(names.GAIT_REFERENCE_TOPIC) == 0:
-            return False
-        if math.isnan(since):
-            self._plan_wait_since = since = now
-        if now - since < wait:
-            return True
-        self.get_logger().warning(
-            f"no /gait/reference chunk covers the sample at {time_s:.3f} s after"
-            f" {wait:.1f} s (reference_wait): it takes the /gait/support_phase message"
-        )
         return False
 
     def integrate_pending(self, wait_for_plan: bool = False) -> None:

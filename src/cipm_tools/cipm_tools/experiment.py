@@ -256,16 +256,17 @@ class ExperimentConfig:
         those of :func:`~cipm_sim_bridge.backend.heel_toe_simulation`).
 
         Raises:
-            ParameterError: An unknown engine or a solver iteration count below 1.
+            ParameterError: An unknown engine, or a solver iteration count that is not an
+                integer in the simulator's range.
         """
         if self.engine == ENGINES[0] and self.solver_iterations is None:
             return None
         iterations = self.solver_iterations
         if iterations is not None and (
-            isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1
+            isinstance(iterations, bool) or not isinstance(iterations, int)
         ):
-            raise ParameterError(f"solver_iterations {iterations!r} must be an integer >= 1")
-        base = SimulationConfig(engine=self.engine)
+            raise ParameterError(f"solver_iterations {iterations!r} must be an integer")
+        base = SimulationConfig(engine=self.engine)  # (it checks the engine and the range)
         if iterations is not None:
             base = replace(base, solver_iterations=iterations)
         return base if flat_feet else heel_toe_simulation(base)
